@@ -1,0 +1,150 @@
+/* phong.h -- the shading core: one sphere, its material, its lights, Phong-shaded.
+ *
+ * Pure computation: no I/O, no JSON, no HTTP, no allocation in the per-pixel
+ * loop. It trusts its input: a scene that scene_parse() accepted (every default
+ * filled in, every range checked). The formulas, defaults and accuracy bounds
+ * are those of the contract, shared/scene-v1.md; api/CHOICES.md lists what the
+ * contract leaves open and what this core does there.
+ *
+ * USAGE
+ *
+ *   struct phong_scene s = ...;            // validated, see scene.h
+ *   // intensities at points (radially projected onto the sphere):
+ *   phong_shade_points(&s, pts, n, rgb, NULL);
+ *   // an image (or the region s.image.region of it):
+ *   void *px = malloc(phong_image_bytes(&s));
+ *   struct phong_render_info info;
+ *   phong_render(&s, PHONG_PATH_AUTO, 4, px, &info);
+ *
+ * UNITS. Angles (fov, cutoff) in degrees; positions and lengths in world units;
+ * colours and intensities linear, unbounded above (clamped to [0, 1] only for
+ * the clamped outputs).
+ *
+ * ERROR BOUNDS (the contract's). Points: every channel within
+ * 1e-12 * max(1, |value|) * max(1, sqrt(n / 1e6)) of the exact value, n the
+ * largest of shininess and the spot exponents. Images: every channel within
+ * 1 LSB of the correctly rounded value and >= 99.9 % equal to it, pixels whose
+ * ray passes within 1e-6 * r of the silhouette excepted.
+ */
+#ifndef PHONGD_PHONG_H
+#define PHONGD_PHONG_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+enum phong_light_type {
+    PHONG_LIGHT_AMBIENT,
+    PHONG_LIGHT_DIRECTIONAL,
+    PHONG_LIGHT_POINT,
+    PHONG_LIGHT_SPOT
+};
+
+/* One light. Members a type does not use are ignored (scene.c zeroes them). */
+struct phong_light {
+    enum phong_light_type type;
+    double color[3];       /* ambient lights only */
+    double position[3];    /* point, spot */
+    double direction[3];   /* directional, spot; as given, not normalised, non-zero */
+    double attenuation[3]; /* point, spot: kc, kl, kq >= 0, not all zero */
+    double cutoff;         /* spot: degrees, in [0, 90] or exactly 180 */
+    double exponent;       /* spot: >= 0 */
+    double ambient[3], diffuse[3], specular[3]; /* directional, point, spot */
+};
+
+struct phong_material {
+    double ambient[3], diffuse[3], specular[3], emission[3];
+    double shininess; /* >= 0; x^0 = 1 for every x >= 0 */
+};
+
+enum phong_projection { PHONG_PERSPECTIVE, PHONG_ORTHOGRAPHIC };
+
+struct phong_camera {
+    enum phong_projection projection;
+    double eye[3], look_at[3], up[3];
+    double fov;         /* vertical, degrees, perspective only */
+    double view_height; /* world units, orthographic only */
+};
+
+enum phong_specular_model { PHONG_MODEL_PHONG, PHONG_MODEL_BLINN_PHONG };
+enum phong_encoding { PHONG_ENCODING_LINEAR, PHONG_ENCODING_SRGB };
+
+struct phong_image {
+    uint32_t width, height;  /* >= 1 */
+    double background[3];    /* clamped to [0, 1] when written */
+    uint32_t samples;        /* k in [1, 16]: k x k samples per pixel */
+    uint32_t bit_depth;      /* 8 or 16 */
+    enum phong_encoding encoding;
+    bool alpha;              /* RGBA, alpha = fraction of samples that hit */
+    uint32_t region[4];      /* x, y, w, h inside the image (the whole image by default) */
+};
+
+struct phong_scene {
+    double center[3];
+    double radius;
+    struct phong_material material;
+    const struct phong_light *lights; /* nlights of them, owned by the caller */
+    size_t nlights;
+    struct phong_camera camera;
+    enum phong_specular_model specular_model;
+    bool local_viewer;
+    struct phong_image image;
+};
+
+/* The unclamped sums of the contract's four terms at each point, each an
+ * array of n triples owned by the caller. Any member may be NULL. */
+struct phong_terms {
+    double (*emission)[3];
+    double (*ambient)[3];  /* sum over lights of ka * La (ambient lights' color included) */
+    double (*diffuse)[3];
+    double (*specular)[3];
+};
+
+/* Intensities at n points: rgb[i] = min(1, max(0, I)) at P = C + r norm(p[i] - C),
+ * seen from the camera as the contract defines (two-sided, local or infinite
+ * viewer). Double precision, within the points bound. No point may equal the
+ * centre (scene.c rejects it). terms may be NULL. Never fails. */
+void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
+                        double (*rgb)[3], const struct phong_terms *terms);
+
+/* Which arithmetic renders an image. AUTO lets phong_choose_path() decide. */
+enum phong_path {
+    PHONG_PATH_AUTO,
+    PHONG_PATH_DOUBLE, /* scalar double: the stable forms, holds the bound on every valid scene */
+    PHONG_PATH_FLOAT   /* float, vectorisable: only where it provably holds the image bound */
+};
+
+/* "auto", "double", "float": for the Server-Timing header and the benchmark. */
+const char *phong_path_name(enum phong_path p);
+
+/* The cheapest path that holds the image bound for this scene, decided from
+ * its conditioning (distance / radius, exponents, bit depth, samples). Never
+ * returns PHONG_PATH_AUTO. */
+enum phong_path phong_choose_path(const struct phong_scene *s);
+
+/* Bytes of the region's pixels: w * h * channels (3, or 4 with alpha) *
+ * (bit_depth / 8). The caller checks the pixel limit before calling. */
+size_t phong_image_bytes(const struct phong_scene *s);
+
+struct phong_render_info {
+    enum phong_path path;    /* the path actually used */
+    uint64_t pixels_shaded;  /* pixels whose rays were traced (the rest were background fill) */
+};
+
+/* Renders s->image.region of the image into out: rows top to bottom, pixels
+ * left to right, channels R, G, B (, A), each a uint8_t (8 bit) or a uint16_t in
+ * host byte order (16 bit), already sRGB-encoded when asked and quantised as
+ * round(value * (2^bits - 1)) of the exact product, half up. A region's pixels
+ * equal the same pixels of the full image bit for bit. Uses up to nthreads
+ * threads (1 = the calling thread only; small images always stay on one).
+ * Returns 0, or -1 if a worker thread could not be started (out is then
+ * unspecified). info may be NULL. */
+int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
+                 void *out, struct phong_render_info *info);
+
+/* The contract's output transfer: sRGB (IEC 61966-2-1) of a linear value in
+ * [0, 1], and the exact half-up quantisation round(v * (2^bits - 1)). */
+double phong_srgb_encode(double linear);
+uint32_t phong_quantize(double v, unsigned bits);
+
+#endif

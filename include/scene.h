@@ -1,0 +1,47 @@
+/* scene.h -- a request body in, a validated scene (or the first problem) out.
+ *
+ *   struct scene sc;
+ *   struct problem pb = {0};
+ *   struct limits lim = limits_default();
+ *   if (scene_parse(body, len, SCENE_FOR_RENDER, &lim, &sc, &pb) != 0) {
+ *       // pb.status is 400 (not JSON / not UTF-8 / duplicate key) or 422
+ *   } else {
+ *       phong_render(&sc.core, ...);
+ *       scene_free(&sc);
+ *   }
+ *
+ * The contract (shared/scene-v1.md) is the source: every default filled in
+ * (eye and look_at from the sphere, the two default lights), every rule
+ * checked, unknown keys rejected with the key's own pointer and the closest
+ * valid key suggested. The first error in document order wins.
+ */
+#ifndef PHONGD_SCENE_H
+#define PHONGD_SCENE_H
+
+#include "config.h"
+#include "phong.h"
+#include "problem.h"
+
+enum scene_endpoint {
+    SCENE_FOR_RENDER,      /* POST /v1/render: "points" and "terms" are errors */
+    SCENE_FOR_INTENSITIES  /* POST /v1/intensities: "points" required, "terms" allowed */
+};
+
+struct scene {
+    struct phong_scene core;     /* core.lights points into lights below */
+    struct phong_light *lights;  /* owned */
+    double (*points)[3];         /* owned; npoints of them (intensities only) */
+    size_t npoints;
+    bool terms;                  /* "terms": true on /v1/intensities */
+};
+
+/* Parses and validates len bytes of JSON (need not be NUL-terminated).
+ * Returns 0 and fills *out (release with scene_free), or -1 and fills *err;
+ * on error *out holds nothing to free. Out of memory is a 500 problem. */
+int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
+                const struct limits *limits, struct scene *out, struct problem *err);
+
+/* Frees what scene_parse allocated; safe on a zeroed struct. */
+void scene_free(struct scene *sc);
+
+#endif

@@ -1,0 +1,53 @@
+# tests/lib.sh -- shared helpers for the shell test suites (sourced, not run).
+#   ok "sentence"            a check that passed
+#   fail "sentence"          a check that failed
+#   check CMD... -- "sentence"  is not provided: write `if ...; then ok ..; else fail ..; fi`
+#   start_daemon [ARGS...]   starts $PHONGD on a free 127.0.0.1 port; sets PORT, PID, URL
+#   stop_daemon              SIGTERM, waits (bounded), checks the exit status
+#   finish                   prints "RESULT passed failed" and exits with the status
+PASSED=0
+FAILED=0
+PHONGD=${PHONGD:-build/phongd}
+TMP=$(mktemp -d)
+trap 'stop_daemon >/dev/null 2>&1; rm -rf "$TMP"' EXIT
+
+ok()   { PASSED=$((PASSED + 1)); [ -n "${TEST_VERBOSE:-}" ] && echo "ok - $*"; return 0; }
+fail() { FAILED=$((FAILED + 1)); echo "FAIL - $*"; return 0; }
+
+# start_daemon [phongd options]: port 0 makes the daemon pick a free port and
+# print it in its ready line ("phongd ... listening on http://127.0.0.1:PORT").
+start_daemon() {
+    LOG=$TMP/daemon.log
+    "$PHONGD" --port 0 "$@" >"$TMP/daemon.out" 2>"$LOG" &
+    PID=$!
+    PORT=""
+    i=0
+    while [ $i -lt 100 ]; do
+        PORT=$(sed -n 's/.*listening on http:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$TMP/daemon.out" | head -n1)
+        [ -n "$PORT" ] && break
+        kill -0 "$PID" 2>/dev/null || break
+        sleep 0.05; i=$((i + 1))
+    done
+    if [ -z "$PORT" ]; then
+        echo "start_daemon: no ready line; stdout:"; cat "$TMP/daemon.out"; echo "stderr:"; cat "$LOG"
+        return 1
+    fi
+    URL="http://127.0.0.1:$PORT"
+}
+
+stop_daemon() {
+    [ -n "${PID:-}" ] || return 0
+    kill -TERM "$PID" 2>/dev/null || { PID=""; return 0; }
+    i=0
+    while kill -0 "$PID" 2>/dev/null && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+    if kill -0 "$PID" 2>/dev/null; then kill -KILL "$PID"; wait "$PID" 2>/dev/null; PID=""; return 1; fi
+    wait "$PID"; rc=$?
+    PID=""
+    return $rc
+}
+
+finish() {
+    echo "$(basename "$0"): $PASSED passed, $FAILED failed"
+    echo "RESULT $PASSED $FAILED"
+    [ "$FAILED" -eq 0 ]
+}
