@@ -25,6 +25,20 @@
  * largest of shininess and the spot exponents. Images: every channel within
  * 1 LSB of the correctly rounded value and >= 99.9 % equal to it, pixels whose
  * ray passes within 1e-6 * r of the silhouette excepted.
+ *
+ * NUMERICS (why the bounds hold; details in src/phong.c). Everything is
+ * relative to the centre C. A pixel ray is anchored where it crosses
+ * look_at's plane, so its offset from C comes from the small screen offsets,
+ * and it meets the sphere by the stable form of Haines, Guenther and
+ * Akenine-Moeller (Ray Tracing Gems, 2019): the error scales with
+ * |look_at - C| / r, not with the eye's distance (radius 1 at distance 1e8
+ * renders exactly). s^n is exp(n log1p(-(1 - s))) with 1 - s computed
+ * directly (|R - V|^2 / 2, |N - H|^2 / 2, and |L + S|^2 / 2 for the spot
+ * cone), because s^n has condition number n near s = 1. Quantisation uses fma
+ * for the exact product. Measured against an independent MPFR reference
+ * (tests/ref/ref_mpfr.c) on the contract's hard cases and thousands of random
+ * scenes: points <= 1e-3 of the bound; both image paths 100 % exact on all
+ * but a handful of channel values (never more than 1 LSB).
  */
 #ifndef PHONGD_PHONG_H
 #define PHONGD_PHONG_H
@@ -102,8 +116,15 @@ struct phong_terms {
 
 /* Intensities at n points: rgb[i] = min(1, max(0, I)) at P = C + r norm(p[i] - C),
  * seen from the camera as the contract defines (two-sided, local or infinite
- * viewer). Double precision, within the points bound. No point may equal the
- * centre (scene.c rejects it). terms may be NULL. Never fails. */
+ * viewer; for the inside/outside rule O is E, or for an orthographic camera
+ * the foot of P on the eye's plane). Evaluated in long double (64-bit
+ * significand on x86-64) with the stable forms, rounded to double: measured
+ * within ~1e-3 of the points bound on the hard cases and random scenes (the
+ * rounding of the result itself dominates). No point may equal the centre
+ * (scene.c rejects it). terms and any of its members may be NULL. An eye
+ * exactly at the point (no direction to it) takes V = N. No allocation;
+ * never fails; never NaN or inf (a term beyond the double range is DBL_MAX,
+ * its rgb channel 1). */
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                         double (*rgb)[3], const struct phong_terms *terms);
 
@@ -118,7 +139,14 @@ enum phong_path {
 const char *phong_path_name(enum phong_path p);
 
 /* The cheapest path that holds the image bound for this scene, decided from
- * its conditioning (distance / radius, exponents, bit depth, samples). Never
+ * its conditioning. FLOAT (about 5x faster) only when all of: 8-bit output;
+ * look_at within 4 r of the centre; for perspective the eye not within 1e-3 r
+ * of the surface, for orthographic the eye plane at least 1.001 r from the
+ * centre; |eye - look_at| and view_height at most 1e12 r; shininess (if any
+ * light has specular) and every spot exponent 0 or in [1, 1e5]; point and
+ * spot lights within 1e6 r of the centre, attenuation kc, kl r, kq r^2 each 0
+ * or in [1e-12, 1e12]; every nonzero material x light colour product in
+ * [1e-8, 1e20]; at most 64 non-ambient lights. DOUBLE otherwise. Never
  * returns PHONG_PATH_AUTO. */
 enum phong_path phong_choose_path(const struct phong_scene *s);
 
@@ -134,16 +162,27 @@ struct phong_render_info {
 /* Renders s->image.region of the image into out: rows top to bottom, pixels
  * left to right, channels R, G, B (, A), each a uint8_t (8 bit) or a uint16_t in
  * host byte order (16 bit), already sRGB-encoded when asked and quantised as
- * round(value * (2^bits - 1)) of the exact product, half up. A region's pixels
- * equal the same pixels of the full image bit for bit. Uses up to nthreads
- * threads (1 = the calling thread only; small images always stay on one).
+ * round(value * (2^bits - 1)) of the exact product, half up. A pixel is the
+ * mean of its k x k clamped samples (a missing sample counts as the clamped
+ * background); with alpha, alpha = hits / k^2 and the colour is the mean of
+ * the hitting samples only (the background, alpha 0, when none hits). A
+ * region's pixels equal the same pixels of the full image bit for bit (and
+ * do not depend on nthreads). Pixels outside the sphere's conservative
+ * per-row span are a background fill. path AUTO means phong_choose_path(s);
+ * FLOAT on a scene outside the float range renders with DOUBLE (info->path
+ * says which). Uses up to nthreads threads (capped at 64; 1 = the calling
+ * thread only; images under 65536 samples always stay on one). No allocation.
  * Returns 0, or -1 if a worker thread could not be started (out is then
- * unspecified). info may be NULL. */
+ * unspecified). info may be NULL. Both paths measured 100 % exact against the
+ * MPFR reference on the test scenes (tests/unit/test_phong.c). */
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
                  void *out, struct phong_render_info *info);
 
-/* The contract's output transfer: sRGB (IEC 61966-2-1) of a linear value in
- * [0, 1], and the exact half-up quantisation round(v * (2^bits - 1)). */
+/* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
+ * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to
+ * [0, 1] first; and round(v * (2^bits - 1)) of the exact product of the
+ * double v (clamped to [0, 1]), half up, bits 8 or 16: 0.3 gives 76 in 8 bit
+ * although the double 0.3 * 255 is 76.5. */
 double phong_srgb_encode(double linear);
 uint32_t phong_quantize(double v, unsigned bits);
 

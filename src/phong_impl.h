@@ -1,0 +1,89 @@
+/* phong_impl.h -- private to src/phong*.c: the per-scene precomputation shared
+ * by the double and float paths. Not part of the API. */
+#ifndef PHONGD_PHONG_IMPL_H
+#define PHONGD_PHONG_IMPL_H
+
+#include "phong.h"
+
+#define PHONG__MAXL 64 /* lights precomputed per scene; more are prepared on the fly */
+#define PHONG__MAXT 64 /* threads */
+
+struct phong__light {
+    enum phong_light_type type;
+    const struct phong_light *src;
+    bool active, has_a, has_d, has_s, cone;
+    double wa[3], wd[3], ws[3]; /* k * L per channel: material times light */
+    double L[3];          /* directional: norm(-direction) */
+    double pos[3];        /* point, spot: position - C */
+    double kc, kl, kq;
+    double S[3], cosc, expo; /* spot */
+};
+
+struct phong__ctx {
+    const struct phong_scene *s;
+    double r;
+    double Ep[3], LAp[3];   /* eye, look_at relative to C */
+    double w[3], u[3], v[3], glen;
+    double sx, sy;          /* X = x * sx, Y = y * sy: a t and t, or a h and h */
+    bool persp, localv, eye_inside, ortho_cut;
+    double eye_dist;
+    double Vinf[3];
+    double ambsum[3];       /* sum over ambient lights of ka * color */
+    double base[3];         /* emission + ambsum */
+    double shin;
+    bool blinn;
+    int nfast, n_active;
+    bool overflow;
+    struct phong__light lc[PHONG__MAXL];
+    /* span culling */
+    bool cull;
+    double cx, cy, cz, K, relm;
+};
+
+struct phong__out {
+    unsigned bits, ch, kk;
+    bool srgb, alpha;
+    double bgc[3];
+    uint32_t bgq[3];
+};
+
+/* the float path's scene constants, in units of r relative to C */
+struct phong__flight {
+    int type; /* 1 directional, 2 point, 3 spot */
+    float L[3], pos[3], S[3];
+    float kc, kl, kq, cosc, expo;
+    int cone, has_s;
+    float wa[3], wd[3], ws[3];
+};
+
+struct phong__fctx {
+    float w[3], u[3], v[3], LA[3], Vinf[3];
+    float gl, shin;
+    int persp, localv, inside, blinn, nl;
+    float base[3];
+    struct phong__flight l[PHONG__MAXL];
+};
+
+void phong__light_prep(const struct phong_scene *s, const struct phong_light *L,
+                       struct phong__light *o);
+void phong__ctx_init(const struct phong_scene *s, struct phong__ctx *x);
+void phong__span_init(struct phong__ctx *x);
+void phong__row_span(const struct phong__ctx *x, uint32_t j, uint32_t *i0, uint32_t *i1);
+void phong__shade_all(const struct phong__ctx *x, const double P[3], const double N[3],
+                      const double V[3], double acc[3][3]);
+int phong__trace_double(const struct phong__ctx *x, double X, double Y, double out[3]);
+double phong__X(const struct phong__ctx *x, uint32_t i, uint32_t p);
+double phong__Y(const struct phong__ctx *x, uint32_t j, uint32_t q);
+void phong__out_init(const struct phong_scene *s, struct phong__out *o);
+uint32_t phong__encode(const struct phong__out *o, double v);
+void phong__put(const struct phong__out *o, void *row, uint32_t col, const uint32_t q[4]);
+void phong__finish_pixel(const struct phong__out *o, void *row, uint32_t col, const double sum[3],
+                         unsigned nhit);
+
+/* float path (phong_float.c): returns false if the scene does not fit it */
+bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f);
+uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
+                                 const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
+                                 void *row);
+
+#endif

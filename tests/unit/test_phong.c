@@ -1,0 +1,930 @@
+/* test_phong.c -- the shading core against hand-derived values and against the
+ * independent MPFR reference (tests/ref/ref_mpfr.c), with the contract's
+ * bounds: points within 1e-12 max(1, |v|) max(1, sqrt(n / 1e6)); images within
+ * 1 LSB and >= 99.9 % exact (silhouette pixels excepted).
+ *
+ * PHONG_SEED=n reproduces a run of the randomized tests (the seed is printed).
+ */
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "alloc.h"
+#include "phong.h"
+#include "../testhelp.h"
+#include "../ref/ref_mpfr.h"
+
+extern int phong__debug_nocull;
+
+/* ---------- scenes ---------- */
+
+struct tscene {
+    struct phong_scene s;
+    struct phong_light l[8];
+};
+
+static void set3(double *d, double a, double b, double c)
+{
+    d[0] = a;
+    d[1] = b;
+    d[2] = c;
+}
+
+/* The contract's defaults, with no lights; a w x h image. */
+static void base_scene(struct tscene *t, uint32_t w, uint32_t h)
+{
+    memset(t, 0, sizeof *t);
+    struct phong_scene *s = &t->s;
+    s->radius = 1;
+    set3(s->material.ambient, 0.2, 0.2, 0.2);
+    set3(s->material.diffuse, 0.8, 0.8, 0.8);
+    s->camera.projection = PHONG_PERSPECTIVE;
+    set3(s->camera.eye, 0, 0, 4);
+    set3(s->camera.up, 0, 1, 0);
+    s->camera.fov = 45;
+    s->camera.view_height = 2.5;
+    s->specular_model = PHONG_MODEL_PHONG;
+    s->local_viewer = true;
+    s->image.width = w;
+    s->image.height = h;
+    s->image.samples = 1;
+    s->image.bit_depth = 8;
+    s->image.encoding = PHONG_ENCODING_LINEAR;
+    s->image.region[2] = w;
+    s->image.region[3] = h;
+    s->lights = t->l;
+}
+
+static struct phong_light *add_light(struct tscene *t, enum phong_light_type type)
+{
+    struct phong_light *l = &t->l[t->s.nlights++];
+    memset(l, 0, sizeof *l);
+    l->type = type;
+    set3(l->diffuse, 1, 1, 1);
+    set3(l->specular, 1, 1, 1);
+    set3(l->attenuation, 1, 0, 0);
+    l->cutoff = 180;
+    return l;
+}
+
+/* the contract's default lights: ambient 0.2 and a white light from the eye */
+static void default_lights(struct tscene *t)
+{
+    struct phong_light *a = add_light(t, PHONG_LIGHT_AMBIENT);
+    set3(a->color, 0.2, 0.2, 0.2);
+    set3(a->diffuse, 0, 0, 0);
+    set3(a->specular, 0, 0, 0);
+    struct phong_light *d = add_light(t, PHONG_LIGHT_DIRECTIONAL);
+    for (int c = 0; c < 3; c++) d->direction[c] = t->s.camera.look_at[c] - t->s.camera.eye[c];
+}
+
+/* ---------- comparisons ---------- */
+
+static double largest_exponent(const struct phong_scene *s)
+{
+    double n = s->material.shininess;
+    for (size_t i = 0; i < s->nlights; i++)
+        if (s->lights[i].type == PHONG_LIGHT_SPOT && s->lights[i].exponent > n) n = s->lights[i].exponent;
+    return n;
+}
+
+static double pt_max_scaled, pt_max_abs;
+static unsigned long pt_count, pt_exempt, pt_exempt_over;
+
+/* Checks n points against the reference; returns the number of failures. */
+static int check_points(const struct phong_scene *s, const double (*p)[3], size_t n, const char *what)
+{
+    double(*rgb)[3] = mem_alloc(sizeof(double[3]) * n);
+    double(*tt)[4][3] = mem_alloc(sizeof(double[4][3]) * n);
+    double(*te)[3] = mem_alloc(sizeof(double[3]) * n);
+    double(*ta)[3] = mem_alloc(sizeof(double[3]) * n);
+    double(*td)[3] = mem_alloc(sizeof(double[3]) * n);
+    double(*ts)[3] = mem_alloc(sizeof(double[3]) * n);
+    struct phong_terms terms = {te, ta, td, ts};
+    phong_shade_points(s, p, n, rgb, &terms);
+    double nn = largest_exponent(s);
+    double sc = fmax(1, sqrt(nn / 1e6));
+    int bad = 0;
+    for (size_t k = 0; k < n; k++) {
+        double rr[3], rt[4][3];
+        ref_shade_point(s, p[k], rr, rt);
+        int ex = ref_last_exempt();
+        pt_count++;
+        if (ex) pt_exempt++;
+        for (int c = 0; c < 3; c++) {
+            double got[5] = {rgb[k][c], te[k][c], ta[k][c], td[k][c], ts[k][c]};
+            double want[5] = {rr[c], rt[0][c], rt[1][c], rt[2][c], rt[3][c]};
+            for (int t = 0; t < 5; t++) {
+                if (!isfinite(got[t])) {
+                    if (bad++ < 5) checkf(0, "%s: point %zu channel %d term %d is finite (got %g)", what, k, c, t, got[t]);
+                    continue;
+                }
+                if (isinf(want[t]) && got[t] == DBL_MAX) continue; /* beyond double: DBL_MAX */
+                if (ex) {
+                    /* the contract lets these take either side; counted only */
+                    if (!(fabs(got[t] - want[t]) <= 1e-12 * fmax(1, fabs(want[t])) * sc)) pt_exempt_over++;
+                    continue;
+                }
+                double err = fabs(got[t] - want[t]);
+                double bound = 1e-12 * fmax(1, fabs(want[t])) * sc;
+                double scaled = err / bound;
+                if (scaled > pt_max_scaled) pt_max_scaled = scaled;
+                if (err / fmax(1, fabs(want[t])) > pt_max_abs) {
+                    pt_max_abs = err / fmax(1, fabs(want[t]));
+                    if (getenv("PHONG_TRACE_MAX"))
+                        printf("# new max %.3g: %s point %zu ch %d term %d: %.17g vs %.17g\n", pt_max_abs, what, k, c, t,
+                               got[t], want[t]);
+                }
+                if (!(err <= bound)) {
+                    if (bad++ < 5)
+                        checkf(0, "%s: point %zu (%.17g %.17g %.17g) ch %d term %d: %.17g vs reference %.17g (err %.3g, bound %.3g)",
+                               what, k, p[k][0], p[k][1], p[k][2], c, t, got[t], want[t], err, bound);
+                }
+            }
+        }
+    }
+    mem_free(rgb);
+    mem_free(tt);
+    mem_free(te);
+    mem_free(ta);
+    mem_free(td);
+    mem_free(ts);
+    return bad;
+}
+
+struct imgstat {
+    unsigned long values, exact, excepted;
+    unsigned maxlsb;
+};
+static struct imgstat st_double, st_float;
+
+static unsigned px_get(const struct phong_scene *s, const void *buf, size_t idx)
+{
+    return s->image.bit_depth == 8 ? ((const uint8_t *)buf)[idx] : ((const uint16_t *)buf)[idx];
+}
+
+/* Renders with path and compares with the reference image ref. Returns 1 if
+ * the bound holds. */
+static int check_image_path(const struct phong_scene *s, enum phong_path path, const void *ref,
+                            const char *what, enum phong_path *used)
+{
+    size_t bytes = phong_image_bytes(s);
+    void *img = mem_alloc(bytes);
+    struct phong_render_info info;
+    int rc = phong_render(s, path, 2, img, &info);
+    *used = info.path;
+    {
+        /* the span culling never changes a pixel */
+        void *nc = mem_alloc(bytes);
+        phong__debug_nocull = 1;
+        phong_render(s, path, 1, nc, NULL);
+        phong__debug_nocull = 0;
+        checkf(memcmp(nc, img, bytes) == 0, "%s [%s]: culling changes no pixel", what, phong_path_name(info.path));
+        mem_free(nc);
+    }
+    const struct phong_image *im = &s->image;
+    unsigned ch = im->alpha ? 4 : 3;
+    unsigned long values = 0, exact = 0, exc = 0;
+    unsigned maxd = 0, maxd_any = 0;
+    for (uint32_t jj = 0; jj < im->region[3]; jj++)
+        for (uint32_t ii = 0; ii < im->region[2]; ii++) {
+            size_t base = ((size_t)jj * im->region[2] + ii) * ch;
+            unsigned d = 0;
+            for (unsigned c = 0; c < ch; c++) {
+                unsigned a = px_get(s, img, base + c), b = px_get(s, ref, base + c);
+                unsigned dd = a > b ? a - b : b - a;
+                if (dd > d) d = dd;
+            }
+            if (d > 1 || (d == 1 && 0)) {
+                /* only silhouette (and exactly-on-a-jump) pixels may differ by more */
+                if (ref_pixel_ambiguous(s, im->region[0] + ii, im->region[1] + jj, 1e-9)) {
+                    if (getenv("PHONG_TRACE_MAX"))
+                        printf("# excepted: %s [%s] pixel (%u, %u) off by %u (silhouette: %d)\n", what,
+                               phong_path_name(info.path), im->region[0] + ii, im->region[1] + jj, d,
+                               ref_pixel_near_silhouette(s, im->region[0] + ii, im->region[1] + jj));
+                    exc++;
+                    continue;
+                }
+            }
+            if (d > maxd_any) maxd_any = d;
+            for (unsigned c = 0; c < ch; c++) {
+                unsigned a = px_get(s, img, base + c), b = px_get(s, ref, base + c);
+                values++;
+                if (a == b) exact++;
+                unsigned dd = a > b ? a - b : b - a;
+                if (dd > maxd) maxd = dd;
+            }
+        }
+    struct imgstat *st = info.path == PHONG_PATH_FLOAT ? &st_float : &st_double;
+    st->values += values;
+    st->exact += exact;
+    st->excepted += exc;
+    if (maxd > st->maxlsb) st->maxlsb = maxd;
+    int ok = rc == 0 && maxd <= 1 && (double)exact >= 0.999 * (double)values - 1e-9 - (values < 1000 ? 1 : 0);
+    checkf(ok, "%s [%s]: image within 1 LSB (max %u) and %.3f %% exact (%lu values, %lu excepted)", what,
+           phong_path_name(info.path), maxd, values ? 100.0 * exact / values : 100.0, values, exc);
+    mem_free(img);
+    return ok;
+}
+
+/* Both paths and auto against the reference; auto must hold the bound. */
+static void check_image(const struct phong_scene *s, const char *what)
+{
+    size_t bytes = phong_image_bytes(s);
+    void *ref = mem_alloc(bytes);
+    ref_render(s, ref);
+    enum phong_path used;
+    check_image_path(s, PHONG_PATH_DOUBLE, ref, what, &used);
+    enum phong_path chosen = phong_choose_path(s);
+    if (chosen == PHONG_PATH_FLOAT) {
+        check_image_path(s, PHONG_PATH_FLOAT, ref, what, &used);
+        checkf(used == PHONG_PATH_FLOAT, "%s: the forced float path is the one used", what);
+    }
+    mem_free(ref);
+}
+
+/* points spread over the sphere and clustered around a direction dir with
+ * angular spread sp */
+static double urand(void)
+{
+    return (rand() + 0.5) / ((double)RAND_MAX + 1);
+}
+
+static void rand_dir(double d[3])
+{
+    double z = 2 * urand() - 1, ph = 2 * M_PI * urand(), q = sqrt(fmax(0, 1 - z * z));
+    set3(d, q * cos(ph), q * sin(ph), z);
+}
+
+static void make_points(const struct phong_scene *s, double (*p)[3], size_t n, const double dir[3], double sp)
+{
+    for (size_t k = 0; k < n; k++) {
+        double d[3];
+        rand_dir(d);
+        double m = pow(10, 2 * urand() - 1) * s->radius; /* projected radially anyway */
+        if (dir && k % 2 == 0) {
+            double e = sp * pow(10, -2 * urand());
+            for (int c = 0; c < 3; c++) d[c] = dir[c] + e * d[c];
+        }
+        for (int c = 0; c < 3; c++) p[k][c] = s->center[c] + m * d[c];
+    }
+}
+
+/* the unit normal direction bisecting directions a and b (the highlight for
+ * eye direction a and light direction b) */
+static void bisect(const double a[3], const double b[3], double o[3])
+{
+    double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    double lb = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+    for (int c = 0; c < 3; c++) o[c] = a[c] / la + b[c] / lb;
+}
+
+static void points_case(const struct phong_scene *s, const double dir[3], double sp, const char *what)
+{
+    double(*p)[3] = mem_alloc(sizeof(double[3]) * 200);
+    make_points(s, p, 200, dir, sp);
+    int bad = check_points(s, (const double(*)[3])p, 200, what);
+    checkf(bad == 0, "%s: 200 points within the points bound of the reference", what);
+    mem_free(p);
+}
+
+/* ---------- hand-derived values ---------- */
+
+static void test_hand_values(void)
+{
+    struct tscene t;
+    double p[1][3] = {{0, 0, 1}}, rgb[1][3];
+    double e[1][3], a[1][3], d[1][3], sp[1][3];
+    struct phong_terms terms = {e, a, d, sp};
+
+    /* Lambert at 60 degrees: L at 60 deg from N = (0,0,1) gives cos 60 = 1/2 */
+    base_scene(&t, 8, 8);
+    set3(t.s.material.ambient, 0, 0, 0);
+    set3(t.s.material.diffuse, 1, 1, 1);
+    struct phong_light *l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
+    set3(l->direction, -sqrt(3) / 2, 0, -0.5);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+    checkf(fabs(rgb[0][0] - 0.5) < 1e-15, "Lambert at 60 degrees is 1/2 (got %.17g)", rgb[0][0]);
+
+    /* head-on: N = L = V, so R . V = 1 and s^n = 1 for any n */
+    base_scene(&t, 8, 8);
+    set3(t.s.material.ambient, 0, 0, 0);
+    set3(t.s.material.diffuse, 0.25, 0.25, 0.25);
+    set3(t.s.material.specular, 0.5, 0.5, 0.5);
+    t.s.material.shininess = 1e9;
+    l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
+    set3(l->direction, 0, 0, -1);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    checkf(d[0][0] == 0.25 && sp[0][0] == 0.5 && rgb[0][0] == 0.75,
+           "head-on light N = L = V: diffuse 0.25, specular 0.5 at shininess 1e9 (got %.17g %.17g)", d[0][0], sp[0][0]);
+    t.s.specular_model = PHONG_MODEL_BLINN_PHONG;
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    checkf(sp[0][0] == 0.5, "head-on light, Blinn-Phong: N . H = 1 (got %.17g)", sp[0][0]);
+
+    /* attenuation 1 / (1 + d): a point light at distance 2 */
+    base_scene(&t, 8, 8);
+    set3(t.s.material.ambient, 0, 0, 0);
+    set3(t.s.material.diffuse, 1, 1, 1);
+    l = add_light(&t, PHONG_LIGHT_POINT);
+    set3(l->position, 0, 0, 3);
+    set3(l->attenuation, 1, 1, 0);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+    checkf(fabs(rgb[0][0] - 1.0 / 3) < 1e-16, "attenuation 1/(1 + d) at d = 2 is 1/3 (got %.17g)", rgb[0][0]);
+
+    /* spot cone edge: c = cos(theta) for a spot axis tilted theta from -L */
+    for (int k = 0; k < 3; k++) {
+        double th = (k == 0 ? 29.9 : k == 1 ? 30.1 : 20) * M_PI / 180;
+        base_scene(&t, 8, 8);
+        set3(t.s.material.ambient, 0, 0, 0);
+        set3(t.s.material.diffuse, 1, 1, 1);
+        l = add_light(&t, PHONG_LIGHT_SPOT);
+        set3(l->position, 0, 0, 3);
+        set3(l->direction, 0, sin(th), -cos(th));
+        l->cutoff = 30;
+        l->exponent = k == 2 ? 2 : 0;
+        phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+        double want = k == 0 ? 1 : k == 1 ? 0 : cos(th) * cos(th);
+        checkf(fabs(rgb[0][0] - want) < 1e-15, "spot cone 30 deg, axis at %.1f deg, exponent %g: %.17g (want %.17g)",
+               th * 180 / M_PI, l->exponent, rgb[0][0], want);
+    }
+
+    /* sRGB at its break point: 12.92 * 0.0031308, and continuous there to 1e-7 */
+    double b0 = phong_srgb_encode(0.0031308), b1 = phong_srgb_encode(nextafter(0.0031308, 1));
+    checkf(fabs(b0 - 0.040449936) < 1e-17 && fabs(b1 - b0) < 1e-7,
+           "sRGB at the break point: %.17g, just above %.17g", b0, b1);
+    checkf(phong_srgb_encode(0) == 0 && phong_srgb_encode(1) == 1 && fabs(phong_srgb_encode(0.5) - 0.7353569830524495) < 1e-15,
+           "sRGB of 0, 1/2 and 1");
+
+    /* 0^0 = 1: shininess 0 gives the full specular even where R . V <= 0 */
+    base_scene(&t, 8, 8);
+    set3(t.s.material.ambient, 0, 0, 0);
+    set3(t.s.material.diffuse, 0, 0, 0);
+    set3(t.s.material.specular, 0.5, 0.5, 0.5);
+    t.s.material.shininess = 0;
+    l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
+    set3(l->direction, 0, -1, -0.01); /* nearly grazing: R points away from V */
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    checkf(sp[0][0] == 0.5, "0^0 = 1: shininess 0 with R . V < 0 gives ks Ls (got %.17g)", sp[0][0]);
+    set3(l->direction, 0, 1, 0.01); /* behind: ndl < 0, no specular leak */
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    checkf(sp[0][0] == 0 && d[0][0] == 0, "a light behind the surface: no diffuse, no specular leak (got %g)", sp[0][0]);
+
+    /* quantisation of backgrounds whose double products with 255 are ties */
+    double bgs[4] = {0.1, 0.3, 0.7, 0.9};
+    unsigned want8[4] = {26, 76, 178, 230};
+    for (int k = 0; k < 4; k++) {
+        checkf(phong_quantize(bgs[k], 8) == want8[k], "background %.1f quantises to %u in 8 bit (got %u)", bgs[k],
+               want8[k], phong_quantize(bgs[k], 8));
+        for (int bits = 8; bits <= 16; bits += 8) {
+            /* a 1x1 image that misses: the background through the whole path, against the reference */
+            base_scene(&t, 1, 1);
+            set3(t.s.camera.eye, 0, 0, 4);
+            set3(t.s.camera.look_at, 0, 0, 8); /* looking away */
+            set3(t.s.image.background, bgs[k], bgs[k] * 0.5, 1 - bgs[k]);
+            t.s.image.bit_depth = (uint32_t)bits;
+            for (int enc = 0; enc < 2; enc++) {
+                t.s.image.encoding = enc ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
+                uint16_t got[4] = {0}, ref[4] = {0};
+                phong_render(&t.s, PHONG_PATH_AUTO, 1, got, NULL);
+                ref_render(&t.s, ref);
+                checkf(memcmp(got, ref, phong_image_bytes(&t.s)) == 0,
+                       "background %.1f, %d bit, %s: the exactly rounded value", bgs[k], bits, enc ? "srgb" : "linear");
+            }
+        }
+    }
+    checkf(phong_quantize(0.5, 8) == 128 && phong_quantize(0.5, 16) == 32768 && phong_quantize(1, 16) == 65535 &&
+               phong_quantize(0, 8) == 0,
+           "exact ties round half up; 0 and 1 map to the ends");
+}
+
+/* ---------- the hard cases ---------- */
+
+static void hard_case(struct tscene *t, const double dir[3], double sp, const char *what, int image)
+{
+    points_case(&t->s, dir, sp, what);
+    if (image) check_image(&t->s, what);
+}
+
+static void lit_scene(struct tscene *t, uint32_t w, uint32_t h)
+{
+    base_scene(t, w, h);
+    set3(t->s.material.specular, 0.7, 0.6, 0.5);
+    t->s.material.shininess = 20;
+    struct phong_light *a = add_light(t, PHONG_LIGHT_AMBIENT);
+    set3(a->color, 0.2, 0.1, 0.3);
+    struct phong_light *l = add_light(t, PHONG_LIGHT_DIRECTIONAL);
+    set3(l->direction, -1, -1, -1);
+    l = add_light(t, PHONG_LIGHT_POINT);
+    set3(l->position, 5, 5, 5);
+    set3(l->attenuation, 1, 0.1, 0.01);
+    set3(l->diffuse, 0.5, 0.9, 0.3);
+    l = add_light(t, PHONG_LIGHT_SPOT);
+    set3(l->position, 0, 5, 5);
+    set3(l->direction, 0, -1, -1);
+    l->cutoff = 30;
+    l->exponent = 2;
+    set3(l->ambient, 0.05, 0.05, 0.05);
+}
+
+static void test_hard_cases(void)
+{
+    struct tscene t;
+    char name[160];
+    double z[3] = {0, 0, 1};
+
+    /* grazing light: ndl within 1e-15 of 0, and exactly behind */
+    base_scene(&t, 24, 24);
+    set3(t.s.material.specular, 1, 1, 1);
+    t.s.material.shininess = 5;
+    struct phong_light *l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
+    set3(l->direction, -1, 0, 0);
+    {
+        double p[4][3] = {{0, 0, 1}, {1e-15, 0, 1}, {-1e-15, 0, 1}, {-1, 0, 0}}, rgb[4][3], e[4][3], a[4][3], d[4][3], s[4][3];
+        struct phong_terms tr = {e, a, d, s};
+        phong_shade_points(&t.s, (const double(*)[3])p, 4, rgb, &tr);
+        int fin = 1;
+        for (int k = 0; k < 4; k++)
+            for (int c = 0; c < 3; c++) fin &= isfinite(rgb[k][c]) && isfinite(s[k][c]);
+        checkf(fin && s[2][0] == 0 && s[3][0] == 0 && d[3][0] == 0,
+               "grazing (ndl = +-1e-15) and back lights: finite, no specular where ndl <= 0");
+    }
+    hard_case(&t, NULL, 0, "grazing directional light", 1);
+
+    /* shininess 0, 1e-6, 1, 1e6, 1e9, both models, points clustered at the highlight */
+    double shin[5] = {0, 1e-6, 1, 1e6, 1e9};
+    for (int k = 0; k < 5; k++)
+        for (int model = 0; model < 2; model++) {
+            lit_scene(&t, 24, 24);
+            t.s.material.shininess = shin[k];
+            t.s.specular_model = model ? PHONG_MODEL_BLINN_PHONG : PHONG_MODEL_PHONG;
+            double h[3], eye[3] = {0, 0, 4}, li[3] = {1, 1, 1};
+            bisect(eye, li, h);
+            snprintf(name, sizeof name, "shininess %g, %s", shin[k], model ? "blinn-phong" : "phong");
+            hard_case(&t, h, 3 / sqrt(fmax(shin[k], 1)), name, 1);
+        }
+
+    /* spot exponent 0 and 1e6; cutoff 0, 90, 180 */
+    double ex[2] = {0, 1e6};
+    double cut[4] = {0, 30, 90, 180};
+    for (int k = 0; k < 2; k++)
+        for (int c = 0; c < 4; c++) {
+            base_scene(&t, 24, 24);
+            set3(t.s.material.specular, 0.3, 0.3, 0.3);
+            t.s.material.shininess = 10;
+            l = add_light(&t, PHONG_LIGHT_SPOT);
+            set3(l->position, 0, 0, 3);
+            set3(l->direction, 0.1, 0.05, -1);
+            l->exponent = ex[k];
+            l->cutoff = cut[c];
+            snprintf(name, sizeof name, "spot exponent %g cutoff %g", ex[k], cut[c]);
+            double ax[3] = {0.1, 0.05, 1};
+            hard_case(&t, ax, 3 / sqrt(fmax(ex[k], 1)), name, 1);
+        }
+
+    /* tiny spheres far away, filling the frame with a narrow fov */
+    double rr[2] = {1e-3, 1}, dd[2] = {1e6, 1e8};
+    for (int k = 0; k < 2; k++) {
+        lit_scene(&t, 32, 32);
+        t.s.radius = rr[k];
+        set3(t.s.center, 1, 2, 3);
+        set3(t.s.camera.eye, 1, 2, 3 + dd[k]);
+        set3(t.s.camera.look_at, 1, 2, 3);
+        t.s.camera.fov = 2 * atan(1.2 * rr[k] / dd[k]) * 180 / M_PI;
+        t.l[1].type = PHONG_LIGHT_DIRECTIONAL;
+        set3(t.l[2].position, 1 + 5 * rr[k], 2 + 5 * rr[k], 3 + 5 * rr[k]);
+        set3(t.l[2].attenuation, 1, 0.1 / rr[k], 0.01 / (rr[k] * rr[k]));
+        set3(t.l[3].position, 1, 2 + 5 * rr[k], 3 + 5 * rr[k]);
+        snprintf(name, sizeof name, "radius %g at distance %g, narrow fov", rr[k], dd[k]);
+        hard_case(&t, z, 1, name, 1);
+        t.s.image.bit_depth = 16;
+        snprintf(name, sizeof name, "radius %g at distance %g, narrow fov, 16 bit", rr[k], dd[k]);
+        check_image(&t.s, name);
+        t.s.image.bit_depth = 8;
+        t.s.camera.projection = PHONG_ORTHOGRAPHIC;
+        t.s.camera.view_height = 2.4 * rr[k];
+        snprintf(name, sizeof name, "radius %g at distance %g, orthographic", rr[k], dd[k]);
+        hard_case(&t, z, 1, name, 1);
+    }
+
+    /* radius 1e-30 and 1e30, everything scaled to match: same image as radius 1 */
+    {
+        struct tscene u;
+        lit_scene(&u, 24, 24);
+        void *img1 = mem_alloc(phong_image_bytes(&u.s)), *img2 = mem_alloc(phong_image_bytes(&u.s));
+        phong_render(&u.s, PHONG_PATH_DOUBLE, 1, img1, NULL);
+        double sc[2] = {1e-30, 1e30};
+        for (int k = 0; k < 2; k++) {
+            lit_scene(&t, 24, 24);
+            t.s.radius = sc[k];
+            for (int c = 0; c < 3; c++) {
+                t.s.camera.eye[c] *= sc[k];
+                t.l[2].position[c] *= sc[k];
+                t.l[3].position[c] *= sc[k];
+            }
+            t.l[2].attenuation[1] /= sc[k];
+            t.l[2].attenuation[2] /= sc[k] * sc[k];
+            snprintf(name, sizeof name, "radius %g, the scene scaled to match", sc[k]);
+            hard_case(&t, z, 1, name, 1);
+            phong_render(&t.s, PHONG_PATH_DOUBLE, 1, img2, NULL);
+            size_t n = phong_image_bytes(&u.s), same = 0;
+            for (size_t i = 0; i < n; i++) same += ((uint8_t *)img1)[i] == ((uint8_t *)img2)[i];
+            checkf(same >= n - n / 1000, "radius %g: the image equals the radius-1 image (%zu of %zu bytes)", sc[k], same, n);
+        }
+        mem_free(img1);
+        mem_free(img2);
+    }
+
+    /* a light on the surface and one inside the sphere */
+    lit_scene(&t, 24, 24);
+    set3(t.l[2].position, 0, 0.6, 0.8);
+    hard_case(&t, NULL, 0, "a point light on the surface", 1);
+    {
+        double p[1][3] = {{0, 0.6, 0.8}}, rgb[1][3];
+        phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+        checkf(isfinite(rgb[0][0]), "a point exactly at the light: finite (the light contributes nothing)");
+    }
+    set3(t.l[2].position, 0.1, 0.3, 0.2);
+    hard_case(&t, NULL, 0, "a point light inside the sphere", 1);
+
+    /* the eye inside the sphere sees the inside (N = -N0), both projections */
+    lit_scene(&t, 24, 24);
+    set3(t.s.camera.eye, 0.1, 0.2, 0.5);
+    t.s.camera.fov = 100;
+    set3(t.l[2].position, 0.1, -0.2, 0.3);
+    hard_case(&t, NULL, 0, "the eye inside the sphere", 1);
+    t.s.camera.projection = PHONG_ORTHOGRAPHIC;
+    hard_case(&t, NULL, 0, "the eye inside the sphere, orthographic", 1);
+
+    /* eye, light and normal aligned: R . V = 1, shininess 1e9 */
+    lit_scene(&t, 24, 24);
+    t.s.material.shininess = 1e9;
+    t.s.nlights = 3;
+    set3(t.l[2].position, 0, 0, 4);
+    hard_case(&t, z, 1e-4, "eye, light and normal aligned (R . V = 1), shininess 1e9", 1);
+    t.s.local_viewer = false;
+    hard_case(&t, z, 1e-4, "R . V = 1 with the viewer at infinity", 1);
+
+    /* colours far above 1, and exactly 0 */
+    lit_scene(&t, 24, 24);
+    set3(t.s.material.diffuse, 1e10, 0, 3);
+    set3(t.s.material.specular, 0, 1e300, 0);
+    set3(t.l[2].specular, 1e300, 1e300, 0);
+    hard_case(&t, NULL, 0, "colours far above 1 and exactly 0", 1);
+
+    /* the float path at the edge of its range (shininess and spot exponent up
+     * to 1e5), with the highlight in view, large enough to count flips */
+    double fe[4] = {100, 1e3, 1e4, 1e5};
+    for (int k = 0; k < 4; k++) {
+        lit_scene(&t, 48, 48);
+        t.s.material.shininess = fe[k];
+        set3(t.s.material.specular, 1, 1, 1);
+        t.l[3].exponent = fe[k] / 100;
+        t.l[3].cutoff = 60;
+        set3(t.l[3].direction, 0, -5, -4);
+        snprintf(name, sizeof name, "shininess %g, spot exponent %g (float range edge)", fe[k], fe[k] / 100);
+        check_image(&t.s, name);
+    }
+
+    /* the extremes of the valid ranges: coordinates 1e100, radius 1e-100 */
+    lit_scene(&t, 16, 16);
+    t.s.radius = 1e-100;
+    set3(t.s.center, 1e100, -1e100, 1e100);
+    set3(t.s.camera.eye, 1e100, -1e100, 1e100 * (1 + 1e-15));
+    set3(t.s.camera.look_at, 1e100, -1e100, 1e100);
+    t.s.camera.fov = 1e-100;
+    set3(t.l[2].position, 1e100, -1e100, 1e100);
+    set3(t.l[3].position, 1e100, 1e100, 1e100);
+    hard_case(&t, NULL, 0, "coordinates 1e100, radius 1e-100", 1);
+    lit_scene(&t, 16, 16);
+    t.s.radius = 1e100;
+    set3(t.s.camera.eye, 0, 0, 1.001e100);
+    t.s.camera.fov = 179.9;
+    hard_case(&t, NULL, 0, "radius 1e100, the eye 1e-3 r from the surface, fov 179.9", 1);
+    {
+        /* exactly on the surface the inside/outside decision is the contract's
+         * either-side case: only finite, complete output is asked for */
+        set3(t.s.camera.eye, 0, 0, 1e100);
+        uint8_t img[16 * 16 * 3];
+        double p[2][3] = {{0, 0, 1e100}, {0, 1e100, 0}}, rgb[2][3];
+        int rc = phong_render(&t.s, PHONG_PATH_AUTO, 1, img, NULL);
+        phong_shade_points(&t.s, (const double(*)[3])p, 2, rgb, NULL);
+        checkf(rc == 0 && isfinite(rgb[0][0] + rgb[1][0]), "the eye exactly on the surface: renders, finite points");
+    }
+    lit_scene(&t, 16, 16);
+    t.s.radius = 1e-100;
+    set3(t.s.camera.eye, 0, 0, 4e-100);
+    set3(t.l[2].position, 1e-100, 1e-100, 1e-99);
+    set3(t.l[2].attenuation, 0, 0, 1e-300);
+    hard_case(&t, NULL, 0, "radius 1e-100 with attenuation 1e-300 d^2", 1);
+
+    /* 1x1, 1xN, Nx1 images, samples, alpha, srgb, 16 bit */
+    uint32_t dims[4][2] = {{1, 1}, {1, 37}, {41, 1}, {17, 13}};
+    for (int k = 0; k < 4; k++)
+        for (int v = 0; v < 4; v++) {
+            lit_scene(&t, dims[k][0], dims[k][1]);
+            t.s.camera.fov = 90;
+            t.s.image.samples = v == 0 ? 1 : v == 1 ? 3 : v == 2 ? 4 : 2;
+            t.s.image.alpha = v >= 2;
+            t.s.image.encoding = v & 1 ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
+            t.s.image.bit_depth = v == 3 ? 16 : 8;
+            set3(t.s.image.background, 0.3, 0.7, 0.1);
+            snprintf(name, sizeof name, "%ux%u image, %u samples, alpha %d, %s, %u bit", dims[k][0], dims[k][1],
+                     t.s.image.samples, t.s.image.alpha, v & 1 ? "srgb" : "linear", t.s.image.bit_depth);
+            check_image(&t.s, name);
+        }
+}
+
+/* ---------- randomized ---------- */
+
+static double lu(double lo, double hi) /* log-uniform in [10^lo, 10^hi] */
+{
+    return pow(10, lo + (hi - lo) * urand());
+}
+
+static void rand_color(double c[3], double scale)
+{
+    if (urand() < 0.05) scale *= lu(-3, 3);
+    for (int i = 0; i < 3; i++) c[i] = urand() < 0.15 ? 0 : scale * urand();
+}
+
+/* A random valid scene. float_ok: keep it inside the float path's range. */
+static void random_scene(struct tscene *t, int float_ok)
+{
+    base_scene(t, 8 + rand() % 25, 8 + rand() % 25);
+    struct phong_scene *s = &t->s;
+    double r = float_ok ? lu(-3, 3) : lu(-30, 30);
+    s->radius = r;
+    double cd[3];
+    rand_dir(cd);
+    double cm = float_ok ? r * lu(-1, 3) : r * lu(-1, 6);
+    for (int c = 0; c < 3; c++) s->center[c] = cm * cd[c];
+    double ed[3];
+    rand_dir(ed);
+    double dist = r * (urand() < 0.1 && !float_ok ? lu(-1, -0.05) : lu(0.1, float_ok ? 3 : 6));
+    for (int c = 0; c < 3; c++) {
+        s->camera.eye[c] = s->center[c] + dist * ed[c];
+        s->camera.look_at[c] = s->center[c] + r * 0.3 * (urand() - 0.5);
+    }
+    if (!float_ok && urand() < 0.3) {
+        /* the sphere off the view axis, up to far off it */
+        double od[3];
+        rand_dir(od);
+        double off = r * lu(0, 2);
+        for (int c = 0; c < 3; c++) s->camera.look_at[c] = s->center[c] + off * od[c];
+    }
+    rand_dir(s->camera.up);
+    s->camera.projection = urand() < 0.3 ? PHONG_ORTHOGRAPHIC : PHONG_PERSPECTIVE;
+    double la = 0;
+    for (int c = 0; c < 3; c++) la += (s->camera.look_at[c] - s->center[c]) * (s->camera.look_at[c] - s->center[c]);
+    double ang = dist > r ? asin(fmin(1, r / dist)) + atan(sqrt(la) / dist) : 0.8;
+    s->camera.fov = fmin(170, 2 * ang * 180 / M_PI * (1.1 + 2 * urand()));
+    s->camera.view_height = r * (2.2 + 3 * urand()) + 2 * sqrt(la);
+    s->specular_model = urand() < 0.5 ? PHONG_MODEL_BLINN_PHONG : PHONG_MODEL_PHONG;
+    s->local_viewer = urand() < 0.7;
+    rand_color(s->material.ambient, 0.5);
+    rand_color(s->material.diffuse, 1);
+    rand_color(s->material.specular, 1);
+    rand_color(s->material.emission, 0.1);
+    double u = urand();
+    if (float_ok) s->material.shininess = u < 0.2 ? 0 : lu(0, 4);
+    else s->material.shininess = u < 0.1 ? 0 : u < 0.2 ? 1 : lu(-6, 9);
+    int nl = rand() % 5;
+    for (int k = 0; k < nl; k++) {
+        enum phong_light_type ty = (enum phong_light_type)(rand() % 4);
+        struct phong_light *l = add_light(t, ty);
+        rand_color(l->color, 0.3);
+        rand_color(l->ambient, 0.2);
+        rand_color(l->diffuse, 1);
+        rand_color(l->specular, 1);
+        rand_dir(l->direction);
+        double ld[3];
+        rand_dir(ld);
+        double lr = r * lu(-0.5, float_ok ? 3 : 6);
+        for (int c = 0; c < 3; c++) l->position[c] = s->center[c] + lr * ld[c];
+        if (ty == PHONG_LIGHT_SPOT) {
+            /* point it roughly at the sphere */
+            for (int c = 0; c < 3; c++) l->direction[c] = s->center[c] - l->position[c] + r * (urand() - 0.5);
+            double cu = urand();
+            l->cutoff = cu < 0.2 ? 180 : cu < 0.3 ? 90 : 90 * urand();
+            double eu = urand();
+            l->exponent = eu < 0.3 ? 0 : float_ok ? lu(0, 3) : lu(-3, 6);
+        }
+        l->attenuation[0] = urand() < 0.2 ? 0 : lu(-1, 0.5);
+        l->attenuation[1] = urand() < 0.5 ? 0 : lu(-2, 0) / r;
+        l->attenuation[2] = urand() < 0.5 && l->attenuation[0] + l->attenuation[1] > 0 ? 0 : lu(-2, 0) / (r * r);
+    }
+    s->image.samples = 1 + rand() % 3;
+    s->image.bit_depth = float_ok || urand() < 0.6 ? 8 : 16;
+    s->image.encoding = urand() < 0.5 ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
+    s->image.alpha = urand() < 0.3;
+    rand_color(s->image.background, 1);
+}
+
+static void test_random(unsigned seed)
+{
+    srand(seed);
+    char name[96];
+    int bad_pts = 0;
+    for (int k = 0; k < 500; k++) {
+        struct tscene t;
+        random_scene(&t, 0);
+        double(*p)[3] = mem_alloc(sizeof(double[3]) * 40);
+        make_points(&t.s, p, 40, NULL, 0);
+        snprintf(name, sizeof name, "random scene %d (seed %u)", k, seed);
+        bad_pts += check_points(&t.s, (const double(*)[3])p, 40, name) != 0;
+        mem_free(p);
+    }
+    checkf(bad_pts == 0, "500 random scenes x 40 points (seed %u) within the points bound (%d scenes failed)", seed, bad_pts);
+    for (int k = 0; k < 240; k++) {
+        struct tscene t;
+        random_scene(&t, k % 2);
+        snprintf(name, sizeof name, "random image %d (seed %u, %s)", k, seed, k % 2 ? "float range" : "any");
+        check_image(&t.s, name);
+    }
+}
+
+/* ---------- properties ---------- */
+
+static void test_properties(void)
+{
+    struct tscene t;
+    /* tiles stitch bit for bit: random regions equal the full render's pixels */
+    for (int v = 0; v < 4; v++) {
+        lit_scene(&t, 67, 53);
+        t.s.image.samples = v == 0 ? 1 : 2;
+        t.s.image.alpha = v & 1;
+        t.s.image.bit_depth = v == 3 ? 16 : 8;
+        t.s.image.encoding = v == 2 ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
+        for (int path = 1; path <= 2; path++) {
+            struct phong_scene full = t.s;
+            size_t fb = phong_image_bytes(&full);
+            uint8_t *img = mem_alloc(fb), *tile = mem_alloc(fb);
+            phong_render(&full, (enum phong_path)path, 2, img, NULL);
+            unsigned ch = full.image.alpha ? 4 : 3, bpp = ch * full.image.bit_depth / 8;
+            int same = 1;
+            for (int k = 0; k < 12; k++) {
+                struct phong_scene sub = full;
+                uint32_t x0 = rand() % 67, y0 = rand() % 53;
+                sub.image.region[0] = x0;
+                sub.image.region[1] = y0;
+                sub.image.region[2] = 1 + rand() % (67 - x0);
+                sub.image.region[3] = 1 + rand() % (53 - y0);
+                phong_render(&sub, (enum phong_path)path, 1 + k % 3, tile, NULL);
+                for (uint32_t j = 0; j < sub.image.region[3]; j++)
+                    same &= memcmp(tile + (size_t)j * sub.image.region[2] * bpp,
+                                   img + ((size_t)(y0 + j) * 67 + x0) * bpp, (size_t)sub.image.region[2] * bpp) == 0;
+            }
+            checkf(same, "12 random regions stitch bit for bit into the full image (%s path, variant %d)",
+                   phong_path_name((enum phong_path)path), v);
+            /* the span culling changes no pixel */
+            phong__debug_nocull = 1;
+            phong_render(&full, (enum phong_path)path, 1, tile, NULL);
+            phong__debug_nocull = 0;
+            checkf(memcmp(img, tile, fb) == 0, "culling outside the sphere's span changes no pixel (%s path, variant %d)",
+                   phong_path_name((enum phong_path)path), v);
+            mem_free(img);
+            mem_free(tile);
+        }
+    }
+    /* several threads give the same bytes as one */
+    {
+        lit_scene(&t, 300, 200);
+        size_t fb = phong_image_bytes(&t.s);
+        uint8_t *a = mem_alloc(fb), *b = mem_alloc(fb);
+        for (int path = 1; path <= 2; path++) {
+            phong_render(&t.s, (enum phong_path)path, 1, a, NULL);
+            phong_render(&t.s, (enum phong_path)path, 4, b, NULL);
+            checkf(memcmp(a, b, fb) == 0, "4 threads render the same bytes as 1 (%s)", phong_path_name((enum phong_path)path));
+        }
+        mem_free(a);
+        mem_free(b);
+    }
+    /* mirrored scene -> mirrored image (x -> -x mirrors the columns) */
+    for (int path = 1; path <= 2; path++) {
+        lit_scene(&t, 40, 30);
+        t.s.image.samples = 2;
+        struct tscene m = t;
+        m.s.lights = m.l;
+        for (size_t i = 0; i < m.s.nlights; i++) {
+            m.l[i].position[0] = -m.l[i].position[0];
+            m.l[i].direction[0] = -m.l[i].direction[0];
+        }
+        size_t fb = phong_image_bytes(&t.s);
+        uint8_t *a = mem_alloc(fb), *b = mem_alloc(fb);
+        phong_render(&t.s, (enum phong_path)path, 1, a, NULL);
+        phong_render(&m.s, (enum phong_path)path, 1, b, NULL);
+        size_t n = 0, same = 0, far = 0;
+        for (uint32_t j = 0; j < 30; j++)
+            for (uint32_t i = 0; i < 40; i++)
+                for (int c = 0; c < 3; c++) {
+                    int x = a[(j * 40 + i) * 3 + c], y = b[(j * 40 + (39 - i)) * 3 + c];
+                    n++;
+                    same += x == y;
+                    far += abs(x - y) > 1;
+                }
+        checkf(far == 0 && same >= n - n / 1000, "a mirrored scene renders the mirrored image (%s: %zu of %zu equal)",
+               phong_path_name((enum phong_path)path), same, n);
+        mem_free(a);
+        mem_free(b);
+    }
+    /* the path choice */
+    lit_scene(&t, 16, 16);
+    checkf(phong_choose_path(&t.s) == PHONG_PATH_FLOAT, "a well-conditioned 8-bit scene takes the float path");
+    t.s.image.bit_depth = 16;
+    checkf(phong_choose_path(&t.s) == PHONG_PATH_DOUBLE, "16 bit takes the double path");
+    t.s.image.bit_depth = 8;
+    t.s.material.shininess = 1e9;
+    checkf(phong_choose_path(&t.s) == PHONG_PATH_DOUBLE, "shininess 1e9 takes the double path");
+    checkf(strcmp(phong_path_name(PHONG_PATH_FLOAT), "float") == 0 && strcmp(phong_path_name(PHONG_PATH_DOUBLE), "double") == 0 &&
+               strcmp(phong_path_name(PHONG_PATH_AUTO), "auto") == 0,
+           "path names");
+}
+
+/* the largest image the default limits allow: 4096 x 4096, spot-checked */
+static void test_largest(void)
+{
+    struct tscene t;
+    lit_scene(&t, 4096, 4096);
+    t.s.image.samples = 1;
+    size_t fb = phong_image_bytes(&t.s);
+    uint8_t *img = mem_alloc(fb);
+    struct phong_render_info info;
+    int rc = phong_render(&t.s, PHONG_PATH_AUTO, 2, img, &info);
+    int ok = rc == 0, bad = 0;
+    for (int k = 0; k < 40; k++) {
+        uint32_t i = 1024 + rand() % 2048, j = 1024 + rand() % 2048;
+        struct phong_scene one = t.s;
+        one.image.region[0] = i;
+        one.image.region[1] = j;
+        one.image.region[2] = one.image.region[3] = 1;
+        uint8_t ref[3];
+        ref_render(&one, ref);
+        const uint8_t *p = img + ((size_t)j * 4096 + i) * 3;
+        for (int c = 0; c < 3; c++) bad += abs(p[c] - ref[c]) > 1;
+    }
+    checkf(ok && bad == 0, "a 4096x4096 image (%s path) renders, 40 pixels spot-checked against the reference",
+           phong_path_name(info.path));
+    mem_free(img);
+}
+
+static double now(clockid_t id)
+{
+    struct timespec ts;
+    clock_gettime(id, &ts);
+    return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static void timing(void)
+{
+    struct tscene t;
+    base_scene(&t, 1024, 1024);
+    set3(t.s.material.specular, 0.5, 0.5, 0.5);
+    t.s.material.shininess = 30;
+    default_lights(&t);
+    struct phong_light *l = add_light(&t, PHONG_LIGHT_POINT);
+    set3(l->position, 3, 3, 3);
+    size_t fb = phong_image_bytes(&t.s);
+    void *img = mem_alloc(fb);
+    for (int path = 1; path <= 2; path++)
+        for (unsigned th = 1; th <= 2; th++) {
+            struct phong_render_info info;
+            double best = HUGE_VAL, cpu = 0;
+            for (int rep = 0; rep < 3; rep++) {
+                double t0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_PROCESS_CPUTIME_ID);
+                phong_render(&t.s, (enum phong_path)path, th, img, &info);
+                double dt = now(CLOCK_MONOTONIC) - t0;
+                if (dt < best) {
+                    best = dt;
+                    cpu = now(CLOCK_PROCESS_CPUTIME_ID) - c0;
+                }
+            }
+            printf("# time 1024x1024 (3 lights, 1 sample) %s path, %u thread%s: %.1f ms wall, %.1f ms cpu (best of 3; %llu pixels shaded)\n",
+                   phong_path_name(info.path), th, th > 1 ? "s" : "", best * 1e3, cpu * 1e3,
+                   (unsigned long long)info.pixels_shaded);
+        }
+    mem_free(img);
+}
+
+int main(void)
+{
+    unsigned seed = (unsigned)time(NULL);
+    const char *e = getenv("PHONG_SEED");
+    if (e) seed = (unsigned)strtoul(e, NULL, 10);
+    printf("# seed %u (PHONG_SEED=%u reproduces this run)\n", seed, seed);
+    test_hand_values();
+    test_hard_cases();
+    test_properties();
+    test_random(seed);
+    test_largest();
+    printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
+           pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
+    printf("# image double: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_double.maxlsb,
+           st_double.values ? 100.0 * st_double.exact / st_double.values : 100.0, st_double.values, st_double.excepted);
+    printf("# image float: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_float.maxlsb,
+           st_float.values ? 100.0 * st_float.exact / st_float.values : 100.0, st_float.values, st_float.excepted);
+    if (!getenv("PHONG_NO_TIMING")) timing();
+    return test_report("test_phong");
+}
