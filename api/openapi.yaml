@@ -1,0 +1,808 @@
+openapi: 3.1.0
+jsonSchemaDialect: https://spec.openapis.org/oas/3.1/dialect/base
+info:
+  title: phongd
+  version: 1.0.0
+  summary: Phong lighting of one sphere, as a network service.
+  description: |
+    phongd shades one sphere with OpenGL's fixed-function Phong (or
+    Blinn-Phong) lighting model: ambient, directional, point and spot lights,
+    perspective or orthographic camera. It returns a PNG image
+    (`POST /v1/render`) or the intensities at given surface points
+    (`POST /v1/intensities`).
+
+    The source of truth is the scene contract, version 1 (`scene-v1.md`);
+    this document describes exactly that contract. Where the contract is
+    silent, the choice made is written down in `api/CHOICES.md`.
+
+    **Requests.** A body is `application/json`, parameters allowed
+    (`application/json; charset=utf-8`); any other media type is 415. The
+    body must be UTF-8 JSON without a byte-order mark and without duplicate
+    keys (else 400), at most the server's body limit (8 MiB by default, else
+    413), and a JSON object that satisfies the schemas below (else 422).
+
+    **Rules no schema expresses** (all 422, with the pointer named):
+    - `camera.look_at - camera.eye` non-zero (`/camera/look_at`), `camera.up`
+      non-zero and not parallel to it (`/camera/up`); the eye and look-at
+      checked are the effective ones, defaults included;
+    - every light `direction` non-zero (`/lights/N/direction`), every
+      `attenuation` not all zero (`/lights/N/attenuation`);
+    - `image.region` inside the image: `x + w <= width`, `y + h <= height`
+      (`/image/region`);
+    - `width * height` at most the server's pixel limit (16 777 216 by
+      default; `/image`), at most the server's light limit of lights (64 by
+      default; `/lights`), 1 to the server's point limit of points (1 000 000
+      by default; `/points`), no point equal to `sphere.center`
+      (`/points/N`).
+
+    **Errors** are `application/problem+json` (RFC 9457) with a JSON Pointer
+    (RFC 6901) to the offending member. The first error in document order is
+    reported. A member that is required but missing is reported at the
+    pointer it would have (`/sphere`, `/points`, `/lights/0/type`). An
+    unknown key is reported at the key itself. A path that does not exist is
+    404; a known path with a method it does not serve is 405 with an `Allow`
+    header (`POST` for the `/v1/` POST endpoints, `GET, HEAD` for the
+    others). When the server is saturated (too many requests in flight or
+    too many connections) it answers 503 with `Retry-After`.
+
+    **Numbers.** Every number must be finite (`1e999` parses to infinity
+    and is rejected); a number is an integer when its value is integral
+    (`512`, `512.0` and `5.12e2` are the same), as in JSON Schema 2020-12.
+    Unbounded quantities are written here with the largest finite double as
+    their maximum, so that a validator rejects infinity too.
+  license:
+    name: MIT
+    identifier: MIT
+servers:
+  - url: http://127.0.0.1:8080
+    description: "`make run`; the port is `--port` / `PHONGD_PORT`."
+tags:
+  - name: shading
+    description: The two computations.
+  - name: operations
+    description: Health, readiness, metrics and this document.
+paths:
+  /v1/render:
+    post:
+      tags: [shading]
+      operationId: render
+      summary: Render the scene to a PNG.
+      description: |
+        The image (or only the `image.region` rectangle of it), as an RGB or
+        RGBA (`image.alpha`) PNG of `image.bit_depth` bits per channel. An
+        `"srgb"` image carries an `sRGB` chunk; a `"linear"` one carries no
+        colour-space chunk. `points` and `terms` are not accepted here
+        (422 at `/points`, `/terms`). An error never leaves a partial PNG.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/Scene'
+            examples:
+              default:
+                summary: The default scene (white-ish sphere, default lights)
+                value: {"sphere": {}}
+              spot:
+                summary: A spot light with Blinn-Phong specular
+                value:
+                  sphere: {center: [0, 0, 0], radius: 1}
+                  material: {specular: [0.5, 0.5, 0.5], shininess: 32}
+                  lights:
+                    - {type: spot, position: [0, 3, 3], direction: [0, -1, -1], cutoff: 25, exponent: 8}
+                  model: {specular: blinn-phong}
+                  image: {width: 256, height: 256}
+      responses:
+        '200':
+          description: The PNG image.
+          headers:
+            Content-Length:
+              $ref: '#/components/headers/Content-Length'
+            Server-Timing:
+              $ref: '#/components/headers/Server-Timing'
+          content:
+            image/png:
+              schema:
+                type: string
+                contentMediaType: image/png
+        '400':
+          $ref: '#/components/responses/InvalidJson'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/InvalidScene'
+        '503':
+          $ref: '#/components/responses/Overloaded'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /v1/intensities:
+    post:
+      tags: [shading]
+      operationId: intensities
+      summary: The intensities at given points of the sphere.
+      description: |
+        Each point `p` is projected radially onto the sphere,
+        `P = C + r norm(p - C)`, and shaded as a pixel whose ray hits `P`
+        would be. The answer has one clamped `[r, g, b]` per point, in
+        order; with `"terms": true` also the unclamped sums of the four
+        terms. Every number is printed so that it reads back as the same
+        double.
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/IntensitiesRequest'
+            examples:
+              two-points:
+                summary: Two points with the terms
+                value:
+                  sphere: {}
+                  points: [[0, 0, 1], [0.6, 0.8, 0]]
+                  terms: true
+      responses:
+        '200':
+          description: The intensities.
+          headers:
+            Content-Length:
+              $ref: '#/components/headers/Content-Length'
+            Server-Timing:
+              $ref: '#/components/headers/Server-Timing'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/IntensitiesResponse'
+        '400':
+          $ref: '#/components/responses/InvalidJson'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/InvalidScene'
+        '503':
+          $ref: '#/components/responses/Overloaded'
+        '500':
+          $ref: '#/components/responses/Internal'
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: Liveness.
+      description: 200 `ok` whenever the process serves HTTP at all, draining included.
+      responses:
+        '200':
+          $ref: '#/components/responses/Ok'
+    head:
+      tags: [operations]
+      operationId: healthzHead
+      summary: Liveness, headers only.
+      responses:
+        '200':
+          description: As GET, without the body.
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: readyz
+      summary: Readiness.
+      description: |
+        200 `ready` while the server accepts new work; 503 (a problem, with
+        `Retry-After`) from the moment it received SIGTERM or SIGINT and
+        drains the requests in flight, so that a load balancer stops sending
+        it traffic. `/healthz` stays 200 while draining.
+      responses:
+        '200':
+          description: Serving.
+          content:
+            text/plain:
+              schema:
+                type: string
+                pattern: '^ready\n?$'
+        '503':
+          $ref: '#/components/responses/Overloaded'
+    head:
+      tags: [operations]
+      operationId: readyzHead
+      summary: Readiness, headers only.
+      responses:
+        '200':
+          description: As GET, without the body.
+        '503':
+          description: As GET, without the body.
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics.
+      description: |
+        The Prometheus text exposition format, version 0.0.4:
+        `phongd_requests_total{endpoint,code}` (counter),
+        `phongd_request_duration_seconds{endpoint}` (histogram; render
+        seconds are those of `endpoint="render"`),
+        `phongd_pixels_shaded_total` (counter),
+        `phongd_inflight_requests` (gauge) and `phongd_build_info{version}`
+        (gauge, 1). Errors by status are the `code` label of
+        `phongd_requests_total`.
+      responses:
+        '200':
+          description: The metrics.
+          content:
+            text/plain; version=0.0.4:
+              schema:
+                type: string
+    head:
+      tags: [operations]
+      operationId: metricsHead
+      summary: Metrics, headers only.
+      responses:
+        '200':
+          description: As GET, without the body.
+  /v1/openapi.yaml:
+    get:
+      tags: [operations]
+      operationId: openapi
+      summary: This document.
+      description: The document `api/openapi.yaml`, embedded in the binary at build time.
+      responses:
+        '200':
+          description: The OpenAPI document.
+          content:
+            application/yaml:
+              schema:
+                type: string
+    head:
+      tags: [operations]
+      operationId: openapiHead
+      summary: This document, headers only.
+      responses:
+        '200':
+          description: As GET, without the body.
+components:
+  headers:
+    Content-Length:
+      description: Every response carries its length; keep-alive works.
+      schema:
+        type: integer
+        minimum: 0
+    Server-Timing:
+      description: |
+        W3C Server-Timing: the stages of this request in milliseconds,
+        `parse;dur=…` (JSON to validated scene), `shade;dur=…` (the core),
+        `encode;dur=…` (PNG or JSON), and `path;desc=…`, the arithmetic the
+        core used for an image (`double` or `float`; `double` for
+        intensities).
+      schema:
+        type: string
+      example: parse;dur=0.041, shade;dur=0.512, encode;dur=0.388, path;desc=float
+    Retry-After:
+      description: Seconds after which to try again (an integer, RFC 9110).
+      schema:
+        type: integer
+        minimum: 1
+    Allow:
+      description: The methods the path serves.
+      schema:
+        type: string
+      examples:
+        post:
+          value: POST
+        get:
+          value: GET, HEAD
+  responses:
+    Ok:
+      description: The process is up.
+      content:
+        text/plain:
+          schema:
+            type: string
+            pattern: '^ok\n?$'
+    InvalidJson:
+      description: The body is not JSON, not UTF-8 (or has a byte-order mark), has trailing bytes after the value, or has a duplicate key.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:invalid-json'}
+                  status: {const: 400}
+    BodyTooLarge:
+      description: The body (declared by Content-Length or as received) is larger than the server's body limit (`--max-body`, 8 MiB by default). The server stops reading it.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:body-too-large'}
+                  status: {const: 413}
+    UnsupportedMediaType:
+      description: The Content-Type is not `application/json` (parameters such as `; charset=utf-8` are allowed), or is missing.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:unsupported-media-type'}
+                  status: {const: 415}
+    InvalidScene:
+      description: Valid JSON that breaks the contract (wrong type, out of range, unknown key, degenerate geometry, over a server limit); `pointer` names the member.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:invalid-scene'}
+                  status: {const: 422}
+          example:
+            type: urn:phongd:problem:invalid-scene
+            title: Scene breaks the contract
+            status: 422
+            detail: 'unknown key `positon` in a point light: did you mean `position`?'
+            pointer: /lights/0/positon
+    NotFound:
+      description: No such path.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:not-found'}
+                  status: {const: 404}
+    MethodNotAllowed:
+      description: The path exists but does not serve this method.
+      headers:
+        Allow:
+          $ref: '#/components/headers/Allow'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:method-not-allowed'}
+                  status: {const: 405}
+    Overloaded:
+      description: The server is saturated (requests in flight at `--max-inflight`, or connections at `--max-connections`) or draining after SIGTERM; nothing was computed. Try again after `Retry-After` seconds.
+      headers:
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:overloaded'}
+                  status: {const: 503}
+    Internal:
+      description: The server failed (for example, out of memory); nothing partial was sent.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:internal'}
+                  status: {const: 500}
+  schemas:
+    Problem:
+      description: An RFC 9457 problem details object.
+      type: object
+      required: [type, title, status, detail, pointer]
+      additionalProperties: false
+      properties:
+        type:
+          description: A URN naming the kind of problem, one per status.
+          type: string
+          enum:
+            - urn:phongd:problem:invalid-json
+            - urn:phongd:problem:body-too-large
+            - urn:phongd:problem:unsupported-media-type
+            - urn:phongd:problem:invalid-scene
+            - urn:phongd:problem:not-found
+            - urn:phongd:problem:method-not-allowed
+            - urn:phongd:problem:overloaded
+            - urn:phongd:problem:internal
+        title:
+          description: A short summary, fixed per type.
+          type: string
+        status:
+          description: The HTTP status code, repeated.
+          type: integer
+          enum: [400, 404, 405, 413, 415, 422, 500, 503]
+        detail:
+          description: 'A sentence a person understands: what was expected, what was found (for an unknown key, the closest valid key).'
+          type: string
+        pointer:
+          description: The RFC 6901 JSON Pointer of the offending member (`~0` for `~`, `~1` for `/`); `""` is the whole body, and is what problems that concern no member carry.
+          type: string
+          format: json-pointer
+    Finite:
+      description: A finite number.
+      type: number
+      minimum: -1.7976931348623157e+308
+      maximum: 1.7976931348623157e+308
+    NonNegative:
+      description: A finite number >= 0.
+      type: number
+      minimum: 0
+      maximum: 1.7976931348623157e+308
+    Coordinate:
+      description: A coordinate of a position, point, direction or `up`; at most 1e100 in magnitude.
+      type: number
+      minimum: -1.0e+100
+      maximum: 1.0e+100
+    Position:
+      description: A point in world coordinates.
+      type: array
+      minItems: 3
+      maxItems: 3
+      items:
+        $ref: '#/components/schemas/Coordinate'
+    Direction:
+      description: A direction in world coordinates; must not be the zero vector (422, rule not expressed by the schema). Need not be normalised.
+      type: array
+      minItems: 3
+      maxItems: 3
+      items:
+        $ref: '#/components/schemas/Coordinate'
+    Color:
+      description: A linear RGB colour or coefficient, each channel >= 0 and finite; values above 1 are allowed (intensities are clamped at the end).
+      type: array
+      minItems: 3
+      maxItems: 3
+      items:
+        $ref: '#/components/schemas/NonNegative'
+    Attenuation:
+      description: '`[kc, kl, kq]`: `att = 1 / (kc + kl d + kq d²)`; each >= 0, not all zero (422 at the array, rule not expressed by the schema).'
+      type: array
+      minItems: 3
+      maxItems: 3
+      items:
+        $ref: '#/components/schemas/NonNegative'
+      default: [1, 0, 0]
+    Sphere:
+      type: object
+      additionalProperties: false
+      properties:
+        center:
+          $ref: '#/components/schemas/Position'
+          default: [0, 0, 0]
+        radius:
+          description: World units, 1e-100 to 1e100.
+          type: number
+          minimum: 1.0e-100
+          maximum: 1.0e+100
+          default: 1
+    Material:
+      type: object
+      additionalProperties: false
+      properties:
+        ambient:
+          $ref: '#/components/schemas/Color'
+          description: ka
+          default: [0.2, 0.2, 0.2]
+        diffuse:
+          $ref: '#/components/schemas/Color'
+          description: kd
+          default: [0.8, 0.8, 0.8]
+        specular:
+          $ref: '#/components/schemas/Color'
+          description: ks
+          default: [0, 0, 0]
+        shininess:
+          description: The specular exponent; `x ^ 0 = 1` for every `x >= 0`.
+          $ref: '#/components/schemas/NonNegative'
+          default: 0
+        emission:
+          $ref: '#/components/schemas/Color'
+          description: ke
+          default: [0, 0, 0]
+    Lights:
+      description: |
+        At most the server's light limit (64 by default; more is 422 at
+        `/lights`). Left out, the scene has two lights:
+        `{"type": "ambient", "color": [0.2, 0.2, 0.2]}` and a directional
+        light with ambient `[0, 0, 0]` and diffuse and specular `[1, 1, 1]`
+        shining from the eye towards `look_at` (its `direction` is
+        `look_at - eye`). `[]` means no light at all.
+      type: array
+      items:
+        $ref: '#/components/schemas/Light'
+    Light:
+      description: One light; `type` is required and each type accepts only its own keys.
+      oneOf:
+        - $ref: '#/components/schemas/AmbientLight'
+        - $ref: '#/components/schemas/DirectionalLight'
+        - $ref: '#/components/schemas/PointLight'
+        - $ref: '#/components/schemas/SpotLight'
+      discriminator:
+        propertyName: type
+        mapping:
+          ambient: '#/components/schemas/AmbientLight'
+          directional: '#/components/schemas/DirectionalLight'
+          point: '#/components/schemas/PointLight'
+          spot: '#/components/schemas/SpotLight'
+    AmbientLight:
+      description: Contributes `ka ⊙ color` and nothing else.
+      type: object
+      required: [type]
+      additionalProperties: false
+      properties:
+        type:
+          const: ambient
+        color:
+          $ref: '#/components/schemas/Color'
+          default: [0.2, 0.2, 0.2]
+    DirectionalLight:
+      description: A light at infinity; `L = norm(-direction)`, no attenuation.
+      type: object
+      required: [type]
+      additionalProperties: false
+      properties:
+        type:
+          const: directional
+        direction:
+          $ref: '#/components/schemas/Direction'
+          description: The direction the light travels in; non-zero.
+          default: [-1, -1, -1]
+        ambient:
+          $ref: '#/components/schemas/Color'
+          default: [0, 0, 0]
+        diffuse:
+          $ref: '#/components/schemas/Color'
+          default: [1, 1, 1]
+        specular:
+          $ref: '#/components/schemas/Color'
+          default: [1, 1, 1]
+    PointLight:
+      description: A positional light with attenuation; a light at distance 0 from the shaded point contributes nothing.
+      type: object
+      required: [type]
+      additionalProperties: false
+      properties:
+        type:
+          const: point
+        position:
+          $ref: '#/components/schemas/Position'
+          default: [5, 5, 5]
+        attenuation:
+          $ref: '#/components/schemas/Attenuation'
+        ambient:
+          $ref: '#/components/schemas/Color'
+          default: [0, 0, 0]
+        diffuse:
+          $ref: '#/components/schemas/Color'
+          default: [1, 1, 1]
+        specular:
+          $ref: '#/components/schemas/Color'
+          default: [1, 1, 1]
+    SpotLight:
+      description: A point light with a cone; `spot = 1` when `cutoff = 180`, 0 outside the cone, else `(-L · norm(direction)) ^ exponent`.
+      type: object
+      required: [type]
+      additionalProperties: false
+      properties:
+        type:
+          const: spot
+        position:
+          $ref: '#/components/schemas/Position'
+          default: [0, 5, 5]
+        direction:
+          $ref: '#/components/schemas/Direction'
+          description: The axis of the cone; non-zero.
+          default: [0, -1, -1]
+        cutoff:
+          description: The half-angle of the cone in degrees, in [0, 90], or exactly 180 (no cone).
+          anyOf:
+            - type: number
+              minimum: 0
+              maximum: 90
+            - type: number
+              const: 180
+          default: 30
+        exponent:
+          $ref: '#/components/schemas/NonNegative'
+          default: 0
+        attenuation:
+          $ref: '#/components/schemas/Attenuation'
+        ambient:
+          $ref: '#/components/schemas/Color'
+          default: [0, 0, 0]
+        diffuse:
+          $ref: '#/components/schemas/Color'
+          default: [1, 1, 1]
+        specular:
+          $ref: '#/components/schemas/Color'
+          default: [1, 1, 1]
+    Camera:
+      description: |
+        `look_at - eye` must be non-zero (422 at `/camera/look_at`) and `up`
+        non-zero and not parallel to it (422 at `/camera/up`). `fov` and
+        `view_height` are checked even when the projection does not use them.
+      type: object
+      additionalProperties: false
+      properties:
+        projection:
+          type: string
+          enum: [perspective, orthographic]
+          default: perspective
+        eye:
+          $ref: '#/components/schemas/Position'
+          description: Default `sphere.center + (0, 0, 4 * sphere.radius)`.
+        look_at:
+          $ref: '#/components/schemas/Position'
+          description: Default `sphere.center`.
+        up:
+          $ref: '#/components/schemas/Direction'
+          default: [0, 1, 0]
+        fov:
+          description: Vertical field of view in degrees, perspective only.
+          type: number
+          exclusiveMinimum: 0
+          exclusiveMaximum: 180
+          default: 45
+        view_height:
+          description: The height of the view in world units, orthographic only.
+          type: number
+          exclusiveMinimum: 0
+          maximum: 1.0e+100
+          default: 2.5
+    Model:
+      type: object
+      additionalProperties: false
+      properties:
+        specular:
+          type: string
+          enum: [phong, blinn-phong]
+          default: phong
+        local_viewer:
+          description: '`V = norm(E - P)` when true and perspective; `V = -w` (viewer at infinity) when false or orthographic.'
+          type: boolean
+          default: true
+    Image:
+      description: '`width * height` at most the server''s pixel limit (`--max-pixels`, 16 777 216 by default; 422 at `/image`).'
+      type: object
+      additionalProperties: false
+      properties:
+        width:
+          type: integer
+          minimum: 1
+          default: 512
+        height:
+          type: integer
+          minimum: 1
+          default: 512
+        background:
+          $ref: '#/components/schemas/Color'
+          description: Shown where a sample misses the sphere; clamped to [0, 1] and encoded like the sphere.
+          default: [0, 0, 0]
+        samples:
+          description: '`k`: `k × k` samples per pixel.'
+          type: integer
+          minimum: 1
+          maximum: 16
+          default: 1
+        bit_depth:
+          description: Bits per PNG channel.
+          type: integer
+          enum: [8, 16]
+          default: 8
+        encoding:
+          description: '`srgb` applies the IEC 61966-2-1 transfer function and writes an `sRGB` chunk; `linear` writes the values as they are, with no colour-space chunk.'
+          type: string
+          enum: [linear, srgb]
+          default: linear
+        alpha:
+          description: RGBA with alpha = the fraction of samples that hit the sphere (straight alpha).
+          type: boolean
+          default: false
+        region:
+          description: '`[x, y, w, h]`: only this rectangle of the full image, pixel for pixel the same as in the full render; must lie inside the image (`x + w <= width`, `y + h <= height`; 422 at `/image/region`). Default: the whole image, `[0, 0, width, height]`.'
+          type: array
+          minItems: 4
+          maxItems: 4
+          prefixItems:
+            - type: integer
+              minimum: 0
+            - type: integer
+              minimum: 0
+            - type: integer
+              minimum: 1
+            - type: integer
+              minimum: 1
+          items: false
+    Scene:
+      description: 'A scene for `/v1/render`. Every member is optional except `sphere`; `{"sphere": {}}` is a valid scene.'
+      type: object
+      required: [sphere]
+      additionalProperties: false
+      properties:
+        sphere:
+          $ref: '#/components/schemas/Sphere'
+        material:
+          $ref: '#/components/schemas/Material'
+        lights:
+          $ref: '#/components/schemas/Lights'
+        camera:
+          $ref: '#/components/schemas/Camera'
+        model:
+          $ref: '#/components/schemas/Model'
+        image:
+          $ref: '#/components/schemas/Image'
+    Points:
+      description: 1 to the server's point limit (`--max-points`, 1 000 000 by default; 422 at `/points`) of points, none equal to `sphere.center` (422 at `/points/N`).
+      type: array
+      minItems: 1
+      items:
+        $ref: '#/components/schemas/Position'
+    IntensitiesRequest:
+      description: A scene (the members of `Scene`, same rules) plus the points to shade.
+      type: object
+      required: [sphere, points]
+      additionalProperties: false
+      properties:
+        sphere:
+          $ref: '#/components/schemas/Sphere'
+        material:
+          $ref: '#/components/schemas/Material'
+        lights:
+          $ref: '#/components/schemas/Lights'
+        camera:
+          $ref: '#/components/schemas/Camera'
+        model:
+          $ref: '#/components/schemas/Model'
+        image:
+          $ref: '#/components/schemas/Image'
+        points:
+          $ref: '#/components/schemas/Points'
+        terms:
+          description: Also return the unclamped sums of the four terms.
+          type: boolean
+          default: false
+    Triples:
+      type: array
+      items:
+        type: array
+        minItems: 3
+        maxItems: 3
+        items:
+          $ref: '#/components/schemas/Finite'
+    IntensitiesResponse:
+      type: object
+      required: [rgb]
+      additionalProperties: false
+      properties:
+        rgb:
+          description: One `[r, g, b]` per point, in order, each `min(1, max(0, I))`.
+          type: array
+          items:
+            type: array
+            minItems: 3
+            maxItems: 3
+            items:
+              type: number
+              minimum: 0
+              maximum: 1
+        terms:
+          description: 'Only with `"terms": true`: per point, the unclamped sums over the lights (`ambient` includes the ambient lights and the lights'' ambient parts, each scaled by `att * spot` where it applies; likewise `diffuse` and `specular`).'
+          type: object
+          required: [emission, ambient, diffuse, specular]
+          additionalProperties: false
+          properties:
+            emission:
+              $ref: '#/components/schemas/Triples'
+            ambient:
+              $ref: '#/components/schemas/Triples'
+            diffuse:
+              $ref: '#/components/schemas/Triples'
+            specular:
+              $ref: '#/components/schemas/Triples'
+      example:
+        rgb: [[0.8, 0.8, 0.8], [0.21, 0.21, 0.21]]
