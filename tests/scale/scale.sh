@@ -1,0 +1,290 @@
+#!/bin/sh
+# tests/scale/scale.sh -- phongd beyond one machine: two replicas behind a real
+# nginx running deploy/nginx.conf, on 127.0.0.1 with ports picked at runtime.
+#
+#   1. 200 mixed requests (renders of several sizes/depths, intensities, every
+#      kind of error, probes, bodies at and over --max-body) through nginx,
+#      each answer equal to the direct answer of one replica (bytes for PNG and
+#      JSON, status + pointer for errors); both replicas served, by /metrics.
+#   2. a 4096 x 4096 scene as 64 tiles through nginx with `phongd tiles`,
+#      equal pixel for pixel to the one-shot full render; 16-bit RGBA with
+#      ragged edge tiles, a region, the tile client's own retries, a failing tile.
+#   3. one replica SIGKILLed in the middle of a run of renders, then (after it
+#      is restarted) the other SIGTERMed: no request fails (nginx retries),
+#      and the drained replica exits 0.
+# Run alone with `make test-scale` (or `make test T=scale`). SEED=n reproduces
+# the request mix.
+. tests/lib.sh
+B=${B:-build}
+HERE=tests/scale
+PNGSAME=$B/tests/scale/pngsame
+NGINX_CONF=${NGINX_CONF:-deploy/nginx.conf}  # another config can be tried the same way
+# Debian's python3 (deps.txt) when present: a version manager's shim in PATH
+# can cost a second per start, and this suite starts python a dozen times.
+PY=python3
+[ -x /usr/bin/python3 ] && PY=/usr/bin/python3
+A_PID=""; B_PID=""; NGINX_PID=""; FLAKY_PID=""
+
+cleanup() {
+    for p in $A_PID $B_PID $FLAKY_PID; do kill -TERM "$p" 2>/dev/null; done
+    [ -n "$NGINX_PID" ] && kill -QUIT "$NGINX_PID" 2>/dev/null
+    i=0
+    while [ $i -lt 50 ]; do
+        alive=""
+        for p in $A_PID $B_PID $FLAKY_PID $NGINX_PID; do kill -0 "$p" 2>/dev/null && alive=1; done
+        [ -z "$alive" ] && break
+        sleep 0.1; i=$((i + 1))
+    done
+    for p in $A_PID $B_PID $FLAKY_PID $NGINX_PID; do kill -KILL "$p" 2>/dev/null; done
+    rm -rf "$TMP"
+}
+trap cleanup EXIT
+trap 'exit 1' INT TERM HUP
+
+# Runs a client command and counts its "ok - " / "FAIL - " lines; "# " lines
+# are passed on. A command that exits non-zero is one more failure.
+tally() {
+    out=$TMP/tally.out
+    "$@" >"$out" 2>&1
+    rc=$?
+    while IFS= read -r line; do
+        case "$line" in
+            "ok - "*) ok "${line#ok - }" ;;
+            "FAIL - "*) fail "${line#FAIL - }" ;;
+            "# "*) echo "$line" ;;
+        esac
+    done <"$out"
+    if [ $rc -ne 0 ]; then
+        fail "$* exited $rc"
+        tail -n 15 "$out"
+    fi
+}
+
+now() { date +%s.%N; }
+since() { echo "$1" | awk -v t="$(now)" '{printf "%.2f", t - $1}'; }
+
+# start_replica NAME [PORT]: NAME_PID and NAME_PORT (NAME is A or B).
+start_replica() {
+    name=$1; port=${2:-0}
+    "$PHONGD" --port "$port" --quiet >"$TMP/$name.out" 2>>"$TMP/$name.err" &
+    pid=$!
+    rport=""
+    i=0
+    while [ $i -lt 100 ]; do
+        rport=$(sed -n 's/.*listening on http:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$TMP/$name.out" | head -n1)
+        [ -n "$rport" ] && break
+        kill -0 "$pid" 2>/dev/null || break
+        sleep 0.05; i=$((i + 1))
+    done
+    eval "${name}_PID=$pid ${name}_PORT=$rport"
+    if [ -z "$rport" ]; then
+        echo "start_replica $name: no ready line"; cat "$TMP/$name.out" "$TMP/$name.err"
+        return 1
+    fi
+}
+
+# wait_exit PID SECONDS: waits (bounded) for a child to exit; its status in
+# WAIT_ST, or "timeout". (Not in $(...): a subshell cannot wait for our children.)
+wait_exit() {
+    i=0
+    while kill -0 "$1" 2>/dev/null && [ $i -lt $(($2 * 10)) ]; do sleep 0.1; i=$((i + 1)); done
+    if kill -0 "$1" 2>/dev/null; then WAIT_ST=timeout; return; fi
+    wait "$1"; WAIT_ST=$?
+}
+
+PHASE_T=$(now)
+phase() { echo "# phase '$1' took $(since "$PHASE_T") s"; PHASE_T=$(now); }
+
+free_port() { $PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
+
+for tool in nginx $PY curl; do
+    command -v $tool >/dev/null 2>&1 || { fail "$tool is not installed (deps.txt: make deps)"; finish; exit; }
+done
+[ -x "$PNGSAME" ] || { fail "$PNGSAME is missing (make $PNGSAME)"; finish; exit; }
+
+start_replica A || { fail "replica A did not start"; finish; exit; }
+start_replica B || { fail "replica B did not start"; finish; exit; }
+A_URL=http://127.0.0.1:$A_PORT
+B_URL=http://127.0.0.1:$B_PORT
+
+# nginx: deploy/nginx.conf with the ports and paths of this run. A port picked
+# by the kernel may be taken again before nginx binds it: try three.
+NGX=$TMP/nginx
+mkdir -p "$NGX"
+for attempt in 1 2 3; do
+    LB_PORT=$(free_port)
+    $PY $HERE/nginxconf.py "$NGINX_CONF" "$NGX/nginx.conf" --prefix "$NGX" --listen "$LB_PORT" \
+        --replica "127.0.0.1:$A_PORT" --replica "127.0.0.1:$B_PORT" || break
+    if [ $attempt = 1 ]; then
+        if nginx -t -q -e "$NGX/error.log" -p "$NGX" -c "$NGX/nginx.conf" >"$TMP/nginx-t.out" 2>&1; then
+            ok "deploy/nginx.conf passes nginx -t"
+        else
+            fail "deploy/nginx.conf fails nginx -t"; cat "$TMP/nginx-t.out"
+        fi
+    fi
+    nginx -e "$NGX/error.log" -p "$NGX" -c "$NGX/nginx.conf" -g 'daemon off;' >"$NGX/stdout" 2>&1 &
+    NGINX_PID=$!
+    LB=http://127.0.0.1:$LB_PORT
+    i=0
+    while [ $i -lt 50 ] && kill -0 $NGINX_PID 2>/dev/null; do
+        curl -fsS -o /dev/null "$LB/healthz" 2>/dev/null && break
+        sleep 0.1; i=$((i + 1))
+    done
+    kill -0 $NGINX_PID 2>/dev/null && break
+    NGINX_PID=""
+done
+if [ -z "$NGINX_PID" ] || ! curl -fsS -o /dev/null "$LB/healthz"; then
+    fail "nginx did not start in front of the replicas"; cat "$NGX/error.log" "$NGX/stdout" 2>/dev/null
+    finish; exit
+fi
+echo "# replicas on ports $A_PORT and $B_PORT, nginx $(nginx -v 2>&1 | sed 's/.*\///') on $LB_PORT"
+
+body=$(curl -sS "$LB/healthz")
+[ "$body" = ok ] && ok "/healthz passes through nginx" || fail "/healthz via nginx answered '$body'"
+code=$(curl -sS -o /dev/null -w '%{http_code}' "$LB/readyz")
+[ "$code" = 200 ] && ok "/readyz passes through nginx" || fail "/readyz via nginx answered $code"
+
+phase "start two replicas and nginx"
+
+# ---- 1. mixed requests ---------------------------------------------------
+tally $PY $HERE/scale.py mixed --lb "$LB" --direct "$A_URL" --replica "$A_URL" --replica "$B_URL" --n 200
+phase "200 mixed requests"
+
+# ---- 2. tiles --------------------------------------------------------------
+# check_tiles NAME SCENE-ARGS -- TILE-ARGS: renders the scene once with the
+# one-shot command and as tiles through nginx; both PNGs must be the same.
+check_tiles() {
+    name=$1; shift
+    sargs=""
+    while [ "$1" != "--" ]; do sargs="$sargs $1"; shift; done
+    shift
+    # shellcheck disable=SC2086
+    $PY $HERE/scale.py scene $sargs >"$TMP/$name.json"
+    t0=$(now)
+    if ! "$PHONGD" render "$TMP/$name.json" -o "$TMP/$name-full.png" 2>"$TMP/$name-full.err"; then
+        fail "$name: phongd render failed"; cat "$TMP/$name-full.err"; return
+    fi
+    tfull=$(since "$t0")
+    t0=$(now)
+    if ! "$PHONGD" tiles "$TMP/$name.json" --url "$LB" -o "$TMP/$name-tiles.png" "$@" 2>"$TMP/$name-tiles.err"; then
+        fail "$name: phongd tiles $* failed"; cat "$TMP/$name-tiles.err"; return
+    fi
+    ttiles=$(since "$t0")
+    echo "# $name: full render $tfull s, tiles $ttiles s: $(tail -n 1 "$TMP/$name-tiles.err" | sed 's/^phongd tiles: //')"
+    if res=$("$PNGSAME" "$TMP/$name-full.png" "$TMP/$name-tiles.png"); then
+        ok "$name: the stitched image equals the full render ($res)"
+    else
+        fail "$name: stitched vs full: $res"
+    fi
+    if [ -x "$B/tools/pngdiff" ]; then
+        if "$B/tools/pngdiff" "$TMP/$name-full.png" "$TMP/$name-tiles.png" >"$TMP/pngdiff.out" 2>&1; then
+            ok "$name: pngdiff agrees"
+        else
+            fail "$name: pngdiff: $(head -n 3 "$TMP/pngdiff.out")"
+        fi
+    fi
+}
+
+check_tiles big4096 --width 4096 --height 4096 -- --tile 512 --parallel 8
+grep -q ' as 64 tiles of up to 512x512' "$TMP/big4096-tiles.err" && ok "4096x4096 went as 64 tiles of 512x512" \
+    || fail "4096x4096 did not go as 64 tiles: $(tail -n 1 "$TMP/big4096-tiles.err")"
+rm -f "$TMP"/big4096*.png
+phase "4096x4096 as 64 tiles"
+check_tiles rgba16 --width 1000 --height 700 --bit-depth 16 --alpha --samples 2 -- --tile 256 --parallel 4
+check_tiles region --width 3000 --height 2000 --alpha --region 1100,700,777,555 -- --tile 200
+
+phase "16-bit RGBA and region tiles"
+
+# The tile client's own retries: a flaky front that drops or 503s every 3rd
+# request, and one that rejects one tile for good.
+FLAKY_PORT_FILE=$TMP/flaky.port
+$PY $HERE/scale.py flaky --upstream "$A_URL" --port-file "$FLAKY_PORT_FILE" --fail-every 3 >"$TMP/flaky.log" 2>&1 &
+FLAKY_PID=$!
+i=0; while [ ! -s "$FLAKY_PORT_FILE" ] && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+FLAKY=http://127.0.0.1:$(cat "$FLAKY_PORT_FILE" 2>/dev/null)
+$PY $HERE/scale.py scene --width 600 --height 400 >"$TMP/small.json"
+"$PHONGD" render "$TMP/small.json" -o "$TMP/small-full.png"
+if "$PHONGD" tiles "$TMP/small.json" --url "$FLAKY" --tile 100 --parallel 4 --retries 3 -o "$TMP/small-tiles.png" 2>"$TMP/small.err"; then
+    retried=$(sed -n 's/.* \([0-9]*\) retried.*/\1/p' "$TMP/small.err" | tail -n 1)
+    res=$("$PNGSAME" "$TMP/small-full.png" "$TMP/small-tiles.png") && [ "${retried:-0}" -gt 0 ] \
+        && ok "tiles retries dropped and 503 tiles ($retried retried) and still stitches exactly" \
+        || fail "tiles through a flaky front: retried=${retried:-?}, $res"
+    echo "# flaky front: $(tail -n 1 "$TMP/small.err" | sed 's/^phongd tiles: //')"
+else
+    fail "tiles through a flaky front failed"; tail -n 5 "$TMP/small.err"
+fi
+kill -TERM $FLAKY_PID 2>/dev/null; wait $FLAKY_PID 2>/dev/null; FLAKY_PID=""
+rm -f "$FLAKY_PORT_FILE"
+$PY $HERE/scale.py flaky --upstream "$A_URL" --port-file "$FLAKY_PORT_FILE" --reject-x 200 >"$TMP/flaky.log" 2>&1 &
+FLAKY_PID=$!
+i=0; while [ ! -s "$FLAKY_PORT_FILE" ] && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+FLAKY=http://127.0.0.1:$(cat "$FLAKY_PORT_FILE" 2>/dev/null)
+"$PHONGD" tiles "$TMP/small.json" --url "$FLAKY" --tile 100 -o "$TMP/rejected.png" 2>"$TMP/rejected.err"
+rc=$?
+if [ $rc = 1 ] && [ ! -e "$TMP/rejected.png" ] && ! ls "$TMP"/rejected.png.tmp.* >/dev/null 2>&1 \
+    && grep -q 'failed after 1 attempt: HTTP 422' "$TMP/rejected.err" && grep -q '/image/region' "$TMP/rejected.err"; then
+    ok "a tile the server rejects (422) is not retried, fails the run (exit 1) and leaves no file"
+else
+    fail "a rejected tile: exit $rc, file $(ls "$TMP"/rejected.png* 2>/dev/null); $(tail -n 3 "$TMP/rejected.err")"
+fi
+kill -TERM $FLAKY_PID 2>/dev/null; wait $FLAKY_PID 2>/dev/null; FLAKY_PID=""
+
+printf '{"sphere": {"radius": 1}, "image": {"width": 64, "height": 64, "bit_dept": 16}}' >"$TMP/bad.json"
+"$PHONGD" tiles "$TMP/bad.json" --url "$LB" -o "$TMP/bad.png" 2>"$TMP/bad.err"
+rc=$?
+[ $rc = 2 ] && grep -q '/image/bit_dept' "$TMP/bad.err" && [ ! -e "$TMP/bad.png" ] \
+    && ok "tiles rejects an invalid scene before sending anything (exit 2, pointer /image/bit_dept)" \
+    || fail "tiles on an invalid scene: exit $rc; $(head -n 3 "$TMP/bad.err")"
+dead=$(free_port)
+t0=$(now)
+"$PHONGD" tiles "$TMP/small.json" --url "http://127.0.0.1:$dead" --retries 2 -o "$TMP/dead.png" 2>"$TMP/dead.err"
+rc=$?
+[ $rc = 1 ] && [ ! -e "$TMP/dead.png" ] && grep -q 'failed after 3 attempts' "$TMP/dead.err" \
+    && ok "tiles against nothing gives up after its retries (exit 1, $(since "$t0") s)" \
+    || fail "tiles against a closed port: exit $rc; $(tail -n 2 "$TMP/dead.err")"
+
+phase "tile client retries and failures"
+
+# ---- 3. a replica dies mid-run -------------------------------------------
+lines0=$(wc -l <"$NGX/access.log")
+tally $PY $HERE/scale.py killrun --lb "$LB" --direct "$A_URL" --pid "$B_PID" --signal KILL --n 100 --after 35
+wait_exit "$B_PID" 5; st=$WAIT_ST; B_PID=""
+[ "$st" = 137 ] && ok "replica B was SIGKILLed (status 137)" || fail "replica B after SIGKILL: $st"
+retried=$(tail -n +$((lines0 + 1)) "$NGX/access.log" | grep -c 'upstream="[^"]*, ')
+echo "# nginx sent $retried of the requests to the other replica after a failure;" \
+    "'no live upstreams' so far: $(grep -c 'no live upstreams' "$NGX/error.log")"
+
+# Back on the same port; nginx takes it back after fail_timeout.
+start_replica B "$B_PORT" || fail "replica B did not restart on port $B_PORT"
+tally $PY $HERE/scale.py served --lb "$LB" --replica "$B_URL" --wait 15
+phase "SIGKILL a replica mid-run, restart it"
+
+# The graceful way: SIGTERM drains (readyz 503, in-flight requests finish).
+lines0=$(wc -l <"$NGX/access.log")
+tally $PY $HERE/scale.py killrun --lb "$LB" --direct "$B_URL" --pid "$A_PID" --signal TERM --n 100 --after 35
+wait_exit "$A_PID" 30; st=$WAIT_ST; A_PID=""
+[ "$st" = 0 ] && ok "replica A drained and exited 0 after SIGTERM" || fail "replica A after SIGTERM: $st"
+retried=$(tail -n +$((lines0 + 1)) "$NGX/access.log" | grep -c 'upstream="[^"]*, ')
+echo "# nginx sent $retried of the requests to the other replica after a failure;" \
+    "'no live upstreams' so far: $(grep -c 'no live upstreams' "$NGX/error.log")"
+
+phase "SIGTERM a replica mid-run"
+
+# With no replica left, nginx itself answers, in phongd's error format.
+kill -TERM "$B_PID" 2>/dev/null; wait_exit "$B_PID" 30; B_PID=""
+curl -sS -D "$TMP/none.h" -o "$TMP/none.body" -H 'Content-Type: application/json' \
+    --data-binary '{"sphere": {}}' "$LB/v1/render" >/dev/null 2>&1
+st=$(sed -n '1s/^HTTP\/[0-9.]* \([0-9]*\).*/\1/p' "$TMP/none.h")
+if [ "$st" = 503 ] && grep -qi '^content-type: application/problem+json' "$TMP/none.h" \
+    && grep -qi '^retry-after: ' "$TMP/none.h" \
+    && $PY -c 'import json,sys; d=json.load(open(sys.argv[1])); sys.exit(d["status"] != 503)' "$TMP/none.body"; then
+    ok "with every replica gone nginx answers 503 problem+json with Retry-After"
+else
+    fail "with every replica gone: HTTP $st, $(tr -d '\r' <"$TMP/none.h" | grep -i -e content-type -e retry-after | tr '\n' ' ')"
+fi
+if grep -E '\[(alert|emerg|crit)\]' "$NGX/error.log" >"$TMP/ngx-bad" 2>/dev/null; then
+    fail "nginx logged alerts: $(head -n 3 "$TMP/ngx-bad")"
+else
+    ok "nginx logged no alert, crit or emerg"
+fi
+finish
