@@ -1,0 +1,1200 @@
+/* scene.c -- request body -> validated struct scene (see scene.h).
+ *
+ * Three passes:
+ *   1. json_check() on the raw bytes: everything that makes the body not
+ *      JSON (400), which cJSON would let through or get wrong.
+ *   2. cJSON builds the tree; one pre-order walk numbers every value (the
+ *      number is kept in cJSON's valueint, which cJSON fills for numbers only
+ *      and this file never reads) and applies json_check's notes.
+ *   3. The validator walks the tree once, filling the scene and every
+ *      default. Every check is tied to a position in document order: 2 * the
+ *      ordinal of the value it points at, or 2 * (last ordinal inside an
+ *      object) + 1 for a member the object lacks (a missing `type`, `sphere`
+ *      or `points`, a default that conflicts). Only the error with the
+ *      smallest position is kept, so the reported error is the first in
+ *      document order however the checks are sequenced, cross-member checks
+ *      (look_at == eye, up parallel to the view, region inside the image,
+ *      points at the centre, the pixel limit) included.
+ */
+#include "scene.h"
+
+#include <cjson/cJSON.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "alloc.h"
+#include "json_check.h"
+
+#define TYPE(n) ((n)->type & 0xFF)
+#define F_KEY_NUL (1 << 20) /* the member's key holds U+0000 (cJSON cut it short) */
+#define F_VAL_NUL (1 << 21) /* the string holds U+0000 (cJSON cut it short) */
+#define NONE SIZE_MAX
+
+#define MAX_COORD 1e100
+#define MIN_RADIUS 1e-100
+
+static pthread_once_t hooks_once = PTHREAD_ONCE_INIT;
+
+static void install_hooks(void)
+{
+    cJSON_Hooks h = {mem_alloc, mem_free};
+    cJSON_InitHooks(&h);
+}
+
+/* ---- document order ---------------------------------------------------- */
+
+static size_t ord(const cJSON *n) { return (size_t)(unsigned)n->valueint; }
+static size_t at(const cJSON *n) { return 2 * ord(n); }
+
+/* Just after everything inside n: where a member n lacks is placed. */
+static size_t end_of(const cJSON *n)
+{
+    while (n->child) {
+        const cJSON *c = n->child;
+        while (c->next)
+            c = c->next;
+        n = c;
+    }
+    return 2 * ord(n) + 1;
+}
+
+/* Numbers the values in pre-order and applies json_check's notes. Returns the
+ * count, which must equal json_check's. Recursion is bounded by JSON_MAX_DEPTH. */
+static void number_values(cJSON *n, size_t *next, const struct json_check *jc, size_t *note)
+{
+    for (; n; n = n->next) {
+        size_t o = (*next)++;
+        n->valueint = (int)o;
+        while (*note < jc->nnotes && jc->notes[*note].ordinal < o)
+            (*note)++;
+        if (*note < jc->nnotes && jc->notes[*note].ordinal == o) {
+            const struct json_note *x = &jc->notes[*note];
+            if (x->kinds & JSON_NOTE_KEY_NUL) n->type |= F_KEY_NUL;
+            if (x->kinds & JSON_NOTE_VALUE_NUL) n->type |= F_VAL_NUL;
+            if (x->kinds & JSON_NOTE_LONG_NUMBER) n->valuedouble = x->number;
+        }
+        if (n->child) number_values(n->child, next, jc, note);
+    }
+}
+
+/* ---- the validator's state --------------------------------------------- */
+
+struct vctx {
+    enum scene_endpoint ep;
+    const struct limits *lim;
+    size_t best; /* position of the kept error, NONE = none yet */
+    char ptr[sizeof((struct problem *)0)->pointer];
+    char detail[sizeof((struct problem *)0)->detail];
+    char path[sizeof((struct problem *)0)->pointer]; /* pointer of the value being read */
+    int oom;
+};
+
+static void verr(struct vctx *v, size_t pos, const char *ptr, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static void verr(struct vctx *v, size_t pos, const char *ptr, const char *fmt, ...)
+{
+    if (pos >= v->best) return;
+    v->best = pos;
+    snprintf(v->ptr, sizeof v->ptr, "%s", ptr ? ptr : v->path);
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(v->detail, sizeof v->detail, fmt, ap);
+    va_end(ap);
+}
+
+/* Appends a token to v->path; returns the old length to pop back to, or
+ * NONE (path unchanged) when it does not fit. */
+static size_t push(struct vctx *v, const char *token)
+{
+    size_t mark = strlen(v->path);
+    return problem_pointer_push(v->path, sizeof v->path, token) == 0 ? mark : NONE;
+}
+
+static size_t push_index(struct vctx *v, size_t i)
+{
+    char t[24];
+    snprintf(t, sizeof t, "%zu", i);
+    return push(v, t);
+}
+
+static void pop(struct vctx *v, size_t mark)
+{
+    if (mark != NONE) v->path[mark] = '\0';
+}
+
+/* A pointer below the root, e.g. ptr_of(buf, "camera", "up"). */
+static const char *ptr2(char *buf, size_t size, const char *a, const char *b)
+{
+    buf[0] = '\0';
+    problem_pointer_push(buf, size, a);
+    if (b) problem_pointer_push(buf, size, b);
+    return buf;
+}
+
+/* ---- describing what was found ----------------------------------------- */
+
+/* Shortest "%.*g" that reads back as the same double. */
+static void fmt_num(double x, char *buf, size_t size)
+{
+    if (isinf(x)) {
+        snprintf(buf, size, "%s",
+                 x > 0 ? "a number too large for a double (infinity)"
+                       : "a number too large for a double (-infinity)");
+        return;
+    }
+    if (floor(x) == x && fabs(x) < 1e17) {
+        snprintf(buf, size, "%.0f", x);
+        return;
+    }
+    for (int p = 1; p <= 17; p++) {
+        snprintf(buf, size, "%.*g", p, x);
+        if (strtod(buf, NULL) == x) return;
+    }
+}
+
+/* Copies at most max bytes of s, whole UTF-8 characters only. */
+static void clip(char *dst, size_t size, const char *s, size_t max)
+{
+    size_t n = strlen(s);
+    int cut = 0;
+    if (n > max) {
+        n = max;
+        while (n > 0 && (((unsigned char)s[n]) & 0xC0) == 0x80)
+            n--;
+        cut = 1;
+    }
+    if (n + 4 > size) n = size > 4 ? size - 4 : 0;
+    memcpy(dst, s, n);
+    strcpy(dst + n, cut ? "..." : "");
+}
+
+static void found(const cJSON *n, char *buf, size_t size)
+{
+    char t[96];
+    switch (TYPE(n)) {
+    case cJSON_Number:
+        fmt_num(n->valuedouble, buf, size);
+        break;
+    case cJSON_String:
+        if (n->type & F_VAL_NUL) {
+            snprintf(buf, size, "a string containing U+0000");
+        } else {
+            clip(t, sizeof t, n->valuestring, 60);
+            snprintf(buf, size, "the string \"%s\"", t);
+        }
+        break;
+    case cJSON_True:
+        snprintf(buf, size, "true");
+        break;
+    case cJSON_False:
+        snprintf(buf, size, "false");
+        break;
+    case cJSON_NULL:
+        snprintf(buf, size, "null");
+        break;
+    case cJSON_Object:
+        snprintf(buf, size, "an object");
+        break;
+    case cJSON_Array: {
+        size_t k = 0;
+        for (const cJSON *c = n->child; c; c = c->next)
+            k++;
+        snprintf(buf, size, "an array of %zu element%s", k, k == 1 ? "" : "s");
+        break;
+    }
+    default:
+        snprintf(buf, size, "an unknown value");
+        break;
+    }
+}
+
+static void expected(struct vctx *v, const cJSON *n, const char *what)
+{
+    if (at(n) >= v->best) return; /* an earlier error is kept anyway */
+    char f[160];
+    found(n, f, sizeof f);
+    verr(v, at(n), NULL, "expected %s, found %s", what, f);
+}
+
+static size_t count_children(const cJSON *n)
+{
+    size_t k = 0;
+    for (const cJSON *c = n->child; c; c = c->next)
+        k++;
+    return k;
+}
+
+/* ---- unknown keys -------------------------------------------------------- */
+
+/* Optimal-string-alignment distance (Damerau-Levenshtein with adjacent
+ * transpositions), on at most the first 64 bytes of a. */
+static size_t edit_distance(const char *a, const char *b)
+{
+    size_t la = strlen(a), lb = strlen(b);
+    if (la > 64) la = 64;
+    size_t d[65][33];
+    if (lb > 32) lb = 32;
+    for (size_t i = 0; i <= la; i++)
+        d[i][0] = i;
+    for (size_t j = 0; j <= lb; j++)
+        d[0][j] = j;
+    for (size_t i = 1; i <= la; i++) {
+        for (size_t j = 1; j <= lb; j++) {
+            size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+            size_t x = d[i - 1][j] + 1, y = d[i][j - 1] + 1, z = d[i - 1][j - 1] + cost;
+            size_t m = x < y ? x : y;
+            m = m < z ? m : z;
+            if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] &&
+                d[i - 2][j - 2] + 1 < m)
+                m = d[i - 2][j - 2] + 1;
+            d[i][j] = m;
+        }
+    }
+    return d[la][lb];
+}
+
+static const char *closest(const char *key, const char *const *valid, size_t n)
+{
+    const char *best = valid[0];
+    size_t bd = SIZE_MAX;
+    for (size_t i = 0; i < n; i++) {
+        size_t dd = edit_distance(key, valid[i]);
+        if (dd < bd) {
+            bd = dd;
+            best = valid[i];
+        }
+    }
+    return best;
+}
+
+static void list_keys(char *buf, size_t size, const char *const *valid, size_t n)
+{
+    buf[0] = '\0';
+    for (size_t i = 0; i < n; i++) {
+        size_t l = strlen(buf);
+        snprintf(buf + l, size - l, "%s`%s`", i == 0 ? "" : i + 1 == n ? " and " : ", ", valid[i]);
+    }
+}
+
+/* Member m of the object at v->path is not one of valid[]. */
+static void unknown_key(struct vctx *v, const cJSON *m, const char *where, const char *const *valid,
+                        size_t n)
+{
+    if (at(m) >= v->best) return;
+    char keys[512], shown[96];
+    list_keys(keys, sizeof keys, valid, n);
+    if (m->type & F_KEY_NUL) {
+        verr(v, at(m), NULL,
+             "unknown key in %s: a key containing U+0000 is not a member of the contract "
+             "(expected one of %s)",
+             where, keys);
+        return;
+    }
+    size_t mark = push(v, m->string);
+    clip(shown, sizeof shown, m->string, 60);
+    verr(v, at(m), NULL, "unknown key `%s` in %s: did you mean `%s`? (expected one of %s)%s", shown,
+         where, closest(m->string, valid, n), keys,
+         mark == NONE ? " (the key is too long for the pointer, which names its object)" : "");
+    pop(v, mark);
+}
+
+static int key_index(const char *key, const char *const *keys, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (strcmp(key, keys[i]) == 0) return (int)i;
+    return -1;
+}
+
+/* ---- typed values -------------------------------------------------------- */
+
+enum vkind {
+    V_ANY,   /* any finite number */
+    V_COORD, /* |x| <= 1e100 */
+    V_NONNEG /* x >= 0: colours, attenuation, shininess, exponent */
+};
+
+/* A finite number in *out; otherwise a 422 at n (v->path). */
+static int want_number(struct vctx *v, const cJSON *n, enum vkind k, double *out)
+{
+    if (TYPE(n) != cJSON_Number) {
+        expected(v, n, "a number");
+        return -1;
+    }
+    double x = n->valuedouble;
+    const char *want = NULL;
+    if (!isfinite(x))
+        want = "a finite number";
+    else if (k == V_COORD && fabs(x) > MAX_COORD)
+        want = "a coordinate of magnitude at most 1e100";
+    else if (k == V_NONNEG && !(x >= 0))
+        want = "a number >= 0";
+    if (want) {
+        char f[80];
+        fmt_num(x, f, sizeof f);
+        verr(v, at(n), NULL, "expected %s, found %s", want, f);
+        return -1;
+    }
+    *out = x;
+    return 0;
+}
+
+/* An array of exactly 3 numbers of kind k; errors at the array (length,
+ * type) or at /K (the element). */
+static int want_vec3(struct vctx *v, const cJSON *n, enum vkind k, const char *what, double out[3])
+{
+    if (TYPE(n) != cJSON_Array || count_children(n) != 3) {
+        char e[96];
+        snprintf(e, sizeof e, "%s: an array of exactly 3 numbers", what);
+        expected(v, n, e);
+        return -1;
+    }
+    int rc = 0;
+    size_t i = 0;
+    double tmp[3];
+    for (const cJSON *c = n->child; c; c = c->next, i++) {
+        size_t mark = push_index(v, i);
+        if (want_number(v, c, k, &tmp[i])) rc = -1;
+        pop(v, mark);
+        if (rc) return -1;
+    }
+    memcpy(out, tmp, sizeof tmp);
+    return 0;
+}
+
+static int want_bool(struct vctx *v, const cJSON *n, bool *out)
+{
+    if (TYPE(n) != cJSON_True && TYPE(n) != cJSON_False) {
+        expected(v, n, "a boolean (true or false)");
+        return -1;
+    }
+    *out = TYPE(n) == cJSON_True;
+    return 0;
+}
+
+static int want_enum(struct vctx *v, const cJSON *n, const char *const *names, size_t count,
+                     int *out)
+{
+    if (TYPE(n) == cJSON_String && !(n->type & F_VAL_NUL)) {
+        int i = key_index(n->valuestring, names, count);
+        if (i >= 0) {
+            *out = i;
+            return 0;
+        }
+    }
+    char e[256] = "one of ";
+    for (size_t i = 0; i < count; i++) {
+        size_t l = strlen(e);
+        snprintf(e + l, sizeof e - l, "%s\"%s\"",
+                 i == 0           ? ""
+                 : i + 1 == count ? " or "
+                                  : ", ",
+                 names[i]);
+    }
+    expected(v, n, e);
+    return -1;
+}
+
+/* An integral number in [lo, hi]; what names it in the detail. */
+static int want_int(struct vctx *v, const cJSON *n, double lo, double hi, const char *what,
+                    double *out)
+{
+    if (TYPE(n) != cJSON_Number) {
+        char e[160];
+        snprintf(e, sizeof e, "%s", what);
+        expected(v, n, e);
+        return -1;
+    }
+    double x = n->valuedouble;
+    if (!isfinite(x) || floor(x) != x || x < lo || x > hi) {
+        char f[80];
+        fmt_num(x, f, sizeof f);
+        const char *why = !isfinite(x)       ? ""
+                          : floor(x) != x    ? ", which is not an integer"
+                          : x > 4294967295.0 ? " (too large)"
+                                             : "";
+        verr(v, at(n), NULL, "expected %s, found %s%s", what, f, why);
+        return -1;
+    }
+    *out = x;
+    return 0;
+}
+
+static int is_zero3(const double a[3]) { return a[0] == 0 && a[1] == 0 && a[2] == 0; }
+
+/* Scales a non-zero vector so its largest component is +-1 (safe from
+ * overflow and underflow), for the parallel test. */
+static void unitize(const double a[3], double out[3])
+{
+    double m = fmax(fabs(a[0]), fmax(fabs(a[1]), fabs(a[2])));
+    for (int i = 0; i < 3; i++)
+        out[i] = a[i] / m;
+}
+
+/* ---- the members ----------------------------------------------------------- */
+
+struct seen {
+    const cJSON *sphere, *material, *lights, *camera, *model, *image, *points, *terms;
+    const cJSON *eye, *look_at, *up, *width, *height, *region;
+    int center_ok, radius_ok, eye_ok, look_ok, up_ok, width_ok, height_ok, region_ok;
+    double rg[4];
+    size_t npoints_ok; /* points read without error, from the first */
+};
+
+static const char *const sphere_keys[] = {"center", "radius"};
+
+static void read_sphere(struct vctx *v, const cJSON *n, struct scene *sc, struct seen *s)
+{
+    if (TYPE(n) != cJSON_Object) {
+        expected(v, n, "an object such as {\"center\": [0, 0, 0], \"radius\": 1}");
+        s->center_ok = s->radius_ok = 0;
+        return;
+    }
+    for (const cJSON *m = n->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, sphere_keys, 2);
+        size_t mark = k >= 0 ? push(v, m->string) : NONE;
+        if (k == 0) {
+            s->center_ok = want_vec3(v, m, V_COORD, "a centre", sc->core.center) == 0;
+        } else if (k == 1) {
+            double r;
+            s->radius_ok = 0;
+            if (want_number(v, m, V_ANY, &r) == 0) {
+                if (!(r >= MIN_RADIUS && r <= MAX_COORD)) {
+                    char f[80];
+                    fmt_num(r, f, sizeof f);
+                    verr(v, at(m), NULL,
+                         "expected a radius > 0, at least 1e-100 and at most 1e100, found %s", f);
+                } else {
+                    sc->core.radius = r;
+                    s->radius_ok = 1;
+                }
+            }
+        } else {
+            unknown_key(v, m, "`sphere`", sphere_keys, 2);
+        }
+        pop(v, mark);
+    }
+}
+
+static const char *const material_keys[] = {"ambient", "diffuse", "specular", "shininess",
+                                            "emission"};
+
+static void read_material(struct vctx *v, const cJSON *n, struct phong_material *mt)
+{
+    if (TYPE(n) != cJSON_Object) {
+        expected(v, n, "an object (the material)");
+        return;
+    }
+    for (const cJSON *m = n->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, material_keys, 5);
+        size_t mark = k >= 0 ? push(v, m->string) : NONE;
+        switch (k) {
+        case 0:
+            want_vec3(v, m, V_NONNEG, "a colour", mt->ambient);
+            break;
+        case 1:
+            want_vec3(v, m, V_NONNEG, "a colour", mt->diffuse);
+            break;
+        case 2:
+            want_vec3(v, m, V_NONNEG, "a colour", mt->specular);
+            break;
+        case 3:
+            want_number(v, m, V_NONNEG, &mt->shininess);
+            break;
+        case 4:
+            want_vec3(v, m, V_NONNEG, "a colour", mt->emission);
+            break;
+        default:
+            unknown_key(v, m, "`material`", material_keys, 5);
+        }
+        pop(v, mark);
+    }
+}
+
+/* Light keys: every type takes `type`; the rest by type (bit per type). */
+static const char *const light_keys[] = {"type",        "color",   "position", "direction",
+                                         "attenuation", "cutoff",  "exponent", "ambient",
+                                         "diffuse",     "specular"};
+#define NLIGHT_KEYS 10
+#define B(t) (1u << (t))
+static const unsigned light_key_types[NLIGHT_KEYS] = {
+    B(PHONG_LIGHT_AMBIENT) | B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) |
+        B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_AMBIENT),
+    B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+};
+static const char *const light_types[] = {"ambient", "directional", "point", "spot"};
+static const char *const light_type_names[] = {"an ambient light", "a directional light",
+                                               "a point light", "a spot light"};
+
+static void set3(double d[3], double a, double b, double c)
+{
+    d[0] = a;
+    d[1] = b;
+    d[2] = c;
+}
+
+/* The contract's defaults for a light of type t; members t does not use stay zero. */
+static void light_defaults(struct phong_light *l, enum phong_light_type t)
+{
+    memset(l, 0, sizeof *l);
+    l->type = t;
+    if (t == PHONG_LIGHT_AMBIENT) {
+        set3(l->color, 0.2, 0.2, 0.2);
+        return;
+    }
+    set3(l->ambient, 0, 0, 0);
+    set3(l->diffuse, 1, 1, 1);
+    set3(l->specular, 1, 1, 1);
+    if (t == PHONG_LIGHT_DIRECTIONAL) set3(l->direction, -1, -1, -1);
+    if (t == PHONG_LIGHT_POINT) set3(l->position, 5, 5, 5);
+    if (t == PHONG_LIGHT_SPOT) {
+        set3(l->position, 0, 5, 5);
+        set3(l->direction, 0, -1, -1);
+        l->cutoff = 30;
+        l->exponent = 0;
+    }
+    if (t == PHONG_LIGHT_POINT || t == PHONG_LIGHT_SPOT) set3(l->attenuation, 1, 0, 0);
+}
+
+static void read_light(struct vctx *v, const cJSON *n, struct phong_light *out)
+{
+    if (TYPE(n) != cJSON_Object) {
+        expected(v, n, "a light object with a \"type\"");
+        return;
+    }
+    /* The type decides the keys, so read it first (its errors sit at its node). */
+    const cJSON *tn = NULL;
+    for (const cJSON *m = n->child; m; m = m->next)
+        if (!(m->type & F_KEY_NUL) && strcmp(m->string, "type") == 0) tn = m;
+    int type = -1;
+    if (tn) {
+        size_t mark = push(v, "type");
+        want_enum(v, tn, light_types, 4, &type);
+        pop(v, mark);
+    } else {
+        size_t mark = push(v, "type");
+        verr(v, end_of(n), NULL,
+             "every light needs a `type`: expected one of \"ambient\", \"directional\", "
+             "\"point\" or \"spot\", found no `type` member");
+        pop(v, mark);
+    }
+    struct phong_light l;
+    light_defaults(&l, type >= 0 ? (enum phong_light_type)type : PHONG_LIGHT_SPOT);
+    const char *valid[NLIGHT_KEYS];
+    size_t nvalid = 0;
+    for (size_t i = 0; i < NLIGHT_KEYS; i++)
+        if (type < 0 || (light_key_types[i] & B(type))) valid[nvalid++] = light_keys[i];
+    const char *where = type >= 0 ? light_type_names[type] : "a light";
+
+    for (const cJSON *m = n->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, light_keys, NLIGHT_KEYS);
+        if (k == 0) continue;
+        if (k < 0) {
+            unknown_key(v, m, where, valid, nvalid);
+            continue;
+        }
+        size_t mark = push(v, m->string);
+        if (type >= 0 && !(light_key_types[k] & B(type))) {
+            char keys[512];
+            list_keys(keys, sizeof keys, valid, nvalid);
+            verr(v, at(m), NULL, "`%s` is not a member of %s, which takes only %s", m->string,
+                 where, keys);
+            pop(v, mark);
+            continue;
+        }
+        switch (k) {
+        case 1:
+            want_vec3(v, m, V_NONNEG, "a colour", l.color);
+            break;
+        case 2:
+            want_vec3(v, m, V_COORD, "a position", l.position);
+            break;
+        case 3:
+            if (want_vec3(v, m, V_COORD, "a direction", l.direction) == 0 && is_zero3(l.direction))
+                verr(v, at(m), NULL, "expected a non-zero direction, found [0, 0, 0]");
+            break;
+        case 4:
+            if (want_vec3(v, m, V_NONNEG, "attenuation terms [constant, linear, quadratic]",
+                          l.attenuation) == 0 &&
+                is_zero3(l.attenuation))
+                verr(v, at(m), NULL,
+                     "expected attenuation terms [constant, linear, quadratic] not all zero, "
+                     "found [0, 0, 0]");
+            break;
+        case 5:
+            if (TYPE(m) != cJSON_Number) {
+                expected(v, m, "a cutoff angle in degrees, in [0, 90] or exactly 180");
+            } else {
+                double c = m->valuedouble;
+                if ((c >= 0 && c <= 90) || c == 180) {
+                    l.cutoff = c;
+                } else {
+                    char f[80];
+                    fmt_num(c, f, sizeof f);
+                    verr(v, at(m), NULL,
+                         "expected a cutoff angle in degrees, in [0, 90] or exactly 180, found %s",
+                         f);
+                }
+            }
+            break;
+        case 6:
+            want_number(v, m, V_NONNEG, &l.exponent);
+            break;
+        case 7:
+            want_vec3(v, m, V_NONNEG, "a colour", l.ambient);
+            break;
+        case 8:
+            want_vec3(v, m, V_NONNEG, "a colour", l.diffuse);
+            break;
+        case 9:
+            want_vec3(v, m, V_NONNEG, "a colour", l.specular);
+            break;
+        default:
+            break;
+        }
+        pop(v, mark);
+    }
+    if (type >= 0) *out = l;
+}
+
+static void read_lights(struct vctx *v, const cJSON *n, struct scene *sc)
+{
+    if (TYPE(n) != cJSON_Array) {
+        expected(v, n, "an array of lights");
+        return;
+    }
+    size_t count = count_children(n);
+    if (count > v->lim->max_lights) {
+        verr(v, at(n), NULL, "expected at most %zu lights (this server's limit), found %zu",
+             v->lim->max_lights, count);
+        return;
+    }
+    if (count == 0) return;
+    sc->lights = mem_calloc(count, sizeof *sc->lights);
+    if (!sc->lights) {
+        v->oom = 1;
+        return;
+    }
+    sc->core.nlights = count;
+    size_t i = 0;
+    for (const cJSON *c = n->child; c; c = c->next, i++) {
+        size_t mark = push_index(v, i);
+        read_light(v, c, &sc->lights[i]);
+        pop(v, mark);
+    }
+}
+
+static const char *const camera_keys[] = {"projection", "eye", "look_at",
+                                          "up",         "fov", "view_height"};
+static const char *const projections[] = {"perspective", "orthographic"};
+
+static void read_camera(struct vctx *v, const cJSON *n, struct phong_camera *cam, struct seen *s)
+{
+    if (TYPE(n) != cJSON_Object) {
+        expected(v, n, "an object (the camera)");
+        s->eye_ok = s->look_ok = s->up_ok = 0;
+        return;
+    }
+    for (const cJSON *m = n->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, camera_keys, 6);
+        size_t mark = k >= 0 ? push(v, m->string) : NONE;
+        double x;
+        int e;
+        switch (k) {
+        case 0:
+            if (want_enum(v, m, projections, 2, &e) == 0)
+                cam->projection = (enum phong_projection)e;
+            break;
+        case 1:
+            s->eye = m;
+            s->eye_ok = want_vec3(v, m, V_COORD, "a position", cam->eye) == 0;
+            break;
+        case 2:
+            s->look_at = m;
+            s->look_ok = want_vec3(v, m, V_COORD, "a position", cam->look_at) == 0;
+            break;
+        case 3:
+            s->up = m;
+            s->up_ok = want_vec3(v, m, V_COORD, "an up vector", cam->up) == 0;
+            if (s->up_ok && is_zero3(cam->up)) {
+                verr(v, at(m), NULL, "expected a non-zero up vector, found [0, 0, 0]");
+                s->up_ok = 0;
+            }
+            break;
+        case 4:
+            if (want_number(v, m, V_ANY, &x) == 0) {
+                if (x > 0 && x < 180) {
+                    cam->fov = x;
+                } else {
+                    char f[80];
+                    fmt_num(x, f, sizeof f);
+                    verr(v, at(m), NULL,
+                         "expected a vertical field of view in degrees with 0 < fov < 180, "
+                         "found %s",
+                         f);
+                }
+            }
+            break;
+        case 5:
+            if (want_number(v, m, V_ANY, &x) == 0) {
+                if (x > 0 && x <= MAX_COORD) {
+                    cam->view_height = x;
+                } else {
+                    char f[80];
+                    fmt_num(x, f, sizeof f);
+                    verr(v, at(m), NULL,
+                         "expected a view height > 0 and at most 1e100 (world units), found %s", f);
+                }
+            }
+            break;
+        default:
+            unknown_key(v, m, "`camera`", camera_keys, 6);
+        }
+        pop(v, mark);
+    }
+}
+
+static const char *const model_keys[] = {"specular", "local_viewer"};
+static const char *const spec_models[] = {"phong", "blinn-phong"};
+
+static void read_model(struct vctx *v, const cJSON *n, struct scene *sc)
+{
+    if (TYPE(n) != cJSON_Object) {
+        expected(v, n, "an object (the lighting model)");
+        return;
+    }
+    for (const cJSON *m = n->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, model_keys, 2);
+        size_t mark = k >= 0 ? push(v, m->string) : NONE;
+        int e;
+        if (k == 0) {
+            if (want_enum(v, m, spec_models, 2, &e) == 0)
+                sc->core.specular_model = (enum phong_specular_model)e;
+        } else if (k == 1) {
+            want_bool(v, m, &sc->core.local_viewer);
+        } else {
+            unknown_key(v, m, "`model`", model_keys, 2);
+        }
+        pop(v, mark);
+    }
+}
+
+static const char *const image_keys[] = {"width",     "height",   "background", "samples",
+                                         "bit_depth", "encoding", "alpha",      "region"};
+static const char *const encodings[] = {"linear", "srgb"};
+
+static void read_region(struct vctx *v, const cJSON *m, struct seen *s)
+{
+    s->region = m;
+    s->region_ok = 0;
+    if (TYPE(m) != cJSON_Array || count_children(m) != 4) {
+        expected(v, m, "a region: an array of 4 integers [x, y, w, h]");
+        return;
+    }
+    size_t i = 0;
+    for (const cJSON *c = m->child; c; c = c->next, i++) {
+        size_t mk = push_index(v, i);
+        double x;
+        int bad = TYPE(c) != cJSON_Number || !isfinite(c->valuedouble) ||
+                  floor(c->valuedouble) != c->valuedouble;
+        static const char *const what[4] = {"an integer x >= 0", "an integer y >= 0",
+                                            "an integer width w >= 1", "an integer height h >= 1"};
+        if (!bad && c->valuedouble < (i < 2 ? 0 : 1)) bad = 2;
+        if (bad) {
+            char f[160];
+            found(c, f, sizeof f);
+            verr(v, at(c), NULL, "expected %s (region [x, y, w, h]), found %s%s", what[i], f,
+                 bad == 1 && TYPE(c) == cJSON_Number && isfinite(c->valuedouble)
+                     ? ", which is not an integer"
+                     : "");
+        } else {
+            x = c->valuedouble;
+            s->rg[i] = x;
+        }
+        pop(v, mk);
+        if (bad) return;
+    }
+    s->region_ok = 1;
+}
+
+static void read_image(struct vctx *v, const cJSON *n, struct phong_image *im, struct seen *s)
+{
+    if (TYPE(n) != cJSON_Object) {
+        expected(v, n, "an object (the image)");
+        s->width_ok = s->height_ok = 0;
+        return;
+    }
+    for (const cJSON *m = n->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, image_keys, 8);
+        size_t mark = k >= 0 ? push(v, m->string) : NONE;
+        double x;
+        int e;
+        bool b;
+        switch (k) {
+        case 0:
+            s->width = m;
+            s->width_ok = want_int(v, m, 1, 4294967295.0,
+                                   "an integer width >= 1 (at most 4294967295)", &x) == 0;
+            if (s->width_ok) im->width = (uint32_t)x;
+            break;
+        case 1:
+            s->height = m;
+            s->height_ok = want_int(v, m, 1, 4294967295.0,
+                                    "an integer height >= 1 (at most 4294967295)", &x) == 0;
+            if (s->height_ok) im->height = (uint32_t)x;
+            break;
+        case 2:
+            want_vec3(v, m, V_NONNEG, "a colour", im->background);
+            break;
+        case 3:
+            if (want_int(v, m, 1, 16, "an integer number of samples from 1 to 16", &x) == 0)
+                im->samples = (uint32_t)x;
+            break;
+        case 4:
+            if (TYPE(m) == cJSON_Number && (m->valuedouble == 8 || m->valuedouble == 16))
+                im->bit_depth = (uint32_t)m->valuedouble;
+            else
+                expected(v, m, "a bit depth of 8 or 16");
+            break;
+        case 5:
+            if (want_enum(v, m, encodings, 2, &e) == 0) im->encoding = (enum phong_encoding)e;
+            break;
+        case 6:
+            if (want_bool(v, m, &b) == 0) im->alpha = b;
+            break;
+        case 7:
+            read_region(v, m, s);
+            break;
+        default:
+            unknown_key(v, m, "`image`", image_keys, 8);
+        }
+        pop(v, mark);
+    }
+}
+
+static void read_points(struct vctx *v, const cJSON *n, struct scene *sc, struct seen *s)
+{
+    if (TYPE(n) != cJSON_Array) {
+        expected(v, n, "an array of points, each [x, y, z]");
+        return;
+    }
+    size_t count = count_children(n);
+    if (count < 1 || count > v->lim->max_points) {
+        verr(v, at(n), NULL, "expected 1 to %zu points (this server's limit), found %zu",
+             v->lim->max_points, count);
+        return;
+    }
+    sc->points = mem_calloc(count, sizeof *sc->points);
+    if (!sc->points) {
+        v->oom = 1;
+        return;
+    }
+    sc->npoints = count;
+    size_t i = 0;
+    for (const cJSON *c = n->child; c; c = c->next, i++) {
+        size_t mark = push_index(v, i);
+        int rc = want_vec3(v, c, V_COORD, "a point", sc->points[i]);
+        pop(v, mark);
+        if (rc) break; /* everything after it comes later in the document */
+        s->npoints_ok = i + 1;
+    }
+}
+
+static const char *const root_keys[] = {"sphere", "material", "lights", "camera",
+                                        "model",  "image",    "points", "terms"};
+
+/* ---- the whole scene ------------------------------------------------------- */
+
+static void scene_defaults(struct scene *sc)
+{
+    memset(sc, 0, sizeof *sc);
+    struct phong_scene *c = &sc->core;
+    set3(c->center, 0, 0, 0);
+    c->radius = 1;
+    set3(c->material.ambient, 0.2, 0.2, 0.2);
+    set3(c->material.diffuse, 0.8, 0.8, 0.8);
+    set3(c->material.specular, 0, 0, 0);
+    set3(c->material.emission, 0, 0, 0);
+    c->material.shininess = 0;
+    c->camera.projection = PHONG_PERSPECTIVE;
+    set3(c->camera.up, 0, 1, 0);
+    c->camera.fov = 45;
+    c->camera.view_height = 2.5;
+    c->specular_model = PHONG_MODEL_PHONG;
+    c->local_viewer = true;
+    c->image.width = 512;
+    c->image.height = 512;
+    set3(c->image.background, 0, 0, 0);
+    c->image.samples = 1;
+    c->image.bit_depth = 8;
+    c->image.encoding = PHONG_ENCODING_LINEAR;
+    c->image.alpha = false;
+}
+
+static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
+{
+    struct seen s;
+    memset(&s, 0, sizeof s);
+    s.center_ok = s.radius_ok = s.eye_ok = s.look_ok = s.up_ok = 1;
+    s.width_ok = s.height_ok = 1;
+    struct phong_scene *core = &sc->core;
+    size_t nroot = v->ep == SCENE_FOR_INTENSITIES ? 8 : 6;
+
+    for (const cJSON *m = root->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, root_keys, 8);
+        if (k < 0) {
+            unknown_key(v, m, "the scene", root_keys, nroot);
+            continue;
+        }
+        size_t mark = push(v, m->string);
+        switch (k) {
+        case 0:
+            s.sphere = m;
+            read_sphere(v, m, sc, &s);
+            break;
+        case 1:
+            s.material = m;
+            read_material(v, m, &core->material);
+            break;
+        case 2:
+            s.lights = m;
+            read_lights(v, m, sc);
+            break;
+        case 3:
+            s.camera = m;
+            read_camera(v, m, &core->camera, &s);
+            break;
+        case 4:
+            s.model = m;
+            read_model(v, m, sc);
+            break;
+        case 5:
+            s.image = m;
+            read_image(v, m, &core->image, &s);
+            break;
+        case 6:
+            s.points = m;
+            if (v->ep == SCENE_FOR_INTENSITIES)
+                read_points(v, m, sc, &s);
+            else
+                verr(v, at(m), NULL,
+                     "`points` belongs to POST /v1/intensities only: expected no `points` in a "
+                     "scene for POST /v1/render");
+            break;
+        case 7:
+            s.terms = m;
+            if (v->ep == SCENE_FOR_INTENSITIES)
+                want_bool(v, m, &sc->terms);
+            else
+                verr(v, at(m), NULL,
+                     "`terms` belongs to POST /v1/intensities only: expected no `terms` in a "
+                     "scene for POST /v1/render");
+            break;
+        }
+        pop(v, mark);
+    }
+
+    /* Members the document lacks, and the checks across members. */
+    size_t root_end = end_of(root);
+    char p[128];
+    if (!s.sphere)
+        verr(v, root_end, "/sphere",
+             "the scene needs a `sphere`: expected a member such as \"sphere\": {\"center\": "
+             "[0, 0, 0], \"radius\": 1}, found none");
+    if (v->ep == SCENE_FOR_INTENSITIES && !s.points)
+        verr(v, root_end, "/points",
+             "POST /v1/intensities needs `points`: expected an array of 1 to %zu points [x, y, "
+             "z], found no `points` member",
+             v->lim->max_points);
+
+    struct phong_camera *cam = &core->camera;
+    int sphere_ok = s.center_ok && s.radius_ok;
+    if (!s.eye && sphere_ok) {
+        set3(cam->eye, core->center[0], core->center[1], core->center[2] + 4 * core->radius);
+    }
+    if (!s.look_at && s.center_ok) memcpy(cam->look_at, core->center, sizeof cam->look_at);
+    int eye_known = s.eye ? s.eye_ok : sphere_ok;
+    int look_known = s.look_at ? s.look_ok : s.center_ok;
+    size_t cam_end = s.camera ? end_of(s.camera) : root_end;
+    double view[3] = {0, 0, 0};
+    int view_ok = 0;
+    if (eye_known && look_known) {
+        for (int i = 0; i < 3; i++)
+            view[i] = cam->look_at[i] - cam->eye[i];
+        if (is_zero3(view)) {
+            char e[80], l[80];
+            snprintf(e, sizeof e, "%s", s.eye ? "" : " (the default, sphere.center + (0, 0, 4r))");
+            snprintf(l, sizeof l, "%s", s.look_at ? "" : " (the default, sphere.center)");
+            verr(v, s.look_at ? at(s.look_at) : cam_end, ptr2(p, sizeof p, "camera", "look_at"),
+                 "expected a look_at different from the eye, found look_at%s equal to eye%s: the "
+                 "camera has no direction",
+                 l, e);
+        } else {
+            view_ok = 1;
+        }
+    }
+    if (view_ok && s.up_ok) {
+        double a[3], b[3];
+        unitize(view, a);
+        unitize(cam->up, b);
+        double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2],
+               z = a[0] * b[1] - a[1] * b[0];
+        if (x == 0 && y == 0 && z == 0)
+            verr(v, s.up ? at(s.up) : cam_end, ptr2(p, sizeof p, "camera", "up"),
+                 "expected an up vector not parallel to the view direction look_at - eye, found "
+                 "up%s parallel to it",
+                 s.up ? "" : " (the default, [0, 1, 0])");
+    }
+
+    struct phong_image *im = &core->image;
+    if (s.width_ok && s.height_ok) {
+        uint64_t px = (uint64_t)im->width * (uint64_t)im->height;
+        if (px > v->lim->max_pixels)
+            verr(v, s.image ? at(s.image) : root_end, ptr2(p, sizeof p, "image", NULL),
+                 "expected at most %llu pixels (this server's limit), found width * height = %lu "
+                 "* %lu = %llu",
+                 (unsigned long long)v->lim->max_pixels, (unsigned long)im->width,
+                 (unsigned long)im->height, (unsigned long long)px);
+    }
+    if (s.region && s.region_ok) {
+        const double *r = s.rg;
+        /* x, y >= 0 and w, h >= 1 hold (read_region); is it inside? Without a
+         * valid width and height there is an error already, and the region's
+         * numbers may not even fit a uint32_t: it is left alone. */
+        int checked = s.width_ok && s.height_ok;
+        int inside = checked && r[0] <= im->width && r[2] <= im->width - r[0] &&
+                     r[1] <= im->height && r[3] <= im->height - r[1];
+        if (!checked) {
+            /* nothing to check against */
+        } else if (!inside) {
+            char f[4][40];
+            for (int i = 0; i < 4; i++)
+                fmt_num(r[i], f[i], sizeof f[i]);
+            verr(v, at(s.region), ptr2(p, sizeof p, "image", "region"),
+                 "expected a region [x, y, w, h] inside the %lu x %lu image, found [%s, %s, %s, "
+                 "%s]",
+                 (unsigned long)im->width, (unsigned long)im->height, f[0], f[1], f[2], f[3]);
+        } else {
+            for (int i = 0; i < 4; i++)
+                im->region[i] = (uint32_t)r[i];
+        }
+    } else if (!s.region) {
+        im->region[0] = im->region[1] = 0;
+        im->region[2] = im->width;
+        im->region[3] = im->height;
+    }
+
+    if (s.points && s.center_ok && sc->points) {
+        size_t i = 0;
+        for (const cJSON *c = s.points->child; c && i < s.npoints_ok; c = c->next, i++) {
+            if (sc->points[i][0] == core->center[0] && sc->points[i][1] == core->center[1] &&
+                sc->points[i][2] == core->center[2]) {
+                char q[64];
+                snprintf(q, sizeof q, "/points/%zu", i);
+                verr(v, at(c), q,
+                     "expected a point different from sphere.center (its projection onto the "
+                     "sphere is undefined), found the centre itself");
+                break;
+            }
+        }
+    }
+
+    /* The two default lights: ambient 0.2, and white from the eye towards look_at. */
+    if (!s.lights) {
+        sc->lights = mem_calloc(2, sizeof *sc->lights);
+        if (!sc->lights) {
+            v->oom = 1;
+            return;
+        }
+        sc->core.nlights = 2;
+        light_defaults(&sc->lights[0], PHONG_LIGHT_AMBIENT);
+        light_defaults(&sc->lights[1], PHONG_LIGHT_DIRECTIONAL);
+        memcpy(sc->lights[1].direction, view, sizeof view);
+    }
+    core->lights = sc->lights;
+}
+
+void scene_free(struct scene *sc)
+{
+    if (!sc) return;
+    mem_free(sc->lights);
+    mem_free(sc->points);
+    memset(sc, 0, sizeof *sc);
+}
+
+int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
+                const struct limits *limits, struct scene *out, struct problem *err)
+{
+    memset(out, 0, sizeof *out);
+    pthread_once(&hooks_once, install_hooks);
+    struct limits dl = limits_default();
+    if (!limits) limits = &dl;
+
+    struct json_check jc;
+    if (json_check(body, len, &jc, err)) return -1;
+    if (jc.nvalues > (size_t)INT32_MAX) {
+        json_check_free(&jc);
+        problem_set(err, 422, "", "expected at most %d JSON values, found %zu", INT32_MAX,
+                    jc.nvalues);
+        return -1;
+    }
+    cJSON *root = cJSON_ParseWithLength(jc.patched ? jc.patched : body, len);
+    if (!root) {
+        json_check_free(&jc);
+        problem_set(err, 500, "", "out of memory while parsing the body");
+        return -1;
+    }
+    size_t next = 0, note = 0;
+    number_values(root, &next, &jc, &note);
+    size_t nvalues = jc.nvalues;
+    json_check_free(&jc);
+    if (next != nvalues) {
+        cJSON_Delete(root);
+        problem_set(err, 500, "", "internal error: the JSON reader and cJSON disagree");
+        return -1;
+    }
+
+    if (TYPE(root) != cJSON_Object) {
+        char f[160];
+        found(root, f, sizeof f);
+        cJSON_Delete(root);
+        problem_set(err, 422, "", "expected a JSON object (a scene), found %s", f);
+        return -1;
+    }
+
+    struct vctx *v = mem_calloc(1, sizeof *v);
+    if (!v) {
+        cJSON_Delete(root);
+        problem_set(err, 500, "", "out of memory while validating the scene");
+        return -1;
+    }
+    v->ep = endpoint;
+    v->lim = limits;
+    v->best = NONE;
+    scene_defaults(out);
+    validate(v, root, out);
+    cJSON_Delete(root);
+    int rc = 0;
+    if (v->oom) {
+        problem_set(err, 500, "", "out of memory while validating the scene");
+        rc = -1;
+    } else if (v->best != NONE) {
+        problem_set(err, 422, v->ptr, "%s", v->detail);
+        rc = -1;
+    }
+    mem_free(v);
+    if (rc) scene_free(out);
+    return rc;
+}
