@@ -41,8 +41,11 @@ TEST_LIBS   := -lmpfr -lgmp $(LIBS)
 SRCS        := $(wildcard src/*.c)
 OBJS        := $(SRCS:%.c=$(B)/%.o)
 # Everything but the entry point: what the unit and integration tests link.
-LIB_OBJS    := $(filter-out $(B)/src/main.o,$(OBJS))
+# (recursive: mk/*.mk may add generated objects to OBJS)
+LIB_OBJS     = $(filter-out $(B)/src/main.o,$(OBJS))
 DEPS_STAMP  := build/.deps-$(subst /,_,$(B))
+# The deps.txt stages `make` installs; the Dockerfile's build stage sets `build` only.
+DEPS_STAGES ?= build test
 
 # Test programs, one per tests/unit/test_*.c; mk/*.mk add their prerequisites.
 TEST_SRCS   := $(wildcard tests/unit/test_*.c)
@@ -50,13 +53,18 @@ TEST_BINS   := $(TEST_SRCS:%.c=$(B)/%)
 # Extra things `make test` must build first (fuzzers, tools); mk/*.mk append.
 TEST_EXTRA  :=
 
+.DEFAULT_GOAL := all
+# Feature fragments come before the rules so that what they add to OBJS,
+# LIBS, TEST_EXTRA ... is seen by the prerequisites below.
+-include mk/*.mk
+
 .PHONY: all deps run test sanitize clean install format
 all: $(B)/phongd
 
 deps: $(DEPS_STAMP)
 $(DEPS_STAMP): deps.txt tools/deps.sh
 	@mkdir -p $(dir $@)
-	tools/deps.sh build test
+	tools/deps.sh $(DEPS_STAGES)
 	@touch $@
 
 $(B)/phongd: $(OBJS) | $(DEPS_STAMP)
@@ -68,8 +76,6 @@ $(B)/%.o: %.c | $(DEPS_STAMP)
 
 $(B)/tests/unit/test_%: $(B)/tests/unit/test_%.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
-
--include mk/*.mk
 
 run: $(B)/phongd
 	@tools/run-example.sh $(B)/phongd

@@ -30,4 +30,38 @@ static inline struct limits limits_default(void)
     return l;
 }
 
+/* The daemon's whole configuration (config.c): defaults, then PHONGD_<NAME>
+ * environment variables, then the command line. */
+#define PHONGD_DEFAULT_PORT            8080u
+#define PHONGD_DEFAULT_MAX_INFLIGHT    64u   /* requests past their headers at once */
+#define PHONGD_DEFAULT_TIMEOUT         30u   /* idle connection seconds */
+#define PHONGD_DEFAULT_MAX_CONNECTIONS 1000u /* more get a fast 503 */
+#define PHONGD_CONFIG_MAX_ARGS 8
+
+struct config {
+    char bind[64];            /* --bind: an IPv4 or IPv6 address literal */
+    unsigned port;            /* --port: 0 = any free port */
+    unsigned threads;         /* --threads: MHD pool threads and core threads per render */
+    struct limits limits;     /* --max-body, --max-pixels, --max-points, --max-lights */
+    unsigned max_inflight;    /* --max-inflight: more requests at once get 503 */
+    unsigned timeout;         /* --timeout: idle seconds before a connection is closed */
+    unsigned max_connections; /* --max-connections */
+    bool quiet;               /* --quiet: no access log */
+    bool help, version;       /* --help, --version were given */
+    const char *output;       /* -o FILE (one-shot render), NULL if absent */
+    const char *args[PHONGD_CONFIG_MAX_ARGS]; /* positional arguments, in order */
+    size_t nargs;
+};
+
+/* Fills *cfg from the defaults, then env (a NULL-terminated "NAME=value"
+ * array such as environ; may be NULL), then argv[1..argc-1] ("--name value"
+ * or "--name=value"; sizes take K/M/G suffixes, --max-pixels also WxH).
+ * Returns 0, or -1 with a one-line message in err (errlen bytes) for an
+ * unknown option or a bad value. argv strings are referenced, not copied. */
+int config_parse(int argc, char **argv, char **env, struct config *cfg, char *err,
+                 size_t errlen);
+
+/* The --help text. */
+const char *config_usage(void);
+
 #endif

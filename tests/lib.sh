@@ -18,6 +18,9 @@ fail() { FAILED=$((FAILED + 1)); echo "FAIL - $*"; return 0; }
 # print it in its ready line ("phongd ... listening on http://127.0.0.1:PORT").
 start_daemon() {
     LOG=$TMP/daemon.log
+    # Empty the file first: the child's redirection truncates it only once it
+    # runs, and the loop below must never read a previous daemon's ready line.
+    : >"$TMP/daemon.out"
     "$PHONGD" --port 0 "$@" >"$TMP/daemon.out" 2>"$LOG" &
     PID=$!
     PORT=""

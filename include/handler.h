@@ -1,0 +1,127 @@
+/* handler.h -- one HTTP request in, one response out, below the socket.
+ *
+ * The whole of phongd's request handling that does not need a socket:
+ * routing, 404 / 405 (with Allow) / 415, parse -> validate -> core -> encode,
+ * and every error as application/problem+json. It knows nothing of
+ * libmicrohttpd: http.c feeds it the request line, the Content-Type and the
+ * body it accumulated, and sends back what it returns; the one-shot commands
+ * (`phongd render`, `phongd intensities`) call it the same way; the fuzzer
+ * drives it directly.
+ *
+ * USAGE
+ *
+ *   struct handler_env env = handler_env_default();   // limits, threads, ...
+ *   struct handler_request rq = {"POST", "/v1/render", "application/json", body, len};
+ *   struct handler_response rs;
+ *   handler_handle(&env, &rq, &rs);          // never fails: rs is always filled
+ *   send(rs.status, rs.content_type, rs.allow, rs.retry_after, rs.server_timing,
+ *        rs.body, rs.body_len);
+ *   handler_response_free(&rs);
+ *
+ * Threads: handler_handle() is reentrant; any number may run at once. It reads
+ * the metrics counters (for GET /metrics) but records nothing in them: the
+ * caller counts the request once it knows the final status (http.c also
+ * answers some requests itself: 413, 503).
+ *
+ * Memory: all allocation goes through alloc.h. Out of memory anywhere gives a
+ * 500 problem (or, if even that cannot be allocated, a fixed static 500 body);
+ * nothing leaks either way.
+ */
+#ifndef PHONGD_HANDLER_H
+#define PHONGD_HANDLER_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "config.h"
+#include "phong.h"
+
+/* The version /metrics, --version and the ready line report. */
+#ifndef PHONGD_VERSION
+#define PHONGD_VERSION "1.0.0"
+#endif
+
+/* api/openapi.yaml, embedded at build time (mk/daemon.mk generates it). */
+extern const unsigned char phongd_openapi_yaml[];
+extern const size_t phongd_openapi_yaml_len;
+
+/* The endpoints, for routing and for the metrics' `endpoint` label. */
+enum handler_endpoint {
+    HANDLER_EP_RENDER,      /* POST /v1/render */
+    HANDLER_EP_INTENSITIES, /* POST /v1/intensities */
+    HANDLER_EP_HEALTHZ,     /* GET /healthz */
+    HANDLER_EP_READYZ,      /* GET /readyz */
+    HANDLER_EP_METRICS,     /* GET /metrics */
+    HANDLER_EP_OPENAPI,     /* GET /v1/openapi.yaml */
+    HANDLER_EP_OTHER,       /* no such path: 404 */
+    HANDLER_EP_COUNT
+};
+
+/* What the handler needs to know about the server it runs in. */
+struct handler_env {
+    struct limits limits;    /* body, pixels, points, lights */
+    unsigned threads;        /* worker threads one render may use (>= 1) */
+    enum phong_path path;    /* PHONG_PATH_AUTO, or a forced path (benchmarks) */
+    bool draining;           /* true after SIGTERM: /readyz answers 503 */
+};
+
+/* One request. Nothing is owned; the strings are NUL-terminated, body need
+ * not be (body_len bytes; body may be NULL when body_len is 0). */
+struct handler_request {
+    const char *method;       /* "GET", "HEAD", "POST", ... (case-sensitive, as HTTP says) */
+    const char *path;         /* "/v1/render"; anything from '?' on is ignored */
+    const char *content_type; /* the Content-Type header's value, NULL if absent */
+    const char *body;
+    size_t body_len;
+};
+
+/* One response. Header fields that are "" (or 0) are not sent. */
+struct handler_response {
+    int status;                /* HTTP status */
+    const char *content_type;  /* static storage, never NULL */
+    char allow[32];            /* the Allow header (405s): "POST" or "GET, HEAD" */
+    unsigned retry_after;      /* seconds for Retry-After (every 503), 0 = none */
+    char server_timing[256];   /* the Server-Timing header (renders, intensities) */
+    char *body;                /* body_len bytes; owned unless body_static */
+    size_t body_len;
+    bool body_static;          /* body is static storage: do not free it */
+    enum handler_endpoint endpoint; /* for metrics and the access log */
+    uint64_t pixels_shaded;    /* for phongd_pixels_shaded_total */
+};
+
+/* The defaults: limits_default(), 1 thread, PHONG_PATH_AUTO, not draining. */
+struct handler_env handler_env_default(void);
+
+/* The endpoint a path names (HANDLER_EP_OTHER if none); ignores a query string. */
+enum handler_endpoint handler_route(const char *path);
+
+/* The label of an endpoint in /metrics: "render", "intensities", "healthz",
+ * "readyz", "metrics", "openapi", "other". */
+const char *handler_endpoint_name(enum handler_endpoint ep);
+
+/* What can be decided from the request line and headers alone, before any
+ * body is read: 404 for an unknown path, 405 (with Allow) for a method the
+ * path does not take, 415 for a POST whose Content-Type is not
+ * application/json (parameters allowed, case-insensitive). Returns 0 when the
+ * request may go on (resp untouched), or the status, with resp filled (free it
+ * with handler_response_free). req->body is not looked at. */
+int handler_precheck(const struct handler_request *req, struct handler_response *resp);
+
+/* Handles a complete request: handler_precheck(), then the endpoint. Always
+ * fills *resp (status 200 or an error) and returns resp->status. HEAD is
+ * answered like GET, body included: the HTTP layer sends the headers only,
+ * with the GET's Content-Length. */
+int handler_handle(const struct handler_env *env, const struct handler_request *req,
+                   struct handler_response *resp);
+
+/* Fills resp with an application/problem+json error of this status (413,
+ * 503 with retry_after, 500 ...) and detail, pointer "". For the HTTP layer's
+ * own refusals, so that every error has the same shape. Returns status. */
+int handler_error(struct handler_response *resp, int status, const char *detail);
+
+/* Frees the body (unless static) and resets resp; safe on a zeroed struct
+ * and twice. */
+void handler_response_free(struct handler_response *resp);
+
+#endif

@@ -1,0 +1,39 @@
+# mk/daemon.mk -- the daemon around the core: HTTP glue, handler, PNG and
+# intensities encoders, metrics, config; the OpenAPI document embedded at
+# build time; the pngdiff test tool; the daemon's unit tests' objects.
+
+# api/openapi.yaml as a C array. od and sed are in every Debian (coreutils,
+# sed); no xxd, no objcopy tricks, so any C compiler builds it.
+OBJS += $(B)/gen/openapi.o
+$(B)/gen/openapi.c: api/openapi.yaml mk/daemon.mk
+	@mkdir -p $(dir $@)
+	@{ echo '/* generated from api/openapi.yaml by mk/daemon.mk: do not edit */'; \
+	  echo '#include "handler.h"'; \
+	  echo 'const unsigned char phongd_openapi_yaml[] = {'; \
+	  od -An -v -tx1 api/openapi.yaml | sed -e 's/\([0-9a-f][0-9a-f]\)/0x\1,/g' -e 's/ //g'; \
+	  echo '0x00};'; \
+	  echo 'const size_t phongd_openapi_yaml_len = sizeof phongd_openapi_yaml - 1;'; \
+	} > $@.tmp && mv $@.tmp $@
+$(B)/gen/openapi.o: $(B)/gen/openapi.c | $(DEPS_STAMP)
+	$(CC) $(FINAL_CFLAGS) -c -o $@ $<
+
+# pngdiff: decode PNGs with libpng, print their header and chunks, compare
+# two pixel for pixel (the integration tests' judge).
+TEST_EXTRA += $(B)/tools/pngdiff
+$(B)/tools/pngdiff: tests/tools/pngdiff.c | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lpng16 -lz
+
+# pngmeasure: the zlib level x filter table behind pngout.c's choice (not
+# part of `make test`; run by hand: make B=... $(B)/tools/pngmeasure).
+$(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(filter-out $(B)/src/main.o,$(OBJS)) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $(filter %.c %.o,$^) $(LIBS)
+
+DAEMON_UNIT_LIB = $(B)/src/alloc.o $(B)/src/body.o
+$(B)/tests/unit/test_body: $(DAEMON_UNIT_LIB)
+$(B)/tests/unit/test_pngout: $(B)/src/pngout.o $(DAEMON_UNIT_LIB)
+$(B)/tests/unit/test_intensities: $(B)/src/intensities.o $(DAEMON_UNIT_LIB)
+$(B)/tests/unit/test_config: $(B)/src/config.o $(DAEMON_UNIT_LIB)
+# the handler reaches every module below it: link what the daemon links, but main
+$(B)/tests/unit/test_handler: $(filter-out $(B)/src/main.o,$(OBJS))

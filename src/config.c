@@ -1,0 +1,244 @@
+/* config.c -- defaults, then PHONGD_<NAME> environment variables, then argv. */
+#include "config.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG };
+
+struct opt {
+    const char *name; /* the long option without "--"; env name is PHONGD_ + upper(name) */
+    enum opt_kind kind;
+    size_t off;       /* offsetof into struct config */
+    unsigned long long min, max;
+};
+
+#define OFF(m) offsetof(struct config, m)
+static const struct opt opts[] = {
+    {"bind", OPT_STR, OFF(bind), 0, 0},
+    {"port", OPT_UINT, OFF(port), 0, 65535},
+    {"threads", OPT_UINT, OFF(threads), 1, 1024},
+    {"max-body", OPT_SIZE, OFF(limits.max_body), 1, (unsigned long long)1 << 40},
+    {"max-pixels", OPT_PIXELS, OFF(limits.max_pixels), 1, (unsigned long long)1 << 40},
+    {"max-points", OPT_SIZE, OFF(limits.max_points), 1, (unsigned long long)1 << 32},
+    {"max-lights", OPT_SIZE, OFF(limits.max_lights), 0, 1u << 20},
+    {"max-inflight", OPT_UINT, OFF(max_inflight), 1, 1u << 20},
+    {"timeout", OPT_UINT, OFF(timeout), 0, 86400},
+    {"max-connections", OPT_UINT, OFF(max_connections), 1, 1u << 20},
+    {"quiet", OPT_FLAG, OFF(quiet), 0, 0},
+    {"help", OPT_FLAG, OFF(help), 0, 0},
+    {"version", OPT_FLAG, OFF(version), 0, 0},
+};
+
+const char *config_usage(void)
+{
+    return "usage: phongd [options]                      serve HTTP\n"
+           "       phongd render SCENE.json -o OUT.png   render once ('-' = stdin/stdout)\n"
+           "       phongd intensities SCENE.json         intensities once, JSON on stdout\n"
+           "       phongd tiles ...                      see phongd tiles --help\n"
+           "options (each also from the environment, e.g. PHONGD_PORT=8080):\n"
+           "  --bind ADDR            address to listen on (127.0.0.1)\n"
+           "  --port N               TCP port, 0 picks a free one (8080)\n"
+           "  --threads N            server and render threads (number of cores)\n"
+           "  --max-body BYTES       largest request body, K/M/G suffixes (8M)\n"
+           "  --max-pixels N|WxH     largest width*height (4096x4096)\n"
+           "  --max-points N         most points per /v1/intensities (1000000)\n"
+           "  --max-lights N         most lights per scene (64)\n"
+           "  --max-inflight N       requests handled at once, more get 503 (64)\n"
+           "  --timeout SECONDS      idle connections are closed after this (30)\n"
+           "  --max-connections N    open connections, more get a fast 503 (1000)\n"
+           "  --quiet                no access log on stderr\n"
+           "  --help, --version\n";
+}
+
+static void set_defaults(struct config *c)
+{
+    memset(c, 0, sizeof *c);
+    snprintf(c->bind, sizeof c->bind, "%s", "127.0.0.1");
+    c->port = PHONGD_DEFAULT_PORT;
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    c->threads = n > 0 && n <= 1024 ? (unsigned)n : 1;
+    c->limits = limits_default();
+    c->max_inflight = PHONGD_DEFAULT_MAX_INFLIGHT;
+    c->timeout = PHONGD_DEFAULT_TIMEOUT;
+    c->max_connections = PHONGD_DEFAULT_MAX_CONNECTIONS;
+}
+
+/* An unsigned decimal, optionally followed by a K/M/G (binary) suffix when sized. */
+static int parse_num(const char *s, bool sized, unsigned long long *out)
+{
+    if (!s || *s < '0' || *s > '9') return -1;
+    errno = 0;
+    char *end;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno) return -1;
+    unsigned shift = 0;
+    if (sized && *end) {
+        switch (*end) {
+        case 'k': case 'K': shift = 10; break;
+        case 'm': case 'M': shift = 20; break;
+        case 'g': case 'G': shift = 30; break;
+        default: return -1;
+        }
+        end++;
+        if (*end == 'i' || *end == 'I') end++;
+        if (*end == 'b' || *end == 'B') end++;
+    }
+    if (*end) return -1;
+    if (shift && v > (~0ull >> shift)) return -1;
+    *out = v << shift;
+    return 0;
+}
+
+static int set_opt(struct config *c, const struct opt *o, const char *val, const char *from,
+                   char *err, size_t errlen)
+{
+    char *base = (char *)c;
+    unsigned long long v = 0;
+    switch (o->kind) {
+    case OPT_FLAG:
+        if (val && strcmp(val, "1") && strcmp(val, "true") && strcmp(val, "yes") &&
+            strcmp(val, "0") && strcmp(val, "false") && strcmp(val, "no") && *val) {
+            snprintf(err, errlen, "%s: %s takes no value (or 0/1), got '%s'", from, o->name, val);
+            return -1;
+        }
+        *(bool *)(base + o->off) =
+            !val || !(!strcmp(val, "0") || !strcmp(val, "false") || !strcmp(val, "no") || !*val);
+        return 0;
+    case OPT_STR:
+        if (!val || !*val || strlen(val) >= sizeof c->bind) {
+            snprintf(err, errlen, "%s: --%s needs an address", from, o->name);
+            return -1;
+        }
+        snprintf(c->bind, sizeof c->bind, "%s", val);
+        return 0;
+    case OPT_PIXELS: {
+        const char *x = val ? strpbrk(val, "xX") : NULL;
+        if (x) {
+            char w[32];
+            unsigned long long a, b;
+            size_t n = (size_t)(x - val);
+            if (n == 0 || n >= sizeof w) goto bad;
+            memcpy(w, val, n);
+            w[n] = '\0';
+            if (parse_num(w, false, &a) || parse_num(x + 1, false, &b)) goto bad;
+            if (a && b > ~0ull / a) goto bad;
+            v = a * b;
+        } else if (parse_num(val, false, &v)) {
+            goto bad;
+        }
+        break;
+    }
+    case OPT_UINT:
+        if (parse_num(val, false, &v)) goto bad;
+        break;
+    case OPT_SIZE:
+        if (parse_num(val, true, &v)) goto bad;
+        break;
+    }
+    if (v < o->min || v > o->max) {
+        snprintf(err, errlen, "%s: --%s must be in [%llu, %llu], got %s", from, o->name, o->min,
+                 o->max, val);
+        return -1;
+    }
+    switch (o->kind) {
+    case OPT_UINT: *(unsigned *)(base + o->off) = (unsigned)v; break;
+    case OPT_SIZE: *(size_t *)(base + o->off) = (size_t)v; break;
+    case OPT_PIXELS: *(uint64_t *)(base + o->off) = v; break;
+    default: break;
+    }
+    return 0;
+bad:
+    snprintf(err, errlen, "%s: --%s needs a number, got '%s'", from, o->name, val ? val : "");
+    return -1;
+}
+
+static const struct opt *find_opt(const char *name, size_t n)
+{
+    for (size_t i = 0; i < sizeof opts / sizeof opts[0]; i++)
+        if (strlen(opts[i].name) == n && !strncmp(opts[i].name, name, n)) return &opts[i];
+    return NULL;
+}
+
+/* PHONGD_MAX_BODY -> "max-body" */
+static const struct opt *find_env_opt(const char *var, size_t n)
+{
+    char name[64];
+    if (n >= sizeof name) return NULL;
+    for (size_t i = 0; i < n; i++) {
+        char ch = var[i];
+        name[i] = ch == '_' ? '-' : (ch >= 'A' && ch <= 'Z') ? (char)(ch - 'A' + 'a') : '\x01';
+    }
+    name[n] = '\0';
+    const struct opt *o = find_opt(name, n);
+    /* --help and --version are not taken from the environment */
+    if (o && (o->off == OFF(help) || o->off == OFF(version))) return NULL;
+    return o;
+}
+
+int config_parse(int argc, char **argv, char **env, struct config *cfg, char *err, size_t errlen)
+{
+    set_defaults(cfg);
+    if (errlen) err[0] = '\0';
+    for (char **e = env; e && *e; e++) {
+        if (strncmp(*e, "PHONGD_", 7)) continue;
+        const char *eq = strchr(*e, '=');
+        if (!eq) continue;
+        const char *var = *e + 7;
+        const struct opt *o = find_env_opt(var, (size_t)(eq - var));
+        if (!o) continue; /* PHONGD_FAIL_ALLOC and others belong to someone else */
+        char from[80];
+        snprintf(from, sizeof from, "environment %.*s", (int)(eq - *e), *e);
+        if (set_opt(cfg, o, eq + 1, from, err, errlen)) return -1;
+    }
+    bool only_args = false;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        if (only_args || a[0] != '-' || !strcmp(a, "-")) {
+            if (cfg->nargs == PHONGD_CONFIG_MAX_ARGS) {
+                snprintf(err, errlen, "too many arguments");
+                return -1;
+            }
+            cfg->args[cfg->nargs++] = a;
+            continue;
+        }
+        if (!strcmp(a, "--")) {
+            only_args = true;
+            continue;
+        }
+        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+            if (i + 1 >= argc) {
+                snprintf(err, errlen, "%s needs a file name", a);
+                return -1;
+            }
+            cfg->output = argv[++i];
+            continue;
+        }
+        if (!strcmp(a, "-h")) a = "--help";
+        if (strncmp(a, "--", 2)) {
+            snprintf(err, errlen, "unknown option '%s' (try --help)", a);
+            return -1;
+        }
+        const char *name = a + 2;
+        const char *eq = strchr(name, '=');
+        size_t n = eq ? (size_t)(eq - name) : strlen(name);
+        const struct opt *o = find_opt(name, n);
+        if (!o) {
+            snprintf(err, errlen, "unknown option '%s' (try --help)", a);
+            return -1;
+        }
+        const char *val = eq ? eq + 1 : NULL;
+        if (!val && o->kind != OPT_FLAG) {
+            if (i + 1 >= argc) {
+                snprintf(err, errlen, "--%s needs a value", o->name);
+                return -1;
+            }
+            val = argv[++i];
+        }
+        if (set_opt(cfg, o, val, "command line", err, errlen)) return -1;
+    }
+    return 0;
+}

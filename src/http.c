@@ -1,0 +1,519 @@
+/* http.c -- libmicrohttpd glue only (see http.h): everything about a request
+ * that needs the socket. The decisions are handler.c's. */
+#include "http.h"
+
+#include <arpa/inet.h>
+#include <errno.h>
+#include <microhttpd.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <stdatomic.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "alloc.h"
+#include "body.h"
+#include "handler.h"
+#include "metrics.h"
+
+struct http_server {
+    struct MHD_Daemon *d;
+    struct config cfg;
+    struct handler_env env;   /* the template; draining is read from below */
+    unsigned port;
+    atomic_bool draining;
+    atomic_int inflight;      /* requests past their headers, not yet completed */
+    atomic_int heavy;         /* of those, renders and intensities: --max-inflight bounds these */
+    atomic_int connections;   /* open connections */
+    atomic_int fresh;         /* connections that have not yet sent a request */
+    MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
+    bool quiesced;
+};
+
+/* The state of one request, MHD's *con_cls. */
+struct req {
+    struct body body;
+    double t0;
+    bool inflight;  /* counted in server->inflight */
+    bool heavy;     /* counted in server->heavy */
+    bool answered;  /* a response is queued: ignore further upload data */
+    int status;     /* of the queued response, 0 = none */
+    size_t bytes;   /* its body length */
+    uint64_t pixels;
+    enum handler_endpoint ep;
+    char method[16];
+    char path[200];
+};
+
+/* The state of a request whose own state could not be allocated: it is
+ * answered with a static 500 and ignored from then on. */
+static struct req oom_req;
+static const char OOM_PROBLEM[] =
+    "{\"type\":\"urn:phongd:problem:internal\",\"title\":\"Internal server error\","
+    "\"status\":500,\"detail\":\"out of memory\",\"pointer\":\"\"}";
+
+/* A connection's state, MHD's socket context (MHD_OPTION_NOTIFY_CONNECTION). */
+struct conn {
+    bool used; /* has sent a request; until then it counts in server->fresh */
+};
+
+static double now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+/* Queues rs as the response (taking its body) and records what the access
+ * log and the metrics need. close: add Connection: close. */
+static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                               struct handler_response *rs, bool close)
+{
+    struct MHD_Response *resp;
+    if (rs->body_static || rs->body_len == 0)
+        resp = MHD_create_response_from_buffer(
+            rs->body_len, rs->body ? rs->body : (char *)(uintptr_t)"", MHD_RESPMEM_PERSISTENT);
+    else
+        resp = MHD_create_response_from_buffer_with_free_callback(rs->body_len, rs->body,
+                                                                  &mem_free);
+    if (!resp) {
+        handler_response_free(rs);
+        return MHD_NO;
+    }
+    if (!rs->body_static && rs->body_len == 0) handler_response_free(rs);
+    /* the response owns the body now (freed by MHD through mem_free) */
+    rs->body = NULL;
+    rs->body_static = false;
+    MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, rs->content_type);
+    if (rs->allow[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, rs->allow);
+    if (rs->retry_after) {
+        char ra[16];
+        snprintf(ra, sizeof ra, "%u", rs->retry_after);
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_RETRY_AFTER, ra);
+    }
+    if (rs->server_timing[0]) MHD_add_response_header(resp, "Server-Timing", rs->server_timing);
+    if (close || atomic_load(&s->draining))
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
+    r->answered = true;
+    r->status = rs->status;
+    r->bytes = rs->body_len;
+    r->pixels = rs->pixels_shaded;
+    if (rs->endpoint != HANDLER_EP_COUNT) r->ep = rs->endpoint;
+    enum MHD_Result ret = MHD_queue_response(c, (unsigned)rs->status, resp);
+    MHD_destroy_response(resp);
+    return ret;
+}
+
+/* Answers a request whose body is (or may be) still arriving, and closes:
+ * 413 for a body over the limit (declared, or passing it while it arrives),
+ * and the 404/405/415/503 refusals of a request that announced a body.
+ * libmicrohttpd 0.9.75 queues a response only before the upload starts or
+ * after it ends; reading and discarding the rest costs unbounded time, and
+ * closing on a client that is still sending makes the kernel send a RST,
+ * which loses the response in the client's receive buffer (measured: 1 in
+ * 10 of 413s queued at the first call, 3 in 20 of 415s). So the whole
+ * response, a few hundred bytes, is written to the socket here, the write
+ * side shut, and the connection drained for a moment (a lingering close, as
+ * Apache and nginx do: the client stops sending when it sees Connection:
+ * close, and its FIN ends the wait, at most 1 s) before MHD closes it. */
+static enum MHD_Result answer_and_close(struct MHD_Connection *c, struct req *r,
+                                        struct handler_response *rs)
+{
+    char msg[2048], extra[160] = "";
+    if (rs->allow[0]) snprintf(extra, sizeof extra, "Allow: %s\r\n", rs->allow);
+    if (rs->retry_after)
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Retry-After: %u\r\n",
+                 rs->retry_after);
+    const char *reason = MHD_get_reason_phrase_for((unsigned)rs->status);
+    int n = snprintf(msg, sizeof msg,
+                     "HTTP/1.1 %d %s\r\nContent-Type: %s\r\nContent-Length: %zu\r\n%s"
+                     "Connection: close\r\n\r\n%.*s",
+                     rs->status, reason ? reason : "", rs->content_type, rs->body_len, extra,
+                     (int)rs->body_len, rs->body ? rs->body : "");
+    r->answered = true;
+    r->status = rs->status;
+    r->bytes = rs->body_len;
+    handler_response_free(rs);
+    const union MHD_ConnectionInfo *ci = MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+    if (!ci || n <= 0 || (size_t)n >= sizeof msg) return MHD_NO;
+    int fd = ci->connect_fd;
+    size_t off = 0;
+    double give_up = now() + 0.5;
+    while (off < (size_t)n && now() < give_up) {
+        ssize_t w = send(fd, msg + off, (size_t)n - off, MSG_NOSIGNAL);
+        if (w > 0) {
+            off += (size_t)w;
+        } else if (w < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR)) {
+            struct pollfd p = {fd, POLLOUT, 0};
+            poll(&p, 1, 50);
+        } else {
+            return MHD_NO;
+        }
+    }
+    shutdown(fd, SHUT_WR);
+    char sink[16384];
+    double until = now() + 1.0;
+    while (now() < until) {
+        struct pollfd p = {fd, POLLIN, 0};
+        int pr = poll(&p, 1, 50);
+        if (pr < 0 && errno != EINTR) break;
+        if (pr <= 0) continue;
+        ssize_t got = recv(fd, sink, sizeof sink, 0);
+        if (got == 0) break; /* the client closed */
+        if (got < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) break;
+    }
+    return MHD_NO; /* MHD closes the connection */
+}
+
+static enum MHD_Result too_large(struct http_server *s, struct MHD_Connection *c, struct req *r)
+{
+    char detail[128];
+    snprintf(detail, sizeof detail, "the body is larger than the limit of %zu bytes",
+             s->cfg.limits.max_body);
+    struct handler_response rs;
+    memset(&rs, 0, sizeof rs);
+    handler_error(&rs, 413, detail);
+    return answer_and_close(c, r, &rs);
+}
+
+/* Does the request announce a body (that a refusal leaves unread)? */
+static bool has_body(struct MHD_Connection *c)
+{
+    const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_LENGTH);
+    return (cl && strcmp(cl, "0")) ||
+           MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_TRANSFER_ENCODING);
+}
+
+static enum MHD_Result refuse(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                              int status, const char *detail)
+{
+    struct handler_response rs;
+    memset(&rs, 0, sizeof rs);
+    handler_error(&rs, status, detail);
+    rs.endpoint = r->ep;
+    if (status == 503 && !rs.retry_after) rs.retry_after = 1;
+    /* a refused body is never read: the connection cannot be reused */
+    return has_body(c) ? answer_and_close(c, r, &rs) : respond(s, c, r, &rs, true);
+}
+
+static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
+                                  const char *method, const char *version,
+                                  const char *upload_data, size_t *upload_data_size,
+                                  void **con_cls)
+{
+    (void)version;
+    struct http_server *s = cls;
+    struct req *r = *con_cls;
+    if (!r) {
+        /* phase 1: the headers are in */
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(c, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
+        struct conn *cs = ci ? ci->socket_context : NULL;
+        if (cs && !cs->used) {
+            cs->used = true;
+            atomic_fetch_sub(&s->fresh, 1);
+        }
+        r = mem_calloc(1, sizeof *r);
+        if (!r) {
+            /* out of memory: a static 500 (MHD allocates the response itself) */
+            *con_cls = &oom_req;
+            struct MHD_Response *resp = MHD_create_response_from_buffer(
+                sizeof OOM_PROBLEM - 1, (void *)(uintptr_t)OOM_PROBLEM, MHD_RESPMEM_PERSISTENT);
+            if (!resp) return MHD_NO;
+            MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, "application/problem+json");
+            MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
+            enum MHD_Result ret = MHD_queue_response(c, 500, resp);
+            MHD_destroy_response(resp);
+            return ret;
+        }
+        *con_cls = r;
+        r->t0 = now();
+        r->ep = handler_route(url);
+        snprintf(r->method, sizeof r->method, "%s", method);
+        snprintf(r->path, sizeof r->path, "%s", url);
+        body_init(&r->body, s->cfg.limits.max_body);
+
+        if (atomic_load(&s->connections) > (int)s->cfg.max_connections)
+            return refuse(s, c, r, 503, "too many connections; retry later");
+
+        struct handler_request hrq = {
+            method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
+            NULL, 0};
+        struct handler_response rs;
+        if (handler_precheck(&hrq, &rs))
+            return has_body(c) ? answer_and_close(c, r, &rs) : respond(s, c, r, &rs, false);
+
+        const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
+                                                     MHD_HTTP_HEADER_CONTENT_LENGTH);
+        if (cl) {
+            errno = 0;
+            char *end;
+            unsigned long long n = strtoull(cl, &end, 10);
+            if (errno || end == cl || n > s->cfg.limits.max_body) return too_large(s, c, r);
+        }
+        /* only the work is bounded: /healthz, /readyz, /metrics and the
+         * document are always answered, however busy the server is */
+        if (r->ep == HANDLER_EP_RENDER || r->ep == HANDLER_EP_INTENSITIES) {
+            if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
+                atomic_fetch_sub(&s->heavy, 1);
+                return refuse(s, c, r, 503, "the server is busy; retry later");
+            }
+            r->heavy = true;
+        }
+        atomic_fetch_add(&s->inflight, 1);
+        r->inflight = true;
+        metrics_inflight_add(1);
+        return MHD_YES;
+    }
+    if (r == &oom_req) {
+        *upload_data_size = 0;
+        return MHD_YES;
+    }
+    if (*upload_data_size) {
+        /* phase 2: a piece of the body */
+        size_t n = *upload_data_size;
+        *upload_data_size = 0;
+        if (r->answered) return MHD_YES;
+        switch (body_append(&r->body, upload_data, n)) {
+        case BODY_OK:
+            return MHD_YES;
+        case BODY_TOO_LARGE:
+            body_free(&r->body);
+            return too_large(s, c, r);
+        case BODY_NOMEM:
+        default:
+            body_free(&r->body);
+            return refuse(s, c, r, 500, "out of memory while reading the body");
+        }
+    }
+    /* phase 3: the whole body is in */
+    if (r->answered) return MHD_YES;
+    struct handler_env env = s->env;
+    env.draining = atomic_load(&s->draining);
+    struct handler_request hrq = {
+        method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
+        r->body.data, r->body.len};
+    struct handler_response rs;
+    handler_handle(&env, &hrq, &rs);
+    body_free(&r->body);
+    return respond(s, c, r, &rs, false);
+}
+
+static void access_log(const struct http_server *s, const struct req *r, double dt)
+{
+    if (s->cfg.quiet) return;
+    char line[512];
+    char st[8];
+    if (r->status) snprintf(st, sizeof st, "%d", r->status);
+    else snprintf(st, sizeof st, "-");
+    int n = snprintf(line, sizeof line, "phongd: %s %s %s %zu %.3fms\n", r->method, r->path, st,
+                     r->bytes, dt * 1e3);
+    if (n > 0) {
+        if ((size_t)n >= sizeof line) n = (int)sizeof line - 1;
+        /* one write(2) per line so that lines from several threads never interleave */
+        ssize_t w = write(STDERR_FILENO, line, (size_t)n);
+        (void)w;
+    }
+}
+
+static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
+                         enum MHD_RequestTerminationCode toe)
+{
+    (void)c;
+    (void)toe;
+    struct http_server *s = cls;
+    struct req *r = *con_cls;
+    if (!r) return;
+    *con_cls = NULL;
+    if (r == &oom_req) return;
+    double dt = now() - r->t0;
+    if (r->status) {
+        metrics_request((int)r->ep, r->status, dt);
+        if (r->pixels) metrics_pixels(r->pixels);
+    }
+    access_log(s, r, dt);
+    if (r->heavy) atomic_fetch_sub(&s->heavy, 1);
+    if (r->inflight) {
+        atomic_fetch_sub(&s->inflight, 1);
+        metrics_inflight_add(-1);
+    }
+    body_free(&r->body);
+    mem_free(r);
+}
+
+static void on_connection(void *cls, struct MHD_Connection *c, void **socket_context,
+                          enum MHD_ConnectionNotificationCode toe)
+{
+    (void)c;
+    struct http_server *s = cls;
+    if (toe == MHD_CONNECTION_NOTIFY_STARTED) {
+        atomic_fetch_add(&s->connections, 1);
+        struct conn *cs = mem_calloc(1, sizeof *cs);
+        if (cs) atomic_fetch_add(&s->fresh, 1);
+        *socket_context = cs;
+    } else if (toe == MHD_CONNECTION_NOTIFY_CLOSED) {
+        atomic_fetch_sub(&s->connections, 1);
+        struct conn *cs = *socket_context;
+        if (cs && !cs->used) atomic_fetch_sub(&s->fresh, 1);
+        mem_free(cs);
+        *socket_context = NULL;
+    }
+}
+
+static void mhd_log(void *cls, const char *fmt, va_list ap)
+{
+    const struct http_server *s = cls;
+    if (s->cfg.quiet) return;
+    char line[512];
+    int n = vsnprintf(line, sizeof line, fmt, ap);
+    if (n <= 0) return;
+    /* answer_and_close() closes that way on purpose */
+    if (!strncmp(line, "Application reported internal error", 35)) return;
+    ssize_t w = write(STDERR_FILENO, "phongd: mhd: ", 13);
+    w = write(STDERR_FILENO, line, (size_t)n < sizeof line ? (size_t)n : sizeof line - 1);
+    (void)w;
+}
+
+/* Enough descriptors for the connection limit, if the hard limit allows. */
+static unsigned fit_fd_limit(unsigned want)
+{
+    struct rlimit rl;
+    if (getrlimit(RLIMIT_NOFILE, &rl) != 0) return want;
+    rlim_t need = (rlim_t)want + 64;
+    if (rl.rlim_cur < need) {
+        rl.rlim_cur = rl.rlim_max == RLIM_INFINITY || rl.rlim_max >= need ? need : rl.rlim_max;
+        setrlimit(RLIMIT_NOFILE, &rl);
+        getrlimit(RLIMIT_NOFILE, &rl);
+    }
+    if (rl.rlim_cur != RLIM_INFINITY && rl.rlim_cur < need)
+        return rl.rlim_cur > 128 ? (unsigned)(rl.rlim_cur - 64) : 64;
+    return want;
+}
+
+struct http_server *http_start(const struct config *cfg, char *err, size_t errlen)
+{
+    struct http_server *s = mem_calloc(1, sizeof *s);
+    if (!s) {
+        snprintf(err, errlen, "out of memory");
+        return NULL;
+    }
+    s->cfg = *cfg;
+    s->env = handler_env_default();
+    s->env.limits = cfg->limits;
+    s->env.threads = cfg->threads ? cfg->threads : 1;
+    atomic_init(&s->draining, false);
+    atomic_init(&s->inflight, 0);
+    atomic_init(&s->heavy, 0);
+    atomic_init(&s->connections, 0);
+    atomic_init(&s->fresh, 0);
+
+    struct sockaddr_in sin;
+    struct sockaddr_in6 sin6;
+    struct sockaddr *sa;
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ITC;
+    if (!cfg->quiet) flags |= MHD_USE_ERROR_LOG;
+    memset(&sin, 0, sizeof sin);
+    memset(&sin6, 0, sizeof sin6);
+    if (inet_pton(AF_INET, cfg->bind, &sin.sin_addr) == 1) {
+        sin.sin_family = AF_INET;
+        sin.sin_port = htons((uint16_t)cfg->port);
+        sa = (struct sockaddr *)&sin;
+    } else if (inet_pton(AF_INET6, cfg->bind, &sin6.sin6_addr) == 1) {
+        sin6.sin6_family = AF_INET6;
+        sin6.sin6_port = htons((uint16_t)cfg->port);
+        sa = (struct sockaddr *)&sin6;
+        flags |= MHD_USE_IPv6;
+    } else {
+        snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
+        mem_free(s);
+        return NULL;
+    }
+    /* MHD's own hard limit sits above ours, so that the connections between
+     * the two get a fast 503 from on_request() instead of a reset or a hang */
+    unsigned slack = cfg->max_connections / 4 > 16 ? cfg->max_connections / 4 : 16;
+    unsigned hard = fit_fd_limit(cfg->max_connections + slack);
+    unsigned threads = cfg->threads ? cfg->threads : 1;
+    s->d = MHD_start_daemon(
+        flags, (uint16_t)cfg->port, NULL, NULL, &on_request, s, MHD_OPTION_EXTERNAL_LOGGER,
+        &mhd_log, s, MHD_OPTION_SOCK_ADDR, sa,
+        MHD_OPTION_THREAD_POOL_SIZE, (unsigned int)(threads > 1 ? threads : 0),
+        MHD_OPTION_CONNECTION_LIMIT, (unsigned int)hard, MHD_OPTION_CONNECTION_TIMEOUT,
+        (unsigned int)cfg->timeout, MHD_OPTION_NOTIFY_COMPLETED, &on_completed, s,
+        MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024, MHD_OPTION_END);
+    if (!s->d) {
+        snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
+                 strerror(errno));
+        mem_free(s);
+        return NULL;
+    }
+    const union MHD_DaemonInfo *di = MHD_get_daemon_info(s->d, MHD_DAEMON_INFO_BIND_PORT);
+    s->port = di ? di->port : cfg->port;
+    return s;
+}
+
+unsigned http_port(const struct http_server *s) { return s->port; }
+
+static void nap(long ms)
+{
+    struct timespec t = {ms / 1000, (ms % 1000) * 1000000L};
+    nanosleep(&t, NULL);
+}
+
+/* Is a connection waiting in the listening socket's backlog? */
+static bool backlog_pending(struct http_server *s)
+{
+    const union MHD_DaemonInfo *di = MHD_get_daemon_info(s->d, MHD_DAEMON_INFO_LISTEN_FD);
+    if (!di || di->listen_fd == MHD_INVALID_SOCKET) return false;
+    struct pollfd p = {di->listen_fd, POLLIN, 0};
+    return poll(&p, 1, 0) > 0 && (p.revents & POLLIN);
+}
+
+void http_drain(struct http_server *s, unsigned max_seconds)
+{
+    if (!s || s->quiesced) return;
+    atomic_store(&s->draining, true);
+    double start = now(), end = start + max_seconds;
+    /* 1. take what already waits in the backlog: those clients connected
+     * before the signal. The backlog empties as soon as a pool thread is
+     * free to accept; at most half the time allowed. */
+    int quiet = 0;
+    while (now() < start + max_seconds / 2.0 && quiet < 3) {
+        quiet = backlog_pending(s) ? 0 : quiet + 1;
+        nap(10);
+    }
+    /* 2. accept no more (the socket stays open, unserved, until http_stop) */
+    s->quiesced_fd = MHD_quiesce_daemon(s->d);
+    s->quiesced = true;
+    /* 3. finish what is in flight. Connections accepted but still waiting
+     * behind a busy thread for their headers to be read ("fresh") become in
+     * flight as soon as that thread is free; one that sends nothing is given
+     * up on 1 s after the last request finished. */
+    double idle_since = -1;
+    while (now() < end) {
+        int inflight = atomic_load(&s->inflight), fresh = atomic_load(&s->fresh);
+        if (inflight > 0) {
+            idle_since = -1;
+        } else {
+            if (idle_since < 0) idle_since = now();
+            double idle = now() - idle_since;
+            if ((fresh == 0 && idle >= 0.02) || idle > 1.0) break;
+        }
+        nap(5);
+    }
+    /* let the last responses leave the socket buffers */
+    nap(20);
+}
+
+void http_stop(struct http_server *s)
+{
+    if (!s) return;
+    if (s->d) MHD_stop_daemon(s->d);
+    if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
+    mem_free(s);
+}

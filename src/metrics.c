@@ -1,0 +1,151 @@
+/* metrics.c -- atomic counters and their Prometheus text (see metrics.h). */
+#include "metrics.h"
+
+#include <stdarg.h>
+#include <stdatomic.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "body.h"
+
+#define NEP 8 /* endpoints tracked; the last one is "other" */
+static const int codes[] = {200, 400, 404, 405, 413, 415, 422, 500, 503};
+#define NCODE (sizeof codes / sizeof codes[0] + 1) /* + "any other code" */
+static const double buckets[] = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
+                                 0.25,  0.5,    1,     2.5,  5,     10};
+#define NBUCKET (sizeof buckets / sizeof buckets[0])
+
+static const char *const default_names[NEP] = {"render", "intensities", "healthz", "readyz",
+                                               "metrics", "openapi", "other", "other"};
+static const char *const *ep_names = default_names;
+static int nep = 7;
+
+static atomic_uint_fast64_t requests[NEP][NCODE];
+static atomic_uint_fast64_t other_code_seen[NEP]; /* last unusual code, for its label */
+static atomic_uint_fast64_t hist[NEP][NBUCKET + 1]; /* + the +Inf bucket */
+static atomic_uint_fast64_t hist_sum_us[NEP];       /* microseconds */
+static atomic_uint_fast64_t pixels;
+static atomic_int_fast64_t inflight;
+
+static int ep_index(int ep) { return ep >= 0 && ep < nep && ep < NEP ? ep : nep - 1; }
+
+void metrics_set_endpoint_names(const char *const *names, int n)
+{
+    if (names && n > 0 && n <= NEP) {
+        ep_names = names;
+        nep = n;
+    }
+}
+
+void metrics_request(int endpoint, int status, double seconds)
+{
+    int e = ep_index(endpoint);
+    size_t c = NCODE - 1;
+    for (size_t i = 0; i < NCODE - 1; i++)
+        if (codes[i] == status) c = i;
+    if (c == NCODE - 1) atomic_store(&other_code_seen[e], (uint_fast64_t)status);
+    atomic_fetch_add_explicit(&requests[e][c], 1, memory_order_relaxed);
+    size_t b = 0;
+    while (b < NBUCKET && seconds > buckets[b]) b++;
+    atomic_fetch_add_explicit(&hist[e][b], 1, memory_order_relaxed);
+    if (seconds < 0) seconds = 0;
+    atomic_fetch_add_explicit(&hist_sum_us[e], (uint_fast64_t)(seconds * 1e6 + 0.5),
+                              memory_order_relaxed);
+}
+
+void metrics_pixels(uint64_t n) { atomic_fetch_add_explicit(&pixels, n, memory_order_relaxed); }
+
+void metrics_inflight_add(int delta)
+{
+    atomic_fetch_add_explicit(&inflight, delta, memory_order_relaxed);
+}
+
+int64_t metrics_inflight(void) { return (int64_t)atomic_load(&inflight); }
+
+void metrics_reset(void)
+{
+    for (int e = 0; e < NEP; e++) {
+        for (size_t c = 0; c < NCODE; c++) atomic_store(&requests[e][c], 0);
+        for (size_t b = 0; b <= NBUCKET; b++) atomic_store(&hist[e][b], 0);
+        atomic_store(&hist_sum_us[e], 0);
+        atomic_store(&other_code_seen[e], 0);
+    }
+    atomic_store(&pixels, 0);
+    atomic_store(&inflight, 0);
+}
+
+static int put(struct body *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static int put(struct body *b, const char *fmt, ...)
+{
+    char line[512];
+    va_list ap;
+    va_start(ap, fmt);
+    int n = vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    if (n < 0 || (size_t)n >= sizeof line) return -1;
+    return body_append(b, line, (size_t)n) == BODY_OK ? 0 : -1;
+}
+
+char *metrics_render(const char *version, size_t *len)
+{
+    struct body b;
+    body_init(&b, (size_t)1 << 20);
+    int r = 0;
+    r |= put(&b, "# HELP phongd_requests_total Requests answered, by endpoint and status code.\n"
+                 "# TYPE phongd_requests_total counter\n");
+    for (int e = 0; e < nep; e++) {
+        for (size_t c = 0; c < NCODE; c++) {
+            uint64_t v = atomic_load(&requests[e][c]);
+            if (c < NCODE - 1) {
+                /* always show the common successes so the series exist from the start */
+                if (v == 0 && codes[c] != 200) continue;
+                r |= put(&b, "phongd_requests_total{endpoint=\"%s\",code=\"%d\"} %llu\n",
+                         ep_names[e], codes[c], (unsigned long long)v);
+            } else if (v) {
+                r |= put(&b, "phongd_requests_total{endpoint=\"%s\",code=\"%llu\"} %llu\n",
+                         ep_names[e], (unsigned long long)atomic_load(&other_code_seen[e]),
+                         (unsigned long long)v);
+            }
+        }
+    }
+    r |= put(&b, "# HELP phongd_request_duration_seconds Time from the request's headers to "
+                 "its response, by endpoint.\n"
+                 "# TYPE phongd_request_duration_seconds histogram\n");
+    for (int e = 0; e < nep; e++) {
+        uint64_t cum = 0;
+        for (size_t k = 0; k <= NBUCKET; k++) {
+            cum += atomic_load(&hist[e][k]);
+            if (k < NBUCKET)
+                r |= put(&b,
+                         "phongd_request_duration_seconds_bucket{endpoint=\"%s\",le=\"%g\"} %llu\n",
+                         ep_names[e], buckets[k], (unsigned long long)cum);
+            else
+                r |= put(&b,
+                         "phongd_request_duration_seconds_bucket{endpoint=\"%s\",le=\"+Inf\"} "
+                         "%llu\n",
+                         ep_names[e], (unsigned long long)cum);
+        }
+        r |= put(&b, "phongd_request_duration_seconds_sum{endpoint=\"%s\"} %.6f\n", ep_names[e],
+                 (double)atomic_load(&hist_sum_us[e]) / 1e6);
+        r |= put(&b, "phongd_request_duration_seconds_count{endpoint=\"%s\"} %llu\n",
+                 ep_names[e], (unsigned long long)cum);
+    }
+    r |= put(&b, "# HELP phongd_pixels_shaded_total Pixels whose rays were traced.\n"
+                 "# TYPE phongd_pixels_shaded_total counter\n"
+                 "phongd_pixels_shaded_total %llu\n",
+             (unsigned long long)atomic_load(&pixels));
+    r |= put(&b, "# HELP phongd_inflight_requests Requests being handled now.\n"
+                 "# TYPE phongd_inflight_requests gauge\n"
+                 "phongd_inflight_requests %lld\n",
+             (long long)atomic_load(&inflight));
+    r |= put(&b, "# HELP phongd_build_info The running build.\n"
+                 "# TYPE phongd_build_info gauge\n"
+                 "phongd_build_info{version=\"%s\"} 1\n",
+             version ? version : "unknown");
+    if (r) {
+        body_free(&b);
+        *len = 0;
+        return NULL;
+    }
+    return body_take(&b, len);
+}

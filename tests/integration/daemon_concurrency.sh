@@ -1,0 +1,124 @@
+#!/bin/sh
+# daemon_concurrency.sh -- 32 concurrent requests all correct (bytes equal to
+# the one-shot output); 503 with Retry-After past --max-inflight; a fast 503
+# past --max-connections; idle connections closed after --timeout.
+. tests/lib.sh
+J='Content-Type: application/json'
+
+# -- scenes of several sizes and formats, with their one-shot renders
+i=0
+for spec in "64 48 8 false linear 1" "200 100 16 true srgb 2" "320 240 8 false srgb 1" \
+            "17 301 16 false linear 3" "256 256 8 true linear 1" "1 1 8 false linear 1" \
+            "640 480 8 false linear 2" "100 100 16 true srgb 1"; do
+    set -- $spec
+    printf '{"sphere": {"radius": 1}, "material": {"specular": [0.5, 0.5, 0.5], "shininess": %d},
+ "image": {"width": %d, "height": %d, "bit_depth": %d, "alpha": %s, "encoding": "%s", "samples": %d}}\n' \
+        $((i * 7 + 3)) "$1" "$2" "$3" "$4" "$5" "$6" >"$TMP/s$i.json"
+    "$PHONGD" render "$TMP/s$i.json" -o "$TMP/ref$i.png" || fail "one-shot render of scene $i"
+    i=$((i + 1))
+done
+printf '{"sphere": {"center": [0, 0, 0], "radius": 1}, "points": [[0, 0, 1], [1, 1, 1], [0.3, -2, 0.5]], "terms": true}' >"$TMP/pts.json"
+"$PHONGD" intensities "$TMP/pts.json" >"$TMP/ref.json" || fail "one-shot intensities"
+
+start_daemon --threads 2 || { fail "daemon starts"; finish; exit 1; }
+# -- 32 at once: 4 rounds of the 8 renders, each in its own curl, plus intensities
+# (`wait` alone would wait for the daemon too: wait for the curls by pid)
+pids=""
+k=0
+while [ $k -lt 32 ]; do
+    n=$((k % 8))
+    if [ $((k % 8)) -eq 7 ] && [ $k -ge 16 ]; then
+        curl -s -o "$TMP/out$k.json" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/pts.json" "$URL/v1/intensities" >"$TMP/code$k" &
+    else
+        curl -s -o "$TMP/out$k.png" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/s$n.json" "$URL/v1/render" >"$TMP/code$k" &
+    fi
+    pids="$pids $!"
+    k=$((k + 1))
+done
+wait $pids
+good=0; k=0
+while [ $k -lt 32 ]; do
+    n=$((k % 8))
+    if [ -f "$TMP/out$k.json" ]; then
+        [ "$(cat "$TMP/code$k")" = 200 ] && cmp -s "$TMP/out$k.json" "$TMP/ref.json" && good=$((good + 1))
+    else
+        [ "$(cat "$TMP/code$k")" = 200 ] && cmp -s "$TMP/out$k.png" "$TMP/ref$n.png" && good=$((good + 1))
+    fi
+    k=$((k + 1))
+done
+for k in $(seq 0 31); do c=$(cat "$TMP/code$k"); [ "$c" = 200 ] || echo "# request $k: $c"; done
+[ $good -eq 32 ] && ok "32 concurrent requests: all 200 and byte-identical to the one-shot output" || fail "32 concurrent: only $good correct"
+stop_daemon && ok "exit 0 after the concurrent run" || fail "exit status after the concurrent run"
+
+# -- saturation: 4 pool threads, one request in flight at a time
+printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 6}}' >"$TMP/slow.json"
+# (lib.sh could read the previous daemon's ready line before the new one truncates it)
+rm -f "$TMP/daemon.out"
+start_daemon --threads 4 --max-inflight 1 || { fail "daemon starts"; finish; exit 1; }
+k=0; pids=""
+while [ $k -lt 8 ]; do
+    curl -s -D "$TMP/sat$k.hdr" -o "$TMP/sat$k.out" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/slow.json" "$URL/v1/render" >"$TMP/satcode$k" &
+    pids="$pids $!"
+    k=$((k + 1))
+done
+wait $pids
+n200=0; n503=0; other=0; ra=0; k=0
+while [ $k -lt 8 ]; do
+    case "$(cat "$TMP/satcode$k")" in
+        200) n200=$((n200 + 1)) ;;
+        503) n503=$((n503 + 1)); grep -qi '^Retry-After: [0-9]' "$TMP/sat$k.hdr" && grep -q '"status":503' "$TMP/sat$k.out" && ra=$((ra + 1)) ;;
+        *) other=$((other + 1)) ;;
+    esac
+    k=$((k + 1))
+done
+for k in 0 1 2 3 4 5 6 7; do c=$(cat "$TMP/satcode$k"); case $c in 200|503) ;; *) echo "# saturation request $k: $c $(head -c 200 "$TMP/sat$k.out")"; esac; done
+echo "# --max-inflight 1, 8 concurrent slow renders: $n200 x 200, $n503 x 503"
+[ $n200 -ge 1 ] && [ $n503 -ge 1 ] && [ $other -eq 0 ] && ok "past --max-inflight: 503s, the rest 200, nothing else" || fail "saturation: $n200 x 200, $n503 x 503, $other other"
+[ $ra -eq $n503 ] && ok "every 503 is a problem with Retry-After" || fail "503 without Retry-After: $ra of $n503"
+m=$(curl -s "$URL/metrics")
+echo "$m" | grep -q "^phongd_requests_total{endpoint=\"render\",code=\"503\"} $n503\$" && ok "/metrics counts the 503s" || fail "/metrics 503 count: $(echo "$m" | grep 'code="503"')"
+stop_daemon || fail "exit status after saturation"
+
+# -- --max-connections: a fast 503, not a hang; --timeout closes idle connections
+rm -f "$TMP/daemon.out"
+start_daemon --threads 2 --max-connections 3 --timeout 2 || { fail "daemon starts"; finish; exit 1; }
+python3 - "$PORT" >"$TMP/conn.out" 2>&1 <<'PY'
+import socket, sys, time
+port = int(sys.argv[1])
+idle = [socket.create_connection(("127.0.0.1", port)) for _ in range(3)]
+time.sleep(0.2)
+t = time.time()
+s = socket.create_connection(("127.0.0.1", port))
+s.settimeout(3)
+s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+data = b""
+try:
+    while b"\r\n\r\n" not in data:
+        chunk = s.recv(4096)
+        if not chunk: break
+        data += chunk
+except socket.timeout:
+    pass
+dt = time.time() - t
+print("over-limit:", data.split(b"\r\n")[0].decode(errors="replace"), "retry-after" in data.decode().lower(), "%.3f" % dt)
+for c in idle: c.close()
+time.sleep(0.3)
+s2 = socket.create_connection(("127.0.0.1", port))
+s2.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+print("after:", s2.recv(4096).split(b"\r\n")[0].decode())
+# --timeout 2: an idle connection is closed by the server
+t = time.time()
+s3 = socket.create_connection(("127.0.0.1", port))
+s3.settimeout(6)
+try:
+    closed = s3.recv(1) == b""
+except (socket.timeout, ConnectionResetError):
+    closed = False
+print("idle closed:", closed, "%.1f" % (time.time() - t))
+PY
+cat "$TMP/conn.out" | sed 's/^/# /'
+grep -q '^over-limit: HTTP/1.1 503 .* True 0\.[0-4]' "$TMP/conn.out" && ok "past --max-connections: 503 with Retry-After within 0.5 s" || fail "max-connections: $(grep over-limit "$TMP/conn.out")"
+grep -q '^after: HTTP/1.1 200' "$TMP/conn.out" && ok "below the limit again: 200" || fail "after closing: $(grep after "$TMP/conn.out")"
+grep -q '^idle closed: True [1-4]\.' "$TMP/conn.out" && ok "an idle connection is closed after --timeout 2" || fail "idle timeout: $(grep idle "$TMP/conn.out")"
+stop_daemon && ok "exit 0" || fail "exit status"
+finish

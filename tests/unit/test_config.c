@@ -1,0 +1,78 @@
+/* test_config.c -- defaults, environment, command line, and their order. */
+#include <stdint.h>
+#include <string.h>
+
+#include "../testhelp.h"
+#include "config.h"
+
+static int parse(const char **argv, const char **env, struct config *c, char *err)
+{
+    int argc = 0;
+    while (argv[argc]) argc++;
+    return config_parse(argc, (char **)(uintptr_t)argv, (char **)(uintptr_t)env, c, err, 256);
+}
+
+int main(void)
+{
+    struct config c;
+    char err[256];
+    const char *a0[] = {"phongd", NULL};
+    check(parse(a0, NULL, &c, err) == 0, "no arguments parse");
+    check(!strcmp(c.bind, "127.0.0.1") && c.port == 8080, "defaults: 127.0.0.1:8080");
+    check(c.threads >= 1, "default threads: the number of cores (at least 1)");
+    check(c.limits.max_body == 8u << 20 && c.limits.max_pixels == 4096u * 4096u &&
+              c.limits.max_points == 1000000 && c.limits.max_lights == 64,
+          "default limits are the contract's: 8 MiB, 4096x4096, 1000000 points, 64 lights");
+    check(!c.quiet && !c.help && !c.version && c.nargs == 0 && !c.output, "no flags set by default");
+
+    const char *a1[] = {"phongd", "--port", "0", "--threads=3", "--max-body", "1M", "--max-pixels",
+                  "100x200", "--max-points=10", "--max-lights", "2", "--max-inflight", "5",
+                  "--timeout", "7", "--max-connections", "9", "--quiet", "--bind", "::1", NULL};
+    check(parse(a1, NULL, &c, err) == 0, "every option parses");
+    check(c.port == 0 && c.threads == 3 && c.limits.max_body == 1u << 20 &&
+              c.limits.max_pixels == 20000 && c.limits.max_points == 10 &&
+              c.limits.max_lights == 2 && c.max_inflight == 5 && c.timeout == 7 &&
+              c.max_connections == 9 && c.quiet && !strcmp(c.bind, "::1"),
+          "--name value and --name=value, K/M suffixes and WxH all land in the config");
+
+    const char *env[] = {"HOME=/root", "PHONGD_PORT=1234", "PHONGD_MAX_BODY=2k", "PHONGD_QUIET=1",
+                   "PHONGD_FAIL_ALLOC=3", "PHONGD_MAX_PIXELS=64x64", NULL};
+    check(parse(a0, env, &c, err) == 0, "the environment parses (unknown PHONGD_ names ignored)");
+    check(c.port == 1234 && c.limits.max_body == 2048 && c.quiet && c.limits.max_pixels == 4096,
+          "PHONGD_PORT, PHONGD_MAX_BODY, PHONGD_QUIET, PHONGD_MAX_PIXELS are read");
+    const char *a2[] = {"phongd", "--port", "99", NULL};
+    check(parse(a2, env, &c, err) == 0 && c.port == 99, "the command line wins over the environment");
+    const char *env0[] = {"PHONGD_QUIET=0", NULL};
+    check(parse(a0, env0, &c, err) == 0 && !c.quiet, "PHONGD_QUIET=0 is off");
+
+    const char *bad1[] = {"phongd", "--port", "70000", NULL};
+    check(parse(bad1, NULL, &c, err) == -1 && strstr(err, "port"), "--port 70000 is refused, naming --port");
+    const char *bad2[] = {"phongd", "--frobnicate", NULL};
+    check(parse(bad2, NULL, &c, err) == -1 && strstr(err, "--frobnicate"), "an unknown option is refused");
+    const char *bad3[] = {"phongd", "--threads", NULL};
+    check(parse(bad3, NULL, &c, err) == -1, "a missing value is refused");
+    const char *bad4[] = {"phongd", "--max-body", "12Q", NULL};
+    check(parse(bad4, NULL, &c, err) == -1, "a bad suffix is refused");
+    const char *bad5[] = {"phongd", "--threads", "0", NULL};
+    check(parse(bad5, NULL, &c, err) == -1, "--threads 0 is refused");
+    const char *bad6[] = {"phongd", "--max-pixels", "x5", NULL};
+    check(parse(bad6, NULL, &c, err) == -1, "--max-pixels x5 is refused");
+    const char *envbad[] = {"PHONGD_PORT=abc", NULL};
+    check(parse(a0, envbad, &c, err) == -1 && strstr(err, "PHONGD_PORT"),
+          "a bad environment value is refused, naming the variable");
+    const char *envhelp[] = {"PHONGD_HELP=1", NULL};
+    check(parse(a0, envhelp, &c, err) == 0 && !c.help, "PHONGD_HELP is not an option");
+
+    const char *a3[] = {"render", "scene.json", "-o", "out.png", "--threads", "2", NULL};
+    check(parse(a3, NULL, &c, err) == 0 && c.nargs == 1 && !strcmp(c.args[0], "scene.json") &&
+              c.output && !strcmp(c.output, "out.png") && c.threads == 2,
+          "one-shot arguments: positional scene, -o file, options mixed in");
+    const char *a4[] = {"render", "-", "-o", "-", NULL};
+    check(parse(a4, NULL, &c, err) == 0 && c.nargs == 1 && !strcmp(c.args[0], "-") &&
+              !strcmp(c.output, "-"),
+          "'-' is a positional argument (stdin / stdout)");
+    const char *a5[] = {"phongd", "--help", "--version", NULL};
+    check(parse(a5, NULL, &c, err) == 0 && c.help && c.version, "--help and --version are flags");
+    check(strstr(config_usage(), "--max-connections") != NULL, "the usage text lists the options");
+    return test_report("test_config");
+}

@@ -1,0 +1,322 @@
+/* test_handler.c -- the request handler below the socket: routing, each error
+ * class with its status, type and pointer, renders equal to the core's own
+ * pixels, intensities equal to the core's own doubles, allocation failure. */
+#include <cjson/cJSON.h>
+#include <png.h>
+#include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../testhelp.h"
+#include "alloc.h"
+#include "handler.h"
+#include "scene.h"
+
+static struct handler_env env;
+
+static int req(const char *method, const char *path, const char *ct, const char *body,
+               struct handler_response *rs)
+{
+    struct handler_request rq = {method, path, ct, body, body ? strlen(body) : 0};
+    return handler_handle(&env, &rq, rs);
+}
+
+/* status, problem+json, and the "status" and "pointer" members */
+static int is_problem(const struct handler_response *rs, int status, const char *pointer)
+{
+    if (rs->status != status || strcmp(rs->content_type, "application/problem+json")) return 0;
+    cJSON *j = cJSON_ParseWithLength(rs->body, rs->body_len);
+    if (!j) return 0;
+    cJSON *st = cJSON_GetObjectItemCaseSensitive(j, "status");
+    cJSON *pt = cJSON_GetObjectItemCaseSensitive(j, "pointer");
+    int ok = cJSON_IsNumber(st) && st->valueint == status && cJSON_IsString(pt) &&
+             (!pointer || !strcmp(pt->valuestring, pointer)) &&
+             cJSON_IsString(cJSON_GetObjectItemCaseSensitive(j, "type")) &&
+             cJSON_IsString(cJSON_GetObjectItemCaseSensitive(j, "title")) &&
+             cJSON_IsString(cJSON_GetObjectItemCaseSensitive(j, "detail"));
+    if (!ok) printf("# got %d %.*s\n", rs->status, (int)rs->body_len, rs->body);
+    cJSON_Delete(j);
+    return ok;
+}
+
+struct mem {
+    const unsigned char *p;
+    size_t len, off;
+};
+
+static void read_cb(png_structp png, png_bytep out, size_t n)
+{
+    struct mem *m = png_get_io_ptr(png);
+    if (m->off + n > m->len) png_error(png, "truncated");
+    memcpy(out, m->p + m->off, n);
+    m->off += n;
+}
+
+/* Decodes a PNG to the core's layout (16 bit in host order). Returns a
+ * malloc'd buffer of *bytes bytes, or NULL. */
+static unsigned char *decode(const char *data, size_t len, uint32_t *w, uint32_t *h, int *depth,
+                             int *ch, size_t *bytes)
+{
+    png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+    png_infop info = png_create_info_struct(png);
+    struct mem m = {(const unsigned char *)data, len, 0};
+    unsigned char *volatile px = NULL;
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_read_struct(&png, &info, NULL);
+        free(px);
+        return NULL;
+    }
+    png_set_read_fn(png, &m, read_cb);
+    png_read_info(png, info);
+    *w = png_get_image_width(png, info);
+    *h = png_get_image_height(png, info);
+    *depth = png_get_bit_depth(png, info);
+    *ch = png_get_channels(png, info);
+    uint16_t one = 1;
+    unsigned char little;
+    memcpy(&little, &one, 1);
+    if (*depth == 16 && little) png_set_swap(png);
+    size_t stride = png_get_rowbytes(png, info);
+    *bytes = stride * *h;
+    px = malloc(*bytes + 1);
+    for (uint32_t y = 0; y < *h; y++) png_read_row(png, px + y * stride, NULL);
+    png_read_end(png, info);
+    png_destroy_read_struct(&png, &info, NULL);
+    return px;
+}
+
+/* The render through the handler equals phong_render() of the same scene. */
+static void render_equals_core(const char *scene, const char *what)
+{
+    struct handler_response rs;
+    req("POST", "/v1/render", "application/json", scene, &rs);
+    checkf(rs.status == 200 && !strcmp(rs.content_type, "image/png"), "%s: 200 image/png", what);
+    struct scene sc;
+    struct problem pb = {0};
+    if (rs.status != 200 ||
+        scene_parse(scene, strlen(scene), SCENE_FOR_RENDER, &env.limits, &sc, &pb) != 0) {
+        handler_response_free(&rs);
+        return;
+    }
+    size_t n = phong_image_bytes(&sc.core);
+    void *ref = mem_alloc(n);
+    phong_render(&sc.core, PHONG_PATH_AUTO, 1, ref, NULL);
+    uint32_t w, h;
+    int depth, ch;
+    size_t bytes;
+    unsigned char *px = decode(rs.body, rs.body_len, &w, &h, &depth, &ch, &bytes);
+    checkf(px && w == sc.core.image.region[2] && h == sc.core.image.region[3] &&
+               depth == (int)sc.core.image.bit_depth && ch == (sc.core.image.alpha ? 4 : 3) &&
+               bytes == n && !memcmp(px, ref, n),
+           "%s: the PNG decodes to exactly the core's pixels (%ux%u, %d bit, %d channels)", what,
+           w, h, depth, ch);
+    free(px);
+    mem_free(ref);
+    scene_free(&sc);
+    handler_response_free(&rs);
+}
+
+int main(void)
+{
+    mem_init_from_env();
+    env = handler_env_default();
+    env.limits.max_points = 100;
+    struct handler_response rs;
+
+    /* routing */
+    check(handler_route("/v1/render") == HANDLER_EP_RENDER &&
+              handler_route("/v1/intensities?x=1") == HANDLER_EP_INTENSITIES &&
+              handler_route("/metrics") == HANDLER_EP_METRICS &&
+              handler_route("/v1/render/") == HANDLER_EP_OTHER,
+          "routes: exact paths, query strings ignored, trailing slash is another path");
+    check(!strcmp(handler_endpoint_name(HANDLER_EP_OPENAPI), "openapi") &&
+              !strcmp(handler_endpoint_name(HANDLER_EP_COUNT), "other"),
+          "endpoint labels");
+
+    req("GET", "/nope", NULL, NULL, &rs);
+    check(is_problem(&rs, 404, ""), "GET /nope is a 404 problem");
+    handler_response_free(&rs);
+    req("GET", "/v1/render", NULL, NULL, &rs);
+    check(is_problem(&rs, 405, "") && !strcmp(rs.allow, "POST"), "GET /v1/render is 405 with Allow: POST");
+    handler_response_free(&rs);
+    req("POST", "/healthz", "application/json", "{}", &rs);
+    check(is_problem(&rs, 405, "") && !strcmp(rs.allow, "GET, HEAD"),
+          "POST /healthz is 405 with Allow: GET, HEAD");
+    handler_response_free(&rs);
+    req("DELETE", "/metrics", NULL, NULL, &rs);
+    check(rs.status == 405 && !strcmp(rs.allow, "GET, HEAD"), "DELETE /metrics is 405");
+    handler_response_free(&rs);
+
+    const char *bad_types[] = {NULL, "text/plain", "application/jsonx", "application/x-www-form-urlencoded", ""};
+    for (size_t i = 0; i < sizeof bad_types / sizeof bad_types[0]; i++) {
+        req("POST", "/v1/render", bad_types[i], "{\"sphere\":{}}", &rs);
+        checkf(is_problem(&rs, 415, ""), "Content-Type %s is 415", bad_types[i] ? bad_types[i] : "(none)");
+        handler_response_free(&rs);
+    }
+    const char *good_types[] = {"application/json", "application/json; charset=utf-8", "Application/JSON",
+                                "application/json;charset=UTF-8"};
+    for (size_t i = 0; i < sizeof good_types / sizeof good_types[0]; i++) {
+        req("POST", "/v1/render", good_types[i], "{\"sphere\":{},\"image\":{\"width\":8,\"height\":8}}", &rs);
+        checkf(rs.status == 200, "Content-Type %s is accepted", good_types[i]);
+        handler_response_free(&rs);
+    }
+
+    /* precheck alone: what the HTTP layer asks before reading a body */
+    struct handler_request pre = {"POST", "/v1/render", "application/json", NULL, 0};
+    check(handler_precheck(&pre, &rs) == 0, "precheck lets a POST /v1/render with JSON through");
+    struct handler_request pre2 = {"PUT", "/v1/render", "application/json", NULL, 0};
+    check(handler_precheck(&pre2, &rs) == 405 && rs.allow[0], "precheck answers 405 from the request line");
+    handler_response_free(&rs);
+
+    /* errors from the scene module */
+    req("POST", "/v1/render", "application/json", "{\"sphere\":", &rs);
+    check(is_problem(&rs, 400, NULL), "truncated JSON is 400");
+    handler_response_free(&rs);
+    req("POST", "/v1/render", "application/json", "", &rs);
+    check(is_problem(&rs, 400, NULL), "an empty body is 400");
+    handler_response_free(&rs);
+    req("POST", "/v1/render", "application/json", "{\"sphere\":{\"radius\":0}}", &rs);
+    check(is_problem(&rs, 422, "/sphere/radius"), "radius 0 is 422 at /sphere/radius");
+    handler_response_free(&rs);
+    req("POST", "/v1/render", "application/json", "{\"sphere\":{},\"lights\":[{\"type\":\"point\",\"positon\":[1,2,3]}]}", &rs);
+    check(is_problem(&rs, 422, "/lights/0/positon"), "a misspelt key is 422 at its own pointer");
+    handler_response_free(&rs);
+    req("POST", "/v1/render", "application/json", "{\"sphere\":{},\"image\":{\"width\":4097,\"height\":4096}}", &rs);
+    check(is_problem(&rs, 422, NULL), "4097x4096, more pixels than the limit, is 422 (before any allocation)");
+    handler_response_free(&rs);
+    req("POST", "/v1/render", "application/json", "{\"sphere\":{},\"points\":[[0,0,1]]}", &rs);
+    check(is_problem(&rs, 422, "/points"), "points on /v1/render is 422 at /points");
+    handler_response_free(&rs);
+    req("POST", "/v1/intensities", "application/json", "{\"sphere\":{}}", &rs);
+    check(is_problem(&rs, 422, NULL), "intensities without points is 422");
+    handler_response_free(&rs);
+
+    /* renders equal the core's own pixels */
+    render_equals_core("{\"sphere\":{},\"image\":{\"width\":64,\"height\":48}}", "default 64x48 8-bit");
+    render_equals_core("{\"sphere\":{\"radius\":1},\"material\":{\"specular\":[0.5,0.5,0.5],\"shininess\":30},"
+                       "\"image\":{\"width\":40,\"height\":30,\"bit_depth\":16,\"alpha\":true,"
+                       "\"encoding\":\"srgb\",\"samples\":2}}",
+                       "16-bit sRGB RGBA 2x2 samples");
+    render_equals_core("{\"sphere\":{},\"image\":{\"width\":50,\"height\":40,\"region\":[10,5,20,7]}}",
+                       "a 20x7 region");
+
+    req("POST", "/v1/render", "application/json", "{\"sphere\":{},\"image\":{\"width\":16,\"height\":16}}", &rs);
+    check(rs.status == 200 && strstr(rs.server_timing, "parse;dur=") && strstr(rs.server_timing, "shade;dur=") &&
+              strstr(rs.server_timing, "encode;dur=") && strstr(rs.server_timing, "path;desc=\""),
+          "a render's Server-Timing has parse, shade, encode and the arithmetic path");
+    check(rs.pixels_shaded > 0 && rs.pixels_shaded <= 256, "pixels shaded are reported");
+    printf("# Server-Timing: %s\n", rs.server_timing);
+    handler_response_free(&rs);
+
+    /* intensities equal the core's own doubles */
+    const char *isc = "{\"sphere\":{\"center\":[1,2,3],\"radius\":2},\"material\":{\"specular\":[1,1,1],"
+                      "\"shininess\":7},\"points\":[[1,2,9],[3,3,3],[-1,0.5,4],[1,2,-1]],\"terms\":true}";
+    req("POST", "/v1/intensities", "application/json", isc, &rs);
+    check(rs.status == 200 && !strcmp(rs.content_type, "application/json"), "intensities: 200 application/json");
+    struct scene sc;
+    struct problem pb = {0};
+    if (rs.status == 200 && scene_parse(isc, strlen(isc), SCENE_FOR_INTENSITIES, &env.limits, &sc, &pb) == 0) {
+        size_t n = sc.npoints;
+        double(*ref)[3] = mem_calloc(5 * n, sizeof *ref);
+        struct phong_terms t = {ref + n, ref + 2 * n, ref + 3 * n, ref + 4 * n};
+        phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, ref, &t);
+        cJSON *j = cJSON_ParseWithLength(rs.body, rs.body_len);
+        cJSON *rgb = cJSON_GetObjectItemCaseSensitive(j, "rgb");
+        cJSON *terms = cJSON_GetObjectItemCaseSensitive(j, "terms");
+        const char *names[5] = {"rgb", "emission", "ambient", "diffuse", "specular"};
+        int exact = cJSON_GetArraySize(rgb) == (int)n && cJSON_IsObject(terms);
+        for (int s = 1; s < 5 && exact; s++)
+            exact &= cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(terms, names[s])) == (int)n;
+        /* the numbers in body order are rgb, emission, ambient, diffuse, specular:
+         * read each with strtod (cJSON's own printing is not exact) */
+        size_t k = 0;
+        for (size_t i = 1; i < rs.body_len && exact; i++) {
+            char ch = rs.body[i], prev = rs.body[i - 1];
+            if ((prev == '[' || prev == ',') && (ch == '-' || (ch >= '0' && ch <= '9'))) {
+                double v = strtod(rs.body + i, NULL);
+                exact &= k < 15 * n && v == ref[k / 3][k % 3];
+                if (!exact) printf("# number %zu: %.17g vs %.17g\n", k, v, ref[k / 3][k % 3]);
+                k++;
+            }
+        }
+        exact &= k == 15 * n;
+        check(exact, "intensities and all four terms read back as exactly the core's doubles");
+        cJSON_Delete(j);
+        mem_free(ref);
+        scene_free(&sc);
+    }
+    handler_response_free(&rs);
+    req("POST", "/v1/intensities", "application/json", "{\"sphere\":{},\"points\":[[0,0,1]]}", &rs);
+    check(rs.status == 200 && !strstr(rs.body, "terms"), "no terms unless asked");
+    handler_response_free(&rs);
+
+    /* the GET endpoints */
+    req("GET", "/healthz", NULL, NULL, &rs);
+    check(rs.status == 200 && rs.body_len == 3 && !memcmp(rs.body, "ok\n", 3), "GET /healthz is 200 ok");
+    handler_response_free(&rs);
+    req("HEAD", "/healthz", NULL, NULL, &rs);
+    check(rs.status == 200 && rs.body_len == 3, "HEAD /healthz is answered like GET (the HTTP layer drops the body)");
+    handler_response_free(&rs);
+    req("GET", "/readyz", NULL, NULL, &rs);
+    check(rs.status == 200, "GET /readyz is 200 while serving");
+    handler_response_free(&rs);
+    env.draining = true;
+    req("GET", "/readyz", NULL, NULL, &rs);
+    check(is_problem(&rs, 503, "") && rs.retry_after > 0, "GET /readyz is 503 with Retry-After while draining");
+    handler_response_free(&rs);
+    env.draining = false;
+    req("GET", "/metrics", NULL, NULL, &rs);
+    check(rs.status == 200 && strstr(rs.content_type, "text/plain") &&
+              strstr(rs.body, "phongd_build_info{version=\"" PHONGD_VERSION "\"} 1") &&
+              strstr(rs.body, "# TYPE phongd_request_duration_seconds histogram"),
+          "GET /metrics is the Prometheus text with build info");
+    handler_response_free(&rs);
+    req("GET", "/v1/openapi.yaml", NULL, NULL, &rs);
+    FILE *f = fopen("api/openapi.yaml", "rb");
+    char *doc = NULL;
+    long dl = 0;
+    if (f) {
+        fseek(f, 0, SEEK_END);
+        dl = ftell(f);
+        fseek(f, 0, SEEK_SET);
+        doc = malloc((size_t)dl + 1);
+        if (fread(doc, 1, (size_t)dl, f) != (size_t)dl) dl = -1;
+        fclose(f);
+    }
+    check(rs.status == 200 && doc && rs.body_len == (size_t)dl && !memcmp(rs.body, doc, (size_t)dl),
+          "GET /v1/openapi.yaml serves api/openapi.yaml byte for byte");
+    free(doc);
+    handler_response_free(&rs);
+
+    check(handler_error(&rs, 503, "busy") == 503 && is_problem(&rs, 503, "") && rs.retry_after > 0,
+          "handler_error builds a 503 problem with Retry-After");
+    handler_response_free(&rs);
+    handler_response_free(&rs);
+    check(rs.body == NULL, "freeing a response twice is harmless");
+
+    /* allocation failure at every step: 500 problem or the normal answer, never a crash or a leak */
+    const char *paths[3][2] = {{"/v1/render", "{\"sphere\":{},\"image\":{\"width\":8,\"height\":8,\"alpha\":true}}"},
+                               {"/v1/intensities", "{\"sphere\":{},\"points\":[[0,0,1],[1,0,0]],\"terms\":true}"},
+                               {"/metrics", NULL}};
+    for (int p = 0; p < 3; p++) {
+        int fails = 0, wrong = 0;
+        long k;
+        for (k = 0; k < 2000; k++) {
+            mem_fail_after(k);
+            req(p == 2 ? "GET" : "POST", paths[p][0], "application/json", paths[p][1], &rs);
+            mem_fail_after(-1);
+            int st = rs.status;
+            if (st == 200) {
+                handler_response_free(&rs);
+                break;
+            }
+            fails++;
+            if (st != 500 || strcmp(rs.content_type, "application/problem+json")) wrong++;
+            handler_response_free(&rs);
+        }
+        checkf(wrong == 0 && k < 2000,
+               "%s: each of the first %d allocations failing gives a 500 problem, then 200", paths[p][0], fails);
+    }
+    return test_report("test_handler");
+}

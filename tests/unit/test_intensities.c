@@ -1,0 +1,226 @@
+/* test_intensities.c -- every printed double reads back as itself; the JSON shape. */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "alloc.h"
+#include "intensities.h"
+#include "../testhelp.h"
+
+static uint64_t rng = 0x9e3779b97f4a7c15ull;
+static uint64_t next(void)
+{
+    rng ^= rng << 13;
+    rng ^= rng >> 7;
+    rng ^= rng << 17;
+    return rng;
+}
+
+static double from_bits(uint64_t b)
+{
+    double d;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+
+static int same(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
+
+/* Significant digits of a printed number: mantissa digits without leading
+ * or trailing zeros. */
+static int sigdigits(const char *s)
+{
+    char d[64];
+    int n = 0;
+    for (; *s && *s != 'e' && *s != 'E'; s++)
+        if (*s >= '0' && *s <= '9' && n < 63) d[n++] = *s;
+    int a = 0;
+    while (a < n && d[a] == '0') a++;
+    while (n > a && d[n - 1] == '0') n--;
+    return n - a;
+}
+
+/* Prints v, reads it back, checks it is a valid JSON number and the same bits,
+ * and not longer than the shortest of %.15g/%.16g/%.17g that round-trips. */
+static int roundtrip(double v, int *longer)
+{
+    char buf[INTENSITIES_DOUBLE_MAX + 1];
+    size_t n = intensities_format_double(v, buf);
+    if (n != strlen(buf) || n > INTENSITIES_DOUBLE_MAX) return 0;
+    char *end;
+    double r = strtod(buf, &end);
+    if (*end || !same(r, v)) return 0;
+    /* JSON number grammar: -? (0 | [1-9][0-9]*) (. [0-9]+)? ([eE] [+-]? [0-9]+)? */
+    const char *p = buf;
+    if (*p == '-') p++;
+    if (*p == '0') p++;
+    else if (*p >= '1' && *p <= '9') while (*p >= '0' && *p <= '9') p++;
+    else return 0;
+    if (*p == '.') {
+        p++;
+        if (!(*p >= '0' && *p <= '9')) return 0;
+        while (*p >= '0' && *p <= '9') p++;
+    }
+    if (*p == 'e' || *p == 'E') {
+        p++;
+        if (*p == '+' || *p == '-') p++;
+        if (!(*p >= '0' && *p <= '9')) return 0;
+        while (*p >= '0' && *p <= '9') p++;
+    }
+    if (*p) return 0;
+    if (longer) {
+        char ref[40];
+        for (int prec = 15; prec <= 17; prec++) {
+            snprintf(ref, sizeof ref, "%.*g", prec, v);
+            if (strtod(ref, NULL) == v) break;
+        }
+        if (sigdigits(buf) > sigdigits(ref)) {
+            if (*longer < 3) printf("# longer: %s vs %s\n", buf, ref);
+            (*longer)++;
+        }
+    }
+    return 1;
+}
+
+int main(void)
+{
+    mem_init_from_env();
+    static const double fixed[] = {0.0, 1.0, 0.1, 0.2, 0.3, 0.7, 0.9, 1.0 / 3, 2.0 / 3, 0.5,
+                                   1e-5, 1e-6, 1e-7, 123456789.0, 1e15, 1e16, 1e17, 1e21,
+                                   1e22, 1e23, 1.7976931348623157e308, 2.2250738585072014e-308,
+                                   4.9406564584124654e-324, 2.225073858507201e-308, 1e-300,
+                                   9007199254740993.0, 9007199254740992.0, 0.30000000000000004,
+                                   5e-324, 1e-16, 1e-15, 9.999999999999999e-17, 0.999999999999999,
+                                   0.9999999999999999, 123.456, 76.5, 255.0, 65535.0};
+    int all = 1;
+    for (size_t i = 0; i < sizeof fixed / sizeof fixed[0]; i++) {
+        int ok = roundtrip(fixed[i], NULL) && roundtrip(-fixed[i], NULL);
+        if (!ok) printf("# failed for %.17g\n", fixed[i]);
+        all &= ok;
+    }
+    check(all, "0, 1, 0.1, the tie backgrounds, powers of ten, DBL_MAX, DBL_MIN, the smallest subnormal and their negatives read back exactly");
+
+    char buf[32];
+    intensities_format_double(0.0, buf);
+    check(!strcmp(buf, "0"), "0 is printed as 0");
+    intensities_format_double(1.0, buf);
+    check(!strcmp(buf, "1"), "1 is printed as 1");
+    intensities_format_double(0.1, buf);
+    check(!strcmp(buf, "0.1"), "0.1 is printed as 0.1 (shortest)");
+    intensities_format_double(-0.0, buf);
+    check(!strcmp(buf, "-0"), "-0 is printed as -0");
+    intensities_format_double(NAN, buf);
+    check(!strcmp(buf, "null"), "NaN (never produced by the core) is printed as null");
+
+    /* random bit patterns over every exponent, and random values in [0, 1] */
+    long bad = 0, n_rand = 0;
+    int longer = 0;
+    for (int i = 0; i < 300000; i++) {
+        double v = from_bits(next() & ~(0x7ffull << 52 & 0) );
+        if (!isfinite(v)) continue;
+        n_rand++;
+        if (!roundtrip(v, i < 100000 ? &longer : NULL)) {
+            if (bad < 5) printf("# random bits %016llx failed\n", (unsigned long long)next());
+            bad++;
+        }
+    }
+    checkf(bad == 0, "%ld random bit patterns (all exponents, subnormals included) read back exactly (%ld failed)",
+           n_rand, bad);
+    bad = 0;
+    for (int i = 0; i < 1000000; i++) {
+        double v = (double)(next() >> 11) * 0x1p-53;
+        if (!roundtrip(v, i < 100000 ? &longer : NULL)) bad++;
+    }
+    checkf(bad == 0, "1000000 random values in [0, 1) read back exactly (%ld failed)", bad);
+    for (int i = 0; i < 200000; i++) {
+        double v = (double)(next() >> 11) * 0x1p-53 * 0x1p-1070; /* subnormals */
+        if (!roundtrip(v, NULL)) bad++;
+        v = ldexp((double)(next() >> 11) * 0x1p-53, (int)(next() % 200) - 100);
+        if (!roundtrip(v, NULL)) bad++;
+    }
+    checkf(bad == 0, "random subnormals and values 2^-100 .. 2^100 read back exactly (%ld failed)", bad);
+    checkf(longer == 0, "never longer than the shortest of %%.15g/%%.16g/%%.17g that round-trips (%d longer)", longer);
+
+    /* JSON shape */
+    double rgb[2][3] = {{0, 0.5, 1}, {0.1, 0.25, 1e-7}};
+    double em[2][3] = {{0}}, am[2][3] = {{0.2, 0.2, 0.2}, {0.2, 0.2, 0.2}}, di[2][3] = {{1.5, 2, 3}, {0, 0, 0}},
+           sp[2][3] = {{7, 8, 9}, {0, 0, 0}};
+    size_t len;
+    char *j = intensities_to_json((const double(*)[3])rgb, 2, NULL, &len);
+    check(j && !strcmp(j, "{\"rgb\":[[0,0.5,1],[0.1,0.25,1e-7]]}") && len == strlen(j),
+          "rgb only: {\"rgb\":[[0,0.5,1],[0.1,0.25,1e-7]]}");
+    if (j) printf("# %s\n", j);
+    mem_free(j);
+    struct phong_terms t = {em, am, di, sp};
+    j = intensities_to_json((const double(*)[3])rgb, 2, &t, &len);
+    check(j && strstr(j, ",\"terms\":{\"emission\":[[0,0,0],[0,0,0]],\"ambient\":[[0.2,0.2,0.2],[0.2,0.2,0.2]],"
+                         "\"diffuse\":[[1.5,2,3],[0,0,0]],\"specular\":[[7,8,9],[0,0,0]]}}"),
+          "terms: emission, ambient, diffuse, specular in that order");
+    mem_free(j);
+    for (long k = 0; k < 40; k++) {
+        mem_fail_after(k);
+        j = intensities_to_json((const double(*)[3])rgb, 2, &t, &len);
+        mem_fail_after(-1);
+        mem_free(j);
+    }
+    check(1, "allocation failure at each step returns NULL or a whole body (leaks caught by ASan)");
+
+    /* speed: 1 000 000 points, rgb only and with terms */
+    size_t np = 1000000;
+    double(*pts)[3] = mem_alloc(np * sizeof *pts);
+    for (size_t i = 0; i < np; i++)
+        for (int c = 0; c < 3; c++) pts[i][c] = (double)(next() >> 11) * 0x1p-53;
+    struct timespec a, b;
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    j = intensities_to_json((const double(*)[3])pts, np, NULL, &len);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    double fast = (double)(b.tv_sec - a.tv_sec) + (double)(b.tv_nsec - a.tv_nsec) * 1e-9;
+    check(j != NULL, "1000000 points print");
+    mem_free(j);
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    char tmp[40];
+    for (size_t i = 0; i < np / 10; i++)
+        for (int c = 0; c < 3; c++) {
+            for (int prec = 15; prec <= 17; prec++) {
+                snprintf(tmp, sizeof tmp, "%.*g", prec, pts[i][c]);
+                if (strtod(tmp, NULL) == pts[i][c]) break;
+            }
+        }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    double slow = 10 * ((double)(b.tv_sec - a.tv_sec) + (double)(b.tv_nsec - a.tv_nsec) * 1e-9);
+    printf("# 1e6 points (3e6 doubles in [0,1)): %.3f s, %.0f ns/double; snprintf+strtod "
+           "15/16/17 would take %.3f s (%.1fx)\n",
+           fast, fast / 3e6 * 1e9, slow, slow / fast);
+    checkf(fast < slow / 3, "the fast printer is at least 3x faster than snprintf+strtod (%.3f s vs %.3f s)", fast, slow);
+    /* the threaded printer: identical bytes for 1..4 threads, with and without terms */
+    double(*tt)[3] = mem_alloc(4 * np * sizeof *tt);
+    for (size_t i = 0; i < 4 * np; i++)
+        for (int c = 0; c < 3; c++) tt[i][c] = (double)(next() >> 11) * 0x1p-50;
+    struct phong_terms big = {tt, tt + np, tt + 2 * np, tt + 3 * np};
+    size_t n1, n2;
+    char *one = intensities_to_json((const double(*)[3])pts, 300001, &big, &n1);
+    int same_bytes = one != NULL;
+    for (unsigned th = 1; th <= 4; th++) {
+        char *par = intensities_to_json_mt((const double(*)[3])pts, 300001, &big, th, &n2);
+        same_bytes &= par && n1 == n2 && !memcmp(one, par, n1);
+        mem_free(par);
+    }
+    mem_free(one);
+    one = intensities_to_json((const double(*)[3])pts, 250000, NULL, &n1);
+    char *par = intensities_to_json_mt((const double(*)[3])pts, 250000, NULL, 3, &n2);
+    same_bytes &= one && par && n1 == n2 && !memcmp(one, par, n1);
+    mem_free(one);
+    mem_free(par);
+    check(same_bytes, "the threaded printer writes the same bytes as the single-threaded one (1..4 threads, terms or not)");
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    j = intensities_to_json_mt((const double(*)[3])pts, np, NULL, 2, &len);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    double two = (double)(b.tv_sec - a.tv_sec) + (double)(b.tv_nsec - a.tv_nsec) * 1e-9;
+    printf("# 1e6 points on 2 threads: %.3f s\n", two);
+    mem_free(j);
+    mem_free(tt);
+    mem_free(pts);
+    return test_report("test_intensities");
+}

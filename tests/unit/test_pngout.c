@@ -1,0 +1,190 @@
+/* test_pngout.c -- small asymmetric fixtures through pngout and back through
+ * libpng: every sample, the header, the chunk list, 8 and 16 bit, RGB and
+ * RGBA, sRGB or nothing; allocation failure at every step. */
+#include <png.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../testhelp.h"
+#include "alloc.h"
+#include "pngout.h"
+
+struct mem {
+    const unsigned char *p;
+    size_t len, off;
+};
+
+static void read_cb(png_structp png, png_bytep out, size_t n)
+{
+    struct mem *m = png_get_io_ptr(png);
+    if (m->off + n > m->len) png_error(png, "truncated");
+    memcpy(out, m->p + m->off, n);
+    m->off += n;
+}
+
+/* Decodes png into samples (as numbers, row major); returns 0 or -1. */
+static int decode(const char *data, size_t len, uint32_t *w, uint32_t *h, int *depth, int *ch,
+                  unsigned *samples, size_t max)
+{
+    png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+    png_infop info = png_create_info_struct(png);
+    struct mem m = {(const unsigned char *)data, len, 0};
+    unsigned char *volatile row = NULL;
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_read_struct(&png, &info, NULL);
+        free(row);
+        return -1;
+    }
+    png_set_read_fn(png, &m, read_cb);
+    png_read_info(png, info);
+    *w = png_get_image_width(png, info);
+    *h = png_get_image_height(png, info);
+    *depth = png_get_bit_depth(png, info);
+    *ch = png_get_channels(png, info);
+    size_t stride = png_get_rowbytes(png, info);
+    row = malloc(stride);
+    size_t k = 0;
+    for (uint32_t y = 0; y < *h; y++) {
+        png_read_row(png, row, NULL);
+        for (size_t i = 0; i < (size_t)*w * (size_t)*ch; i++) {
+            unsigned v = *depth == 16 ? ((unsigned)row[2 * i] << 8) | row[2 * i + 1] : row[i];
+            if (k < max) samples[k++] = v;
+        }
+    }
+    png_read_end(png, info);
+    png_destroy_read_struct(&png, &info, NULL);
+    free(row);
+    return m.off == len ? 0 : -1; /* nothing after IEND */
+}
+
+/* The chunk names in order, space separated, IDAT runs collapsed. */
+static void chunks(const char *data, size_t len, char *out, size_t size)
+{
+    const unsigned char *p = (const unsigned char *)data;
+    size_t off = 8;
+    out[0] = '\0';
+    while (off + 12 <= len) {
+        uint32_t n = ((uint32_t)p[off] << 24) | ((uint32_t)p[off + 1] << 16) |
+                     ((uint32_t)p[off + 2] << 8) | p[off + 3];
+        char name[5];
+        memcpy(name, p + off + 4, 4);
+        name[4] = '\0';
+        size_t ol = strlen(out);
+        if (!(ol >= 4 && !strcmp(name, "IDAT") && !strcmp(out + ol - 4, "IDAT")) &&
+            ol + 6 < size) {
+            if (ol) strcat(out, " ");
+            strcat(out, name);
+        }
+        off += 12 + (size_t)n;
+    }
+}
+
+/* value of sample (x, y, c) in the fixture: all different, none symmetric */
+static unsigned fixture(uint32_t x, uint32_t y, int c, int depth)
+{
+    unsigned v = (x * 37u + y * 101u + (unsigned)c * 53u + x * y * 7u) % 251u;
+    return depth == 16 ? v * 257u + x * 3u + (unsigned)c : v;
+}
+
+static void one(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb)
+{
+    int ch = alpha ? 4 : 3;
+    size_t n = (size_t)w * h * (size_t)ch;
+    void *px = mem_alloc(n * (depth / 8));
+    for (uint32_t y = 0; y < h; y++)
+        for (uint32_t x = 0; x < w; x++)
+            for (int c = 0; c < ch; c++) {
+                size_t i = ((size_t)y * w + x) * (size_t)ch + (size_t)c;
+                if (depth == 16) ((uint16_t *)px)[i] = (uint16_t)fixture(x, y, c, 16);
+                else ((uint8_t *)px)[i] = (uint8_t)fixture(x, y, c, 8);
+            }
+    struct pngout_image im = {px, w, h, depth, alpha, srgb};
+    char *png;
+    size_t len;
+    int r = pngout_encode(&im, NULL, &png, &len);
+    checkf(r == 0 && png && len > 8 && !memcmp(png, "\x89PNG\r\n\x1a\n", 8),
+           "%ux%u %u-bit %s%s encodes to a PNG", w, h, depth, alpha ? "RGBA" : "RGB",
+           srgb ? " sRGB" : "");
+    if (r == 0) {
+        unsigned *got = calloc(n, sizeof *got);
+        uint32_t gw, gh;
+        int gd, gc;
+        int d = decode(png, len, &gw, &gh, &gd, &gc, got, n);
+        checkf(d == 0 && gw == w && gh == h && gd == (int)depth && gc == ch,
+               "%ux%u %u-bit %d channels reads back with the same header", w, h, depth, ch);
+        size_t bad = 0;
+        for (uint32_t y = 0; y < h && d == 0; y++)
+            for (uint32_t x = 0; x < w; x++)
+                for (int c = 0; c < ch; c++)
+                    if (got[((size_t)y * w + x) * (size_t)ch + (size_t)c] != fixture(x, y, c, (int)depth)) bad++;
+        checkf(d == 0 && bad == 0,
+               "%ux%u %u-bit %s: every sample reads back at its place (no flip, no swap, "
+               "host byte order handled) (%zu wrong)",
+               w, h, depth, alpha ? "RGBA" : "RGB", bad);
+        char names[256];
+        chunks(png, len, names, sizeof names);
+        checkf(!strcmp(names, srgb ? "IHDR sRGB IDAT IEND" : "IHDR IDAT IEND"),
+               "%s image has chunks \"%s\" (got \"%s\")", srgb ? "an sRGB" : "a linear",
+               srgb ? "IHDR sRGB IDAT IEND" : "IHDR IDAT IEND", names);
+        free(got);
+        mem_free(png);
+    }
+    mem_free(px);
+}
+
+int main(void)
+{
+    mem_init_from_env();
+    one(6, 5, 8, false, false);
+    one(6, 5, 8, true, true);
+    one(6, 5, 16, false, true);
+    one(6, 5, 16, true, false);
+    one(1, 1, 8, false, false);
+    one(1, 7, 16, true, true);
+    one(7, 1, 8, true, false);
+    one(300, 200, 16, false, false);
+
+    /* the sRGB chunk says perceptual intent (0) */
+    uint8_t px[3] = {1, 2, 3};
+    struct pngout_image im = {px, 1, 1, 8, false, true};
+    char *png;
+    size_t len;
+    if (pngout_encode(&im, NULL, &png, &len) == 0) {
+        const char *s = NULL;
+        for (size_t i = 0; i + 5 <= len && !s; i++)
+            if (!memcmp(png + i, "sRGB", 4)) s = png + i;
+        check(s && s[4] == 0, "the sRGB chunk carries rendering intent 0 (perceptual)");
+        mem_free(png);
+    }
+    struct pngout_image bad = {px, 1, 1, 12, false, false};
+    check(pngout_encode(&bad, NULL, &png, &len) == -1 && png == NULL && len == 0,
+          "a bit depth of 12 is refused, nothing returned");
+
+    struct pngout_params p8 = pngout_default_params(8), p16 = pngout_default_params(16);
+    check(p8.level == 4 && p8.filters == PNG_FILTER_NONE, "8 bit: filter NONE at zlib level 4 (measured)");
+    check(p16.level == 1 && p16.filters == PNG_FILTER_UP, "16 bit: filter UP at zlib level 1 (measured)");
+
+    /* out of memory at every allocation: -1 and nothing leaks (ASan), until it works */
+    uint16_t big[64 * 64 * 4];
+    for (size_t i = 0; i < sizeof big / sizeof big[0]; i++) big[i] = (uint16_t)(i * 2654435761u);
+    struct pngout_image bim = {big, 64, 64, 16, true, true};
+    int failures = 0, wrong = 0;
+    for (long k = 0; k < 200; k++) {
+        mem_fail_after(k);
+        int r = pngout_encode(&bim, NULL, &png, &len);
+        mem_fail_after(-1);
+        if (r == 0) {
+            mem_free(png);
+            break;
+        }
+        failures++;
+        if (png || len) wrong++;
+    }
+    checkf(failures > 0 && wrong == 0,
+           "each of the first %d allocations failing gives -1 with no PNG, then it succeeds",
+           failures);
+    return test_report("test_pngout");
+}
