@@ -34,8 +34,11 @@
  * |look_at - C| / r, not with the eye's distance (radius 1 at distance 1e8
  * renders exactly). s^n is exp(n log1p(-(1 - s))) with 1 - s computed
  * directly (|R - V|^2 / 2, |N - H|^2 / 2, and |L + S|^2 / 2 for the spot
- * cone), because s^n has condition number n near s = 1. Quantisation uses fma
- * for the exact product. Measured against an independent MPFR reference
+ * cone), because s^n has condition number n near s = 1; an integer exponent
+ * up to 65536 is taken by binary powering instead (relative error below
+ * (n - 1) ulp, checked in the tests). Quantisation uses fma for the exact
+ * product; 8-bit output looks the code up in per-process threshold tables
+ * built from that same function (identical codes, tested). Measured against an independent MPFR reference
  * (tests/ref/ref_mpfr.c) on the contract's hard cases and thousands of random
  * scenes: points <= 1e-3 of the bound; both image paths 100 % exact on all
  * but a handful of channel values (never more than 1 LSB).
@@ -124,7 +127,9 @@ struct phong_terms {
  * (scene.c rejects it). terms and any of its members may be NULL. An eye
  * exactly at the point (no direction to it) takes V = N. No allocation;
  * never fails; never NaN or inf (a term beyond the double range is DBL_MAX,
- * its rgb channel 1). */
+ * its rgb channel 1). From 65536 points on, the points are split over the
+ * online CPUs (at most 8 threads; the same bits as one thread; a thread that
+ * cannot start leaves its share to the caller). */
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                         double (*rgb)[3], const struct phong_terms *terms);
 
@@ -139,13 +144,14 @@ enum phong_path {
 const char *phong_path_name(enum phong_path p);
 
 /* The cheapest path that holds the image bound for this scene, decided from
- * its conditioning. FLOAT (about 5x faster) only when all of: 8-bit output;
+ * its conditioning. FLOAT (about 13x faster) only when all of: 8-bit output;
  * look_at within 4 r of the centre; for perspective the eye not within 1e-3 r
  * of the surface, for orthographic the eye plane at least 1.001 r from the
  * centre; |eye - look_at| and view_height at most 1e12 r; shininess (if any
  * light has specular) and every spot exponent 0 or in [1, 1e5]; point and
  * spot lights within 1e6 r of the centre, attenuation kc, kl r, kq r^2 each 0
- * or in [1e-12, 1e12]; every nonzero material x light colour product in
+ * or in [1e-12, 1e12]; every spot cutoff 180 or with 1 - cos(cutoff) >= 1e-3
+ * (cutoff >= ~2.6 degrees); every nonzero material x light colour product in
  * [1e-8, 1e20]; at most 64 non-ambient lights. DOUBLE otherwise. Never
  * returns PHONG_PATH_AUTO. */
 enum phong_path phong_choose_path(const struct phong_scene *s);
@@ -171,7 +177,7 @@ struct phong_render_info {
  * per-row span are a background fill. path AUTO means phong_choose_path(s);
  * FLOAT on a scene outside the float range renders with DOUBLE (info->path
  * says which). Uses up to nthreads threads (capped at 64; 1 = the calling
- * thread only; images under 65536 samples always stay on one). No allocation.
+ * thread only; images under 262144 samples always stay on one). No allocation.
  * Returns 0, or -1 if a worker thread could not be started (out is then
  * unspecified). info may be NULL. Both paths measured 100 % exact against the
  * MPFR reference on the test scenes (tests/unit/test_phong.c). */

@@ -6,6 +6,16 @@
 # the bit-identical stitching of regions depend on them). -std=c11 keeps
 # -ffp-contract=off, so no fma is contracted and lanes match the scalar tail.
 $(B)/src/phong_float.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
+# The points path (x87 long double) is ~20 % faster at -O3 (more inlining,
+# fewer 80-bit spills), the scalar double path ~15 %; -O3 alone changes no
+# result (no reassociation, no contraction under -std=c11).
+$(B)/src/phong_points.o: CFLAGS += -O3
+$(B)/src/phong.o: CFLAGS += -O3
 
 $(B)/tests/unit/test_phong: $(B)/src/phong.o $(B)/src/phong_float.o $(B)/src/phong_points.o $(B)/src/alloc.o \
     $(B)/tests/ref/ref_mpfr.o
+
+# The core's own timing harness (not part of make test): make B=... $(B)/tests/perf/core_perf
+$(B)/tests/perf/core_perf: $(B)/tests/perf/core_perf.o $(B)/src/phong.o $(B)/src/phong_float.o \
+    $(B)/src/phong_points.o $(B)/src/alloc.o
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ -lm -lpthread

@@ -68,6 +68,23 @@ static double pow_from_1m(double omx, double n)
     if (omx >= 1) return 0;
     if (omx <= 0) return 1;
     if (n == 1) return 1 - omx;
+    if (n <= 65536 && n == floor(n)) {
+        /* Binary powering: the k-th power's roundings add at most (n - 1)
+         * 2^-53 relative (7.3e-12 at n = 65536) and the rounding of 1 - omx
+         * n 2^-53 more, against the ~1e-9 an 8-bit or 16-bit image needs.
+         * Only while every partial power is normal: below 1e-290 the
+         * exact-range exp/log form takes over (colours may be 1e300). */
+        double x = 1 - omx, a = x;
+        uint32_t k = (uint32_t)n;
+        int top = 31;
+        while (!(k >> top & 1u)) top--;
+        for (int bit = top - 1; bit >= 0; bit--) {
+            a *= a;
+            if (k >> bit & 1u) a *= x;
+            if (a < 1e-290) return exp(n * log1p(-omx));
+        }
+        return a;
+    }
     return exp(n * log1p(-omx));
 }
 
@@ -395,24 +412,6 @@ size_t phong_image_bytes(const struct phong_scene *s)
 
 /* ---- the per-row screen-space span ---- */
 
-/* The screen offset X (in the units of phong__trace_double) of pixel column
- * i, sample p; and Y of row j, sample q. */
-double phong__X(const struct phong__ctx *x, uint32_t i, uint32_t p)
-{
-    const struct phong_image *im = &x->s->image;
-    double sx = (p + 0.5) / im->samples;
-    double xs = 2 * (i + sx) / im->width - 1;
-    return xs * x->sx;
-}
-
-double phong__Y(const struct phong__ctx *x, uint32_t j, uint32_t q)
-{
-    const struct phong_image *im = &x->s->image;
-    double sy = (q + 0.5) / im->samples;
-    double ys = 1 - 2 * (j + sy) / im->height;
-    return ys * x->sy;
-}
-
 void phong__span_init(struct phong__ctx *x)
 {
     /* The sphere's centre in camera coordinates, c = C - E, taken through the
@@ -521,6 +520,8 @@ void phong__out_init(const struct phong_scene *s, struct phong__out *o)
     o->alpha = im->alpha;
     o->ch = im->alpha ? 4 : 3;
     o->kk = im->samples * im->samples;
+    o->t8 = o->bits == 8 ? phong__enc8_table(o->srgb) : NULL;
+    o->lin8 = phong__enc8_table(false);
     for (int c = 0; c < 3; c++) {
         double b = fmin(1, fmax(0, im->background[c]));
         o->bgc[c] = b;
@@ -530,7 +531,101 @@ void phong__out_init(const struct phong_scene *s, struct phong__out *o)
 
 uint32_t phong__encode(const struct phong__out *o, double v)
 {
+    if (o->bits == 8) return phong__encode8(o->t8, v);
     return phong_quantize(o->srgb ? phong_srgb_encode(v) : v, o->bits);
+}
+
+/* ---- 8-bit output by threshold tables ----
+ *
+ * phong_quantize(v, 8) and phong_quantize(phong_srgb_encode(v), 8) are
+ * non-decreasing step functions of the double v in [0, 1] with 256 steps: the
+ * first exactly (round half up of the exact product v * 255), the second as
+ * far as pow is monotonic (glibc's pow is correctly rounded in practice; the
+ * unit test compares the table with the direct function on every threshold's
+ * neighbourhood and on random values). Each table holds, for q = 1 ... 255,
+ * the smallest double whose code is q, found by bisection on the ordered bit
+ * patterns of the non-negative doubles with the direct function itself, so a
+ * lookup gives exactly the direct function's code. A 4096-bucket index gives
+ * the code at each bucket's start; the few thresholds inside a bucket are
+ * then stepped over. Built once per process (pthread_once). */
+
+static struct phong__enc8 enc8_tab[2];
+/* each table is built on its first use (the sRGB one costs ~16k pow calls,
+ * ~0.5 ms, once per process) */
+static pthread_once_t enc8_once[2] = {PTHREAD_ONCE_INIT, PTHREAD_ONCE_INIT};
+
+static uint32_t enc8_direct(int srgb, double v)
+{
+    return phong_quantize(srgb ? phong_srgb_encode(v) : v, 8);
+}
+
+static double bits_to_double(uint64_t b)
+{
+    double d;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+
+static uint64_t double_to_bits(double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    return b;
+}
+
+static void enc8_build(int t)
+{
+    struct phong__enc8 *e = &enc8_tab[t];
+    e->thr[0] = -HUGE_VAL;
+    for (uint32_t q = 1; q <= 255; q++) {
+        /* smallest v in (0, 1] with code >= q: the code of 0 is 0, of 1 is 255 */
+        uint64_t lo = 0, hi = double_to_bits(1.0); /* code(lo) < q <= code(hi) */
+        while (hi - lo > 1) {
+            uint64_t mid = lo + (hi - lo) / 2;
+            if (enc8_direct(t, bits_to_double(mid)) >= q) hi = mid;
+            else lo = mid;
+        }
+        e->thr[q] = bits_to_double(hi);
+    }
+    e->thr[256] = HUGE_VAL;
+    /* the float thresholds: the smallest float >= thr[q] (the code of a
+     * float f is the code of (double) f, non-decreasing) */
+    e->fthr[0] = -HUGE_VALF;
+    e->fthr[256] = HUGE_VALF;
+    for (int q = 1; q <= 255; q++) {
+        float f = (float)e->thr[q];
+        if ((double)f < e->thr[q]) f = nextafterf(f, 2.0f);
+        e->fthr[q] = f;
+    }
+    uint32_t q = 0;
+    e->maxstep = 0;
+    for (uint32_t b = 0; b <= PHONG__ENC8_BUCKETS; b++) {
+        double v = (double)b / PHONG__ENC8_BUCKETS;
+        while (v >= e->thr[q + 1]) q++;
+        e->start[b] = (uint8_t)q;
+        /* thresholds inside [v, v + 1 / BUCKETS) */
+        double vn = (double)(b + 1) / PHONG__ENC8_BUCKETS;
+        unsigned n = 0;
+        while (q + 1 + n <= 255 && e->thr[q + 1 + n] < vn) n++;
+        if (n > e->maxstep) e->maxstep = n;
+    }
+}
+
+static void enc8_build_linear(void)
+{
+    enc8_build(0);
+}
+
+static void enc8_build_srgb(void)
+{
+    enc8_build(1);
+}
+
+const struct phong__enc8 *phong__enc8_table(bool srgb)
+{
+    if (srgb) pthread_once(&enc8_once[1], enc8_build_srgb);
+    else pthread_once(&enc8_once[0], enc8_build_linear);
+    return &enc8_tab[srgb ? 1 : 0];
 }
 
 void phong__put(const struct phong__out *o, void *row, uint32_t col, const uint32_t q[4])
@@ -560,17 +655,29 @@ void phong__finish_pixel(const struct phong__out *o, void *row, uint32_t col, co
             double v;
             if (o->alpha) v = sum[c] / nhit; /* straight colour: the hitting samples' mean */
             else v = (sum[c] + (o->kk - nhit) * o->bgc[c]) / o->kk;
-            q[c] = phong__encode(o, v);
+            q[c] = o->bits == 8 ? phong__encode8(o->t8, v) : phong__encode(o, v);
         }
-        q[3] = phong_quantize((double)nhit / o->kk, o->bits);
+        q[3] = o->bits == 8 ? phong__encode8(o->lin8, (double)nhit / o->kk)
+                            : phong_quantize((double)nhit / o->kk, o->bits);
     }
     phong__put(o, row, col, q);
 }
 
+/* The background pixels [c0, c1) of a row: one pixel written, then copied
+ * in doubling blocks (memcpy speed). */
 static void fill_bg(const struct phong__out *o, void *row, uint32_t c0, uint32_t c1)
 {
+    if (c0 >= c1) return;
     uint32_t q[4] = {o->bgq[0], o->bgq[1], o->bgq[2], 0};
-    for (uint32_t c = c0; c < c1; c++) phong__put(o, row, c, q);
+    phong__put(o, row, c0, q);
+    size_t px = (size_t)o->ch * (o->bits / 8);
+    char *p = (char *)row + (size_t)c0 * px;
+    size_t have = px, total = (size_t)(c1 - c0) * px;
+    while (have < total) {
+        size_t n = have < total - have ? have : total - have;
+        memcpy(p + have, p, n);
+        have += n;
+    }
 }
 
 static uint64_t render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
@@ -653,7 +760,10 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
     uint64_t work = (uint64_t)im->region[2] * im->region[3] * im->samples * im->samples;
     unsigned T = nthreads < 1 ? 1 : nthreads;
     if (T > PHONG__MAXT) T = PHONG__MAXT;
-    if (work < 65536) T = 1; /* small images: a thread costs more than it saves */
+    /* small images: a thread costs more than it saves (create + join measured
+     * 28 us at best, ~120 us on a loaded 2-core machine, against ~0.2 ms for
+     * a whole 256^2 float render) */
+    if (work < PHONG__THREAD_MIN_SAMPLES) T = 1;
     if (T > im->region[3]) T = im->region[3];
     struct job jobs[PHONG__MAXT];
     pthread_t th[PHONG__MAXT];

@@ -4,15 +4,21 @@
  * that radius 1e-30 and 1e30 scenes look alike to it, and on structure-of-
  * arrays batches of up to FBATCH samples of one row: one branch-free loop for
  * the ray/sphere geometry, then one branch-free loop per light (the branches
- * on a light's type and flags are loop-invariant and unswitched). log and exp
- * are small polynomials (below) so that the loops vectorise; sqrt and
- * division are IEEE, so a lane and the scalar epilogue give the same bits and
- * a pixel never depends on where a batch starts (regions stitch exactly).
+ * on a light's type and flags are loop-invariant and unswitched). s^n is
+ * binary powering in double for an integer shininess (f_ipow), else small
+ * log and exp polynomials (below), both vectorised; sqrt and division are
+ * IEEE, so a lane and the scalar epilogue give the same bits and a pixel
+ * never depends on where a batch starts (regions stitch exactly). With one
+ * sample per pixel the 8-bit codes are formed straight from the batch
+ * (f_codes: exact arithmetic for linear, the threshold table for sRGB).
+ * The loops are compiled for AVX2 and for baseline x86-64 (target_clones;
+ * the same IEEE operations, so the same bits, on either).
  *
  * When it is used (phong__fctx_init): only for 8-bit images, where float's
  * ~1e-7 relative error is ~3e-5 LSB, and only on well-conditioned scenes
  * (look_at within 4 r of C, the eye not within 1e-3 r of the surface,
- * shininess and spot exponents 0 or in [1, 1e5], lights within 1e6 r,
+ * shininess and spot exponents 0 or in [1, 1e5], spot cones of at least
+ * ~2.6 degrees, lights within 1e6 r,
  * colours and attenuation in comfortable float ranges). Everything else is
  * rendered by the DOUBLE path.
  */
@@ -22,7 +28,7 @@
 #include <math.h>
 #include <string.h>
 
-#define FBATCH 256 /* samples per batch: ~23 KB of stack */
+#define FBATCH 128 /* samples per batch: ~14 KB of stack (L1-resident passes) */
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 #define PHONG__CLONES __attribute__((target_clones("avx2", "default")))
@@ -41,7 +47,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
     const struct phong_material *m = &s->material;
     double r = x->r;
     memset(f, 0, sizeof *f);
-    if (s->image.bit_depth != 8 || x->overflow) return false;
+    if (s->image.bit_depth != 8 || x->overflow || s->image.samples > 16) return false;
     double la = sqrt(x->LAp[0] * x->LAp[0] + x->LAp[1] * x->LAp[1] + x->LAp[2] * x->LAp[2]);
     if (!(la <= 4 * r)) return false;
     if (x->persp) {
@@ -65,6 +71,10 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
     }
     f->gl = (float)(x->glen / r);
     f->shin = (float)m->shininess;
+    /* integer shininess: binary powering in double (f_ipow) */
+    f->ishin = m->shininess >= 1 && m->shininess <= 1048576 && m->shininess == floor(m->shininess)
+                   ? (uint32_t)m->shininess
+                   : 0;
     f->persp = x->persp;
     f->localv = x->localv;
     f->inside = x->eye_inside;
@@ -101,7 +111,18 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
         }
         if (o->type == 3) {
             o->cone = l->cone;
-            o->cosc = (float)l->cosc;
+            /* the cone test compares 1 - c = |L + S|^2 / 2 (float, absolute
+             * error ~1e-7 from the rounding of L) with 1 - cos(cutoff), formed
+             * exactly as 2 sin^2(cutoff / 2): float cannot hold cos(cutoff) of
+             * a narrow cone (cos(0.02 deg) = 1 - 6e-8 is half an ulp below 1).
+             * Narrow cones, where that error is a visible part of the cone,
+             * stay on the double path. */
+            if (l->cone) {
+                double hs = sin(L->cutoff * (M_PI / 360));
+                double omc = L->cutoff == 90 ? 1 : 2 * hs * hs;
+                if (!(omc >= 1e-3)) return false; /* cutoff >= ~2.6 degrees */
+                o->cosc = (float)omc;
+            }
             if (!(l->expo == 0 || (l->expo >= 1 && l->expo <= 1e5))) return false;
             o->expo = (float)l->expo;
         }
@@ -185,6 +206,9 @@ struct fbatch {
     float Vx[FBATCH], Vy[FBATCH], Vz[FBATCH];
     float I0[FBATCH], I1[FBATCH], I2[FBATCH];
     float hit[FBATCH];
+    /* one light's per-sample factors between the passes of f_light */
+    float G[FBATCH], FD[FBATCH], FS[FBATCH], OM[FBATCH], PW[FBATCH];
+    uint8_t Q[3][FBATCH]; /* 8-bit codes, background included */
 };
 
 static inline __attribute__((always_inline)) void
@@ -243,12 +267,17 @@ static void f_geometry(const struct phong__fctx *F, struct fbatch *b, int M, flo
 }
 
 /* spec: 0 none, 1 s^0 = 1, 2 Phong, 3 Blinn-Phong. The flags are literal
- * constants at every call (f_light below), so the body has no branch left. */
+ * constants at every call (f_light below), so the body has no branch left.
+ * Without specular (spec 0, 1) the light is added in this one loop; with it
+ * the loop stores the factors (G = ok * att * spot, FD = the diffuse factor,
+ * FS = the specular factor before the power, OM = 1 - s) and f_light takes
+ * the power in a second pass and adds the light in a third. */
 static inline __attribute__((always_inline)) void
 f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
              const int type, const int cone, const int sexp, const int spec)
 {
-    const float shin = F->shin, expo = l->expo;
+    const float expo = l->expo;
+    (void)F;
     for (int m = 0; m < M; m++) {
         float Lx = l->L[0], Ly = l->L[1], Lz = l->L[2];
         float inv = 1.0f, spot = 1.0f;
@@ -265,23 +294,26 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
             float den = l->kc + l->kl * d + l->kq * d2;
             inv = den > 1e-30f ? 1.0f / den : 1e30f;
             if (type == 3 && cone) {
-                float c = -(Lx * l->S[0] + Ly * l->S[1] + Lz * l->S[2]);
-                ok = ok & (c >= l->cosc);
-                if (sexp) {
-                    float sx = Lx + l->S[0], sy = Ly + l->S[1], sz = Lz + l->S[2];
-                    spot = f_pow1m(0.5f * (sx * sx + sy * sy + sz * sz), expo);
-                }
+                float sx = Lx + l->S[0], sy = Ly + l->S[1], sz = Lz + l->S[2];
+                float omc = 0.5f * (sx * sx + sy * sy + sz * sz); /* 1 - c */
+                ok = ok & (omc <= l->cosc);
+                if (sexp) spot = f_pow1m(omc, expo);
             }
         }
         float g = spot * inv;
         g = g < 1e30f ? g : 1e30f;
+        g = ok ? g : 0.0f;
         float ndl = b->Nx[m] * Lx + b->Ny[m] * Ly + b->Nz[m] * Lz;
         int pos = ndl > 0.0f;
         ndl = ndl > 1.0f ? 1.0f : ndl;
         float fd = pos ? ndl * g : 0.0f;
         float fs = 0.0f;
         if (spec == 1) fs = pos ? g : 0.0f;
-        if (spec == 2 || spec == 3) {
+        if (spec == 0 || spec == 1) {
+            b->I0[m] += l->wa[0] * g + l->wd[0] * fd + l->ws[0] * fs;
+            b->I1[m] += l->wa[1] * g + l->wd[1] * fd + l->ws[1] * fs;
+            b->I2[m] += l->wa[2] * g + l->wd[2] * fd + l->ws[2] * fs;
+        } else {
             float omx;
             if (spec == 2) {
                 float rx = 2.0f * ndl * b->Nx[m] - Lx - b->Vx[m];
@@ -296,15 +328,91 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
                 float ex = b->Nx[m] - hx / hd, ey = b->Ny[m] - hy / hd, ez = b->Nz[m] - hz / hd;
                 omx = hl2 > 0.0f ? 0.5f * (ex * ex + ey * ey + ez * ez) : 1.0f;
             }
-            float pw = f_pow1m(omx, shin);
-            fs = pos ? pw * g : 0.0f;
+            b->G[m] = g;
+            b->FD[m] = fd;
+            b->FS[m] = pos ? g : 0.0f;
+            b->OM[m] = omx > 1.0f ? 1.0f : omx;
         }
-        float a0 = l->wa[0] * g + l->wd[0] * fd + l->ws[0] * fs;
-        float a1 = l->wa[1] * g + l->wd[1] * fd + l->ws[1] * fs;
-        float a2 = l->wa[2] * g + l->wd[2] * fd + l->ws[2] * fs;
-        b->I0[m] += ok ? a0 : 0.0f;
-        b->I1[m] += ok ? a1 : 0.0f;
-        b->I2[m] += ok ? a2 : 0.0f;
+    }
+}
+
+/* PW = (1 - OM)^n for an integer n in [1, 2^20], by binary powering in
+ * double: s = 1 - OM is exact to 1e-16, and the k-th power's rounding adds
+ * at most (n - 1) 2^-53 relative (< 1.2e-10 here), far below the float
+ * rounding of the result (6e-8). After each step (a square, times s when the
+ * bit is set) values below 1e-100 are flushed to 0: a square of a flushed
+ * value is >= 1e-200 and s is 0 or >= 2^-24, so no product is ever
+ * subnormal (slow), and a true value under 1e-100 gives float 0 either way.
+ * Eight lanes at a time stay in registers across the bits. */
+typedef double f_v4d __attribute__((vector_size(32)));
+typedef long long f_v4l __attribute__((vector_size(32)));
+
+/* lanes of y below lim become +0 (a macro: a 32-byte vector may not cross a
+ * function boundary in the default, non-AVX ABI) */
+#define F_FLUSH(y, lim) ((f_v4d)((f_v4l)(y) & (f_v4l)((y) >= (lim))))
+
+PHONG__CLONES
+static void f_ipow(struct fbatch *b, int M, uint32_t n)
+{
+    int top = 31;
+    while (!(n >> top & 1u)) top--;
+    for (int m = M; m < FBATCH && (m & 7); m++) b->OM[m] = 1.0f; /* the last group's padding */
+    const f_v4d one = {1, 1, 1, 1}, tiny = {1e-100, 1e-100, 1e-100, 1e-100};
+    for (int m0 = 0; m0 < M; m0 += 8) {
+        const float *om = b->OM + m0;
+        f_v4d s0 = one - (f_v4d){(double)om[0], (double)om[1], (double)om[2], (double)om[3]};
+        f_v4d s1 = one - (f_v4d){(double)om[4], (double)om[5], (double)om[6], (double)om[7]};
+        f_v4d a0 = s0, a1 = s1;
+        if (n <= 40) {
+            /* s is 0 or >= 2^-24, so every partial power s^k, k <= n <= 40,
+             * is 0 or >= 2^-960: never subnormal, no flush needed */
+            for (int bit = top - 1; bit >= 0; bit--) {
+                a0 = a0 * a0;
+                a1 = a1 * a1;
+                if (n >> bit & 1u) {
+                    a0 = a0 * s0;
+                    a1 = a1 * s1;
+                }
+            }
+        } else {
+            for (int bit = top - 1; bit >= 0; bit--) {
+                a0 = a0 * a0;
+                a1 = a1 * a1;
+                if (n >> bit & 1u) {
+                    a0 = a0 * s0;
+                    a1 = a1 * s1;
+                }
+                a0 = F_FLUSH(a0, tiny);
+                a1 = F_FLUSH(a1, tiny);
+            }
+        }
+        /* a true value under 1e-40 is float 0 (no subnormal float either) */
+        const f_v4d lim = {1e-40, 1e-40, 1e-40, 1e-40};
+        a0 = F_FLUSH(a0, lim);
+        a1 = F_FLUSH(a1, lim);
+        float *pw = b->PW + m0;
+        for (int u = 0; u < 4; u++) {
+            pw[u] = (float)a0[u];
+            pw[u + 4] = (float)a1[u];
+        }
+    }
+}
+
+/* PW = (1 - OM)^n for a real n >= 1 (the polynomial log and exp) */
+PHONG__CLONES
+static void f_rpow(struct fbatch *b, int M, float n)
+{
+    for (int m = 0; m < M; m++) b->PW[m] = f_pow1m(b->OM[m], n);
+}
+
+PHONG__CLONES
+static void f_light_add(const struct phong__flight *l, struct fbatch *b, int M)
+{
+    for (int m = 0; m < M; m++) {
+        float g = b->G[m], fd = b->FD[m], fs = b->PW[m] * b->FS[m];
+        b->I0[m] += l->wa[0] * g + l->wd[0] * fd + l->ws[0] * fs;
+        b->I1[m] += l->wa[1] * g + l->wd[1] * fd + l->ws[1] * fs;
+        b->I2[m] += l->wa[2] * g + l->wd[2] * fd + l->ws[2] * fs;
     }
 }
 
@@ -317,14 +425,24 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
     } while (0)
 
 PHONG__CLONES
-static void f_light(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M)
+static void f_light_geom(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
+                         int spec)
 {
-    int spec = !l->has_s ? 0 : F->shin == 0.0f ? 1 : F->blinn ? 3 : 2;
     if (l->type == 1) F_SPEC(1, 0, 0);
     else if (l->type == 2) F_SPEC(2, 0, 0);
     else if (!l->cone) F_SPEC(3, 0, 0);
     else if (l->expo == 0.0f) F_SPEC(3, 1, 0);
     else F_SPEC(3, 1, 1);
+}
+
+static void f_light(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M)
+{
+    int spec = !l->has_s ? 0 : F->shin == 0.0f ? 1 : F->blinn ? 3 : 2;
+    f_light_geom(F, l, b, M, spec);
+    if (spec < 2) return;
+    if (F->ishin) f_ipow(b, M, F->ishin);
+    else f_rpow(b, M, F->shin);
+    f_light_add(l, b, M);
 }
 
 PHONG__CLONES
@@ -342,6 +460,69 @@ static void f_clamp(struct fbatch *b, int M)
     }
 }
 
+/* Test hooks (tests/unit/test_phong.c): (1 - omx)^n as the float path
+ * computes it, by binary powering (integer n in [1, 2^20]) or by the
+ * polynomial log and exp (any n >= 1). */
+float phong__test_pow_float(float omx, double n)
+{
+    struct fbatch bb, *b = &bb;
+    memset(b, 0, sizeof bb);
+    b->OM[0] = omx > 1.0f ? 1.0f : omx;
+    if (n >= 1 && n <= 1048576 && n == floor(n)) f_ipow(b, 1, (uint32_t)n);
+    else f_rpow(b, 1, (float)n);
+    return b->PW[0];
+}
+
+/* The screen offsets of a one-sample batch from column ia: the same
+ * operations as phong__X (2 (i + 0.5) / W - 1, times sx), so the same bits,
+ * with the loop invariants hoisted so that the loop vectorises. */
+PHONG__CLONES
+static void f_offsets1(struct fbatch *b, int M, uint32_t ia, double W, double sxs, double gr)
+{
+    for (int m = 0; m < M; m++) {
+        double X = (2 * ((double)(ia + (uint32_t)m) + 0.5) / W - 1) * sxs;
+        b->dX[m] = (float)X;
+        b->fX[m] = (float)(X * gr);
+    }
+}
+
+/* The 8-bit codes of a one-sample batch (clamped here as f_clamp does), the
+ * background's where a sample missed: exactly phong__encode of (double) I.
+ * Linear: a float times 255 is exact in double (24 + 8 bits), and so is
+ * adding 0.5 (below 2^9, with ulp >= 2^-32 > the value's ulp / 2 where it
+ * matters), so the truncation is the round half up of the exact product,
+ * phong_quantize's value. sRGB: the threshold table, in float. */
+PHONG__CLONES
+static void f_codes(const struct phong__out *o, struct fbatch *b, int M)
+{
+    const float *I[3] = {b->I0, b->I1, b->I2};
+    if (!o->srgb) {
+        for (int c = 0; c < 3; c++) {
+            const float *v = I[c];
+            uint8_t *q = b->Q[c];
+            const int bg = (int)o->bgq[c];
+            for (int m = 0; m < M; m++) {
+                float f = v[m] > 1.0f ? 1.0f : (v[m] > 0.0f ? v[m] : 0.0f);
+                int code = (int)((double)f * 255.0 + 0.5);
+                q[m] = (uint8_t)(b->hit[m] > 0.0f ? code : bg);
+            }
+        }
+        return;
+    }
+    const struct phong__enc8 *t = o->t8;
+    for (int c = 0; c < 3; c++) {
+        const float *v = I[c];
+        uint8_t *q = b->Q[c];
+        const uint32_t bg = o->bgq[c];
+        for (int m = 0; m < M; m++) {
+            float f = v[m] > 1.0f ? 1.0f : (v[m] > 0.0f ? v[m] : 0.0f);
+            uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];
+            k += f >= t->fthr[k + 1];
+            q[m] = (uint8_t)(b->hit[m] > 0.0f ? k : bg);
+        }
+    }
+}
+
 uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                                  const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
                                  void *row)
@@ -354,34 +535,67 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
     double sum[FBATCH][3];
     unsigned nh[FBATCH];
     double gr = x->persp ? x->glen / x->r : 1 / x->r;
+    uint8_t *row8 = row;
+    const unsigned ch = o->ch;
     uint64_t shaded = 0;
     for (uint32_t ia = c0; ia < c1; ia += chp) {
         uint32_t ib = ia + chp < c1 ? ia + chp : c1;
         uint32_t np = ib - ia;
         int M = (int)(np * k);
+        if (k == 1) {
+            /* one sample per pixel: the pixel is the sample (or the
+             * background), encoded straight from the batch; the same value
+             * phong__finish_pixel would form ((I + 0 * bg) / 1 = I) */
+            double Y = phong__Y(x, j, 0);
+            f_offsets1(&b, M, ia, (double)im->width, x->sx, gr);
+            f_geometry(F, &b, M, (float)Y, (float)(Y * gr));
+            for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M);
+            f_codes(o, &b, M);
+            uint8_t *p = row8 + (size_t)(ia - rx) * ch;
+            if (ch == 3) {
+                for (int m = 0; m < M; m++, p += 3) {
+                    p[0] = b.Q[0][m];
+                    p[1] = b.Q[1][m];
+                    p[2] = b.Q[2][m];
+                }
+            } else {
+                for (int m = 0; m < M; m++, p += 4) {
+                    p[0] = b.Q[0][m];
+                    p[1] = b.Q[1][m];
+                    p[2] = b.Q[2][m];
+                    p[3] = b.hit[m] > 0.0f ? 255 : 0;
+                }
+            }
+            shaded += np;
+            continue;
+        }
         memset(sum, 0, sizeof(double) * 3 * np);
         memset(nh, 0, sizeof(unsigned) * np);
+        double sxp[16], W = (double)im->width;
+        for (uint32_t p = 0; p < k && p < 16; p++) sxp[p] = (p + 0.5) / k;
         for (uint32_t q = 0; q < k; q++) {
             double Y = phong__Y(x, j, q);
-            for (int m = 0; m < M; m++) {
-                /* screen offsets in double, then float: the anchor's lateral
-                 * offset is formed before the rounding to float */
-                double X = phong__X(x, ia + (uint32_t)m / k, (uint32_t)m % k);
-                b.dX[m] = (float)X;
-                b.fX[m] = (float)(X * gr);
-            }
+            for (uint32_t pp = 0, m = 0; pp < np; pp++)
+                for (uint32_t p = 0; p < k; p++, m++) {
+                    /* screen offsets in double, then float: the anchor's
+                     * lateral offset is formed before the rounding to float;
+                     * phong__X's operations, with (p + 0.5) / k hoisted */
+                    double X = (2 * ((double)(ia + pp) + sxp[p]) / W - 1) * x->sx;
+                    b.dX[m] = (float)X;
+                    b.fX[m] = (float)(X * gr);
+                }
             f_geometry(F, &b, M, (float)Y, (float)(Y * gr));
             for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M);
             f_clamp(&b, M);
-            for (int m = 0; m < M; m++) {
-                if (b.hit[m] > 0.0f) {
-                    uint32_t pp = (uint32_t)m / k;
-                    nh[pp]++;
+            /* branch-free: f_clamp zeroed the missing samples, and adding +0
+             * to a non-negative sum changes no bit */
+            for (uint32_t pp = 0, m = 0; pp < np; pp++)
+                for (uint32_t p = 0; p < k; p++, m++) {
+                    nh[pp] += b.hit[m] > 0.0f;
                     sum[pp][0] += (double)b.I0[m];
                     sum[pp][1] += (double)b.I1[m];
                     sum[pp][2] += (double)b.I2[m];
                 }
-            }
         }
         for (uint32_t pp = 0; pp < np; pp++) {
             phong__finish_pixel(o, row, ia + pp - rx, sum[pp], nh[pp]);

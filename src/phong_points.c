@@ -16,9 +16,20 @@
 
 #include <float.h>
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
+#include <unistd.h>
 
 typedef long double real;
+
+/* Large requests are split over the online CPUs (at most 8 threads, at least
+ * 32768 points each); thread start-up costs ~50 us, a point ~0.3 us. */
+#define PHONG__POINT_THREADS 8
+#define PHONG__POINTS_PER_THREAD 32768
+
+/* long double with at least twice double's exponent range (x86-64's 80-bit
+ * format): products of a few doubles never overflow */
+#define WIDE_LDBL (LDBL_MAX_EXP > 2 * DBL_MAX_EXP)
 
 static real dotl(const real a[3], const real b[3])
 {
@@ -30,7 +41,7 @@ static real dotl(const real a[3], const real b[3])
  * long double is double (some ABIs), scale by the largest component. */
 static real normalizel(const real x[3], real out[3])
 {
-#if LDBL_MAX_EXP > 2 * DBL_MAX_EXP
+#if WIDE_LDBL
     real l = sqrtl(dotl(x, x));
     if (l == 0) {
         out[0] = out[1] = out[2] = 0;
@@ -52,6 +63,28 @@ static real normalizel(const real x[3], real out[3])
 #endif
 }
 
+/* The binary powering of x^n, n an integer in [2, POW_INT_MAX]: each of the
+ * at most 2 log2(n) products rounds once (2^-64 relative), and the errors of
+ * the k-th power add up to at most (n - 1) 2^-64 relative; the rounding of
+ * x = 1 - omx itself (2^-64 of x) is amplified n times. For n <= 65536 both
+ * stay below 7.2e-15 relative, under 1 % of the points bound (1e-12), and
+ * the loop costs a few multiplications instead of expl and log1pl. Below
+ * LDBL_MIN / LDBL_EPSILON (3e-4913 on x86-64) a power is flushed to 0. */
+#define POW_INT_MAX 65536
+
+static real ipowl(real x, uint32_t n)
+{
+    int top = 31;
+    while (!(n >> top & 1u)) top--;
+    real a = x;
+    for (int bit = top - 1; bit >= 0; bit--) {
+        a *= a;
+        if (n >> bit & 1u) a *= x;
+        if (a < LDBL_MIN / LDBL_EPSILON) return 0; /* no subnormal products */
+    }
+    return a;
+}
+
 /* x^n from omx = 1 - x: x^0 = 1 for every x >= 0, 0^n = 0 for n > 0 */
 static real pow1ml(real omx, real n)
 {
@@ -59,15 +92,18 @@ static real pow1ml(real omx, real n)
     if (omx >= 1) return 0;
     if (omx <= 0) return 1;
     if (n == 1) return 1 - omx;
+    if (n <= POW_INT_MAX && n == floorl(n)) return ipowl(1 - omx, (uint32_t)n);
     return expl(n * log1pl(-omx));
 }
 
+#if !WIDE_LDBL
 /* k * l * f / den without inf meeting 0 (f in [0, 1], den >= 0) */
 static real contribl(real k, real l, real f, real den)
 {
     if (k == 0 || l == 0 || f == 0) return 0;
     return k * ((l * f) / den);
 }
+#endif
 
 /* a light's per-scene constants */
 struct llight {
@@ -76,17 +112,31 @@ struct llight {
     real pos[3]; /* position - C */
     real S[3], cosc;
     bool spec;
+    real kc, kl, kq;
+    real kla[3], kld[3], kls[3]; /* material x light colour, per term and channel */
+    bool has_a, has_d;
+    bool active; /* some k L nonzero */
 };
 
 static void llight_init(const struct phong_scene *s, const struct phong_light *src, struct llight *o)
 {
+    memset(o, 0, sizeof *o);
     o->src = src;
     const struct phong_material *m = &s->material;
     o->spec = false;
     for (int c = 0; c < 3; c++) {
         o->spec = o->spec || (m->specular[c] != 0 && src->specular[c] != 0);
         o->pos[c] = (real)src->position[c] - (real)s->center[c];
+        o->kla[c] = (real)m->ambient[c] * (real)src->ambient[c];
+        o->kld[c] = (real)m->diffuse[c] * (real)src->diffuse[c];
+        o->kls[c] = (real)m->specular[c] * (real)src->specular[c];
+        if (o->kla[c] != 0) o->has_a = true;
+        if (o->kld[c] != 0) o->has_d = true;
     }
+    o->active = !WIDE_LDBL || o->has_a || o->has_d || o->spec;
+    o->kc = (real)src->attenuation[0];
+    o->kl = (real)src->attenuation[1];
+    o->kq = (real)src->attenuation[2];
     real nd[3] = {-(real)src->direction[0], -(real)src->direction[1], -(real)src->direction[2]};
     normalizel(nd, o->L);
     real dir[3] = {(real)src->direction[0], (real)src->direction[1], (real)src->direction[2]};
@@ -117,7 +167,7 @@ static void light_at(const struct lctx *x, const struct llight *ll, const real P
         for (int c = 0; c < 3; c++) Lv[c] = ll->pos[c] - P[c];
         real d = normalizel(Lv, L);
         if (d == 0) return; /* a light at d = 0 contributes nothing */
-        den = (real)src->attenuation[0] + (real)src->attenuation[1] * d + (real)src->attenuation[2] * d * d;
+        den = ll->kc + ll->kl * d + ll->kq * d * d;
         if (src->type == PHONG_LIGHT_SPOT && src->cutoff != 180) {
             real c = -dotl(L, ll->S);
             if (c < ll->cosc) return;
@@ -128,11 +178,30 @@ static void light_at(const struct lctx *x, const struct llight *ll, const real P
             }
         }
     }
+#if WIDE_LDBL
+    /* g = att * spot once, then (k L) g per channel: one division per light,
+     * not one per term and channel. In x86-64's long double nothing here can
+     * overflow (k L <= 1e617; den, a sum of double-range terms times d and
+     * d^2, is above 1e-1300 when positive; the range ends at 1e4932), so 0 never meets inf; each reordering is one more
+     * rounding of 2^-64, 1e-7 of the points bound. */
+    (void)m;
+    real g = spot / den;
+    if (ll->has_a)
+        for (int c = 0; c < 3; c++) acc[0][c] += ll->kla[c] * g;
+    real ndl = dotl(N, L);
+    if (!(ndl > 0)) return; /* no diffuse, and no specular leak behind the surface */
+    if (ndl > 1) ndl = 1;
+    if (ll->has_d) {
+        real fd = ndl * g;
+        for (int c = 0; c < 3; c++) acc[1][c] += ll->kld[c] * fd;
+    }
+#else
     for (int c = 0; c < 3; c++) acc[0][c] += contribl((real)m->ambient[c], (real)src->ambient[c], spot, den);
     real ndl = dotl(N, L);
     if (!(ndl > 0)) return; /* no diffuse, and no specular leak behind the surface */
     if (ndl > 1) ndl = 1;
     for (int c = 0; c < 3; c++) acc[1][c] += contribl((real)m->diffuse[c], (real)src->diffuse[c], ndl * spot, den);
+#endif
     if (!ll->spec) return;
     real omx;
     if (!x->blinn) {
@@ -148,8 +217,90 @@ static void light_at(const struct lctx *x, const struct llight *ll, const real P
             omx = dotl(d, d) / 2; /* 1 - N.H */
         }
     }
+#if WIDE_LDBL
+    real f = pow1ml(omx, x->shin) * g;
+    for (int c = 0; c < 3; c++) acc[2][c] += ll->kls[c] * f;
+#else
     real f = pow1ml(omx, x->shin) * spot;
     for (int c = 0; c < 3; c++) acc[2][c] += contribl((real)m->specular[c], (real)src->specular[c], f, den);
+#endif
+}
+
+struct pjob {
+    const struct phong_scene *s;
+    const struct lctx *x;
+    const struct llight *lt;
+    const real *ambsum;
+    const double (*points)[3];
+    double (*rgb)[3];
+    const struct phong_terms *terms;
+    size_t k0, k1;
+};
+
+/* points [k0, k1): each point depends on nothing but the scene, so any split
+ * over threads gives the same bits */
+static void shade_range(const struct pjob *J)
+{
+    const struct phong_scene *s = J->s;
+    const struct lctx *x = J->x;
+    size_t k0 = J->k0, k1 = J->k1;
+    for (size_t k = k0; k < k1; k++) {
+        real d[3], N0[3], P[3], N[3], V[3];
+        for (int c = 0; c < 3; c++) d[c] = (real)J->points[k][c] - (real)s->center[c];
+        normalizel(d, N0);
+        for (int c = 0; c < 3; c++) P[c] = x->r * N0[c]; /* P - C = r norm(p - C) */
+        bool inside;
+        if (x->persp) {
+            inside = x->eye_inside;
+        } else {
+            /* O = P - ((P - E).w) w, the foot of P on the eye's plane */
+            real pe[3] = {P[0] - x->Ep[0], P[1] - x->Ep[1], P[2] - x->Ep[2]};
+            real t = dotl(pe, x->w), O[3], on[3];
+            for (int c = 0; c < 3; c++) O[c] = P[c] - t * x->w[c];
+            inside = normalizel(O, on) < x->r;
+        }
+        for (int c = 0; c < 3; c++) N[c] = inside ? -N0[c] : N0[c];
+        if (x->localv) {
+            real ev[3] = {x->Ep[0] - P[0], x->Ep[1] - P[1], x->Ep[2] - P[2]};
+            /* an eye exactly on the point has no direction: take V = N */
+            if (normalizel(ev, V) == 0) memcpy(V, N, sizeof V);
+        } else {
+            memcpy(V, x->Vinf, sizeof V);
+        }
+        real acc[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+        for (size_t i = 0; i < s->nlights; i++) {
+            if (s->lights[i].type == PHONG_LIGHT_AMBIENT) continue;
+            if (i < PHONG__MAXL) {
+                if (!J->lt[i].active) continue; /* all of k L zero: adds exactly 0 */
+                light_at(x, &J->lt[i], P, N, V, acc);
+            } else {
+                /* beyond the table: prepared on the fly (same numbers) */
+                struct llight one;
+                llight_init(s, &s->lights[i], &one);
+                light_at(x, &one, P, N, V, acc);
+            }
+        }
+        for (int c = 0; c < 3; c++) {
+            real amb = J->ambsum[c] + acc[0][c];
+            real I = (real)s->material.emission[c] + amb + acc[1][c] + acc[2][c];
+            J->rgb[k][c] = (double)(I > 1 ? 1 : I > 0 ? I : 0);
+            if (J->terms) {
+                /* a sum beyond the double range is reported as DBL_MAX, not
+                 * inf: JSON has no infinity, and DBL_MAX is the double
+                 * nearest the exact value towards zero */
+                if (J->terms->emission) J->terms->emission[k][c] = s->material.emission[c];
+                if (J->terms->ambient) J->terms->ambient[k][c] = (double)(amb < (real)DBL_MAX ? amb : (real)DBL_MAX);
+                if (J->terms->diffuse) J->terms->diffuse[k][c] = (double)(acc[1][c] < (real)DBL_MAX ? acc[1][c] : (real)DBL_MAX);
+                if (J->terms->specular) J->terms->specular[k][c] = (double)(acc[2][c] < (real)DBL_MAX ? acc[2][c] : (real)DBL_MAX);
+            }
+        }
+    }
+}
+
+static void *shade_thread(void *arg)
+{
+    shade_range(arg);
+    return NULL;
 }
 
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
@@ -182,54 +333,23 @@ void phong_shade_points(const struct phong_scene *s, const double (*points)[3], 
         if (L->type != PHONG_LIGHT_AMBIENT) continue;
         for (int c = 0; c < 3; c++) ambsum[c] += (real)s->material.ambient[c] * (real)L->color[c];
     }
-    for (size_t k = 0; k < n; k++) {
-        real d[3], N0[3], P[3], N[3], V[3];
-        for (int c = 0; c < 3; c++) d[c] = (real)points[k][c] - (real)s->center[c];
-        normalizel(d, N0);
-        for (int c = 0; c < 3; c++) P[c] = x.r * N0[c]; /* P - C = r norm(p - C) */
-        bool inside;
-        if (x.persp) {
-            inside = x.eye_inside;
-        } else {
-            /* O = P - ((P - E).w) w, the foot of P on the eye's plane */
-            real pe[3] = {P[0] - x.Ep[0], P[1] - x.Ep[1], P[2] - x.Ep[2]};
-            real t = dotl(pe, x.w), O[3], on[3];
-            for (int c = 0; c < 3; c++) O[c] = P[c] - t * x.w[c];
-            inside = normalizel(O, on) < x.r;
-        }
-        for (int c = 0; c < 3; c++) N[c] = inside ? -N0[c] : N0[c];
-        if (x.localv) {
-            real ev[3] = {x.Ep[0] - P[0], x.Ep[1] - P[1], x.Ep[2] - P[2]};
-            /* an eye exactly on the point has no direction: take V = N */
-            if (normalizel(ev, V) == 0) memcpy(V, N, sizeof V);
-        } else {
-            memcpy(V, x.Vinf, sizeof V);
-        }
-        real acc[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
-        for (size_t i = 0; i < s->nlights; i++) {
-            if (s->lights[i].type == PHONG_LIGHT_AMBIENT) continue;
-            if (i < PHONG__MAXL) {
-                light_at(&x, &lt[i], P, N, V, acc);
-            } else {
-                /* beyond the table: prepared on the fly (same numbers) */
-                struct llight one;
-                llight_init(s, &s->lights[i], &one);
-                light_at(&x, &one, P, N, V, acc);
-            }
-        }
-        for (int c = 0; c < 3; c++) {
-            real amb = ambsum[c] + acc[0][c];
-            real I = (real)s->material.emission[c] + amb + acc[1][c] + acc[2][c];
-            rgb[k][c] = (double)fminl(1, fmaxl(0, I));
-            if (terms) {
-                /* a sum beyond the double range is reported as DBL_MAX, not
-                 * inf: JSON has no infinity, and DBL_MAX is the double
-                 * nearest the exact value towards zero */
-                if (terms->emission) terms->emission[k][c] = s->material.emission[c];
-                if (terms->ambient) terms->ambient[k][c] = (double)fminl(amb, (real)DBL_MAX);
-                if (terms->diffuse) terms->diffuse[k][c] = (double)fminl(acc[1][c], (real)DBL_MAX);
-                if (terms->specular) terms->specular[k][c] = (double)fminl(acc[2][c], (real)DBL_MAX);
-            }
-        }
+    struct pjob jobs[PHONG__POINT_THREADS];
+    unsigned T = 1;
+    if (n >= 2 * PHONG__POINTS_PER_THREAD) {
+        long np = sysconf(_SC_NPROCESSORS_ONLN);
+        T = np < 1 ? 1 : np > PHONG__POINT_THREADS ? PHONG__POINT_THREADS : (unsigned)np;
+        if (T > n / PHONG__POINTS_PER_THREAD) T = (unsigned)(n / PHONG__POINTS_PER_THREAD);
+    }
+    pthread_t th[PHONG__POINT_THREADS];
+    bool started[PHONG__POINT_THREADS] = {false};
+    for (unsigned t = 0; t < T; t++) {
+        jobs[t] = (struct pjob){s, &x, lt, ambsum, points, rgb, terms, n * t / T, n * (t + 1) / T};
+        /* a thread that cannot start leaves its share to the caller */
+        if (t > 0) started[t] = pthread_create(&th[t], NULL, shade_thread, &jobs[t]) == 0;
+    }
+    shade_range(&jobs[0]);
+    for (unsigned t = 1; t < T; t++) {
+        if (started[t]) pthread_join(th[t], NULL);
+        else shade_range(&jobs[t]);
     }
 }

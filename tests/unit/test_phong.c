@@ -16,6 +16,7 @@
 #include "phong.h"
 #include "../testhelp.h"
 #include "../ref/ref_mpfr.h"
+#include "../../src/phong_impl.h" /* the core's private numerical pieces, tested directly */
 
 extern int phong__debug_nocull;
 
@@ -400,6 +401,115 @@ static void test_hand_values(void)
            "exact ties round half up; 0 and 1 map to the ends");
 }
 
+/* ---------- the core's numerical pieces ---------- */
+
+static double step_double(double v, int k)
+{
+    for (; k > 0; k--) v = nextafter(v, 2);
+    for (; k < 0; k++) v = nextafter(v, -1);
+    return v;
+}
+
+static uint32_t direct8(int srgb, double v)
+{
+    return phong_quantize(srgb ? phong_srgb_encode(v) : v, 8);
+}
+
+/* the float path's lookup of a float (src/phong_float.c f_codes) */
+static uint32_t table_float(const struct phong__enc8 *t, float f)
+{
+    uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];
+    return k + (f >= t->fthr[k + 1]);
+}
+
+/* The 8-bit threshold tables give exactly phong_quantize (of phong_srgb_encode)
+ * for doubles and floats: at and around every threshold, on random values,
+ * and (linear, where the direct function is provably monotonic, so agreeing
+ * with it at the thresholds proves the table) on every float in [0, 1] for
+ * the float path's arithmetic code. */
+static void test_encode_tables(void)
+{
+    for (int srgb = 0; srgb < 2; srgb++) {
+        const struct phong__enc8 *t = phong__enc8_table(srgb);
+        checkf(t->maxstep <= 1, "%s 8-bit table: at most one threshold per bucket (%u)", srgb ? "sRGB" : "linear",
+               t->maxstep);
+        unsigned long bad = 0, n = 0;
+        for (int q = 1; q <= 255; q++) {
+            for (int d = -64; d <= 64; d++) {
+                double v = step_double(t->thr[q], d);
+                if (!(v >= 0 && v <= 1)) continue;
+                n++;
+                bad += phong__encode8(t, v) != direct8(srgb, v);
+            }
+            float f = t->fthr[q], fp = nextafterf(f, -1.0f);
+            n += 2;
+            bad += direct8(srgb, (double)f) != (uint32_t)q || direct8(srgb, (double)fp) != (uint32_t)q - 1;
+            for (int d = -64; d <= 64; d++) {
+                float g = f;
+                for (int e = 0; e < (d < 0 ? -d : d); e++) g = nextafterf(g, d < 0 ? -1.0f : 2.0f);
+                if (!(g >= 0 && g <= 1)) continue;
+                n++;
+                bad += table_float(t, g) != direct8(srgb, (double)g);
+            }
+        }
+        for (int k = 0; k < 200000; k++) {
+            double v = k % 2 ? urand() : pow(urand(), 6);
+            n += 2;
+            bad += phong__encode8(t, v) != direct8(srgb, v);
+            bad += table_float(t, (float)v) != direct8(srgb, (double)(float)v);
+        }
+        checkf(bad == 0, "%s 8-bit table equals the direct quantisation on %lu values near every threshold and at random (%lu differ)",
+               srgb ? "sRGB" : "linear", n, bad);
+    }
+    /* every float in [0, 1]: the arithmetic linear code equals the table */
+    const struct phong__enc8 *t = phong__enc8_table(false);
+    unsigned long bad = 0, n = 0;
+    uint32_t one;
+    float onef = 1.0f;
+    memcpy(&one, &onef, sizeof one);
+    for (uint32_t bits = 0; bits <= one; bits++) {
+        float f;
+        memcpy(&f, &bits, sizeof f);
+        uint32_t a = (uint32_t)(int)((double)f * 255.0 + 0.5);
+        uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];
+        k += f >= t->fthr[k + 1];
+        n++;
+        bad += a != k;
+    }
+    checkf(bad == 0, "the float path's linear 8-bit code equals the exact quantisation on all %lu floats in [0, 1]", n);
+}
+
+/* The float path's powers (1 - omx)^n against expl(n log1pl(-omx)) in long
+ * double, omx log-uniform in [1e-9, 1]: binary powering (integer n) within
+ * 6.2e-8 relative (the float rounding, 2^-24, plus the powering's (n - 1)
+ * 2^-53), the polynomial log/exp within 3e-7 (1 + |n log(1 - omx)|)
+ * relative (a few float roundings of y = n log(1 - omx); measured up to
+ * 2.3e-7 (1 + |y|)); results below 1e-30 (invisible: colour products are at most
+ * 1e20 on the float path) only within 1e-30 absolute. */
+static void test_float_pow(void)
+{
+    double ns[12] = {2, 3, 7, 30, 255, 1000, 65536, 100000, 1.5, 30.5, 1000.25, 99999.5};
+    for (int i = 0; i < 12; i++) {
+        double n = ns[i], worst = 0;
+        int integer = n == floor(n);
+        unsigned long bad = 0;
+        for (int k = 0; k < 20000; k++) {
+            float omx = (float)pow(10, -9 * urand());
+            if (k == 0) omx = 1;
+            long double y = (long double)n * log1pl(-(long double)omx);
+            long double want = expl(y);
+            double got = (double)phong__test_pow_float(omx, n);
+            double err = fabs(got - (double)want);
+            double rel = want > 1e-30L ? err / (double)want : 0;
+            double bound = integer ? 6.2e-8 : 3e-7 * (1 + fabs((double)y));
+            if (want > 1e-30L && rel / bound > worst) worst = rel / bound;
+            if (want > 1e-30L ? !(rel <= bound) : !(err <= 1e-30)) bad++;
+        }
+        checkf(bad == 0, "float power (1 - omx)^%g (%s): within its bound on 20000 values (worst %.3f of it)", n,
+               integer ? "binary powering" : "polynomial log/exp", worst);
+    }
+}
+
 /* ---------- the hard cases ---------- */
 
 static void hard_case(struct tscene *t, const double dir[3], double sp, const char *what, int image)
@@ -454,8 +564,10 @@ static void test_hard_cases(void)
     hard_case(&t, NULL, 0, "grazing directional light", 1);
 
     /* shininess 0, 1e-6, 1, 1e6, 1e9, both models, points clustered at the highlight */
-    double shin[5] = {0, 1e-6, 1, 1e6, 1e9};
-    for (int k = 0; k < 5; k++)
+    /* (30, 1000, 65536, 1e5: integer exponents, taken by binary powering in
+     * the float path and the points path) */
+    double shin[9] = {0, 1e-6, 1, 30, 1000, 65536, 1e5, 1e6, 1e9};
+    for (int k = 0; k < 9; k++)
         for (int model = 0; model < 2; model++) {
             lit_scene(&t, 24, 24);
             t.s.material.shininess = shin[k];
@@ -468,9 +580,11 @@ static void test_hard_cases(void)
 
     /* spot exponent 0 and 1e6; cutoff 0, 90, 180 */
     double ex[2] = {0, 1e6};
-    double cut[4] = {0, 30, 90, 180};
+    /* (0.02 degrees: a cone narrower than float can resolve, which the float
+     * path once rendered at half its size; 5: the float path's narrow end) */
+    double cut[6] = {0, 0.02, 5, 30, 90, 180};
     for (int k = 0; k < 2; k++)
-        for (int c = 0; c < 4; c++) {
+        for (int c = 0; c < 6; c++) {
             base_scene(&t, 24, 24);
             set3(t.s.material.specular, 0.3, 0.3, 0.3);
             t.s.material.shininess = 10;
@@ -789,9 +903,10 @@ static void test_properties(void)
             mem_free(tile);
         }
     }
-    /* several threads give the same bytes as one */
+    /* several threads give the same bytes as one (600 x 500 samples: above
+     * the size where phong_render starts threads) */
     {
-        lit_scene(&t, 300, 200);
+        lit_scene(&t, 600, 500);
         size_t fb = phong_image_bytes(&t.s);
         uint8_t *a = mem_alloc(fb), *b = mem_alloc(fb);
         for (int path = 1; path <= 2; path++) {
@@ -801,6 +916,32 @@ static void test_properties(void)
         }
         mem_free(a);
         mem_free(b);
+    }
+    /* points: a large request (split over threads) gives the same bits as
+     * the same points in small (single-threaded) pieces */
+    {
+        lit_scene(&t, 16, 16);
+        size_t n = 70000;
+        double(*p)[3] = mem_alloc(sizeof(double[3]) * n);
+        double(*a)[3] = mem_alloc(sizeof(double[3]) * n);
+        double(*b)[3] = mem_alloc(sizeof(double[3]) * n);
+        double(*sa)[3] = mem_alloc(sizeof(double[3]) * n);
+        double(*sb)[3] = mem_alloc(sizeof(double[3]) * n);
+        make_points(&t.s, p, n, NULL, 0);
+        struct phong_terms ta = {NULL, NULL, NULL, sa};
+        phong_shade_points(&t.s, (const double(*)[3])p, n, a, &ta);
+        for (size_t k = 0; k < n; k += 1000) {
+            size_t m = n - k < 1000 ? n - k : 1000;
+            struct phong_terms tk = {NULL, NULL, NULL, sb + k};
+            phong_shade_points(&t.s, (const double(*)[3])(p + k), m, b + k, &tk);
+        }
+        checkf(memcmp(a, b, sizeof(double[3]) * n) == 0 && memcmp(sa, sb, sizeof(double[3]) * n) == 0,
+               "70000 points at once (threads) equal the same points 1000 at a time");
+        mem_free(p);
+        mem_free(a);
+        mem_free(b);
+        mem_free(sa);
+        mem_free(sb);
     }
     /* mirrored scene -> mirrored image (x -> -x mirrors the columns) */
     for (int path = 1; path <= 2; path++) {
@@ -838,6 +979,12 @@ static void test_properties(void)
     t.s.image.bit_depth = 8;
     t.s.material.shininess = 1e9;
     checkf(phong_choose_path(&t.s) == PHONG_PATH_DOUBLE, "shininess 1e9 takes the double path");
+    t.s.material.shininess = 20;
+    t.l[3].cutoff = 0.02;
+    checkf(phong_choose_path(&t.s) == PHONG_PATH_DOUBLE, "a spot cone of 0.02 degrees takes the double path");
+    t.l[3].cutoff = 5;
+    checkf(phong_choose_path(&t.s) == PHONG_PATH_FLOAT, "a spot cone of 5 degrees keeps the float path");
+    t.l[3].cutoff = 30;
     checkf(strcmp(phong_path_name(PHONG_PATH_FLOAT), "float") == 0 && strcmp(phong_path_name(PHONG_PATH_DOUBLE), "double") == 0 &&
                strcmp(phong_path_name(PHONG_PATH_AUTO), "auto") == 0,
            "path names");
@@ -915,6 +1062,8 @@ int main(void)
     if (e) seed = (unsigned)strtoul(e, NULL, 10);
     printf("# seed %u (PHONG_SEED=%u reproduces this run)\n", seed, seed);
     test_hand_values();
+    test_encode_tables();
+    test_float_pow();
     test_hard_cases();
     test_properties();
     test_random(seed);
