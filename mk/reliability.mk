@@ -1,0 +1,59 @@
+# mk/reliability.mk -- hostile input, load and faults (issue 7).
+#
+#   make test                the short forms: tests/reliability/*.sh (slow
+#                            clients, abusive bodies, faults, allocation
+#                            failure), tests/load/load.sh (16 connections, 5 s),
+#                            and the fuzzers below via tests/fuzz/fuzz.sh
+#   make loadtest            the full load run: 64 connections, 30 s
+#   make reliability-full    the slow-client suite with 500 connections for 20 s
+#   make memcheck            every tests/integration/*.sh with phongd under
+#                            valgrind memcheck (tests/reliability/phongd-valgrind)
+#   make reliability-report  runs the reliability and load suites and each
+#                            fuzzer for FUZZ_SECONDS, then writes
+#                            tests/RELIABILITY.md from the recorded figures
+#                            (rows of earlier `make loadtest` / `make memcheck`
+#                            runs in the same B are kept)
+
+# --- fuzzers: the request handler and the intensities printer -----------------
+FUZZERS += fuzz_handler fuzz_intensities
+
+# Everything below the socket, compiled by clang for libFuzzer (scene.mk's rule).
+# Every module but the socket, the entry point and the tile client (so a new
+# core file is picked up without editing this list).
+HANDLER_FUZZ_SRCS := $(filter-out src/main.c src/http.c src/tiles.c,$(SRCS))
+HANDLER_FUZZ_OBJS := $(HANDLER_FUZZ_SRCS:%.c=$(B)/fuzzobj/%.o)
+# The embedded API document: daemon.mk generates $(B)/gen/openapi.c; clang
+# compiles it again here (scene.mk's pattern rule), never mixing in gcc objects.
+HANDLER_FUZZ_OBJS += $(B)/fuzzobj/$(B)/gen/openapi.o
+
+$(B)/fuzz/fuzz_handler: $(B)/fuzzobj/tests/fuzz/fuzz_handler.o $(HANDLER_FUZZ_OBJS)
+$(B)/fuzz/fuzz_intensities: $(B)/fuzzobj/tests/fuzz/fuzz_intensities.o \
+    $(addprefix $(B)/fuzzobj/src/,intensities.o body.o alloc.o)
+
+TEST_EXTRA += $(B)/fuzz/fuzz_handler $(B)/fuzz/fuzz_intensities
+
+# --- the in-process allocation-failure sweep -----------------------------------
+TEST_EXTRA += $(B)/tests/reliability/failalloc
+$(B)/tests/reliability/failalloc: $(B)/tests/reliability/failalloc.o $(LIB_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
+
+# --- the long runs and the report ---------------------------------------------
+.PHONY: loadtest reliability-full memcheck reliability-report
+loadtest: $(B)/phongd $(filter %/pngdiff,$(TEST_EXTRA))
+	@B=$(B) PHONGD=$(B)/phongd LOAD_CONNS=64 LOAD_SECONDS=30 LOAD_NAME=loadtest \
+	    sh tests/load/load.sh
+
+reliability-full: $(B)/phongd $(filter %/pngdiff,$(TEST_EXTRA))
+	@B=$(B) PHONGD=$(B)/phongd REL_FULL=1 SLOW_CONNS=500 SLOW_NAME=slowloris-full \
+	    sh tests/reliability/slowloris.sh
+
+memcheck: $(B)/phongd $(TEST_BINS) $(TEST_EXTRA)
+	@B=$(B) PHONGD_REAL=$(B)/phongd tests/reliability/memcheck-run
+
+# (every fuzzer in FUZZERS is built in the recipe: fragments read after this
+# one, scene.mk among them, still add to FUZZERS)
+reliability-report: $(B)/phongd $(TEST_EXTRA)
+	@$(MAKE) --no-print-directory B=$(B) $(addprefix $(B)/fuzz/,$(FUZZERS)) >/dev/null
+	@B=$(B) PHONGD=$(B)/phongd FUZZERS="$(FUZZERS)" FUZZ_SECONDS=$(FUZZ_SECONDS) \
+	    tests/reliability/report-run; st=$$?; \
+	python3 tests/reliability/report.py $(B) tests/RELIABILITY.md; exit $$st
