@@ -77,6 +77,9 @@ $(B)/%.o: %.c | $(DEPS_STAMP)
 $(B)/tests/unit/test_%: $(B)/tests/unit/test_%.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
 
+# Objects made by the pattern chains are kept, so a second `make test` relinks nothing.
+.SECONDARY:
+
 run: $(B)/phongd
 	@tools/run-example.sh $(B)/phongd
 

@@ -90,6 +90,8 @@ if [ -x "$PHONGD" ] && command -v readelf >/dev/null; then
     needed=$(readelf -d "$PHONGD" | sed -n 's/.*(NEEDED).*\[\(.*\)\]/\1/p')
     [ -n "$needed" ] && ok "$PHONGD has NEEDED libraries ($(echo $needed))" || fail "$PHONGD has NEEDED libraries"
     for so in $needed; do
+        # `make sanitize` links the sanitizer runtimes; the image never does.
+        case "$so" in libasan.so*|libubsan.so*|liblsan.so*|libtsan.so*) continue ;; esac
         path=$(ldd "$PHONGD" | awk -v so="$so" '$1==so {print $3}')
         real=$(readlink -f "$path" 2>/dev/null)
         pkg=$(dpkg -S "$path" 2>/dev/null | head -n1 | cut -d: -f1)
