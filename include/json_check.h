@@ -20,7 +20,8 @@
  *
  *   struct json_check jc;
  *   if (json_check(body, len, &jc, &pb) != 0) return -1;   // pb: 400 (or 500)
- *   cJSON *root = cJSON_ParseWithLength(jc.patched ? jc.patched : body, len);
+ *   cJSON *root = cJSON_ParseWithLength(jc.patched ? jc.patched : body,
+ *                                       jc.patched ? jc.patched_len : len);
  *   ...
  *   json_check_free(&jc);
  */
@@ -30,6 +31,7 @@
 #include <stddef.h>
 
 #include "problem.h"
+#include "scene.h"
 
 #define JSON_MAX_DEPTH 512
 
@@ -48,15 +50,44 @@ struct json_note {
 struct json_check {
     struct json_note *notes; /* sorted by ordinal, one per ordinal; nnotes of them */
     size_t nnotes;
-    size_t nvalues; /* values in the document */
-    char *patched;  /* when non-NULL: the body with long numbers replaced by
-                       "0" and spaces, for cJSON to parse instead (same length) */
+    size_t nvalues;     /* values in the document */
+    char *patched;      /* when non-NULL: the text for cJSON to parse instead of the
+                           body: long numbers replaced by "0" and spaces, and the
+                           fast-read "points" array (below) by "[]" */
+    size_t patched_len; /* its length (len when only numbers were patched) */
+    /* With JSON_CHECK_FAST_POINTS, when the root object's "points" is exactly
+     * an array of [number, number, number] (no other value, numbers of at most
+     * 63 characters): its numbers, each the double strtod gives, and where it
+     * is. The array's ordinal is points_ordinal; the 4 * npoints values inside
+     * it (the points and their numbers) follow it in the ordinals, though
+     * cJSON sees an empty array. points is NULL otherwise (never for 0 points). */
+    double (*points)[3];
+    size_t npoints, points_ordinal;
 };
+
+#define JSON_CHECK_FAST_POINTS 1u
 
 /* Checks len bytes (need not be NUL-terminated). Returns 0 and fills *out
  * (release with json_check_free), or -1 with a 400 problem in *err (500 when
- * out of memory); on error *out holds nothing to free. */
+ * out of memory); on error *out holds nothing to free. json_check_opts takes
+ * JSON_CHECK_FAST_POINTS; the outcome (success or the problem) is the same
+ * with and without it. */
 int json_check(const char *body, size_t len, struct json_check *out, struct problem *err);
+int json_check_opts(const char *body, size_t len, unsigned flags, struct json_check *out,
+                    struct problem *err);
+
+/* Reads one JSON number (RFC 8259 grammar exactly) at the start of the n
+ * bytes at s: returns its length and the double strtod would give in *out
+ * (bit for bit: Clinger's exact fast path for at most 2^53 and |exponent| <=
+ * 22; up to 19 digits over 10^1..10^22 checked exactly in 128-bit integers;
+ * strtod otherwise), or 0 when the bytes there do not start with a JSON
+ * number or it is longer than 63 characters. What follows is not looked at. */
+size_t json_number(const char *s, size_t n, double *out);
+
+/* For tests: scene_parse without the fast "points" reader (the general path
+ * for every byte). The outcome must be the same as scene_parse's. */
+int scene_parse_general(const char *body, size_t len, enum scene_endpoint endpoint,
+                        const struct limits *limits, struct scene *out, struct problem *err);
 
 void json_check_free(struct json_check *jc);
 

@@ -18,6 +18,7 @@
 SCENE_OBJS := $(B)/src/scene.o $(B)/src/json_check.o $(B)/src/problem.o $(B)/src/alloc.o
 
 $(B)/tests/unit/test_scene: $(SCENE_OBJS)
+$(B)/tests/unit/test_fastparse: $(SCENE_OBJS)
 $(B)/tests/unit/test_problem: $(B)/src/problem.o $(B)/src/alloc.o
 
 FUZZ_SECONDS ?= 15
@@ -41,9 +42,20 @@ $(B)/fuzz/fuzz_scene: $(B)/fuzzobj/tests/fuzz/fuzz_scene.o $(B)/fuzzobj/src/scen
 
 TEST_EXTRA += $(B)/fuzz/fuzz_scene
 
+# The fast points reader against the general path (differential).
+FUZZERS += fuzz_fastparse
+$(B)/fuzz/fuzz_fastparse: $(B)/fuzzobj/tests/fuzz/fuzz_fastparse.o $(B)/fuzzobj/src/scene.o \
+    $(B)/fuzzobj/src/json_check.o $(B)/fuzzobj/src/problem.o $(B)/fuzzobj/src/alloc.o
+TEST_EXTRA += $(B)/fuzz/fuzz_fastparse
+
 # The prerequisites are named in the recipe, expanded when it runs, so that
 # fragments read after this one can still add to FUZZERS.
 .PHONY: fuzz
 fuzz:
 	$(MAKE) B=$(B) $(addprefix $(B)/fuzz/,$(FUZZERS))
 	B=$(B) FUZZ_SECONDS=$(FUZZ_SECONDS) FUZZERS="$(FUZZERS)" sh tests/fuzz/fuzz.sh
+
+# The parser's own timing harness (not part of make test):
+#   make B=... $(B)/tests/perf/scene_perf && $(B)/tests/perf/scene_perf BODY.json [runs]
+$(B)/tests/perf/scene_perf: $(B)/tests/perf/scene_perf.o $(SCENE_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(LIBS)

@@ -7,6 +7,11 @@
  * (object number, key); closing an object pops its keys, so memory is bounded
  * by the open objects and a lookup is O(1) expected even for an object of a
  * million keys.
+ *
+ * With JSON_CHECK_FAST_POINTS, the root object's "points" value is first tried
+ * by jc_fast_points, a flat loop for exactly [[n, n, n], ...] that converts
+ * the numbers as it goes (json_number); on anything else it gives up without
+ * a trace and the general reader takes the same bytes, errors included.
  */
 #include "json_check.h"
 
@@ -51,6 +56,11 @@ struct jc {
     struct json_note *notes;
     size_t nnotes, ncap;
     char *patched;
+    int fast;                /* JSON_CHECK_FAST_POINTS asked for */
+    int fp_taken;            /* the root's "points" was read by jc_fast_points */
+    size_t fp_start, fp_end; /* its bytes: [fp_start, fp_end) */
+    size_t fp_ordinal, fp_count;
+    double (*fp)[3];
 };
 
 static int jc_oom(struct jc *c)
@@ -394,6 +404,207 @@ static void jc_pop_keys(struct jc *c, size_t ent_mark, size_t arena_mark)
     c->alen = arena_mark;
 }
 
+/* ---- the fast reader of the root's "points" ------------------------------ */
+
+static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
+                                       1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+                                       1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+__extension__ typedef unsigned __int128 u128; /* gcc and clang on 64-bit targets */
+
+static const uint64_t pow5_u64[23] = {1ull,
+                                      5ull,
+                                      25ull,
+                                      125ull,
+                                      625ull,
+                                      3125ull,
+                                      15625ull,
+                                      78125ull,
+                                      390625ull,
+                                      1953125ull,
+                                      9765625ull,
+                                      48828125ull,
+                                      244140625ull,
+                                      1220703125ull,
+                                      6103515625ull,
+                                      30517578125ull,
+                                      152587890625ull,
+                                      762939453125ull,
+                                      3814697265625ull,
+                                      19073486328125ull,
+                                      95367431640625ull,
+                                      476837158203125ull,
+                                      2384185791015625ull};
+
+/* m / 10^k correctly rounded (m < 2^64, 1 <= k <= 22), or -1 when it cannot
+ * be decided here. A candidate c = M 2^E (from one division, within a few
+ * ulps) is checked exactly: with t = E + k < 0, m / 10^k - c has the sign of
+ * m 2^-t - M 5^k, and half an ulp of c is 5^k / 2 on that scale, so c is the
+ * rounding iff |m 2^(1-t) - 2 M 5^k| < 5^k (= 5^k: ties to even M). Else it
+ * steps one ulp towards the value. M = 2^52 (a narrower gap below) and
+ * anything outside the 128-bit range fall back to strtod. */
+static double near_quotient(uint64_t m, int k)
+{
+    double c = (double)m / pow10_exact[k];
+    for (int step = 0; step < 4; step++) {
+        uint64_t bits;
+        memcpy(&bits, &c, sizeof bits);
+        int be = (int)(bits >> 52) & 0x7ff;
+        if (be == 0 || be == 0x7ff) return -1;
+        uint64_t M = (bits & ((1ull << 52) - 1)) | (1ull << 52);
+        if (M == (1ull << 52)) return -1;
+        int t = be - 1075 + k;
+        if (t >= 0 || -t > 62) return -1;
+        u128 lhs = (u128)m << (1 - t);
+        u128 rhs = (u128)M * pow5_u64[k] * 2;
+        u128 h = pow5_u64[k];
+        u128 d = lhs >= rhs ? lhs - rhs : rhs - lhs;
+        if (d < h || (d == h && !(M & 1))) return c;
+        bits = lhs > rhs ? bits + 1 : bits - 1;
+        memcpy(&c, &bits, sizeof c);
+    }
+    return -1;
+}
+
+size_t json_number(const char *text, size_t n, double *out)
+{
+    const unsigned char *s = (const unsigned char *)text;
+    size_t i = 0;
+    int neg = 0;
+    uint64_t m = 0; /* the digits (wraps when there are more than 19: then unused) */
+    unsigned d;
+    long e10 = 0;
+    if (i < n && s[i] == '-') {
+        neg = 1;
+        i++;
+    }
+    size_t is = i;
+    while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
+        m = m * 10 + d;
+        i++;
+    }
+    size_t intd = i - is;
+    if (intd == 0) return 0;
+    if (s[is] == '0' && intd > 1) return 0; /* leading zero */
+    size_t fs = i, fd = 0;
+    if (i < n && s[i] == '.') {
+        fs = ++i;
+        while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
+            m = m * 10 + d;
+            i++;
+        }
+        fd = i - fs;
+        if (fd == 0) return 0;
+        e10 = -(long)fd;
+    }
+    if (i < n && (s[i] == 'e' || s[i] == 'E')) {
+        i++;
+        int eneg = 0;
+        if (i < n && (s[i] == '+' || s[i] == '-')) eneg = s[i++] == '-';
+        size_t es = i;
+        long ex = 0;
+        while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
+            if (ex < 100000) ex = ex * 10 + (long)d;
+            i++;
+        }
+        if (i == es) return 0;
+        e10 += eneg ? -ex : ex;
+    }
+    if (i > CJSON_NUMBER_MAX) return 0;
+    int exact = 0;
+    if (intd + fd <= 19) {
+        exact = 1; /* m holds every digit */
+    } else if (s[is] == '0') {
+        /* 0.000ddd: the zeros after the point are not significant */
+        size_t z = fs;
+        while (z < fs + fd && s[z] == '0')
+            z++;
+        exact = fs + fd - z <= 19;
+    }
+    double v;
+    if (exact && m == 0) {
+        v = 0; /* 0, 0.000, 0e999: zero whatever the exponent */
+    } else if (exact && m <= (1ull << 53) && e10 >= -22 && e10 <= 22) {
+        /* Clinger: m and 10^|e10| are exact doubles, one operation rounds. */
+        v = e10 < 0 ? (double)m / pow10_exact[-e10] : (double)m * pow10_exact[e10];
+    } else if (exact && e10 < 0 && e10 >= -22 && (v = near_quotient(m, (int)-e10)) > 0) {
+        /* up to 19 digits, decided exactly in integers */
+    } else {
+        char buf[CJSON_NUMBER_MAX + 1];
+        memcpy(buf, text, i);
+        buf[i] = '\0';
+        *out = strtod(buf, NULL); /* the sign included */
+        return i;
+    }
+    *out = neg ? -v : v;
+    return i;
+}
+
+static size_t skip_ws(const unsigned char *s, size_t n, size_t p)
+{
+    while (p < n && (s[p] == ' ' || s[p] == '\n' || s[p] == '\r' || s[p] == '\t'))
+        p++;
+    return p;
+}
+
+/* The root's "points" at c->pos ('['): when it is exactly an array of one or
+ * more [number, number, number] (JSON whitespace anywhere, numbers of at most
+ * CJSON_NUMBER_MAX characters), reads it into c->fp, moves c->pos past it and
+ * returns 1. Anything else (or no memory) returns 0 with nothing changed, and
+ * the general reader takes it from there, errors and all. */
+static int jc_fast_points(struct jc *c)
+{
+    const unsigned char *s = c->s;
+    size_t n = c->len, p = c->pos + 1, count = 0, cap = 0;
+    double(*pts)[3] = NULL;
+    for (;;) {
+        p = skip_ws(s, n, p);
+        if (p >= n || s[p] != '[') goto no;
+        p++;
+        if (count == cap) {
+            /* Doubling. (One allocation sized from the bytes left is slower:
+             * above glibc's mmap threshold every request faults in fresh
+             * pages, where the doubled blocks are reused from the heap.) */
+            size_t nc = cap ? cap * 2 : 1024;
+            double(*np)[3] = mem_realloc(pts, nc * sizeof *np);
+            if (!np) goto no;
+            pts = np;
+            cap = nc;
+        }
+        for (int k = 0; k < 3; k++) {
+            p = skip_ws(s, n, p);
+            size_t l = json_number((const char *)s + p, n - p, &pts[count][k]);
+            if (l == 0) goto no;
+            p = skip_ws(s, n, p + l);
+            if (p >= n || s[p] != (k < 2 ? ',' : ']')) goto no;
+            p++;
+        }
+        count++;
+        p = skip_ws(s, n, p);
+        if (p < n && s[p] == ',') {
+            p++;
+            continue;
+        }
+        if (p < n && s[p] == ']') {
+            p++;
+            break;
+        }
+        goto no;
+    }
+    c->fp_taken = 1;
+    c->fp_start = c->pos;
+    c->fp_end = p;
+    c->fp_ordinal = c->nvalues;
+    c->fp_count = count;
+    c->fp = pts;
+    c->nvalues += 1 + 4 * count; /* the array, and each point and its 3 numbers */
+    c->pos = p;
+    return 1;
+no:
+    mem_free(pts);
+    return 0;
+}
+
 static int jc_value(struct jc *c);
 
 static int jc_object(struct jc *c)
@@ -425,7 +636,14 @@ static int jc_object(struct jc *c)
             sg->off = off;
             sg->len = len;
             c->key_nul_pending = nul;
-            if (jc_value(c)) return -1;
+            if (c->fast && !c->fp_taken && c->depth == 1 && len == 6 &&
+                memcmp(c->arena + off, "points", 6) == 0) {
+                jc_ws(c);
+                if (!(c->pos < c->len && c->s[c->pos] == '[' && jc_fast_points(c)) && jc_value(c))
+                    return -1;
+            } else if (jc_value(c)) {
+                return -1;
+            }
             c->npath--;
             jc_ws(c);
             if (c->pos < c->len && c->s[c->pos] == ',') {
@@ -578,6 +796,12 @@ static void jc_release(struct jc *c)
 
 int json_check(const char *body, size_t len, struct json_check *out, struct problem *err)
 {
+    return json_check_opts(body, len, 0, out, err);
+}
+
+int json_check_opts(const char *body, size_t len, unsigned flags, struct json_check *out,
+                    struct problem *err)
+{
     memset(out, 0, sizeof *out);
     struct jc *c = mem_calloc(1, sizeof *c);
     if (!c) {
@@ -587,6 +811,7 @@ int json_check(const char *body, size_t len, struct json_check *out, struct prob
     c->s = (const unsigned char *)body;
     c->len = len;
     c->err = err;
+    c->fast = (flags & JSON_CHECK_FAST_POINTS) != 0;
     int rc = -1;
     if (len >= 3 && c->s[0] == 0xEF && c->s[1] == 0xBB && c->s[2] == 0xBF) {
         problem_set(err, 400, "",
@@ -595,6 +820,14 @@ int json_check(const char *body, size_t len, struct json_check *out, struct prob
         goto done;
     }
     for (size_t i = 0; i < len;) {
+        if (c->s[i] < 0x80) { /* ASCII: eight bytes at a time */
+            uint64_t w;
+            while (i + 8 <= len && (memcpy(&w, c->s + i, 8), (w & 0x8080808080808080ull) == 0))
+                i += 8;
+            while (i < len && c->s[i] < 0x80)
+                i++;
+            continue;
+        }
         size_t n = utf8_len(c->s + i, len - i);
         if (n == 0) {
             problem_set(err, 400, "",
@@ -619,6 +852,29 @@ int json_check(const char *body, size_t len, struct json_check *out, struct prob
                    found);
         goto done;
     }
+    if (c->fp_taken) {
+        /* cJSON gets the text with the points array replaced by "[]". */
+        const char *src = c->patched ? c->patched : body;
+        size_t tail = len - c->fp_end, nl = c->fp_start + 2 + tail;
+        char *t = mem_alloc(nl);
+        if (!t) {
+            jc_oom(c);
+            goto done;
+        }
+        memcpy(t, src, c->fp_start);
+        t[c->fp_start] = '[';
+        t[c->fp_start + 1] = ']';
+        memcpy(t + c->fp_start + 2, src + c->fp_end, tail);
+        mem_free(c->patched);
+        c->patched = t;
+        out->patched_len = nl;
+        out->points = c->fp;
+        out->npoints = c->fp_count;
+        out->points_ordinal = c->fp_ordinal;
+        c->fp = NULL;
+    } else {
+        out->patched_len = len;
+    }
     out->notes = c->notes;
     out->nnotes = c->nnotes;
     out->nvalues = c->nvalues;
@@ -629,6 +885,7 @@ int json_check(const char *body, size_t len, struct json_check *out, struct prob
 done:
     mem_free(c->notes);
     mem_free(c->patched);
+    mem_free(c->fp);
     jc_release(c);
     mem_free(c);
     return rc;
@@ -639,5 +896,6 @@ void json_check_free(struct json_check *jc)
     if (!jc) return;
     mem_free(jc->notes);
     mem_free(jc->patched);
+    mem_free(jc->points);
     memset(jc, 0, sizeof *jc);
 }

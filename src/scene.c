@@ -15,6 +15,18 @@
  *      document order however the checks are sequenced, cross-member checks
  *      (look_at == eye, up parallel to the view, region inside the image,
  *      points at the centre, the pixel limit) included.
+ *
+ * On /v1/intensities the root's "points" takes a short cut when it is plain
+ * (an array of [number, number, number]): json_check reads its numbers
+ * straight into the points array (json_number: strtod's double, bit for bit)
+ * and cJSON sees "[]" in its place, the ordinals of everything after it kept;
+ * read_points_fast then checks the count and each number's range. A million
+ * points cost tens of milliseconds instead of seconds (no cJSON node, strtod
+ * call or JSON pointer per number). Whenever that parse fails for any reason
+ * but memory, scene_parse parses again without the short cut, so every 400 and
+ * 422 -- which one, its pointer, its detail -- is the general path's own.
+ * tests/unit/test_fastparse.c and tests/fuzz/fuzz_fastparse.c hold the two
+ * paths to the same outcome.
  */
 #include "scene.h"
 
@@ -78,6 +90,8 @@ static void number_values(cJSON *n, size_t *next, const struct json_check *jc, s
             if (x->kinds & JSON_NOTE_VALUE_NUL) n->type |= F_VAL_NUL;
             if (x->kinds & JSON_NOTE_LONG_NUMBER) n->valuedouble = x->number;
         }
+        /* The fast-read points: cJSON holds "[]", the ordinals go on as in the body. */
+        if (jc->points && o == jc->points_ordinal) *next += 4 * jc->npoints;
         if (n->child) number_values(n->child, next, jc, note);
     }
 }
@@ -92,6 +106,11 @@ struct vctx {
     char detail[sizeof((struct problem *)0)->detail];
     char path[sizeof((struct problem *)0)->pointer]; /* pointer of the value being read */
     int oom;
+    /* json_check's fast-read root "points" (JSON_CHECK_FAST_POINTS): */
+    double (*fp)[3]; /* owned until read_points_fast takes it */
+    size_t fp_n, fp_ord;
+    int fp_used; /* json_check read them */
+    int fp_bad;  /* they hold a problem: the general path must say which */
 };
 
 static void verr(struct vctx *v, size_t pos, const char *ptr, const char *fmt, ...)
@@ -117,9 +136,13 @@ static size_t push(struct vctx *v, const char *token)
 
 static size_t push_index(struct vctx *v, size_t i)
 {
-    char t[24];
-    snprintf(t, sizeof t, "%zu", i);
-    return push(v, t);
+    char t[24], *q = t + sizeof t - 1;
+    *q = '\0';
+    do {
+        *--q = (char)('0' + i % 10);
+        i /= 10;
+    } while (i);
+    return push(v, q);
 }
 
 static void pop(struct vctx *v, size_t mark)
@@ -912,6 +935,33 @@ static void read_points(struct vctx *v, const cJSON *n, struct scene *sc, struct
     }
 }
 
+/* The root's points as json_check read them: every one is an array of 3
+ * numbers, so what is left to check is the count and each number's range.
+ * Any problem is only flagged (the general path reports it, with the exact
+ * pointer and detail: scene_parse runs it again). */
+static void read_points_fast(struct vctx *v, const cJSON *n, struct scene *sc, struct seen *s)
+{
+    size_t count = v->fp_n;
+    if (count < 1 || count > v->lim->max_points) {
+        v->fp_bad = 1;
+        verr(v, at(n), NULL, "expected 1 to %zu points (this server's limit), found %zu",
+             v->lim->max_points, count);
+        return;
+    }
+    sc->points = v->fp;
+    sc->npoints = count;
+    v->fp = NULL;
+    const double *x = &sc->points[0][0];
+    for (size_t i = 0; i < 3 * count; i++) {
+        if (!isfinite(x[i]) || fabs(x[i]) > MAX_COORD) {
+            v->fp_bad = 1;
+            verr(v, at(n), NULL, "a point out of range");
+            return;
+        }
+    }
+    s->npoints_ok = count;
+}
+
 static const char *const root_keys[] = {"sphere", "material", "lights", "camera",
                                         "model",  "image",    "points", "terms"};
 
@@ -986,7 +1036,9 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
             break;
         case 6:
             s.points = m;
-            if (v->ep == SCENE_FOR_INTENSITIES)
+            if (v->ep == SCENE_FOR_INTENSITIES && v->fp_used && ord(m) == v->fp_ord)
+                read_points_fast(v, m, sc, &s);
+            else if (v->ep == SCENE_FOR_INTENSITIES)
                 read_points(v, m, sc, &s);
             else
                 verr(v, at(m), NULL,
@@ -1096,7 +1148,16 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
         im->region[3] = im->height;
     }
 
-    if (s.points && s.center_ok && sc->points) {
+    if (s.points && s.center_ok && sc->points && v->fp_used && ord(s.points) == v->fp_ord) {
+        for (size_t i = 0; i < s.npoints_ok; i++) {
+            if (sc->points[i][0] == core->center[0] && sc->points[i][1] == core->center[1] &&
+                sc->points[i][2] == core->center[2]) {
+                v->fp_bad = 1;
+                verr(v, at(s.points), "/points", "a point at the centre");
+                break;
+            }
+        }
+    } else if (s.points && s.center_ok && sc->points) {
         size_t i = 0;
         for (const cJSON *c = s.points->child; c && i < s.npoints_ok; c = c->next, i++) {
             if (sc->points[i][0] == core->center[0] && sc->points[i][1] == core->center[1] &&
@@ -1134,23 +1195,35 @@ void scene_free(struct scene *sc)
     memset(sc, 0, sizeof *sc);
 }
 
-int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
-                const struct limits *limits, struct scene *out, struct problem *err)
+/* One parse; with JSON_CHECK_FAST_POINTS, *fast_used says whether json_check
+ * read the points (then any failure is to be decided by the general path). */
+static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint,
+                      const struct limits *limits, unsigned flags, struct scene *out,
+                      struct problem *err, int *fast_used)
 {
     memset(out, 0, sizeof *out);
+    *fast_used = 0;
     pthread_once(&hooks_once, install_hooks);
     struct limits dl = limits_default();
     if (!limits) limits = &dl;
 
     struct json_check jc;
-    if (json_check(body, len, &jc, err)) return -1;
+    if (json_check_opts(body, len, flags, &jc, err)) {
+        *fast_used = flags != 0; /* it may have read them before failing */
+        return -1;
+    }
+    /* The fast points leave jc here, to be freed on every path below. */
+    double(*fp)[3] = jc.points;
+    size_t fp_n = jc.npoints, fp_ord = jc.points_ordinal;
+    *fast_used = fp != NULL;
     if (jc.nvalues > (size_t)INT32_MAX) {
         json_check_free(&jc);
         problem_set(err, 422, "", "expected at most %d JSON values, found %zu", INT32_MAX,
                     jc.nvalues);
         return -1;
     }
-    cJSON *root = cJSON_ParseWithLength(jc.patched ? jc.patched : body, len);
+    cJSON *root =
+        cJSON_ParseWithLength(jc.patched ? jc.patched : body, jc.patched ? jc.patched_len : len);
     if (!root) {
         json_check_free(&jc);
         problem_set(err, 500, "", "out of memory while parsing the body");
@@ -1159,8 +1232,10 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
     size_t next = 0, note = 0;
     number_values(root, &next, &jc, &note);
     size_t nvalues = jc.nvalues;
+    jc.points = NULL; /* now fp's */
     json_check_free(&jc);
     if (next != nvalues) {
+        mem_free(fp);
         cJSON_Delete(root);
         problem_set(err, 500, "", "internal error: the JSON reader and cJSON disagree");
         return -1;
@@ -1169,6 +1244,7 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
     if (TYPE(root) != cJSON_Object) {
         char f[160];
         found(root, f, sizeof f);
+        mem_free(fp);
         cJSON_Delete(root);
         problem_set(err, 422, "", "expected a JSON object (a scene), found %s", f);
         return -1;
@@ -1176,6 +1252,7 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
 
     struct vctx *v = mem_calloc(1, sizeof *v);
     if (!v) {
+        mem_free(fp);
         cJSON_Delete(root);
         problem_set(err, 500, "", "out of memory while validating the scene");
         return -1;
@@ -1183,10 +1260,16 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
     v->ep = endpoint;
     v->lim = limits;
     v->best = NONE;
+    v->fp = fp;
+    v->fp_n = fp_n;
+    v->fp_ord = fp_ord;
+    v->fp_used = fp != NULL;
     scene_defaults(out);
     validate(v, root, out);
     cJSON_Delete(root);
+    mem_free(v->fp); /* when read_points_fast did not take them */
     int rc = 0;
+    if (v->fp_bad && v->best == NONE) v->best = 0; /* never success with a flagged point */
     if (v->oom) {
         problem_set(err, 500, "", "out of memory while validating the scene");
         rc = -1;
@@ -1197,4 +1280,28 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
     mem_free(v);
     if (rc) scene_free(out);
     return rc;
+}
+
+int scene_parse_general(const char *body, size_t len, enum scene_endpoint endpoint,
+                        const struct limits *limits, struct scene *out, struct problem *err)
+{
+    int used;
+    return parse_once(body, len, endpoint, limits, 0, out, err, &used);
+}
+
+/* The fast points reader on /v1/intensities; whenever it was used and the
+ * document fails (a bad point, an error elsewhere), the general path parses
+ * it again, so every 400 and 422 is the general path's own. */
+int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
+                const struct limits *limits, struct scene *out, struct problem *err)
+{
+    int used = 0;
+    unsigned flags = endpoint == SCENE_FOR_INTENSITIES ? JSON_CHECK_FAST_POINTS : 0;
+    if (!flags) return parse_once(body, len, endpoint, limits, 0, out, err, &used);
+    int had = err->status != 0; /* problem_set keeps a problem already there */
+    int rc = parse_once(body, len, endpoint, limits, flags, out, err, &used);
+    /* Out of memory (500) is the server's failure either way: not retried. */
+    if (rc == 0 || !used || had || err->status == 500) return rc;
+    memset(err, 0, sizeof *err);
+    return parse_once(body, len, endpoint, limits, 0, out, err, &used);
 }
