@@ -1,4 +1,4 @@
-/* pngout.h -- pixels in memory to a PNG in memory, with libpng.
+/* pngout.h -- pixels in memory to a PNG in memory (ISA-L or zlib deflate).
  *
  *   struct pngout_image im = {px, w, h, 16, true, true}; // phong_render's output
  *   char *png; size_t len;
@@ -8,9 +8,11 @@
  * Pixels are rows top to bottom, channels R, G, B (, A), uint8_t or uint16_t
  * in host byte order -- what phong_render() writes. A "srgb" image gets an
  * sRGB chunk (rendering intent perceptual); a linear one no colour-space
- * chunk at all (no gAMA, no cHRM, no iCCP, no sRGB). setjmp/longjmp stays in
- * pngout.c; libpng allocates through alloc.h. A PNG is returned whole or not
- * at all. (Not "png.h": that would shadow libpng's own header.)
+ * chunk at all (no gAMA, no cHRM, no iCCP, no sRGB). The container (signature,
+ * IHDR, sRGB, one IDAT, IEND) is written here; the rows are filtered here and
+ * deflated by ISA-L's igzip (zlib wrapper) or zlib, both allocating through
+ * alloc.h. A PNG is returned whole or not at all. (Not "png.h": that would
+ * shadow libpng's own header.)
  */
 #ifndef PHONGD_PNGOUT_H
 #define PHONGD_PNGOUT_H
@@ -27,16 +29,23 @@ struct pngout_image {
     bool srgb;              /* write an sRGB chunk */
 };
 
-/* zlib and filter settings; NULL in pngout_encode() means
- * pngout_default_params(bit_depth). */
-struct pngout_params {
-    int level;    /* zlib level 0..9 */
-    int filters;  /* libpng PNG_FILTER_* mask (PNG_ALL_FILTERS: adaptive) */
-    int strategy; /* zlib Z_DEFAULT_STRATEGY, Z_FILTERED, Z_RLE, ... */
+enum pngout_engine {
+    PNGOUT_ENGINE_ZLIB, /* zlib deflate: level 0..9, strategy */
+    PNGOUT_ENGINE_ISAL  /* ISA-L isal_deflate: level 0..3, strategy ignored */
 };
 
-/* The measured choice for this bit depth (pngout.c has the table): 8 bit
- * NONE at zlib level 4, 16 bit UP at level 1. */
+/* Deflate and filter settings; NULL in pngout_encode() means
+ * pngout_default_params(bit_depth). */
+struct pngout_params {
+    int level;    /* zlib 0..9, ISA-L 0..3 */
+    int filters;  /* one libpng PNG_FILTER_* bit (NONE, SUB, UP, PAETH) applied to
+                     every row; of a mask with several, the first in that order */
+    int strategy; /* zlib Z_DEFAULT_STRATEGY, Z_FILTERED, Z_RLE, ... */
+    int engine;   /* enum pngout_engine */
+};
+
+/* The measured choice for this bit depth (pngout.c has the table): ISA-L
+ * level 1, filter SUB for 8 bit, UP for 16 bit. */
 struct pngout_params pngout_default_params(unsigned bit_depth);
 
 /* Encodes im; returns 0 with a mem_alloc'd PNG in *png (*len bytes, caller

@@ -24,7 +24,7 @@ $(B)/tools/pngdiff: tests/tools/pngdiff.c | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lpng16 -lz
 
-# pngmeasure: the zlib level x filter table behind pngout.c's choice (not
+# pngmeasure: the encoder x level x filter table behind pngout.c's choice (not
 # part of `make test`; run by hand: make B=... $(B)/tools/pngmeasure).
 $(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(filter-out $(B)/src/main.o,$(OBJS)) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)

@@ -1,36 +1,61 @@
-/* pngout.c -- libpng into memory (see pngout.h).
+/* pngout.c -- pixels to a PNG in memory (see pngout.h): the rows filtered
+ * here, deflated by ISA-L's igzip (zlib wrapper, one IDAT), the container
+ * (signature, IHDR, sRGB, IDAT, IEND, CRCs from zlib's crc32) written here.
+ * libpng is no longer on the encode path (the tests decode with it).
  *
- * COMPRESSION CHOICE, by measurement (tests/tools/pngmeasure.c: make
- * $(B)/tools/pngmeasure; median of 15 encodes, 2-core VM, zlib 1.2.13,
- * libpng 1.6.39, all 10 levels x NONE/SUB/UP/PAETH/ALL x default/RLE were
- * measured first; PAETH and ALL (adaptive) were never on the frontier: as
- * small as UP at 2-4x the time). Bytes / milliseconds:
+ * COMPRESSION CHOICE, by measurement (tests/tools/pngmeasure.c; zlib 1.2.13,
+ * libpng 1.6.39, ISA-L 2.30, 2-core AMD EPYC VM shared with a running
+ * benchmark, load ~2). Instruction counts, load-independent, one encode:
+ *   make B=build/png build/png/tools/pngmeasure
+ *   valgrind --tool=callgrind build/png/tools/pngmeasure 1 one SCENE SIZE ENGINE FILTER LEVEL STRAT
+ *   callgrind_annotate --inclusive=yes ... | grep -m1 pngout_encode   (and phong_render)
+ * Wall clock: median of 9 encodes, `build/png/tools/pngmeasure 9 short`
+ * (heavily loaded machine: the ratios hold, the absolute ms are ~2x high).
+ * "before" = the libpng encoder this file had (zlib NONE/4 for 8 bit, UP/1
+ * for 16 bit), measured with the same harness linked against it.
  *
- *                            shading   NONE/1       NONE/4       NONE/5       UP/1         UP/2         RLE UP
- *   example 8-bit 512^2       6.0 ms   55975/3.2    38290/4.2    37027/4.8    47206/3.6    45053/4.0    38985/2.2
- *   example 8-bit 1024^2     23.2 ms  156830/6.5    95249/11.0   85535/11.3  157971/13.8  150289/14.1  135361/12.8
- *   sRGB 4x4 8-bit 512^2     35.0 ms   42117/1.8    28704/3.1    25576/3.2    49732/2.4    47535/3.0    45463/2.2
- *   sRGB 4x4 8-bit 1024^2   156.4 ms  116845/10.3   80368/17.7   66282/20.7  144542/16.4  138008/17.5  119223/11.3
- *   sRGB 16-bit RGBA 512^2   29.8 ms  324008/9.1   311911/27.1  311589/24.9  203474/10.0  198379/11.0  324178/20.5
- *   sRGB 16-bit RGBA 1024^2 215.6 ms 1311790/96.4 1261358/170  1261711/155  664997/61.4  638807/72.8 1127862/65.1
- *   (shading: one thread, the float path; the SUB filter is 10-40 % larger than NONE on 8-bit
- *   and 25-35 % larger than UP on 16-bit, at the same time)
+ *  Mega-instructions (Ir) / bytes          shade Ir  before          ISA-L NONE/1   ISA-L SUB/1   ISA-L UP/1    zlib RLE UP   zlib NONE/1
+ *  example 8-bit 512^2                     6.65      43.27/38290     3.31/54274     4.03/42797    3.99/43374    25.81/38937   24.20/55903
+ *  example 8-bit 1024^2                    22.42     163.78/95249    10.21/151986   13.75/135455  14.48/147789  105.16/135169 87.48/156600
+ *  sRGB 2x2 samples 8-bit 512^2            44.53     41.70/27929     2.78/40768     4.14/46779    4.03/46322    26.88/44413   22.29/41344
+ *  sRGB 2x2 samples 8-bit 1024^2           164.54    162.27/78179    8.72/117660    14.13/145850  13.12/136177  97.07/116076  82.58/115225
+ *  sRGB 16-bit RGBA 512^2                  105.04    90.76/203474    18.87/329003   16.67/265884  14.33/196467  101.48/323710 75.74/203186(UP/1)
+ *  sRGB 16-bit RGBA 1024^2                 416.15    349.43/664997   77.76/1364327  58.93/839200  51.52/640218  399.54/1126218 283.45/664025(UP/1)
  *
- * 8-bit: filter NONE, level 4. A sphere on a flat background is mostly long
- * runs of one colour, which deflate finds without any filter; level 4 is
- * where zlib switches to lazy matching and files shrink by 30-40 % over
- * levels 1-3, for at most 0.7 of the shading's CPU time. Levels 5-9 gain
- * 3-20 % more for up to 10x the time.
- * 16-bit: filter UP, level 1. The low bytes of smooth 16-bit shading are
- * noise to deflate unless differenced; UP halves the file against NONE at
- * any level and is the fastest of all; higher levels gain 4 % for 20 %+.
- * Both take size x time as the figure of merit, and both stay below the
- * shading's own cost on every image measured.
+ *  Milliseconds (median of 9)              before   ISA-L NONE/1  ISA-L SUB/1  ISA-L UP/1  zlib RLE UP
+ *  example 8-bit 512^2                     5.55     0.41          0.48         0.51        2.07
+ *  example 8-bit 1024^2                    13.44    1.35          1.76         1.90        8.15
+ *  sRGB 2x2 samples 8-bit 512^2            3.50     0.34          0.46         0.47        2.02
+ *  sRGB 2x2 samples 8-bit 1024^2           9.94     1.20          1.73         1.71        7.12
+ *  sRGB 16-bit RGBA 512^2                  7.59     1.85          2.16         1.92        15.35
+ *  sRGB 16-bit RGBA 1024^2                 27.79    7.76          7.82         6.65        57.92
+ *
+ * Also measured (full table: pngmeasure 9 short): zlib levels 1-4 x
+ * default/FILTERED x NONE/SUB/UP, and RLE/HUFFMAN_ONLY x NONE/SUB/UP:
+ * FILTERED is zlib's default to within noise at levels 1-3; HUFFMAN_ONLY is
+ * 2-3x larger and slower than level 1; RLE is fast only with UP on 8 bit and
+ * still 5-8x ISA-L's time. ISA-L level 0 saves 1-3 % of level 1's
+ * instructions for files 14-22 % larger, level 2 is within 1 % of level 1
+ * in both, level 3 is 3-5x slower for files at most 11 % smaller.
+ *
+ * Choice, by time x size, with encode <= shading (the float path shades the
+ * default 512^2 scene in ~0.65 ms CPU, 1024^2 in ~2.6 ms unloaded; in
+ * instructions 6.65 M and 22.4 M, against 3.3 M and 10.2 M to encode):
+ * 8 bit: ISA-L level 1, filter NONE -- 13-19x fewer instructions and
+ * 8-14x less time than before, files 42-60 % larger than zlib level 4
+ * (about zlib level 1's size); SUB/UP are 10-21 % smaller on the default
+ * scene but cost 20-35 % more, and are larger on the sRGB one: NONE has
+ * the best time x size on 3 of the 4 8-bit images, and is within 8 % of
+ * SUB's on the default 512^2 one.
+ * 16 bit: ISA-L level 1, filter UP -- the smallest ISA-L file (3-4 %
+ * smaller than before), 6-7x fewer instructions, 4x less time.
+ * Filtering is done here on the host's bytes (the byte swap after it): at
+ * -O3 (mk/png.mk) the filter loops vectorise.
  */
 #include "pngout.h"
 
+#include <isa-l/igzip_lib.h>
 #include <png.h>
-#include <setjmp.h>
 #include <string.h>
 #include <zlib.h>
 
@@ -39,43 +64,167 @@
 
 struct pngout_params pngout_default_params(unsigned bit_depth)
 {
-    struct pngout_params p8 = {4, PNG_FILTER_NONE, Z_DEFAULT_STRATEGY};
-    struct pngout_params p16 = {1, PNG_FILTER_UP, Z_DEFAULT_STRATEGY};
+    struct pngout_params p8 = {1, PNG_FILTER_NONE, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL};
+    struct pngout_params p16 = {1, PNG_FILTER_UP, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL};
     return bit_depth == 16 ? p16 : p8;
 }
 
-/* libpng callbacks: memory through alloc.h, output into a struct body. */
-static png_voidp png_alloc_cb(png_structp png, png_alloc_size_t size)
+static void put32(unsigned char *p, uint32_t v)
 {
-    (void)png;
-    return mem_alloc(size);
+    p[0] = (unsigned char)(v >> 24);
+    p[1] = (unsigned char)(v >> 16);
+    p[2] = (unsigned char)(v >> 8);
+    p[3] = (unsigned char)v;
 }
 
-static void png_free_cb(png_structp png, png_voidp ptr)
+/* One whole chunk (length, type, data, CRC) appended to out. */
+static int put_chunk(struct body *out, const char *type, const unsigned char *data, uint32_t n)
 {
-    (void)png;
-    mem_free(ptr);
+    unsigned char *p = (unsigned char *)body_reserve(out, (size_t)n + 12, NULL);
+    if (!p) return -1;
+    put32(p, n);
+    memcpy(p + 4, type, 4);
+    if (n) memcpy(p + 8, data, n);
+    put32(p + 8 + n, (uint32_t)crc32(0, p + 4, n + 4));
+    body_commit(out, (size_t)n + 12);
+    return 0;
 }
 
-static void png_write_cb(png_structp png, png_bytep data, size_t n)
+/* The compressor behind one IDAT: zlib or ISA-L, fed filtered rows in
+ * blocks, writing straight into out. */
+struct squeeze {
+    int engine;
+    z_stream z;
+    struct isal_zstream *iz;
+    unsigned char *level_buf;
+    int started;
+};
+
+static voidpf z_alloc_cb(voidpf opaque, uInt n, uInt size)
 {
-    struct body *out = png_get_io_ptr(png);
-    if (body_append(out, data, n) != BODY_OK) png_error(png, "out of memory");
+    (void)opaque;
+    return mem_calloc(n, size);
 }
 
-static void png_flush_cb(png_structp png) { (void)png; }
-
-/* Errors longjmp back to encode(); warnings are silent (nothing to tell a client). */
-static void png_error_cb(png_structp png, png_const_charp msg)
+static void z_free_cb(voidpf opaque, voidpf p)
 {
-    (void)msg;
-    png_longjmp(png, 1);
+    (void)opaque;
+    mem_free(p);
 }
 
-static void png_warning_cb(png_structp png, png_const_charp msg)
+static int squeeze_init(struct squeeze *s, const struct pngout_params *pp)
 {
-    (void)png;
-    (void)msg;
+    memset(s, 0, sizeof *s);
+    s->engine = pp->engine;
+    if (s->engine == PNGOUT_ENGINE_ISAL) {
+        if (pp->level < 0 || pp->level > ISAL_DEF_MAX_LEVEL) return -1;
+        s->iz = mem_alloc(sizeof *s->iz);
+        if (!s->iz) return -1;
+        isal_deflate_init(s->iz);
+        static const uint32_t lbs[] = {ISAL_DEF_LVL0_DEFAULT, ISAL_DEF_LVL1_DEFAULT,
+                                       ISAL_DEF_LVL2_DEFAULT, ISAL_DEF_LVL3_DEFAULT};
+        s->iz->level = (uint32_t)pp->level;
+        s->iz->level_buf_size = lbs[pp->level];
+        s->level_buf = mem_alloc(lbs[pp->level]);
+        if (!s->level_buf) return -1;
+        s->iz->level_buf = s->level_buf;
+        s->iz->gzip_flag = IGZIP_ZLIB;
+        s->iz->flush = NO_FLUSH;
+        return 0;
+    }
+    s->z.zalloc = z_alloc_cb;
+    s->z.zfree = z_free_cb;
+    if (deflateInit2(&s->z, pp->level, Z_DEFLATED, 15, 8, pp->strategy) != Z_OK) return -1;
+    s->started = 1;
+    return 0;
+}
+
+static void squeeze_end(struct squeeze *s)
+{
+    if (s->started) deflateEnd(&s->z);
+    mem_free(s->level_buf);
+    mem_free(s->iz);
+}
+
+/* Compresses n bytes (the last block when last), appending to out. */
+static int squeeze(struct squeeze *s, const unsigned char *in, size_t n, int last,
+                   struct body *out)
+{
+    const size_t chunk = 64 * 1024;
+    if (s->engine == PNGOUT_ENGINE_ISAL) {
+        struct isal_zstream *z = s->iz;
+        z->next_in = (uint8_t *)(uintptr_t)in;
+        z->avail_in = (uint32_t)n;
+        z->end_of_stream = last ? 1 : 0;
+        for (;;) {
+            unsigned char *p = (unsigned char *)body_reserve(out, chunk, NULL);
+            if (!p) return -1;
+            z->next_out = p;
+            z->avail_out = (uint32_t)chunk;
+            if (isal_deflate(z) != COMP_OK) return -1;
+            body_commit(out, chunk - z->avail_out);
+            if (last ? z->internal_state.state == ZSTATE_END
+                     : z->avail_in == 0 && z->avail_out != 0)
+                return 0;
+        }
+    }
+    z_stream *z = &s->z;
+    z->next_in = (Bytef *)(uintptr_t)in;
+    z->avail_in = (uInt)n;
+    for (;;) {
+        unsigned char *p = (unsigned char *)body_reserve(out, chunk, NULL);
+        if (!p) return -1;
+        z->next_out = p;
+        z->avail_out = (uInt)chunk;
+        int r = deflate(z, last ? Z_FINISH : Z_NO_FLUSH);
+        body_commit(out, chunk - z->avail_out);
+        if (r == Z_STREAM_END) return 0;
+        if (r != Z_OK && r != Z_BUF_ERROR) return -1;
+        if (!last && z->avail_in == 0 && z->avail_out != 0) return 0;
+    }
+}
+
+static int pick_filter(int mask)
+{
+    if (mask & PNG_FILTER_NONE) return 0;
+    if (mask & PNG_FILTER_SUB) return 1;
+    if (mask & PNG_FILTER_UP) return 2;
+    if (mask & PNG_FILTER_PAETH) return 4;
+    return 0;
+}
+
+static unsigned paeth(unsigned a, unsigned b, unsigned c)
+{
+    int p = (int)a + (int)b - (int)c;
+    int pa = p > (int)a ? p - (int)a : (int)a - p;
+    int pb = p > (int)b ? p - (int)b : (int)b - p;
+    int pc = p > (int)c ? p - (int)c : (int)c - p;
+    return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
+/* One row: the filter type byte, then the filtered bytes of cur (prev is
+ * the row above, in file byte order, or zeros). */
+static void filter_row(int f, const unsigned char *restrict cur,
+                       const unsigned char *restrict prev, size_t n, size_t bpp,
+                       unsigned char *restrict dst)
+{
+    *dst++ = (unsigned char)f;
+    switch (f) {
+    case 1:
+        memcpy(dst, cur, bpp);
+        for (size_t i = bpp; i < n; i++) dst[i] = (unsigned char)(cur[i] - cur[i - bpp]);
+        break;
+    case 2:
+        for (size_t i = 0; i < n; i++) dst[i] = (unsigned char)(cur[i] - prev[i]);
+        break;
+    case 4:
+        for (size_t i = 0; i < bpp; i++) dst[i] = (unsigned char)(cur[i] - prev[i]);
+        for (size_t i = bpp; i < n; i++)
+            dst[i] = (unsigned char)(cur[i] - paeth(cur[i - bpp], prev[i], prev[i - bpp]));
+        break;
+    default:
+        memcpy(dst, cur, n);
+    }
 }
 
 static int host_is_little_endian(void)
@@ -86,39 +235,67 @@ static int host_is_little_endian(void)
     return b == 1;
 }
 
-/* The libpng part, with everything that lives across setjmp volatile or
- * outside: out is the caller's. Returns 0 or -1. */
-static int encode(const struct pngout_image *im, const struct pngout_params *pp, struct body *out)
+/* Everything after the signature and IHDR/sRGB: one IDAT, then IEND. */
+static int write_idat(const struct pngout_image *im, const struct pngout_params *pp,
+                      struct body *out)
 {
-    png_structp png = png_create_write_struct_2(PNG_LIBPNG_VER_STRING, NULL, png_error_cb,
-                                                png_warning_cb, NULL, png_alloc_cb, png_free_cb);
-    if (!png) return -1;
-    png_infop info = png_create_info_struct(png);
-    if (!info) {
-        png_destroy_write_struct(&png, NULL);
-        return -1;
+    size_t bpp = (size_t)(im->alpha ? 4 : 3) * (im->bit_depth / 8);
+    size_t stride = (size_t)im->width * bpp;
+    int f = pick_filter(pp->filters);
+    int swap = im->bit_depth == 16 && host_is_little_endian();
+    /* rows are filtered into blocks of about 256 KiB before compression */
+    size_t rows_per_block = (256 * 1024) / (stride + 1);
+    if (rows_per_block < 1) rows_per_block = 1;
+    size_t blocksz = rows_per_block * (stride + 1);
+    /* the row above the first is zeros */
+    unsigned char *zeros = mem_calloc(1, stride);
+    unsigned char *block = mem_alloc(blocksz);
+    struct squeeze s;
+    int rc = squeeze_init(&s, pp);
+    size_t at = out->len;
+    unsigned char *hdr = rc == 0 && zeros && block ? (unsigned char *)body_reserve(out, 8, NULL)
+                                                   : NULL;
+    if (!hdr) rc = -1;
+    if (rc == 0) {
+        memcpy(hdr + 4, "IDAT", 4);
+        body_commit(out, 8);
+        const unsigned char *src = im->pixels;
+        size_t fill = 0;
+        for (uint32_t y = 0; y < im->height && rc == 0; y++, src += stride) {
+            /* Every filter works byte by byte against bytes at the same
+             * offset mod 2 (bpp is even at 16 bit), so filtering the host's
+             * bytes and then swapping each pair equals filtering the
+             * big-endian bytes: no converted copy of the rows is needed. */
+            unsigned char *dst = block + fill;
+            filter_row(f, src, y ? src - stride : zeros, stride, bpp, dst);
+            if (swap)
+                for (size_t i = 1; i < stride; i += 2) {
+                    unsigned char t = dst[i];
+                    dst[i] = dst[i + 1];
+                    dst[i + 1] = t;
+                }
+            fill += stride + 1;
+            int last = y + 1 == im->height;
+            if (fill + stride + 1 > blocksz || last) {
+                rc = squeeze(&s, block, fill, last, out);
+                fill = 0;
+            }
+        }
     }
-    if (setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, &info);
-        return -1;
-    }
-    png_set_write_fn(png, out, png_write_cb, png_flush_cb);
-    png_set_IHDR(png, info, im->width, im->height, (int)im->bit_depth,
-                 im->alpha ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
-                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    if (im->srgb) png_set_sRGB(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
-    png_set_compression_level(png, pp->level);
-    png_set_compression_strategy(png, pp->strategy);
-    png_set_filter(png, PNG_FILTER_TYPE_BASE, pp->filters);
-    png_write_info(png, info);
-    if (im->bit_depth == 16 && host_is_little_endian()) png_set_swap(png);
-    size_t stride = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
-    const unsigned char *row = im->pixels;
-    for (uint32_t y = 0; y < im->height; y++, row += stride)
-        png_write_row(png, (png_const_bytep)row);
-    png_write_end(png, NULL);
-    png_destroy_write_struct(&png, &info);
-    return 0;
+    squeeze_end(&s);
+    mem_free(block);
+    mem_free(zeros);
+    if (rc != 0) return -1;
+    size_t n = out->len - at - 8;
+    if (n > 0x7fffffffu) return -1;
+    unsigned char *p = (unsigned char *)out->data + at;
+    put32(p, (uint32_t)n);
+    unsigned char *crc = (unsigned char *)body_reserve(out, 4, NULL);
+    if (!crc) return -1;
+    p = (unsigned char *)out->data + at; /* the reserve may have moved it */
+    put32(crc, (uint32_t)crc32(0, p + 4, (uInt)(n + 4)));
+    body_commit(out, 4);
+    return put_chunk(out, "IEND", NULL, 0);
 }
 
 int pngout_encode(const struct pngout_image *im, const struct pngout_params *params, char **png,
@@ -127,6 +304,7 @@ int pngout_encode(const struct pngout_image *im, const struct pngout_params *par
     *png = NULL;
     *len = 0;
     if (!im || !im->pixels || im->width == 0 || im->height == 0 ||
+        im->width > 0x7fffffffu || im->height > 0x7fffffffu ||
         (im->bit_depth != 8 && im->bit_depth != 16))
         return -1;
     struct pngout_params pp = params ? *params : pngout_default_params(im->bit_depth);
@@ -135,8 +313,17 @@ int pngout_encode(const struct pngout_image *im, const struct pngout_params *par
     /* a first guess at the size saves most regrowth: a sphere on a flat
      * background compresses to a few percent of the raw bytes */
     size_t raw = (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
-    if (!body_reserve(&out, raw / 8 + 1024, NULL)) return -1;
-    if (encode(im, &pp, &out) != 0) {
+    if (!body_reserve(&out, raw / 8 + 128 * 1024, NULL)) return -1;
+    static const unsigned char sig[8] = {137, 'P', 'N', 'G', '\r', '\n', 26, '\n'};
+    unsigned char ihdr[13];
+    put32(ihdr, im->width);
+    put32(ihdr + 4, im->height);
+    ihdr[8] = (unsigned char)im->bit_depth;
+    ihdr[9] = im->alpha ? 6 : 2; /* colour type RGBA / RGB */
+    ihdr[10] = ihdr[11] = ihdr[12] = 0; /* deflate, adaptive filtering, no interlace */
+    unsigned char intent = 0; /* perceptual */
+    if (body_append(&out, sig, sizeof sig) != BODY_OK || put_chunk(&out, "IHDR", ihdr, 13) ||
+        (im->srgb && put_chunk(&out, "sRGB", &intent, 1)) || write_idat(im, &pp, &out)) {
         body_free(&out);
         return -1;
     }

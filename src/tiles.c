@@ -569,8 +569,9 @@ static int tiles__write(const struct tiles_canvas *cv, FILE *f, char *err, size_
     if (c->have_chrm)
         png_set_cHRM_fixed(png, info, c->chrm[0], c->chrm[1], c->chrm[2], c->chrm[3], c->chrm[4],
                            c->chrm[5], c->chrm[6], c->chrm[7]);
-    /* The daemon's measured choice (src/pngout.c): 8-bit NONE at level 4,
-     * 16-bit UP at level 1 -- the stitched file costs what a full render's does. */
+    /* zlib's best trade-off in the daemon's measurement (src/pngout.c, which
+     * now deflates with ISA-L): 8-bit NONE at level 4, 16-bit UP at level 1.
+     * A stitched file is written once, so its size matters more than here. */
     png_set_compression_level(png, cv->bit_depth == 16 ? 1 : 4);
     png_set_filter(png, PNG_FILTER_TYPE_BASE, cv->bit_depth == 16 ? PNG_FILTER_UP : PNG_FILTER_NONE);
     png_write_info(png, info);

@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <zlib.h>
 
 #include "../testhelp.h"
 #include "alloc.h"
@@ -89,7 +90,8 @@ static unsigned fixture(uint32_t x, uint32_t y, int c, int depth)
     return depth == 16 ? v * 257u + x * 3u + (unsigned)c : v;
 }
 
-static void one(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb)
+static void one_with(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb,
+                     const struct pngout_params *pp)
 {
     int ch = alpha ? 4 : 3;
     size_t n = (size_t)w * h * (size_t)ch;
@@ -104,10 +106,12 @@ static void one(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb)
     struct pngout_image im = {px, w, h, depth, alpha, srgb};
     char *png;
     size_t len;
-    int r = pngout_encode(&im, NULL, &png, &len);
+    int r = pngout_encode(&im, pp, &png, &len);
     checkf(r == 0 && png && len > 8 && !memcmp(png, "\x89PNG\r\n\x1a\n", 8),
-           "%ux%u %u-bit %s%s encodes to a PNG", w, h, depth, alpha ? "RGBA" : "RGB",
-           srgb ? " sRGB" : "");
+           "%ux%u %u-bit %s%s encodes to a PNG (%s level %d filter %d)", w, h, depth,
+           alpha ? "RGBA" : "RGB", srgb ? " sRGB" : "",
+           pp ? (pp->engine == PNGOUT_ENGINE_ISAL ? "ISA-L" : "zlib") : "default",
+           pp ? pp->level : -1, pp ? pp->filters : -1);
     if (r == 0) {
         unsigned *got = calloc(n, sizeof *got);
         uint32_t gw, gh;
@@ -135,6 +139,11 @@ static void one(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb)
     mem_free(px);
 }
 
+static void one(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb)
+{
+    one_with(w, h, depth, alpha, srgb, NULL);
+}
+
 int main(void)
 {
     mem_init_from_env();
@@ -146,6 +155,31 @@ int main(void)
     one(1, 7, 16, true, true);
     one(7, 1, 8, true, false);
     one(300, 200, 16, false, false);
+
+    /* every filter (rows filtered here, not by libpng) with both deflaters,
+     * on images spanning several 256 KiB filter blocks, read back by libpng */
+    static const int filt[] = {PNG_FILTER_NONE, PNG_FILTER_SUB, PNG_FILTER_UP, PNG_FILTER_PAETH};
+    for (int e = 0; e < 2; e++)
+        for (size_t f = 0; f < 4; f++) {
+            struct pngout_params pp = {e ? 1 : 4, filt[f], f == 2 ? Z_RLE : Z_DEFAULT_STRATEGY,
+                                       e ? PNGOUT_ENGINE_ISAL : PNGOUT_ENGINE_ZLIB};
+            one_with(300, 200, 16, true, false, &pp);
+            one_with(257, 400, 8, false, true, &pp);
+            one_with(1, 3, 16, false, false, &pp);
+        }
+    for (int level = 0; level <= 3; level++) {
+        struct pngout_params pp = {level, PNG_FILTER_UP, 0, PNGOUT_ENGINE_ISAL};
+        one_with(90, 70, 8, true, false, &pp);
+    }
+    {
+        uint8_t one_px[3] = {1, 2, 3};
+        struct pngout_image im1 = {one_px, 1, 1, 8, false, false};
+        struct pngout_params bad_level = {4, PNG_FILTER_NONE, 0, PNGOUT_ENGINE_ISAL};
+        char *p1;
+        size_t l1;
+        check(pngout_encode(&im1, &bad_level, &p1, &l1) == -1 && p1 == NULL && l1 == 0,
+              "ISA-L level 4 (past ISAL_DEF_MAX_LEVEL) is refused, nothing returned");
+    }
 
     /* the sRGB chunk says perceptual intent (0) */
     uint8_t px[3] = {1, 2, 3};
@@ -164,8 +198,10 @@ int main(void)
           "a bit depth of 12 is refused, nothing returned");
 
     struct pngout_params p8 = pngout_default_params(8), p16 = pngout_default_params(16);
-    check(p8.level == 4 && p8.filters == PNG_FILTER_NONE, "8 bit: filter NONE at zlib level 4 (measured)");
-    check(p16.level == 1 && p16.filters == PNG_FILTER_UP, "16 bit: filter UP at zlib level 1 (measured)");
+    check(p8.engine == PNGOUT_ENGINE_ISAL && p8.level == 1 && p8.filters == PNG_FILTER_NONE,
+          "8 bit: filter NONE, ISA-L level 1 (measured)");
+    check(p16.engine == PNGOUT_ENGINE_ISAL && p16.level == 1 && p16.filters == PNG_FILTER_UP,
+          "16 bit: filter UP, ISA-L level 1 (measured)");
 
     /* out of memory at every allocation: -1 and nothing leaks (ASan), until it works */
     uint16_t big[64 * 64 * 4];
