@@ -5,8 +5,13 @@
 #   start_daemon [ARGS...]   starts $PHONGD on a free 127.0.0.1 port; sets PORT, PID, URL
 #   stop_daemon              SIGTERM, waits (bounded), checks the exit status
 #   finish                   prints "RESULT passed failed" and exits with the status
+#   count FILE WHAT          turns a helper's "PASS ..." / "FAIL ..." lines into ok/fail
+#   $PY                      Debian's python3 (it has python3-yaml and -jsonschema from
+#                            deps.txt; a version manager's python3 first in PATH may not)
 PASSED=0
 FAILED=0
+PY=${PYTHON:-/usr/bin/python3}
+[ -x "$PY" ] || PY=python3
 PHONGD=${PHONGD:-build/phongd}
 TMP=$(mktemp -d)
 trap 'stop_daemon >/dev/null 2>&1; rm -rf "$TMP"' EXIT
@@ -47,6 +52,18 @@ stop_daemon() {
     wait "$PID"; rc=$?
     PID=""
     return $rc
+}
+
+count() {
+    n=0
+    while IFS= read -r line; do
+        case "$line" in
+            "PASS "*) ok "${line#PASS }"; n=$((n + 1)) ;;
+            "FAIL "*) fail "${line#FAIL }"; n=$((n + 1)) ;;
+            *) echo "$line" ;;
+        esac
+    done < "$1"
+    [ "$n" -gt 0 ] || fail "$2 printed no check at all"
 }
 
 finish() {

@@ -9,20 +9,7 @@
 #      others, with the problem+json on stderr carrying the same status and
 #      pointer. (b) is required: the suite fails without $PHONGD.
 . tests/lib.sh
-PY=${PYTHON:-/usr/bin/python3}
-[ -x "$PY" ] || PY=python3
 
-count() {
-    n=0
-    while IFS= read -r line; do
-        case "$line" in
-            "PASS "*) ok "${line#PASS }"; n=$((n + 1)) ;;
-            "FAIL "*) fail "${line#FAIL }"; n=$((n + 1)) ;;
-            *) echo "$line" ;;
-        esac
-    done < "$1"
-    [ "$n" -gt 0 ] || fail "$2 printed no check at all"
-}
 
 if [ -x "$PHONGD" ]; then
     ok "$PHONGD exists"

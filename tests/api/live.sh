@@ -5,21 +5,8 @@
 # schema (problem types included), the declared headers are present, and
 # GET /v1/openapi.yaml serves api/openapi.yaml byte for byte.
 . tests/lib.sh
-PY=${PYTHON:-/usr/bin/python3}
-[ -x "$PY" ] || PY=python3
 DOC=api/openapi.yaml
 
-count() {
-    n=0
-    while IFS= read -r line; do
-        case "$line" in
-            "PASS "*) ok "${line#PASS }"; n=$((n + 1)) ;;
-            "FAIL "*) fail "${line#FAIL }"; n=$((n + 1)) ;;
-            *) echo "$line" ;;
-        esac
-    done < "$1"
-    [ "$n" -gt 0 ] || fail "$2 printed no check at all"
-}
 
 if [ ! -x "$PHONGD" ]; then fail "$PHONGD exists"; finish; exit; fi
 start_daemon --quiet --max-body 4096 || { fail "the daemon starts"; finish; exit; }

@@ -7,22 +7,8 @@
 # against the intensities request schema). No network: every reference
 # resolves locally.
 . tests/lib.sh
-PY=${PYTHON:-/usr/bin/python3}
-[ -x "$PY" ] || PY=python3
 DOC=api/openapi.yaml
 
-# count FILE: turns apicheck.py's "PASS ..." / "FAIL ..." lines into ok/fail.
-count() {
-    n=0
-    while IFS= read -r line; do
-        case "$line" in
-            "PASS "*) ok "${line#PASS }"; n=$((n + 1)) ;;
-            "FAIL "*) fail "${line#FAIL }"; n=$((n + 1)) ;;
-            *) echo "$line" ;;
-        esac
-    done < "$1"
-    [ "$n" -gt 0 ] || fail "$2 printed no check at all"
-}
 
 if "$PY" -c 'import jsonschema, yaml' 2>/dev/null; then ok "python3-jsonschema and python3-yaml are installed"
 else fail "python3-jsonschema and python3-yaml are installed ($PY)"; finish; exit; fi

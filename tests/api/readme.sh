@@ -7,8 +7,6 @@
 # one that phongd --help knows, an environment variable works as described,
 # and every `make TARGET` the README names exists.
 . tests/lib.sh
-PY=${PYTHON:-/usr/bin/python3}
-[ -x "$PY" ] || PY=python3
 ROOT=$(pwd)
 R=README.md
 
