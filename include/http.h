@@ -31,8 +31,8 @@ unsigned http_port(const struct http_server *s);
 
 /* Graceful shutdown, first half: /readyz answers 503 and every response
  * carries Connection: close; connections already waiting to be accepted are
- * still taken (for up to a few seconds), then the listening socket stops
- * accepting and the call waits until no request is in flight, at most
+ * still taken (for at most 1 s), then the listening socket is closed
+ * (later clients are refused) and the call waits until no request is in flight, at most
  * max_seconds in all. */
 void http_drain(struct http_server *s, unsigned max_seconds);
 

@@ -474,6 +474,10 @@ static bool backlog_pending(struct http_server *s)
     return poll(&p, 1, 0) > 0 && (p.revents & POLLIN);
 }
 
+/* How long after SIGTERM connections already in the listen backlog are still
+ * taken in (they were made before the signal, most likely). */
+#define DRAIN_BACKLOG_SECONDS 1.0
+
 void http_drain(struct http_server *s, unsigned max_seconds)
 {
     if (!s || s->quiesced) return;
@@ -481,15 +485,25 @@ void http_drain(struct http_server *s, unsigned max_seconds)
     double start = now(), end = start + max_seconds;
     /* 1. take what already waits in the backlog: those clients connected
      * before the signal. The backlog empties as soon as a pool thread is
-     * free to accept; at most half the time allowed. */
+     * free to accept. Bounded by DRAIN_BACKLOG_SECONDS, not by the backlog
+     * running dry: clients that keep reconnecting would otherwise keep the
+     * daemon accepting long after the signal. */
+    const double backlog_end = start + (max_seconds / 2.0 < DRAIN_BACKLOG_SECONDS
+                                            ? max_seconds / 2.0 : DRAIN_BACKLOG_SECONDS);
     int quiet = 0;
-    while (now() < start + max_seconds / 2.0 && quiet < 3) {
+    while (now() < backlog_end && quiet < 3) {
         quiet = backlog_pending(s) ? 0 : quiet + 1;
         nap(10);
     }
-    /* 2. accept no more (the socket stays open, unserved, until http_stop) */
+    /* 2. accept no more, and close the listening socket at once, so that a
+     * late client (or a load balancer) is refused and tries elsewhere rather
+     * than being queued and reset at exit. */
     s->quiesced_fd = MHD_quiesce_daemon(s->d);
     s->quiesced = true;
+    if (s->quiesced_fd != MHD_INVALID_SOCKET) {
+        close(s->quiesced_fd);
+        s->quiesced_fd = MHD_INVALID_SOCKET;
+    }
     /* 3. finish what is in flight. Connections accepted but still waiting
      * behind a busy thread for their headers to be read ("fresh") become in
      * flight as soon as that thread is free; one that sends nothing is given
