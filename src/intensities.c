@@ -24,65 +24,7 @@
 #include "alloc.h"
 #include "body.h"
 
-__extension__ typedef unsigned __int128 u128; /* gcc and clang on 64-bit targets */
-
-static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
-                                       1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
-                                       1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-
-static const uint64_t pow10_u64[20] = {1ull,
-                                       10ull,
-                                       100ull,
-                                       1000ull,
-                                       10000ull,
-                                       100000ull,
-                                       1000000ull,
-                                       10000000ull,
-                                       100000000ull,
-                                       1000000000ull,
-                                       10000000000ull,
-                                       100000000000ull,
-                                       1000000000000ull,
-                                       10000000000000ull,
-                                       100000000000000ull,
-                                       1000000000000000ull,
-                                       10000000000000000ull,
-                                       100000000000000000ull,
-                                       1000000000000000000ull,
-                                       10000000000000000000ull};
-
-static uint64_t pow5_u64(int p) /* p in [0, 27] */
-{
-    static const uint64_t t[28] = {1ull,
-                                   5ull,
-                                   25ull,
-                                   125ull,
-                                   625ull,
-                                   3125ull,
-                                   15625ull,
-                                   78125ull,
-                                   390625ull,
-                                   1953125ull,
-                                   9765625ull,
-                                   48828125ull,
-                                   244140625ull,
-                                   1220703125ull,
-                                   6103515625ull,
-                                   30517578125ull,
-                                   152587890625ull,
-                                   762939453125ull,
-                                   3814697265625ull,
-                                   19073486328125ull,
-                                   95367431640625ull,
-                                   476837158203125ull,
-                                   2384185791015625ull,
-                                   11920928955078125ull,
-                                   59604644775390625ull,
-                                   298023223876953125ull,
-                                   1490116119384765625ull,
-                                   7450580596923828125ull};
-    return t[p];
-}
+#include "decimal_tables.h"
 
 /* round_half_even(m * 2^e * 10^p) as an integer, or UINT64_MAX when it
  * cannot be computed here (then the caller falls back). m < 2^53. */
@@ -92,8 +34,8 @@ static uint64_t scaled(uint64_t m, int e, int p)
     int sh;
     if (p >= 0) {
         if (p > 32) return UINT64_MAX;
-        x = (u128)m * pow5_u64(p > 27 ? 27 : p);
-        if (p > 27) x *= pow5_u64(p - 27); /* < 2^53 * 5^32 < 2^128 */
+        x = (u128)m * pow5_u64[p > 27 ? 27 : p];
+        if (p > 27) x *= pow5_u64[p - 27]; /* < 2^53 * 5^32 < 2^128 */
         sh = e + p;
         if (sh >= 0) {
             if (sh >= 64 || x >> (64 - sh)) return UINT64_MAX;
@@ -232,8 +174,8 @@ static int exact_reads_back(uint64_t c, uint64_t m, int e, int p)
     if (p < 0 || p > 32 || m == (1ull << 52)) return -1;
     int s = -(e + p);
     if (s <= 0 || s + 1 >= 64) return -1;
-    u128 f5 = (u128)pow5_u64(p > 27 ? 27 : p);
-    if (p > 27) f5 *= pow5_u64(p - 27);
+    u128 f5 = (u128)pow5_u64[p > 27 ? 27 : p];
+    if (p > 27) f5 *= pow5_u64[p - 27];
     if (f5 >> 72) return -1; /* so that 2P < 2^54 * 2^72 fits */
     u128 big = (u128)m * f5 * 2;
     if ((u128)c >> (126 - (s + 1))) return -1; /* so that c 2^(s+1) < 2^126 */

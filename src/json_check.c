@@ -13,6 +13,7 @@
  * the numbers as it goes (json_number); on anything else it gives up without
  * a trace and the general reader takes the same bytes, errors included.
  */
+#include "decimal_tables.h"
 #include "json_check.h"
 
 #include <stdarg.h>
@@ -405,36 +406,6 @@ static void jc_pop_keys(struct jc *c, size_t ent_mark, size_t arena_mark)
 }
 
 /* ---- the fast reader of the root's "points" ------------------------------ */
-
-static const double pow10_exact[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
-                                       1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
-                                       1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
-
-__extension__ typedef unsigned __int128 u128; /* gcc and clang on 64-bit targets */
-
-static const uint64_t pow5_u64[23] = {1ull,
-                                      5ull,
-                                      25ull,
-                                      125ull,
-                                      625ull,
-                                      3125ull,
-                                      15625ull,
-                                      78125ull,
-                                      390625ull,
-                                      1953125ull,
-                                      9765625ull,
-                                      48828125ull,
-                                      244140625ull,
-                                      1220703125ull,
-                                      6103515625ull,
-                                      30517578125ull,
-                                      152587890625ull,
-                                      762939453125ull,
-                                      3814697265625ull,
-                                      19073486328125ull,
-                                      95367431640625ull,
-                                      476837158203125ull,
-                                      2384185791015625ull};
 
 /* m / 10^k correctly rounded (m < 2^64, 1 <= k <= 22), or -1 when it cannot
  * be decided here. A candidate c = M 2^E (from one division, within a few
