@@ -5,6 +5,8 @@
 #   start_daemon [ARGS...]   starts $PHONGD on a free 127.0.0.1 port; sets PORT, PID, URL
 #   stop_daemon              SIGTERM, waits (bounded), checks the exit status
 #   finish                   prints "RESULT passed failed" and exits with the status
+#   tally CMD...             runs CMD, counts its "ok - " / "FAIL - " lines, passes "# "
+#                            lines on; a non-zero exit is one more failure
 #   count FILE WHAT          turns a helper's "PASS ..." / "FAIL ..." lines into ok/fail
 #   $PY                      Debian's python3 (it has python3-yaml and -jsonschema from
 #                            deps.txt; a version manager's python3 first in PATH may not)
@@ -19,6 +21,19 @@ trap 'stop_daemon >/dev/null 2>&1; rm -rf "$TMP"' EXIT
 ok()   { PASSED=$((PASSED + 1)); [ -n "${TEST_VERBOSE:-}" ] && echo "ok - $*"; return 0; }
 fail() { FAILED=$((FAILED + 1)); echo "FAIL - $*"; return 0; }
 
+# wait_ready FILE PID: prints the port of the ready line phongd PID writes to
+# FILE, waiting up to 5 s; prints nothing if it does not come or PID exits.
+wait_ready() {
+    i=0
+    while [ $i -lt 100 ]; do
+        p=$(sed -n 's/.*listening on http:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$1" | head -n1)
+        [ -n "$p" ] && { echo "$p"; return 0; }
+        kill -0 "$2" 2>/dev/null || return 1
+        sleep 0.05; i=$((i + 1))
+    done
+    return 1
+}
+
 # start_daemon [phongd options]: port 0 makes the daemon pick a free port and
 # print it in its ready line ("phongd ... listening on http://127.0.0.1:PORT").
 start_daemon() {
@@ -28,14 +43,7 @@ start_daemon() {
     : >"$TMP/daemon.out"
     "$PHONGD" --port 0 "$@" >"$TMP/daemon.out" 2>"$LOG" &
     PID=$!
-    PORT=""
-    i=0
-    while [ $i -lt 100 ]; do
-        PORT=$(sed -n 's/.*listening on http:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$TMP/daemon.out" | head -n1)
-        [ -n "$PORT" ] && break
-        kill -0 "$PID" 2>/dev/null || break
-        sleep 0.05; i=$((i + 1))
-    done
+    PORT=$(wait_ready "$TMP/daemon.out" "$PID")
     if [ -z "$PORT" ]; then
         echo "start_daemon: no ready line; stdout:"; cat "$TMP/daemon.out"; echo "stderr:"; cat "$LOG"
         return 1
@@ -64,6 +72,20 @@ count() {
         esac
     done < "$1"
     [ "$n" -gt 0 ] || fail "$2 printed no check at all"
+}
+
+tally() {
+    out=$TMP/tally.out
+    "$@" >"$out" 2>&1
+    rc=$?
+    while IFS= read -r line; do
+        case "$line" in
+            "ok - "*) ok "${line#ok - }" ;;
+            "FAIL - "*) fail "${line#FAIL - }" ;;
+            "# "*) echo "$line" ;;
+        esac
+    done <"$out"
+    [ $rc -eq 0 ] || { fail "$* exited $rc"; tail -n 15 "$out"; }
 }
 
 finish() {

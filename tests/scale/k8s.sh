@@ -5,26 +5,9 @@
 # daemon really accepts the manifest's args (run here on 127.0.0.1, port 0).
 . tests/lib.sh
 HERE=tests/scale
-# Debian's python3 (deps.txt) when present: a version manager's shim in PATH
-# can cost a second per start, and this suite starts python a dozen times.
-PY=python3
-[ -x /usr/bin/python3 ] && PY=/usr/bin/python3
 K8S=deploy/kubernetes.yaml
 NGINX_CONF=deploy/nginx.conf
 
-tally() {
-    out=$TMP/tally.out
-    "$@" >"$out" 2>&1
-    rc=$?
-    while IFS= read -r line; do
-        case "$line" in
-            "ok - "*) ok "${line#ok - }" ;;
-            "FAIL - "*) fail "${line#FAIL - }" ;;
-            "# "*) echo "$line" ;;
-        esac
-    done <"$out"
-    [ $rc -eq 0 ] || { fail "$* exited $rc"; tail -n 15 "$out"; }
-}
 
 # The manifest, then mutants of it the check must reject (tests the checker).
 tally $PY $HERE/k8scheck.py "$K8S" "$NGINX_CONF"

@@ -19,10 +19,6 @@ B=${B:-build}
 HERE=tests/scale
 PNGSAME=$B/tests/scale/pngsame
 NGINX_CONF=${NGINX_CONF:-deploy/nginx.conf}  # another config can be tried the same way
-# Debian's python3 (deps.txt) when present: a version manager's shim in PATH
-# can cost a second per start, and this suite starts python a dozen times.
-PY=python3
-[ -x /usr/bin/python3 ] && PY=/usr/bin/python3
 A_PID=""; B_PID=""; NGINX_PID=""; FLAKY_PID=""
 
 cleanup() {
@@ -41,24 +37,6 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 1' INT TERM HUP
 
-# Runs a client command and counts its "ok - " / "FAIL - " lines; "# " lines
-# are passed on. A command that exits non-zero is one more failure.
-tally() {
-    out=$TMP/tally.out
-    "$@" >"$out" 2>&1
-    rc=$?
-    while IFS= read -r line; do
-        case "$line" in
-            "ok - "*) ok "${line#ok - }" ;;
-            "FAIL - "*) fail "${line#FAIL - }" ;;
-            "# "*) echo "$line" ;;
-        esac
-    done <"$out"
-    if [ $rc -ne 0 ]; then
-        fail "$* exited $rc"
-        tail -n 15 "$out"
-    fi
-}
 
 now() { date +%s.%N; }
 since() { echo "$1" | awk -v t="$(now)" '{printf "%.2f", t - $1}'; }
@@ -68,14 +46,7 @@ start_replica() {
     name=$1; port=${2:-0}
     "$PHONGD" --port "$port" --quiet >"$TMP/$name.out" 2>>"$TMP/$name.err" &
     pid=$!
-    rport=""
-    i=0
-    while [ $i -lt 100 ]; do
-        rport=$(sed -n 's/.*listening on http:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$TMP/$name.out" | head -n1)
-        [ -n "$rport" ] && break
-        kill -0 "$pid" 2>/dev/null || break
-        sleep 0.05; i=$((i + 1))
-    done
+    rport=$(wait_ready "$TMP/$name.out" "$pid")
     eval "${name}_PID=$pid ${name}_PORT=$rport"
     if [ -z "$rport" ]; then
         echo "start_replica $name: no ready line"; cat "$TMP/$name.out" "$TMP/$name.err"
