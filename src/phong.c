@@ -680,7 +680,7 @@ static void fill_bg(const struct phong__out *o, void *row, uint32_t c0, uint32_t
     }
 }
 
-static uint64_t render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+uint64_t phong__render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
                                   uint32_t c0, uint32_t c1, void *row)
 {
     const struct phong_image *im = &x->s->image;
@@ -739,7 +739,7 @@ static void *worker(void *arg)
         fill_bg(jb->o, row, 0, i0 - rx);
         fill_bg(jb->o, row, i1 - rx, rw);
         if (jb->use_float) jb->shaded += phong__render_row_float(jb->fctx, x, jb->o, j, i0, i1, row);
-        else jb->shaded += render_row_double(x, jb->o, j, i0, i1, row);
+        else jb->shaded += phong__render_row_double(x, jb->o, j, i0, i1, row);
     }
     return NULL;
 }

@@ -118,6 +118,10 @@ static inline double phong__Y(const struct phong__ctx *x, uint32_t j, uint32_t q
     return ys * x->sy;
 }
 void phong__out_init(const struct phong_scene *s, struct phong__out *o);
+/* The DOUBLE path's pixels c0..c1-1 of row j (region columns relative to
+ * the region, as the row buffer holds them); returns the pixels shaded. */
+uint64_t phong__render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                  uint32_t c0, uint32_t c1, void *row);
 uint32_t phong__encode(const struct phong__out *o, double v);
 void phong__put(const struct phong__out *o, void *row, uint32_t col, const uint32_t q[4]);
 void phong__finish_pixel(const struct phong__out *o, void *row, uint32_t col, const double sum[3],
