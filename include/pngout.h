@@ -10,8 +10,10 @@
  * sRGB chunk (rendering intent perceptual); a linear one no colour-space
  * chunk at all (no gAMA, no cHRM, no iCCP, no sRGB). The container (signature,
  * IHDR, sRGB, one IDAT, IEND) is written here; the rows are filtered here and
- * deflated by ISA-L's igzip (zlib wrapper) or zlib, both allocating through
- * alloc.h. A PNG is returned whole or not at all. (Not "png.h": that would
+ * deflated by ISA-L's igzip or zlib, both allocating through alloc.h. With
+ * ISA-L the rows are cut into parts by the image's size alone, each deflated
+ * on its own (raw deflate, byte-aligned, joined under one zlib header and
+ * adler32), so that threads can share the work and the bytes stay the same. A PNG is returned whole or not at all. (Not "png.h": that would
  * shadow libpng's own header.)
  */
 #ifndef PHONGD_PNGOUT_H
@@ -42,10 +44,13 @@ struct pngout_params {
                      every row; of a mask with several, the first in that order */
     int strategy; /* zlib Z_DEFAULT_STRATEGY, Z_FILTERED, Z_RLE, ... */
     int engine;   /* enum pngout_engine */
+    unsigned threads; /* ISA-L: the image's parts (~384 KiB of pixels each) are
+                         deflated by up to this many threads; 0 or 1 = the
+                         caller's only. The bytes do not depend on it. */
 };
 
 /* The measured choice for this bit depth (pngout.c has the table): ISA-L
- * level 1, filter SUB for 8 bit, UP for 16 bit. */
+ * level 1, filter NONE for 8 bit, UP for 16 bit; one thread. */
 struct pngout_params pngout_default_params(unsigned bit_depth);
 
 /* Encodes im; returns 0 with a mem_alloc'd PNG in *png (*len bytes, caller

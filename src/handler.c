@@ -231,7 +231,9 @@ static int do_render(const struct handler_env *env, const struct handler_request
                                im->encoding == PHONG_ENCODING_SRGB};
     char *png = NULL;
     size_t len = 0;
-    int r = pngout_encode(&pim, NULL, &png, &len);
+    struct pngout_params pp = pngout_default_params(im->bit_depth);
+    pp.threads = env->threads ? env->threads : 1;
+    int r = pngout_encode(&pim, &pp, &png, &len);
     mem_free(px);
     scene_free(&sc);
     if (r != 0) return oom(rs, "encoding the PNG");

@@ -56,6 +56,8 @@
 
 #include <isa-l/igzip_lib.h>
 #include <png.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <string.h>
 #include <zlib.h>
 
@@ -64,8 +66,8 @@
 
 struct pngout_params pngout_default_params(unsigned bit_depth)
 {
-    struct pngout_params p8 = {1, PNG_FILTER_NONE, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL};
-    struct pngout_params p16 = {1, PNG_FILTER_UP, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL};
+    struct pngout_params p8 = {1, PNG_FILTER_NONE, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL, 1};
+    struct pngout_params p16 = {1, PNG_FILTER_UP, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL, 1};
     return bit_depth == 16 ? p16 : p8;
 }
 
@@ -112,7 +114,7 @@ static void z_free_cb(voidpf opaque, voidpf p)
     mem_free(p);
 }
 
-static int squeeze_init(struct squeeze *s, const struct pngout_params *pp)
+static int squeeze_init(struct squeeze *s, const struct pngout_params *pp, bool raw)
 {
     memset(s, 0, sizeof *s);
     s->engine = pp->engine;
@@ -128,7 +130,7 @@ static int squeeze_init(struct squeeze *s, const struct pngout_params *pp)
         s->level_buf = mem_alloc(lbs[pp->level]);
         if (!s->level_buf) return -1;
         s->iz->level_buf = s->level_buf;
-        s->iz->gzip_flag = IGZIP_ZLIB;
+        s->iz->gzip_flag = raw ? IGZIP_DEFLATE : IGZIP_ZLIB;
         s->iz->flush = NO_FLUSH;
         return 0;
     }
@@ -146,16 +148,24 @@ static void squeeze_end(struct squeeze *s)
     mem_free(s->iz);
 }
 
-/* Compresses n bytes (the last block when last), appending to out. */
-static int squeeze(struct squeeze *s, const unsigned char *in, size_t n, int last,
+/* How a block passed to squeeze() ends its stream. */
+enum squeeze_end { SQ_MORE, SQ_PART, SQ_LAST };
+
+/* Compresses n bytes, appending to out. SQ_MORE: more input follows;
+ * SQ_PART (ISA-L raw parts only): the part ends byte-aligned, its blocks not
+ * final, so that the next part's deflate data can follow it; SQ_LAST: the
+ * final block (and, for a whole zlib stream, its trailer). */
+static int squeeze(struct squeeze *s, const unsigned char *in, size_t n, enum squeeze_end end,
                    struct body *out)
 {
     const size_t chunk = 64 * 1024;
+    int last = end == SQ_LAST;
     if (s->engine == PNGOUT_ENGINE_ISAL) {
         struct isal_zstream *z = s->iz;
         z->next_in = (uint8_t *)(uintptr_t)in;
         z->avail_in = (uint32_t)n;
         z->end_of_stream = last ? 1 : 0;
+        z->flush = end == SQ_PART ? SYNC_FLUSH : NO_FLUSH;
         for (;;) {
             unsigned char *p = (unsigned char *)body_reserve(out, chunk, NULL);
             if (!p) return -1;
@@ -164,7 +174,8 @@ static int squeeze(struct squeeze *s, const unsigned char *in, size_t n, int las
             if (isal_deflate(z) != COMP_OK) return -1;
             body_commit(out, chunk - z->avail_out);
             if (last ? z->internal_state.state == ZSTATE_END
-                     : z->avail_in == 0 && z->avail_out != 0)
+                     : z->avail_in == 0 && z->avail_out != 0 &&
+                           (end == SQ_MORE || z->internal_state.state == ZSTATE_NEW_HDR))
                 return 0;
         }
     }
@@ -235,66 +246,168 @@ static int host_is_little_endian(void)
     return b == 1;
 }
 
-/* Everything after the signature and IHDR/sRGB: one IDAT, then IEND. */
-static int write_idat(const struct pngout_image *im, const struct pngout_params *pp,
-                      struct body *out)
+/* One part of the IDAT data: rows y0..y1-1 filtered and deflated into out.
+ * ISA-L parts are raw deflate (pngout_encode joins them under one zlib
+ * header, adler32 combined); a zlib-engine image is one part, a whole zlib
+ * stream. */
+struct part {
+    const struct pngout_image *im;
+    const struct pngout_params *pp;
+    uint32_t y0, y1;
+    bool raw, last;
+    struct body out;
+    uint32_t adler; /* raw parts: of the filtered bytes */
+    size_t nraw;    /* filtered bytes */
+    int rc;
+};
+
+static void deflate_part(struct part *pt)
 {
+    const struct pngout_image *im = pt->im;
     size_t bpp = (size_t)(im->alpha ? 4 : 3) * (im->bit_depth / 8);
     size_t stride = (size_t)im->width * bpp;
-    int f = pick_filter(pp->filters);
+    int f = pick_filter(pt->pp->filters);
     int swap = im->bit_depth == 16 && host_is_little_endian();
     /* rows are filtered into blocks of about 256 KiB before compression */
     size_t rows_per_block = (256 * 1024) / (stride + 1);
     if (rows_per_block < 1) rows_per_block = 1;
     size_t blocksz = rows_per_block * (stride + 1);
-    /* the row above the first is zeros */
-    unsigned char *zeros = mem_calloc(1, stride);
+    /* the row above the image's first is zeros; a later part's first row is
+     * filtered against the row above it in the image, as one stream would */
+    unsigned char *zeros = pt->y0 == 0 ? mem_calloc(1, stride) : NULL;
     unsigned char *block = mem_alloc(blocksz);
     struct squeeze s;
-    int rc = squeeze_init(&s, pp);
-    size_t at = out->len;
-    unsigned char *hdr = rc == 0 && zeros && block ? (unsigned char *)body_reserve(out, 8, NULL)
-                                                   : NULL;
-    if (!hdr) rc = -1;
-    if (rc == 0) {
-        memcpy(hdr + 4, "IDAT", 4);
-        body_commit(out, 8);
-        const unsigned char *src = im->pixels;
-        size_t fill = 0;
-        for (uint32_t y = 0; y < im->height && rc == 0; y++, src += stride) {
-            /* Every filter works byte by byte against bytes at the same
-             * offset mod 2 (bpp is even at 16 bit), so filtering the host's
-             * bytes and then swapping each pair equals filtering the
-             * big-endian bytes: no converted copy of the rows is needed. */
-            unsigned char *dst = block + fill;
-            filter_row(f, src, y ? src - stride : zeros, stride, bpp, dst);
-            if (swap)
-                for (size_t i = 1; i < stride; i += 2) {
-                    unsigned char t = dst[i];
-                    dst[i] = dst[i + 1];
-                    dst[i + 1] = t;
-                }
-            fill += stride + 1;
-            int last = y + 1 == im->height;
-            if (fill + stride + 1 > blocksz || last) {
-                rc = squeeze(&s, block, fill, last, out);
-                fill = 0;
+    int rc = squeeze_init(&s, pt->pp, pt->raw);
+    if (!block || (pt->y0 == 0 && !zeros)) rc = -1;
+    uint32_t adler = 1;
+    const unsigned char *src = (const unsigned char *)im->pixels + stride * pt->y0;
+    size_t fill = 0;
+    for (uint32_t y = pt->y0; y < pt->y1 && rc == 0; y++, src += stride) {
+        /* Every filter works byte by byte against bytes at the same offset
+         * mod 2 (bpp is even at 16 bit), so filtering the host's bytes and
+         * then swapping each pair equals filtering the big-endian bytes: no
+         * converted copy of the rows is needed. */
+        unsigned char *dst = block + fill;
+        filter_row(f, src, y ? src - stride : zeros, stride, bpp, dst);
+        if (swap)
+            for (size_t i = 1; i < stride; i += 2) {
+                unsigned char t = dst[i];
+                dst[i] = dst[i + 1];
+                dst[i + 1] = t;
             }
+        fill += stride + 1;
+        int end = y + 1 == pt->y1;
+        if (fill + stride + 1 > blocksz || end) {
+            if (pt->raw) adler = isal_adler32(adler, block, fill);
+            pt->nraw += fill;
+            rc = squeeze(&s, block, fill, !end ? SQ_MORE : pt->last ? SQ_LAST : SQ_PART,
+                         &pt->out);
+            fill = 0;
         }
     }
     squeeze_end(&s);
     mem_free(block);
     mem_free(zeros);
-    if (rc != 0) return -1;
-    size_t n = out->len - at - 8;
-    if (n > 0x7fffffffu) return -1;
-    unsigned char *p = (unsigned char *)out->data + at;
-    put32(p, (uint32_t)n);
-    unsigned char *crc = (unsigned char *)body_reserve(out, 4, NULL);
-    if (!crc) return -1;
-    p = (unsigned char *)out->data + at; /* the reserve may have moved it */
-    put32(crc, (uint32_t)crc32(0, p + 4, (uInt)(n + 4)));
-    body_commit(out, 4);
+    pt->adler = adler;
+    pt->rc = rc;
+}
+
+/* Parts of about 384 KiB of pixels each (at most 16): a 512x512 RGB image is
+ * two. The split depends on the image only, never on the threads, so that a
+ * request's PNG is the same bytes however busy the server is. Each part
+ * starts without the previous part's history, which costs ~1 % in size. */
+#define PART_BYTES (384u * 1024)
+#define MAX_PARTS 16
+
+static unsigned parts_for(const struct pngout_image *im, const struct pngout_params *pp)
+{
+    if (pp->engine != PNGOUT_ENGINE_ISAL) return 1;
+    size_t raw = (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
+    size_t n = raw / PART_BYTES;
+    if (n > MAX_PARTS) n = MAX_PARTS;
+    if (n > im->height) n = im->height;
+    return n < 1 ? 1 : (unsigned)n;
+}
+
+struct crew {
+    struct part *parts;
+    unsigned nparts;
+    atomic_uint next;
+};
+
+static void *crew_work(void *arg)
+{
+    struct crew *c = arg;
+    for (unsigned i; (i = atomic_fetch_add(&c->next, 1)) < c->nparts;) deflate_part(&c->parts[i]);
+    return NULL;
+}
+
+/* Everything after the signature and IHDR/sRGB: one IDAT, then IEND. */
+static int write_idat(const struct pngout_image *im, const struct pngout_params *pp,
+                      struct body *out)
+{
+    unsigned nparts = parts_for(im, pp);
+    struct part parts[MAX_PARTS];
+    for (unsigned i = 0; i < nparts; i++) {
+        parts[i] = (struct part){im, pp, (uint32_t)((uint64_t)im->height * i / nparts),
+                                 (uint32_t)((uint64_t)im->height * (i + 1) / nparts),
+                                 pp->engine == PNGOUT_ENGINE_ISAL, i + 1 == nparts,
+                                 {0}, 1, 0, 0};
+        body_init(&parts[i].out, SIZE_MAX - 1);
+    }
+    /* a first guess at each part's size saves most regrowth: a sphere on a
+     * flat background compresses to a few percent of the raw bytes */
+    size_t raw = (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
+    for (unsigned i = 0; i < nparts; i++) body_reserve(&parts[i].out, raw / nparts / 8 + 65536, NULL);
+    /* the parts go to whichever thread is free; a thread that cannot start
+     * leaves its share to the others and to this one */
+    struct crew crew = {parts, nparts, 0};
+    atomic_init(&crew.next, 0);
+    pthread_t th[MAX_PARTS];
+    /* Measured (2-core VM, default scene-like disc, median of 31): a 512x512
+     * image's two parts take 0.28 ms on one thread and 0.36 ms on two (the
+     * thread's start costs about what it saves); 1024x1024's eight 1.20 ms
+     * and 0.77 ms; 2048x2048's sixteen 4.7 ms and 2.5 ms. */
+    unsigned want = nparts < 4 ? 1 : pp->threads < nparts ? pp->threads : nparts, started = 0;
+    while (started + 1 < want && pthread_create(&th[started], NULL, crew_work, &crew) == 0)
+        started++;
+    crew_work(&crew);
+    for (unsigned t = 0; t < started; t++) pthread_join(th[t], NULL);
+
+    int rc = 0;
+    size_t data = 0;
+    for (unsigned i = 0; i < nparts; i++) {
+        rc |= parts[i].rc;
+        data += parts[i].out.len;
+    }
+    bool joined = parts[0].raw;
+    size_t n = data + (joined ? 6 : 0); /* raw parts: a zlib header and the adler32 */
+    unsigned char *p = rc == 0 && n <= 0x7fffffffu
+                           ? (unsigned char *)body_reserve(out, n + 12, NULL)
+                           : NULL;
+    if (p) {
+        put32(p, (uint32_t)n);
+        memcpy(p + 4, "IDAT", 4);
+        unsigned char *q = p + 8;
+        uint32_t adler = 1;
+        if (joined) {
+            *q++ = 0x78; /* deflate, 32 KiB window */
+            *q++ = 0x01; /* fastest; (0x78 << 8 | 0x01) % 31 == 0 */
+        }
+        for (unsigned i = 0; i < nparts; i++) {
+            memcpy(q, parts[i].out.data, parts[i].out.len);
+            q += parts[i].out.len;
+            adler = (uint32_t)adler32_combine(adler, parts[i].adler, (z_off_t)parts[i].nraw);
+        }
+        if (joined) {
+            put32(q, adler);
+            q += 4;
+        }
+        put32(q, (uint32_t)crc32(0, p + 4, (uInt)(n + 4)));
+        body_commit(out, n + 12);
+    }
+    for (unsigned i = 0; i < nparts; i++) body_free(&parts[i].out);
+    if (!p) return -1;
     return put_chunk(out, "IEND", NULL, 0);
 }
 
@@ -310,10 +423,8 @@ int pngout_encode(const struct pngout_image *im, const struct pngout_params *par
     struct pngout_params pp = params ? *params : pngout_default_params(im->bit_depth);
     struct body out;
     body_init(&out, SIZE_MAX - 1);
-    /* a first guess at the size saves most regrowth: a sphere on a flat
-     * background compresses to a few percent of the raw bytes */
-    size_t raw = (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
-    if (!body_reserve(&out, raw / 8 + 128 * 1024, NULL)) return -1;
+    /* the container around the parts' data; write_idat reserves the rest */
+    if (!body_reserve(&out, 4096, NULL)) return -1;
     static const unsigned char sig[8] = {137, 'P', 'N', 'G', '\r', '\n', 26, '\n'};
     unsigned char ihdr[13];
     put32(ihdr, im->width);

@@ -87,6 +87,7 @@ static void chunks(const char *data, size_t len, char *out, size_t size)
 static unsigned fixture(uint32_t x, uint32_t y, int c, int depth)
 {
     unsigned v = (x * 37u + y * 101u + (unsigned)c * 53u + x * y * 7u) % 251u;
+    /* (as stored: wide images wrap the 16-bit value) */
     return depth == 16 ? v * 257u + x * 3u + (unsigned)c : v;
 }
 
@@ -123,7 +124,7 @@ static void one_with(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool sr
         for (uint32_t y = 0; y < h && d == 0; y++)
             for (uint32_t x = 0; x < w; x++)
                 for (int c = 0; c < ch; c++)
-                    if (got[((size_t)y * w + x) * (size_t)ch + (size_t)c] != fixture(x, y, c, (int)depth)) bad++;
+                    if (got[((size_t)y * w + x) * (size_t)ch + (size_t)c] != (fixture(x, y, c, (int)depth) & 0xffffu)) bad++;
         checkf(d == 0 && bad == 0,
                "%ux%u %u-bit %s: every sample reads back at its place (no flip, no swap, "
                "host byte order handled) (%zu wrong)",
@@ -179,6 +180,58 @@ int main(void)
         size_t l1;
         check(pngout_encode(&im1, &bad_level, &p1, &l1) == -1 && p1 == NULL && l1 == 0,
               "ISA-L level 4 (past ISAL_DEF_MAX_LEVEL) is refused, nothing returned");
+    }
+
+    /* Images of several parts (about 384 KiB of pixels each), deflated on
+     * their own and joined under one zlib header: every sample reads back,
+     * with every filter; and the bytes are the same with 1, 2 or 5 threads. */
+    {
+        static const struct { uint32_t w, h; unsigned depth; bool alpha; } big[] = {
+            {600, 500, 8, false},  /* 900 000 bytes: 2 parts */
+            {512, 512, 8, true},   /* 1 MiB: 2 parts */
+            {1024, 1024, 16, true} /* 8 MiB: 16 parts (the most) */
+        };
+        static const int filt[] = {PNG_FILTER_NONE, PNG_FILTER_SUB, PNG_FILTER_UP, PNG_FILTER_PAETH};
+        for (size_t b = 0; b < sizeof big / sizeof big[0]; b++)
+            for (int f = 0; f < 4; f++) {
+                struct pngout_params pp = {1, filt[f], 0, PNGOUT_ENGINE_ISAL, 2};
+                one_with(big[b].w, big[b].h, big[b].depth, big[b].alpha, false, &pp);
+            }
+        size_t n = (size_t)1024 * 1024 * 4;
+        uint16_t *px = mem_alloc(n * 2);
+        for (size_t i = 0; i < n; i++) px[i] = (uint16_t)((i / 4 % 1024 < 512 ? 9000 : 60000) + i % 4);
+        struct pngout_image im = {px, 1024, 1024, 16, true, false};
+        char *ref = NULL, *got = NULL;
+        size_t rlen = 0, glen = 0;
+        struct pngout_params pp = pngout_default_params(16);
+        int r = pngout_encode(&im, &pp, &ref, &rlen);
+        int same = r == 0;
+        for (unsigned t = 2; t <= 5 && same; t += 3) {
+            pp.threads = t;
+            same = pngout_encode(&im, &pp, &got, &glen) == 0 && glen == rlen && !memcmp(got, ref, rlen);
+            mem_free(got);
+            got = NULL;
+        }
+        checkf(same, "a 16-part image: the same %zu bytes with 1, 2 and 5 threads", rlen);
+        /* out of memory in any part, with two threads: -1 and no PNG */
+        int fails = 0, wrongs = 0;
+        pp.threads = 2;
+        for (long k = 0; k < 80; k++) {
+            mem_fail_after(k);
+            int rr = pngout_encode(&im, &pp, &got, &glen);
+            mem_fail_after(-1);
+            if (rr == 0) {
+                mem_free(got);
+                break;
+            }
+            fails++;
+            if (got || glen) wrongs++;
+        }
+        checkf(fails > 0 && wrongs == 0,
+               "16 parts on 2 threads: each of the first %d allocations failing gives -1, no PNG",
+               fails);
+        mem_free(ref);
+        mem_free(px);
     }
 
     /* the sRGB chunk says perceptual intent (0) */
