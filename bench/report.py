@@ -247,8 +247,10 @@ def write_results(res, out, plot_name):
         L.append("## End to end: the daemon under wrk\n")
         L.append("`phongd --port 0 --quiet --max-body 64M` on 127.0.0.1, `wrk -t min(c, cores) -c c -d %ds` "
                  "with `bench/wrk/post.lua` POSTing the default-with-one-point-light scene (wrk runs "
-                 "on the same %s cores as the daemon). Server-Timing: from one `curl -D` of the "
-                 "same request. Requests that take seconds (1 000 000 points, a 24 MB body), where wrk's "
+                 "on the same %s cores as the daemon). Server-Timing: of 7 `curl -D` of the "
+                 "same request one after the other (3 for bodies over 4 MiB), the one whose stages add up "
+                 "to the median. The daemon gives a render a second thread (and the PNG encoder its "
+                 "parts' threads) only when no other render or intensities request is in flight. Requests that take seconds (1 000 000 points, a 24 MB body), where wrk's "
                  "fixed duration would see none complete, are timed with curl instead: 3 requests one after "
                  "the other with 1 connection, c parallel single requests with c (p99 = the slowest).\n" % (cfg["wrk_s"], res["machine"]["cores"]))
         L.append("| request | conns | requests/s | p50 ms | p99 ms | errors | body | Server-Timing |")

@@ -221,13 +221,23 @@ def stop_daemon(p):
         p.wait()
 
 
-def server_timing(url, body_file):
-    rc, out, _ = run(["curl", "-s", "-D", "-", "-o", "/dev/null", "-H", "Content-Type: application/json",
-                      "--data-binary", "@" + body_file, url], timeout=60)
-    for line in out.splitlines():
-        if line.lower().startswith("server-timing:"):
-            return line.split(":", 1)[1].strip()
-    return None
+def server_timing(url, body_file, reps=7):
+    """The Server-Timing header of a warm request: of `reps` requests one after
+    the other, the one whose stages add up to the median (the first request
+    of a fresh daemon pays its page faults and cold caches)."""
+    seen = []
+    for _ in range(reps):
+        rc, out, _ = run(["curl", "-s", "-D", "-", "-o", "/dev/null", "-H", "Content-Type: application/json",
+                          "--data-binary", "@" + body_file, url], timeout=60)
+        for line in out.splitlines():
+            if line.lower().startswith("server-timing:"):
+                v = line.split(":", 1)[1].strip()
+                total = sum(float(d) for d in re.findall(r"dur=([0-9.]+)", v))
+                seen.append((total, v))
+    if not seen:
+        return None
+    seen.sort()
+    return seen[len(seen) // 2][1]
 
 
 def curl_bench(label, url, path, conns, st):
@@ -300,7 +310,7 @@ def bench_e2e(cfg, B, work, res):
         return
     try:
         for label, route, path in bodies:
-            st = server_timing(url + route, path)
+            st = server_timing(url + route, path, 3 if os.path.getsize(path) > 4 << 20 else 7)
             for c in cfg["conns"]:
                 if os.path.getsize(path) > 4 << 20:
                     res["e2e"].append(curl_bench(label, url + route, path, c, st))
