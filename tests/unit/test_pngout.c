@@ -163,19 +163,19 @@ int main(void)
     for (int e = 0; e < 2; e++)
         for (size_t f = 0; f < 4; f++) {
             struct pngout_params pp = {e ? 1 : 4, filt[f], f == 2 ? Z_RLE : Z_DEFAULT_STRATEGY,
-                                       e ? PNGOUT_ENGINE_ISAL : PNGOUT_ENGINE_ZLIB};
+                                       e ? PNGOUT_ENGINE_ISAL : PNGOUT_ENGINE_ZLIB, 1};
             one_with(300, 200, 16, true, false, &pp);
             one_with(257, 400, 8, false, true, &pp);
             one_with(1, 3, 16, false, false, &pp);
         }
     for (int level = 0; level <= 3; level++) {
-        struct pngout_params pp = {level, PNG_FILTER_UP, 0, PNGOUT_ENGINE_ISAL};
+        struct pngout_params pp = {level, PNG_FILTER_UP, 0, PNGOUT_ENGINE_ISAL, 1};
         one_with(90, 70, 8, true, false, &pp);
     }
     {
         uint8_t one_px[3] = {1, 2, 3};
         struct pngout_image im1 = {one_px, 1, 1, 8, false, false};
-        struct pngout_params bad_level = {4, PNG_FILTER_NONE, 0, PNGOUT_ENGINE_ISAL};
+        struct pngout_params bad_level = {4, PNG_FILTER_NONE, 0, PNGOUT_ENGINE_ISAL, 1};
         char *p1;
         size_t l1;
         check(pngout_encode(&im1, &bad_level, &p1, &l1) == -1 && p1 == NULL && l1 == 0,
@@ -186,16 +186,15 @@ int main(void)
      * their own and joined under one zlib header: every sample reads back,
      * with every filter; and the bytes are the same with 1, 2 or 5 threads. */
     {
-        static const struct { uint32_t w, h; unsigned depth; bool alpha; } big[] = {
+        static const struct { uint32_t w, h; unsigned depth; bool alpha; } multi[] = {
             {600, 500, 8, false},  /* 900 000 bytes: 2 parts */
             {512, 512, 8, true},   /* 1 MiB: 2 parts */
             {1024, 1024, 16, true} /* 8 MiB: 16 parts (the most) */
         };
-        static const int filt[] = {PNG_FILTER_NONE, PNG_FILTER_SUB, PNG_FILTER_UP, PNG_FILTER_PAETH};
-        for (size_t b = 0; b < sizeof big / sizeof big[0]; b++)
-            for (int f = 0; f < 4; f++) {
+        for (size_t b = 0; b < sizeof multi / sizeof multi[0]; b++)
+            for (size_t f = 0; f < 4; f++) {
                 struct pngout_params pp = {1, filt[f], 0, PNGOUT_ENGINE_ISAL, 2};
-                one_with(big[b].w, big[b].h, big[b].depth, big[b].alpha, false, &pp);
+                one_with(multi[b].w, multi[b].h, multi[b].depth, multi[b].alpha, false, &pp);
             }
         size_t n = (size_t)1024 * 1024 * 4;
         uint16_t *px = mem_alloc(n * 2);
