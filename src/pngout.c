@@ -120,14 +120,20 @@ static int squeeze_init(struct squeeze *s, const struct pngout_params *pp, bool 
     s->engine = pp->engine;
     if (s->engine == PNGOUT_ENGINE_ISAL) {
         if (pp->level < 0 || pp->level > ISAL_DEF_MAX_LEVEL) return -1;
-        s->iz = mem_alloc(sizeof *s->iz);
+        s->iz = mem_calloc(1, sizeof *s->iz);
         if (!s->iz) return -1;
         isal_deflate_init(s->iz);
         static const uint32_t lbs[] = {ISAL_DEF_LVL0_DEFAULT, ISAL_DEF_LVL1_DEFAULT,
                                        ISAL_DEF_LVL2_DEFAULT, ISAL_DEF_LVL3_DEFAULT};
         s->iz->level = (uint32_t)pp->level;
         s->iz->level_buf_size = lbs[pp->level];
-        s->level_buf = mem_alloc(lbs[pp->level]);
+        /* Zeroed, as the stream above: with blocks the heap handed back
+         * holding an earlier image's ISA-L state, the daemon now and then
+         * deflated the same pixels to other (valid) bytes -- tests/scale
+         * saw it in about 1 of 10 runs of 200 requests on this VM, never
+         * after zeroing (31 runs). The cause inside ISA-L is not pinned
+         * down; zeroing 300 KB costs ~15 us an image. */
+        s->level_buf = mem_calloc(1, lbs[pp->level]);
         if (!s->level_buf) return -1;
         s->iz->level_buf = s->level_buf;
         s->iz->gzip_flag = raw ? IGZIP_DEFLATE : IGZIP_ZLIB;
