@@ -6,8 +6,8 @@
  *
  * Every number is printed so that strtod() reads back the very same double:
  * the shortest of 15, 16 or 17 significant digits that does, found with exact
- * 128-bit integer arithmetic for the usual magnitudes (1e-16 .. 1e38) and with
- * snprintf + strtod for the rest (subnormals, huge values).
+ * 128-bit integer arithmetic for the usual magnitudes and with snprintf +
+ * strtod for the rest (subnormals, huge values).
  */
 #ifndef PHONGD_INTENSITIES_H
 #define PHONGD_INTENSITIES_H
@@ -33,10 +33,8 @@ char *intensities_to_json(const double (*rgb)[3], size_t n, const struct phong_t
                           size_t *len);
 
 /* The same, printed by up to nthreads threads (each a slice of every
- * array; 1, or a small n, prints on the calling thread). Identical bytes,
- * but about twice the memory while it runs; on the loaded 2-core test VM it
- * measured slower than one thread (1e6 points: 1.2-1.7 s vs 0.8-1.2 s), so
- * the handler does not use it. */
+ * array; 1, or fewer than 200 000 triples, prints on the calling thread),
+ * into the one block returned. Identical bytes. */
 char *intensities_to_json_mt(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
                              unsigned nthreads, size_t *len);
 

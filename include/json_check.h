@@ -66,6 +66,10 @@ struct json_check {
 };
 
 #define JSON_CHECK_FAST_POINTS 1u
+/* With JSON_CHECK_FAST_POINTS: a large "points" array may be read by up to
+ * n threads (n <= 255; 0 or 1: by the calling thread). Same outcome. */
+#define JSON_CHECK_POINT_THREADS_SHIFT 8
+#define JSON_CHECK_POINT_THREADS(n) (((unsigned)(n) & 0xffu) << JSON_CHECK_POINT_THREADS_SHIFT)
 
 /* Checks len bytes (need not be NUL-terminated). Returns 0 and fills *out
  * (release with json_check_free), or -1 with a 400 problem in *err (500 when

@@ -41,6 +41,12 @@ struct scene {
 int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
                 const struct limits *limits, struct scene *out, struct problem *err);
 
+/* The same; a large "points" array on /v1/intensities is read by up to
+ * threads threads (json_check's JSON_CHECK_POINT_THREADS). */
+int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoint,
+                        const struct limits *limits, unsigned threads, struct scene *out,
+                        struct problem *err);
+
 /* Frees what scene_parse allocated; safe on a zeroed struct. */
 void scene_free(struct scene *sc);
 

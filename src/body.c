@@ -3,8 +3,25 @@
 
 #include <stdint.h>
 #include <string.h>
+#include <sys/mman.h>
 
 #include "alloc.h"
+
+#define HUGE_PAGE ((size_t)2 << 20)
+
+void body_advise_huge(void *p, size_t n)
+{
+#ifdef MADV_HUGEPAGE
+    if (n < BODY_HUGE_MIN) return;
+    uintptr_t a = ((uintptr_t)p + HUGE_PAGE - 1) & ~(uintptr_t)(HUGE_PAGE - 1);
+    uintptr_t e = ((uintptr_t)p + n) & ~(uintptr_t)(HUGE_PAGE - 1);
+    /* advice only: where the kernel has no huge pages it changes nothing */
+    if (e > a) (void)madvise((void *)a, e - a, MADV_HUGEPAGE);
+#else
+    (void)p;
+    (void)n;
+#endif
+}
 
 void body_init(struct body *b, size_t limit)
 {
@@ -39,6 +56,7 @@ char *body_reserve(struct body *b, size_t n, enum body_result *res)
         }
         b->data = p;
         b->cap = cap;
+        body_advise_huge(p, cap);
     }
     return b->data + b->len;
 }

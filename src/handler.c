@@ -257,8 +257,8 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
     struct scene sc;
     struct problem pb = {0};
     memset(&sc, 0, sizeof sc);
-    if (scene_parse(rq->body ? rq->body : "", rq->body_len, SCENE_FOR_INTENSITIES, &env->limits,
-                    &sc, &pb) != 0) {
+    if (scene_parse_threads(rq->body ? rq->body : "", rq->body_len, SCENE_FOR_INTENSITIES,
+                            &env->limits, env->threads ? env->threads : 1, &sc, &pb) != 0) {
         if (!pb.status) problem_set(&pb, 500, "", "the scene could not be read");
         return set_problem(rs, &pb);
     }
@@ -281,9 +281,10 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
                        sc.terms ? &terms : NULL);
     double t2 = now();
     size_t len = 0;
-    /* one thread: intensities_to_json_mt() measured slower than this on the
-     * 2-core VM under load (the extra copy and page faults of the pieces) */
-    char *json = intensities_to_json((const double(*)[3])buf, n, sc.terms ? &terms : NULL, &len);
+    /* env->threads is 1 when other renders or intensities are in flight
+     * (the http layer): then the cores are taken already */
+    char *json = intensities_to_json_mt((const double(*)[3])buf, n, sc.terms ? &terms : NULL,
+                                        env->threads ? env->threads : 1, &len);
     mem_free(buf);
     scene_free(&sc);
     if (!json) return oom(rs, "writing the intensities");

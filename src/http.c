@@ -251,11 +251,12 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
 
         const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
                                                      MHD_HTTP_HEADER_CONTENT_LENGTH);
+        unsigned long long declared = 0;
         if (cl) {
             errno = 0;
             char *end;
-            unsigned long long n = strtoull(cl, &end, 10);
-            if (errno || end == cl || n > s->cfg.limits.max_body) return too_large(s, c, r);
+            declared = strtoull(cl, &end, 10);
+            if (errno || end == cl || declared > s->cfg.limits.max_body) return too_large(s, c, r);
         }
         /* only the work is bounded: /healthz, /readyz, /metrics and the
          * document are always answered, however busy the server is */
@@ -265,6 +266,12 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
                 return refuse(s, c, r, 503, "the server is busy; retry later");
             }
             r->heavy = true;
+            /* The whole declared body in one block (the limit was checked
+             * above; only --max-inflight requests get here): growing a
+             * 60 MB upload by doubling copied it ~2 times and faulted in
+             * every copy. A failed reservation is no error: the body then
+             * grows as it arrives, and a failure there is answered. */
+            if (declared > 0) (void)body_reserve(&r->body, (size_t)declared, NULL);
         }
         atomic_fetch_add(&s->inflight, 1);
         r->inflight = true;

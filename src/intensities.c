@@ -2,14 +2,20 @@
  *
  * Printing 3 million doubles with snprintf("%.17g") and checking each shorter
  * form with strtod costs a few microseconds a number -- seconds for a
- * 1 000 000-point request, far more than the shading. The usual magnitudes
- * take a fast path instead: v = m * 2^e (53-bit m), so v * 10^p = m * 5^p *
- * 2^(e+p) is computed as a 128-bit integer and rounded (half even) exactly,
- * for p digits of 15, 16 and 17. The 15- and 16-digit candidates are checked
- * with Clinger's fast path (an integer below 2^53 and a power of ten up to
- * 1e22 are both exact doubles, so one IEEE division or multiplication rounds
- * correctly); the 17-digit one needs no check (17 correctly rounded digits
- * always round-trip). Everything else falls back to snprintf + strtod.
+ * 1 000 000-point request, far more than the shading. Every number is the
+ * first of its correctly rounded 15, 16 and 17 significant digits that reads
+ * back as itself, decided exactly:
+ *
+ *   - format_fast, for most doubles in [1e-11, 1e16) (all a shaded point
+ *     gives but 0 and 1): v * 10^(16-k) = m * 5^p / 2^s in 64.64 fixed point
+ *     from one 64x64-bit product, both shorter candidates rounded from it and
+ *     tested against half an ulp in 128-bit integers, the digits made eight at
+ *     a time (about 40 ns a number on the test VM, 55 before);
+ *   - format_general, for everything else (the code format_fast was derived
+ *     from, and its reference in tests/unit/test_intensities.c): the same
+ *     arithmetic step by step, Clinger's fast path or strtod where the
+ *     integers would overflow, and snprintf + strtod for subnormals and
+ *     huge values.
  */
 #include "intensities.h"
 
@@ -194,8 +200,9 @@ static int reads_back(uint64_t d, int ndig, int k, double v)
     return x == v;
 }
 
-/* intensities_format_double into a buffer writable for SLACK bytes. */
-static size_t format_into(double v, char *buf)
+/* intensities_format_double into a buffer writable for SLACK bytes: the
+ * general path, for every double. */
+static size_t format_general(double v, char *buf)
 {
     if (!isfinite(v)) {
         memcpy(buf, "null", 5);
@@ -268,6 +275,138 @@ static size_t format_into(double v, char *buf)
     return layout(dig, n, k, neg, buf);
 }
 
+/* ---- the fast path: most doubles in [1e-11, 1e16) ----------------------- */
+
+/* The 8 decimal digits of v < 10^8, most significant first, as the bytes of
+ * a little-endian word (digit values 0-9, not yet ASCII): v splits into two
+ * 4-digit halves, each into two 2-digit quarters, each into two digits, all
+ * lanes at once (x * 10486 >> 20 is x / 100 and x * 103 >> 10 is x / 10 for
+ * the lane values that occur: below 10^4 and 10^2). */
+static uint64_t digits8(uint32_t v)
+{
+    uint64_t x = (uint64_t)(v / 10000) | (uint64_t)(v % 10000) << 32;
+    uint64_t hundreds = (x * 10486) >> 20 & 0x0000007F0000007Full;
+    x = hundreds | (x - hundreds * 100) << 16;
+    uint64_t tens = (x * 103) >> 10 & 0x000F000F000F000Full;
+    return tens | (x - tens * 10) << 8;
+}
+
+#define ASCII_ZEROS 0x3030303030303030ull
+
+/* pow10_up[j + 11]: the least double >= 10^j, -11 <= j <= 17, so that for a
+ * double v, v >= 10^j exactly iff v >= pow10_up[j + 11]. */
+static const double pow10_up[29] = {
+    0x1.5fd7fe1796496p-37, 0x1.b7cdfd9d7bdbbp-34, 0x1.12e0be826d695p-30, 0x1.5798ee2308c3ap-27,
+    0x1.ad7f29abcaf49p-24, 0x1.0c6f7a0b5ed8ep-20, 0x1.4f8b588e368f1p-17, 0x1.a36e2eb1c432dp-14,
+    0x1.0624dd2f1a9fcp-10, 0x1.47ae147ae147bp-7,  0x1.999999999999ap-4,  0x1.0000000000000p+0,
+    0x1.4000000000000p+3,  0x1.9000000000000p+6,  0x1.f400000000000p+9,  0x1.3880000000000p+13,
+    0x1.86a0000000000p+16, 0x1.e848000000000p+19, 0x1.312d000000000p+23, 0x1.7d78400000000p+26,
+    0x1.dcd6500000000p+29, 0x1.2a05f20000000p+33, 0x1.74876e8000000p+36, 0x1.d1a94a2000000p+39,
+    0x1.2309ce5400000p+43, 0x1.6bcc41e900000p+46, 0x1.c6bf526340000p+49, 0x1.1c37937e08000p+53,
+    0x1.6345785d8a000p+56};
+
+/* X = v 10^(16-k) in 64.64 fixed point (F = X 2^64, exact: the fast path
+ * has s <= 63 and X < 2^64). The candidate c (at X's scale) reads back as v
+ * iff |c 2^64 - F| < H, H = half an ulp of v on that scale = 5^p 2^(63-s)
+ * (= H: when m is even, ties to even) -- exact_reads_back's test, scaled by
+ * 2^(63-s). m is not a power of two (there the gap below v is narrower). */
+static bool reads_back_at(uint64_t c, u128 F, u128 H, uint64_t m)
+{
+    u128 lhs = (u128)c << 64;
+    u128 diff = lhs > F ? lhs - F : F - lhs;
+    return diff < H || (diff == H && !(m & 1));
+}
+
+/* Rounding X to fewer digits, when d17 = round(X) ends in 5 or 50 (then d17
+ * is the half-way point between the candidates d and d + 1, and the
+ * rounding of X to d17 cannot tell the side): does X round up, half to
+ * even? */
+static bool round_up_at_tie(uint64_t d17, u128 F, uint64_t d)
+{
+    u128 mid = (u128)d17 << 64;
+    return F > mid || (F == mid && (d & 1));
+}
+
+/* What format_general writes, computed faster for the doubles that take no
+ * detour there: v = m 2^e normal and not a power of two, X = v 10^(16-k)
+ * = m 5^p / 2^s with 5^p in 64 bits and 1 <= s <= 63. The digits and the
+ * read-back test are those of format_general, by the same exact arithmetic
+ * (x computed once); where format_general would hand a number to
+ * format_slow (whose layout is printf's), this returns 0 and
+ * format_general decides. */
+static size_t format_fast(double v, char *buf)
+{
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    unsigned bexp = (unsigned)(bits >> 52) & 0x7ff;
+    uint64_t frac = bits & ((1ull << 52) - 1);
+    if (bexp == 0 || bexp == 0x7ff || frac == 0) return 0;
+    bool neg = bits >> 63;
+    uint64_t m = frac | (1ull << 52);
+    int e = (int)bexp - 1075;
+    /* floor((e + 52) log10 2) is k or k - 1; a comparison decides (without
+     * a branch), so that d17 is computed once */
+    int k = ((e + 52) * 78913) >> 18;
+    if (k < -12 || k > 16) return 0;
+    k += (neg ? -v : v) >= pow10_up[k + 12];
+    u128 F = 0;
+    int p = 0, s = 0;
+    uint64_t d17 = 0;
+    for (int tries = 0;; tries++) {
+        p = 16 - k;
+        if (tries == 3 || p < 0 || p > 27) return 0;
+        s = -(e + p);
+        if (s < 1 || s > 63) return 0;
+        /* X < 10^18 (k is right within one), so F = m 5^p 2^(64-s) fits */
+        F = ((u128)m * pow5_u64[p]) << (64 - s);
+        uint64_t q = (uint64_t)(F >> 64), below = (uint64_t)F;
+        d17 = q + (below > (1ull << 63) || (below == (1ull << 63) && (q & 1)));
+        if (d17 >= pow10_u64[17]) k++; /* X rounded up to 10^17 */
+        else if (d17 < pow10_u64[16]) k--;
+        else break;
+    }
+    uint64_t r15 = d17 % 100, r16 = d17 % 10;
+    if ((r15 == 50 && p < 2) || (r16 == 5 && p < 1))
+        return 0; /* format_general's exact rounding fails there */
+    /* both shorter candidates, both tested: cheaper than the mispredicted
+     * branch of testing the second only when the first fails */
+    uint64_t d15 = d17 / 100, d16 = d17 / 10;
+    d15 += (r15 > 50) | ((r15 == 50) & round_up_at_tie(d17, F, d15));
+    d16 += (r16 > 5) | ((r16 == 5) & round_up_at_tie(d17, F, d16));
+    u128 H = (u128)pow5_u64[p] << (63 - s);
+    bool ok15 = reads_back_at(d15 * 100, F, H, m);
+    bool ok16 = reads_back_at(d16 * 10, F, H, m);
+    uint64_t d = ok15 ? d15 : ok16 ? d16 : d17;
+    int nd = ok15 ? 15 : ok16 ? 16 : 17;
+    char digbuf[72]; /* the 17-digit form of d; layout reads (not uses) 48 bytes */
+    int kk = k;
+    if (d == pow10_u64[nd]) { /* rounded up into the next decade: "1" */
+        d /= 10;
+        kk++;
+    }
+    uint64_t rest = d % pow10_u64[16];
+    uint64_t hi = digits8((uint32_t)(rest / 100000000u));
+    uint64_t lo = digits8((uint32_t)(rest % 100000000u));
+    digbuf[0] = (char)('0' + d / pow10_u64[16]);
+    uint64_t hia = hi + ASCII_ZEROS, loa = lo + ASCII_ZEROS;
+    memcpy(digbuf + 1, &hia, 8);
+    memcpy(digbuf + 9, &loa, 8);
+    /* trailing zeros: the zero digits at the top of the last non-zero word */
+    int tz = lo ? __builtin_clzll(lo) / 8 : hi ? 8 + __builtin_clzll(hi) / 8 : 16;
+    return layout(digbuf + 17 - nd, nd - tz, kk, neg, buf);
+}
+
+/* intensities_format_double into a buffer writable for SLACK bytes. */
+static size_t format_into(double v, char *buf)
+{
+    if (v == 1) { /* the clamped colour channel, a third of a typical answer */
+        memcpy(buf, "1", 2);
+        return 1;
+    }
+    size_t n = format_fast(v, buf);
+    return n ? n : format_general(v, buf);
+}
+
 size_t intensities_format_double(double v, char *buf)
 {
     char tmp[SLACK + 8];
@@ -276,52 +415,27 @@ size_t intensities_format_double(double v, char *buf)
     return n;
 }
 
-/* ,"name":[[a,b,c],...] or [[...]] */
-static int put_triples(struct body *b, const double (*t)[3], size_t n)
-{
-    if (body_append(b, "[", 1) != BODY_OK) return -1;
-    for (size_t i = 0; i < n; i++) {
-        char *p = body_reserve(b, 3 * INTENSITIES_DOUBLE_MAX + 8 + SLACK, NULL);
-        if (!p) return -1;
-        char *o = p;
-        if (i) *o++ = ',';
-        *o++ = '[';
-        o += format_into(t[i][0], o);
-        *o++ = ',';
-        o += format_into(t[i][1], o);
-        *o++ = ',';
-        o += format_into(t[i][2], o);
-        *o++ = ']';
-        body_commit(b, (size_t)(o - p));
-    }
-    return body_append(b, "]", 1) == BODY_OK ? 0 : -1;
-}
+/* ---- the JSON writer -------------------------------------------------- */
 
-/* One piece of the output: triples [a, b) of one array, with the comma
- * before each triple but the array's first. */
+/* At most one comma, brackets and commas and three numbers a triple. */
+#define TRIPLE_MAX (3 * INTENSITIES_DOUBLE_MAX + 5)
+/* Past the end of a piece's room: the scratch of the last format_into. */
+#define PIECE_SLACK (2 * SLACK)
+
+/* One piece of the output: triples [a, b) of one array, each but the array's
+ * first with its comma before it, written at out (room for (b - a) *
+ * TRIPLE_MAX + PIECE_SLACK bytes); len is what was written. */
 struct piece {
     const double (*t)[3];
     size_t a, b;
-    struct body out;
-    int failed;
+    char *out;
+    size_t len;
 };
 
 static void print_piece(struct piece *p)
 {
-    body_init(&p->out, SIZE_MAX - 1);
-    p->failed = 0;
-    if (p->a >= p->b) return;
-    if (!body_reserve(&p->out, (p->b - p->a) * 60 + 64, NULL)) {
-        p->failed = 1;
-        return;
-    }
+    char *o = p->out;
     for (size_t i = p->a; i < p->b; i++) {
-        char *q = body_reserve(&p->out, 3 * INTENSITIES_DOUBLE_MAX + 8 + SLACK, NULL);
-        if (!q) {
-            p->failed = 1;
-            return;
-        }
-        char *o = q;
         if (i) *o++ = ',';
         *o++ = '[';
         o += format_into(p->t[i][0], o);
@@ -330,8 +444,8 @@ static void print_piece(struct piece *p)
         *o++ = ',';
         o += format_into(p->t[i][2], o);
         *o++ = ']';
-        body_commit(&p->out, (size_t)(o - q));
     }
+    p->len = (size_t)(o - p->out);
 }
 
 struct worker {
@@ -347,106 +461,104 @@ static void *work(void *arg)
 }
 
 #define MAX_PRINT_THREADS 16
+#define MAX_SETS 5
 
+static const char *const set_keys[MAX_SETS] = {"{\"rgb\":[", ",\"terms\":{\"emission\":[",
+                                               ",\"ambient\":[", ",\"diffuse\":[",
+                                               ",\"specular\":["};
+
+/* The whole body is written into one block sized for the longest numbers,
+ * with no copy for one thread. With several, each piece is written at the
+ * start of its own room (every piece in the same block), then moved down
+ * to its place: a memmove within pages already touched, where growing a
+ * buffer or joining per-thread buffers copied and faulted in everything
+ * again. Unused room at the end is never touched, so costs no memory. */
 char *intensities_to_json_mt(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
                              unsigned nthreads, size_t *len)
 {
     *len = 0;
-    if (nthreads < 1 || n * (terms ? 5 : 1) < 200000) nthreads = 1;
+    size_t nsets = terms ? MAX_SETS : 1;
+    if (nthreads < 1 || n * nsets < 200000) nthreads = 1;
     if (nthreads > MAX_PRINT_THREADS) nthreads = MAX_PRINT_THREADS;
-    if (nthreads == 1) return intensities_to_json(rgb, n, terms, len);
-
-    const double(*sets[5])[3] = {rgb};
-    static const char *const keys[5] = {"{\"rgb\":[", ",\"terms\":{\"emission\":[",
-                                        ",\"ambient\":[", ",\"diffuse\":[", ",\"specular\":["};
-    size_t nsets = 1;
+    const double(*sets[MAX_SETS])[3] = {rgb};
     if (terms) {
         sets[1] = (const double(*)[3])terms->emission;
         sets[2] = (const double(*)[3])terms->ambient;
         sets[3] = (const double(*)[3])terms->diffuse;
         sets[4] = (const double(*)[3])terms->specular;
-        nsets = 5;
     }
     size_t npieces = nsets * nthreads;
-    struct piece *pieces = mem_calloc(npieces, sizeof *pieces);
-    if (!pieces) return NULL;
-    for (size_t s = 0; s < nsets; s++)
+    if (n > (SIZE_MAX / 2 - 4096) / TRIPLE_MAX / nsets) return NULL;
+    size_t room = 64 + n * nsets * TRIPLE_MAX + (npieces + 1) * (PIECE_SLACK + 32);
+    struct piece pieces[MAX_SETS * MAX_PRINT_THREADS];
+    char *json = mem_alloc(room);
+    if (!json) return NULL;
+    body_advise_huge(json, room);
+    /* the room of each piece, after its set's key */
+    char *at = json;
+    for (size_t s = 0; s < nsets; s++) {
+        at += strlen(set_keys[s]);
         for (unsigned t = 0; t < nthreads; t++) {
             struct piece *p = &pieces[s * nthreads + t];
             p->t = sets[s] ? sets[s] : rgb;
             p->a = sets[s] ? n * t / nthreads : 0;
             p->b = sets[s] ? n * (t + 1) / nthreads : 0;
+            p->out = at;
+            p->len = 0;
+            at += (p->b - p->a) * TRIPLE_MAX + (nthreads > 1 ? PIECE_SLACK : 0);
         }
-    struct worker w[MAX_PRINT_THREADS];
-    pthread_t tid[MAX_PRINT_THREADS];
-    bool started[MAX_PRINT_THREADS] = {false};
-    for (unsigned t = 0; t < nthreads; t++) w[t] = (struct worker){pieces, t, nthreads, npieces};
-    for (unsigned t = 1; t < nthreads; t++)
-        started[t] = pthread_create(&tid[t], NULL, work, &w[t]) == 0;
-    work(&w[0]);
-    for (unsigned t = 1; t < nthreads; t++) {
-        if (started[t]) pthread_join(tid[t], NULL);
-        else work(&w[t]); /* no thread: do its share here */
+        at += 1; /* ']' */
     }
-    size_t total = 2, failed = 0;
-    for (size_t k = 0; k < npieces; k++) {
-        total += pieces[k].out.len;
-        failed |= (size_t)pieces[k].failed;
-    }
-    for (size_t s = 0; s < nsets; s++) total += strlen(keys[s]) + 1;
-    char *json = failed ? NULL : mem_alloc(total + 1);
-    if (json) {
+    if (nthreads == 1) {
+        /* one after the other, each written where the last one ended */
         char *o = json;
         for (size_t s = 0; s < nsets; s++) {
-            size_t kl = strlen(keys[s]);
-            memcpy(o, keys[s], kl);
+            size_t kl = strlen(set_keys[s]);
+            memcpy(o, set_keys[s], kl);
+            pieces[s].out = o + kl;
+            print_piece(&pieces[s]);
+            o = pieces[s].out + pieces[s].len;
+            *o++ = ']';
+        }
+        at = o;
+    } else {
+        struct worker w[MAX_PRINT_THREADS];
+        pthread_t tid[MAX_PRINT_THREADS];
+        bool started[MAX_PRINT_THREADS] = {false};
+        for (unsigned t = 0; t < nthreads; t++)
+            w[t] = (struct worker){pieces, t, nthreads, npieces};
+        for (unsigned t = 1; t < nthreads; t++)
+            started[t] = pthread_create(&tid[t], NULL, work, &w[t]) == 0;
+        work(&w[0]);
+        for (unsigned t = 1; t < nthreads; t++) {
+            if (started[t]) pthread_join(tid[t], NULL);
+            else work(&w[t]); /* no thread: do its share here */
+        }
+        /* in order, each moved down to where the last one ended: never past
+         * its own room's start, so never over a piece not yet moved */
+        char *o = json;
+        for (size_t s = 0; s < nsets; s++) {
+            size_t kl = strlen(set_keys[s]);
+            memcpy(o, set_keys[s], kl);
             o += kl;
             for (unsigned t = 0; t < nthreads; t++) {
                 struct piece *p = &pieces[s * nthreads + t];
-                if (p->out.len) memcpy(o, p->out.data, p->out.len);
-                o += p->out.len;
+                if (p->len && o != p->out) memmove(o, p->out, p->len);
+                o += p->len;
             }
             *o++ = ']';
         }
-        if (terms) *o++ = '}';
-        *o++ = '}';
-        *o = '\0';
-        *len = (size_t)(o - json);
+        at = o;
     }
-    for (size_t k = 0; k < npieces; k++) body_free(&pieces[k].out);
-    mem_free(pieces);
+    if (terms) *at++ = '}';
+    *at++ = '}';
+    *at = '\0';
+    *len = (size_t)(at - json);
     return json;
 }
 
 char *intensities_to_json(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
                           size_t *len)
 {
-    struct body b;
-    body_init(&b, SIZE_MAX - 1);
-    /* one allocation up front, sized for typical numbers (about 18 characters
-     * each): growing a 60 MB buffer by doubling would copy it several times */
-    size_t nsets = terms ? 5 : 1;
-    if (n < SIZE_MAX / 64 / nsets && !body_reserve(&b, 128 + n * 60 * nsets, NULL)) return NULL;
-    int r = body_append(&b, "{\"rgb\":", 7) == BODY_OK ? 0 : -1;
-    if (!r) r = put_triples(&b, rgb, n);
-    if (!r && terms) {
-        const char *names[4] = {"emission", "ambient", "diffuse", "specular"};
-        double(*const sets[4])[3] = {terms->emission, terms->ambient, terms->diffuse,
-                                     terms->specular};
-        r = body_append(&b, ",\"terms\":{", 10) == BODY_OK ? 0 : -1;
-        for (int s = 0; s < 4 && !r; s++) {
-            char key[32];
-            int kn = snprintf(key, sizeof key, "%s\"%s\":", s ? "," : "", names[s]);
-            r = body_append(&b, key, (size_t)kn) == BODY_OK ? 0 : -1;
-            if (!r) r = put_triples(&b, (const double(*)[3])sets[s], sets[s] ? n : 0);
-        }
-        if (!r) r = body_append(&b, "}", 1) == BODY_OK ? 0 : -1;
-    }
-    if (!r) r = body_append(&b, "}", 1) == BODY_OK ? 0 : -1;
-    if (r) {
-        body_free(&b);
-        *len = 0;
-        return NULL;
-    }
-    return body_take(&b, len);
+    return intensities_to_json_mt(rgb, n, terms, 1, len);
 }

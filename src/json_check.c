@@ -12,11 +12,15 @@
  * by jc_fast_points, a flat loop for exactly [[n, n, n], ...] that converts
  * the numbers as it goes (json_number); on anything else it gives up without
  * a trace and the general reader takes the same bytes, errors included.
+ * With JSON_CHECK_POINT_THREADS(n), a large array is read in up to n runs at
+ * once, each used only once proven to start at a point (see jc_fast_points).
  */
 #include "decimal_tables.h"
 #include "json_check.h"
 
+#include <pthread.h>
 #include <stdarg.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -26,6 +30,13 @@
 
 /* cJSON copies at most this many characters of a number (1.7.x). */
 #define CJSON_NUMBER_MAX 63
+
+/* the byte order eight_digits() reads words in */
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__
+#define LITTLE_ENDIAN_WORDS 0
+#else
+#define LITTLE_ENDIAN_WORDS 1
+#endif
 
 struct key_ent {
     uint64_t hash;
@@ -58,6 +69,7 @@ struct jc {
     size_t nnotes, ncap;
     char *patched;
     int fast;                /* JSON_CHECK_FAST_POINTS asked for */
+    unsigned point_threads;  /* JSON_CHECK_POINT_THREADS(n): n */
     int fp_taken;            /* the root's "points" was read by jc_fast_points */
     size_t fp_start, fp_end; /* its bytes: [fp_start, fp_end) */
     size_t fp_ordinal, fp_count;
@@ -437,6 +449,23 @@ static double near_quotient(uint64_t m, int k)
     return -1;
 }
 
+/* When the 8 bytes at s are all ASCII digits: 1, and their value in *v (the
+ * first the most significant; SWAR, as simdjson's parse_eight_digits).
+ * The check: every byte is 0x3X, and adding 6 leaves it 0x3X (X <= 9). */
+static int eight_digits(const unsigned char *s, uint32_t *v)
+{
+    uint64_t w;
+    memcpy(&w, s, 8);
+    if (((w & 0xF0F0F0F0F0F0F0F0ull) |
+         (((w + 0x0606060606060606ull) & 0xF0F0F0F0F0F0F0F0ull) >> 4)) != 0x3333333333333333ull)
+        return 0;
+    if (!LITTLE_ENDIAN_WORDS) w = __builtin_bswap64(w);
+    w = (w & 0x0F0F0F0F0F0F0F0Full) * 2561 >> 8;
+    w = (w & 0x00FF00FF00FF00FFull) * 6553601 >> 16;
+    *v = (uint32_t)((w & 0x0000FFFF0000FFFFull) * 42949672960001ull >> 32);
+    return 1;
+}
+
 size_t json_number(const char *text, size_t n, double *out)
 {
     const unsigned char *s = (const unsigned char *)text;
@@ -450,6 +479,11 @@ size_t json_number(const char *text, size_t n, double *out)
         i++;
     }
     size_t is = i;
+    uint32_t v8;
+    while (i + 8 <= n && eight_digits(s + i, &v8)) {
+        m = m * 100000000u + v8; /* the same wrap-around as 8 steps of the loop below */
+        i += 8;
+    }
     while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
         m = m * 10 + d;
         i++;
@@ -460,6 +494,10 @@ size_t json_number(const char *text, size_t n, double *out)
     size_t fs = i, fd = 0;
     if (i < n && s[i] == '.') {
         fs = ++i;
+        while (i + 8 <= n && eight_digits(s + i, &v8)) {
+            m = m * 100000000u + v8;
+            i += 8;
+        }
         while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
             m = m * 10 + d;
             i++;
@@ -518,62 +556,175 @@ static size_t skip_ws(const unsigned char *s, size_t n, size_t p)
     return p;
 }
 
-/* The root's "points" at c->pos ('['): when it is exactly an array of one or
- * more [number, number, number] (JSON whitespace anywhere, numbers of at most
- * CJSON_NUMBER_MAX characters), reads it into c->fp, moves c->pos past it and
- * returns 1. Anything else (or no memory) returns 0 with nothing changed, and
- * the general reader takes it from there, errors and all. */
-static int jc_fast_points(struct jc *c)
+/* A run of the root's "points": the points from the one whose '[' is the
+ * first non-space byte at or after start, up to the point whose '[' is at
+ * stop (handed over to the next run) or the array's closing ']'. */
+struct point_run {
+    const unsigned char *s;
+    size_t n;
+    size_t start, stop; /* stop: SIZE_MAX when the run goes to the end */
+    double (*pts)[3];
+    size_t count, cap;
+    size_t end; /* RUN_HANDOFF: stop; RUN_END: just past the ']' */
+    enum { RUN_FAILED, RUN_HANDOFF, RUN_END } status;
+};
+
+/* Reads the run (status says how it ended; RUN_FAILED on anything that is
+ * not [number, number, number] and on no memory). A run that passes its
+ * stop without a point starting there goes on to the end: that stop was
+ * not a point's start, so the next run is not to be used. */
+static void read_point_run(struct point_run *r)
 {
-    const unsigned char *s = c->s;
-    size_t n = c->len, p = c->pos + 1, count = 0, cap = 0;
-    double(*pts)[3] = NULL;
+    const unsigned char *s = r->s;
+    size_t n = r->n, p = r->start;
+    r->status = RUN_FAILED;
     for (;;) {
         p = skip_ws(s, n, p);
-        if (p >= n || s[p] != '[') goto no;
+        if (p >= n || s[p] != '[') return;
+        if (p >= r->stop) {
+            if (p == r->stop) {
+                r->status = RUN_HANDOFF;
+                r->end = p;
+                return;
+            }
+            r->stop = SIZE_MAX;
+        }
         p++;
-        if (count == cap) {
+        if (r->count == r->cap) {
             /* Doubling. (One allocation sized from the bytes left is slower:
              * above glibc's mmap threshold every request faults in fresh
              * pages, where the doubled blocks are reused from the heap.) */
-            size_t nc = cap ? cap * 2 : 1024;
-            double(*np)[3] = mem_realloc(pts, nc * sizeof *np);
-            if (!np) goto no;
-            pts = np;
-            cap = nc;
+            size_t nc = r->cap ? r->cap * 2 : 1024;
+            double(*np)[3] = mem_realloc(r->pts, nc * sizeof *np);
+            if (!np) return;
+            r->pts = np;
+            r->cap = nc;
         }
         for (int k = 0; k < 3; k++) {
             p = skip_ws(s, n, p);
-            size_t l = json_number((const char *)s + p, n - p, &pts[count][k]);
-            if (l == 0) goto no;
+            size_t l = json_number((const char *)s + p, n - p, &r->pts[r->count][k]);
+            if (l == 0) return;
             p = skip_ws(s, n, p + l);
-            if (p >= n || s[p] != (k < 2 ? ',' : ']')) goto no;
+            if (p >= n || s[p] != (k < 2 ? ',' : ']')) return;
             p++;
         }
-        count++;
+        r->count++;
         p = skip_ws(s, n, p);
         if (p < n && s[p] == ',') {
             p++;
             continue;
         }
         if (p < n && s[p] == ']') {
-            p++;
-            break;
+            r->status = RUN_END;
+            r->end = p + 1;
+            return;
         }
-        goto no;
+        return;
+    }
+}
+
+static void *point_run_thread(void *arg)
+{
+    read_point_run(arg);
+    return NULL;
+}
+
+/* Below this many bytes after the array's '[', one thread reads the points. */
+#define POINT_RUN_MIN_BYTES ((size_t)1 << 20)
+#define POINT_RUNS_MAX 8
+
+/* Appends run b's points to run a's; 0 when out of memory. */
+static int join_runs(struct point_run *a, struct point_run *b)
+{
+    if (!b->count) return 1;
+    if (a->cap - a->count < b->count) {
+        size_t nc = a->count + b->count;
+        double(*np)[3] = mem_realloc(a->pts, nc * sizeof *np);
+        if (!np) return 0;
+        a->pts = np;
+        a->cap = nc;
+    }
+    memcpy(a->pts + a->count, b->pts, b->count * sizeof *b->pts);
+    a->count += b->count;
+    return 1;
+}
+
+/* The root's "points" at c->pos ('['): when it is exactly an array of one or
+ * more [number, number, number] (JSON whitespace anywhere, numbers of at most
+ * CJSON_NUMBER_MAX characters), reads it into c->fp, moves c->pos past it and
+ * returns 1. Anything else (or no memory) returns 0 with nothing changed, and
+ * the general reader takes it from there, errors and all.
+ *
+ * With c->point_threads > 1 and a large body, the bytes are cut into runs
+ * that start at the first '[' after equally spaced offsets, one thread
+ * each, speculatively: run t is used only when run t-1 ended with a point
+ * starting exactly where run t starts, which proves it a point of this
+ * array (inside it every '[' opens a point), so the points read are the
+ * very ones one thread reading from the start would read. Otherwise
+ * (the array ended earlier, a run failed) this thread reads on from the
+ * last good point; the other runs' work is thrown away. */
+static int jc_fast_points(struct jc *c)
+{
+    const unsigned char *s = c->s;
+    size_t n = c->len, first = c->pos + 1;
+    struct point_run runs[POINT_RUNS_MAX];
+    pthread_t tid[POINT_RUNS_MAX];
+    bool started[POINT_RUNS_MAX] = {false};
+    unsigned nruns = 1;
+    runs[0] = (struct point_run){s, n, first, SIZE_MAX, NULL, 0, 0, 0, RUN_FAILED};
+    unsigned want = c->point_threads > POINT_RUNS_MAX ? POINT_RUNS_MAX : c->point_threads;
+    if (want > 1 && n - first >= POINT_RUN_MIN_BYTES) {
+        for (unsigned t = 1; t < want; t++) {
+            size_t from = first + (n - first) / want * t;
+            const unsigned char *b = memchr(s + from, '[', n - from);
+            size_t at = b ? (size_t)(b - s) : n;
+            if (at >= n || at <= runs[nruns - 1].start) break;
+            runs[nruns - 1].stop = at;
+            runs[nruns] = (struct point_run){s, n, at, SIZE_MAX, NULL, 0, 0, 0, RUN_FAILED};
+            nruns++;
+        }
+        for (unsigned t = 1; t < nruns; t++)
+            started[t] = pthread_create(&tid[t], NULL, point_run_thread, &runs[t]) == 0;
+    }
+    read_point_run(&runs[0]);
+    for (unsigned t = 1; t < nruns; t++)
+        if (started[t]) pthread_join(tid[t], NULL);
+    struct point_run *r0 = &runs[0];
+    unsigned next = 1;
+    while (r0->status == RUN_HANDOFF) {
+        struct point_run *r = &runs[next];
+        if (started[next] && r->status != RUN_FAILED && join_runs(r0, r)) {
+            r0->status = r->status;
+            r0->end = r->end;
+            next++;
+        } else {
+            /* read on from run next's first point, alone */
+            struct point_run rest = {s, n, r->start, SIZE_MAX, r0->pts, r0->count, r0->cap, 0,
+                                     RUN_FAILED};
+            read_point_run(&rest);
+            r0->pts = rest.pts;
+            r0->count = rest.count;
+            r0->cap = rest.cap;
+            r0->status = rest.status;
+            r0->end = rest.end;
+            next = nruns;
+        }
+    }
+    for (unsigned t = 1; t < nruns; t++)
+        mem_free(runs[t].pts);
+    if (r0->status != RUN_END) {
+        mem_free(r0->pts);
+        return 0;
     }
     c->fp_taken = 1;
     c->fp_start = c->pos;
-    c->fp_end = p;
+    c->fp_end = r0->end;
     c->fp_ordinal = c->nvalues;
-    c->fp_count = count;
-    c->fp = pts;
-    c->nvalues += 1 + 4 * count; /* the array, and each point and its 3 numbers */
-    c->pos = p;
+    c->fp_count = r0->count;
+    c->fp = r0->pts;
+    c->nvalues += 1 + 4 * r0->count; /* the array, and each point and its 3 numbers */
+    c->pos = r0->end;
     return 1;
-no:
-    mem_free(pts);
-    return 0;
 }
 
 static int jc_value(struct jc *c);
@@ -783,6 +934,7 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct json_ch
     c->len = len;
     c->err = err;
     c->fast = (flags & JSON_CHECK_FAST_POINTS) != 0;
+    c->point_threads = (flags >> JSON_CHECK_POINT_THREADS_SHIFT) & 0xffu;
     int rc = -1;
     if (len >= 3 && c->s[0] == 0xEF && c->s[1] == 0xBB && c->s[2] == 0xBF) {
         problem_set(err, 400, "",

@@ -1295,8 +1295,17 @@ int scene_parse_general(const char *body, size_t len, enum scene_endpoint endpoi
 int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
                 const struct limits *limits, struct scene *out, struct problem *err)
 {
+    return scene_parse_threads(body, len, endpoint, limits, 1, out, err);
+}
+
+int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoint,
+                        const struct limits *limits, unsigned threads, struct scene *out,
+                        struct problem *err)
+{
     int used = 0;
-    unsigned flags = endpoint == SCENE_FOR_INTENSITIES ? JSON_CHECK_FAST_POINTS : 0;
+    unsigned flags = endpoint == SCENE_FOR_INTENSITIES
+                         ? JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(threads)
+                         : 0;
     if (!flags) return parse_once(body, len, endpoint, limits, 0, out, err, &used);
     int had = err->status != 0; /* problem_set keeps a problem already there */
     int rc = parse_once(body, len, endpoint, limits, flags, out, err, &used);

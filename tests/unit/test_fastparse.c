@@ -547,9 +547,160 @@ static void test_fast_vs_general(void)
     free(b.p);
 }
 
+/* ---- the threaded points reader against one thread --------------------- */
+
+static unsigned long thr_bad;
+
+/* json_check_opts with 2, 3, 4 and 8 point threads gives what it gives with
+ * one: the same outcome, points (bit for bit), ordinals, patched text and
+ * notes, or the same problem. Returns 1 when one thread's fast reader took
+ * the points. */
+static int same_threaded(const char *body, size_t len)
+{
+    struct json_check one, many;
+    struct problem p1, pn;
+    memset(&p1, 0, sizeof p1);
+    int r1 = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, &one, &p1);
+    static const unsigned threads[] = {2, 3, 4, 8};
+    for (size_t t = 0; t < sizeof threads / sizeof threads[0]; t++) {
+        memset(&pn, 0, sizeof pn);
+        int rn_ = json_check_opts(
+            body, len, JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(threads[t]), &many, &pn);
+        int same = r1 == rn_;
+        if (same && r1 == 0) {
+            same = one.npoints == many.npoints && one.points_ordinal == many.points_ordinal &&
+                   one.nvalues == many.nvalues && one.nnotes == many.nnotes &&
+                   one.patched_len == many.patched_len && (!one.points) == (!many.points) &&
+                   (!one.points ||
+                    !memcmp(one.points, many.points, one.npoints * sizeof *one.points)) &&
+                   (!one.patched) == (!many.patched) &&
+                   (!one.patched || !memcmp(one.patched, many.patched, one.patched_len)) &&
+                   (!one.nnotes || !memcmp(one.notes, many.notes, one.nnotes * sizeof *one.notes));
+            json_check_free(&many);
+        } else if (same) {
+            same = p1.status == pn.status && !strcmp(p1.detail, pn.detail) &&
+                   !strcmp(p1.pointer, pn.pointer);
+        } else if (rn_ == 0) {
+            json_check_free(&many);
+        }
+        if (!same) {
+            if (thr_bad < 5)
+                printf("# %u point threads differ from one (rc %d vs %d)\n", threads[t], rn_, r1);
+            thr_bad++;
+        }
+    }
+    int taken = r1 == 0 && one.points != NULL;
+    if (r1 == 0) json_check_free(&one);
+    return taken;
+}
+
+static void put_points(struct buf *b, int count)
+{
+    char s[128];
+    for (int i = 0; i < count; i++) {
+        put(b, i ? ",[" : "[");
+        for (int k = 0; k < 3; k++) {
+            random_number(s, 0);
+            put(b, s);
+            put(b, k < 2 ? "," : "]");
+        }
+    }
+}
+
+static void test_point_threads(void)
+{
+    struct buf b = {0};
+    const char *head = "{\"sphere\":{\"center\":[0,0,0],\"radius\":1},\"points\":[";
+    put(&b, head);
+    put_points(&b, 100000);
+    put(&b, "]}");
+    check(b.n > (2u << 20), "the threaded reader's documents are over its 1 MiB threshold");
+    check(same_threaded(b.p, b.n),
+          "100 000 points, the last member: read fast, the same with 2-8 threads");
+
+    /* a short points array, then 3 MB of a string full of '[': every cut
+     * falls after the array */
+    b.n = 0;
+    put(&b, head);
+    put_points(&b, 1000);
+    put(&b, "],\"note\":\"");
+    for (int i = 0; i < 100000; i++)
+        put(&b, "[1,2,3],[[4],5,6] [ ");
+    put(&b, "\"}");
+    check(same_threaded(b.p, b.n), "a short array before a long string of brackets: the same");
+
+    /* ... or 3 MB of arrays of triples in another member, which the cut runs
+     * read as points (and must not be used) */
+    b.n = 0;
+    put(&b, head);
+    put_points(&b, 1000);
+    put(&b, "],\"more\":[");
+    put_points(&b, 100000);
+    put(&b, "]}");
+    check(same_threaded(b.p, b.n), "a short array before a long array of triples: the same");
+
+    /* the points array wide of spaces where a cut may fall */
+    b.n = 0;
+    put(&b, head);
+    put_points(&b, 20000);
+    for (int i = 0; i < 40000; i++)
+        put(&b, "                                                  \n");
+    put(&b, ",");
+    put_points(&b, 20000);
+    put(&b, "]}");
+    check(same_threaded(b.p, b.n), "2 MB of spaces between two points: the same");
+
+    /* something the fast reader refuses, at a few places: each of those
+     * documents is read (or refused) exactly as with one thread */
+    static const char *const bad[] = {"[1,2,3,4]", "[[1],2,3]", "[1,2]", "[1,2,\"x\"]",
+                                      "[1,2,01]",  "[1,2,3]]",  "{}",    "[1,2,1e999]"};
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        for (int where = 1; where <= 9; where += 4) {
+            b.n = 0;
+            put(&b, head);
+            put_points(&b, 10000 * where);
+            put(&b, ",");
+            put(&b, bad[k]);
+            put(&b, ",");
+            put_points(&b, 10000 * (10 - where));
+            put(&b, "],\"terms\":true}");
+            same_threaded(b.p, b.n);
+        }
+    }
+    checkf(thr_bad == 0,
+           "2, 3, 4 and 8 point threads: the same outcome as one on every document (%lu differ)",
+           thr_bad);
+
+    /* out of memory in any of the first allocations: the same outcome as
+     * one thread would have had, or a clean failure (leaks: ASan) */
+    b.n = 0;
+    put(&b, head);
+    put_points(&b, 60000);
+    put(&b, "]}");
+    int clean = 1;
+    for (long k = 0; k < 40; k++) {
+        struct json_check jc;
+        struct problem pb;
+        memset(&pb, 0, sizeof pb);
+        mem_fail_after(k);
+        int rc = json_check_opts(b.p, b.n, JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(2),
+                                 &jc, &pb);
+        mem_fail_after(-1);
+        if (rc == 0) {
+            clean &= jc.npoints == 0 || jc.npoints == 60000;
+            json_check_free(&jc);
+        } else {
+            clean &= pb.status == 500;
+        }
+    }
+    check(clean, "an allocation failure with 2 point threads: all the points or a 500");
+    free(b.p);
+}
+
 int main(void)
 {
     test_json_number();
     test_fast_vs_general();
+    test_point_threads();
     return test_report("test_fastparse");
 }

@@ -1,4 +1,5 @@
 /* test_intensities.c -- every printed double reads back as itself; the JSON shape. */
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -9,6 +10,21 @@
 #include "alloc.h"
 #include "intensities.h"
 #include "../testhelp.h"
+
+/* The printer and writer as they were before the fast path (commit fe64789),
+ * under other names: the reference the current ones must match byte for
+ * byte. */
+size_t ref_format_double(double v, char *buf);
+char *ref_to_json(const double (*rgb)[3], size_t n, const struct phong_terms *terms, size_t *len);
+char *ref_to_json_mt(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
+                     unsigned nthreads, size_t *len);
+#define intensities_format_double ref_format_double
+#define intensities_to_json ref_to_json
+#define intensities_to_json_mt ref_to_json_mt
+#include "intensities_ref.inc"
+#undef intensities_format_double
+#undef intensities_to_json
+#undef intensities_to_json_mt
 
 static uint64_t rng = 0x9e3779b97f4a7c15ull;
 static uint64_t next(void)
@@ -84,9 +100,128 @@ static int roundtrip(double v, int *longer)
     return 1;
 }
 
+/* ---- the current printer against the reference ------------------------- */
+
+static long diff_count, diff_bad;
+
+static void diff_one(double v)
+{
+    char a[INTENSITIES_DOUBLE_MAX + 1], b[INTENSITIES_DOUBLE_MAX + 1];
+    size_t na = intensities_format_double(v, a), nb = ref_format_double(v, b);
+    diff_count++;
+    if (na != nb || memcmp(a, b, na + 1)) {
+        if (diff_bad < 5) printf("# %a: printed %s, the reference %s\n", v, a, b);
+        diff_bad++;
+    }
+}
+
+static void diff_both(double v)
+{
+    diff_one(v);
+    diff_one(-v);
+}
+
+static void test_against_reference(void)
+{
+    /* the values a shaded point gives most: in [0, 1] */
+    for (long i = 0; i < 12000000; i++) diff_one((double)(next() >> 11) * 0x1p-53);
+    for (long i = 0; i < 2000000; i++) diff_one((double)(next() >> 40) * 0x1p-24); /* short */
+    /* every magnitude the fast path takes, and around its edges */
+    for (long i = 0; i < 4000000; i++)
+        diff_both(ldexp((double)(next() >> 11) * 0x1p-53, (int)(next() % 200) - 100));
+    for (long i = 0; i < 1000000; i++) /* 1e14 .. 1e17: the ties format_general rounds */
+        diff_one((double)(next() % 100000000000000000ull) + (double)(next() % 4) * 0.25);
+    for (long i = 0; i < 1000000; i++) { /* decimals of few digits: 15-digit ties */
+        double d = (double)(next() % 1000000) / pow(10, (double)(next() % 12));
+        diff_both(d);
+        diff_both(nextafter(d, 0));
+        diff_both(nextafter(d, 2 * d + 1));
+    }
+    /* random bit patterns: every exponent, subnormals, the slow path */
+    for (long i = 0; i < 300000; i++) {
+        uint64_t bits = next();
+        double v;
+        memcpy(&v, &bits, sizeof v);
+        if (isfinite(v)) diff_one(v);
+    }
+    /* powers of ten and two, their neighbours, the ends of the range */
+    for (int k = -325; k <= 308; k++) {
+        double p = pow(10, k);
+        diff_both(p);
+        diff_both(nextafter(p, 0));
+        diff_both(nextafter(p, INFINITY));
+    }
+    for (int k = -1074; k <= 1023; k++) {
+        double p = ldexp(1, k);
+        diff_both(p);
+        diff_both(nextafter(p, 0));
+        diff_both(nextafter(p, INFINITY));
+        diff_both(3 * p);
+    }
+    static const double edges[] = {0.0,  1.0, 0.5,  0.1,     0.2,     0.3,  1.0 / 3, 2.0 / 3,
+                                   1e16, 1e17, 1e15, 9e15,   1e21,    1e22, 1e23,    DBL_MAX,
+                                   DBL_MIN, DBL_EPSILON, 4.9406564584124654e-324,
+                                   2.225073858507201e-308, 9007199254740993.0,
+                                   9007199254740992.0, 0.30000000000000004, 1e-11, 1e-12,
+                                   9.999999999999999e-12, 0.999999999999999, 0.9999999999999999,
+                                   1.0000000000000002, 123.456, 76.5, 255.0, 65535.0};
+    for (size_t i = 0; i < sizeof edges / sizeof edges[0]; i++) {
+        diff_both(edges[i]);
+        diff_both(nextafter(edges[i], 0));
+        diff_both(nextafter(edges[i], INFINITY));
+    }
+    diff_one(NAN);
+    diff_one(INFINITY);
+    diff_one(-INFINITY);
+    checkf(diff_bad == 0, "%ld doubles (26 million random, in [0,1] and over 2^-100..2^100, "
+           "ties, short decimals, bit patterns, powers of 2 and 10 and their neighbours) print "
+           "exactly as the reference printer (%ld differ)", diff_count, diff_bad);
+
+    /* whole bodies: rgb only, with terms, a NULL member, 0..3 points and
+     * 300 001, on 1 to 4 threads */
+    size_t np = 300001;
+    double(*t)[3] = mem_alloc(5 * np * sizeof *t);
+    for (size_t i = 0; i < 5 * np; i++)
+        for (int c = 0; c < 3; c++) {
+            uint64_t r = next();
+            /* clamped 1s and 0s, as in rgb, and values up to 4, as in terms */
+            t[i][c] = r % 7 == 0   ? 1
+                      : r % 7 == 1 ? 0
+                                   : (double)(next() >> 11) * 0x1p-53 * (double)(r % 5);
+        }
+    struct phong_terms terms = {t + np, t + 2 * np, t + 3 * np, t + 4 * np};
+    struct phong_terms holes = {t + np, NULL, t + 3 * np, NULL};
+    static const size_t counts[] = {0, 1, 2, 3, 300001};
+    int same = 1;
+    for (size_t ci = 0; ci < sizeof counts / sizeof counts[0]; ci++) {
+        for (int withterms = 0; withterms < 3; withterms++) {
+            const struct phong_terms *tp = withterms == 0 ? NULL : withterms == 1 ? &terms : &holes;
+            size_t nr, nn;
+            char *ref = ref_to_json((const double(*)[3])t, counts[ci], tp, &nr);
+            for (unsigned th = 1; th <= 4; th++) {
+                char *got = intensities_to_json_mt((const double(*)[3])t, counts[ci], tp, th, &nn);
+                int ok = ref && got && nr == nn && !memcmp(ref, got, nr + 1);
+                if (!ok && same)
+                    printf("# %zu points, terms %d, %u threads differ\n", counts[ci], withterms,
+                           th);
+                same &= ok;
+                mem_free(got);
+            }
+            char *got = intensities_to_json((const double(*)[3])t, counts[ci], tp, &nn);
+            same &= ref && got && nr == nn && !memcmp(ref, got, nr + 1);
+            mem_free(got);
+            mem_free(ref);
+        }
+    }
+    check(same, "whole bodies (0..3 and 300 001 points; no terms, terms, NULL members; 1 to 4 "
+                "threads) are byte for byte the reference writer's");
+    mem_free(t);
+}
+
 int main(void)
 {
     mem_init_from_env();
+    test_against_reference();
     static const double fixed[] = {0.0, 1.0, 0.1, 0.2, 0.3, 0.7, 0.9, 1.0 / 3, 2.0 / 3, 0.5,
                                    1e-5, 1e-6, 1e-7, 123456789.0, 1e15, 1e16, 1e17, 1e21,
                                    1e22, 1e23, 1.7976931348623157e308, 2.2250738585072014e-308,
