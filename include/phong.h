@@ -38,7 +38,14 @@
  * up to 65536 is taken by binary powering instead (relative error below
  * (n - 1) ulp, checked in the tests). Quantisation uses fma for the exact
  * product; 8-bit output looks the code up in per-process threshold tables
- * built from that same function (identical codes, tested). Measured against an independent MPFR reference
+ * built from that same function (identical codes, tested). The DOUBLE path
+ * renders in structure-of-arrays batches (src/phong_dbatch.c, vectorised):
+ * the same operations as its scalar code in the same order, every branch a
+ * per-lane select, the rare branches (a square outside (1e-290, 1e290), a
+ * power below 1e-290, a non-integer exponent's libm exp/log1p) taken by
+ * lane, so its bytes are the scalar code's (tested equal on random scenes);
+ * only scenes with more than 64 contributing non-ambient lights or a radius
+ * outside [1e-100, 1e100] keep the scalar loop. Measured against an independent MPFR reference
  * (tests/ref/ref_mpfr.c) on the contract's hard cases and thousands of random
  * scenes: points <= 1e-3 of the bound; both image paths 100 % exact on all
  * but a handful of channel values (never more than 1 LSB).
@@ -136,7 +143,8 @@ void phong_shade_points(const struct phong_scene *s, const double (*points)[3], 
 /* Which arithmetic renders an image. AUTO lets phong_choose_path() decide. */
 enum phong_path {
     PHONG_PATH_AUTO,
-    PHONG_PATH_DOUBLE, /* scalar double: the stable forms, holds the bound on every valid scene */
+    PHONG_PATH_DOUBLE, /* double: the stable forms, holds the bound on every valid scene (batched,
+                          vectorised where that is faster: the same bytes as its scalar loop) */
     PHONG_PATH_FLOAT   /* float, vectorisable: only where it provably holds the image bound */
 };
 
@@ -144,7 +152,9 @@ enum phong_path {
 const char *phong_path_name(enum phong_path p);
 
 /* The cheapest path that holds the image bound for this scene, decided from
- * its conditioning. FLOAT (about 13x faster) only when all of: 8-bit output;
+ * its conditioning. FLOAT (about 1.5x faster than the batched DOUBLE path on
+ * the default scene at 1024^2, over 10x faster than DOUBLE's scalar loop) only
+ * when all of: 8-bit output;
  * look_at within 4 r of the centre; for perspective the eye not within 1e-3 r
  * of the surface, for orthographic the eye plane at least 1.001 r from the
  * centre; |eye - look_at| and view_height at most 1e12 r; shininess (if any

@@ -11,6 +11,9 @@ $(B)/src/phong_float.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
 # result (no reassociation, no contraction under -std=c11).
 $(B)/src/phong_points.o: CFLAGS += -O3
 $(B)/src/phong.o: CFLAGS += -O3
+# The DOUBLE path's batched kernel: the float path's flags, for the same reasons.
+$(B)/src/phong_dbatch.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
+$(B)/tests/unit/test_phong $(B)/tests/perf/core_perf: $(B)/src/phong_dbatch.o
 
 $(B)/tests/unit/test_phong: $(B)/src/phong.o $(B)/src/phong_float.o $(B)/src/phong_points.o $(B)/src/alloc.o \
     $(B)/tests/ref/ref_mpfr.o

@@ -1,6 +1,14 @@
 /* phong.c -- the contract's Phong model in double precision: points, the
  * scalar DOUBLE image path, the output transfer, and the path choice.
  *
+ * The scalar code here (phong__trace_double, shade_light, pow_from_1m) is
+ * the DOUBLE path's definition. Its rows are rendered by the batched kernel
+ * of phong_dbatch.c, the same operations in the same order on vectorised
+ * batches, whenever phong__dbatch_ok (the same bytes, so the choice is only
+ * about speed), and by render_row_scalar below otherwise (more than 64
+ * lights, absurd radii, runs of a few pixels). A change to the arithmetic
+ * here must be mirrored there: test_phong compares the two bit for bit.
+ *
  * Numerics (the error budget is in the header and api/CHOICES.md):
  * - Everything is relative to the sphere's centre C: lights and eyes near a
  *   far-away sphere keep their digits.
@@ -680,7 +688,12 @@ static void fill_bg(const struct phong__out *o, void *row, uint32_t c0, uint32_t
     }
 }
 
-uint64_t phong__render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+/* Test hook: non-zero keeps the DOUBLE path on its scalar loop (no batched
+ * kernel), so that a test can compare the two bit for bit. */
+int phong__debug_nodbatch;
+
+/* The scalar DOUBLE loop: one phong__trace_double per sample. */
+static uint64_t render_row_scalar(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
                                   uint32_t c0, uint32_t c1, void *row)
 {
     const struct phong_image *im = &x->s->image;
@@ -707,10 +720,23 @@ uint64_t phong__render_row_double(const struct phong__ctx *x, const struct phong
     return shaded;
 }
 
+/* A run of a few pixels (the float path's single-pixel fallbacks) is not
+ * worth a batch; both loops give the same bytes, so the choice is free. */
+#define DBATCH_MIN_PIXELS 4
+
+uint64_t phong__render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                  uint32_t c0, uint32_t c1, void *row)
+{
+    if (c1 - c0 >= DBATCH_MIN_PIXELS && !phong__debug_nodbatch && phong__dbatch_ok(x))
+        return phong__render_row_dbatch(x, o, j, c0, c1, row);
+    return render_row_scalar(x, o, j, c0, c1, row);
+}
+
 struct job {
     const struct phong__ctx *x;
     const struct phong__out *o;
     bool use_float;
+    bool use_dbatch; /* DOUBLE rows by the batched kernel (phong_dbatch.c) */
     const void *fctx;
     void *out;
     unsigned tid, nthreads;
@@ -739,7 +765,8 @@ static void *worker(void *arg)
         fill_bg(jb->o, row, 0, i0 - rx);
         fill_bg(jb->o, row, i1 - rx, rw);
         if (jb->use_float) jb->shaded += phong__render_row_float(jb->fctx, x, jb->o, j, i0, i1, row);
-        else jb->shaded += phong__render_row_double(x, jb->o, j, i0, i1, row);
+        else if (jb->use_dbatch) jb->shaded += phong__render_row_dbatch(x, jb->o, j, i0, i1, row);
+        else jb->shaded += render_row_scalar(x, jb->o, j, i0, i1, row);
     }
     return NULL;
 }
@@ -756,6 +783,8 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
     struct phong__fctx fx;
     bool use_float = path == PHONG_PATH_FLOAT && phong__fctx_init(&x, &fx);
     if (!use_float) path = PHONG_PATH_DOUBLE;
+    /* the DOUBLE path in batches wherever that is faster (the same bytes) */
+    bool use_dbatch = !use_float && !phong__debug_nodbatch && phong__dbatch_ok(&x);
     const struct phong_image *im = &s->image;
     uint64_t work = (uint64_t)im->region[2] * im->region[3] * im->samples * im->samples;
     unsigned T = nthreads < 1 ? 1 : nthreads;
@@ -768,7 +797,7 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
     struct job jobs[PHONG__MAXT];
     pthread_t th[PHONG__MAXT];
     for (unsigned t = 0; t < T; t++) {
-        jobs[t] = (struct job){&x, &o, use_float, &fx, out, t, T, 0};
+        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, T, 0};
     }
     unsigned started = 0;
     int rc = 0;

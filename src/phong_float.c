@@ -10,9 +10,17 @@
  * IEEE, so a lane and the scalar epilogue give the same bits and a pixel
  * never depends on where a batch starts (regions stitch exactly). With one
  * sample per pixel the 8-bit codes are formed straight from the batch
- * (f_codes: exact arithmetic for linear, the threshold table for sRGB).
+ * (f_codes), else the means go through phong__finish_pixel.
  * The loops are compiled for AVX2 and for baseline x86-64 (target_clones;
  * the same IEEE operations, so the same bits, on either).
+ *
+ * The codes are the DOUBLE path's, bit for bit: each sample carries a bound
+ * on its float error (f_light_err), and a pixel whose code could depend on
+ * it (a value within the bound of a rounding threshold, a ray at the
+ * silhouette, a cone or terminator decision too close to call: 0.2 to
+ * 1.7 % of the covered pixels of the bench scenes at 1024^2, 3.4 % with
+ * eight lights) is rendered again by the DOUBLE path
+ * (phong__render_row_double) after its batch is written.
  *
  * When it is used (phong__fctx_init): only for 8-bit images, where float's
  * ~1e-7 relative error is ~3e-5 LSB, and only on well-conditioned scenes
@@ -29,6 +37,23 @@
 #include <string.h>
 
 #define FBATCH 128 /* samples per batch: ~14 KB of stack (L1-resident passes) */
+
+/* The certified fallback (f_light_err below): a sample whose ray passes
+ * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2; its float
+ * error was measured below 1.1e-6, 1/200 of FB_EDGE), or whose cone test
+ * (1 - c against 1 - cos(cutoff)) or terminator test (n.l > 0, which cuts
+ * the specular term off) is within FB_JUMP (1 + 1 / |N.D|) of its switch
+ * (float error a few u (1 + 1 / |N.D|), u = 2^-24; FB_JUMP is 1024 u), is
+ * decided by the DOUBLE path; and so is any code within FB_SAFETY u times
+ * the sample's error scale of a rounding threshold. */
+#define FB_EDGE 0x1p-12f
+#define FB_EDGE_SQ 0x1p-6f /* sqrt(FB_EDGE): the same band, on |N.D| */
+#define FB_JUMP 0x1p-14f
+#define FB_SAFETY 24.0
+/* the error of a difference of unit vectors (R - V, N - H, L + S), in u */
+#define FB_DIFF 4.0f
+/* the relative error of the polynomial pow (f_pow1m: f_log1m, f_exp), in u */
+#define FB_POLY 8.0f
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 #define PHONG__CLONES __attribute__((target_clones("avx2", "default")))
@@ -206,8 +231,16 @@ struct fbatch {
     float Vx[FBATCH], Vy[FBATCH], Vz[FBATCH];
     float I0[FBATCH], I1[FBATCH], I2[FBATCH];
     float hit[FBATCH];
+    /* the certified fallback (f_light_err): SQ = sqrt(disc) = |N.D| where
+     * disc = 1 - |p|^2 >= 0, else disc (< 0); J nonzero where a cone or
+     * terminator decision is too close to call; E the sample's error scale
+     * beyond the scene's e0, in units of 2^-24 (J and E only with such
+     * lights, px) */
+    float SQ[FBATCH], J[FBATCH], E[FBATCH];
+    uint8_t FB[FBATCH]; /* k == 1: the pixel is re-rendered by the DOUBLE path */
     /* one light's per-sample factors between the passes of f_light */
     float G[FBATCH], FD[FBATCH], FS[FBATCH], OM[FBATCH], PW[FBATCH];
+    float DA[FBATCH]; /* the error growth of 1 - s's vector (Blinn-Phong's H) */
     uint8_t Q[3][FBATCH]; /* 8-bit codes, background included */
 };
 
@@ -252,6 +285,7 @@ f_geometry_body(const struct phong__fctx *F, struct fbatch *b, int M, float dY, 
         b->Vy[m] = localv ? -Dy : F->Vinf[1];
         b->Vz[m] = localv ? -Dz : F->Vinf[2];
         b->hit[m] = h ? 1.0f : 0.0f;
+        b->SQ[m] = disc >= 0.0f ? sq : disc;
         b->I0[m] = F->base[0];
         b->I1[m] = F->base[1];
         b->I2[m] = F->base[2];
@@ -274,14 +308,16 @@ static void f_geometry(const struct phong__fctx *F, struct fbatch *b, int M, flo
  * the power in a second pass and adds the light in a third. */
 static inline __attribute__((always_inline)) void
 f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
-             const int type, const int cone, const int sexp, const int spec)
+             float we, const int type, const int cone, const int sexp, const int spec)
 {
     const float expo = l->expo;
     (void)F;
     for (int m = 0; m < M; m++) {
         float Lx = l->L[0], Ly = l->L[1], Lz = l->L[2];
-        float inv = 1.0f, spot = 1.0f;
-        int ok = 1;
+        float inv = 1.0f, spot = 1.0f, psi = 0.0f;
+        int ok = 1, jump = 0;
+        /* |N.D|: the decisions' error grows as 1 / |N.D| (f_light_err) */
+        float sqa = (spec || cone) ? (b->SQ[m] > 0.0f ? b->SQ[m] : 0.0f) : 0.0f;
         if (type != 1) {
             float lx = l->pos[0] - b->Px[m], ly = l->pos[1] - b->Py[m], lz = l->pos[2] - b->Pz[m];
             float d2 = lx * lx + ly * ly + lz * lz;
@@ -297,14 +333,29 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
                 float sx = Lx + l->S[0], sy = Ly + l->S[1], sz = Lz + l->S[2];
                 float omc = 0.5f * (sx * sx + sy * sy + sz * sz); /* 1 - c */
                 ok = ok & (omc <= l->cosc);
-                if (sexp) spot = f_pow1m(omc, expo);
+                float dc = omc - l->cosc;
+                dc = dc >= 0.0f ? dc : -dc;
+                jump = dc * sqa < FB_JUMP * (sqa + 1.0f);
+                if (sexp) {
+                    spot = f_pow1m(omc, expo);
+                    /* the relative error scale of (1 - omc)^expo (f_light_err) */
+                    float c1 = 1.0f - omc;
+                    psi = FB_DIFF * expo * (sqrtf(2.0f * omc) + omc) / (c1 > 0x1p-24f ? c1 : 0x1p-24f);
+                }
             }
         }
         float g = spot * inv;
         g = g < 1e30f ? g : 1e30f;
         g = ok ? g : 0.0f;
+        if (sexp) b->E[m] += we * g * (1.0f + psi);
         float ndl = b->Nx[m] * Lx + b->Ny[m] * Ly + b->Nz[m] * Lz;
         int pos = ndl > 0.0f;
+        if (spec) {
+            /* the specular term is cut off at ndl = 0 (a jump) */
+            float an = pos ? ndl : -ndl;
+            jump = jump | (an * sqa < FB_JUMP * (sqa + 1.0f));
+        }
+        if (spec || cone) b->J[m] += jump ? 1.0f : 0.0f;
         ndl = ndl > 1.0f ? 1.0f : ndl;
         float fd = pos ? ndl * g : 0.0f;
         float fs = 0.0f;
@@ -314,7 +365,7 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
             b->I1[m] += l->wa[1] * g + l->wd[1] * fd + l->ws[1] * fs;
             b->I2[m] += l->wa[2] * g + l->wd[2] * fd + l->ws[2] * fs;
         } else {
-            float omx;
+            float omx, da = 1.0f;
             if (spec == 2) {
                 float rx = 2.0f * ndl * b->Nx[m] - Lx - b->Vx[m];
                 float ry = 2.0f * ndl * b->Ny[m] - Ly - b->Vy[m];
@@ -327,7 +378,10 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
                 float hd = hl2 > 0.0f ? hl : 1.0f;
                 float ex = b->Nx[m] - hx / hd, ey = b->Ny[m] - hy / hd, ez = b->Nz[m] - hz / hd;
                 omx = hl2 > 0.0f ? 0.5f * (ex * ex + ey * ey + ez * ez) : 1.0f;
+                /* H = (L + V) / |L + V|: L's and V's errors grow by 1 / |L + V| */
+                da = (hd + 2.0f) / hd;
             }
+            b->DA[m] = da;
             b->G[m] = g;
             b->FD[m] = fd;
             b->FS[m] = pos ? g : 0.0f;
@@ -406,27 +460,35 @@ static void f_rpow(struct fbatch *b, int M, float n)
 }
 
 PHONG__CLONES
-static void f_light_add(const struct phong__flight *l, struct fbatch *b, int M)
+static void f_light_add(const struct phong__flight *l, struct fbatch *b, int M, float wse, float n, float c0)
 {
     for (int m = 0; m < M; m++) {
         float g = b->G[m], fd = b->FD[m], fs = b->PW[m] * b->FS[m];
         b->I0[m] += l->wa[0] * g + l->wd[0] * fd + l->ws[0] * fs;
         b->I1[m] += l->wa[1] * g + l->wd[1] * fd + l->ws[1] * fs;
         b->I2[m] += l->wa[2] * g + l->wd[2] * fd + l->ws[2] * fs;
+        /* the term's error in u, per unit of ws g: its rounding and the
+         * pow's own (c0 s^n: 1 for binary powering, FB_POLY for the
+         * polynomials) plus s^n's error from 1 - s's (~ sqrt(2 (1 - s))
+         * FB_DIFF u) and from the product n log s (~ n (1 - s) u relative):
+         * s^n (c0 + FB_DIFF n (sqrt(2 (1 - s)) + (1 - s)) / s) (f_light_err) */
+        float om = b->OM[m], s = 1.0f - om;
+        float amp = (c0 + FB_DIFF * b->DA[m] * n * (sqrtf(2.0f * om) + om) / (s > 0x1p-24f ? s : 0x1p-24f)) * b->PW[m];
+        b->E[m] += wse * b->FS[m] * amp;
     }
 }
 
 #define F_SPEC(T, C, E)                                                                            \
     do {                                                                                           \
-        if (spec == 0) f_light_body(F, l, b, M, T, C, E, 0);                                       \
-        else if (spec == 1) f_light_body(F, l, b, M, T, C, E, 1);                                  \
-        else if (spec == 2) f_light_body(F, l, b, M, T, C, E, 2);                                  \
-        else f_light_body(F, l, b, M, T, C, E, 3);                                                 \
+        if (spec == 0) f_light_body(F, l, b, M, we, T, C, E, 0);                                   \
+        else if (spec == 1) f_light_body(F, l, b, M, we, T, C, E, 1);                              \
+        else if (spec == 2) f_light_body(F, l, b, M, we, T, C, E, 2);                              \
+        else f_light_body(F, l, b, M, we, T, C, E, 3);                                             \
     } while (0)
 
 PHONG__CLONES
 static void f_light_geom(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
-                         int spec)
+                         int spec, float we)
 {
     if (l->type == 1) F_SPEC(1, 0, 0);
     else if (l->type == 2) F_SPEC(2, 0, 0);
@@ -435,18 +497,20 @@ static void f_light_geom(const struct phong__fctx *F, const struct phong__flight
     else F_SPEC(3, 1, 1);
 }
 
-static void f_light(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M)
+/* we, wse: the light's error weights (f_light_err) */
+static void f_light(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
+                    const float *err)
 {
     int spec = !l->has_s ? 0 : F->shin == 0.0f ? 1 : F->blinn ? 3 : 2;
-    f_light_geom(F, l, b, M, spec);
+    f_light_geom(F, l, b, M, spec, err[0]);
     if (spec < 2) return;
     if (F->ishin) f_ipow(b, M, F->ishin);
     else f_rpow(b, M, F->shin);
-    f_light_add(l, b, M);
+    f_light_add(l, b, M, err[1], F->shin, F->ishin ? 1.0f : FB_POLY);
 }
 
-PHONG__CLONES
-static void f_clamp(struct fbatch *b, int M)
+static inline __attribute__((always_inline)) void
+f_clamp_body(struct fbatch *b, int M, float e0, const int px)
 {
     for (int m = 0; m < M; m++) {
         float h = b->hit[m];
@@ -457,7 +521,22 @@ static void f_clamp(struct fbatch *b, int M)
         b->I0[m] = h > 0.0f ? a : 0.0f;
         b->I1[m] = h > 0.0f ? c : 0.0f;
         b->I2[m] = h > 0.0f ? d : 0.0f;
+        /* E becomes the sample's whole error scale, e (1 + 1 / |N.D|), or
+         * inf where a decision is too close to call (f_light_err) */
+        float sv = b->SQ[m];
+        int und = ((sv > -FB_EDGE) & (sv < FB_EDGE_SQ)) | (px && b->J[m] != 0.0f);
+        float e = px ? e0 + b->E[m] : e0;
+        float sq = sv > FB_EDGE_SQ ? sv : FB_EDGE_SQ;
+        b->E[m] = und ? HUGE_VALF : h > 0.0f ? e + e / sq : 0.0f;
     }
+}
+
+/* the clamped colours of a batch, black where a sample missed */
+PHONG__CLONES
+static void f_clamp(struct fbatch *b, int M, float e0, int px)
+{
+    if (px) f_clamp_body(b, M, e0, 1);
+    else f_clamp_body(b, M, e0, 0);
 }
 
 /* Test hooks (tests/unit/test_phong.c): (1 - omx)^n as the float path
@@ -487,40 +566,159 @@ static void f_offsets1(struct fbatch *b, int M, uint32_t ia, double W, double sx
 }
 
 /* The 8-bit codes of a one-sample batch (clamped here as f_clamp does), the
- * background's where a sample missed: exactly phong__encode of (double) I.
- * Linear: a float times 255 is exact in double (24 + 8 bits), and so is
- * adding 0.5 (below 2^9, with ulp >= 2^-32 > the value's ulp / 2 where it
- * matters), so the truncation is the round half up of the exact product,
- * phong_quantize's value. sRGB: the threshold table, in float. */
-PHONG__CLONES
-static void f_codes(const struct phong__out *o, struct fbatch *b, int M)
+ * background's where a sample missed, and FB: whether the pixel goes to the
+ * DOUBLE path. Where it does not, the code is phong__encode of (double) I
+ * and of the DOUBLE path's value alike. Linear: below; sRGB: the threshold
+ * table, in float. */
+static inline __attribute__((always_inline)) void
+f_codes_body(const struct phong__out *o, struct fbatch *b, int M, float delta, float e0, const int px)
 {
-    const float *I[3] = {b->I0, b->I1, b->I2};
     if (!o->srgb) {
-        for (int c = 0; c < 3; c++) {
-            const float *v = I[c];
-            uint8_t *q = b->Q[c];
-            const int bg = (int)o->bgq[c];
-            for (int m = 0; m < M; m++) {
-                float f = v[m] > 1.0f ? 1.0f : (v[m] > 0.0f ? v[m] : 0.0f);
-                int code = (int)((double)f * 255.0 + 0.5);
-                q[m] = (uint8_t)(b->hit[m] > 0.0f ? code : bg);
-            }
+        /* u = f * 255 in float is within 2^-17 of the exact product, 16
+         * times below the margin's floor 2^-12 (in codes): where u's
+         * distance to the nearest rounding boundary k + 1/2 clears the
+         * margin, u's nearest integer (u + 2^23 - 2^23, rounded to nearest
+         * and exact for u < 2^22) is the exact product's round half up,
+         * phong_quantize's code; elsewhere the pixel falls back. With r =
+         * u - round(u), the distance is 1/2 - |r|, and the margin dm (1 +
+         * 1 / a) is tested as |r| a > a / 2 - dm (a + 1) (no division; a
+         * NaN margin, from inf * 0 with a huge weight, falls back too). The
+         * code is the low byte of u + 2^23. */
+        const float d255 = delta * 255.0f;
+        const uint8_t bg0 = (uint8_t)o->bgq[0], bg1 = (uint8_t)o->bgq[1], bg2 = (uint8_t)o->bgq[2];
+        for (int m = 0; m < M; m++) {
+            float dm = d255 * (px ? e0 + b->E[m] : e0);
+            dm = !(dm < 0x1p-12f) ? dm : 0x1p-12f; /* NaN (inf * 0 of a huge weight) stays */
+            float sv = b->SQ[m], a = sv > 0.0f ? sv : 0.0f;
+            int edge = (sv > -FB_EDGE) & (sv < FB_EDGE_SQ), und = edge | (px && b->J[m] != 0.0f);
+            float lim = und ? -1.0f : 0.5f * a - dm * (a + 1.0f);
+            int hit = b->hit[m] > 0.0f, amb = 0;
+#define F_CODE_LIN(I, Q, BG)                                                                       \
+    do {                                                                                           \
+        float f = I[m] > 1.0f ? 1.0f : (I[m] > 0.0f ? I[m] : 0.0f);                                \
+        float u = f * 255.0f, sh = u + 0x1p23f;                                                    \
+        float r = u - (sh - 0x1p23f);                                                              \
+        r = r >= 0.0f ? r : -r;                                                                    \
+        amb |= !(r * a <= lim);                                                                    \
+        Q[m] = hit ? (uint8_t)f_float_to_bits(sh) : BG;                                            \
+    } while (0)
+            F_CODE_LIN(b->I0, b->Q[0], bg0);
+            F_CODE_LIN(b->I1, b->Q[1], bg1);
+            F_CODE_LIN(b->I2, b->Q[2], bg2);
+#undef F_CODE_LIN
+            b->FB[m] = (uint8_t)(hit ? amb : edge);
         }
         return;
     }
     const struct phong__enc8 *t = o->t8;
-    for (int c = 0; c < 3; c++) {
-        const float *v = I[c];
-        uint8_t *q = b->Q[c];
-        const uint32_t bg = o->bgq[c];
-        for (int m = 0; m < M; m++) {
-            float f = v[m] > 1.0f ? 1.0f : (v[m] > 0.0f ? v[m] : 0.0f);
-            uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];
-            k += f >= t->fthr[k + 1];
-            q[m] = (uint8_t)(b->hit[m] > 0.0f ? k : bg);
-        }
+    const uint8_t bg0 = (uint8_t)o->bgq[0], bg1 = (uint8_t)o->bgq[1], bg2 = (uint8_t)o->bgq[2];
+    for (int m = 0; m < M; m++) {
+        float dm = delta * (px ? e0 + b->E[m] : e0);
+        dm = !(dm < 0x1p-20f) ? dm : 0x1p-20f; /* 16 ulps of 1 at least; NaN stays */
+        float sv = b->SQ[m], a = sv > 0.0f ? sv : 0.0f;
+        int edge = (sv > -FB_EDGE) & (sv < FB_EDGE_SQ), und = edge | (px && b->J[m] != 0.0f);
+        float da = und ? HUGE_VALF : dm * (a + 1.0f);
+        int hit = b->hit[m] > 0.0f, amb = 0;
+        /* the distance to this code's thresholds (the float thresholds are
+         * within an ulp of the exact ones), against dm (1 + 1 / a) */
+#define F_CODE_SRGB(I, Q, BG)                                                                      \
+    do {                                                                                           \
+        float f = I[m] > 1.0f ? 1.0f : (I[m] > 0.0f ? I[m] : 0.0f);                                \
+        uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];                         \
+        k += f >= t->fthr[k + 1];                                                                  \
+        float lo = f - t->fthr[k], hi = t->fthr[k + 1] - f;                                        \
+        float dist = lo < hi ? lo : hi;                                                            \
+        amb |= hit & !(dist * a >= da);                                                            \
+        Q[m] = hit ? (uint8_t)k : BG;                                                              \
+    } while (0)
+        F_CODE_SRGB(b->I0, b->Q[0], bg0);
+        F_CODE_SRGB(b->I1, b->Q[1], bg1);
+        F_CODE_SRGB(b->I2, b->Q[2], bg2);
+#undef F_CODE_SRGB
+        b->FB[m] = (uint8_t)(hit ? amb : edge);
     }
+}
+
+/* FB: whether the pixel goes to the DOUBLE path (a margin of delta times
+ * the sample's error scale e0 + E, f_light_err, over its 1 / |N.D|) */
+PHONG__CLONES
+static void f_codes(const struct phong__out *o, struct fbatch *b, int M, float delta, float e0, int px)
+{
+    if (px) f_codes_body(o, b, M, delta, e0, 1);
+    else f_codes_body(o, b, M, delta, e0, 0);
+}
+
+/* The certified fallback. Each sample carries an error scale e (in units of
+ * u = 2^-24) bounding |float value - double value| / u of its clamped
+ * colour: the largest base colour plus, per light, its largest weight
+ * (wa + wd + ws over the channels, k L) times its factor g = att * spot,
+ * each term's float error being a few u of its weight (sums, products,
+ * sqrt, division, the polynomial pow), with the amplifications:
+ * - a power x^n turns an absolute error d of 1 - x into n x^(n-1) d, and
+ *   1 - x = |v|^2 / 2 for a difference v of unit vectors formed to FB_DIFF
+ *   u, so d ~ sqrt(2 (1 - x)) FB_DIFF u: the specular term's scale is
+ *   ws g x^n (c0 + FB_DIFF n (sqrt(2 om) + om) / x) (f_light_add: c0 the
+ *   pow's own relative error, the om term that of n log x), and the spot's
+ *   exponent puts the same factor on the light's whole g (f_light_body's
+ *   psi); Blinn-Phong's H = (L + V) / |L + V| multiplies the vector's
+ *   error by 1 + 2 / |L + V| (DA);
+ * - L = (pos - P) / d carries P's error over d: a point or spot light
+ *   d_min (in r) from the surface has its weights times 1 + 1 / d_min;
+ * - P's error grows as 1 / |N.D| towards the silhouette: the bound is
+ *   e (1 + 1 / |N.D|).
+ * Lights with neither a power nor a per-sample decision (px = 0) take the
+ * largest att over the sphere, per scene (e0); the others add E per sample.
+ * Measured (per sample, clamped float against phong__trace_double): the
+ * worst |float - double| / (u e (1 + 1 / |N.D|)) is 2.41 over 4,800 random
+ * float-range scenes (48^2, 1 to 3 samples; tests/unit/test_phong.c's
+ * random_scene) and 1.61 on the bench scenes at 1024^2: FB_SAFETY = 24 is
+ * 10 times the worst seen. A threshold within FB_SAFETY u e (1 + 1 / |N.D|)
+ * of a value sends its pixel to the DOUBLE path, so every code is the
+ * DOUBLE path's. */
+static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
+{
+    float e0 = 0.0f;
+    for (int c = 0; c < 3; c++) e0 = e0 > F->base[c] ? e0 : F->base[c];
+    *px = 0;
+    for (int i = 0; i < F->nl; i++) {
+        const struct phong__flight *l = &F->l[i];
+        float wad = 0, ws = 0;
+        for (int c = 0; c < 3; c++) {
+            float t = l->wa[c] + l->wd[c];
+            wad = wad > t ? wad : t;
+            ws = ws > l->ws[c] ? ws : l->ws[c];
+        }
+        int sexp = l->type == 3 && l->cone && l->expo != 0.0f;
+        int power = l->has_s && F->shin != 0.0f;
+        /* with a power, the specular term's scale is per sample (f_light_add) */
+        float we = wad + (l->has_s && !power ? ws : 0.0f);
+        double g = 1, near = 1;
+        if (l->type != 1) {
+            /* the largest att over the sphere, den at the nearest point, d_min
+             * away; and L = (pos - P) / d carries P's error over d (> 1 for
+             * a light within 1 r of the surface) */
+            double lx = (double)l->pos[0], ly = (double)l->pos[1], lz = (double)l->pos[2];
+            double dmin = fabs(sqrt(lx * lx + ly * ly + lz * lz) - 1);
+            double den = (double)l->kc + (double)l->kl * dmin + (double)l->kq * dmin * dmin;
+            g = den > 1e-30 ? 1 / den : 1e30;
+            near = dmin > 1e-30 ? 1 + 1 / dmin : 1e30;
+        }
+        err[i][0] = sexp ? (float)((double)we * near) : 0.0f;
+        err[i][1] = power ? (float)((double)ws * near) : 0.0f;
+        *px |= sexp | power | l->has_s | (l->type == 3 && l->cone);
+        if (!sexp) e0 += (float)(g * (double)we * near);
+    }
+    return e0;
+}
+
+/* Whether the code of the pixel mean v (as phong__finish_pixel forms it)
+ * could differ from the DOUBLE path's, v being within err of its value. */
+static int f_near_threshold(const struct phong__enc8 *t, double v, double err)
+{
+    if (!(v > 0)) v = 0;
+    if (v > 1) v = 1;
+    uint32_t q = phong__encode8(t, v);
+    return !(v - t->thr[q] >= err && t->thr[q + 1] - v >= err);
 }
 
 uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
@@ -533,7 +731,13 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
     uint32_t chp = FBATCH / k; /* pixels per batch */
     struct fbatch b;
     double sum[FBATCH][3];
+    double es[FBATCH]; /* k > 1: the sum of the hit samples' error scales */
     unsigned nh[FBATCH];
+    /* per row: a few operations per light, against a row of pixels */
+    float lerr[PHONG__MAXL][2];
+    int px; /* per-sample error scales and decisions (E, J) */
+    const float e0 = f_light_err(F, lerr, &px), delta = (float)(FB_SAFETY * 0x1p-24);
+    memset(b.FB, 0, sizeof b.FB); /* the flags are scanned eight at a time */
     double gr = x->persp ? x->glen / x->r : 1 / x->r;
     uint8_t *row8 = row;
     const unsigned ch = o->ch;
@@ -549,8 +753,12 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
             double Y = phong__Y(x, j, 0);
             f_offsets1(&b, M, ia, (double)im->width, x->sx, gr);
             f_geometry(F, &b, M, (float)Y, (float)(Y * gr));
-            for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M);
-            f_codes(o, &b, M);
+            if (px) {
+                memset(b.E, 0, sizeof(float) * (size_t)M);
+                memset(b.J, 0, sizeof(float) * (size_t)M);
+            }
+            for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M, lerr[l]);
+            f_codes(o, &b, M, delta, e0, px);
             uint8_t *p = row8 + (size_t)(ia - rx) * ch;
             if (ch == 3) {
                 for (int m = 0; m < M; m++, p += 3) {
@@ -566,11 +774,33 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                     p[3] = b.hit[m] > 0.0f ? 255 : 0;
                 }
             }
+            /* after the batch is written: the few pixels too close to call */
+            for (int m = 0; m < M;) {
+                uint64_t w8; /* eight flags at a time: they are rare */
+                if (!(m & 7)) {
+                    memcpy(&w8, b.FB + m, sizeof w8);
+                    if (!w8) {
+                        m += 8;
+                        continue;
+                    }
+                }
+                if (!b.FB[m]) {
+                    m++;
+                    continue;
+                }
+                /* a run of flagged pixels in one call (the DOUBLE path
+                 * batches long runs; the same bytes either way) */
+                int e = m + 1;
+                while (e < M && b.FB[e]) e++;
+                phong__render_row_double(x, o, j, ia + (uint32_t)m, ia + (uint32_t)e, row);
+                m = e;
+            }
             shaded += np;
             continue;
         }
         memset(sum, 0, sizeof(double) * 3 * np);
         memset(nh, 0, sizeof(unsigned) * np);
+        memset(es, 0, sizeof(double) * np);
         double sxp[16], W = (double)im->width;
         for (uint32_t p = 0; p < k && p < 16; p++) sxp[p] = (p + 0.5) / k;
         for (uint32_t q = 0; q < k; q++) {
@@ -585,20 +815,37 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                     b.fX[m] = (float)(X * gr);
                 }
             f_geometry(F, &b, M, (float)Y, (float)(Y * gr));
-            for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M);
-            f_clamp(&b, M);
+            if (px) {
+                memset(b.E, 0, sizeof(float) * (size_t)M);
+                memset(b.J, 0, sizeof(float) * (size_t)M);
+            }
+            for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M, lerr[l]);
+            f_clamp(&b, M, e0, px);
             /* branch-free: f_clamp zeroed the missing samples, and adding +0
              * to a non-negative sum changes no bit */
             for (uint32_t pp = 0, m = 0; pp < np; pp++)
                 for (uint32_t p = 0; p < k; p++, m++) {
                     nh[pp] += b.hit[m] > 0.0f;
+                    es[pp] += (double)b.E[m];
                     sum[pp][0] += (double)b.I0[m];
                     sum[pp][1] += (double)b.I1[m];
                     sum[pp][2] += (double)b.I2[m];
                 }
         }
         for (uint32_t pp = 0; pp < np; pp++) {
-            phong__finish_pixel(o, row, ia + pp - rx, sum[pp], nh[pp]);
+            /* the mean's error: at most the sum of the samples' over the
+             * count it is divided by (phong__finish_pixel's v) */
+            int amb = es[pp] == HUGE_VAL;
+            if (nh[pp] > 0 && !amb) {
+                double err = (double)delta * es[pp] / (o->alpha ? nh[pp] : o->kk);
+                for (int c = 0; c < 3 && !amb; c++) {
+                    double v = o->alpha ? sum[pp][c] / nh[pp]
+                                        : (sum[pp][c] + (o->kk - nh[pp]) * o->bgc[c]) / o->kk;
+                    amb = f_near_threshold(o->t8, v, err);
+                }
+            }
+            if (amb) phong__render_row_double(x, o, j, ia + pp, ia + pp + 1, row);
+            else phong__finish_pixel(o, row, ia + pp - rx, sum[pp], nh[pp]);
             shaded++;
         }
     }

@@ -134,4 +134,21 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                                  const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
                                  void *row);
 
+/* ---- the DOUBLE path's batched kernel (phong_dbatch.c) ---- */
+/* true if phong__render_row_dbatch should render this scene's rows (it is
+ * the scalar DOUBLE arithmetic, bit for bit; this gate is about speed) */
+bool phong__dbatch_ok(const struct phong__ctx *x);
+/* phong__render_row_double's pixels, computed in batches: the same bytes */
+uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                  uint32_t c0, uint32_t c1, void *row);
+/* test hook: the batch's 16-bit linear codes of v[0..n) (phong_quantize's) */
+void phong__test_quant16(const double *v, uint32_t *q, int n);
+/* test hook: the batch's hits and clamped colours of n <= 64 samples (X[m], Y) */
+void phong__test_dbatch_trace(const struct phong__ctx *x, const double *X, int n, double Y, int *hit,
+                              double (*rgb)[3]);
+/* test hook: the same for np pixels of row j, sample row q, from column ia
+ * (np * samples <= 64), with the renderer's offsets */
+void phong__test_dbatch_row(const struct phong__ctx *x, uint32_t j, uint32_t q, uint32_t ia, uint32_t np,
+                            int *hit, double (*rgb)[3]);
+
 #endif

@@ -1055,6 +1055,324 @@ static void timing(void)
     mem_free(img);
 }
 
+/* ---------- the DOUBLE path's batched kernel (src/phong_dbatch.c) ----------
+ *
+ * The batch is the scalar DOUBLE arithmetic re-scheduled, so the claim is
+ * equality: sample for sample, the batch's doubles are phong__trace_double's
+ * bits, and every scene rendered on the scalar loop (phong__debug_nodbatch)
+ * and on the default DOUBLE path gives the same bytes. A quarter of the
+ * batch's images are also counted against the MPFR reference. */
+
+extern int phong__debug_nodbatch;
+
+static unsigned long db_scenes, db_batched, db_values, db_diff, db_ref_values, db_ref_exact;
+
+/* Renders s on the DOUBLE path by the scalar loop and by the batch (threads
+ * as given); returns 1 if the bytes are equal. Counts channel differences
+ * and, with ref, the batch's exact channels. */
+static int dbatch_same(const struct phong_scene *s, unsigned threads, const void *ref, const char *what)
+{
+    size_t bytes = phong_image_bytes(s);
+    void *a = mem_alloc(bytes), *b = mem_alloc(bytes);
+    phong__debug_nodbatch = 1;
+    int rc = phong_render(s, PHONG_PATH_DOUBLE, threads, a, NULL);
+    phong__debug_nodbatch = 0;
+    rc |= phong_render(s, PHONG_PATH_DOUBLE, threads, b, NULL);
+    struct phong__ctx x;
+    phong__ctx_init(s, &x);
+    db_scenes++;
+    db_batched += phong__dbatch_ok(&x);
+    size_t n = bytes / (s->image.bit_depth / 8);
+    unsigned long diff = 0;
+    for (size_t i = 0; i < n; i++) {
+        diff += px_get(s, a, i) != px_get(s, b, i);
+        if (ref) {
+            db_ref_values++;
+            db_ref_exact += px_get(s, b, i) == px_get(s, ref, i);
+        }
+    }
+    db_values += n;
+    db_diff += diff;
+    int ok = rc == 0 && memcmp(a, b, bytes) == 0;
+    if (!ok) checkf(0, "%s: the batched DOUBLE kernel renders the scalar loop's bytes (%lu of %zu channels differ)", what, diff, n);
+    mem_free(a);
+    mem_free(b);
+    return ok;
+}
+
+/* 16-bit codes of the batch against phong_quantize: random values, values
+ * around every kind of tie, the ends */
+static void test_dbatch_quant16(void)
+{
+    enum { N = 200000 };
+    double *v = mem_alloc(sizeof(double) * N);
+    uint32_t *q = mem_alloc(sizeof(uint32_t) * N);
+    int n = 0;
+    double ends[] = {0, -0.0, -1, 1, 2, 1e-300, 0x1p-1074, nextafter(1, 0), 0.5, 0.3, NAN, INFINITY, -INFINITY};
+    for (size_t i = 0; i < sizeof ends / sizeof ends[0]; i++) v[n++] = ends[i];
+    while (n < N / 2) v[n++] = urand();
+    while (n < N) {
+        /* (c + 0.5) / 65535 and its neighbours: the ties of the double
+         * product and the values just beside them */
+        double t = (rand() % 65535 + 0.5) / 65535;
+        int s = rand() % 5 - 2;
+        for (int k = 0; k < s; k++) t = nextafter(t, 2);
+        for (int k = 0; k > s; k--) t = nextafter(t, -1);
+        v[n++] = t;
+    }
+    phong__test_quant16(v, q, N);
+    int bad = 0, ties = 0;
+    for (int i = 0; i < N; i++) {
+        bad += q[i] != phong_quantize(v[i], 16);
+        double p = v[i] * 65535;
+        ties += v[i] > 0 && v[i] < 1 && p - floor(p) == 0.5;
+    }
+    checkf(bad == 0 && ties > 1000, "the batch's 16-bit codes are phong_quantize's on %d values (%d double-product ties, %d differ)",
+           N, ties, bad);
+    mem_free(v);
+    mem_free(q);
+}
+
+/* Samples of the batch against phong__trace_double, double for double: n
+ * random samples of the image (pixel offsets) and n anywhere on the screen.
+ * Returns the samples that differ (hit or any colour bit). */
+static unsigned long db_samples, db_hits;
+
+static int dbatch_samples(const struct phong_scene *s, int n)
+{
+    struct phong__ctx x;
+    phong__ctx_init(s, &x);
+    if (x.overflow) return 0;
+    const struct phong_image *im = &s->image;
+    int bad = 0;
+    for (int r = 0; r < n; r += 64) {
+        double X[64], rgb[64][3], Y;
+        int hit[64];
+        if (r % 128 == 0) {
+            /* the renderer's offsets: np pixels from a random column */
+            uint32_t k = im->samples, np = 64 / k, j = rand() % im->height, q = rand() % k;
+            uint32_t ia = rand() % im->width;
+            Y = phong__Y(&x, j, q);
+            for (uint32_t m = 0; m < 64; m++) X[m] = phong__X(&x, ia + m / k, m % k); /* beyond the width: fine */
+            phong__test_dbatch_row(&x, j, q, ia, np, hit, rgb);
+            for (uint32_t m = np * k; m < 64; m++) {
+                X[m] = X[0];
+                hit[m] = hit[0];
+                memcpy(rgb[m], rgb[0], sizeof rgb[0]);
+            }
+        } else {
+            Y = (2 * urand() - 1) * 1.2 * x.sy;
+            for (int m = 0; m < 64; m++) X[m] = (2 * urand() - 1) * 1.2 * x.sx;
+            phong__test_dbatch_trace(&x, X, 64, Y, hit, rgb);
+        }
+        for (int m = 0; m < 64; m++) {
+            double c[3] = {0, 0, 0};
+            int h = phong__trace_double(&x, X[m], Y, c);
+            db_samples++;
+            db_hits += h != 0;
+            bad += (h != 0) != (hit[m] != 0) || (h && memcmp(c, rgb[m], sizeof c) != 0);
+        }
+    }
+    return bad;
+}
+
+static void test_dbatch(unsigned seed)
+{
+    test_dbatch_quant16();
+    {
+        /* the batch skips pow_from_1m's exp(n log1p(-omx)) where n omx > 800,
+         * taking it to be 0: check that on this libm, at the boundary and
+         * for tiny and large omx */
+        int nonzero = 0;
+        for (int k = 0; k < 100000; k++) {
+            double omx = k % 2 ? urand() : lu(-12, 0) * 0.999;
+            double n = 800 / omx * (1 + (k % 3 ? 1e-15 : urand()));
+            if (!(n * omx > 800)) continue;
+            nonzero += exp(n * log1p(-omx)) != 0;
+        }
+        checkf(nonzero == 0, "exp(n log1p(-omx)) is 0 wherever n omx > 800 (%d of 100000 not)", nonzero);
+    }
+    {
+        /* sample for sample: random scenes of any scale, and the scales
+         * (radius 1e-150, 1e150) where every lane takes the scalar code's
+         * scaled branch, integer powers that underflow below 1e-290 */
+        srand(seed + 3);
+        int bad = 0, badscenes = 0;
+        for (int k = 0; k < 300; k++) {
+            struct tscene t;
+            random_scene(&t, k % 3 == 0);
+            if (k % 10 == 1) t.s.material.shininess = 1000 + rand() % 9000;
+            if (k % 10 == 2) t.s.material.shininess = 2 + rand() % 60;
+            int b = dbatch_samples(&t.s, 512);
+            bad += b;
+            badscenes += b != 0;
+        }
+        struct tscene t;
+        double radii[] = {1e-150, 1e-200, 1e150, 1e200};
+        for (int k = 0; k < 4; k++) {
+            lit_scene(&t, 40, 40);
+            double r = radii[k];
+            t.s.radius = r;
+            for (int c = 0; c < 3; c++) {
+                t.s.camera.eye[c] *= r;
+                for (size_t i = 0; i < t.s.nlights; i++) t.l[i].position[c] *= r;
+            }
+            for (size_t i = 0; i < t.s.nlights; i++) {
+                t.l[i].attenuation[1] /= r;
+                t.l[i].attenuation[2] /= r * r;
+            }
+            int b = dbatch_samples(&t.s, 1024);
+            bad += b;
+            badscenes += b != 0;
+        }
+        checkf(bad == 0, "the batched DOUBLE kernel gives phong__trace_double's bits, sample for sample "
+               "(%lu samples, %lu hits, %d differ in %d scenes; seed %u)", db_samples, db_hits, bad, badscenes, seed);
+    }
+    char name[160];
+    srand(seed + 7);
+    int bad = 0;
+    /* random scenes of every kind (16 bit, samples, alpha, sRGB, spots,
+     * orthographic, any scale), some wide enough for several batches a row */
+    for (int k = 0; k < 400; k++) {
+        struct tscene t;
+        random_scene(&t, k % 3 == 0);
+        struct phong_scene *s = &t.s;
+        if (k % 2) s->image.bit_depth = 16;
+        if (k % 5 == 0) {
+            s->image.width = 70 + rand() % 130;
+            s->image.height = 10 + rand() % 20;
+        }
+        if (k % 7 == 0) s->image.samples = 1 + rand() % 5;
+        if (k % 11 == 0 && s->material.shininess > 1) s->material.shininess = floor(s->material.shininess);
+        s->image.region[2] = s->image.width;
+        s->image.region[3] = s->image.height;
+        snprintf(name, sizeof name, "batched DOUBLE, random scene %d (seed %u, %u bit, k %u)", k, seed,
+                 s->image.bit_depth, s->image.samples);
+        void *ref = NULL;
+        if (k % 4 == 1) {
+            ref = mem_alloc(phong_image_bytes(s));
+            ref_render(s, ref);
+        }
+        bad += !dbatch_same(s, 1, ref, name);
+        mem_free(ref);
+    }
+    checkf(bad == 0, "400 random scenes: the batched DOUBLE kernel gives the scalar loop's bytes (seed %u, %d differ)", seed, bad);
+
+    /* the scalar code's rare branches, by lane: a ray through the exact
+     * centre (|p| = 0), integer powers that underflow (exp/log1p form), a
+     * non-integer shininess, spot powers, a point light on the surface */
+    struct tscene t;
+    lit_scene(&t, 65, 33); /* odd: the middle column's ray is the axis */
+    t.s.image.bit_depth = 16;
+    dbatch_same(&t.s, 1, NULL, "lit scene, 16 bit") ? (void)0 : (void)bad++;
+    t.s.material.shininess = 5000;
+    t.l[3].exponent = 300;
+    dbatch_same(&t.s, 1, NULL, "shininess 5000, spot exponent 300") ? (void)0 : (void)bad++;
+    t.s.material.shininess = 37.25;
+    t.l[3].exponent = 2.5;
+    t.s.specular_model = PHONG_MODEL_BLINN_PHONG;
+    dbatch_same(&t.s, 1, NULL, "shininess 37.25 Blinn-Phong, spot exponent 2.5") ? (void)0 : (void)bad++;
+    set3(t.l[2].position, 0, 0, 1); /* on the sphere, in view */
+    t.s.image.alpha = true;
+    t.s.image.samples = 3;
+    dbatch_same(&t.s, 1, NULL, "a point light on the surface, alpha, 3x3 samples") ? (void)0 : (void)bad++;
+    t.s.camera.projection = PHONG_ORTHOGRAPHIC;
+    set3(t.s.camera.eye, 0, 0, 0.5); /* the eye plane cuts the sphere */
+    dbatch_same(&t.s, 1, NULL, "orthographic, eye plane through the sphere") ? (void)0 : (void)bad++;
+    /* threads: 600 x 500 16-bit samples over 4 threads */
+    lit_scene(&t, 600, 500);
+    t.s.image.bit_depth = 16;
+    t.s.image.encoding = PHONG_ENCODING_SRGB;
+    dbatch_same(&t.s, 4, NULL, "600x500 sRGB 16 bit, 4 threads") ? (void)0 : (void)bad++;
+    {
+        size_t fb = phong_image_bytes(&t.s);
+        void *a = mem_alloc(fb), *b = mem_alloc(fb);
+        phong_render(&t.s, PHONG_PATH_DOUBLE, 1, a, NULL);
+        phong_render(&t.s, PHONG_PATH_DOUBLE, 4, b, NULL);
+        checkf(memcmp(a, b, fb) == 0, "the batched DOUBLE kernel: 4 threads render the same bytes as 1 (16 bit sRGB)");
+        mem_free(a);
+        mem_free(b);
+    }
+    /* the gate: the batch covers every scene but those with more lights
+     * than the table (and absurd radii); the rest keep the scalar loop */
+    {
+        struct phong__ctx x;
+        lit_scene(&t, 16, 16);
+        t.s.image.bit_depth = 16;
+        phong__ctx_init(&t.s, &x);
+        int ok1 = phong__dbatch_ok(&x);
+        t.s.radius = 1e-120;
+        phong__ctx_init(&t.s, &x);
+        int ok2 = !phong__dbatch_ok(&x);
+        checkf(ok1 && ok2, "a 16-bit scene takes the batched DOUBLE kernel, radius 1e-120 the scalar loop");
+    }
+    checkf(bad == 0, "the hand-made cases give the scalar loop's bytes");
+    printf("# batched DOUBLE: %lu scenes (%lu batched), %lu of %lu channel values differ from the scalar loop; "
+           "against MPFR %lu of %lu exact (%.4f %%)\n",
+           db_scenes, db_batched, db_diff, db_values, db_ref_exact, db_ref_values,
+           db_ref_values ? 100.0 * db_ref_exact / db_ref_values : 100.0);
+}
+
+/* ---------- the float path's certified fallback (phong_float.c) ----------
+ * The FLOAT path re-renders, with the DOUBLE path, every pixel whose code
+ * float rounding could change; so its 8-bit images must equal the DOUBLE
+ * path's bit for bit, whatever the scene in the float path's range. */
+
+static int float_matches_double(const struct phong_scene *s, unsigned long *npx, unsigned long *ndiff)
+{
+    size_t bytes = phong_image_bytes(s);
+    uint8_t *a = mem_alloc(bytes), *b = mem_alloc(bytes);
+    struct phong_render_info ia, ib;
+    phong_render(s, PHONG_PATH_FLOAT, 2, a, &ia);
+    phong_render(s, PHONG_PATH_DOUBLE, 1, b, &ib);
+    unsigned ch = s->image.alpha ? 4 : 3;
+    size_t n = (size_t)s->image.region[2] * s->image.region[3];
+    unsigned long d = 0;
+    for (size_t p = 0; p < n; p++) d += memcmp(a + p * ch, b + p * ch, ch) != 0;
+    *npx += n;
+    *ndiff += d;
+    mem_free(a);
+    mem_free(b);
+    return ia.path == PHONG_PATH_FLOAT && ib.path == PHONG_PATH_DOUBLE && d == 0;
+}
+
+static void test_float_equals_double(unsigned seed)
+{
+    srand(seed + 7);
+    unsigned long npx = 0, ndiff = 0;
+    int scenes = 0, bad = 0;
+    for (int k = 0; k < 300; k++) {
+        struct tscene t;
+        random_scene(&t, 1);
+        uint32_t w = 64 + rand() % 97, h = 64 + rand() % 97;
+        t.s.image.width = t.s.image.region[2] = w;
+        t.s.image.height = t.s.image.region[3] = h;
+        if (phong_choose_path(&t.s) != PHONG_PATH_FLOAT) continue;
+        scenes++;
+        if (!float_matches_double(&t.s, &npx, &ndiff)) {
+            bad++;
+            printf("# float != double: random scene %d (seed %u)\n", k, seed);
+        }
+    }
+    checkf(bad == 0 && scenes >= 200,
+           "%d random float-range scenes (seed %u): the float path's image is the double path's bit for bit (%lu of %lu pixels differ)",
+           scenes, seed, ndiff, npx);
+    /* the default-like scene at 256^2, in each output variant, and at high shininess */
+    npx = ndiff = 0;
+    bad = 0;
+    for (int v = 0; v < 6; v++) {
+        struct tscene t;
+        lit_scene(&t, 512, 512);
+        t.s.image.samples = v == 1 || v == 3 ? 2 : v == 4 ? 3 : 1;
+        t.s.image.alpha = v == 2 || v == 3;
+        t.s.image.encoding = v == 4 || v == 5 ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
+        if (v == 5) t.s.material.shininess = 1e4;
+        bad += !float_matches_double(&t.s, &npx, &ndiff);
+    }
+    checkf(bad == 0, "the lit scene at 512^2 (1, 2, 3 samples, alpha, sRGB, shininess 1e4): float path = double path bit for bit (%lu of %lu pixels differ)",
+           ndiff, npx);
+}
+
 int main(void)
 {
     unsigned seed = (unsigned)time(NULL);
@@ -1067,7 +1385,9 @@ int main(void)
     test_hard_cases();
     test_properties();
     test_random(seed);
+    test_float_equals_double(seed);
     test_largest();
+    test_dbatch(seed);
     printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
            pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
     printf("# image double: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_double.maxlsb,
