@@ -3,7 +3,8 @@
 #   make bench         the full run (< 10 min on 2 cores): core paths x scenes x
 #                      256^2..2048^2, points, the daemon under wrk, POV-Ray, numpy
 #                      and OSMesa peers; writes bench/RESULTS.md,
-#                      bench/speed-vs-error.png and bench/PERFORMANCE.md
+#                      bench/speed-vs-error.png and bench/PERFORMANCE.md, and
+#                      puts the latter into README.md (bench/readme_perf.py)
 #   make bench-quick   a subset (< 1 min) into $(B)/bench/quick/ (the committed
 #                      report is only ever written by the full run)
 #
@@ -40,6 +41,7 @@ bench-tools: $(B)/phongd $(BENCH_TOOLS)
 
 bench: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode full --build $(B) --report bench
+	$(BENCH_PY) bench/readme_perf.py bench/PERFORMANCE.md README.md
 
 bench-quick: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode quick --build $(B) \
