@@ -421,6 +421,12 @@ def write_performance(res, out):
         L.append("- Fast path against the textbook baseline (double, `pow`, b² − 4ac) at %d², 1 "
                  "thread: %.1f× on the default scene (%.1f× to %.1f× over the %d bench scenes)." %
                  (h["ratio_size"], d[1], min(rs), max(rs), len(rs)))
+    ours = [r for r in res["core"] if r.get("path") != "textbook" and "max_lsb" in r]
+    if ours:
+        exact = sum(1 for r in ours if r["max_lsb"] == 0 and r["exact_frac"] >= 1)
+        L.append("- Accuracy against the MPFR reference: %d of %d core renders (every path, scene and size) "
+                 "correctly rounded in every measured channel; largest error %d LSB." %
+                 (exact, len(ours), max(r["max_lsb"] for r in ours)))
     e = h["e2e"]
     if ("/v1/render 512²", 1) in e:
         L.append("- `POST /v1/render` 512² over loopback: p50 %.3f ms with 1 connection%s." % (
