@@ -152,8 +152,14 @@ enum phong_path {
 const char *phong_path_name(enum phong_path p);
 
 /* The cheapest path that holds the image bound for this scene, decided from
- * its conditioning. FLOAT (about 1.5x faster than the batched DOUBLE path on
- * the default scene at 1024^2, over 10x faster than DOUBLE's scalar loop) only
+ * its conditioning. Both paths give the same bytes (FLOAT re-renders with
+ * DOUBLE every pixel float could round differently), so this is about speed
+ * only. FLOAT (measured at 1024^2, one thread: 2.1 against the batched DOUBLE
+ * path's 3.7 ms on the default scene, 9.3 against 11.4 with eight lights,
+ * 17.7 against 30.2 with 2x2 samples and alpha; DOUBLE is faster only on
+ * the bench's sRGB scene, one spot light, 5.4 against 5.7 ms, while the
+ * default and eight-light scenes in sRGB stay faster on FLOAT, 3.5 against
+ * 3.6 and 10.4 against 10.9 ms: sRGB alone does not decide) only
  * when all of: 8-bit output;
  * look_at within 4 r of the centre; for perspective the eye not within 1e-3 r
  * of the surface, for orthographic the eye plane at least 1.001 r from the

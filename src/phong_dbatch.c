@@ -435,13 +435,14 @@ static void d_quant16(const double *v, int32_t *q, int n)
 }
 
 /* phong__finish_pixel for np pixels whose hit samples sum to S[c][p], NH[p]
- * of them hitting, written to the row from column col0: the same values
+ * of them hitting, written to the row from column col0 (or, with cols, at
+ * the row columns cols[p]): the same values
  * (the same expressions), and the codes of the same functions -- 8 bit:
  * phong__encode8 with the image's table (alpha: the linear one); 16-bit
  * linear: d_quant16. Not for 16-bit sRGB. */
 PHONG__DCLONES
-static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const double (*S)[DBATCH],
-                     const double *NH, uint32_t np)
+static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const uint32_t *cols,
+                     const double (*S)[DBATCH], const double *NH, uint32_t np)
 {
     double v[4 * DBATCH];
     int32_t q[4 * DBATCH];
@@ -471,10 +472,10 @@ static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const
     const int32_t *q0 = q, *q1 = q + np, *q2 = q + 2 * np, *q3 = q + 3 * np;
     const unsigned ch = o->ch;
     const int32_t bg0 = (int32_t)o->bgq[0], bg1 = (int32_t)o->bgq[1], bg2 = (int32_t)o->bgq[2];
-#define D_STORE(T)                                                                                 \
+#define D_STORE(T, COL)                                                                            \
     do {                                                                                           \
-        T *out = (T *)row + (size_t)col0 * ch;                                                     \
-        for (uint32_t p = 0; p < np; p++, out += ch) {                                             \
+        for (uint32_t p = 0; p < np; p++) {                                                        \
+            T *out = (T *)row + (size_t)(COL) * ch;                                                \
             int hit = NH[p] != 0;                                                                  \
             out[0] = (T)(hit ? q0[p] : bg0);                                                       \
             out[1] = (T)(hit ? q1[p] : bg1);                                                       \
@@ -482,8 +483,10 @@ static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const
             if (ch == 4) out[3] = (T)(hit ? q3[p] : 0);                                            \
         }                                                                                          \
     } while (0)
-    if (o->bits == 16) D_STORE(uint16_t);
-    else D_STORE(uint8_t);
+    if (cols && o->bits == 16) D_STORE(uint16_t, cols[p]);
+    else if (cols) D_STORE(uint8_t, cols[p]);
+    else if (o->bits == 16) D_STORE(uint16_t, col0 + p);
+    else D_STORE(uint8_t, col0 + p);
 #undef D_STORE
 }
 
@@ -606,7 +609,7 @@ uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong
             }
         }
         if (batch_out) {
-            d_finish(o, row, ia - rx, sums, nhit, np);
+            d_finish(o, row, ia - rx, NULL, sums, nhit, np);
         } else {
             for (uint32_t pp = 0; pp < np; pp++) {
                 double sum[3] = {sums[0][pp], sums[1][pp], sums[2][pp]};
@@ -616,4 +619,56 @@ uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong
         shaded += np;
     }
     return shaded;
+}
+
+/* The gathered form of phong__render_row_dbatch: the n pixels of row j at
+ * the image columns cols[0..n) (any order, each at most once), each pixel
+ * the same bytes as the row kernel (and the scalar loop) give it. The
+ * float path's fallback (phong_float.c): its scattered pixels cost a batch
+ * lane each instead of a scalar trace. The offsets are d_offsets' (the
+ * column's exact double plus the sample's fraction), only per pixel. */
+uint64_t phong__render_cols_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                   const uint32_t *cols, uint32_t n, void *row)
+{
+    const struct phong_image *im = &x->s->image;
+    uint32_t k = im->samples, rx = im->region[0];
+    uint32_t chp = DBATCH / k;
+    struct dbatch b;
+    double S[3][DBATCH], NH[DBATCH];
+    uint32_t rc[DBATCH]; /* row-relative columns */
+    double sxp[16], W = (double)im->width, sxs = x->sx;
+    for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k;
+    const bool batch_out = o->bits == 8 || !o->srgb;
+    for (uint32_t ia = 0; ia < n; ia += chp) {
+        uint32_t np = n - ia < chp ? n - ia : chp;
+        int M = (int)(np * k);
+        for (uint32_t pp = 0; pp < np; pp++) rc[pp] = cols[ia + pp] - rx;
+        const double(*sums)[DBATCH] = (const double(*)[DBATCH])S;
+        const double *nhit = NH;
+        if (k == 1) {
+            for (uint32_t pp = 0; pp < np; pp++) b.X[pp] = (2 * ((double)cols[ia + pp] + sxp[0]) / W - 1) * sxs;
+            d_trace(x, &b, M, phong__Y(x, j, 0));
+            sums = (const double(*)[DBATCH])b.C;
+            nhit = b.hit;
+        } else {
+            for (int c = 0; c < 3; c++) memset(S[c], 0, sizeof(double) * np);
+            memset(NH, 0, sizeof(double) * np);
+            for (uint32_t q = 0; q < k; q++) {
+                for (uint32_t pp = 0; pp < np; pp++)
+                    for (uint32_t p = 0; p < k; p++)
+                        b.X[pp * k + p] = (2 * ((double)cols[ia + pp] + sxp[p]) / W - 1) * sxs;
+                d_trace(x, &b, M, phong__Y(x, j, q));
+                d_accumulate(&b, S, NH, np, k);
+            }
+        }
+        if (batch_out) {
+            d_finish(o, row, 0, rc, sums, nhit, np);
+        } else {
+            for (uint32_t pp = 0; pp < np; pp++) {
+                double sum[3] = {sums[0][pp], sums[1][pp], sums[2][pp]};
+                phong__finish_pixel(o, row, rc[pp], sum, (unsigned)nhit[pp]);
+            }
+        }
+    }
+    return n;
 }

@@ -19,8 +19,12 @@
  * it (a value within the bound of a rounding threshold, a ray at the
  * silhouette, a cone or terminator decision too close to call: 0.2 to
  * 1.7 % of the covered pixels of the bench scenes at 1024^2, 3.4 % with
- * eight lights) is rendered again by the DOUBLE path
- * (phong__render_row_double) after its batch is written.
+ * eight lights) is rendered again by the DOUBLE path after its batch is
+ * written: the row's flagged pixels are listed and shaded as gathered
+ * DOUBLE batches (phong__render_cols_double), a batch lane each.
+ * With k x k samples the batch holds sample (pixel, column sample p) at
+ * entry p np + pixel, so that the per-pixel sums (in double, in
+ * phong__finish_pixel's order) and the codes of the means vectorise.
  *
  * When it is used (phong__fctx_init): only for 8-bit images, where float's
  * ~1e-7 relative error is ~3e-5 LSB, and only on well-conditioned scenes
@@ -36,7 +40,9 @@
 #include <math.h>
 #include <string.h>
 
-#define FBATCH 128 /* samples per batch: ~14 KB of stack (L1-resident passes) */
+/* samples per batch, ~30 KB of stack: measured faster than 128 at 1024^2
+ * (2-eight-lights 9.2 against 9.4 ms, 8-alpha 16.6 against 17.2) */
+#define FBATCH 256
 
 /* The certified fallback (f_light_err below): a sample whose ray passes
  * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2; its float
@@ -50,6 +56,11 @@
 #define FB_EDGE_SQ 0x1p-6f /* sqrt(FB_EDGE): the same band, on |N.D| */
 #define FB_JUMP 0x1p-14f
 #define FB_SAFETY 24.0
+/* integer spot exponents up to this are taken by binary powering in double
+ * (f_light_body), the rest by the polynomials; measured at 1024^2 against
+ * the polynomials for every exponent: 2-eight-lights (spot exponents 8 and
+ * 2) 9.5 against 10.0 ms, 7-srgb (exponent 2) 5.7 against 6.1 */
+#define F_SPOT_IPOW 40
 /* the error of a difference of unit vectors (R - V, N - H, L + S), in u */
 #define FB_DIFF 4.0f
 /* the relative error of the polynomial pow (f_pow1m: f_log1m, f_exp), in u */
@@ -311,6 +322,7 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
              float we, const int type, const int cone, const int sexp, const int spec)
 {
     const float expo = l->expo;
+    const uint32_t iexp = sexp == 2 ? (uint32_t)expo : 0;
     (void)F;
     for (int m = 0; m < M; m++) {
         float Lx = l->L[0], Ly = l->L[1], Lz = l->L[2];
@@ -337,7 +349,24 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
                 dc = dc >= 0.0f ? dc : -dc;
                 jump = dc * sqa < FB_JUMP * (sqa + 1.0f);
                 if (sexp) {
-                    spot = f_pow1m(omc, expo);
+                    if (sexp == 2) {
+                        /* an integer exponent n <= F_SPOT_IPOW: binary powering
+                         * of s = 1 - omc in double (as f_ipow: s exact, the
+                         * powers' rounding ~(n - 1) 2^-53, far below the
+                         * polynomial's FB_POLY u), a fixed six bits so the
+                         * loop vectorises; s is 0 or >= 2^-24, so no partial
+                         * power (at most s^32, then s^40) is subnormal, and a
+                         * result under 1e-40 is flushed to float 0 as
+                         * f_ipow does */
+                        double sd = 1.0 - (double)(omc > 1.0f ? 1.0f : omc), pa = 1.0, pp = sd;
+                        for (int bit = 0; bit < 6; bit++) {
+                            pa = (iexp >> bit & 1u) ? pa * pp : pa;
+                            if (bit < 5) pp = pp * pp;
+                        }
+                        spot = pa >= 1e-40 ? (float)pa : 0.0f;
+                    } else {
+                        spot = f_pow1m(omc, expo);
+                    }
                     /* the relative error scale of (1 - omc)^expo (f_light_err) */
                     float c1 = 1.0f - omc;
                     psi = FB_DIFF * expo * (sqrtf(2.0f * omc) + omc) / (c1 > 0x1p-24f ? c1 : 0x1p-24f);
@@ -494,6 +523,7 @@ static void f_light_geom(const struct phong__fctx *F, const struct phong__flight
     else if (l->type == 2) F_SPEC(2, 0, 0);
     else if (!l->cone) F_SPEC(3, 0, 0);
     else if (l->expo == 0.0f) F_SPEC(3, 1, 0);
+    else if (l->expo <= F_SPOT_IPOW && l->expo == floorf(l->expo)) F_SPEC(3, 1, 2);
     else F_SPEC(3, 1, 1);
 }
 
@@ -507,36 +537,6 @@ static void f_light(const struct phong__fctx *F, const struct phong__flight *l, 
     if (F->ishin) f_ipow(b, M, F->ishin);
     else f_rpow(b, M, F->shin);
     f_light_add(l, b, M, err[1], F->shin, F->ishin ? 1.0f : FB_POLY);
-}
-
-static inline __attribute__((always_inline)) void
-f_clamp_body(struct fbatch *b, int M, float e0, const int px)
-{
-    for (int m = 0; m < M; m++) {
-        float h = b->hit[m];
-        float a = b->I0[m], c = b->I1[m], d = b->I2[m];
-        a = a > 1.0f ? 1.0f : (a > 0.0f ? a : 0.0f);
-        c = c > 1.0f ? 1.0f : (c > 0.0f ? c : 0.0f);
-        d = d > 1.0f ? 1.0f : (d > 0.0f ? d : 0.0f);
-        b->I0[m] = h > 0.0f ? a : 0.0f;
-        b->I1[m] = h > 0.0f ? c : 0.0f;
-        b->I2[m] = h > 0.0f ? d : 0.0f;
-        /* E becomes the sample's whole error scale, e (1 + 1 / |N.D|), or
-         * inf where a decision is too close to call (f_light_err) */
-        float sv = b->SQ[m];
-        int und = ((sv > -FB_EDGE) & (sv < FB_EDGE_SQ)) | (px && b->J[m] != 0.0f);
-        float e = px ? e0 + b->E[m] : e0;
-        float sq = sv > FB_EDGE_SQ ? sv : FB_EDGE_SQ;
-        b->E[m] = und ? HUGE_VALF : h > 0.0f ? e + e / sq : 0.0f;
-    }
-}
-
-/* the clamped colours of a batch, black where a sample missed */
-PHONG__CLONES
-static void f_clamp(struct fbatch *b, int M, float e0, int px)
-{
-    if (px) f_clamp_body(b, M, e0, 1);
-    else f_clamp_body(b, M, e0, 0);
 }
 
 /* Test hooks (tests/unit/test_phong.c): (1 - omx)^n as the float path
@@ -711,14 +711,157 @@ static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
     return e0;
 }
 
-/* Whether the code of the pixel mean v (as phong__finish_pixel forms it)
- * could differ from the DOUBLE path's, v being within err of its value. */
-static int f_near_threshold(const struct phong__enc8 *t, double v, double err)
+/* The pixels the float batches could not certify, re-rendered by the DOUBLE
+ * path in gathered batches (phong__render_cols_double: a batch lane each,
+ * not a scalar trace; the same bytes). A pixel's bytes are final once its
+ * float batch is written, so the list is flushed whenever it fills and at
+ * the end of the row. */
+#define FB_LIST 512
+struct fb_list {
+    uint32_t n;
+    uint32_t col[FB_LIST];
+};
+
+static inline void fb_add(struct fb_list *L, const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                          uint32_t col, void *row)
 {
-    if (!(v > 0)) v = 0;
-    if (v > 1) v = 1;
-    uint32_t q = phong__encode8(t, v);
-    return !(v - t->thr[q] >= err && t->thr[q + 1] - v >= err);
+    L->col[L->n++] = col;
+    if (L->n == FB_LIST) {
+        phong__render_cols_double(x, o, j, L->col, L->n, row);
+        L->n = 0;
+    }
+}
+
+/* k > 1: the screen offsets of np pixels' k column samples from column
+ * ia, sample (pixel pp, column sample p) at entry p np + pp (a sample's
+ * value does not depend on its lane), the same for every sample row:
+ * phong__X's operations in double with (p + 0.5) / k hoisted, then float
+ * (the anchor's lateral offset is formed before the rounding to float). */
+PHONG__CLONES
+static void f_offsetsk(struct fbatch *b, uint32_t np, uint32_t k, uint32_t ia, const double *sxp, double W,
+                       double sxs, double gr)
+{
+    for (uint32_t p = 0; p < k; p++) {
+        const double sp = sxp[p];
+        float *dX = b->dX + p * np, *fX = b->fX + p * np;
+        for (int pp = 0; pp < (int)np; pp++) {
+            double X = (2 * ((double)(ia + (uint32_t)pp) + sp) / W - 1) * sxs;
+            dX[pp] = (float)X;
+            fX[pp] = (float)(X * gr);
+        }
+    }
+}
+
+/* k > 1: per pixel, the sums of its hit samples' clamped colours, hits
+ * and error scales */
+struct fsums {
+    double S[3][FBATCH], NH[FBATCH], ES[FBATCH];
+};
+
+/* One sample row of a batch (sample (pixel pp, column sample p) at entry p
+ * np + pp) into the sums: each sample's colour clamped to [0, 1], and 0
+ * where it missed (adding +0 to a sum >= +0 changes no bit, so no branch);
+ * per pixel in phong__finish_pixel's order (q, then p). Its error scale
+ * becomes e (1 + 1 / |N.D|), or inf where a decision is too close to call
+ * (f_light_err). */
+static inline __attribute__((always_inline)) void
+f_clamp_acc_body(const struct fbatch *b, struct fsums *a, uint32_t np, uint32_t k, float e0, const int px)
+{
+    for (uint32_t p = 0; p < k; p++) {
+        const uint32_t o0 = p * np;
+        for (int pp = 0; pp < (int)np; pp++) {
+            const int m = (int)o0 + pp;
+            float h = b->hit[m];
+            float r = b->I0[m], g = b->I1[m], bl = b->I2[m];
+            r = r > 1.0f ? 1.0f : (r > 0.0f ? r : 0.0f);
+            g = g > 1.0f ? 1.0f : (g > 0.0f ? g : 0.0f);
+            bl = bl > 1.0f ? 1.0f : (bl > 0.0f ? bl : 0.0f);
+            float sv = b->SQ[m];
+            int und = ((sv > -FB_EDGE) & (sv < FB_EDGE_SQ)) | (px && b->J[m] != 0.0f);
+            float e = px ? e0 + b->E[m] : e0;
+            float sq = sv > FB_EDGE_SQ ? sv : FB_EDGE_SQ;
+            float es = und ? HUGE_VALF : h > 0.0f ? e + e / sq : 0.0f;
+            /* h is 1 or 0: times h is the colour or +0 (as a product, not
+             * a select, so that the compiler keeps the adds unmasked) */
+            a->NH[pp] += (double)h;
+            a->ES[pp] += (double)es;
+            a->S[0][pp] += (double)(r * h);
+            a->S[1][pp] += (double)(g * h);
+            a->S[2][pp] += (double)(bl * h);
+        }
+    }
+}
+
+PHONG__CLONES
+static void f_clamp_acc(const struct fbatch *b, struct fsums *a, uint32_t np, uint32_t k, float e0, int px)
+{
+    if (px) f_clamp_acc_body(b, a, np, k, e0, 1);
+    else f_clamp_acc_body(b, a, np, k, e0, 0);
+}
+
+/* k > 1: the codes of the pixel means as phong__finish_pixel forms them,
+ * into Q, and FB: whether the pixel goes to the DOUBLE path (a mean within
+ * err of a rounding threshold, err the samples' error scales summed over
+ * the count the sum is divided by; or ES inf: a sample, hit or not, at the
+ * silhouette or a decision too close to call, f_clamp).
+ * Linear: u = v * 255 in double is within 2^-46 of the exact product, so
+ * where u is more than 255 err + 2^-40 from every k + 1/2, the exact
+ * product of v and of the DOUBLE path's mean (within err of v) round half
+ * up to floor(u + 1/2) alike, phong_quantize's code (u + 1/2 is exact to
+ * 2^-45, it cannot cross an integer): no table, so the loop vectorises.
+ * sRGB: the distance to the code's thresholds in the table. */
+static inline __attribute__((always_inline)) void
+f_means_body(const struct phong__out *o, const struct fsums *a, struct fbatch *b, uint32_t np, double delta,
+             const int alpha, const int srgb)
+{
+    const struct phong__enc8 *t = o->t8;
+    const double kk = o->kk, rkk = 1 / kk;
+    const double bg0 = o->bgc[0], bg1 = o->bgc[1], bg2 = o->bgc[2];
+    for (int pp = 0; pp < (int)np; pp++) {
+        double nh = a->NH[pp], es = a->ES[pp];
+        int amb = es == HUGE_VAL;
+        /* linear: the mean times a reciprocal (2 ulps from the quotient,
+         * under 2^-44 in codes, inside the 2^-40 slack) */
+        double rcp = alpha ? 1 / nh : rkk;
+        double err = srgb ? delta * es / (alpha ? nh : kk) : delta * es * rcp;
+        double marg = 255 * err + 0x1p-40;
+        int hit = nh != 0;
+#define F_MEAN(C, BG)                                                                              \
+    do {                                                                                           \
+        /* phong__finish_pixel's v: (kk - nhit) is exact in double */                              \
+        double sc = alpha ? a->S[C][pp] : a->S[C][pp] + (kk - nh) * (BG);                          \
+        double v = srgb ? sc / (alpha ? nh : kk) : sc * rcp;                                       \
+        v = v > 0 ? v : 0.0;                                                                       \
+        v = v > 1 ? 1.0 : v;                                                                       \
+        if (srgb) {                                                                                \
+            uint32_t q = t->start[(uint32_t)(v * PHONG__ENC8_BUCKETS)];                            \
+            q += v >= t->thr[q + 1];                                                               \
+            amb |= hit & !(v - t->thr[q] >= err && t->thr[q + 1] - v >= err);                      \
+            b->Q[C][pp] = (uint8_t)q;                                                              \
+        } else {                                                                                   \
+            double u = v * 255, fl = floor(u + 0.5), r = fabs(u - fl);                             \
+            amb |= hit & !(0.5 - r > marg);                                                        \
+            b->Q[C][pp] = (uint8_t)(int32_t)fl;                                                    \
+        }                                                                                          \
+    } while (0)
+        F_MEAN(0, bg0);
+        F_MEAN(1, bg1);
+        F_MEAN(2, bg2);
+#undef F_MEAN
+        b->FB[pp] = (uint8_t)amb;
+    }
+}
+
+PHONG__CLONES
+static void f_means(const struct phong__out *o, const struct fsums *a, struct fbatch *b, uint32_t np, double delta)
+{
+    if (o->srgb) {
+        if (o->alpha) f_means_body(o, a, b, np, delta, 1, 1);
+        else f_means_body(o, a, b, np, delta, 0, 1);
+    } else {
+        if (o->alpha) f_means_body(o, a, b, np, delta, 1, 0);
+        else f_means_body(o, a, b, np, delta, 0, 0);
+    }
 }
 
 uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
@@ -730,9 +873,18 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
     uint32_t k = im->samples, rx = im->region[0];
     uint32_t chp = FBATCH / k; /* pixels per batch */
     struct fbatch b;
-    double sum[FBATCH][3];
-    double es[FBATCH]; /* k > 1: the sum of the hit samples' error scales */
-    unsigned nh[FBATCH];
+    struct fb_list fl;
+    fl.n = 0;
+    /* k > 1: per pixel, the sums of its hit samples' colours, hits and
+     * error scales; the alpha code of each hit count (phong__finish_pixel's) */
+    struct fsums sums;
+    uint8_t acode[257];
+    double sxp[16], W = (double)im->width;
+    if (k > 1) {
+        for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k;
+        for (uint32_t n = 0; n <= k * k; n++)
+            acode[n] = n == 0 ? 0 : (uint8_t)phong__encode8(o->lin8, (double)n / o->kk);
+    }
     /* per row: a few operations per light, against a row of pixels */
     float lerr[PHONG__MAXL][2];
     int px; /* per-sample error scales and decisions (E, J) */
@@ -774,7 +926,7 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                     p[3] = b.hit[m] > 0.0f ? 255 : 0;
                 }
             }
-            /* after the batch is written: the few pixels too close to call */
+            /* the few pixels too close to call, for the DOUBLE path */
             for (int m = 0; m < M;) {
                 uint64_t w8; /* eight flags at a time: they are rare */
                 if (!(m & 7)) {
@@ -784,70 +936,39 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                         continue;
                     }
                 }
-                if (!b.FB[m]) {
-                    m++;
-                    continue;
-                }
-                /* a run of flagged pixels in one call (the DOUBLE path
-                 * batches long runs; the same bytes either way) */
-                int e = m + 1;
-                while (e < M && b.FB[e]) e++;
-                phong__render_row_double(x, o, j, ia + (uint32_t)m, ia + (uint32_t)e, row);
-                m = e;
+                if (b.FB[m]) fb_add(&fl, x, o, j, ia + (uint32_t)m, row);
+                m++;
             }
             shaded += np;
             continue;
         }
-        memset(sum, 0, sizeof(double) * 3 * np);
-        memset(nh, 0, sizeof(unsigned) * np);
-        memset(es, 0, sizeof(double) * np);
-        double sxp[16], W = (double)im->width;
-        for (uint32_t p = 0; p < k && p < 16; p++) sxp[p] = (p + 0.5) / k;
+        for (int c = 0; c < 3; c++) memset(sums.S[c], 0, sizeof(double) * np);
+        memset(sums.NH, 0, sizeof(double) * np);
+        memset(sums.ES, 0, sizeof(double) * np);
+        f_offsetsk(&b, np, k, ia, sxp, W, x->sx, gr);
         for (uint32_t q = 0; q < k; q++) {
             double Y = phong__Y(x, j, q);
-            for (uint32_t pp = 0, m = 0; pp < np; pp++)
-                for (uint32_t p = 0; p < k; p++, m++) {
-                    /* screen offsets in double, then float: the anchor's
-                     * lateral offset is formed before the rounding to float;
-                     * phong__X's operations, with (p + 0.5) / k hoisted */
-                    double X = (2 * ((double)(ia + pp) + sxp[p]) / W - 1) * x->sx;
-                    b.dX[m] = (float)X;
-                    b.fX[m] = (float)(X * gr);
-                }
             f_geometry(F, &b, M, (float)Y, (float)(Y * gr));
             if (px) {
                 memset(b.E, 0, sizeof(float) * (size_t)M);
                 memset(b.J, 0, sizeof(float) * (size_t)M);
             }
             for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M, lerr[l]);
-            f_clamp(&b, M, e0, px);
-            /* branch-free: f_clamp zeroed the missing samples, and adding +0
-             * to a non-negative sum changes no bit */
-            for (uint32_t pp = 0, m = 0; pp < np; pp++)
-                for (uint32_t p = 0; p < k; p++, m++) {
-                    nh[pp] += b.hit[m] > 0.0f;
-                    es[pp] += (double)b.E[m];
-                    sum[pp][0] += (double)b.I0[m];
-                    sum[pp][1] += (double)b.I1[m];
-                    sum[pp][2] += (double)b.I2[m];
-                }
+            f_clamp_acc(&b, &sums, np, k, e0, px);
         }
-        for (uint32_t pp = 0; pp < np; pp++) {
-            /* the mean's error: at most the sum of the samples' over the
-             * count it is divided by (phong__finish_pixel's v) */
-            int amb = es[pp] == HUGE_VAL;
-            if (nh[pp] > 0 && !amb) {
-                double err = (double)delta * es[pp] / (o->alpha ? nh[pp] : o->kk);
-                for (int c = 0; c < 3 && !amb; c++) {
-                    double v = o->alpha ? sum[pp][c] / nh[pp]
-                                        : (sum[pp][c] + (o->kk - nh[pp]) * o->bgc[c]) / o->kk;
-                    amb = f_near_threshold(o->t8, v, err);
-                }
-            }
-            if (amb) phong__render_row_double(x, o, j, ia + pp, ia + pp + 1, row);
-            else phong__finish_pixel(o, row, ia + pp - rx, sum[pp], nh[pp]);
-            shaded++;
+        f_means(o, &sums, &b, np, (double)delta);
+        uint8_t *p = row8 + (size_t)(ia - rx) * ch;
+        for (uint32_t pp = 0; pp < np; pp++, p += ch) {
+            unsigned n = (unsigned)sums.NH[pp];
+            int hit = n != 0;
+            p[0] = hit ? b.Q[0][pp] : (uint8_t)o->bgq[0];
+            p[1] = hit ? b.Q[1][pp] : (uint8_t)o->bgq[1];
+            p[2] = hit ? b.Q[2][pp] : (uint8_t)o->bgq[2];
+            if (ch == 4) p[3] = acode[n];
+            if (b.FB[pp]) fb_add(&fl, x, o, j, ia + pp, row);
         }
+        shaded += np;
     }
+    if (fl.n) phong__render_cols_double(x, o, j, fl.col, fl.n, row);
     return shaded;
 }

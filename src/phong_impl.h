@@ -118,10 +118,6 @@ static inline double phong__Y(const struct phong__ctx *x, uint32_t j, uint32_t q
     return ys * x->sy;
 }
 void phong__out_init(const struct phong_scene *s, struct phong__out *o);
-/* The DOUBLE path's pixels c0..c1-1 of row j (region columns relative to
- * the region, as the row buffer holds them); returns the pixels shaded. */
-uint64_t phong__render_row_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
-                                  uint32_t c0, uint32_t c1, void *row);
 uint32_t phong__encode(const struct phong__out *o, double v);
 void phong__put(const struct phong__out *o, void *row, uint32_t col, const uint32_t q[4]);
 void phong__finish_pixel(const struct phong__out *o, void *row, uint32_t col, const double sum[3],
@@ -138,9 +134,19 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
 /* true if phong__render_row_dbatch should render this scene's rows (it is
  * the scalar DOUBLE arithmetic, bit for bit; this gate is about speed) */
 bool phong__dbatch_ok(const struct phong__ctx *x);
-/* phong__render_row_double's pixels, computed in batches: the same bytes */
+/* The DOUBLE path's pixels c0..c1-1 of row j (image columns; the row buffer
+ * holds the region's), computed in batches: the scalar loop's bytes;
+ * returns the pixels shaded */
 uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
                                   uint32_t c0, uint32_t c1, void *row);
+/* the same bytes for the n pixels of row j at image columns cols[] (any
+ * order, each once): the float path's scattered fallback pixels */
+uint64_t phong__render_cols_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                   const uint32_t *cols, uint32_t n, void *row);
+/* phong__render_cols_dbatch where the batch may render (phong__dbatch_ok),
+ * else the scalar loop pixel by pixel (phong.c) */
+uint64_t phong__render_cols_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                   const uint32_t *cols, uint32_t n, void *row);
 /* test hook: the batch's 16-bit linear codes of v[0..n) (phong_quantize's) */
 void phong__test_quant16(const double *v, uint32_t *q, int n);
 /* test hook: the batch's hits and clamped colours of n <= 64 samples (X[m], Y) */

@@ -1373,6 +1373,120 @@ static void test_float_equals_double(unsigned seed)
            ndiff, npx);
 }
 
+/* Integer spot exponents up to 40 take the float path's binary powering in
+ * double (phong_float.c, F_SPOT_IPOW), the rest its polynomials: random
+ * float-range scenes with every spot exponent an integer in [1, 48] (a few
+ * above the limit), the float image the double one's bit for bit. */
+static void test_float_int_spot(unsigned seed)
+{
+    srand(seed + 13);
+    unsigned long npx = 0, ndiff = 0;
+    int scenes = 0, spots = 0, bad = 0;
+    for (int k = 0; k < 200; k++) {
+        struct tscene t;
+        random_scene(&t, 1);
+        int ns = 0;
+        for (size_t i = 0; i < t.s.nlights; i++)
+            if (t.l[i].type == PHONG_LIGHT_SPOT) {
+                t.l[i].exponent = 1 + rand() % 48;
+                if (t.l[i].cutoff == 180) t.l[i].cutoff = 20 + 60 * urand();
+                ns++;
+            }
+        if (!ns) continue;
+        uint32_t w = 64 + rand() % 65, h = 64 + rand() % 65;
+        t.s.image.width = t.s.image.region[2] = w;
+        t.s.image.height = t.s.image.region[3] = h;
+        if (phong_choose_path(&t.s) != PHONG_PATH_FLOAT) continue;
+        scenes++;
+        spots += ns;
+        if (!float_matches_double(&t.s, &npx, &ndiff)) {
+            bad++;
+            printf("# float != double: integer spot exponents, random scene %d (seed %u)\n", k, seed);
+        }
+    }
+    checkf(bad == 0 && scenes >= 50,
+           "%d random float-range scenes with %d spots of integer exponents (seed %u): float image = double image (%lu of %lu pixels differ)",
+           scenes, spots, seed, ndiff, npx);
+}
+
+/* ---------- the gathered DOUBLE batch (phong__render_cols_double) ----------
+ * The float path's fallback pixels are re-rendered as a list of columns of
+ * a row: each listed pixel must get the bytes the whole-image DOUBLE render
+ * gives it, and no other pixel may change. Random subsets of each row's
+ * span, in shuffled order, on random scenes (1 to 3 samples, alpha, 8 and
+ * 16 bit, linear and sRGB, regions), through the batch and (with
+ * phong__debug_nodbatch) through the scalar loop. */
+
+static int cols_same(const struct phong_scene *s, int scalar)
+{
+    size_t bytes = phong_image_bytes(s);
+    uint8_t *ref = mem_alloc(bytes), *img = mem_alloc(bytes);
+    phong_render(s, PHONG_PATH_DOUBLE, 1, ref, NULL);
+    memcpy(img, ref, bytes);
+    struct phong__ctx x;
+    phong__ctx_init(s, &x);
+    phong__span_init(&x);
+    struct phong__out o;
+    phong__out_init(s, &o);
+    const struct phong_image *im = &s->image;
+    size_t rowbytes = (size_t)im->region[2] * o.ch * (o.bits / 8), pxb = (size_t)o.ch * (o.bits / 8);
+    uint32_t cols[600];
+    int ok = 1;
+    phong__debug_nodbatch = scalar;
+    for (uint32_t jj = 0; jj < im->region[3]; jj++) {
+        uint32_t j = im->region[1] + jj, i0, i1, n = 0;
+        phong__row_span(&x, j, &i0, &i1);
+        if (i0 < im->region[0]) i0 = im->region[0];
+        if (i1 > im->region[0] + im->region[2]) i1 = im->region[0] + im->region[2];
+        uint8_t *row = img + rowbytes * jj;
+        for (uint32_t i = i0; i < i1 && n < 600; i++)
+            if (rand() % 3 == 0) {
+                cols[n++] = i;
+                memset(row + (size_t)(i - im->region[0]) * pxb, 0xa5, pxb); /* must be rewritten */
+            }
+        for (uint32_t m = n; m > 1; m--) { /* any order */
+            uint32_t r = (uint32_t)rand() % m, t = cols[m - 1];
+            cols[m - 1] = cols[r];
+            cols[r] = t;
+        }
+        uint64_t got = n ? phong__render_cols_double(&x, &o, j, cols, n, row) : 0;
+        ok &= got == n;
+    }
+    phong__debug_nodbatch = 0;
+    ok &= memcmp(ref, img, bytes) == 0;
+    mem_free(ref);
+    mem_free(img);
+    return ok;
+}
+
+static void test_render_cols(unsigned seed)
+{
+    srand(seed + 11);
+    int scenes = 0, bad = 0;
+    for (int k = 0; k < 120; k++) {
+        struct tscene t;
+        random_scene(&t, k % 2);
+        struct phong_image *im = &t.s.image;
+        im->width = 40 + rand() % 90;
+        im->height = 30 + rand() % 40;
+        im->samples = 1 + rand() % 3;
+        im->alpha = rand() % 3 == 0;
+        im->bit_depth = rand() % 3 == 0 ? 16 : 8;
+        im->encoding = rand() % 2 ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
+        im->region[0] = rand() % 2 ? (uint32_t)rand() % (im->width / 2) : 0;
+        im->region[1] = rand() % 2 ? (uint32_t)rand() % (im->height / 2) : 0;
+        im->region[2] = im->width - im->region[0] - (uint32_t)rand() % 5;
+        im->region[3] = im->height - im->region[1];
+        scenes++;
+        if (!cols_same(&t.s, k % 4 == 3)) {
+            bad++;
+            printf("# render_cols != row render: random scene %d (seed %u)\n", k, seed);
+        }
+    }
+    checkf(bad == 0, "%d random scenes (seed %u): the gathered DOUBLE pixels (any column order, batch and scalar) are the image's bytes",
+           scenes, seed);
+}
+
 int main(void)
 {
     unsigned seed = (unsigned)time(NULL);
@@ -1388,6 +1502,8 @@ int main(void)
     test_float_equals_double(seed);
     test_largest();
     test_dbatch(seed);
+    test_render_cols(seed);
+    test_float_int_spot(seed);
     printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
            pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
     printf("# image double: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_double.maxlsb,
