@@ -193,7 +193,8 @@ struct phong_render_info {
  * per-row span are a background fill. path AUTO means phong_choose_path(s);
  * FLOAT on a scene outside the float range renders with DOUBLE (info->path
  * says which). Uses up to nthreads threads (capped at 64; 1 = the calling
- * thread only; images under 262144 samples always stay on one). No allocation.
+ * thread only; a render of fewer than 2^20 samples x non-ambient lights stays
+ * on one). No allocation.
  * Returns 0, or -1 if a worker thread could not be started (out is then
  * unspecified). info may be NULL. Both paths measured 100 % exact against the
  * MPFR reference on the test scenes (tests/unit/test_phong.c). */

@@ -790,10 +790,13 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
     uint64_t work = (uint64_t)im->region[2] * im->region[3] * im->samples * im->samples;
     unsigned T = nthreads < 1 ? 1 : nthreads;
     if (T > PHONG__MAXT) T = PHONG__MAXT;
-    /* small images: a thread costs more than it saves (create + join measured
-     * 28 us at best, ~120 us on a loaded 2-core machine, against ~0.2 ms for
-     * a whole 256^2 float render) */
-    if (work < PHONG__THREAD_MIN_SAMPLES) T = 1;
+    /* small jobs: a thread costs more than it saves (create + join measured
+     * 28 us at best, ~120 us on a loaded 2-core machine). Work counts the
+     * samples times the lights that are not ambient: the default scene at
+     * 512^2 (one light) rendered in 0.56 ms on one thread and 0.69 ms on two
+     * on the 2-core VM, at 1024^2 in 2.10 and 1.54 ms (bench/RESULTS.md). */
+    uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
+    if (work * lights < PHONG__THREAD_MIN_WORK) T = 1;
     if (T > im->region[3]) T = im->region[3];
     struct job jobs[PHONG__MAXT];
     pthread_t th[PHONG__MAXT];

@@ -7,7 +7,7 @@
 
 #define PHONG__MAXL 64 /* lights precomputed per scene; more are prepared on the fly */
 #define PHONG__MAXT 64 /* threads */
-#define PHONG__THREAD_MIN_SAMPLES 262144 /* smaller images (below 512^2 samples) stay on one thread */
+#define PHONG__THREAD_MIN_WORK 1048576 /* samples x lights below this stay on one thread (phong_render) */
 
 struct phong__light {
     enum phong_light_type type;
