@@ -132,7 +132,8 @@ static int squeeze_init(struct squeeze *s, const struct pngout_params *pp, bool 
          * deflated the same pixels to other (valid) bytes -- tests/scale
          * saw it in about 1 of 10 runs of 200 requests on this VM, never
          * after zeroing (31 runs). The cause inside ISA-L is not pinned
-         * down; zeroing 300 KB costs ~15 us an image. */
+         * down, and an in-process repeat of the pattern did not reproduce it:
+         * tests/scale is the check. */
         s->level_buf = mem_calloc(1, lbs[pp->level]);
         if (!s->level_buf) return -1;
         s->iz->level_buf = s->level_buf;
@@ -260,9 +261,9 @@ struct part {
     const struct pngout_image *im;
     const struct pngout_params *pp;
     uint32_t y0, y1;
-    bool raw, last;
+    bool last; /* the stream's last part */
     struct body out;
-    uint32_t adler; /* raw parts: of the filtered bytes */
+    uint32_t adler; /* ISA-L: of the filtered bytes */
     size_t nraw;    /* filtered bytes */
     int rc;
 };
@@ -283,7 +284,8 @@ static void deflate_part(struct part *pt)
     unsigned char *zeros = pt->y0 == 0 ? mem_calloc(1, stride) : NULL;
     unsigned char *block = mem_alloc(blocksz);
     struct squeeze s;
-    int rc = squeeze_init(&s, pt->pp, pt->raw);
+    bool raw = pt->pp->engine == PNGOUT_ENGINE_ISAL;
+    int rc = squeeze_init(&s, pt->pp, raw);
     if (!block || (pt->y0 == 0 && !zeros)) rc = -1;
     uint32_t adler = 1;
     const unsigned char *src = (const unsigned char *)im->pixels + stride * pt->y0;
@@ -304,7 +306,7 @@ static void deflate_part(struct part *pt)
         fill += stride + 1;
         int end = y + 1 == pt->y1;
         if (fill + stride + 1 > blocksz || end) {
-            if (pt->raw) adler = isal_adler32(adler, block, fill);
+            if (raw) adler = isal_adler32(adler, block, fill);
             pt->nraw += fill;
             rc = squeeze(&s, block, fill, !end ? SQ_MORE : pt->last ? SQ_LAST : SQ_PART,
                          &pt->out);
@@ -325,11 +327,15 @@ static void deflate_part(struct part *pt)
 #define PART_BYTES (384u * 1024)
 #define MAX_PARTS 16
 
+static size_t raw_bytes(const struct pngout_image *im)
+{
+    return (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
+}
+
 static unsigned parts_for(const struct pngout_image *im, const struct pngout_params *pp)
 {
     if (pp->engine != PNGOUT_ENGINE_ISAL) return 1;
-    size_t raw = (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
-    size_t n = raw / PART_BYTES;
+    size_t n = raw_bytes(im) / PART_BYTES;
     if (n > MAX_PARTS) n = MAX_PARTS;
     if (n > im->height) n = im->height;
     return n < 1 ? 1 : (unsigned)n;
@@ -357,23 +363,24 @@ static int write_idat(const struct pngout_image *im, const struct pngout_params 
     for (unsigned i = 0; i < nparts; i++) {
         parts[i] = (struct part){im, pp, (uint32_t)((uint64_t)im->height * i / nparts),
                                  (uint32_t)((uint64_t)im->height * (i + 1) / nparts),
-                                 pp->engine == PNGOUT_ENGINE_ISAL, i + 1 == nparts,
-                                 {0}, 1, 0, 0};
+                                 i + 1 == nparts, {0}, 1, 0, 0};
         body_init(&parts[i].out, SIZE_MAX - 1);
     }
     /* a first guess at each part's size saves most regrowth: a sphere on a
      * flat background compresses to a few percent of the raw bytes */
-    size_t raw = (size_t)im->width * im->height * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
-    for (unsigned i = 0; i < nparts; i++) body_reserve(&parts[i].out, raw / nparts / 8 + 65536, NULL);
+    for (unsigned i = 0; i < nparts; i++)
+        body_reserve(&parts[i].out, raw_bytes(im) / nparts / 8 + 65536, NULL);
     /* the parts go to whichever thread is free; a thread that cannot start
      * leaves its share to the others and to this one */
     struct crew crew = {parts, nparts, 0};
     atomic_init(&crew.next, 0);
     pthread_t th[MAX_PARTS];
-    /* Measured (2-core VM, default scene-like disc, median of 31): a 512x512
-     * image's two parts take 0.28 ms on one thread and 0.36 ms on two (the
-     * thread's start costs about what it saves); 1024x1024's eight 1.20 ms
-     * and 0.77 ms; 2048x2048's sixteen 4.7 ms and 2.5 ms. */
+    /* Threads from 4 parts on: a 512x512 image's two parts took 0.28 ms on
+     * one thread and 0.36 ms on two (a scratch harness on the 2-core VM: the
+     * thread's start costs what it saves). Above the cut-off, by
+     * `build/tools/pngmeasure 31 threads` (the README's example sphere,
+     * median of 31, alternated): 1024x1024 1.43 -> 0.88 ms, 2048x2048 5.1 ->
+     * 2.8 ms. */
     unsigned want = nparts < 4 ? 1 : pp->threads < nparts ? pp->threads : nparts, started = 0;
     while (started + 1 < want && pthread_create(&th[started], NULL, crew_work, &crew) == 0)
         started++;
@@ -386,7 +393,7 @@ static int write_idat(const struct pngout_image *im, const struct pngout_params 
         rc |= parts[i].rc;
         data += parts[i].out.len;
     }
-    bool joined = parts[0].raw;
+    bool joined = pp->engine == PNGOUT_ENGINE_ISAL;
     size_t n = data + (joined ? 6 : 0); /* raw parts: a zlib header and the adler32 */
     unsigned char *p = rc == 0 && n <= 0x7fffffffu
                            ? (unsigned char *)body_reserve(out, n + 12, NULL)

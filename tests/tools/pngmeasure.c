@@ -2,6 +2,7 @@
  *
  *   pngmeasure [reps] [short]
  *   pngmeasure 1 one SCENE SIZE ENGINE FILTER LEVEL STRATEGY   (one encode, for callgrind)
+ *   pngmeasure [reps] threads   (pngout.c's parts: 1 against 2 threads, alternated)
  *
  * "short" measures only the candidates that the full table leaves
  * (zlib: filters NONE, SUB, UP at levels 1..4 x strategies default, FILTERED,
@@ -17,6 +18,9 @@
  * median encode time, the size, and the (single, cold) shading time.
  */
 #include <png.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -104,6 +108,39 @@ int main(int argc, char **argv)
         mem_free(png);
         mem_free(px);
         scene_free(&s);
+        return 0;
+    }
+    if (argc > 2 && !strcmp(argv[2], "threads")) {
+#ifdef __GLIBC__
+        /* the daemon's malloc settings (main.c): freed blocks are reused */
+        mallopt(M_MMAP_THRESHOLD, 32 << 20);
+        mallopt(M_TRIM_THRESHOLD, 64 << 20);
+#endif
+        static const int tsizes[] = {512, 1024, 2048};
+        for (size_t si = 0; si < 3; si++) {
+            struct scene s;
+            struct pngout_image im;
+            double shade, t[2][64];
+            void *px = render(0, tsizes[si], &s, &im, &shade);
+            int n = reps < 64 ? reps : 64;
+            for (int r = 0; r < n; r++)
+                for (int th = 0; th < 2; th++) {
+                    struct pngout_params pp = pngout_default_params(8);
+                    pp.threads = (unsigned)th + 1;
+                    char *png;
+                    size_t len;
+                    double a = now();
+                    if (pngout_encode(&im, &pp, &png, &len)) return 1;
+                    t[th][r] = now() - a;
+                    mem_free(png);
+                }
+            qsort(t[0], (size_t)n, sizeof t[0][0], cmp);
+            qsort(t[1], (size_t)n, sizeof t[1][0], cmp);
+            printf("%s %dx%d: median of %d, 1 thread %.2f ms, 2 threads %.2f ms\n", scene_names[0],
+                   tsizes[si], tsizes[si], n, t[0][n / 2] * 1e3, t[1][n / 2] * 1e3);
+            mem_free(px);
+            scene_free(&s);
+        }
         return 0;
     }
     static const int sizes[] = {512, 1024};

@@ -2,9 +2,6 @@
  * libpng: every sample, the header, the chunk list, 8 and 16 bit, RGB and
  * RGBA, sRGB or nothing; allocation failure at every step. */
 #include <png.h>
-#ifdef __GLIBC__
-#include <malloc.h>
-#endif
 #include <setjmp.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -234,39 +231,6 @@ int main(void)
                fails);
         mem_free(ref);
         mem_free(px);
-    }
-
-    /* The same pixels give the same bytes whatever was encoded before, with
-     * the daemon's malloc settings (freed blocks come back with their old
-     * contents). The daemon once broke this (tests/scale caught it; see
-     * squeeze_init); this in-process pattern did not reproduce that, so the
-     * scale test stays the check for it, this one guards the simple case. */
-    {
-#ifdef __GLIBC__
-        mallopt(M_MMAP_THRESHOLD, 32 << 20);
-        mallopt(M_TRIM_THRESHOLD, 64 << 20);
-#endif
-        /* A (a 16-bit sRGB region, mostly zeros, as in the replica test
-         * that found it) after each of several other small images */
-        static uint16_t a[4 * 9 * 3], other[32 * 32 * 4];
-        a[0] = 1;
-        struct pngout_image ia = {a, 4, 9, 16, false, true};
-        char *first = NULL, *again = NULL, *junk = NULL;
-        size_t fl = 0, al = 0, jl = 0;
-        int same = pngout_encode(&ia, NULL, &first, &fl) == 0;
-        for (int round = 0; round < 64 && same; round++) {
-            for (size_t i = 0; i < sizeof other / sizeof other[0]; i++)
-                other[i] = (uint16_t)((i % (7 + round)) * 977u + (i / 13) * (unsigned)round);
-            struct pngout_image io = {other, (uint32_t)(4 + round % 29), (uint32_t)(3 + round % 23), 16,
-                                      round & 1, false};
-            same = pngout_encode(&io, NULL, &junk, &jl) == 0 && pngout_encode(&ia, NULL, &again, &al) == 0 &&
-                   al == fl && !memcmp(again, first, fl);
-            mem_free(junk);
-            mem_free(again);
-            junk = again = NULL;
-        }
-        checkf(same, "a 4x9 image encodes to the same %zu bytes after each of 64 other images", fl);
-        mem_free(first);
     }
 
     /* the sRGB chunk says perceptual intent (0) */
