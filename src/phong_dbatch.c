@@ -575,27 +575,42 @@ bool phong__dbatch_ok(const struct phong__ctx *x)
     return !x->overflow && x->r >= 1e-100 && x->r <= 1e100 && x->s->image.samples <= 16;
 }
 
-uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
-                                  uint32_t c0, uint32_t c1, void *row)
+/* n pixels of row j in batches: the columns c0 .. c0 + n - 1 (cols NULL), or
+ * cols[0..n) (any order, each at most once: the float path's scattered
+ * fallbacks, a batch lane each instead of a scalar trace). A gathered
+ * column's offsets are d_offsets' expression for that column (the column's
+ * exact double plus the sample's fraction), so either way a pixel gets the
+ * bytes of the scalar loop. */
+static void render_batches(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                           uint32_t c0, const uint32_t *cols, uint32_t n, void *row)
 {
     const struct phong_image *im = &x->s->image;
     uint32_t k = im->samples, rx = im->region[0];
     uint32_t chp = DBATCH / k; /* pixels per batch */
     struct dbatch b;
     double S[3][DBATCH], NH[DBATCH];
-    double sxp[16], W = (double)im->width;
+    uint32_t rc[DBATCH]; /* the row-relative columns of a gathered batch */
+    double sxp[16], W = (double)im->width, sxs = x->sx;
     for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k; /* phong__X's sx */
     const bool batch_out = o->bits == 8 || !o->srgb; /* 16-bit sRGB: phong__finish_pixel (pow) */
-    uint64_t shaded = 0;
-    for (uint32_t ia = c0; ia < c1; ia += chp) {
-        uint32_t ib = ia + chp < c1 ? ia + chp : c1;
-        uint32_t np = ib - ia;
+    for (uint32_t ia = 0; ia < n; ia += chp) {
+        uint32_t np = n - ia < chp ? n - ia : chp;
         int M = (int)(np * k);
+        /* the offsets do not depend on the sample row q: once per batch */
+        if (!cols) {
+            d_offsets(&b, np, k, c0 + ia, sxp, W, sxs);
+            for (uint32_t pp = 0; pp < np; pp++) rc[pp] = c0 + ia + pp - rx;
+        } else {
+            for (uint32_t pp = 0; pp < np; pp++) {
+                rc[pp] = cols[ia + pp] - rx;
+                for (uint32_t p = 0; p < k; p++)
+                    b.X[pp * k + p] = (2 * ((double)cols[ia + pp] + sxp[p]) / W - 1) * sxs;
+            }
+        }
         const double(*sums)[DBATCH] = (const double(*)[DBATCH])S;
         const double *nhit = NH;
         if (k == 1) {
             /* the pixel is its sample: the scalar sum +0 + c is c (c >= +0) */
-            d_offsets(&b, np, 1, ia, sxp, W, x->sx);
             d_trace(x, &b, M, phong__Y(x, j, 0));
             sums = (const double(*)[DBATCH])b.C;
             nhit = b.hit;
@@ -603,66 +618,12 @@ uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong
             for (int c = 0; c < 3; c++) memset(S[c], 0, sizeof(double) * np);
             memset(NH, 0, sizeof(double) * np);
             for (uint32_t q = 0; q < k; q++) {
-                d_offsets(&b, np, k, ia, sxp, W, x->sx);
                 d_trace(x, &b, M, phong__Y(x, j, q));
                 d_accumulate(&b, S, NH, np, k);
             }
         }
         if (batch_out) {
-            d_finish(o, row, ia - rx, NULL, sums, nhit, np);
-        } else {
-            for (uint32_t pp = 0; pp < np; pp++) {
-                double sum[3] = {sums[0][pp], sums[1][pp], sums[2][pp]};
-                phong__finish_pixel(o, row, ia + pp - rx, sum, (unsigned)nhit[pp]);
-            }
-        }
-        shaded += np;
-    }
-    return shaded;
-}
-
-/* The gathered form of phong__render_row_dbatch: the n pixels of row j at
- * the image columns cols[0..n) (any order, each at most once), each pixel
- * the same bytes as the row kernel (and the scalar loop) give it. The
- * float path's fallback (phong_float.c): its scattered pixels cost a batch
- * lane each instead of a scalar trace. The offsets are d_offsets' (the
- * column's exact double plus the sample's fraction), only per pixel. */
-uint64_t phong__render_cols_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
-                                   const uint32_t *cols, uint32_t n, void *row)
-{
-    const struct phong_image *im = &x->s->image;
-    uint32_t k = im->samples, rx = im->region[0];
-    uint32_t chp = DBATCH / k;
-    struct dbatch b;
-    double S[3][DBATCH], NH[DBATCH];
-    uint32_t rc[DBATCH]; /* row-relative columns */
-    double sxp[16], W = (double)im->width, sxs = x->sx;
-    for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k;
-    const bool batch_out = o->bits == 8 || !o->srgb;
-    for (uint32_t ia = 0; ia < n; ia += chp) {
-        uint32_t np = n - ia < chp ? n - ia : chp;
-        int M = (int)(np * k);
-        for (uint32_t pp = 0; pp < np; pp++) rc[pp] = cols[ia + pp] - rx;
-        const double(*sums)[DBATCH] = (const double(*)[DBATCH])S;
-        const double *nhit = NH;
-        if (k == 1) {
-            for (uint32_t pp = 0; pp < np; pp++) b.X[pp] = (2 * ((double)cols[ia + pp] + sxp[0]) / W - 1) * sxs;
-            d_trace(x, &b, M, phong__Y(x, j, 0));
-            sums = (const double(*)[DBATCH])b.C;
-            nhit = b.hit;
-        } else {
-            for (int c = 0; c < 3; c++) memset(S[c], 0, sizeof(double) * np);
-            memset(NH, 0, sizeof(double) * np);
-            for (uint32_t q = 0; q < k; q++) {
-                for (uint32_t pp = 0; pp < np; pp++)
-                    for (uint32_t p = 0; p < k; p++)
-                        b.X[pp * k + p] = (2 * ((double)cols[ia + pp] + sxp[p]) / W - 1) * sxs;
-                d_trace(x, &b, M, phong__Y(x, j, q));
-                d_accumulate(&b, S, NH, np, k);
-            }
-        }
-        if (batch_out) {
-            d_finish(o, row, 0, rc, sums, nhit, np);
+            d_finish(o, row, cols ? 0 : c0 + ia - rx, cols ? rc : NULL, sums, nhit, np);
         } else {
             for (uint32_t pp = 0; pp < np; pp++) {
                 double sum[3] = {sums[0][pp], sums[1][pp], sums[2][pp]};
@@ -670,5 +631,18 @@ uint64_t phong__render_cols_dbatch(const struct phong__ctx *x, const struct phon
             }
         }
     }
+}
+
+uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                  uint32_t c0, uint32_t c1, void *row)
+{
+    render_batches(x, o, j, c0, NULL, c1 - c0, row);
+    return c1 - c0;
+}
+
+uint64_t phong__render_cols_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                   const uint32_t *cols, uint32_t n, void *row)
+{
+    render_batches(x, o, j, 0, cols, n, row);
     return n;
 }
