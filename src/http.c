@@ -304,9 +304,9 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     struct handler_env env = s->env;
     env.draining = atomic_load(&s->draining);
     /* another render or intensities request is in flight: the cores are
-     * already shared, and a second thread per render would only add its
-     * start-up and the contention (measured: 4 connections at 512^2 went
-     * from 1 200 to 2 400 requests/s with one thread each) */
+     * already shared, and a second thread per request would only add its
+     * start-up and the contention (the throughput with 4 connections is in
+     * bench/RESULTS.md, `make bench`) */
     if (atomic_load(&s->heavy) > 1) env.threads = 1;
     struct handler_request hrq = {
         method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
