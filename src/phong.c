@@ -794,7 +794,8 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
      * 28 us at best, ~120 us on a loaded 2-core machine). Work counts the
      * samples times the lights that are not ambient: the default scene at
      * 512^2 (one light) rendered in 0.56 ms on one thread and 0.69 ms on two
-     * on the 2-core VM, at 1024^2 in 2.10 and 1.54 ms (bench/RESULTS.md). */
+     * on the 2-core VM in `make bench` before this cut-off (auto and auto x2
+     * rows), at 1024^2 in 2.10 and 1.54 ms (still so in bench/RESULTS.md). */
     uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
     if (work * lights < PHONG__THREAD_MIN_WORK) T = 1;
     if (T > im->region[3]) T = im->region[3];
