@@ -97,6 +97,10 @@ def targets(res):
         if p["scene"] == "1-default-point" and p["n_time"] == 1000000:
             row("1 000 000 intensities ≤ 0.5 s (in-process, default scene)", "%s ms" % fmt_ms(p["median_ms"]),
                 p["median_ms"] <= 500)
+    for p in res.get("print", []):
+        row("intensities printer ≥ 3× snprintf + strtod (%s doubles in [0, 1), 1 thread)" %
+            format(p["doubles"], ","), "%.1f× (%s ms against %s ms)" % (
+                p["ratio"], fmt_ms(p["fast_ms"]), fmt_ms(p["slow_ms"])), p["ratio"] >= 3)
     slower, better = [], []
     for pr in res["peers"]:
         a = ci.get((pr["scene"], pr["size"], "auto", 1))
@@ -240,6 +244,19 @@ def write_results(res, out, plot_name):
             L.append("| %s | %s | %s | %.1f | %.3g |" % (p["scene"], format(p["n_time"], ","),
                                                      fmt_ms(p["median_ms"]),
                                                      p["median_ms"] * 1e6 / p["n_time"], p["max_scaled_err"]))
+        L.append("")
+
+    # ---- printer
+    if res.get("print"):
+        L.append("## The intensities printer (`bench/bench_print.c`)\n")
+        L.append("`intensities_to_json` (1 thread) on n points of random doubles in [0, 1), "
+                 "against the obvious printer: `snprintf` with %%.15g, %%.16g, %%.17g, each read back "
+                 "with `strtod` until one round-trips. Median of %d runs each.\n" % cfg["runs"])
+        L.append("| doubles | printer ms | ns/double | snprintf + strtod ms | ratio |")
+        L.append("| ---: | ---: | ---: | ---: | ---: |")
+        for p in res["print"]:
+            L.append("| %s | %s | %.1f | %s | %.1f× |" % (format(p["doubles"], ","), fmt_ms(p["fast_ms"]),
+                                                       p["ns_per_double"], fmt_ms(p["slow_ms"]), p["ratio"]))
         L.append("")
 
     # ---- e2e

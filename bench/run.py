@@ -5,7 +5,8 @@
 
 Runs, on this machine and in this order: the core's paths in-process
 (B/bench/bench_core render: textbook, double, float, auto x sizes, error against
-the MPFR reference), the points (bench_core points), the peers (POV-Ray, numpy,
+the MPFR reference), the points (bench_core points), the intensities printer
+against snprintf + strtod (B/bench/bench_print), the peers (POV-Ray, numpy,
 OSMesa gluSphere at several tessellations: whole-process time, error of their PNG
 via bench_core compare), and the daemon end to end under wrk. Then writes
 DIR/RESULTS.md, DIR/speed-vs-error.png (gnuplot) and DIR/PERFORMANCE.md from the
@@ -37,11 +38,11 @@ MODES = {
     "full": dict(scenes=ALL_SCENES, sizes=[256, 512, 1024, 2048], runs=5, budget=1.5e6,
                  pts_time=1000000, pts_err=2000, peer_sizes=[1024], peer_runs=3,
                  slices=[8, 16, 32, 64, 128, 256], wrk_s=3, renders=[256, 512, 1024],
-                 points=[1000, 1000000], conns=[1, 4]),
+                 points=[1000, 1000000], conns=[1, 4], print_n=1000000),
     "quick": dict(scenes=["1-default-point", "2-eight-lights", "4-far-tiny"], sizes=[256, 512],
                   runs=5, budget=1e6, pts_time=100000, pts_err=200, peer_sizes=[256],
                   peer_runs=1, slices=[8, 32, 128], wrk_s=1, renders=[512], points=[1000],
-                  conns=[1, 4]),
+                  conns=[1, 4], print_n=200000),
 }
 PY = sys.executable
 
@@ -129,6 +130,20 @@ def bench_core(cfg, B, work, refdir, res):
             res["points"].append(r)
         if rc != 0:
             res["failures"].append("bench_core points %s: rc %d %s" % (name, rc, err.strip()[:200]))
+
+
+# ---------------------------------------------------------------- printer
+
+def bench_print(cfg, B, res):
+    """The /v1/intensities printer against snprintf + strtod (bench_print)."""
+    rc, out, err = run([os.path.join(B, "bench", "bench_print"), "--n", str(cfg["print_n"]),
+                        "--runs", str(cfg["runs"])], timeout=300)
+    res["print"] += [r for r in json_lines(out) if r.get("kind") == "print"]
+    if rc != 0:
+        res["failures"].append("bench_print: rc %d %s" % (rc, err.strip()[:200]))
+    for r in res["print"]:
+        log("printer: %.1f ms against %.1f ms for snprintf + strtod (%.1fx)" %
+            (r["fast_ms"], r["slow_ms"], r["ratio"]))
 
 
 # ---------------------------------------------------------------- peers
@@ -354,7 +369,7 @@ def main():
     ap.add_argument("--mode", choices=MODES, default="quick")
     ap.add_argument("--build", default="build")
     ap.add_argument("--report", default=None)
-    ap.add_argument("--skip", default="", help="comma list of core,peers,e2e to skip")
+    ap.add_argument("--skip", default="", help="comma list of core,print,peers,e2e to skip")
     a = ap.parse_args()
     cfg = MODES[a.mode]
     B = a.build
@@ -366,9 +381,10 @@ def main():
     skip = set(filter(None, a.skip.split(",")))
     t0 = time.time()
     res = {"mode": a.mode, "config": cfg, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-           "machine": machine(), "core": [], "ref": [], "points": [], "peers": [], "e2e": [],
+           "machine": machine(), "core": [], "ref": [], "points": [], "print": [], "peers": [], "e2e": [],
            "failures": [], "timings": {}}
     for step, fn in (("core", lambda: bench_core(cfg, B, work, refdir, res)),
+                     ("print", lambda: bench_print(cfg, B, res)),
                      ("peers", lambda: bench_peers(cfg, B, work, refdir, res)),
                      ("e2e", lambda: bench_e2e(cfg, B, work, res))):
         if step in skip:

@@ -1,7 +1,8 @@
 # mk/bench.mk -- speed against error (issue 6).
 #
 #   make bench         the full run (< 10 min on 2 cores): core paths x scenes x
-#                      256^2..2048^2, points, the daemon under wrk, POV-Ray, numpy
+#                      256^2..2048^2, points, the intensities printer against
+#                      snprintf + strtod, the daemon under wrk, POV-Ray, numpy
 #                      and OSMesa peers; writes bench/RESULTS.md,
 #                      bench/speed-vs-error.png and bench/PERFORMANCE.md, and
 #                      puts the latter into README.md (bench/readme_perf.py)
@@ -14,7 +15,7 @@
 
 BENCH_PY          ?= /usr/bin/python3
 BENCH_DEPS_STAMP  := build/.deps-bench-$(subst /,_,$(B))
-BENCH_TOOLS       := $(B)/bench/bench_core $(B)/bench/gl_sphere
+BENCH_TOOLS       := $(B)/bench/bench_core $(B)/bench/bench_print $(B)/bench/gl_sphere
 BENCH_SALT         = $$(cat tests/ref/ref_mpfr.c tests/ref/ref_mpfr.h include/phong.h | cksum | cut -d' ' -f1)
 
 $(BENCH_DEPS_STAMP): deps.txt tools/deps.sh
@@ -31,6 +32,11 @@ BENCH_CORE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/phong*.c)) \
 $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_CORE_OBJS) \
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
+
+# The intensities printer against snprintf + strtod (the ratio test_intensities
+# no longer asserts: a timing is a figure for the report, not a test).
+$(B)/bench/bench_print: $(B)/bench/bench_print.o $(addprefix $(B)/src/,intensities.o body.o alloc.o)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ -lm -lpthread
 
 $(B)/bench/gl_sphere: bench/peers/gl_sphere.c | $(BENCH_DEPS_STAMP)
 	@mkdir -p $(dir $@)
