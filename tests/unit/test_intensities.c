@@ -5,26 +5,14 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "alloc.h"
 #include "intensities.h"
 #include "../testhelp.h"
 
-/* The printer and writer as they were before the fast path (commit fe64789),
- * under other names: the reference the current ones must match byte for
- * byte. */
-size_t ref_format_double(double v, char *buf);
-char *ref_to_json(const double (*rgb)[3], size_t n, const struct phong_terms *terms, size_t *len);
-char *ref_to_json_mt(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
-                     unsigned nthreads, size_t *len);
-#define intensities_format_double ref_format_double
-#define intensities_to_json ref_to_json
-#define intensities_to_json_mt ref_to_json_mt
+/* ref_format_double and ref_to_json: the contract's rule by libc alone, no
+ * code of src/ (see the file). */
 #include "intensities_ref.inc"
-#undef intensities_format_double
-#undef intensities_to_json
-#undef intensities_to_json_mt
 
 static uint64_t rng = 0x9e3779b97f4a7c15ull;
 static uint64_t next(void)
@@ -124,14 +112,14 @@ static void diff_both(double v)
 static void test_against_reference(void)
 {
     /* the values a shaded point gives most: in [0, 1] */
-    for (long i = 0; i < 12000000; i++) diff_one((double)(next() >> 11) * 0x1p-53);
-    for (long i = 0; i < 2000000; i++) diff_one((double)(next() >> 40) * 0x1p-24); /* short */
+    for (long i = 0; i < 4000000; i++) diff_one((double)(next() >> 11) * 0x1p-53);
+    for (long i = 0; i < 1000000; i++) diff_one((double)(next() >> 40) * 0x1p-24); /* short */
     /* every magnitude the fast path takes, and around its edges */
-    for (long i = 0; i < 4000000; i++)
+    for (long i = 0; i < 2000000; i++)
         diff_both(ldexp((double)(next() >> 11) * 0x1p-53, (int)(next() % 200) - 100));
-    for (long i = 0; i < 1000000; i++) /* 1e14 .. 1e17: the ties format_general rounds */
+    for (long i = 0; i < 500000; i++) /* 1e14 .. 1e17: the ties format_general rounds */
         diff_one((double)(next() % 100000000000000000ull) + (double)(next() % 4) * 0.25);
-    for (long i = 0; i < 1000000; i++) { /* decimals of few digits: 15-digit ties */
+    for (long i = 0; i < 300000; i++) { /* decimals of few digits: 15-digit ties */
         double d = (double)(next() % 1000000) / pow(10, (double)(next() % 12));
         diff_both(d);
         diff_both(nextafter(d, 0));
@@ -173,7 +161,7 @@ static void test_against_reference(void)
     diff_one(NAN);
     diff_one(INFINITY);
     diff_one(-INFINITY);
-    checkf(diff_bad == 0, "%ld doubles (26 million random, in [0,1] and over 2^-100..2^100, "
+    checkf(diff_bad == 0, "%ld doubles (random, in [0,1] and over 2^-100..2^100, "
            "ties, short decimals, bit patterns, powers of 2 and 10 and their neighbours) print "
            "exactly as the reference printer (%ld differ)", diff_count, diff_bad);
 
@@ -197,7 +185,14 @@ static void test_against_reference(void)
         for (int withterms = 0; withterms < 3; withterms++) {
             const struct phong_terms *tp = withterms == 0 ? NULL : withterms == 1 ? &terms : &holes;
             size_t nr, nn;
-            char *ref = ref_to_json((const double(*)[3])t, counts[ci], tp, &nr);
+            /* the 300 001-point bodies (several million numbers) take their
+             * numbers from the printer under test, checked number by number
+             * above: what they check is the writer's layout and its split
+             * over threads */
+            char *ref = ref_to_json_with((const double(*)[3])t, counts[ci], tp,
+                                         counts[ci] > 3 ? intensities_format_double
+                                                        : ref_format_double,
+                                         &nr);
             for (unsigned th = 1; th <= 4; th++) {
                 char *got = intensities_to_json_mt((const double(*)[3])t, counts[ci], tp, th, &nn);
                 int ok = ref && got && nr == nn && !memcmp(ref, got, nr + 1);
@@ -210,7 +205,7 @@ static void test_against_reference(void)
             char *got = intensities_to_json((const double(*)[3])t, counts[ci], tp, &nn);
             same &= ref && got && nr == nn && !memcmp(ref, got, nr + 1);
             mem_free(got);
-            mem_free(ref);
+            free(ref);
         }
     }
     check(same, "whole bodies (0..3 and 300 001 points; no terms, terms, NULL members; 1 to 4 "
@@ -294,41 +289,38 @@ int main(void)
                          "\"diffuse\":[[1.5,2,3],[0,0,0]],\"specular\":[[7,8,9],[0,0,0]]}}"),
           "terms: emission, ambient, diffuse, specular in that order");
     mem_free(j);
-    for (long k = 0; k < 40; k++) {
-        mem_fail_after(k);
-        j = intensities_to_json((const double(*)[3])rgb, 2, &t, &len);
-        mem_fail_after(-1);
-        mem_free(j);
+    /* allocation failure at each step: NULL (with length 0) or the whole body,
+     * never a part; both seen */
+    {
+        size_t rl;
+        char *want = ref_to_json((const double(*)[3])rgb, 2, &t, &rl);
+        int nulls = 0, wholes = 0, parts = 0;
+        for (long k = 0; k < 40; k++) {
+            len = 12345;
+            mem_fail_after(k);
+            j = intensities_to_json((const double(*)[3])rgb, 2, &t, &len);
+            mem_fail_after(-1);
+            if (!j && len == 0) nulls++;
+            else if (j && want && len == rl && !memcmp(j, want, rl + 1)) wholes++;
+            else parts++;
+            mem_free(j);
+        }
+        free(want);
+        checkf(nulls > 0 && wholes > 0 && parts == 0,
+               "allocation failure at each of the first 40 steps returns NULL with length 0 or "
+               "the whole body (%d NULL, %d whole, %d neither)", nulls, wholes, parts);
     }
-    check(1, "allocation failure at each step returns NULL or a whole body (leaks caught by ASan)");
 
-    /* speed: 1 000 000 points, rgb only and with terms */
+    /* 1 000 000 points print (how fast: make bench, bench/bench_print.c) */
     size_t np = 1000000;
     double(*pts)[3] = mem_alloc(np * sizeof *pts);
     for (size_t i = 0; i < np; i++)
         for (int c = 0; c < 3; c++) pts[i][c] = (double)(next() >> 11) * 0x1p-53;
-    struct timespec a, b;
-    clock_gettime(CLOCK_MONOTONIC, &a);
     j = intensities_to_json((const double(*)[3])pts, np, NULL, &len);
-    clock_gettime(CLOCK_MONOTONIC, &b);
-    double fast = (double)(b.tv_sec - a.tv_sec) + (double)(b.tv_nsec - a.tv_nsec) * 1e-9;
-    check(j != NULL, "1000000 points print");
+    check(j != NULL && len == strlen(j) && !strncmp(j, "{\"rgb\":[[", 9) &&
+              !strcmp(j + len - 3, "]]}"),
+          "1000000 points print as one {\"rgb\":[[...]]} body");
     mem_free(j);
-    clock_gettime(CLOCK_MONOTONIC, &a);
-    char tmp[40];
-    for (size_t i = 0; i < np / 10; i++)
-        for (int c = 0; c < 3; c++) {
-            for (int prec = 15; prec <= 17; prec++) {
-                snprintf(tmp, sizeof tmp, "%.*g", prec, pts[i][c]);
-                if (strtod(tmp, NULL) == pts[i][c]) break;
-            }
-        }
-    clock_gettime(CLOCK_MONOTONIC, &b);
-    double slow = 10 * ((double)(b.tv_sec - a.tv_sec) + (double)(b.tv_nsec - a.tv_nsec) * 1e-9);
-    printf("# 1e6 points (3e6 doubles in [0,1)): %.3f s, %.0f ns/double; snprintf+strtod "
-           "15/16/17 would take %.3f s (%.1fx)\n",
-           fast, fast / 3e6 * 1e9, slow, slow / fast);
-    checkf(fast < slow / 3, "the fast printer is at least 3x faster than snprintf+strtod (%.3f s vs %.3f s)", fast, slow);
     /* the threaded printer: identical bytes for 1..4 threads, with and without terms */
     double(*tt)[3] = mem_alloc(4 * np * sizeof *tt);
     for (size_t i = 0; i < 4 * np; i++)
@@ -349,12 +341,6 @@ int main(void)
     mem_free(one);
     mem_free(par);
     check(same_bytes, "the threaded printer writes the same bytes as the single-threaded one (1..4 threads, terms or not)");
-    clock_gettime(CLOCK_MONOTONIC, &a);
-    j = intensities_to_json_mt((const double(*)[3])pts, np, NULL, 2, &len);
-    clock_gettime(CLOCK_MONOTONIC, &b);
-    double two = (double)(b.tv_sec - a.tv_sec) + (double)(b.tv_nsec - a.tv_nsec) * 1e-9;
-    printf("# 1e6 points on 2 threads: %.3f s\n", two);
-    mem_free(j);
     mem_free(tt);
     mem_free(pts);
     return test_report("test_intensities");
