@@ -3,7 +3,8 @@
 #   "N passed, N failed"
 # A suite is a unit-test program ($B/tests/unit/test_*) or a shell script
 # (tests/integration/*.sh, tests/api/*.sh, ...). Each prints "RESULT passed failed";
-# a suite that exits non-zero without counting a failure counts as one failure.
+# a suite that exits non-zero without counting a failure counts as one failure, and
+# so does a suite that reports no check at all ("RESULT 0 0": it tested nothing).
 # T=substring runs only the suites whose name contains it.
 B=${B:-build}
 export PHONGD=${PHONGD:-$B/phongd} B
@@ -29,6 +30,10 @@ for suite in $B/tests/unit/test_* tests/*/*.sh; do
     if [ -z "$res" ] || { [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; }; then
         echo "FAIL - $name exited $rc without a complete report; last lines:"; tail -n 20 "$log/$name.log"
         f=$((f + 1))
+    elif [ $((p + f)) -eq 0 ]; then
+        # a suite that checked nothing tested nothing: that is a failure, not a pass
+        echo "FAIL - $name reported no check at all (RESULT 0 0); last lines:"; tail -n 20 "$log/$name.log"
+        f=1
     fi
     passed=$((passed + p)); failed=$((failed + f))
     [ "$f" -gt 0 ] && suites_failed="$suites_failed $name"

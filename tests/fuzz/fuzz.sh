@@ -7,8 +7,9 @@
 # (or corpus/<name without fuzz_>/), read only: new inputs go to a scratch
 # directory, so the tree never changes. Dictionary: tests/fuzz/<name>.dict or
 # tests/fuzz/<name without fuzz_>.dict. One pass per fuzzer that finishes
-# clean; a failure (with the crash input's path, kept under $B/fuzz-crashes/)
-# otherwise. A fuzzer's crash input becomes a regression row in its unit test.
+# clean having executed at least one input; a failure (with the crash input's
+# path, kept under $B/fuzz-crashes/) otherwise, and when no fuzzer is built.
+# A fuzzer's crash input becomes a regression row in its unit test.
 . tests/lib.sh
 B=${B:-build}
 secs=${FUZZ_SECONDS:-15}
@@ -17,7 +18,8 @@ if [ -z "$list" ]; then
     for f in "$B"/fuzz/*; do [ -f "$f" ] && [ -x "$f" ] && list="$list $(basename "$f")"; done
 fi
 if [ -z "$list" ]; then
-    echo "# no fuzzers built in $B/fuzz/"
+    # make test builds them (TEST_EXTRA): none there means none ran, a failure
+    fail "no fuzzer is built in $B/fuzz/: nothing was fuzzed"
     finish
     exit $?
 fi
@@ -43,13 +45,13 @@ for f in $list; do
     rc=$?
     runs=$(sed -n 's/^stat::number_of_executed_units: *\([0-9]*\).*/\1/p' "$log" | tail -n1)
     found=$(ls "$art" 2>/dev/null | head -n 5)
-    if [ $rc -eq 0 ] && [ -z "$found" ]; then
+    if [ $rc -eq 0 ] && [ -z "$found" ] && [ "${runs:-0}" -gt 0 ] 2>/dev/null; then
         ok "$f ran clean for ${secs} s"
         echo "# $f: ${runs:-?} inputs in ${secs} s, clean"
     else
         mkdir -p "$crashes/$f"
         for x in $found; do cp "$art/$x" "$crashes/$f/"; done
-        fail "$f exited $rc after ${runs:-?} inputs; crash input(s): $(for x in $found; do printf '%s ' "$crashes/$f/$x"; done)"
+        fail "$f exited $rc after ${runs:-no} inputs; crash input(s): $(for x in $found; do printf '%s ' "$crashes/$f/$x"; done)"
         grep -E '^(==[0-9]+==ERROR|SUMMARY|.*runtime error)' "$log" | head -n 5
         tail -n 25 "$log"
     fi
