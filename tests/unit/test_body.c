@@ -37,7 +37,11 @@ int main(void)
     body_free(&b);
     check(b.data == NULL && b.len == 0, "free empties the buffer");
     body_free(&b);
-    check(1, "free twice is harmless");
+    check(b.data == NULL && b.len == 0 && b.cap == 0 && b.limit == (size_t)1 << 20,
+          "free twice: still empty, limit kept (and no double free: ASan, glibc abort)");
+    check(body_append(&b, "ab", 2) == BODY_OK && b.len == 2 && !strcmp(b.data, "ab"),
+          "a buffer freed twice takes bytes again");
+    body_free(&b);
 
     body_init(&b, (size_t)-1);
     check(body_append(&b, "a", 1) == BODY_OK, "an unlimited buffer takes bytes");

@@ -45,8 +45,11 @@ static void test_first_wins(void)
     check(p.status == 422 && strcmp(p.pointer, "/sphere/radius") == 0 &&
               strcmp(p.detail, "expected a number >= 1e-100, found -0.5") == 0,
           "the first problem is kept, formatted printf-style");
+    struct problem before = p;
     problem_set(NULL, 400, "", "no crash on NULL");
-    check(1, "problem_set(NULL, ...) is a no-op");
+    /* reached only if it did not crash; the problem already set is untouched */
+    check(memcmp(&before, &p, sizeof p) == 0,
+          "problem_set(NULL, ...) returns without crashing and changes no other problem");
 }
 
 static void test_truncation(void)
