@@ -238,12 +238,14 @@ int main(void)
     struct pngout_image im = {px, 1, 1, 8, false, true};
     char *png;
     size_t len;
-    if (pngout_encode(&im, NULL, &png, &len) == 0) {
+    int enc = pngout_encode(&im, NULL, &png, &len);
+    check(enc == 0 && png, "a 1x1 sRGB image encodes");
+    {
         const char *s = NULL;
-        for (size_t i = 0; i + 5 <= len && !s; i++)
+        for (size_t i = 0; enc == 0 && png && i + 5 <= len && !s; i++)
             if (!memcmp(png + i, "sRGB", 4)) s = png + i;
         check(s && s[4] == 0, "the sRGB chunk carries rendering intent 0 (perceptual)");
-        mem_free(png);
+        if (enc == 0) mem_free(png);
     }
     struct pngout_image bad = {px, 1, 1, 12, false, false};
     check(pngout_encode(&bad, NULL, &png, &len) == -1 && png == NULL && len == 0,

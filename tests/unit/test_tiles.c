@@ -114,6 +114,8 @@ static void roundtrip(int depth, int channels, int srgb)
     struct tiles_canvas tile, big;
     canvas_init(&tile, 103, 52, 7, 5, depth, channels);
     canvas_init(&big, 100, 50, 12, 9, depth, channels);
+    /* a sentinel, not zeros: a decoder that clears or pads outside the tile shows */
+    memset(big.px, 0xA5, big.stride * 9);
     fill(&tile, (uint32_t)(depth + channels));
     tile.chunks.have_srgb = srgb;
     size_t len = 0;
@@ -132,7 +134,7 @@ static void roundtrip(int depth, int channels, int srgb)
                 const unsigned char *q = tile.px + (y - 2) * tile.stride + (x - 3) * tile.pixel_bytes;
                 same &= !memcmp(p, q, big.pixel_bytes);
             } else {
-                for (size_t k = 0; k < big.pixel_bytes; k++) untouched &= p[k] == 0;
+                for (size_t k = 0; k < big.pixel_bytes; k++) untouched &= p[k] == 0xA5;
             }
         }
     checkf(same, "%d bit, %d channels: every sample lands in its place, byte for byte", depth, channels);
