@@ -40,6 +40,28 @@ static int is_problem(const struct handler_response *rs, int status, const char 
     return ok;
 }
 
+/* How many allocations (through alloc.h) one request makes: a failure armed
+ * after k allocations is still pending afterwards (the next mem_alloc fails)
+ * exactly when the request made at most k. *status: the request's status. */
+static long allocations(const char *path, const char *body, int *status)
+{
+    for (long k = 0; k < 100000; k++) {
+        struct handler_response rs;
+        mem_fail_after(k);
+        req("POST", path, "application/json", body, &rs);
+        void *probe = mem_alloc(1);
+        mem_fail_after(-1);
+        int st = rs.status;
+        handler_response_free(&rs);
+        if (!probe) {
+            *status = st;
+            return k;
+        }
+        mem_free(probe);
+    }
+    return -1;
+}
+
 struct mem {
     const unsigned char *p;
     size_t len, off;
@@ -183,8 +205,19 @@ int main(void)
     check(is_problem(&rs, 422, "/lights/0/positon"), "a misspelt key is 422 at its own pointer");
     handler_response_free(&rs);
     req("POST", "/v1/render", "application/json", "{\"sphere\":{},\"image\":{\"width\":4097,\"height\":4096}}", &rs);
-    check(is_problem(&rs, 422, NULL), "4097x4096, more pixels than the limit, is 422 (before any allocation)");
+    check(is_problem(&rs, 422, NULL), "4097x4096, more pixels than the limit, is 422");
     handler_response_free(&rs);
+    {
+        /* before the image is allocated: no more allocations than the same
+         * document refused for a width of 0 (same JSON, same problem body) */
+        int s_big = 0, s_zero = 0;
+        long n_big = allocations("/v1/render", "{\"sphere\":{},\"image\":{\"width\":4097,\"height\":4096}}", &s_big);
+        long n_zero = allocations("/v1/render", "{\"sphere\":{},\"image\":{\"width\":0,\"height\":4096}}", &s_zero);
+        printf("# allocations: %ld for 4097x4096, %ld for width 0\n", n_big, n_zero);
+        checkf(s_big == 422 && s_zero == 422 && n_big >= 0 && n_big == n_zero,
+               "the 4097x4096 422 makes no allocation beyond a width-0 422's (%ld and %ld), so "
+               "none for the image", n_big, n_zero);
+    }
     req("POST", "/v1/render", "application/json", "{\"sphere\":{},\"points\":[[0,0,1]]}", &rs);
     check(is_problem(&rs, 422, "/points"), "points on /v1/render is 422 at /points");
     handler_response_free(&rs);

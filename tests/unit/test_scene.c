@@ -865,10 +865,11 @@ static void test_examples(void)
         }
         closedir(d);
     }
-    if (!seen)
-        printf("# no examples/*.json yet: example check skipped\n");
-    else
-        printf("# %d examples parsed\n", seen);
+    /* run from the repository's root (tests/run.sh does): no examples there
+     * means nothing was checked, which is a failure, not a skip */
+    checkf(seen > 0, "examples/*.json are found and checked (%d; opendir: %s)", seen,
+           d ? "ok" : "failed");
+    printf("# %d examples parsed\n", seen);
 }
 
 /* Every allocation, failed in turn: a 500 (or success when the failed one
