@@ -12,7 +12,12 @@
  *     JSON_CHECK_FAST_POINTS: the same verdict and value count;
  *   - a large document both ways, valid and with one bad last point.
  */
+#define _GNU_SOURCE /* RTLD_NEXT */
+#include <dlfcn.h>
+#include <errno.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -22,6 +27,42 @@
 #include "alloc.h"
 #include "json_check.h"
 #include "scene.h"
+
+/* Threads that really ran: this program's pthread_create (the one json_check.o
+ * links against) starts each thread through a trampoline that counts it, then
+ * hands over to the C library's. An ignored thread option shows as 0. */
+static atomic_ulong threads_ran;
+
+struct tramp {
+    void *(*fn)(void *);
+    void *arg;
+};
+
+static void *tramp_run(void *p)
+{
+    struct tramp t = *(struct tramp *)p;
+    free(p);
+    atomic_fetch_add(&threads_ran, 1);
+    return t.fn(t.arg);
+}
+
+int pthread_create(pthread_t *restrict th, const pthread_attr_t *restrict attr,
+                   void *(*fn)(void *), void *restrict arg)
+{
+    static int (*real)(pthread_t *, const pthread_attr_t *, void *(*)(void *), void *);
+    if (!real) {
+        void *sym = dlsym(RTLD_NEXT, "pthread_create");
+        if (!sym) return EAGAIN;
+        memcpy(&real, &sym, sizeof real);
+    }
+    struct tramp *t = malloc(sizeof *t);
+    if (!t) return EAGAIN;
+    t->fn = fn;
+    t->arg = arg;
+    int rc = real(th, attr, tramp_run, t);
+    if (rc) free(t);
+    return rc;
+}
 
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
 
@@ -550,6 +591,8 @@ static void test_fast_vs_general(void)
 /* ---- the threaded points reader against one thread --------------------- */
 
 static unsigned long thr_bad;
+/* threads that ran during the last same_threaded(), over its 2, 3, 4 and 8 */
+static unsigned long thr_ran;
 
 /* json_check_opts with 2, 3, 4 and 8 point threads gives what it gives with
  * one: the same outcome, points (bit for bit), ordinals, patched text and
@@ -560,7 +603,13 @@ static int same_threaded(const char *body, size_t len)
     struct json_check one, many;
     struct problem p1, pn;
     memset(&p1, 0, sizeof p1);
+    unsigned long ran0 = atomic_load(&threads_ran);
     int r1 = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, &one, &p1);
+    unsigned long ran1 = atomic_load(&threads_ran);
+    if (ran1 != ran0) {
+        printf("# one point thread started %lu threads\n", ran1 - ran0);
+        thr_bad++;
+    }
     static const unsigned threads[] = {2, 3, 4, 8};
     for (size_t t = 0; t < sizeof threads / sizeof threads[0]; t++) {
         memset(&pn, 0, sizeof pn);
@@ -589,6 +638,7 @@ static int same_threaded(const char *body, size_t len)
             thr_bad++;
         }
     }
+    thr_ran = atomic_load(&threads_ran) - ran1;
     int taken = r1 == 0 && one.points != NULL;
     if (r1 == 0) json_check_free(&one);
     return taken;
@@ -617,6 +667,8 @@ static void test_point_threads(void)
     check(b.n > (2u << 20), "the threaded reader's documents are over its 1 MiB threshold");
     check(same_threaded(b.p, b.n),
           "100 000 points, the last member: read fast, the same with 2-8 threads");
+    checkf(thr_ran == 1 + 2 + 3 + 7,
+           "and 2, 3, 4 and 8 point threads really ran 1 + 2 + 3 + 7 more threads (%lu)", thr_ran);
 
     /* a short points array, then 3 MB of a string full of '[': every cut
      * falls after the array */
@@ -649,6 +701,7 @@ static void test_point_threads(void)
     put_points(&b, 20000);
     put(&b, "]}");
     check(same_threaded(b.p, b.n), "2 MB of spaces between two points: the same");
+    checkf(thr_ran > 0, "and more than one thread read them (%lu more)", thr_ran);
 
     /* something the fast reader refuses, at a few places: each of those
      * documents is read (or refused) exactly as with one thread */
