@@ -15,6 +15,9 @@ $(B)/src/phong.o: CFLAGS += -O3
 $(B)/src/phong_dbatch.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
 $(B)/tests/unit/test_phong $(B)/tests/perf/core_perf: $(B)/src/phong_dbatch.o
 
+# test_phong counts the rows the batched kernel renders (its own wrapper of
+# phong__render_row_dbatch), to show the batch really ran.
+$(B)/tests/unit/test_phong: LDFLAGS += -Wl,--wrap=phong__render_row_dbatch
 $(B)/tests/unit/test_phong: $(B)/src/phong.o $(B)/src/phong_float.o $(B)/src/phong_points.o $(B)/src/alloc.o \
     $(B)/tests/ref/ref_mpfr.o
 

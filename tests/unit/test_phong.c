@@ -1065,7 +1065,26 @@ static void timing(void)
 
 extern int phong__debug_nodbatch;
 
-static unsigned long db_scenes, db_batched, db_values, db_diff, db_ref_values, db_ref_exact;
+/* Rows the batched kernel really rendered: mk/core.mk links this test with
+ * -Wl,--wrap=phong__render_row_dbatch, so phong.c's calls come here first. */
+uint64_t __real_phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o,
+                                         uint32_t j, uint32_t c0, uint32_t c1, void *row);
+uint64_t __wrap_phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o,
+                                         uint32_t j, uint32_t c0, uint32_t c1, void *row);
+static _Atomic unsigned long db_rows_called;
+uint64_t __wrap_phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o,
+                                         uint32_t j, uint32_t c0, uint32_t c1, void *row)
+{
+    db_rows_called++;
+    return __real_phong__render_row_dbatch(x, o, j, c0, c1, row);
+}
+
+/* db_batched: scenes the gate (phong__dbatch_ok) lets into the batch;
+ * db_shaded: scenes with a pixel to shade (the rest are background fill);
+ * db_ran: of those, the ones whose default DOUBLE render really called the
+ * batch, and whose scalar render (phong__debug_nodbatch) did not */
+static unsigned long db_scenes, db_batched, db_shaded, db_ran, db_values, db_diff, db_ref_values,
+    db_ref_exact;
 
 /* Renders s on the DOUBLE path by the scalar loop and by the batch (threads
  * as given); returns 1 if the bytes are equal. Counts channel differences
@@ -1074,10 +1093,17 @@ static int dbatch_same(const struct phong_scene *s, unsigned threads, const void
 {
     size_t bytes = phong_image_bytes(s);
     void *a = mem_alloc(bytes), *b = mem_alloc(bytes);
+    unsigned long rows0 = db_rows_called;
     phong__debug_nodbatch = 1;
     int rc = phong_render(s, PHONG_PATH_DOUBLE, threads, a, NULL);
     phong__debug_nodbatch = 0;
-    rc |= phong_render(s, PHONG_PATH_DOUBLE, threads, b, NULL);
+    unsigned long rows1 = db_rows_called;
+    struct phong_render_info info = {0};
+    rc |= phong_render(s, PHONG_PATH_DOUBLE, threads, b, &info);
+    if (info.pixels_shaded > 0) {
+        db_shaded++;
+        db_ran += rows1 == rows0 && db_rows_called > rows1;
+    }
     struct phong__ctx x;
     phong__ctx_init(s, &x);
     db_scenes++;
@@ -1231,6 +1257,8 @@ static void test_dbatch(unsigned seed)
     char name[160];
     srand(seed + 7);
     int bad = 0;
+    unsigned long ran0 = db_ran, shaded0 = db_shaded, ref_values0 = db_ref_values,
+                  ref_exact0 = db_ref_exact;
     /* random scenes of every kind (16 bit, samples, alpha, sRGB, spots,
      * orthographic, any scale), some wide enough for several batches a row */
     for (int k = 0; k < 400; k++) {
@@ -1257,6 +1285,16 @@ static void test_dbatch(unsigned seed)
         mem_free(ref);
     }
     checkf(bad == 0, "400 random scenes: the batched DOUBLE kernel gives the scalar loop's bytes (seed %u, %d differ)", seed, bad);
+    checkf(db_shaded - shaded0 >= 300 && db_ran - ran0 == db_shaded - shaded0,
+           "and each of them with a pixel to shade (%lu of 400; at least 300) really rendered "
+           "through the batched kernel, its scalar render not (%lu did)",
+           db_shaded - shaded0, db_ran - ran0);
+    {
+        unsigned long nv = db_ref_values - ref_values0, ne = db_ref_exact - ref_exact0;
+        checkf(nv > 0 && (double)ne >= 0.999 * (double)nv,
+               "the quarter against MPFR: >= 99.9 %% of the batch's channel values correctly "
+               "rounded, the contract's image bound (%lu of %lu)", ne, nv);
+    }
 
     /* the scalar code's rare branches, by lane: a ray through the exact
      * centre (|p| = 0), integer powers that underflow (exp/log1p form), a
@@ -1307,9 +1345,13 @@ static void test_dbatch(unsigned seed)
         checkf(ok1 && ok2, "a 16-bit scene takes the batched DOUBLE kernel, radius 1e-120 the scalar loop");
     }
     checkf(bad == 0, "the hand-made cases give the scalar loop's bytes");
-    printf("# batched DOUBLE: %lu scenes (%lu batched), %lu of %lu channel values differ from the scalar loop; "
+    checkf(db_batched == db_scenes && db_ran == db_shaded,
+           "the gate lets in every one of these scenes (%lu of %lu), and each with a pixel to "
+           "shade rendered through the batch (%lu of %lu)", db_batched, db_scenes, db_ran,
+           db_shaded);
+    printf("# batched DOUBLE: %lu scenes (%lu batched, %lu with pixels, %lu of them seen in the batch), %lu of %lu channel values differ from the scalar loop; "
            "against MPFR %lu of %lu exact (%.4f %%)\n",
-           db_scenes, db_batched, db_diff, db_values, db_ref_exact, db_ref_values,
+           db_scenes, db_batched, db_shaded, db_ran, db_diff, db_values, db_ref_exact, db_ref_values,
            db_ref_values ? 100.0 * db_ref_exact / db_ref_values : 100.0);
 }
 
