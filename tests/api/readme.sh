@@ -76,10 +76,16 @@ assert all(len(d["terms"][k]) == n for k in d["terms"])
         grep -qi '^Content-Type: application/problem+json' "$out" && ok "the README error is application/problem+json" \
             || fail "the README error is application/problem+json"
         sed '1,/^\r*$/d' "$out" > "$TMP/problem.json"
-        v=$("$PY" tests/api/apicheck.py response api/openapi.yaml /v1/render post 422 \
-            application/problem+json "$TMP/problem.json")
-        echo "$v" | grep -q '^FAIL' && fail "the README error is the document's 422 problem: $v" \
-            || ok "the README error is the document's 422 problem"
+        # a pass needs apicheck.py to finish (exit 0) with PASS lines and no FAIL:
+        # a crash (stderr, no verdict) is a failure, not a pass
+        "$PY" tests/api/apicheck.py response api/openapi.yaml /v1/render post 422 \
+            application/problem+json "$TMP/problem.json" >"$TMP/verdict" 2>"$TMP/verdict.err"
+        vrc=$?
+        if [ $vrc -eq 0 ] && grep -q '^PASS ' "$TMP/verdict" && ! grep -q '^FAIL' "$TMP/verdict"; then
+            ok "the README error is the document's 422 problem"
+        else
+            fail "the README error is the document's 422 problem (apicheck.py exit $vrc): $(grep -v '^PASS ' "$TMP/verdict" | head -n 3) $(tail -n 1 "$TMP/verdict.err")"
+        fi
         grep -q '"pointer":"/lights/0/positon"' "$TMP/problem.json" \
             && ok "the README error points at /lights/0/positon, as the README shows" \
             || fail "the README error points at /lights/0/positon: $(cat "$TMP/problem.json")" ;;
