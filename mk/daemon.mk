@@ -24,6 +24,13 @@ $(B)/tools/pngdiff: tests/tools/pngdiff.c | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lpng16 -lz
 
+# corevalues: the core's own doubles for a /v1/intensities scene as hex floats,
+# which daemon_endpoints.sh compares, bit for bit, with the numbers printed.
+TEST_EXTRA += $(B)/tools/corevalues
+$(B)/tools/corevalues: tests/tools/corevalues.c $(LIB_OBJS) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $(filter %.c %.o,$^) $(LIBS)
+
 # pngmeasure: the encoder x level x filter table behind pngout.c's choice (not
 # part of `make test`; run by hand: make B=... $(B)/tools/pngmeasure).
 $(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(filter-out $(B)/src/main.o,$(OBJS)) | $(DEPS_STAMP)

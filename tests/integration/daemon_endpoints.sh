@@ -8,6 +8,38 @@
 B=${B:-build}
 PNGDIFF=$B/tools/pngdiff
 [ -x "$PNGDIFF" ] || { fail "pngdiff not built at $PNGDIFF"; finish; exit 1; }
+COREVALUES=$B/tools/corevalues
+[ -x "$COREVALUES" ] || { fail "corevalues not built at $COREVALUES"; finish; exit 1; }
+
+# numbers_exact SCENE BODY: every number of the /v1/intensities BODY, read by
+# strtod (Python's float() rounds correctly, as strtod does), has the bits of
+# the double the core computed (corevalues: phong_shade_points, as hex
+# floats, no printer involved), in order; and its text is no longer than the
+# first of %.15g/%.16g/%.17g that reads back. Prints the count checked.
+numbers_exact() {
+    "$COREVALUES" "$1" >"$TMP/core.hex" 2>"$TMP/core.err" || { cat "$TMP/core.err" >&2; return 1; }
+    "$PY" - "$2" "$TMP/core.hex" <<'PY'
+import json, re, struct, sys
+# the numbers as their text: parse_float / parse_int keep the source text
+doc = json.loads(open(sys.argv[1]).read(), parse_float=str, parse_int=str)
+core = [float.fromhex(l) for l in open(sys.argv[2]).read().split()]
+texts = [v for t in doc["rgb"] for v in t]
+if "terms" in doc:
+    assert list(doc["terms"]) == ["emission", "ambient", "diffuse", "specular"], "terms order"
+    for k in ("emission", "ambient", "diffuse", "specular"):
+        texts += [v for t in doc["terms"][k] for v in t]
+assert len(texts) == len(core), "%d numbers printed, the core computed %d" % (len(texts), len(core))
+bits = lambda x: struct.pack("<d", x)
+def sig(s):
+    m = re.sub(r"[eE].*$", "", s).replace("-", "").replace(".", "").strip("0")
+    return len(m) or 1
+for i, (t, c) in enumerate(zip(texts, core)):
+    assert bits(float(t)) == bits(c), "number %d: printed %s, reads as %r, the core's is %r" % (i, t, float(t), c)
+    ref = next(r for r in ("%.15g" % c, "%.16g" % c, "%.17g" % c) if float(r) == c)
+    assert sig(t) <= sig(ref), "number %d: %s is longer than %s" % (i, t, ref)
+print(len(texts))
+PY
+}
 start_daemon --threads 2 || { fail "daemon starts"; finish; exit 1; }
 J='Content-Type: application/json'
 
@@ -87,22 +119,71 @@ if scene.get("terms"):
             assert abs(min(1, max(0, s)) - a["rgb"][i][c]) <= 1e-12, (i, c)
 else:
     assert "terms" not in a
-# every number round-trips: Python's repr is the shortest round-trip form,
-# so re-reading the text must give the same floats
-txt = open(sys.argv[2]).read()
-assert json.loads(txt) == json.loads(json.dumps(a))
 PY
     then ok "$name: intensities parse, match the one-shot output and the terms add up"; else fail "$name: intensities check failed"; fi
+    if nn=$(numbers_exact "$f" "$TMP/$name.http.json" 2>"$TMP/$name.nerr"); then
+        ok "$name: each of the $nn numbers printed reads back as the core's own double"
+    else
+        fail "$name: printed numbers against the core's doubles: $(tail -n 1 "$TMP/$name.nerr")"
+    fi
 done
+# ... and on many points with every term: random directions and distances
+"$PY" - >"$TMP/many.json" <<'PY'
+import json, random
+r = random.Random(17)
+pts = []
+for _ in range(2000):
+    x, y, z = (r.uniform(-1, 1) for _ in range(3))
+    d = max(1e-3, (x * x + y * y + z * z) ** 0.5)
+    s = r.choice([1.0, r.uniform(0.5, 2.0), 10.0 ** r.uniform(-3, 3)])
+    pts.append([x / d * s, y / d * s, z / d * s])
+print(json.dumps({"sphere": {}, "material": {"specular": [0.7, 0.5, 0.3], "shininess": 37.5},
+                  "points": pts, "terms": True}))
+PY
+code=$(curl -s -o "$TMP/many.http.json" -w '%{http_code}' -H "$J" --data-binary @"$TMP/many.json" "$URL/v1/intensities")
+if [ "$code" = 200 ] && nn=$(numbers_exact "$TMP/many.json" "$TMP/many.http.json" 2>"$TMP/many.nerr"); then
+    ok "2000 random points with terms: each of the $nn numbers printed reads back as the core's own double"
+else
+    fail "2000 random points with terms: status $code, $(tail -n 1 "$TMP/many.nerr" 2>/dev/null)"
+fi
 
 # -- HEAD on GET endpoints: headers only, the GET's Content-Length
-for p in /healthz /metrics /v1/openapi.yaml /readyz; do
+for p in /healthz /v1/openapi.yaml /readyz; do
     curl -s -I "$URL$p" >"$TMP/head" 2>&1
     hl=$(sed -n 's/^[Cc]ontent-[Ll]ength: *\([0-9]*\).*/\1/p' "$TMP/head" | tr -d '\r')
     st=$(head -n1 "$TMP/head" | cut -d' ' -f2)
-    if [ "$p" = /metrics ]; then want=$hl; else want=$(curl -s "$URL$p" | wc -c); fi
+    want=$(curl -s "$URL$p" | wc -c)
     if [ "$st" = 200 ] && [ -n "$hl" ] && [ "$hl" = "$want" ]; then ok "HEAD $p: 200, Content-Length $hl"; else fail "HEAD $p: status $st, Content-Length '$hl' (GET: $want)"; fi
 done
+# /metrics changes with every request (each is counted), so a HEAD is compared
+# with the GETs just before and after it on the same connection: the counters
+# only grow, so when those two bodies have the same length, so has the one the
+# HEAD describes. Up to 5 tries for a pair whose length did not change (a
+# counter passing 9 -> 10 between them); none is a failure.
+"$PY" - "$PORT" >"$TMP/mhead" 2>&1 <<'PY'
+import http.client, sys
+c = http.client.HTTPConnection("127.0.0.1", int(sys.argv[1]), timeout=10)
+def req(m):
+    c.request(m, "/metrics")
+    r = c.getresponse()
+    body = r.read()
+    return r.status, r.getheader("Content-Length"), body
+for attempt in range(5):
+    s1, _, a = req("GET")
+    sh, hl, hb = req("HEAD")
+    s2, _, b = req("GET")
+    if len(a) == len(b):
+        print("pair", s1, sh, s2, hl, len(a), len(hb))
+        break
+else:
+    print("no stable pair")
+PY
+read -r m_kind m_s1 m_sh m_s2 m_hl m_len m_hb <"$TMP/mhead"
+if [ "$m_kind" = pair ] && [ "$m_s1 $m_sh $m_s2" = "200 200 200" ] && [ "$m_hl" = "$m_len" ] && [ "$m_hb" = 0 ]; then
+    ok "HEAD /metrics: 200, no body, Content-Length $m_hl = the GETs' around it"
+else
+    fail "HEAD /metrics: $(cat "$TMP/mhead")"
+fi
 code=$(curl -s -I -o /dev/null -w '%{http_code}' "$URL/v1/render")
 [ "$code" = 405 ] && ok "HEAD /v1/render is 405" || fail "HEAD /v1/render: $code"
 
