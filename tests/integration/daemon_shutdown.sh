@@ -5,7 +5,7 @@
 # the daemon stops accepting, exits 0, in bounded time.
 . tests/lib.sh
 J='Content-Type: application/json'
-printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 768, "height": 768, "samples": 6}}' >"$TMP/slow.json"
+printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 8}}' >"$TMP/slow.json"
 "$PHONGD" render "$TMP/slow.json" -o "$TMP/ref.png" || fail "one-shot render"
 
 for sig in TERM INT; do
@@ -34,14 +34,19 @@ PY
         pids="$pids $!"
         k=$((k + 1))
     done
-    # wait until the daemon has some in flight, then signal it
-    i=0
-    while [ $i -lt 100 ]; do
-        n=$(curl -s "$URL/metrics" | sed -n 's/^phongd_inflight_requests \([0-9]*\)$/\1/p')
-        [ -n "$n" ] && [ "$n" -ge 2 ] && break
-        sleep 0.02; i=$((i + 1))
+    # signal it once the first render has come back, while the others are in
+    # flight or queued (a render takes a fraction of a second; /metrics cannot
+    # tell, being answered only by a server thread that is not rendering).
+    # Up to 30 s: a busy machine is slow, never a reason to test less.
+    i=0; done_=0
+    while [ $i -lt 1500 ] && [ $done_ -eq 0 ]; do
+        for c in "$TMP"/code*; do [ -s "$c" ] && done_=$((done_ + 1)); done
+        [ $done_ -eq 0 ] && sleep 0.02; i=$((i + 1))
     done
+    if [ $done_ -ge 1 ] && [ $done_ -lt 8 ]; then ok "SIG$sig: sent with $((8 - done_)) of 8 renders still out"
+    else fail "SIG$sig: $done_ of 8 renders back before the signal, none in flight to drain"; fi
     t0=$(date +%s)
+    : >"$TMP/signalled"
     kill -$sig "$PID"
     touch "$TMP/go"
     wait $pids
@@ -55,8 +60,15 @@ PY
         k=$((k + 1))
     done
     [ $good -eq 8 ] && ok "SIG$sig during 8 renders: all 8 complete, byte-identical to the one-shot render" || fail "SIG$sig: only $good of 8 renders whole and correct ($(cat "$TMP"/code* | tr '\n' ' '))"
+    # the drain was tested only if renders were still in flight or queued at the
+    # signal: their PNGs were written after it (newer than the file made just before)
+    late=$(find "$TMP" -maxdepth 1 -name 'out*.png' -newer "$TMP/signalled" | wc -l)
+    [ "$late" -ge 2 ] && ok "SIG$sig: $late renders in flight or queued at the signal completed after it" \
+        || fail "SIG$sig: only $late renders completed after the signal, the drain is not tested"
     [ $rc -eq 0 ] && ok "SIG$sig: exit 0" || fail "SIG$sig: exit $rc"
-    [ $((t1 - t0)) -le 20 ] && ok "SIG$sig: stopped in $((t1 - t0)) s" || fail "SIG$sig: took $((t1 - t0)) s"
+    # a bound against a hang, not a speed: 7 renders draining on a busy machine or
+    # under ASan take seconds
+    [ $((t1 - t0)) -le 60 ] && ok "SIG$sig: stopped in $((t1 - t0)) s" || fail "SIG$sig: took $((t1 - t0)) s"
     sed 's/^/# /' "$TMP/ready.out"
     grep -q '^before 200$' "$TMP/ready.out" && ok "/readyz is 200 before the signal" || fail "/readyz before: $(cat "$TMP/ready.out")"
     grep -q '^during 503 close$' "$TMP/ready.out" && ok "/readyz is 503 (Connection: close) while draining" || fail "/readyz while draining: $(cat "$TMP/ready.out")"
