@@ -48,11 +48,13 @@ if [ -s "$TMP/term.json" ]; then
         || fail "no render completed after SIGTERM (in flight ones lost?)"
     sent200=$(( $(grep -c '/v1/render 200' "$LOG" || true) - before200 ))
     fig sigterm_daemon_logged_200 "$sent200"
-    if [ "$sent200" -gt 0 ]; then
+    # the access log must have its lines: none (the reference render's
+    # included) means the comparison cannot be made, which is a failure
+    if [ "$before200" -gt 0 ] && [ "$sent200" -gt 0 ]; then
         [ "$sent200" = "$t_ok" ] && ok "the clients received all $sent200 renders the daemon sent" \
             || fail "the daemon logged $sent200 renders sent, the clients got $t_ok whole"
     else
-        echo "# faults: no '/v1/render 200' access-log lines to compare with"
+        fail "no '/v1/render 200' access-log lines to compare with (reference render: $before200, under load: $sent200; $t_ok received whole)"
     fi
     awk -v s="$t_exit_seconds" 'BEGIN { exit !(s < 10) }' && ok "gone $t_exit_seconds s after SIGTERM" \
         || fail "took $t_exit_seconds s to exit"
