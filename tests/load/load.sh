@@ -111,11 +111,13 @@ done
 [ "$(get json_ok)" -gt 0 ] 2>/dev/null && ok "intensities were served under load" || fail "no intensities were served under load"
 [ "$(get err_timeout)" = 0 ] && ok "no request timed out (10 s)" || fail "$(get err_timeout) requests timed out"
 
-# The curl samples.
-nsamp=0; sbad=0; s503=0
+# The curl samples: a 503 is allowed (the daemon is saturated on purpose) but
+# compares nothing, so at least one sample must be a 200 that was compared.
+nsamp=0; sbad=0; s503=0; scmp=0
 while read -r st f; do
     nsamp=$((nsamp + 1))
     if [ "$st" = 503 ]; then s503=$((s503 + 1)); continue; fi
+    [ "$st" = 200 ] && scmp=$((scmp + 1))
     # Equal bytes to the reference (decoded above) means decodable; a sample
     # that differs is decoded to say why.
     if [ "$st" != 200 ] || ! cmp -s "$f" "$TMP/ref.png"; then
@@ -126,8 +128,9 @@ done <"$TMP/samples.txt"
 fig curl_samples "$nsamp"
 fig curl_samples_503 "$s503"
 fig curl_samples_bad "$sbad"
-[ "$nsamp" -gt 0 ] && [ "$sbad" = 0 ] && ok "$nsamp sampled renders decode and equal the reference" \
-    || fail "$sbad of $nsamp sampled renders were bad"
+fig curl_samples_compared "$scmp"
+[ "$scmp" -gt 0 ] && [ "$sbad" = 0 ] && ok "$scmp sampled renders (of $nsamp; $s503 were 503) decode and equal the reference" \
+    || fail "$sbad of $nsamp sampled renders were bad, $scmp were 200s compared with the reference ($s503 were 503)"
 
 fig peak_rss_kb "$hwm"
 fig rss_bound_kb "$BOUND_KB"
