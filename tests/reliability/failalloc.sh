@@ -42,7 +42,8 @@ if [ -x "$bin" ]; then
     leaks=0
     grep -q 'definitely lost\|indirectly lost\|LeakSanitizer' "$TMP/inproc.log" && leaks=1
     fig inprocess_leaks $leaks
-    if [ $rc -eq 0 ] && [ -n "$res" ] && [ "$(echo "$res" | awk '{print $3}')" = 0 ]; then
+    if [ $rc -eq 0 ] && [ -n "$res" ] && [ "$(echo "$res" | awk '{print $3}')" = 0 ] &&
+        [ "${runs:-0}" -gt 0 ] 2>/dev/null; then
         ok "in process: $runs runs with one failing allocation, all clean ($res)"
     else
         fail "in process: exit $rc, $res"; tail -n 30 "$TMP/inproc.log"
