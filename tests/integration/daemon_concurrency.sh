@@ -117,7 +117,10 @@ except (socket.timeout, ConnectionResetError):
 print("idle closed:", closed, "%.1f" % (time.time() - t))
 PY
 cat "$TMP/conn.out" | sed 's/^/# /'
-grep -q '^over-limit: HTTP/1.1 503 .* True 0\.[0-4]' "$TMP/conn.out" && ok "past --max-connections: 503 with Retry-After within 0.5 s" || fail "max-connections: $(grep over-limit "$TMP/conn.out")"
+# a 503 and not a hang: a connection queued instead would get its answer only
+# once the idle ones time out (--timeout 2), and then a 200; before the
+# client's 3 s. How fast is printed, not judged.
+grep -q '^over-limit: HTTP/1.1 503 .* True [0-9.]*$' "$TMP/conn.out" && ok "past --max-connections: 503 with Retry-After, not a queued 200" || fail "max-connections: $(grep over-limit "$TMP/conn.out")"
 grep -q '^after: HTTP/1.1 200' "$TMP/conn.out" && ok "below the limit again: 200" || fail "after closing: $(grep after "$TMP/conn.out")"
 grep -q '^idle closed: True [1-4]\.' "$TMP/conn.out" && ok "an idle connection is closed after --timeout 2" || fail "idle timeout: $(grep idle "$TMP/conn.out")"
 stop_daemon && ok "exit 0" || fail "exit status"

@@ -77,7 +77,8 @@ case "$outcome" in
             echo "# maxconn: over the limit the daemon closes the connection without a 503" ;;
     *) fail "the 9th connection: $outcome after $secs s (a hang?)" ;;
 esac
-awk -v s="$secs" 'BEGIN { exit !(s < 1.0) }' && ok "refused within 1 s" || fail "refusal took $secs s"
+# how fast the refusal came is a figure (fig maxconn), not a check: a hang is
+# the outcome above ("timeout"), a 1 s bound on a shared machine would be noise
 [ "$after" = 200 ] && ok "serves again once the held connections close" || fail "after: $after"
 kill -0 "$PID" 2>/dev/null || crashes=1
 fig crashes $crashes

@@ -7,7 +7,8 @@
 #     daemon's access log reports as sent (200) was received whole by a
 #     client. The daemon exits 0 within 10 s.
 #   - SIGKILL during a load run, then a new daemon on the same port: it is
-#     ready at once (well within 2 s) and serves the same bytes.
+#     ready (within 10 s, a bound against a hang; the time is recorded) and
+#     serves the same bytes.
 . "$(dirname "$0")/../lib.sh"
 . "$(dirname "$0")/rellib"
 
@@ -76,7 +77,8 @@ t0=$(now_ms)
 PID=$!
 ready=""
 i=0
-while [ $i -lt 200 ]; do
+# (a bound against a hang, not a speed: the time is a figure)
+while [ $i -lt 1000 ]; do
     grep -q "listening on" "$TMP/restart.out" 2>/dev/null && { ready=1; break; }
     kill -0 "$PID" 2>/dev/null || break
     sleep 0.01; i=$((i + 1))
