@@ -17,7 +17,8 @@ RUN apt-get update \
  && rm -rf /var/lib/apt/lists/*
 COPY . .
 # DEPS_STAGES=build: the packages are in place; `make` checks them (installing
-# nothing) and builds build/phongd exactly as `make` does outside.
+# nothing) and builds build/phongd, build/phong and build/phongd-tiles exactly
+# as `make` does outside.
 RUN make DEPS_STAGES=build WERROR=1 \
  && ./build/phongd --version
 
@@ -28,7 +29,7 @@ RUN apt-get update \
  && awk '$1=="runtime"{print $2}' /tmp/deps.txt | xargs apt-get install -y --no-install-recommends \
  && rm -rf /var/lib/apt/lists/* /tmp/deps.txt \
  && useradd --system --user-group --no-create-home --shell /usr/sbin/nologin phongd
-COPY --from=build /src/build/phongd /usr/local/bin/phongd
+COPY --from=build /src/build/phongd /src/build/phong /src/build/phongd-tiles /usr/local/bin/
 USER phongd
 # Any invocation listens on every interface inside the container.
 ENV PHONGD_BIND=0.0.0.0

@@ -1,6 +1,7 @@
 # phongd -- a Phong-lighting network service.
 #
-#   make            build build/phongd (installs missing Debian packages first)
+#   make            build build/phongd, build/phong and build/phongd-tiles
+#                   (installs missing Debian packages first)
 #   make run        build, start the daemon on 127.0.0.1:8080, render the example
 #   make test       build and run every test suite; ends with "N passed, N failed"
 #   make test T=test_scene      run only the suites whose name contains T
@@ -9,7 +10,18 @@
 #   make format     clang-format every C source in place
 #   make clean
 #
-# Feature areas add their own targets and test binaries in mk/*.mk.
+#   make check-layers  refuse an include that points up the layers (also in make test)
+#
+# The tree is layered, and the build follows it: one fragment per layer or
+# program in mk/, read in the order below, each naming its objects and the
+# libraries it needs, so that every program links only the layers it uses.
+#
+#   src/util/     allocation wrapper, bounded buffers, number tables   (libc)
+#   src/core/     the pure shading core; its API is include/phong.h    (libm, pthread)
+#   src/scene/    JSON -> validated scene; include/scene.h, problem.h   (cJSON)
+#   src/output/   PNG and intensities encoders                         (libpng, ISA-L)
+#   src/service/  handler, HTTP glue, metrics, config; phongd, phong   (libmicrohttpd)
+#   tools/tiles/  phongd-tiles, the tile client; public headers only   (libcurl)
 
 PREFIX      ?= /usr/local
 DESTDIR     ?=
@@ -33,16 +45,13 @@ WARN        += -Werror
 endif
 SAN         ?=
 # Never -ffast-math: the contract's exact rounding rules depend on IEEE semantics.
-FINAL_CFLAGS = $(STD) $(WARN) $(OPTIMIZATION) $(DEBUG) $(SAN) -Iinclude -MMD -MP $(CFLAGS)
+FINAL_CFLAGS = $(STD) $(WARN) $(OPTIMIZATION) $(DEBUG) $(SAN) -Iinclude -Isrc -MMD -MP $(CFLAGS)
 FINAL_LDFLAGS = $(SAN) $(LDFLAGS)
-LIBS        := -lmicrohttpd -lpng16 -lz -lcjson -lm -lpthread
-TEST_LIBS   := -lmpfr -lgmp $(LIBS)
-
-SRCS        := $(wildcard src/*.c)
-OBJS        := $(SRCS:%.c=$(B)/%.o)
-# Everything but the entry point: what the unit and integration tests link.
-# (recursive: mk/*.mk may add generated objects to OBJS)
-LIB_OBJS     = $(filter-out $(B)/src/main.o,$(OBJS))
+# The layers' objects and libraries are named by their fragments (mk/*.mk):
+# UTIL_OBJS, CORE_OBJS, SCENE_OBJS, OUTPUT_OBJS, SERVICE_OBJS, ... and
+# CORE_LIBS, SCENE_LIBS, OUTPUT_LIBS, ... Every object, for `make format`'s
+# list and the dependency files:
+SRCS         = $(wildcard src/*/*.c tools/*/*.c)
 DEPS_STAMP  := build/.deps-$(subst /,_,$(B))
 # The deps.txt stages `make` installs; the Dockerfile's build stage sets `build` only.
 DEPS_STAGES ?= build test
@@ -52,14 +61,21 @@ TEST_SRCS   := $(wildcard tests/unit/test_*.c)
 TEST_BINS   := $(TEST_SRCS:%.c=$(B)/%)
 # Extra things `make test` must build first (fuzzers, tools); mk/*.mk append.
 TEST_EXTRA  :=
+# The programs `make` builds; mk/*.mk append.
+PROGRAMS    :=
+# What a unit test links besides its objects: the reference's MPFR and the
+# libraries of every layer below the service (a test that needs more, such as
+# the tile client's libcurl, adds it for itself).
+TEST_LIBS    = -lmpfr -lgmp $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 
 .DEFAULT_GOAL := all
-# Feature fragments come before the rules so that what they add to OBJS,
-# LIBS, TEST_EXTRA ... is seen by the prerequisites below.
--include mk/*.mk
+# The fragments come before the rules so that what they add to PROGRAMS,
+# TEST_EXTRA ... is seen by the prerequisites below. The order is the layers'.
+include mk/util.mk mk/core.mk mk/scene.mk mk/output.mk mk/service.mk mk/tiles.mk \
+        mk/deploy.mk mk/api.mk mk/reliability.mk mk/bench.mk mk/layers.mk
 
 .PHONY: all deps run test sanitize clean install format
-all: $(B)/phongd
+all: $(PROGRAMS)
 
 deps: $(DEPS_STAMP)
 $(DEPS_STAMP): deps.txt tools/deps.sh
@@ -67,13 +83,12 @@ $(DEPS_STAMP): deps.txt tools/deps.sh
 	tools/deps.sh $(DEPS_STAGES)
 	@touch $@
 
-$(B)/phongd: $(OBJS) | $(DEPS_STAMP)
-	$(CC) $(FINAL_LDFLAGS) -o $@ $(OBJS) $(LIBS)
-
 $(B)/%.o: %.c | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FINAL_CFLAGS) -c -o $@ $<
 
+# A unit test links the layers its fragment names as prerequisites, and
+# their libraries (TEST_LIBS, set per test by the fragments).
 $(B)/tests/unit/test_%: $(B)/tests/unit/test_%.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
 
@@ -83,19 +98,19 @@ $(B)/tests/unit/test_%: $(B)/tests/unit/test_%.o
 run: $(B)/phongd
 	@tools/run-example.sh $(B)/phongd
 
-test: $(B)/phongd $(TEST_BINS) $(TEST_EXTRA)
-	@B=$(B) PHONGD=$(B)/phongd T="$(T)" tests/run.sh
+test: $(PROGRAMS) $(TEST_BINS) $(TEST_EXTRA)
+	@B=$(B) PHONGD=$(B)/phongd PHONG=$(B)/phong T="$(T)" tests/run.sh
 
 sanitize:
 	$(MAKE) test B=build/san OPTIMIZATION=-O1 \
 	    SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
 
-install: $(B)/phongd
+install: $(PROGRAMS)
 	install -d $(DESTDIR)$(BINDIR)
-	install -m 0755 $(B)/phongd $(DESTDIR)$(BINDIR)/phongd
+	install -m 0755 $(PROGRAMS) $(DESTDIR)$(BINDIR)/
 
 format:
-	clang-format -i src/*.c include/*.h tests/*.h tests/unit/*.c
+	clang-format -i $(SRCS) $(wildcard src/*/*.h tools/*/*.h) include/*.h tests/*.h tests/unit/*.c
 
 clean:
 	rm -rf build

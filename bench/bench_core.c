@@ -35,8 +35,8 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "alloc.h"
-#include "config.h"
+#include "util/alloc.h"
+#include "service/config.h"
 #include "phong.h"
 #include "problem.h"
 #include "ref/ref_mpfr.h"

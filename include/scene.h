@@ -18,9 +18,33 @@
 #ifndef PHONGD_SCENE_H
 #define PHONGD_SCENE_H
 
-#include "config.h"
+#include <stddef.h>
+#include <stdint.h>
+
 #include "phong.h"
 #include "problem.h"
+
+/* The limits a scene is validated against: named data, with the contract's
+ * defaults. The daemon's configuration (service/config.h) carries one. */
+#define PHONGD_DEFAULT_MAX_BODY   (8u * 1024u * 1024u) /* bytes */
+#define PHONGD_DEFAULT_MAX_PIXELS (4096u * 4096u)      /* width * height */
+#define PHONGD_DEFAULT_MAX_POINTS 1000000u
+#define PHONGD_DEFAULT_MAX_LIGHTS 64u
+
+struct limits {
+    size_t max_body;     /* request body bytes; more is 413 */
+    uint64_t max_pixels; /* image.width * image.height; more is 422 */
+    size_t max_points;   /* points on /v1/intensities; more is 422 */
+    size_t max_lights;   /* lights; more is 422 */
+};
+
+/* The contract's default limits. */
+static inline struct limits limits_default(void)
+{
+    struct limits l = {PHONGD_DEFAULT_MAX_BODY, PHONGD_DEFAULT_MAX_PIXELS,
+                       PHONGD_DEFAULT_MAX_POINTS, PHONGD_DEFAULT_MAX_LIGHTS};
+    return l;
+}
 
 enum scene_endpoint {
     SCENE_FOR_RENDER,      /* POST /v1/render: "points" and "terms" are errors */

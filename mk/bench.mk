@@ -26,8 +26,7 @@ $(B)/bench/bench_core.o: CFLAGS += -Itests
 $(B)/bench/bench_core.o $(B)/bench/textbook.o: | $(BENCH_DEPS_STAMP)
 
 # Only the objects it needs: the core, the scene parser and what they call.
-BENCH_CORE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/phong*.c)) \
-                   $(addprefix $(B)/src/,scene.o json_check.o problem.o alloc.o)
+BENCH_CORE_OBJS := $(CORE_OBJS) $(SCENE_OBJS) $(UTIL_OBJS)
 $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_CORE_OBJS) \
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
@@ -37,7 +36,7 @@ $(B)/bench/gl_sphere: bench/peers/gl_sphere.c | $(BENCH_DEPS_STAMP)
 	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lOSMesa -lGLU -lpng16 -lz -lm
 
 .PHONY: bench bench-quick bench-tools
-bench-tools: $(B)/phongd $(BENCH_TOOLS)
+bench-tools: $(PROGRAMS) $(BENCH_TOOLS)
 
 bench: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode full --build $(B) --report bench

@@ -17,25 +17,23 @@
 # --- fuzzers: the request handler and the intensities printer -----------------
 FUZZERS += fuzz_handler fuzz_intensities
 
-# Everything below the socket, compiled by clang for libFuzzer (scene.mk's rule).
-# Every module but the socket, the entry point and the tile client (so a new
-# core file is picked up without editing this list).
-HANDLER_FUZZ_SRCS := $(filter-out src/main.c src/http.c src/tiles.c,$(SRCS))
-HANDLER_FUZZ_OBJS := $(HANDLER_FUZZ_SRCS:%.c=$(B)/fuzzobj/%.o)
-# The embedded API document: daemon.mk generates $(B)/gen/openapi.c; clang
-# compiles it again here (scene.mk's pattern rule), never mixing in gcc objects.
-HANDLER_FUZZ_OBJS += $(B)/fuzzobj/$(B)/gen/openapi.o
+# Everything below the socket, compiled by clang for libFuzzer (scene.mk's
+# rule): service.mk's HANDLER_OBJS, so a new file is picked up without editing
+# this list. The embedded API document ($(B)/gen/openapi.c) is compiled by
+# clang again, never mixing in gcc objects.
+HANDLER_FUZZ_OBJS = $(patsubst $(B)/%,$(B)/fuzzobj/%,$(filter-out $(B)/gen/openapi.o,$(HANDLER_OBJS))) \
+                    $(B)/fuzzobj/$(B)/gen/openapi.o
 
 $(B)/fuzz/fuzz_handler: $(B)/fuzzobj/tests/fuzz/fuzz_handler.o $(HANDLER_FUZZ_OBJS)
 $(B)/fuzz/fuzz_intensities: $(B)/fuzzobj/tests/fuzz/fuzz_intensities.o \
-    $(addprefix $(B)/fuzzobj/src/,intensities.o body.o alloc.o)
+    $(addprefix $(B)/fuzzobj/src/,output/intensities.o util/body.o util/alloc.o)
 
 TEST_EXTRA += $(B)/fuzz/fuzz_handler $(B)/fuzz/fuzz_intensities
 
 # --- the in-process allocation-failure sweep -----------------------------------
 TEST_EXTRA += $(B)/tests/reliability/failalloc
-$(B)/tests/reliability/failalloc: $(B)/tests/reliability/failalloc.o $(LIB_OBJS)
-	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
+$(B)/tests/reliability/failalloc: $(B)/tests/reliability/failalloc.o $(HANDLER_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(HANDLER_LIBS)
 
 # --- the long runs and the report ---------------------------------------------
 .PHONY: loadtest reliability-full memcheck reliability-report

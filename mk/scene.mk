@@ -1,5 +1,6 @@
-# mk/scene.mk -- scene documents (src/scene.c, src/json_check.c, src/problem.c),
-# their unit tests and the fuzzers.
+# mk/scene.mk -- src/scene/: request bodies into validated scenes (scene.c,
+# json_check.c, problem.c; the API is include/scene.h and problem.h), their
+# unit tests, and the fuzzers' build rules.
 #
 #   make fuzz FUZZ_SECONDS=300   every fuzzer in FUZZERS, FUZZ_SECONDS each
 #   make test                    includes tests/fuzz/fuzz.sh: every built
@@ -13,20 +14,23 @@
 #   $(B)/fuzz/fuzz_x: $(B)/fuzzobj/tests/fuzz/fuzz_x.o $(B)/fuzzobj/src/....o
 # (the link rule below is generic). Objects for fuzzers live in
 # $(B)/fuzzobj/, compiled by clang with -fsanitize=fuzzer-no-link, apart from
-# $(B)/src/*.o (which `make sanitize` builds with gcc's ASan).
+# $(B)/src/*/*.o (which `make sanitize` builds with gcc's ASan).
 
-SCENE_OBJS := $(B)/src/scene.o $(B)/src/json_check.o $(B)/src/problem.o $(B)/src/alloc.o
+SCENE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/scene/*.c))
+SCENE_LIBS := -lcjson
 
-$(B)/tests/unit/test_scene: $(SCENE_OBJS)
-$(B)/tests/unit/test_fastparse: $(SCENE_OBJS)
-$(B)/tests/unit/test_problem: $(B)/src/problem.o $(B)/src/alloc.o
+$(B)/tests/unit/test_scene: $(SCENE_OBJS) $(UTIL_OBJS)
+$(B)/tests/unit/test_fastparse: $(SCENE_OBJS) $(UTIL_OBJS)
+$(B)/tests/unit/test_problem: $(B)/src/scene/problem.o $(UTIL_OBJS)
 
 FUZZ_SECONDS ?= 15
 export FUZZ_SECONDS
 FUZZ_CC      ?= clang
 FUZZ_SAN     := -fsanitize=address,undefined -fno-sanitize-recover=undefined \
                 -fno-omit-frame-pointer
-FUZZ_CFLAGS   = $(STD) $(WARN) -O1 -g $(FUZZ_SAN) -fsanitize=fuzzer-no-link -Iinclude -MMD -MP
+FUZZ_CFLAGS   = $(STD) $(WARN) -O1 -g $(FUZZ_SAN) -fsanitize=fuzzer-no-link -Iinclude -Isrc -MMD -MP
+# a fuzzer links no server: the libraries of the layers below it
+FUZZ_LIBS     = $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 FUZZERS      += fuzz_scene
 
 $(B)/fuzzobj/%.o: %.c | $(DEPS_STAMP)
@@ -35,17 +39,17 @@ $(B)/fuzzobj/%.o: %.c | $(DEPS_STAMP)
 
 $(B)/fuzz/%: $(B)/fuzzobj/tests/fuzz/%.o
 	@mkdir -p $(dir $@)
-	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(LIBS)
+	$(FUZZ_CC) $(FUZZ_SAN) -fsanitize=fuzzer -o $@ $^ $(FUZZ_LIBS)
 
-$(B)/fuzz/fuzz_scene: $(B)/fuzzobj/tests/fuzz/fuzz_scene.o $(B)/fuzzobj/src/scene.o \
-    $(B)/fuzzobj/src/json_check.o $(B)/fuzzobj/src/problem.o $(B)/fuzzobj/src/alloc.o
+# a layer's objects as the fuzzers build them
+FUZZ_SCENE_OBJS = $(patsubst $(B)/%,$(B)/fuzzobj/%,$(SCENE_OBJS) $(UTIL_OBJS))
+$(B)/fuzz/fuzz_scene: $(B)/fuzzobj/tests/fuzz/fuzz_scene.o $(FUZZ_SCENE_OBJS)
 
 TEST_EXTRA += $(B)/fuzz/fuzz_scene
 
 # The fast points reader against the general path (differential).
 FUZZERS += fuzz_fastparse
-$(B)/fuzz/fuzz_fastparse: $(B)/fuzzobj/tests/fuzz/fuzz_fastparse.o $(B)/fuzzobj/src/scene.o \
-    $(B)/fuzzobj/src/json_check.o $(B)/fuzzobj/src/problem.o $(B)/fuzzobj/src/alloc.o
+$(B)/fuzz/fuzz_fastparse: $(B)/fuzzobj/tests/fuzz/fuzz_fastparse.o $(FUZZ_SCENE_OBJS)
 TEST_EXTRA += $(B)/fuzz/fuzz_fastparse
 
 # The prerequisites are named in the recipe, expanded when it runs, so that
@@ -57,5 +61,5 @@ fuzz:
 
 # The parser's own timing harness (not part of make test):
 #   make B=... $(B)/tests/perf/scene_perf && $(B)/tests/perf/scene_perf BODY.json [runs]
-$(B)/tests/perf/scene_perf: $(B)/tests/perf/scene_perf.o $(SCENE_OBJS)
-	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(LIBS)
+$(B)/tests/perf/scene_perf: $(B)/tests/perf/scene_perf.o $(SCENE_OBJS) $(UTIL_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SCENE_LIBS) $(CORE_LIBS)

@@ -118,7 +118,7 @@ echo "$r" | grep -q '^HEALTHCHECK .*CMD curl -fsS http://127.0.0.1:8080/healthz'
 echo "$r" | grep -E '^(CMD|ENTRYPOINT) ' | grep -q '"--bind", "0.0.0.0"' \
     && ok "the daemon is started with --bind 0.0.0.0" || fail "the daemon is started with --bind 0.0.0.0"
 # The port in CMD, HEALTHCHECK and EXPOSE is the daemon's default, and the flags exist.
-grep -q 'PHONGD_DEFAULT_PORT  *8080u' include/config.h && ok "8080 is the daemon's default port" \
+grep -q 'PHONGD_DEFAULT_PORT  *8080u' src/service/config.h && ok "8080 is the daemon's default port" \
     || fail "8080 is the daemon's default port"
 if [ -x "$PHONGD" ]; then
     help=$("$PHONGD" --help 2>&1)

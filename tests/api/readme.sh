@@ -24,13 +24,15 @@ kinds=$(ls "$TMP/blocks" | sed 's/^[0-9]*\.//' | sort | tr '\n' ' ')
 
 if [ ! -x "$PHONGD" ]; then fail "$PHONGD exists"; finish; exit; fi
 case "$PHONGD" in /*) BIN=$PHONGD ;; *) BIN=$ROOT/$PHONGD ;; esac
+# the one-shot program sits beside the daemon
+BINDIR=$(dirname "$BIN")
 start_daemon --quiet || { fail "the daemon starts"; finish; exit; }
 mkdir -p "$TMP/run"
 ln -s "$ROOT/examples" "$TMP/run/examples"
 
 # run N.KIND: the block as written, but for the port and the binary.
 run() {
-    sed -e "s#127\.0\.0\.1:8080#127.0.0.1:$PORT#g" -e "s#build/phongd#$BIN#g" "$TMP/blocks/$1" > "$TMP/$1.sh"
+    sed -e "s#127\.0\.0\.1:8080#127.0.0.1:$PORT#g" -e "s#build/phongd#$BIN#g" -e "s#build/phong #$BINDIR/phong #g" "$TMP/blocks/$1" > "$TMP/$1.sh"
     grep -q 8080 "$TMP/$1.sh" && fail "block $1 uses port 8080 only in a URL"
     (cd "$TMP/run" && timeout 60 sh -e "$TMP/$1.sh") > "$TMP/$1.out" 2> "$TMP/$1.err"
 }
@@ -56,8 +58,8 @@ for b in "$TMP"/blocks/*; do
             || fail "the README render writes a 512x512 PNG" ;;
     intensities|oneshot)
         if [ "$kind" = oneshot ]; then
-            png_is "$TMP/run/sphere.png" 512 512 && ok "phongd render writes a 512x512 PNG" \
-                || fail "phongd render writes a 512x512 PNG"
+            png_is "$TMP/run/sphere.png" 512 512 && ok "phong render writes a 512x512 PNG" \
+                || fail "phong render writes a 512x512 PNG"
         fi
         "$PY" -c '
 import json, sys

@@ -29,8 +29,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "handler.h"
+#include "util/alloc.h"
+#include "service/handler.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

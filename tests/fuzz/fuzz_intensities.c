@@ -21,8 +21,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "intensities.h"
+#include "util/alloc.h"
+#include "output/intensities.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 

@@ -15,7 +15,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "alloc.h"
+#include "util/alloc.h"
 #include "phong.h"
 
 static struct phong_light lights[3];

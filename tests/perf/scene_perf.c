@@ -13,8 +13,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "alloc.h"
-#include "json_check.h"
+#include "util/alloc.h"
+#include "scene/json_check.h"
 #include "scene.h"
 
 static double now_ms(void)

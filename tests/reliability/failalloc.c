@@ -18,8 +18,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "handler.h"
+#include "util/alloc.h"
+#include "service/handler.h"
 #include "../testhelp.h"
 
 struct rq {

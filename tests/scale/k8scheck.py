@@ -263,8 +263,8 @@ def check(kpath, ktext, ntext):
     pre_s = int(cmd[1]) if len(cmd) == 2 and cmd[0] == "sleep" else pre.get("sleep", {}).get("seconds")
     grace = ps.get("terminationGracePeriodSeconds", 30)
     # The daemon's drain bound, from the source that sets it.
-    m = re.search(r"http_drain\(\s*\w+\s*,\s*(\d+)\s*\)", open("src/main.c").read())
-    if not say(m is not None, "src/main.c bounds the SIGTERM drain (http_drain(s, N))"):
+    m = re.search(r"http_drain\(\s*\w+\s*,\s*(\d+)\s*\)", open("src/service/main.c").read())
+    if not say(m is not None, "src/service/main.c bounds the SIGTERM drain (http_drain(s, N))"):
         return 0
     drain = int(m.group(1))
     say(pre_s is not None and pre_s > 0, "a preStop pause (%s s) before SIGTERM" % pre_s)

@@ -7,6 +7,9 @@
  *                            "same" (exit 0) or the first difference (exit 1);
  *                            2 if either cannot be decoded
  *   pngdiff -p X Y A.png     prints the samples of pixel (X, Y), e.g. "255 0 0"
+ *   pngdiff -r A.png         writes the header line, then every row's samples as
+ *                            stored, to stdout: pipe it to sha256sum for a hash
+ *                            of the pixels alone (tests/golden/)
  *
  * Decodes with transformations off: 16-bit samples are read as they are
  * stored (big endian) and printed as numbers.
@@ -142,6 +145,13 @@ int main(int argc, char **argv)
         printf("\n");
         free(a.px);
         return 0;
+    }
+    if (argc == 3 && !strcmp(argv[1], "-r")) {
+        if (load(argv[2], &a)) return 2;
+        printf("%lu %lu %d %d\n", (unsigned long)a.w, (unsigned long)a.h, a.depth, a.channels);
+        fwrite(a.px, 1, a.stride * a.h, stdout);
+        free(a.px);
+        return fflush(stdout) ? 2 : 0;
     }
     if (argc == 2) {
         if (load(argv[1], &a)) return 2;

@@ -28,8 +28,8 @@
 #include <time.h>
 #include <zlib.h>
 
-#include "alloc.h"
-#include "pngout.h"
+#include "util/alloc.h"
+#include "output/pngout.h"
 #include "scene.h"
 
 static double now(void)

@@ -14,7 +14,7 @@
  * correctly); the 17-digit one needs no check (17 correctly rounded digits
  * always round-trip). Everything else falls back to snprintf + strtod.
  */
-#include "intensities.h"
+#include "output/intensities.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -24,10 +24,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "body.h"
+#include "util/alloc.h"
+#include "util/body.h"
 
-#include "../../src/decimal_tables.h"
+#include "util/decimal_tables.h"
 
 /* round_half_even(m * 2^e * 10^p) as an integer, or UINT64_MAX when it
  * cannot be computed here (then the caller falls back). m < 2^53. */

@@ -2,8 +2,8 @@
 #include <string.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
-#include "body.h"
+#include "util/alloc.h"
+#include "util/body.h"
 
 int main(void)
 {

@@ -3,7 +3,7 @@
 #include <string.h>
 
 #include "../testhelp.h"
-#include "config.h"
+#include "service/config.h"
 
 static int parse(const char **argv, const char **env, struct config *c, char *err)
 {

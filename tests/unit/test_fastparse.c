@@ -1,5 +1,5 @@
-/* test_fastparse.c -- the fast "points" reader of src/json_check.c and
- * src/scene.c against the general path it short-cuts.
+/* test_fastparse.c -- the fast "points" reader of src/scene/json_check.c and
+ * src/scene/scene.c against the general path it short-cuts.
  *
  *   - json_number() against strtod, bit for bit, on edge cases and millions
  *     of random decimal strings (short ones around Clinger's limits: 2^53,
@@ -19,8 +19,8 @@
 #include <string.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
-#include "json_check.h"
+#include "util/alloc.h"
+#include "scene/json_check.h"
 #include "scene.h"
 
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;

@@ -9,8 +9,8 @@
 #include <string.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
-#include "handler.h"
+#include "util/alloc.h"
+#include "service/handler.h"
 #include "scene.h"
 
 static struct handler_env env;

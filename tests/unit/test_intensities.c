@@ -7,8 +7,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "alloc.h"
-#include "intensities.h"
+#include "util/alloc.h"
+#include "output/intensities.h"
 #include "../testhelp.h"
 
 /* The printer and writer as they were before the fast path (commit fe64789),

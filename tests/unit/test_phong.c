@@ -12,11 +12,11 @@
 #include <string.h>
 #include <time.h>
 
-#include "alloc.h"
+#include "util/alloc.h"
 #include "phong.h"
 #include "../testhelp.h"
 #include "../ref/ref_mpfr.h"
-#include "../../src/phong_impl.h" /* the core's private numerical pieces, tested directly */
+#include "core/phong_impl.h" /* the core's private numerical pieces, tested directly */
 
 extern int phong__debug_nocull;
 
@@ -415,7 +415,7 @@ static uint32_t direct8(int srgb, double v)
     return phong_quantize(srgb ? phong_srgb_encode(v) : v, 8);
 }
 
-/* the float path's lookup of a float (src/phong_float.c f_codes) */
+/* the float path's lookup of a float (src/core/phong_float.c f_codes) */
 static uint32_t table_float(const struct phong__enc8 *t, float f)
 {
     uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];
@@ -1055,7 +1055,7 @@ static void timing(void)
     mem_free(img);
 }
 
-/* ---------- the DOUBLE path's batched kernel (src/phong_dbatch.c) ----------
+/* ---------- the DOUBLE path's batched kernel (src/core/phong_dbatch.c) ----------
  *
  * The batch is the scalar DOUBLE arithmetic re-scheduled, so the claim is
  * equality: sample for sample, the batch's doubles are phong__trace_double's

@@ -10,8 +10,8 @@
 #include <zlib.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
-#include "pngout.h"
+#include "util/alloc.h"
+#include "output/pngout.h"
 
 struct mem {
     const unsigned char *p;

@@ -1,11 +1,11 @@
-/* test_problem.c -- src/problem.c: types and titles by status, the first
+/* test_problem.c -- src/scene/problem.c: types and titles by status, the first
  * problem wins, RFC 6901 pointer escaping, and problem_to_json() always
  * producing valid JSON (escapes, UTF-8 passed through, bad bytes replaced). */
 #include <cjson/cJSON.h>
 #include <string.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
+#include "util/alloc.h"
 #include "problem.h"
 
 static void test_kinds(void)

@@ -1,4 +1,4 @@
-/* test_scene.c -- src/scene.c and src/json_check.c against shared/scene-v1.md.
+/* test_scene.c -- src/scene/scene.c and src/scene/json_check.c against shared/scene-v1.md.
  *
  * One table row per rule: the body, the endpoint, the expected status, the
  * expected pointer and a fragment of the detail. Bodies are written with '
@@ -15,7 +15,7 @@
 #include <string.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
+#include "util/alloc.h"
 #include "scene.h"
 
 #define R SCENE_FOR_RENDER

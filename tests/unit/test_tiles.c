@@ -1,9 +1,9 @@
 /* test_tiles.c -- the tile client's pieces that need no network: splicing
  * "image.region" into the user's own bytes, the PNG round trip through the
  * canvas (8/16 bit, alpha, sRGB chunk, offsets), and the command line.
- * Includes src/tiles.c to reach its statics (h2o style); the network half is
+ * Includes tools/tiles/tiles.c to reach its statics (h2o style); the network half is
  * tests/scale/scale.sh. */
-#include "../../src/tiles.c"
+#include "../../tools/tiles/tiles.c"
 
 #include "../testhelp.h"
 
@@ -35,7 +35,7 @@ static void splice_case(const char *name, const char *text, uint32_t x, uint32_t
                r[0], r[1], r[2], r[3]);
         scene_free(&sc);
     }
-    mem_free(b);
+    free(b);
 }
 
 static void test_splice(void)
@@ -69,7 +69,7 @@ static void test_splice(void)
     tiles__plan_splice(t, strlen(t), &sp);
     char *b = tiles__body(t, strlen(t), &sp, 0, 0, 1, 1, &n);
     check(b && strstr(b, "[-0, 0.10000000000000001, 0]"), "numbers are passed on as written (-0 stays -0)");
-    mem_free(b);
+    free(b);
 }
 
 /* A canvas of w x h with a pattern that tells every sample apart. */
@@ -91,7 +91,7 @@ static void canvas_init(struct tiles_canvas *cv, uint32_t x0, uint32_t y0, uint3
     cv->channels = channels;
     cv->pixel_bytes = (size_t)channels * (size_t)(depth / 8);
     cv->stride = w * cv->pixel_bytes;
-    cv->px = mem_calloc(cv->stride, h);
+    cv->px = calloc(cv->stride, h);
 }
 
 /* Writes cv to memory (through a temporary file). */
@@ -102,7 +102,7 @@ static unsigned char *encode(const struct tiles_canvas *cv, size_t *len)
     if (!f || tiles__write(cv, f, err, sizeof err) != 0) return NULL;
     long n = ftell(f);
     rewind(f);
-    unsigned char *d = mem_alloc((size_t)n);
+    unsigned char *d = malloc((size_t)n);
     *len = fread(d, 1, (size_t)n, f);
     fclose(f);
     return d;
@@ -151,13 +151,13 @@ static void roundtrip(int depth, int channels, int srgb)
 
     /* Once the first tile set the chunks, a tile without them is refused. */
     tile.chunks.have_srgb = !srgb;
-    mem_free(png);
+    free(png);
     png = encode(&tile, &len);
     d = tiles__decode(&big, 103, 52, 7, 5, png, len, err, sizeof err);
     checkf(d == TILES_DECODE_FATAL, "%d bit: tiles that disagree on sRGB are refused", depth);
-    mem_free(png);
-    mem_free(tile.px);
-    mem_free(big.px);
+    free(png);
+    free(tile.px);
+    free(big.px);
 }
 
 static int run_main(const char *a0, ...)

@@ -41,7 +41,7 @@
  * eight lanes instead of four measured ~1.5x faster on a Zen core.
  */
 #include "phong.h"
-#include "phong_impl.h"
+#include "core/phong_impl.h"
 
 #include <float.h>
 #include <math.h>

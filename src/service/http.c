@@ -1,6 +1,6 @@
 /* http.c -- libmicrohttpd glue only (see http.h): everything about a request
  * that needs the socket. The decisions are handler.c's. */
-#include "http.h"
+#include "service/http.h"
 
 #include <arpa/inet.h>
 #include <errno.h>
@@ -17,10 +17,10 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "alloc.h"
-#include "body.h"
-#include "handler.h"
-#include "metrics.h"
+#include "util/alloc.h"
+#include "util/body.h"
+#include "service/handler.h"
+#include "service/metrics.h"
 
 struct http_server {
     struct MHD_Daemon *d;

@@ -1,5 +1,5 @@
 /* config.c -- defaults, then PHONGD_<NAME> environment variables, then argv. */
-#include "config.h"
+#include "service/config.h"
 
 #include <errno.h>
 #include <stdio.h>

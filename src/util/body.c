@@ -1,11 +1,11 @@
 /* body.c -- the bounded byte buffer (see body.h). */
-#include "body.h"
+#include "util/body.h"
 
 #include <stdint.h>
 #include <string.h>
 #include <sys/mman.h>
 
-#include "alloc.h"
+#include "util/alloc.h"
 
 #define HUGE_PAGE ((size_t)2 << 20)
 

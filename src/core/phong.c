@@ -28,7 +28,7 @@
  * - Products that may overflow are ordered so that inf never meets 0 (no NaN).
  */
 #include "phong.h"
-#include "phong_impl.h"
+#include "core/phong_impl.h"
 
 #include <float.h>
 #include <math.h>

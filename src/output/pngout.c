@@ -52,7 +52,7 @@
  * Filtering is done here on the host's bytes (the byte swap after it): at
  * -O3 (mk/png.mk) the filter loops vectorise.
  */
-#include "pngout.h"
+#include "output/pngout.h"
 
 #include <isa-l/igzip_lib.h>
 #include <png.h>
@@ -61,8 +61,8 @@
 #include <string.h>
 #include <zlib.h>
 
-#include "alloc.h"
-#include "body.h"
+#include "util/alloc.h"
+#include "util/body.h"
 
 struct pngout_params pngout_default_params(unsigned bit_depth)
 {

@@ -34,7 +34,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "config.h"
+#include "service/config.h"
 #include "phong.h"
 
 /* The version /metrics, --version and the ready line report. */

@@ -15,8 +15,6 @@
  */
 #include "tiles.h"
 
-#include "alloc.h"
-#include "config.h"
 #include "scene.h"
 
 #include <curl/curl.h>
@@ -139,7 +137,7 @@ static int tiles__parse_args(int argc, char **argv, struct tiles_opts *o)
 
 /* ---- the scene file --------------------------------------------------- */
 
-/* Reads the whole file (or stdin) into a mem_alloc'd buffer. Returns 0, or -1
+/* Reads the whole file (or stdin) into a malloc.d buffer. Returns 0, or -1
  * with the reason printed. */
 static int tiles__read_file(const char *path, char **data, size_t *len)
 {
@@ -149,7 +147,7 @@ static int tiles__read_file(const char *path, char **data, size_t *len)
         return -1;
     }
     size_t cap = 65536, n = 0;
-    char *buf = mem_alloc(cap);
+    char *buf = malloc(cap);
     int rc = -1;
     while (buf) {
         if (n == cap) {
@@ -158,7 +156,7 @@ static int tiles__read_file(const char *path, char **data, size_t *len)
                         TILES_MAX_SCENE_BYTES);
                 break;
             }
-            char *nb = mem_realloc(buf, cap * 2);
+            char *nb = realloc(buf, cap * 2);
             if (!nb) break;
             buf = nb;
             cap *= 2;
@@ -174,7 +172,7 @@ static int tiles__read_file(const char *path, char **data, size_t *len)
     if (!buf) fprintf(stderr, "phongd tiles: out of memory reading %s\n", path);
     if (f != stdin) fclose(f);
     if (rc != 0) {
-        mem_free(buf);
+        free(buf);
         return -1;
     }
     *data = buf;
@@ -332,7 +330,7 @@ static int tiles__plan_splice(const char *text, size_t len, struct tiles_splice 
     return 0;
 }
 
-/* A mem_alloc'd body for one tile. Returns NULL when out of memory. */
+/* A malloc.d body for one tile. Returns NULL when out of memory. */
 static char *tiles__body(const char *text, size_t len, const struct tiles_splice *sp, uint32_t x,
                          uint32_t y, uint32_t w, uint32_t h, size_t *out_len)
 {
@@ -341,7 +339,7 @@ static char *tiles__body(const char *text, size_t len, const struct tiles_splice
                      sp->open, x, y, w, h, sp->close);
     if (m < 0 || (size_t)m >= sizeof mid) return NULL;
     size_t n = sp->cut + (size_t)m + (len - sp->resume);
-    char *b = mem_alloc(n + 1);
+    char *b = malloc(n + 1);
     if (!b) return NULL;
     memcpy(b, text, sp->cut);
     memcpy(b + sp->cut, mid, (size_t)m);
@@ -423,13 +421,13 @@ static void tiles__png_warning(png_structp png, png_const_charp msg)
 static png_voidp tiles__png_malloc(png_structp png, png_alloc_size_t n)
 {
     (void)png;
-    return mem_alloc(n);
+    return malloc(n);
 }
 
 static void tiles__png_free(png_structp png, png_voidp p)
 {
     (void)png;
-    mem_free(p);
+    free(p);
 }
 
 struct tiles_memsrc {
@@ -471,7 +469,7 @@ static enum tiles_decode tiles__decode(struct tiles_canvas *cv, uint32_t x, uint
                  cv->chunks.have_gama, cv->chunks.have_chrm);
         return TILES_DECODE_FATAL;
     }
-    png_bytep *rows = mem_calloc(h, sizeof *rows);
+    png_bytep *rows = calloc(h, sizeof *rows);
     if (!rows) {
         snprintf(err, errsz, "out of memory");
         return TILES_DECODE_FATAL;
@@ -488,14 +486,14 @@ static enum tiles_decode tiles__decode(struct tiles_canvas *cv, uint32_t x, uint
     png_infop info = png ? png_create_info_struct(png) : NULL;
     if (!info) {
         png_destroy_read_struct(png ? &png : NULL, NULL, NULL);
-        mem_free(rows);
+        free(rows);
         snprintf(err, errsz, "out of memory");
         return TILES_DECODE_FATAL;
     }
     if (setjmp(png_jmpbuf(png))) {
         snprintf(err, errsz, "bad PNG: %s", pe.msg);
         png_destroy_read_struct(&png, &info, NULL);
-        mem_free(rows);
+        free(rows);
         return TILES_DECODE_RETRY;
     }
     png_set_read_fn(png, &src, tiles__png_read);
@@ -528,7 +526,7 @@ static enum tiles_decode tiles__decode(struct tiles_canvas *cv, uint32_t x, uint
         }
     }
     png_destroy_read_struct(&png, &info, NULL);
-    mem_free(rows);
+    free(rows);
     return rc;
 }
 
@@ -536,7 +534,7 @@ static enum tiles_decode tiles__decode(struct tiles_canvas *cv, uint32_t x, uint
  * Returns 0, or -1 with err filled (the file is then not left behind). */
 static int tiles__write(const struct tiles_canvas *cv, FILE *f, char *err, size_t errsz)
 {
-    png_bytep *rows = mem_calloc(cv->height, sizeof *rows);
+    png_bytep *rows = calloc(cv->height, sizeof *rows);
     if (!rows) {
         snprintf(err, errsz, "out of memory");
         return -1;
@@ -549,14 +547,14 @@ static int tiles__write(const struct tiles_canvas *cv, FILE *f, char *err, size_
     png_infop info = png ? png_create_info_struct(png) : NULL;
     if (!info) {
         png_destroy_write_struct(png ? &png : NULL, NULL);
-        mem_free(rows);
+        free(rows);
         snprintf(err, errsz, "out of memory");
         return -1;
     }
     if (setjmp(png_jmpbuf(png))) {
         snprintf(err, errsz, "writing the PNG: %s", pe.msg);
         png_destroy_write_struct(&png, &info);
-        mem_free(rows);
+        free(rows);
         return -1;
     }
     png_init_io(png, f);
@@ -569,7 +567,7 @@ static int tiles__write(const struct tiles_canvas *cv, FILE *f, char *err, size_
     if (c->have_chrm)
         png_set_cHRM_fixed(png, info, c->chrm[0], c->chrm[1], c->chrm[2], c->chrm[3], c->chrm[4],
                            c->chrm[5], c->chrm[6], c->chrm[7]);
-    /* zlib's best trade-off in the daemon's measurement (src/pngout.c, which
+    /* zlib's best trade-off in the daemon's measurement (src/output/pngout.c, which
      * now deflates with ISA-L): 8-bit NONE at level 4, 16-bit UP at level 1.
      * A stitched file is written once, so its size matters more than here. */
     png_set_compression_level(png, cv->bit_depth == 16 ? 1 : 4);
@@ -578,7 +576,7 @@ static int tiles__write(const struct tiles_canvas *cv, FILE *f, char *err, size_
     png_write_image(png, rows);
     png_write_end(png, NULL);
     png_destroy_write_struct(&png, &info);
-    mem_free(rows);
+    free(rows);
     if (fflush(f) != 0 || ferror(f)) {
         snprintf(err, errsz, "writing the PNG: %s", strerror(errno));
         return -1;
@@ -641,7 +639,7 @@ static size_t tiles__on_data(char *ptr, size_t size, size_t nmemb, void *userdat
         size_t cap = r->cap ? r->cap : 65536;
         while (cap < r->len + n) cap *= 2;
         if (cap > r->limit) cap = r->limit;
-        unsigned char *nd = mem_realloc(r->data, cap);
+        unsigned char *nd = realloc(r->data, cap);
         if (!nd) return 0;
         r->data = nd;
         r->cap = cap;
@@ -653,9 +651,9 @@ static size_t tiles__on_data(char *ptr, size_t size, size_t nmemb, void *userdat
 
 static void tiles__release(struct tile *t)
 {
-    mem_free(t->body);
+    free(t->body);
     t->body = NULL;
-    mem_free(t->resp.data);
+    free(t->resp.data);
     memset(&t->resp, 0, sizeof t->resp);
     if (t->easy) curl_easy_cleanup(t->easy);
     t->easy = NULL;
@@ -847,7 +845,7 @@ static int tiles__check_splice(struct tiles_run *run, const struct limits *lim)
         rc = r[0] == t->x && r[1] == t->y && r[2] == t->w && r[3] == t->h ? 0 : -1;
         scene_free(&sc);
     }
-    mem_free(b);
+    free(b);
     if (rc != 0) fprintf(stderr, "phongd tiles: internal error: the tile body does not carry its region\n");
     return rc;
 }
@@ -918,8 +916,8 @@ int tiles_main(int argc, char **argv)
         char *js = problem_to_json(&pb, &jl);
         fprintf(stderr, "phongd tiles: %s is not a valid scene:\n%s\n", o.scene_path,
                 js ? js : pb.detail);
-        mem_free(js);
-        mem_free(text);
+        free(js);
+        free(text);
         return 2;
     }
     const struct phong_image *im = &sc.core.image;
@@ -939,8 +937,8 @@ int tiles_main(int argc, char **argv)
     char tmp[4096] = "";
     uint32_t across = (cv->width + o.tile - 1) / o.tile, down = (cv->height + o.tile - 1) / o.tile;
     run.ntiles = (size_t)across * down;
-    run.tiles = mem_calloc(run.ntiles, sizeof *run.tiles);
-    cv->px = run.tiles && cv->stride <= SIZE_MAX / cv->height ? mem_alloc(cv->stride * cv->height) : NULL;
+    run.tiles = calloc(run.ntiles, sizeof *run.tiles);
+    cv->px = run.tiles && cv->stride <= SIZE_MAX / cv->height ? malloc(cv->stride * cv->height) : NULL;
     if (!cv->px) {
         fprintf(stderr, "phongd tiles: out of memory for a %" PRIu32 "x%" PRIu32 " image\n", cv->width,
                 cv->height);
@@ -1018,8 +1016,8 @@ int tiles_main(int argc, char **argv)
 done:
     if (out && out != stdout) fclose(out);
     if (tmp[0]) unlink(tmp);
-    mem_free(cv->px);
-    mem_free(run.tiles);
-    mem_free(text);
+    free(cv->px);
+    free(run.tiles);
+    free(text);
     return rc;
 }

@@ -1,5 +1,5 @@
 /* alloc.c -- the allocation wrapper with a failure-injection hook (see alloc.h). */
-#include "alloc.h"
+#include "util/alloc.h"
 
 #include <stdatomic.h>
 #include <stdint.h>

@@ -1,12 +1,12 @@
 /* metrics.c -- atomic counters and their Prometheus text (see metrics.h). */
-#include "metrics.h"
+#include "service/metrics.h"
 
 #include <stdarg.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <string.h>
 
-#include "body.h"
+#include "util/body.h"
 
 #define NEP 8 /* endpoints tracked; the last one is "other" */
 static const int codes[] = {200, 400, 404, 405, 413, 415, 422, 500, 503};

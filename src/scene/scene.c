@@ -39,8 +39,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "json_check.h"
+#include "util/alloc.h"
+#include "scene/json_check.h"
 
 #define TYPE(n) ((n)->type & 0xFF)
 #define F_KEY_NUL (1 << 20) /* the member's key holds U+0000 (cJSON cut it short) */

@@ -17,7 +17,7 @@
  *     integers would overflow, and snprintf + strtod for subnormals and
  *     huge values.
  */
-#include "intensities.h"
+#include "output/intensities.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -27,10 +27,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "body.h"
+#include "util/alloc.h"
+#include "util/body.h"
 
-#include "decimal_tables.h"
+#include "util/decimal_tables.h"
 
 /* round_half_even(m * 2^e * 10^p) as an integer, or UINT64_MAX when it
  * cannot be computed here (then the caller falls back). m < 2^53. */

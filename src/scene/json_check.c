@@ -15,8 +15,8 @@
  * With JSON_CHECK_POINT_THREADS(n), a large array is read in up to n runs at
  * once, each used only once proven to start at a point (see jc_fast_points).
  */
-#include "decimal_tables.h"
-#include "json_check.h"
+#include "util/decimal_tables.h"
+#include "scene/json_check.h"
 
 #include <pthread.h>
 #include <stdarg.h>
@@ -26,7 +26,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
+#include "util/alloc.h"
 
 /* cJSON copies at most this many characters of a number (1.7.x). */
 #define CJSON_NUMBER_MAX 63

@@ -12,7 +12,7 @@
  * path only: an image needs ~1e-9, which double meets with the stable forms.
  */
 #include "phong.h"
-#include "phong_impl.h"
+#include "core/phong_impl.h"
 
 #include <float.h>
 #include <math.h>

@@ -35,7 +35,7 @@
  * rendered by the DOUBLE path.
  */
 #include "phong.h"
-#include "phong_impl.h"
+#include "core/phong_impl.h"
 
 #include <math.h>
 #include <string.h>

@@ -13,7 +13,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "alloc.h"
+#include "util/alloc.h"
 
 struct problem_kind {
     int status;

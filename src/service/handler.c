@@ -1,15 +1,15 @@
 /* handler.c -- routing, parse -> validate -> core -> encode, errors (see handler.h). */
-#include "handler.h"
+#include "service/handler.h"
 
 #include <stdio.h>
 #include <string.h>
 #include <strings.h>
 #include <time.h>
 
-#include "alloc.h"
-#include "intensities.h"
-#include "metrics.h"
-#include "pngout.h"
+#include "util/alloc.h"
+#include "output/intensities.h"
+#include "service/metrics.h"
+#include "output/pngout.h"
 #include "problem.h"
 #include "scene.h"
 

@@ -1,0 +1,109 @@
+/* main.c -- phongd's entry point: configuration, the daemon or a one-shot
+ * command, signals. */
+#include <errno.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "service/config.h"
+#include "service/handler.h"
+#include "service/http.h"
+#include "service/oneshot.h"
+#include "util/alloc.h"
+
+extern char **environ;
+
+static int serve(int argc, char **argv)
+{
+    struct config cfg;
+    char err[256];
+    if (config_parse(argc, argv, environ, &cfg, err, sizeof err) != 0) {
+        fprintf(stderr, "phongd: %s\n", err);
+        return 2;
+    }
+    if (cfg.help) {
+        fputs(config_usage(), stdout);
+        return 0;
+    }
+    if (cfg.version) {
+        printf("phongd %s\n", PHONGD_VERSION);
+        return 0;
+    }
+    if (cfg.nargs || cfg.output) {
+        fprintf(stderr, "phongd: unexpected argument '%s' (try --help)\n",
+                cfg.nargs ? cfg.args[0] : "-o");
+        return 2;
+    }
+#ifdef __GLIBC__
+    /* Keep freed request buffers in the heap instead of returning them to the
+     * kernel: glibc's defaults mmap every block over 128 KiB (a 512x512 image,
+     * its PNG, a large body) and unmap it on free, so every request paid its
+     * page faults again -- measured as ~75 % of a 512x512 render's time. Up to
+     * 32 MiB blocks now come from the heap, and the heap is trimmed only past
+     * 64 MiB of free space at its top. */
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 64 << 20);
+#endif
+    /* SIGTERM and SIGINT are taken by sigwait() below, in this thread only:
+     * block them before MHD starts its threads, which inherit the mask */
+    sigset_t sigs;
+    sigemptyset(&sigs);
+    sigaddset(&sigs, SIGTERM);
+    sigaddset(&sigs, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &sigs, NULL);
+
+    struct http_server *s = http_start(&cfg, err, sizeof err);
+    if (!s) {
+        fprintf(stderr, "phongd: %s\n", err);
+        return 1;
+    }
+    bool v6 = strchr(cfg.bind, ':') != NULL;
+    printf("phongd %s listening on http://%s%s%s:%u\n", PHONGD_VERSION, v6 ? "[" : "", cfg.bind,
+           v6 ? "]" : "", http_port(s));
+    fflush(stdout);
+
+    int sig = 0;
+    while (sigwait(&sigs, &sig) != 0) {
+    }
+    if (!cfg.quiet) fprintf(stderr, "phongd: signal %d: draining\n", sig);
+    http_drain(s, 30);
+    http_stop(s);
+    if (!cfg.quiet) fprintf(stderr, "phongd: stopped\n");
+    return 0;
+}
+
+/* `phongd tiles ...` runs the tile client, a program of its own so that only
+ * it links libcurl: phongd-tiles beside this executable, else on PATH. */
+static int run_tiles(char **argv)
+{
+    char self[4096];
+    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 32);
+    if (n > 0) {
+        self[n] = '\0';
+        char *slash = strrchr(self, '/');
+        if (slash) {
+            strcpy(slash + 1, "phongd-tiles");
+            execv(self, argv);
+        }
+    }
+    execvp("phongd-tiles", argv);
+    fprintf(stderr, "phongd tiles: cannot run phongd-tiles: %s\n", strerror(errno));
+    return 2;
+}
+
+int main(int argc, char **argv)
+{
+    mem_init_from_env();
+    signal(SIGPIPE, SIG_IGN);
+    if (argc >= 2 && !strcmp(argv[1], "render")) return oneshot_main("phongd", argc - 1, argv + 1, true);
+    if (argc >= 2 && !strcmp(argv[1], "intensities"))
+        return oneshot_main("phongd", argc - 1, argv + 1, false);
+    if (argc >= 2 && !strcmp(argv[1], "tiles")) return run_tiles(argv + 1);
+    return serve(argc, argv);
+}
