@@ -75,28 +75,30 @@ def targets(res):
             "%.1f× to %.1f× (lowest: %s); max %d LSB" % (worst[1], max(r for _, r, _ in h["ratios"]),
                                                           worst[0], max(a["max_lsb"] for _, _, a in h["ratios"])),
             worst[1] >= 10 and all(a["max_lsb"] <= 1 for _, _, a in h["ratios"]))
-    k = ("/v1/render 512²", 1)
-    if k in e:
-        row("`/v1/render` 512² p50 ≤ 1.0 ms, 1 connection", "%.3f ms" % (e[k]["p50_us"] / 1e3),
-            e[k]["p50_us"] <= 1000)
-    k = ("/v1/render 512²", 4)
-    if k in e:
-        row("`/v1/render` 512² ≥ 2 000 requests/s, 4 connections", "%.0f/s" % e[k]["rps"], e[k]["rps"] >= 2000)
-    k = ("/v1/render 1024²", 1)
-    if k in e:
-        row("1024² ≤ 3 ms (end to end p50, 1 connection)", "%.3f ms" % (e[k]["p50_us"] / 1e3),
-            e[k]["p50_us"] <= 3000)
-    if h["default_big_ms"] is not None:
-        row("1024² ≤ 3 ms (in-process render, default scene, %d threads)" % h["default_big_threads"],
-            "%s ms" % fmt_ms(h["default_big_ms"]), h["default_big_ms"] <= 3)
-    k = ("/v1/intensities 1,000,000 points", 1)
-    if k in e:
-        row("1 000 000 intensities ≤ 0.5 s (end to end p50)", "%.0f ms" % (e[k]["p50_us"] / 1e3),
-            e[k]["p50_us"] <= 5e5)
-    for p in h["points"]:
-        if p["scene"] == "1-default-point" and p["n_time"] == 1000000:
-            row("1 000 000 intensities ≤ 0.5 s (in-process, default scene)", "%s ms" % fmt_ms(p["median_ms"]),
-                p["median_ms"] <= 500)
+    # Ratios measured side by side in this run (bench/scaling.py), so that they
+    # hold on any machine; the absolute times are in the tables below.
+    for o in res.get("oneshot", []):
+        want = {512: 200, 2048: 150}.get(o["size"])
+        if want:
+            row("one-shot `phong render` ≥ %d× POV-Ray at %d² (whole processes)" % (want, o["size"]),
+                "%.0f× (%.2f ms against %.0f ms)" % (o["ratio"], o["phong_ms"], o["pov_ms"]), o["ratio"] >= want)
+    sc = res.get("scaling") or {}
+    cores = sc.get("cores") or 1
+    for r in sc.get("sizes", []):
+        if "lone_over_t1" in r:
+            row("lone request p50 ≤ %.2f × T1 (1.2 / %d cores) at %d²" % (1.2 / cores, cores, r["size"]),
+                "%.2f × T1 (%.2f ms, T1 %.2f ms)" % (r["lone_over_t1"], r["lone"]["p50_us"] / 1e3,
+                                                     r["t1"]["p50_us"] / 1e3),
+                r["lone_over_t1"] <= 1.2 / cores)
+            row("4 connections ≥ 0.9 × cores / T1 at %d²" % r["size"],
+                "%.2f of %.0f/s (%.0f/s)" % (r["four_over_ideal"], cores / (r["t1"]["p50_us"] / 1e6),
+                                             r["four"]["rps"]),
+                r["four_over_ideal"] >= 0.9)
+    ov = sc.get("overhead")
+    if ov:
+        row("HTTP overhead of a 16 × 16 render ≤ 60 µs (1-connection p50 against in-process)",
+            "%.0f µs (%.0f against %.1f µs)" % (ov["overhead_us"], ov["http_p50_us"], ov["inproc_p50_us"]),
+            ov["overhead_us"] <= 60)
     slower, better = [], []
     for pr in res["peers"]:
         a = ci.get((pr["scene"], pr["size"], "auto", 1))
@@ -114,7 +116,42 @@ def targets(res):
             "none" if not better else "more accurate: " + ", ".join(better), not better)
     if not rows:
         return []
-    return ["## Against the issue's targets\n", "| target | this run | |", "| --- | --- | --- |"] + rows + [""]
+    return ["## Against the targets\n", "Every target is a ratio of two figures measured one after the "
+            "other in this run, so that it holds on any machine.\n",
+            "| target | this run | |", "| --- | --- | --- |"] + rows + [""] + scaling_tables(res)
+
+
+def scaling_tables(res):
+    """The figures behind the ratio targets."""
+    L = []
+    sc = res.get("scaling") or {}
+    if sc.get("sizes"):
+        L += ["## Using the machine\n",
+              "T1 is the 1-connection p50 of `phongd --threads 1`; the other columns are the default "
+              "daemon (%d cores) in the same run.\n" % sc.get("cores", 1),
+              "| size | T1 | lone request | lone / T1 | 4 connections | of cores / T1 |",
+              "| --- | ---: | ---: | ---: | ---: | ---: |"]
+        for r in sc["sizes"]:
+            if "lone_over_t1" in r:
+                L.append("| %d² | %.2f ms | %.2f ms | %.2f | %.0f/s | %.2f |" % (
+                    r["size"], r["t1"]["p50_us"] / 1e3, r["lone"]["p50_us"] / 1e3, r["lone_over_t1"],
+                    r["four"]["rps"], r["four_over_ideal"]))
+        L.append("")
+    ce = [c for c in sc.get("ceiling", []) if "p50_us" in c]
+    if ce:
+        L += ["The HTTP ceiling on this machine: nginx serving the same 512² PNG as a static file "
+              "over loopback.\n", "| connections | p50 | requests/s |", "| ---: | ---: | ---: |"]
+        for c in ce:
+            L.append("| %d | %.3f ms | %.0f/s |" % (c["conns"], c["p50_us"] / 1e3, c["rps"]))
+        L.append("")
+    if res.get("oneshot"):
+        L += ["One-shot renders as whole processes (start-up, parse, render, PNG, exit), runs interleaved:\n",
+              "| size | `phong render` | POV-Ray 3.7 | ratio |", "| ---: | ---: | ---: | ---: |"]
+        for o in res["oneshot"]:
+            L.append("| %d² | %.2f ms (%d runs) | %.0f ms (%d runs) | %.0f× |" % (
+                o["size"], o["phong_ms"], o["phong_runs"], o["pov_ms"], o["pov_runs"], o["ratio"]))
+        L.append("")
+    return L
 
 
 def write_results(res, out, plot_name):

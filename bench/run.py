@@ -30,6 +30,7 @@ sys.path.insert(0, os.path.join(HERE, "peers"))
 import gl as gl_peer  # noqa: E402
 import pov as pov_peer  # noqa: E402
 import scenejson  # noqa: E402
+import scaling  # noqa: E402
 
 ALL_SCENES = ["1-default-point", "2-eight-lights", "3-shininess-1e4", "4-far-tiny", "5-16bit",
               "6-samples4", "7-srgb", "8-alpha"]
@@ -41,7 +42,8 @@ MODES = {
     "quick": dict(scenes=["1-default-point", "2-eight-lights", "4-far-tiny"], sizes=[256, 512],
                   runs=5, budget=1e6, pts_time=100000, pts_err=200, peer_sizes=[256],
                   peer_runs=1, slices=[8, 32, 128], wrk_s=1, renders=[512], points=[1000],
-                  conns=[1, 4]),
+                  conns=[1, 4], oneshot_sizes=[512], oneshot_runs=5, oneshot_pov_runs=1,
+                  scaling_sizes=[512], scaling_s=1),
 }
 PY = sys.executable
 
@@ -354,7 +356,7 @@ def main():
     ap.add_argument("--mode", choices=MODES, default="quick")
     ap.add_argument("--build", default="build")
     ap.add_argument("--report", default=None)
-    ap.add_argument("--skip", default="", help="comma list of core,peers,e2e to skip")
+    ap.add_argument("--skip", default="", help="comma list of core,peers,e2e,oneshot,scaling to skip")
     a = ap.parse_args()
     cfg = MODES[a.mode]
     B = a.build
@@ -370,7 +372,10 @@ def main():
            "failures": [], "timings": {}}
     for step, fn in (("core", lambda: bench_core(cfg, B, work, refdir, res)),
                      ("peers", lambda: bench_peers(cfg, B, work, refdir, res)),
-                     ("e2e", lambda: bench_e2e(cfg, B, work, res))):
+                     ("e2e", lambda: bench_e2e(cfg, B, work, res)),
+                     ("oneshot", lambda: scaling.bench_oneshot(cfg, B, work, res, run, log, pov_peer,
+                                                               scenejson)),
+                     ("scaling", lambda: scaling.bench_scaling(cfg, B, work, res, run, log, json_lines))):
         if step in skip:
             continue
         t = time.time()

@@ -14,7 +14,7 @@
 
 BENCH_PY          ?= /usr/bin/python3
 BENCH_DEPS_STAMP  := build/.deps-bench-$(subst /,_,$(B))
-BENCH_TOOLS       := $(B)/bench/bench_core $(B)/bench/gl_sphere
+BENCH_TOOLS       := $(B)/bench/bench_core $(B)/bench/gl_sphere $(B)/bench/handler_bench
 BENCH_SALT         = $$(cat tests/ref/ref_mpfr.c tests/ref/ref_mpfr.h include/phong.h | cksum | cut -d' ' -f1)
 
 $(BENCH_DEPS_STAMP): deps.txt tools/deps.sh
@@ -30,6 +30,10 @@ BENCH_CORE_OBJS := $(CORE_OBJS) $(SCENE_OBJS) $(UTIL_OBJS)
 $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_CORE_OBJS) \
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
+
+# The handler in-process, for the HTTP-overhead ratio (what `phong` links).
+$(B)/bench/handler_bench: $(B)/bench/handler_bench.o $(HANDLER_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(HANDLER_LIBS)
 
 $(B)/bench/gl_sphere: bench/peers/gl_sphere.c | $(BENCH_DEPS_STAMP)
 	@mkdir -p $(dir $@)

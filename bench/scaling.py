@@ -1,0 +1,227 @@
+"""scaling.py -- the bench's ratio targets, measured side by side in one run.
+
+Imported by run.py (steps "oneshot" and "scaling"). Every figure here is a ratio
+of two things measured one after the other on this machine, so that it holds
+on any machine, not an absolute time that holds only on the one it came from:
+
+- one-shot: `phong render` of the default scene against POV-Ray 3.7 on the
+  same scene, both as whole processes (start-up, parse, render, PNG, exit),
+  runs interleaved; at 512² and 2048².
+- scaling: T1 = the 1-connection p50 of `phongd --threads 1`; a lone request
+  to the default daemon (every core) against T1; requests/s with 4
+  connections against cores / T1; at 512², 1024², 2048².
+- HTTP overhead: the 1-connection p50 of a 16 × 16 render against the same
+  request handled in-process (bench/handler_bench.c).
+- the HTTP ceiling: nginx serving the 512² PNG as a static file over loopback,
+  1 and 4 connections, beside phongd rendering it.
+"""
+import json
+import os
+import shutil
+import socket
+import statistics
+import subprocess
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _scene(work, size, base="1-default-point", extra=None):
+    with open(os.path.join(HERE, "scenes", base + ".json")) as f:
+        d = json.load(f)
+    d.setdefault("image", {}).update({"width": size, "height": size})
+    if extra:
+        d["image"].update(extra)
+    path = os.path.join(work, "scaling", "%s-%d.json" % (base, size))
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        json.dump(d, f, sort_keys=True)
+    return path
+
+
+def bench_oneshot(cfg, B, work, res, run, log, pov_peer, scenejson):
+    """Whole-process `phong render` against POV-Ray, runs interleaved."""
+    if not shutil.which("povray"):
+        res["failures"].append("oneshot: povray not installed")
+        return
+    phong = os.path.abspath(os.path.join(B, "phong"))
+    odir = os.path.abspath(os.path.join(work, "oneshot"))
+    os.makedirs(odir, exist_ok=True)
+    for size in cfg.get("oneshot_sizes", [512, 2048]):
+        sf = os.path.abspath(_scene(work, size))
+        base = os.path.join(odir, "default-%d" % size)
+        pov_peer.translate(scenejson.load(sf), base + "-pov")
+        ini = os.path.basename(base) + "-pov.ini"
+        ours, theirs = [], []
+        n_pov = cfg.get("oneshot_pov_runs", 3)
+        n_ours = cfg.get("oneshot_runs", 21)
+        for i in range(max(n_pov, n_ours)):
+            if i < n_ours:
+                t = time.perf_counter()
+                rc, _, err = run([phong, "render", sf, "-o", base + ".png"], timeout=60, cwd=odir)
+                ours.append(time.perf_counter() - t)
+                if rc:
+                    res["failures"].append("oneshot phong %d: %s" % (size, err.strip()[:200]))
+                    return
+            if i < n_pov:
+                t = time.perf_counter()
+                rc, _, err = run(["povray", ini], timeout=300, cwd=odir)
+                theirs.append(time.perf_counter() - t)
+                if rc:
+                    res["failures"].append("oneshot povray %d: %s" % (size, err.strip()[-200:]))
+                    return
+        rec = {"kind": "oneshot", "size": size, "phong_ms": statistics.median(ours) * 1e3,
+               "phong_min_ms": min(ours) * 1e3, "phong_runs": len(ours),
+               "pov_ms": statistics.median(theirs) * 1e3, "pov_runs": len(theirs)}
+        rec["ratio"] = rec["pov_ms"] / rec["phong_ms"]
+        res.setdefault("oneshot", []).append(rec)
+        log("oneshot %4d²: phong %.2f ms, POV-Ray %.0f ms: %.0f×" % (size, rec["phong_ms"], rec["pov_ms"],
+                                                                    rec["ratio"]))
+
+
+def _daemon(B, *args):
+    cmd = [os.path.join(B, "phongd"), "--port", "0", "--bind", "127.0.0.1", "--quiet",
+           "--max-body", "64M"] + list(args)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    t = time.time()
+    while time.time() - t < 10:
+        line = p.stdout.readline()
+        if "listening on" in (line or ""):
+            return p, line.strip().rsplit(" ", 1)[-1]
+        if p.poll() is not None:
+            break
+    p.kill()
+    return None, None
+
+
+def _stop(p):
+    p.terminate()
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+
+
+def _wrk(run, json_lines, url, conns, seconds, body=None):
+    script = "post.lua" if body else "get.lua"
+    cmd = ["wrk", "-t", str(min(conns, os.cpu_count() or 1)), "-c", str(conns), "-d", "%ds" % seconds,
+           "--timeout", "20s", "-s", os.path.join(HERE, "wrk", script), url]
+    env = dict(os.environ, BENCH_BODY=body) if body else None
+    rc, out, err = run(cmd, timeout=seconds + 40, env=env)
+    j = json_lines(out)
+    if rc != 0 or not j:
+        return {"error": "wrk rc %d %s" % (rc, err.strip()[:200])}
+    r = j[0]
+    r["rps"] = r["requests"] / (r["duration_us"] / 1e6)
+    return r
+
+
+def bench_scaling(cfg, B, work, res, run, log, json_lines):
+    if not shutil.which("wrk"):
+        res["failures"].append("scaling: wrk not installed")
+        return
+    secs = cfg.get("scaling_s", 3)
+    cores = os.cpu_count() or 1
+    out = res.setdefault("scaling", {"cores": cores, "sizes": [], "overhead": None, "ceiling": []})
+    bodies = {size: _scene(work, size) for size in cfg.get("scaling_sizes", [512, 1024, 2048])}
+    # T1: the daemon on one thread, one connection
+    p, url = _daemon(B, "--threads", "1")
+    if not p:
+        res["failures"].append("scaling: phongd --threads 1 did not start")
+        return
+    t1 = {}
+    try:
+        for size, body in bodies.items():
+            t1[size] = _wrk(run, json_lines, url + "/v1/render", 1, secs, body)
+    finally:
+        _stop(p)
+    p, url = _daemon(B)
+    if not p:
+        res["failures"].append("scaling: phongd did not start")
+        return
+    try:
+        for size, body in bodies.items():
+            lone = _wrk(run, json_lines, url + "/v1/render", 1, secs, body)
+            four = _wrk(run, json_lines, url + "/v1/render", 4, secs, body)
+            rec = {"size": size, "t1": t1[size], "lone": lone, "four": four}
+            if "p50_us" in t1[size] and "p50_us" in lone and "rps" in four:
+                T1 = t1[size]["p50_us"]
+                rec["lone_over_t1"] = lone["p50_us"] / T1
+                rec["lone_target"] = 1.2 / cores
+                rec["four_over_ideal"] = four["rps"] / (cores / (T1 / 1e6))
+                log("scaling %4d²: T1 %.2f ms, lone %.2f ms = %.2f T1, 4 conns %.0f/s = %.2f of cores/T1" % (
+                    size, T1 / 1e3, lone["p50_us"] / 1e3, rec["lone_over_t1"], four["rps"], rec["four_over_ideal"]))
+            else:
+                res["failures"].append("scaling %d: %s" % (size, [x.get("error") for x in (t1[size], lone, four)]))
+            out["sizes"].append(rec)
+        # HTTP overhead: 16 x 16 over loopback against in-process
+        small = _scene(work, 16)
+        http16 = _wrk(run, json_lines, url + "/v1/render", 1, secs, small)
+        rc, o, err = run([os.path.join(B, "bench", "handler_bench"), small, "--runs", "3000"], timeout=120)
+        inproc = json_lines(o)
+        if "p50_us" in http16 and inproc:
+            out["overhead"] = {"http_p50_us": http16["p50_us"], "inproc_p50_us": inproc[0]["p50_us"],
+                               "overhead_us": http16["p50_us"] - inproc[0]["p50_us"]}
+            log("overhead 16²: HTTP p50 %d µs, in-process %.1f µs" % (http16["p50_us"], inproc[0]["p50_us"]))
+        else:
+            res["failures"].append("scaling overhead: %s %s" % (http16.get("error"), err.strip()[:200]))
+        # the 512² PNG, for the static-file ceiling below
+        png = os.path.join(work, "scaling", "static", "sphere.png")
+        os.makedirs(os.path.dirname(png), exist_ok=True)
+        run(["curl", "-s", "-o", png, "-H", "Content-Type: application/json", "--data-binary",
+             "@" + bodies.get(512, small), url + "/v1/render"], timeout=60)
+    finally:
+        _stop(p)
+    _nginx_ceiling(cfg, work, res, run, log, json_lines, png, secs, out)
+
+
+def _nginx_ceiling(cfg, work, res, run, log, json_lines, png, secs, out):
+    nginx = shutil.which("nginx") or "/usr/sbin/nginx"
+    if not os.path.exists(nginx) or not os.path.exists(png):
+        res["failures"].append("scaling: nginx or the PNG is missing; no HTTP ceiling")
+        return
+    d = tempfile.mkdtemp(prefix="bench-nginx-")
+    port = _free_port()
+    conf = os.path.join(d, "nginx.conf")
+    with open(conf, "w") as f:
+        f.write("""worker_processes %d;
+daemon off;
+pid %s/nginx.pid;
+error_log %s/error.log;
+events { worker_connections 1024; }
+http {
+  access_log off;
+  client_body_temp_path %s; proxy_temp_path %s; fastcgi_temp_path %s; uwsgi_temp_path %s; scgi_temp_path %s;
+  types { image/png png; }
+  sendfile on; tcp_nopush on; keepalive_requests 1000000;
+  server { listen 127.0.0.1:%d; root %s; }
+}
+""" % ((os.cpu_count() or 1), d, d, d, d, d, d, d, port, os.path.dirname(png)))
+    p = subprocess.Popen([nginx, "-c", conf, "-p", d], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        for c in (1, 4):
+            r = _wrk(run, json_lines, "http://127.0.0.1:%d/sphere.png" % port, c, secs)
+            r["conns"] = c
+            out["ceiling"].append(r)
+            if "p50_us" in r:
+                log("nginx static 512² PNG c%d: p50 %d µs, %.0f/s" % (c, r["p50_us"], r["rps"]))
+    finally:
+        p.terminate()
+        p.wait(timeout=10)
+        shutil.rmtree(d, ignore_errors=True)
