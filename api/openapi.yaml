@@ -50,6 +50,8 @@ info:
     (`512`, `512.0` and `5.12e2` are the same), as in JSON Schema 2020-12.
     Unbounded quantities are written here with the largest finite double as
     their maximum, so that a validator rejects infinity too.
+  contact:
+    name: The phongd maintainers
   license:
     name: MIT
     identifier: MIT
@@ -66,6 +68,7 @@ paths:
     post:
       tags: [shading]
       operationId: render
+      security: [{}, {bearerAuth: []}]
       summary: Render the scene to a PNG.
       description: |
         The image (or only the `image.region` rectangle of it), as an RGB or
@@ -121,6 +124,7 @@ paths:
     post:
       tags: [shading]
       operationId: intensities
+      security: [{}, {bearerAuth: []}]
       summary: The intensities at given points of the sphere.
       description: |
         Each point `p` is projected radially onto the sphere,
@@ -171,17 +175,28 @@ paths:
       tags: [operations]
       operationId: healthz
       summary: Liveness.
-      description: 200 `ok` whenever the process serves HTTP at all, draining included.
+      description: |
+        200 `ok` whenever the process serves HTTP at all, draining included.
+        Always open: no access token is asked for, even on a server that has
+        tokens. A request that announces a body larger than the body limit
+        is 413, as on every path (a smaller body is read and ignored).
+      security: []
       responses:
         '200':
           $ref: '#/components/responses/Ok'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
     head:
       tags: [operations]
       operationId: healthzHead
       summary: Liveness, headers only.
+      description: The status and headers of `GET /healthz`, without the body.
+      security: []
       responses:
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
   /readyz:
     get:
       tags: [operations]
@@ -191,7 +206,9 @@ paths:
         200 `ready` while the server accepts new work; 503 (a problem, with
         `Retry-After`) from the moment it received SIGTERM or SIGINT and
         drains the requests in flight, so that a load balancer stops sending
-        it traffic. `/healthz` stays 200 while draining.
+        it traffic. `/healthz` stays 200 while draining. Always open, like
+        `/healthz`.
+      security: []
       responses:
         '200':
           description: Serving.
@@ -200,15 +217,21 @@ paths:
               schema:
                 type: string
                 pattern: '^ready\n?$'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
         '503':
           $ref: '#/components/responses/Overloaded'
     head:
       tags: [operations]
       operationId: readyzHead
       summary: Readiness, headers only.
+      description: The status and headers of `GET /readyz`, without the body.
+      security: []
       responses:
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
         '503':
           description: As GET, without the body.
   /metrics:
@@ -225,6 +248,7 @@ paths:
         `phongd_inflight_requests` (gauge) and `phongd_build_info{version}`
         (gauge, 1). Errors by status are the `code` label of
         `phongd_requests_total`.
+      security: [{}, {bearerAuth: []}]
       responses:
         '200':
           description: The metrics.
@@ -232,19 +256,26 @@ paths:
             text/plain; version=0.0.4:
               schema:
                 type: string
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
     head:
       tags: [operations]
       operationId: metricsHead
       summary: Metrics, headers only.
+      description: The status and headers of `GET /metrics`, without the body.
+      security: [{}, {bearerAuth: []}]
       responses:
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
   /v1/openapi.yaml:
     get:
       tags: [operations]
       operationId: openapi
       summary: This document.
       description: The document `api/openapi.yaml`, embedded in the binary at build time.
+      security: [{}, {bearerAuth: []}]
       responses:
         '200':
           description: The OpenAPI document.
@@ -252,14 +283,32 @@ paths:
             application/yaml:
               schema:
                 type: string
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
     head:
       tags: [operations]
       operationId: openapiHead
       summary: This document, headers only.
+      description: The status and headers of `GET /v1/openapi.yaml`, without the body.
+      security: [{}, {bearerAuth: []}]
       responses:
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
 components:
+  securitySchemes:
+    bearerAuth:
+      type: http
+      scheme: bearer
+      description: |
+        An access token, sent as `Authorization: Bearer TOKEN` (contract
+        1.1). Tokens are the server's configuration: a server started
+        without them asks for none, and one started with them answers a
+        request without a valid token with 401 and `WWW-Authenticate:
+        Bearer`. So every operation but `/healthz` and `/readyz` lists two
+        alternatives, no token (`{}`) or this one, and the two health
+        endpoints list none (`security: []`): they are always open.
   headers:
     Content-Length:
       description: Every response carries its length; keep-alive works.
@@ -717,7 +766,11 @@ components:
               minimum: 1
             - type: integer
               minimum: 1
-          items: false
+          # maxItems already allows no fifth member; `items` says what every
+          # member is for a reader or tool that does not know prefixItems.
+          items:
+            type: integer
+            minimum: 0
     Scene:
       description: 'A scene for `/v1/render`. Every member is optional except `sphere`; `{"sphere": {}}` is a valid scene.'
       type: object

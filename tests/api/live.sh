@@ -33,6 +33,8 @@ req badjson POST /v1/render 400 -H "$J" --data-binary '{"sphere": '
 req media POST /v1/render 415 -H 'Content-Type: text/plain' --data-binary '{"sphere": {}}'
 { printf '{"sphere": {}'; head -c 5000 /dev/zero | tr '\0' ' '; printf '}'; } > "$TMP/big.json"
 req big POST /v1/render 413 -H "$J" --data-binary @"$TMP/big.json"
+# every path reads the body a request announces, so the GET endpoints have a 413 too
+req bigget GET /healthz 413 --data-binary @"$TMP/big.json"
 req scene POST /v1/intensities 422 -H "$J" --data-binary '{"sphere": {"radius": 0}, "points": [[0, 0, 1]]}'
 req notfound GET /v1/nothing 404
 req method GET /v1/render 405
