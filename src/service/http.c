@@ -131,11 +131,13 @@ static enum MHD_Result answer_and_close(struct MHD_Connection *c, struct req *r,
         snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Retry-After: %u\r\n",
                  rs->retry_after);
     const char *reason = MHD_get_reason_phrase_for((unsigned)rs->status);
+    /* a HEAD answer has the GET's headers and no body (RFC 9110 9.3.2) */
+    bool head = !strcmp(r->method, "HEAD");
     int n = snprintf(msg, sizeof msg,
                      "HTTP/1.1 %d %s\r\nContent-Type: %s\r\nContent-Length: %zu\r\n%s"
                      "Connection: close\r\n\r\n%.*s",
                      rs->status, reason ? reason : "", rs->content_type, rs->body_len, extra,
-                     (int)rs->body_len, rs->body ? rs->body : "");
+                     head ? 0 : (int)rs->body_len, rs->body ? rs->body : "");
     r->answered = true;
     r->status = rs->status;
     r->bytes = rs->body_len;

@@ -99,5 +99,32 @@ printf '{"sphere": ' | "$PHONGD" render - >/dev/null 2>"$TMP/os.err"; rc=$?
 PHONGD_MAX_BODY=100 "$PHONGD" render examples/sphere.json -o "$TMP/x.png" 2>"$TMP/os.err"; rc=$?
 [ $rc -eq 1 ] && grep -q '"status":413' "$TMP/os.err" && ok "one-shot honours PHONGD_MAX_BODY: 413, exit 1" || fail "one-shot max body: rc $rc $(cat "$TMP/os.err")"
 
+# A HEAD whose announced body is over the limit: the 413's headers, and no body
+# (RFC 9110: a HEAD answer never has one, even one refused before routing).
+stop_daemon
+start_daemon --max-body 100 || { fail "a daemon with --max-body 100 starts"; finish; exit 1; }
+python3 - "$PORT" >"$TMP/head.out" 2>&1 <<'PY'
+import socket, sys
+s = socket.create_connection(("127.0.0.1", int(sys.argv[1])), timeout=5)
+s.sendall(b"HEAD /healthz HTTP/1.1\r\nHost: x\r\nContent-Length: 500\r\n\r\n")
+data = b""
+try:
+    while True:
+        d = s.recv(4096)
+        if not d:
+            break
+        data += d
+except OSError:
+    pass
+head, _, rest = data.partition(b"\r\n\r\n")
+lines = head.decode().split("\r\n")
+cl = [l for l in lines if l.lower().startswith("content-length:")]
+assert lines[0].startswith("HTTP/1.1 413"), lines[0]
+assert cl and int(cl[0].split(":")[1]) > 0, cl
+assert rest == b"", rest
+print("ok")
+PY
+[ "$(cat "$TMP/head.out")" = ok ] && ok "HEAD with a body over the limit: 413 with Content-Length, and no body" \
+    || fail "HEAD with a body over the limit: 413 with Content-Length, and no body: $(tail -n 2 "$TMP/head.out")"
 if stop_daemon; then ok "SIGTERM: exit 0"; else fail "SIGTERM: exit status not 0"; fi
 finish
