@@ -26,7 +26,7 @@
  * 1 LSB of the correctly rounded value and >= 99.9 % equal to it, pixels whose
  * ray passes within 1e-6 * r of the silhouette excepted.
  *
- * NUMERICS (why the bounds hold; details in src/phong.c). Everything is
+ * NUMERICS (why the bounds hold; details in src/core/phong_shade.c). Everything is
  * relative to the centre C. A pixel ray is anchored where it crosses
  * look_at's plane, so its offset from C comes from the small screen offsets,
  * and it meets the sphere by the stable form of Haines, Guenther and
@@ -39,7 +39,7 @@
  * (n - 1) ulp, checked in the tests). Quantisation uses fma for the exact
  * product; 8-bit output looks the code up in per-process threshold tables
  * built from that same function (identical codes, tested). The DOUBLE path
- * renders in structure-of-arrays batches (src/phong_dbatch.c, vectorised):
+ * renders in structure-of-arrays batches (src/core/phong_dbatch.c, vectorised):
  * the same operations as its scalar code in the same order, every branch a
  * per-lane select, the rare branches (a square outside (1e-290, 1e290), a
  * power below 1e-290, a non-integer exponent's libm exp/log1p) taken by

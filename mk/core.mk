@@ -4,21 +4,29 @@
 CORE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/core/*.c))
 CORE_LIBS := -lm -lpthread
 
-# The float path's loops vectorise only at -O3, and only when sqrtf need not
-# set errno and a masked-off lane may trap. Neither flag changes a result
-# (IEEE semantics are kept; never -ffast-math: the exact rounding rules and
-# the bit-identical stitching of regions depend on them). -std=c11 keeps
-# -ffp-contract=off, so no fma is contracted and lanes match the scalar tail.
-$(B)/src/core/phong_float.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
-# The points path (x87 long double) and the scalar double path gain from -O3's
-# inlining; -O3 alone changes no result (no reassociation, no contraction
-# under -std=c11). The figures are bench/RESULTS.md's.
+# The kernels' loops (phong_float.c, phong_dbatch.c) vectorise only at -O3,
+# and only when sqrt need not set errno and a masked-off lane may trap.
+# Neither flag changes a result (IEEE semantics are kept; never -ffast-math:
+# the exact rounding rules and the bit-identical stitching of regions depend
+# on them). -std=c11 keeps -ffp-contract=off, so no fma is contracted and
+# lanes match the scalar tail. core_hooks.o is those two sources again, for
+# test_phong, and must be compiled as they are.
+CORE_KERNEL_CFLAGS := -O3 -fno-math-errno -fno-trapping-math
+$(B)/src/core/phong_float.o $(B)/src/core/phong_dbatch.o: CFLAGS += $(CORE_KERNEL_CFLAGS)
+$(B)/tests/unit/core_hooks.o: CFLAGS += $(CORE_KERNEL_CFLAGS)
+# The points path (x87 long double), the scalar DOUBLE arithmetic and its
+# loop, the output transfer and the dispatcher gain from -O3's inlining;
+# -O3 alone changes no result (no reassociation, no contraction under
+# -std=c11). The figures are bench/RESULTS.md's.
 $(B)/src/core/phong_points.o: CFLAGS += -O3
-$(B)/src/core/phong.o: CFLAGS += -O3
-# The DOUBLE path's batched kernel: the float path's flags, for the same reasons.
-$(B)/src/core/phong_dbatch.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
+$(B)/src/core/phong.o $(B)/src/core/phong_shade.o $(B)/src/core/phong_colour.o \
+    $(B)/src/core/phong_scalar.o: CFLAGS += -O3
 
-$(B)/tests/unit/test_phong: $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
+# test_phong reaches the kernels' statics through core_hooks.o (phong_test.h),
+# which holds the two kernels: it replaces their objects.
+CORE_KERNEL_OBJS := $(B)/src/core/phong_float.o $(B)/src/core/phong_dbatch.o
+$(B)/tests/unit/test_phong: $(filter-out $(CORE_KERNEL_OBJS),$(CORE_OBJS)) $(B)/tests/unit/core_hooks.o \
+    $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
 $(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(CORE_LIBS)
 
 # The core's own timing harness (not part of make test): make B=... $(B)/tests/perf/core_perf

@@ -1,7 +1,7 @@
 /* phong_dbatch.c -- the DOUBLE image path's batched kernel.
  *
  * The same arithmetic as the scalar DOUBLE path (phong__trace_double and
- * shade_light in phong.c), operation for operation and in the same order, on
+ * shade_light in phong_shade.c), operation for operation and in the same order, on
  * structure-of-arrays batches of up to DBATCH samples of one row: one
  * branch-free loop for the ray/sphere geometry, then a few branch-free loops
  * per light (the branches on a light's type and flags are loop-invariant and
@@ -264,7 +264,7 @@ static void d_light_geom(const struct phong__light *l, struct dbatch *b, int M)
     else d_light_geom_body(l, b, M, 3, 1, 1);
 }
 
-/* wmul of phong.c: w * g, and 0 for a zero weight (inf never meets 0) */
+/* wmul of phong_shade.c: w * g, and 0 for a zero weight (inf never meets 0) */
 static inline __attribute__((always_inline)) double d_wmul(double w, double g)
 {
     return w == 0 ? 0.0 : w * g;
@@ -522,47 +522,6 @@ static void d_accumulate(const struct dbatch *b, double (*S)[DBATCH], double *NH
             S[1][pp] += b->C[1][m];
             S[2][pp] += b->C[2][m];
         }
-}
-
-/* Test hook (tests/unit/test_phong.c): the batch's 16-bit codes of n values. */
-void phong__test_quant16(const double *v, uint32_t *q, int n)
-{
-    int32_t t[DBATCH];
-    for (int m0 = 0; m0 < n; m0 += DBATCH) {
-        int c = n - m0 < DBATCH ? n - m0 : DBATCH;
-        d_quant16(v + m0, t, c);
-        for (int m = 0; m < c; m++) q[m0 + m] = (uint32_t)t[m];
-    }
-}
-
-/* Test hook: the batch's hits and clamped colours of n <= 64 samples at the
- * screen offsets X[m], Y, whatever phong__dbatch_ok says (not for a scene
- * with more lights than the table: the kernel shades only those). */
-void phong__test_dbatch_trace(const struct phong__ctx *x, const double *X, int n, double Y, int *hit,
-                              double (*rgb)[3])
-{
-    struct dbatch b;
-    if (n > DBATCH) n = DBATCH;
-    memcpy(b.X, X, sizeof(double) * (size_t)n);
-    d_trace(x, &b, n, Y);
-    for (int m = 0; m < n; m++) {
-        hit[m] = b.hit[m] != 0;
-        for (int c = 0; c < 3; c++) rgb[m][c] = b.C[c][m];
-    }
-}
-
-/* Test hook: the same for the samples of row j, sample row q, of the np
- * pixels from column ia (np * samples <= 64), offsets as the renderer forms
- * them; sample (pixel pp, column sample p) is entry pp * samples + p. */
-void phong__test_dbatch_row(const struct phong__ctx *x, uint32_t j, uint32_t q, uint32_t ia, uint32_t np,
-                            int *hit, double (*rgb)[3])
-{
-    uint32_t k = x->s->image.samples;
-    double sxp[16];
-    for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k;
-    struct dbatch b;
-    d_offsets(&b, np, k, ia, sxp, (double)x->s->image.width, x->sx);
-    phong__test_dbatch_trace(x, b.X, (int)(np * k), phong__Y(x, j, q), hit, rgb);
 }
 
 bool phong__dbatch_ok(const struct phong__ctx *x)

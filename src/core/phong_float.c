@@ -1,4 +1,5 @@
-/* phong_float.c -- the FLOAT image path and the choice between the paths.
+/* phong_float.c -- the FLOAT image path's kernel, and the range it holds the
+ * bound in (phong__fctx_init, which phong_choose_path asks).
  *
  * The float path works in units of the radius, relative to the centre, so
  * that radius 1e-30 and 1e30 scenes look alike to it, and on structure-of-
@@ -20,8 +21,10 @@
  * silhouette, a cone or terminator decision too close to call: 0.2 to
  * 1.7 % of the covered pixels of the bench scenes at 1024^2, 3.4 % with
  * eight lights) is rendered again by the DOUBLE path after its batch is
- * written: the row's flagged pixels are listed and shaded as gathered
- * DOUBLE batches (phong__render_cols_double), a batch lane each.
+ * written: the kernel lists the row's flagged pixels (struct
+ * phong__fallback) and the dispatcher (phong.c) has them shaded as gathered
+ * DOUBLE batches, a batch lane each. The kernel itself calls only the shared
+ * shading and colour code.
  * With k x k samples the batch holds sample (pixel, column sample p) at
  * entry p np + pixel, so that the per-pixel sums (in double, in
  * phong__finish_pixel's order) and the codes of the means vectorise.
@@ -43,6 +46,8 @@
 /* samples per batch, ~30 KB of stack: measured faster than 128 at 1024^2
  * (2-eight-lights 9.2 against 9.4 ms, 8-alpha 16.6 against 17.2) */
 #define FBATCH 256
+/* a batch's pixels (at most FBATCH) always fit into an empty fallback list */
+_Static_assert(PHONG__FALLBACK_MAX >= FBATCH, "a float batch fits into the fallback list");
 
 /* The certified fallback (f_light_err below): a sample whose ray passes
  * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2; its float
@@ -164,14 +169,6 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
         }
     }
     return true;
-}
-
-enum phong_path phong_choose_path(const struct phong_scene *s)
-{
-    struct phong__ctx x;
-    phong__ctx_init(s, &x);
-    struct phong__fctx f;
-    return phong__fctx_init(&x, &f) ? PHONG_PATH_FLOAT : PHONG_PATH_DOUBLE;
 }
 
 /* ---- branch-free float log and exp (vectorisable) ---- */
@@ -539,19 +536,6 @@ static void f_light(const struct phong__fctx *F, const struct phong__flight *l, 
     f_light_add(l, b, M, err[1], F->shin, F->ishin ? 1.0f : FB_POLY);
 }
 
-/* Test hooks (tests/unit/test_phong.c): (1 - omx)^n as the float path
- * computes it, by binary powering (integer n in [1, 2^20]) or by the
- * polynomial log and exp (any n >= 1). */
-float phong__test_pow_float(float omx, double n)
-{
-    struct fbatch bb, *b = &bb;
-    memset(b, 0, sizeof bb);
-    b->OM[0] = omx > 1.0f ? 1.0f : omx;
-    if (n >= 1 && n <= 1048576 && n == floor(n)) f_ipow(b, 1, (uint32_t)n);
-    else f_rpow(b, 1, (float)n);
-    return b->PW[0];
-}
-
 /* The screen offsets of a one-sample batch from column ia: the same
  * operations as phong__X (2 (i + 0.5) / W - 1, times sx), so the same bits,
  * with the loop invariants hoisted so that the loop vectorises. */
@@ -711,27 +695,6 @@ static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
     return e0;
 }
 
-/* The pixels the float batches could not certify, re-rendered by the DOUBLE
- * path in gathered batches (phong__render_cols_double: a batch lane each,
- * not a scalar trace; the same bytes). A pixel's bytes are final once its
- * float batch is written, so the list is flushed whenever it fills and at
- * the end of the row. */
-#define FB_LIST 512
-struct fb_list {
-    uint32_t n;
-    uint32_t col[FB_LIST];
-};
-
-static inline void fb_add(struct fb_list *L, const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
-                          uint32_t col, void *row)
-{
-    L->col[L->n++] = col;
-    if (L->n == FB_LIST) {
-        phong__render_cols_double(x, o, j, L->col, L->n, row);
-        L->n = 0;
-    }
-}
-
 /* k > 1: the screen offsets of np pixels' k column samples from column
  * ia, sample (pixel pp, column sample p) at entry p np + pp (a sample's
  * value does not depend on its lane), the same for every sample row:
@@ -864,17 +827,14 @@ static void f_means(const struct phong__out *o, const struct fsums *a, struct fb
     }
 }
 
-uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
+uint32_t phong__render_row_float(const struct phong__fctx *F, const struct phong__ctx *x,
                                  const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
-                                 void *row)
+                                 void *row, struct phong__fallback *fb)
 {
-    const struct phong__fctx *F = fctx;
     const struct phong_image *im = &x->s->image;
     uint32_t k = im->samples, rx = im->region[0];
     uint32_t chp = FBATCH / k; /* pixels per batch */
     struct fbatch b;
-    struct fb_list fl;
-    fl.n = 0;
     /* k > 1: per pixel, the sums of its hit samples' colours, hits and
      * error scales; the alpha code of each hit count (phong__finish_pixel's) */
     struct fsums sums;
@@ -893,10 +853,13 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
     double gr = x->persp ? x->glen / x->r : 1 / x->r;
     uint8_t *row8 = row;
     const unsigned ch = o->ch;
-    uint64_t shaded = 0;
-    for (uint32_t ia = c0; ia < c1; ia += chp) {
+    uint32_t ia;
+    for (ia = c0; ia < c1; ia += chp) {
         uint32_t ib = ia + chp < c1 ? ia + chp : c1;
         uint32_t np = ib - ia;
+        /* the batch's uncertified pixels must fit into the list: else the
+         * caller renders those listed so far and calls again from ia */
+        if (fb->n + np > PHONG__FALLBACK_MAX) break;
         int M = (int)(np * k);
         if (k == 1) {
             /* one sample per pixel: the pixel is the sample (or the
@@ -936,10 +899,9 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                         continue;
                     }
                 }
-                if (b.FB[m]) fb_add(&fl, x, o, j, ia + (uint32_t)m, row);
+                if (b.FB[m]) fb->col[fb->n++] = ia + (uint32_t)m;
                 m++;
             }
-            shaded += np;
             continue;
         }
         for (int c = 0; c < 3; c++) memset(sums.S[c], 0, sizeof(double) * np);
@@ -965,10 +927,8 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
             p[1] = hit ? b.Q[1][pp] : (uint8_t)o->bgq[1];
             p[2] = hit ? b.Q[2][pp] : (uint8_t)o->bgq[2];
             if (ch == 4) p[3] = acode[n];
-            if (b.FB[pp]) fb_add(&fl, x, o, j, ia + pp, row);
+            if (b.FB[pp]) fb->col[fb->n++] = ia + pp;
         }
-        shaded += np;
     }
-    if (fl.n) phong__render_cols_double(x, o, j, fl.col, fl.n, row);
-    return shaded;
+    return ia < c1 ? ia : c1;
 }

@@ -1,5 +1,22 @@
-/* phong_impl.h -- private to src/phong*.c: the per-scene precomputation shared
- * by the double and float paths. Not part of the API. */
+/* phong_impl.h -- private to src/core/: what the dispatcher, the kernels and
+ * the shared shading code say to each other. Not part of the API.
+ *
+ * Who calls whom (no cycle: every arrow points down this list):
+ *
+ *   phong.c         the dispatcher: phong_render, the threads, the path
+ *                   choice, the per-row span and background; calls a kernel
+ *                   for each row's span, and hands the float kernel's
+ *                   uncertified pixels to a DOUBLE kernel
+ *   phong_float.c   the FLOAT kernel                   \
+ *   phong_dbatch.c  the DOUBLE path's batched kernel    > call only the two
+ *   phong_scalar.c  the DOUBLE path's scalar loop      /  files below
+ *   phong_shade.c   the DOUBLE arithmetic's definition: per-scene setup, one
+ *                   ray (phong__trace_double), one light, the row spans
+ *   phong_colour.c  the output transfer: sRGB, quantisation, the 8-bit
+ *                   tables, writing a pixel
+ *
+ * phong_points.c (phong_shade_points, in long double) stands apart and uses
+ * none of this. Test-only entry points are in phong_test.h. */
 #ifndef PHONGD_PHONG_IMPL_H
 #define PHONGD_PHONG_IMPL_H
 
@@ -41,7 +58,7 @@ struct phong__ctx {
     double cx, cy, cz, K, relm;
 };
 
-/* 8-bit output codes by threshold (phong.c): thr[q] is the smallest double
+/* 8-bit output codes by threshold (phong_colour.c): thr[q] is the smallest double
  * whose code is q (thr[0] = -inf, thr[256] = +inf), start[b] the code of
  * b / BUCKETS. */
 #define PHONG__ENC8_BUCKETS 4096
@@ -91,13 +108,24 @@ struct phong__fctx {
     struct phong__flight l[PHONG__MAXL];
 };
 
+/* ---- phong_shade.c: the DOUBLE arithmetic (every kernel reproduces it or
+ * falls back to it) ---- */
+
+/* One light's per-scene constants (o is overwritten; an inactive light has
+ * o->active false). */
 void phong__light_prep(const struct phong_scene *s, const struct phong_light *L,
                        struct phong__light *o);
+/* The per-scene constants of s (x is overwritten; s must outlive x). */
 void phong__ctx_init(const struct phong_scene *s, struct phong__ctx *x);
+/* The span culling's constants; sets x->cull where the sphere's per-row
+ * span can be bounded (phong__row_span), else clears it. */
 void phong__span_init(struct phong__ctx *x);
+/* Pixel columns [*i0, *i1) of row j that can contain a hit sample (the
+ * whole row when x->cull is false). */
 void phong__row_span(const struct phong__ctx *x, uint32_t j, uint32_t *i0, uint32_t *i1);
 void phong__shade_all(const struct phong__ctx *x, const double P[3], const double N[3],
                       const double V[3], double acc[3][3]);
+/* The DOUBLE path's one sample: 1 and its clamped colour on a hit, else 0. */
 int phong__trace_double(const struct phong__ctx *x, double X, double Y, double out[3]);
 /* The screen offset X (in the units of phong__trace_double) of pixel column
  * i, sample p; and Y of row j, sample q. Inline: the float path calls X per
@@ -117,44 +145,70 @@ static inline double phong__Y(const struct phong__ctx *x, uint32_t j, uint32_t q
     double ys = 1 - 2 * (j + sy) / im->height;
     return ys * x->sy;
 }
+
+/* ---- phong_colour.c: the output transfer ---- */
+
 void phong__out_init(const struct phong_scene *s, struct phong__out *o);
+/* The code of the clamped colour channel v in this image's encoding. */
 uint32_t phong__encode(const struct phong__out *o, double v);
+/* Writes the codes q[0..ch) of pixel col of row. */
 void phong__put(const struct phong__out *o, void *row, uint32_t col, const uint32_t q[4]);
+/* Writes the pixel whose hit samples sum to sum[] (clamped colours), nhit of
+ * the kk samples hitting: the one definition of a pixel's value. */
 void phong__finish_pixel(const struct phong__out *o, void *row, uint32_t col, const double sum[3],
                          unsigned nhit);
 
-/* float path (phong_float.c): returns false if the scene does not fit it */
-float phong__test_pow_float(float omx, double n);
-bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f);
-uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
-                                 const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
-                                 void *row);
+/* ---- the kernels: each renders pixels of one row into the region's row
+ * buffer (image columns c0 .. c1 - 1 at row offsets c - region x) ---- */
 
-/* ---- the DOUBLE path's batched kernel (phong_dbatch.c) ---- */
-/* true if phong__render_row_dbatch should render this scene's rows (it is
- * the scalar DOUBLE arithmetic, bit for bit; this gate is about speed) */
+/* phong_scalar.c: the DOUBLE path by phong__trace_double per sample (the
+ * definition; the batched kernel gives its bytes). Returns c1 - c0. */
+uint64_t phong__render_row_scalar(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
+                                  uint32_t c0, uint32_t c1, void *row);
+
+/* phong_dbatch.c: true if phong__render_row_dbatch should render this
+ * scene's rows (it is the scalar DOUBLE arithmetic, bit for bit; this gate is
+ * about speed) */
 bool phong__dbatch_ok(const struct phong__ctx *x);
-/* The DOUBLE path's pixels c0..c1-1 of row j (image columns; the row buffer
- * holds the region's), computed in batches: the scalar loop's bytes;
- * returns the pixels shaded */
+/* The DOUBLE path's pixels c0..c1-1 of row j, computed in batches: the
+ * scalar loop's bytes; returns the pixels shaded */
 uint64_t phong__render_row_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
                                   uint32_t c0, uint32_t c1, void *row);
 /* the same bytes for the n pixels of row j at image columns cols[] (any
  * order, each once): the float path's scattered fallback pixels */
 uint64_t phong__render_cols_dbatch(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
                                    const uint32_t *cols, uint32_t n, void *row);
-/* phong__render_cols_dbatch where the batch may render (phong__dbatch_ok),
- * else the scalar loop pixel by pixel (phong.c) */
-uint64_t phong__render_cols_double(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
-                                   const uint32_t *cols, uint32_t n, void *row);
-/* test hook: the batch's 16-bit linear codes of v[0..n) (phong_quantize's) */
-void phong__test_quant16(const double *v, uint32_t *q, int n);
-/* test hook: the batch's hits and clamped colours of n <= 64 samples (X[m], Y) */
-void phong__test_dbatch_trace(const struct phong__ctx *x, const double *X, int n, double Y, int *hit,
-                              double (*rgb)[3]);
-/* test hook: the same for np pixels of row j, sample row q, from column ia
- * (np * samples <= 64), with the renderer's offsets */
-void phong__test_dbatch_row(const struct phong__ctx *x, uint32_t j, uint32_t q, uint32_t ia, uint32_t np,
-                            int *hit, double (*rgb)[3]);
+
+/* phong_float.c: the float constants of a scene; false (f unspecified) if
+ * the scene is outside the range where the float path holds the bound */
+bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f);
+/* The pixels of a float row the kernel cannot certify: their bytes are to be
+ * written by the DOUBLE path after the kernel returns. */
+#define PHONG__FALLBACK_MAX 512 /* at least one float batch's pixels */
+struct phong__fallback {
+    uint32_t n;
+    uint32_t col[PHONG__FALLBACK_MAX]; /* image columns, ascending */
+};
+/* Renders pixels c0, c0 + 1, ... of row j by the float batches and appends
+ * to fb the ones it cannot certify. Stops at c1, or before a batch whose
+ * pixels might not fit into fb; returns the column where it stopped (more
+ * than c0 if fb had room for a batch: an empty fb always has). Every pixel
+ * from c0 to that column is written (the listed ones provisionally). */
+uint32_t phong__render_row_float(const struct phong__fctx *F, const struct phong__ctx *x,
+                                 const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
+                                 void *row, struct phong__fallback *fb);
+
+/* ---- phong.c: the dispatcher ---- */
+
+/* Switches that change how an image is rendered but never its bytes. They
+ * exist so that the tests can prove that (against the same render without
+ * them); phong_render passes none. */
+struct phong__render_opts {
+    bool no_cull;       /* trace every pixel: no per-row span culling */
+    bool scalar_double; /* the DOUBLE path on its scalar loop, never the batched kernel */
+};
+/* phong_render with opts (NULL: none set). */
+int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
+                       struct phong_render_info *info, const struct phong__render_opts *opts);
 
 #endif

@@ -7,8 +7,8 @@
  * relative condition n / s (the rounding of N, L and V alone is 1e-16 in s),
  * N . H near L + V = 0, ndl at a grazing light with a huge diffuse colour. On
  * x86-64 long double carries 64 bits (11 more than double), which moves all
- * of these 2000 times further away; the stable forms of phong.c (1 - s from
- * |R - V|^2 / 2, exp(n log1p(-(1 - s)))) are kept as well. This is the points
+ * of these 2000 times further away; the stable forms of phong_shade.c (1 - s
+ * from |R - V|^2 / 2, exp(n log1p(-(1 - s)))) are kept as well. This is the points
  * path only: an image needs ~1e-9, which double meets with the stable forms.
  */
 #include "phong.h"

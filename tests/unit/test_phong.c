@@ -16,9 +16,8 @@
 #include "phong.h"
 #include "../testhelp.h"
 #include "../ref/ref_mpfr.h"
-#include "core/phong_impl.h" /* the core's private numerical pieces, tested directly */
+#include "core/phong_test.h" /* the core's private pieces and test entry points, tested directly */
 
-extern int phong__debug_nocull;
 
 /* ---------- scenes ---------- */
 
@@ -180,9 +179,7 @@ static int check_image_path(const struct phong_scene *s, enum phong_path path, c
     {
         /* the span culling never changes a pixel */
         void *nc = mem_alloc(bytes);
-        phong__debug_nocull = 1;
-        phong_render(s, path, 1, nc, NULL);
-        phong__debug_nocull = 0;
+        phong__render_with(s, path, 1, nc, NULL, &(struct phong__render_opts){.no_cull = true});
         checkf(memcmp(nc, img, bytes) == 0, "%s [%s]: culling changes no pixel", what, phong_path_name(info.path));
         mem_free(nc);
     }
@@ -894,9 +891,8 @@ static void test_properties(void)
             checkf(same, "12 random regions stitch bit for bit into the full image (%s path, variant %d)",
                    phong_path_name((enum phong_path)path), v);
             /* the span culling changes no pixel */
-            phong__debug_nocull = 1;
-            phong_render(&full, (enum phong_path)path, 1, tile, NULL);
-            phong__debug_nocull = 0;
+            phong__render_with(&full, (enum phong_path)path, 1, tile, NULL,
+                               &(struct phong__render_opts){.no_cull = true});
             checkf(memcmp(img, tile, fb) == 0, "culling outside the sphere's span changes no pixel (%s path, variant %d)",
                    phong_path_name((enum phong_path)path), v);
             mem_free(img);
@@ -1059,11 +1055,9 @@ static void timing(void)
  *
  * The batch is the scalar DOUBLE arithmetic re-scheduled, so the claim is
  * equality: sample for sample, the batch's doubles are phong__trace_double's
- * bits, and every scene rendered on the scalar loop (phong__debug_nodbatch)
+ * bits, and every scene rendered on the scalar loop (scalar_double)
  * and on the default DOUBLE path gives the same bytes. A quarter of the
  * batch's images are also counted against the MPFR reference. */
-
-extern int phong__debug_nodbatch;
 
 static unsigned long db_scenes, db_batched, db_values, db_diff, db_ref_values, db_ref_exact;
 
@@ -1074,9 +1068,8 @@ static int dbatch_same(const struct phong_scene *s, unsigned threads, const void
 {
     size_t bytes = phong_image_bytes(s);
     void *a = mem_alloc(bytes), *b = mem_alloc(bytes);
-    phong__debug_nodbatch = 1;
-    int rc = phong_render(s, PHONG_PATH_DOUBLE, threads, a, NULL);
-    phong__debug_nodbatch = 0;
+    int rc = phong__render_with(s, PHONG_PATH_DOUBLE, threads, a, NULL,
+                                &(struct phong__render_opts){.scalar_double = true});
     rc |= phong_render(s, PHONG_PATH_DOUBLE, threads, b, NULL);
     struct phong__ctx x;
     phong__ctx_init(s, &x);
@@ -1409,13 +1402,13 @@ static void test_float_int_spot(unsigned seed)
            scenes, spots, seed, ndiff, npx);
 }
 
-/* ---------- the gathered DOUBLE batch (phong__render_cols_double) ----------
+/* ---------- the gathered DOUBLE batch (phong__render_cols_dbatch) ----------
  * The float path's fallback pixels are re-rendered as a list of columns of
  * a row: each listed pixel must get the bytes the whole-image DOUBLE render
  * gives it, and no other pixel may change. Random subsets of each row's
  * span, in shuffled order, on random scenes (1 to 3 samples, alpha, 8 and
- * 16 bit, linear and sRGB, regions), through the batch and (with
- * phong__debug_nodbatch) through the scalar loop. */
+ * 16 bit, linear and sRGB, regions), through the batch and, a pixel at a
+ * time, through the scalar loop (the dispatcher's two ways). */
 
 static int cols_same(const struct phong_scene *s, int scalar)
 {
@@ -1432,7 +1425,7 @@ static int cols_same(const struct phong_scene *s, int scalar)
     size_t rowbytes = (size_t)im->region[2] * o.ch * (o.bits / 8), pxb = (size_t)o.ch * (o.bits / 8);
     uint32_t cols[600];
     int ok = 1;
-    phong__debug_nodbatch = scalar;
+    scalar |= !phong__dbatch_ok(&x);
     for (uint32_t jj = 0; jj < im->region[3]; jj++) {
         uint32_t j = im->region[1] + jj, i0, i1, n = 0;
         phong__row_span(&x, j, &i0, &i1);
@@ -1449,10 +1442,12 @@ static int cols_same(const struct phong_scene *s, int scalar)
             cols[m - 1] = cols[r];
             cols[r] = t;
         }
-        uint64_t got = n ? phong__render_cols_double(&x, &o, j, cols, n, row) : 0;
+        uint64_t got = 0;
+        if (!scalar) got = n ? phong__render_cols_dbatch(&x, &o, j, cols, n, row) : 0;
+        else
+            for (uint32_t m = 0; m < n; m++) got += phong__render_row_scalar(&x, &o, j, cols[m], cols[m] + 1, row);
         ok &= got == n;
     }
-    phong__debug_nodbatch = 0;
     ok &= memcmp(ref, img, bytes) == 0;
     mem_free(ref);
     mem_free(img);
