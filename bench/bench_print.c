@@ -18,8 +18,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "alloc.h"
-#include "intensities.h"
+#include "output/intensities.h"
+#include "util/alloc.h"
 
 static double now(void)
 {

@@ -12,8 +12,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "config.h"
 #include "phong.h"
 #include "scene.h"
 

@@ -3,7 +3,7 @@
  * src/ is included or copied (no decimal tables, no integer arithmetic of the
  * printer under test), so a bug the two shared could not hide. Slow on purpose.
  *
- * The rule (src/intensities.c's header): a finite double is printed as the
+ * The rule (src/output/intensities.c's header): a finite double is printed as the
  * first of its correctly rounded 15, 16 and 17 significant digits that strtod
  * reads back as the same double (17 always does), trailing zeros dropped; "0"
  * and "-0" for zeros, "null" for NaN and the infinities. With the leading digit

@@ -1,5 +1,5 @@
-/* test_fastparse.c -- the fast "points" reader of src/json_check.c and
- * src/scene.c against the general path it short-cuts.
+/* test_fastparse.c -- the fast "points" reader of src/scene/json_check.c and
+ * src/scene/scene.c against the general path it short-cuts.
  *
  *   - json_number() against strtod, bit for bit, on edge cases and millions
  *     of random decimal strings (short ones around Clinger's limits: 2^53,
@@ -24,8 +24,8 @@
 #include <string.h>
 
 #include "../testhelp.h"
-#include "alloc.h"
-#include "json_check.h"
+#include "util/alloc.h"
+#include "scene/json_check.h"
 #include "scene.h"
 
 /* Threads that really ran: this program's pthread_create (the one json_check.o

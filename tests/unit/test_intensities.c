@@ -6,8 +6,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "alloc.h"
-#include "intensities.h"
+#include "util/alloc.h"
+#include "output/intensities.h"
 #include "../testhelp.h"
 
 /* ref_format_double and ref_to_json: the contract's rule by libc alone, no

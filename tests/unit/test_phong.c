@@ -12,13 +12,12 @@
 #include <string.h>
 #include <time.h>
 
-#include "alloc.h"
+#include "util/alloc.h"
 #include "phong.h"
 #include "../testhelp.h"
 #include "../ref/ref_mpfr.h"
-#include "../../src/phong_impl.h" /* the core's private numerical pieces, tested directly */
+#include "core/phong_test.h" /* the core's private pieces and test entry points, tested directly */
 
-extern int phong__debug_nocull;
 
 /* ---------- scenes ---------- */
 
@@ -180,9 +179,7 @@ static int check_image_path(const struct phong_scene *s, enum phong_path path, c
     {
         /* the span culling never changes a pixel */
         void *nc = mem_alloc(bytes);
-        phong__debug_nocull = 1;
-        phong_render(s, path, 1, nc, NULL);
-        phong__debug_nocull = 0;
+        phong__render_with(s, path, 1, nc, NULL, &(struct phong__render_opts){.no_cull = true});
         checkf(memcmp(nc, img, bytes) == 0, "%s [%s]: culling changes no pixel", what, phong_path_name(info.path));
         mem_free(nc);
     }
@@ -415,7 +412,7 @@ static uint32_t direct8(int srgb, double v)
     return phong_quantize(srgb ? phong_srgb_encode(v) : v, 8);
 }
 
-/* the float path's lookup of a float (src/phong_float.c f_codes) */
+/* the float path's lookup of a float (src/core/phong_float.c f_codes) */
 static uint32_t table_float(const struct phong__enc8 *t, float f)
 {
     uint32_t k = t->start[(uint32_t)(f * (float)PHONG__ENC8_BUCKETS)];
@@ -894,9 +891,8 @@ static void test_properties(void)
             checkf(same, "12 random regions stitch bit for bit into the full image (%s path, variant %d)",
                    phong_path_name((enum phong_path)path), v);
             /* the span culling changes no pixel */
-            phong__debug_nocull = 1;
-            phong_render(&full, (enum phong_path)path, 1, tile, NULL);
-            phong__debug_nocull = 0;
+            phong__render_with(&full, (enum phong_path)path, 1, tile, NULL,
+                               &(struct phong__render_opts){.no_cull = true});
             checkf(memcmp(img, tile, fb) == 0, "culling outside the sphere's span changes no pixel (%s path, variant %d)",
                    phong_path_name((enum phong_path)path), v);
             mem_free(img);
@@ -1055,15 +1051,13 @@ static void timing(void)
     mem_free(img);
 }
 
-/* ---------- the DOUBLE path's batched kernel (src/phong_dbatch.c) ----------
+/* ---------- the DOUBLE path's batched kernel (src/core/phong_dbatch.c) ----------
  *
  * The batch is the scalar DOUBLE arithmetic re-scheduled, so the claim is
  * equality: sample for sample, the batch's doubles are phong__trace_double's
- * bits, and every scene rendered on the scalar loop (phong__debug_nodbatch)
+ * bits, and every scene rendered on the scalar loop (scalar_double)
  * and on the default DOUBLE path gives the same bytes. A quarter of the
  * batch's images are also counted against the MPFR reference. */
-
-extern int phong__debug_nodbatch;
 
 /* Rows the batched kernel really rendered: mk/core.mk links this test with
  * -Wl,--wrap=phong__render_row_dbatch, so phong.c's calls come here first. */
@@ -1082,7 +1076,7 @@ uint64_t __wrap_phong__render_row_dbatch(const struct phong__ctx *x, const struc
 /* db_batched: scenes the gate (phong__dbatch_ok) lets into the batch;
  * db_shaded: scenes with a pixel to shade (the rest are background fill);
  * db_ran: of those, the ones whose default DOUBLE render really called the
- * batch, and whose scalar render (phong__debug_nodbatch) did not */
+ * batch, and whose scalar render (.scalar_double) did not */
 static unsigned long db_scenes, db_batched, db_shaded, db_ran, db_values, db_diff, db_ref_values,
     db_ref_exact;
 
@@ -1094,9 +1088,8 @@ static int dbatch_same(const struct phong_scene *s, unsigned threads, const void
     size_t bytes = phong_image_bytes(s);
     void *a = mem_alloc(bytes), *b = mem_alloc(bytes);
     unsigned long rows0 = db_rows_called;
-    phong__debug_nodbatch = 1;
-    int rc = phong_render(s, PHONG_PATH_DOUBLE, threads, a, NULL);
-    phong__debug_nodbatch = 0;
+    int rc = phong__render_with(s, PHONG_PATH_DOUBLE, threads, a, NULL,
+                                &(struct phong__render_opts){.scalar_double = true});
     unsigned long rows1 = db_rows_called;
     struct phong_render_info info = {0};
     rc |= phong_render(s, PHONG_PATH_DOUBLE, threads, b, &info);
@@ -1451,13 +1444,13 @@ static void test_float_int_spot(unsigned seed)
            scenes, spots, seed, ndiff, npx);
 }
 
-/* ---------- the gathered DOUBLE batch (phong__render_cols_double) ----------
+/* ---------- the gathered DOUBLE batch (phong__render_cols_dbatch) ----------
  * The float path's fallback pixels are re-rendered as a list of columns of
  * a row: each listed pixel must get the bytes the whole-image DOUBLE render
  * gives it, and no other pixel may change. Random subsets of each row's
  * span, in shuffled order, on random scenes (1 to 3 samples, alpha, 8 and
- * 16 bit, linear and sRGB, regions), through the batch and (with
- * phong__debug_nodbatch) through the scalar loop. */
+ * 16 bit, linear and sRGB, regions), through the batch and, a pixel at a
+ * time, through the scalar loop (the dispatcher's two ways). */
 
 static int cols_same(const struct phong_scene *s, int scalar)
 {
@@ -1474,7 +1467,7 @@ static int cols_same(const struct phong_scene *s, int scalar)
     size_t rowbytes = (size_t)im->region[2] * o.ch * (o.bits / 8), pxb = (size_t)o.ch * (o.bits / 8);
     uint32_t cols[600];
     int ok = 1;
-    phong__debug_nodbatch = scalar;
+    scalar |= !phong__dbatch_ok(&x);
     for (uint32_t jj = 0; jj < im->region[3]; jj++) {
         uint32_t j = im->region[1] + jj, i0, i1, n = 0;
         phong__row_span(&x, j, &i0, &i1);
@@ -1491,10 +1484,12 @@ static int cols_same(const struct phong_scene *s, int scalar)
             cols[m - 1] = cols[r];
             cols[r] = t;
         }
-        uint64_t got = n ? phong__render_cols_double(&x, &o, j, cols, n, row) : 0;
+        uint64_t got = 0;
+        if (!scalar) got = n ? phong__render_cols_dbatch(&x, &o, j, cols, n, row) : 0;
+        else
+            for (uint32_t m = 0; m < n; m++) got += phong__render_row_scalar(&x, &o, j, cols[m], cols[m] + 1, row);
         ok &= got == n;
     }
-    phong__debug_nodbatch = 0;
     ok &= memcmp(ref, img, bytes) == 0;
     mem_free(ref);
     mem_free(img);
