@@ -201,6 +201,30 @@ struct phong_render_info {
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
                  void *out, struct phong_render_info *info);
 
+/* A parallel for that the caller lends the core, so that a render uses the
+ * caller's threads instead of starting its own: it runs task(arg, i) once for
+ * every i in [0, n), on the calling thread and at most width - 1 others at a
+ * time, and returns when every task has returned. (src/util/pool.h's
+ * pool_for has this shape.) */
+typedef void phong_parallel_for(void *pool, unsigned n, unsigned width,
+                                void (*task)(void *arg, unsigned i), void *arg);
+
+/* How a render is run: on how many threads, and whose. */
+struct phong_exec {
+    unsigned threads;                 /* at most this many at once, the caller's included (0 = 1) */
+    phong_parallel_for *parallel_for; /* NULL: the core starts and joins threads of its own */
+    void *pool;                       /* handed to parallel_for */
+};
+
+/* phong_render, run as ex says (NULL: on the calling thread alone). With a
+ * lent parallel for, a render of 256^2 samples (one light) and more is split
+ * over ex->threads; with threads of its own, only from 2^20 samples x lights,
+ * since starting a thread costs more. The bytes are phong_render's whatever
+ * the split. Returns 0, or -1 if a thread of its own could not be started
+ * (never with a lent parallel for). */
+int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
+                      void *out, struct phong_render_info *info);
+
 /* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
  * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to
  * [0, 1] first; and round(v * (2^bits - 1)) of the exact product of the

@@ -46,9 +46,9 @@ $(B)/tools/pngdiff: tests/tools/pngdiff.c | $(DEPS_STAMP)
 
 # pngmeasure: the encoder x level x filter table behind pngout.c's choice (not
 # part of `make test`; run by hand: make B=... $(B)/tools/pngmeasure).
-$(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(B)/src/output/pngout.o $(UTIL_OBJS) | $(DEPS_STAMP)
+$(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(HANDLER_OBJS) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $(filter %.c %.o,$^) $(OUTPUT_LIBS)
+	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $(filter %.c %.o,$^) $(HANDLER_LIBS)
 
 $(B)/tests/unit/test_config: $(B)/src/service/config.o $(UTIL_OBJS)
 # the handler reaches every layer below it: link what `phong` links, but its main

@@ -125,8 +125,12 @@ static void *worker(void *arg)
     return NULL;
 }
 
-int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
-                       struct phong_render_info *info, const struct phong__render_opts *opts)
+/* A task of a lent parallel for: the job of its index. */
+static void job_task(void *arg, unsigned i) { worker((struct job *)arg + i); }
+
+/* The render itself: phong_render_exec with the tests' switches. */
+static int render(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
+                  void *out, struct phong_render_info *info, const struct phong__render_opts *opts)
 {
     static const struct phong__render_opts none;
     if (!opts) opts = &none;
@@ -145,39 +149,66 @@ int phong__render_with(const struct phong_scene *s, enum phong_path path, unsign
     bool use_dbatch = !opts->scalar_double && phong__dbatch_ok(&x);
     const struct phong_image *im = &s->image;
     uint64_t work = (uint64_t)im->region[2] * im->region[3] * im->samples * im->samples;
-    unsigned T = nthreads < 1 ? 1 : nthreads;
+    bool lent = ex->parallel_for != NULL;
+    unsigned T = ex->threads < 1 ? 1 : ex->threads;
     if (T > PHONG__MAXT) T = PHONG__MAXT;
-    /* small jobs: a thread costs more than it saves (create + join measured
-     * 28 us at best, ~120 us on a loaded 2-core machine). Work counts the
-     * samples times the lights that are not ambient: the default scene at
-     * 512^2 (one light) rendered in 0.56 ms on one thread and 0.69 ms on two
-     * on the 2-core VM in `make bench` before this cut-off (auto and auto x2
-     * rows), at 1024^2 in 2.10 and 1.54 ms (still so in bench/RESULTS.md). */
+    /* Small jobs stay on the calling thread: splitting costs a wake-up (a
+     * lent pool) or a thread's start and join (threads of our own), and below
+     * these amounts of work that costs more than it saves (bench/RESULTS.md
+     * has the single- and multi-thread rows behind them). Work counts the
+     * samples times the lights that are not ambient. */
     uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
-    if (work * lights < PHONG__THREAD_MIN_WORK) T = 1;
+    if (work * lights < (lent ? PHONG__POOL_MIN_WORK : PHONG__THREAD_MIN_WORK)) T = 1;
     if (T > im->region[3]) T = im->region[3];
+    /* A lent pool gets more tasks than threads, so that a worker that joins
+     * late (busy with another request) still finds a share; our own threads
+     * get one lane each. The rows are interleaved over the tasks either way,
+     * and the bytes do not depend on the split. */
+    unsigned ntasks = T;
+    if (lent && T > 1) {
+        ntasks = 4 * T;
+        if (ntasks > PHONG__MAXT) ntasks = PHONG__MAXT;
+        if (ntasks > im->region[3]) ntasks = im->region[3];
+    }
     struct job jobs[PHONG__MAXT];
-    pthread_t th[PHONG__MAXT];
-    for (unsigned t = 0; t < T; t++) {
-        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, T, 0};
-    }
-    unsigned started = 0;
+    for (unsigned t = 0; t < ntasks; t++)
+        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, ntasks, 0};
     int rc = 0;
-    for (unsigned t = 1; t < T; t++) {
-        if (pthread_create(&th[t], NULL, worker, &jobs[t]) != 0) {
-            rc = -1;
-            break;
+    if (lent && T > 1) {
+        ex->parallel_for(ex->pool, ntasks, T, job_task, jobs);
+    } else {
+        pthread_t th[PHONG__MAXT];
+        unsigned started = 0;
+        for (unsigned t = 1; t < T; t++) {
+            if (pthread_create(&th[t], NULL, worker, &jobs[t]) != 0) {
+                rc = -1;
+                break;
+            }
+            started = t;
         }
-        started = t;
+        worker(&jobs[0]);
+        for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
     }
-    worker(&jobs[0]);
-    for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
     if (info) {
         info->path = path;
         info->pixels_shaded = 0;
-        for (unsigned t = 0; t < T; t++) info->pixels_shaded += jobs[t].shaded;
+        for (unsigned t = 0; t < ntasks; t++) info->pixels_shaded += jobs[t].shaded;
     }
     return rc;
+}
+
+int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
+                       struct phong_render_info *info, const struct phong__render_opts *opts)
+{
+    struct phong_exec ex = {nthreads, NULL, NULL};
+    return render(s, path, &ex, out, info, opts);
+}
+
+int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
+                      void *out, struct phong_render_info *info)
+{
+    static const struct phong_exec alone = {1, NULL, NULL};
+    return render(s, path, ex ? ex : &alone, out, info, NULL);
 }
 
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,

@@ -25,6 +25,7 @@
 #define PHONG__MAXL 64 /* lights precomputed per scene; more are prepared on the fly */
 #define PHONG__MAXT 64 /* threads */
 #define PHONG__THREAD_MIN_WORK 1048576 /* samples x lights below this stay on one thread (phong_render) */
+#define PHONG__POOL_MIN_WORK 65536     /* the same with a lent pool (phong_render_exec): 256^2, one light */
 
 struct phong__light {
     enum phong_light_type type;

@@ -56,18 +56,17 @@
 
 #include <isa-l/igzip_lib.h>
 #include <png.h>
-#include <pthread.h>
-#include <stdatomic.h>
 #include <string.h>
 #include <zlib.h>
 
 #include "util/alloc.h"
 #include "util/body.h"
+#include "util/pool.h"
 
 struct pngout_params pngout_default_params(unsigned bit_depth)
 {
-    struct pngout_params p8 = {1, PNG_FILTER_NONE, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL, 1};
-    struct pngout_params p16 = {1, PNG_FILTER_UP, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL, 1};
+    struct pngout_params p8 = {1, PNG_FILTER_NONE, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL, 1, NULL};
+    struct pngout_params p16 = {1, PNG_FILTER_UP, Z_DEFAULT_STRATEGY, PNGOUT_ENGINE_ISAL, 1, NULL};
     return bit_depth == 16 ? p16 : p8;
 }
 
@@ -341,18 +340,8 @@ static unsigned parts_for(const struct pngout_image *im, const struct pngout_par
     return n < 1 ? 1 : (unsigned)n;
 }
 
-struct crew {
-    struct part *parts;
-    unsigned nparts;
-    atomic_uint next;
-};
-
-static void *crew_work(void *arg)
-{
-    struct crew *c = arg;
-    for (unsigned i; (i = atomic_fetch_add(&c->next, 1)) < c->nparts;) deflate_part(&c->parts[i]);
-    return NULL;
-}
+/* A task of the pool: one part. */
+static void part_task(void *arg, unsigned i) { deflate_part((struct part *)arg + i); }
 
 /* Everything after the signature and IHDR/sRGB: one IDAT, then IEND. */
 static int write_idat(const struct pngout_image *im, const struct pngout_params *pp,
@@ -370,22 +359,12 @@ static int write_idat(const struct pngout_image *im, const struct pngout_params 
      * flat background compresses to a few percent of the raw bytes */
     for (unsigned i = 0; i < nparts; i++)
         body_reserve(&parts[i].out, raw_bytes(im) / nparts / 8 + 65536, NULL);
-    /* the parts go to whichever thread is free; a thread that cannot start
-     * leaves its share to the others and to this one */
-    struct crew crew = {parts, nparts, 0};
-    atomic_init(&crew.next, 0);
-    pthread_t th[MAX_PARTS];
-    /* Threads from 4 parts on: a 512x512 image's two parts took 0.28 ms on
-     * one thread and 0.36 ms on two (a scratch harness on the 2-core VM: the
-     * thread's start costs what it saves). Above the cut-off, by
-     * `build/tools/pngmeasure 31 threads` (the README's example sphere,
-     * median of 31, alternated): 1024x1024 1.43 -> 0.88 ms, 2048x2048 5.1 ->
-     * 2.8 ms. */
-    unsigned want = nparts < 4 ? 1 : pp->threads < nparts ? pp->threads : nparts, started = 0;
-    while (started + 1 < want && pthread_create(&th[started], NULL, crew_work, &crew) == 0)
-        started++;
-    crew_work(&crew);
-    for (unsigned t = 0; t < started; t++) pthread_join(th[t], NULL);
+    /* The parts go to the pool's workers and this thread, whichever is
+     * free (a part's bytes do not depend on which). From two parts on: with
+     * the workers already running, handing a part over costs a wake-up, not
+     * a thread's start (bench/RESULTS.md has the encode times). */
+    unsigned want = nparts < 2 ? 1 : pp->threads < nparts ? pp->threads : nparts;
+    pool_for(pp->pool, nparts, want, part_task, parts);
 
     int rc = 0;
     size_t data = 0;

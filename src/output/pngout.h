@@ -23,6 +23,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+struct pool; /* util/pool.h */
+
 struct pngout_image {
     const void *pixels;
     uint32_t width, height; /* >= 1 */
@@ -45,8 +47,10 @@ struct pngout_params {
     int strategy; /* zlib Z_DEFAULT_STRATEGY, Z_FILTERED, Z_RLE, ... */
     int engine;   /* enum pngout_engine */
     unsigned threads; /* ISA-L: the image's parts (~384 KiB of pixels each) are
-                         deflated by up to this many threads; 0 or 1 = the
-                         caller's only. The bytes do not depend on it. */
+                         deflated by up to this many threads, the caller's and
+                         pool's; 0 or 1 = the caller's only. The bytes do not
+                         depend on it. */
+    struct pool *pool; /* the workers (util/pool.h); NULL = the caller's only */
 };
 
 /* The measured choice for this bit depth (pngout.c has the table): ISA-L

@@ -220,7 +220,8 @@ static int do_render(const struct handler_env *env, const struct handler_request
         return oom(rs, "allocating the image");
     }
     struct phong_render_info info = {PHONG_PATH_AUTO, 0};
-    if (phong_render(&sc.core, env->path, env->threads ? env->threads : 1, px, &info) != 0) {
+    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool};
+    if (phong_render_exec(&sc.core, env->path, &ex, px, &info) != 0) {
         mem_free(px);
         scene_free(&sc);
         problem_set(&pb, 500, "", "a render thread could not be started");
@@ -233,6 +234,7 @@ static int do_render(const struct handler_env *env, const struct handler_request
     size_t len = 0;
     struct pngout_params pp = pngout_default_params(im->bit_depth);
     pp.threads = env->threads ? env->threads : 1;
+    pp.pool = env->pool;
     int r = pngout_encode(&pim, &pp, &png, &len);
     mem_free(px);
     scene_free(&sc);

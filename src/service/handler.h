@@ -36,6 +36,7 @@
 
 #include "service/config.h"
 #include "phong.h"
+#include "util/pool.h"
 
 /* The version /metrics, --version and the ready line report. */
 #ifndef PHONGD_VERSION
@@ -61,7 +62,9 @@ enum handler_endpoint {
 /* What the handler needs to know about the server it runs in. */
 struct handler_env {
     struct limits limits;    /* body, pixels, points, lights */
-    unsigned threads;        /* worker threads one render may use (>= 1) */
+    unsigned threads;        /* threads one render may use, the caller's included (>= 1) */
+    struct pool *pool;       /* the workers they come from (util/pool.h); NULL: the core
+                                starts threads of its own */
     enum phong_path path;    /* PHONG_PATH_AUTO, or a forced path (benchmarks) */
     bool draining;           /* true after SIGTERM: /readyz answers 503 */
 };

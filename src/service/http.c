@@ -19,6 +19,7 @@
 
 #include "util/alloc.h"
 #include "util/body.h"
+#include "util/pool.h"
 #include "service/handler.h"
 #include "service/metrics.h"
 
@@ -32,6 +33,7 @@ struct http_server {
     atomic_int heavy;         /* of those, renders and intensities: --max-inflight bounds these */
     atomic_int connections;   /* open connections */
     atomic_int fresh;         /* connections that have not yet sent a request */
+    struct pool *pool;        /* render and PNG workers shared by every request (or NULL) */
     MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
     bool quiesced;
 };
@@ -421,6 +423,12 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     s->env = handler_env_default();
     s->env.limits = cfg->limits;
     s->env.threads = cfg->threads ? cfg->threads : 1;
+    /* The render and PNG workers, made once: a lone request is split over
+     * them and the thread that took it; under load each request keeps to
+     * its own thread (on_request). A pool that cannot be made leaves the
+     * core to start threads of its own. */
+    if (s->env.threads > 1) s->pool = pool_create(s->env.threads - 1);
+    s->env.pool = s->pool;
     atomic_init(&s->draining, false);
     atomic_init(&s->inflight, 0);
     atomic_init(&s->heavy, 0);
@@ -445,6 +453,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         flags |= MHD_USE_IPv6;
     } else {
         snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
+        pool_destroy(s->pool);
         mem_free(s);
         return NULL;
     }
@@ -463,6 +472,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
+        pool_destroy(s->pool);
         mem_free(s);
         return NULL;
     }
@@ -542,6 +552,7 @@ void http_stop(struct http_server *s)
 {
     if (!s) return;
     if (s->d) MHD_stop_daemon(s->d);
+    pool_destroy(s->pool);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
     mem_free(s);
 }

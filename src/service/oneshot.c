@@ -11,6 +11,7 @@
 #include "service/handler.h"
 #include "util/alloc.h"
 #include "util/body.h"
+#include "util/pool.h"
 
 extern char **environ;
 
@@ -106,10 +107,15 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
     struct handler_env env = handler_env_default();
     env.limits = cfg.limits;
     env.threads = cfg.threads;
+    /* a pool for this one request: it splits a render from 256^2 up, where
+     * the core's own threads would start only at four times that */
+    struct pool *pool = env.threads > 1 ? pool_create(env.threads - 1) : NULL;
+    env.pool = pool;
     struct handler_request rq = {"POST", render ? "/v1/render" : "/v1/intensities",
                                  "application/json", scene, len};
     struct handler_response rs;
     handler_handle(&env, &rq, &rs);
+    pool_destroy(pool);
     mem_free(scene);
     int rc = 0;
     if (rs.status != 200) {

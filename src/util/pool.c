@@ -11,6 +11,7 @@
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdbool.h>
+#include <stdint.h>
 #include <stdlib.h>
 
 #include "util/alloc.h"
@@ -33,14 +34,18 @@ struct pool {
     bool stop;
     unsigned nworkers;
     pthread_t *threads;
+    atomic_ulong worker_tasks; /* tasks run by the workers */
 };
 
-static void run_tasks(struct pool_call *c)
+/* Takes and runs the call's tasks until none is left; returns how many it ran. */
+static unsigned long run_tasks(struct pool_call *c)
 {
+    unsigned long ran = 0;
     for (;;) {
         unsigned i = atomic_fetch_add_explicit(&c->next, 1, memory_order_relaxed);
-        if (i >= c->n) return;
+        if (i >= c->n) return ran;
         c->task(c->arg, i);
+        ran++;
     }
 }
 
@@ -64,7 +69,7 @@ static void *worker(void *arg)
         if (p->stop) break;
         c->helpers++;
         pthread_mutex_unlock(&p->mu);
-        run_tasks(c);
+        atomic_fetch_add_explicit(&p->worker_tasks, run_tasks(c), memory_order_relaxed);
         pthread_mutex_lock(&p->mu);
         if (--c->helpers == 0) pthread_cond_broadcast(&p->left);
     }
@@ -80,6 +85,7 @@ struct pool *pool_create(unsigned nworkers)
         mem_free(p);
         return NULL;
     }
+    atomic_init(&p->worker_tasks, 0);
     pthread_mutex_init(&p->mu, NULL);
     pthread_cond_init(&p->work, NULL);
     pthread_cond_init(&p->left, NULL);
@@ -112,6 +118,12 @@ void pool_destroy(struct pool *p)
 }
 
 unsigned pool_workers(const struct pool *p) { return p ? p->nworkers : 0; }
+
+unsigned long pool_worker_tasks(const struct pool *p)
+{
+    return p ? atomic_load_explicit(&((struct pool *)(uintptr_t)p)->worker_tasks, memory_order_relaxed)
+             : 0;
+}
 
 void pool_for(void *pool, unsigned n, unsigned width, void (*task)(void *arg, unsigned i), void *arg)
 {

@@ -38,6 +38,10 @@ void pool_destroy(struct pool *p);
 /* The number of worker threads (not counting callers); 0 for NULL. */
 unsigned pool_workers(const struct pool *p);
 
+/* How many tasks the workers (not the callers) have run since the pool was
+ * made: shows that a split really reached them (tests, metrics). */
+unsigned long pool_worker_tasks(const struct pool *p);
+
 /* Runs task(arg, i) once for every i in [0, n), on the calling thread and on
  * at most width - 1 workers at a time (width 0 or 1: the caller alone), and
  * returns when every task has returned. The pool-compatible signature is that

@@ -100,7 +100,7 @@ int main(int argc, char **argv)
         double shade;
         void *px = render((size_t)atoi(argv[3]) % 3, atoi(argv[4]), &s, &im, &shade);
         struct pngout_params pp = {atoi(argv[7]), filters[atoi(argv[6]) & 3],
-                                   strategies[atoi(argv[8]) & 3], atoi(argv[5]), 1};
+                                   strategies[atoi(argv[8]) & 3], atoi(argv[5]), 1, NULL};
         char *png;
         size_t len;
         if (pngout_encode(&im, &pp, &png, &len)) return 1;
@@ -162,7 +162,7 @@ int main(int argc, char **argv)
                             if (eng == 0 && level == 0) continue;
                             if (eng == 0 && st >= 2 && level != 1) continue; /* level-free */
                             if (shortlist && (f > 2 || (eng == 0 && level > 4))) continue;
-                            struct pngout_params pp = {level, filters[f], strategies[st], eng, 1};
+                            struct pngout_params pp = {level, filters[f], strategies[st], eng, 1, NULL};
                             double t[32];
                             size_t len = 0;
                             int n = reps < 32 ? reps : 32;

@@ -12,6 +12,7 @@
 #include "../testhelp.h"
 #include "util/alloc.h"
 #include "output/pngout.h"
+#include "util/pool.h"
 
 struct mem {
     const unsigned char *p;
@@ -163,19 +164,19 @@ int main(void)
     for (int e = 0; e < 2; e++)
         for (size_t f = 0; f < 4; f++) {
             struct pngout_params pp = {e ? 1 : 4, filt[f], f == 2 ? Z_RLE : Z_DEFAULT_STRATEGY,
-                                       e ? PNGOUT_ENGINE_ISAL : PNGOUT_ENGINE_ZLIB, 1};
+                                       e ? PNGOUT_ENGINE_ISAL : PNGOUT_ENGINE_ZLIB, 1, NULL};
             one_with(300, 200, 16, true, false, &pp);
             one_with(257, 400, 8, false, true, &pp);
             one_with(1, 3, 16, false, false, &pp);
         }
     for (int level = 0; level <= 3; level++) {
-        struct pngout_params pp = {level, PNG_FILTER_UP, 0, PNGOUT_ENGINE_ISAL, 1};
+        struct pngout_params pp = {level, PNG_FILTER_UP, 0, PNGOUT_ENGINE_ISAL, 1, NULL};
         one_with(90, 70, 8, true, false, &pp);
     }
     {
         uint8_t one_px[3] = {1, 2, 3};
         struct pngout_image im1 = {one_px, 1, 1, 8, false, false};
-        struct pngout_params bad_level = {4, PNG_FILTER_NONE, 0, PNGOUT_ENGINE_ISAL, 1};
+        struct pngout_params bad_level = {4, PNG_FILTER_NONE, 0, PNGOUT_ENGINE_ISAL, 1, NULL};
         char *p1;
         size_t l1;
         check(pngout_encode(&im1, &bad_level, &p1, &l1) == -1 && p1 == NULL && l1 == 0,
@@ -193,7 +194,7 @@ int main(void)
         };
         for (size_t b = 0; b < sizeof multi / sizeof multi[0]; b++)
             for (size_t f = 0; f < 4; f++) {
-                struct pngout_params pp = {1, filt[f], 0, PNGOUT_ENGINE_ISAL, 2};
+                struct pngout_params pp = {1, filt[f], 0, PNGOUT_ENGINE_ISAL, 2, NULL};
                 one_with(multi[b].w, multi[b].h, multi[b].depth, multi[b].alpha, false, &pp);
             }
         size_t n = (size_t)1024 * 1024 * 4;
@@ -205,6 +206,8 @@ int main(void)
         struct pngout_params pp = pngout_default_params(16);
         int r = pngout_encode(&im, &pp, &ref, &rlen);
         int same = r == 0;
+        struct pool *pool = pool_create(4);
+        pp.pool = pool;
         for (unsigned t = 2; t <= 5 && same; t += 3) {
             pp.threads = t;
             same = pngout_encode(&im, &pp, &got, &glen) == 0 && glen == rlen && !memcmp(got, ref, rlen);
@@ -212,6 +215,8 @@ int main(void)
             got = NULL;
         }
         checkf(same, "a 16-part image: the same %zu bytes with 1, 2 and 5 threads", rlen);
+        checkf(pool && pool_worker_tasks(pool) > 0,
+               "and the parts really went to the pool's workers (%lu parts)", pool_worker_tasks(pool));
         /* out of memory in any part, with two threads: -1 and no PNG */
         int fails = 0, wrongs = 0;
         pp.threads = 2;
@@ -229,6 +234,7 @@ int main(void)
         checkf(fails > 0 && wrongs == 0,
                "16 parts on 2 threads: each of the first %d allocations failing gives -1, no PNG",
                fails);
+        pool_destroy(pool);
         mem_free(ref);
         mem_free(px);
     }

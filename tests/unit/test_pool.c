@@ -110,6 +110,8 @@ int main(void)
         off += atomic_load(&t.off_caller);
     }
     checkf(off > 0, "workers take tasks (%u tasks ran off the calling thread)", off);
+    checkf(pool_worker_tasks(p) >= off, "the pool counts what its workers ran (%lu >= %u)",
+           pool_worker_tasks(p), off);
     reset(&t, 20000);
     pool_for(p, 256, 1, task, &t);
     check(each_once(&t, 256) && atomic_load(&t.off_caller) == 0 && atomic_load(&t.max_active) == 1,

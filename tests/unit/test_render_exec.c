@@ -1,0 +1,180 @@
+/* test_render_exec.c -- phong_render_exec (src/core/phong.c) on a lent
+ * parallel for: the bytes are phong_render's on one thread whatever the pool,
+ * the width and the load; a render from 256^2 samples up is really split
+ * (the lent parallel for is called with more than one task), a smaller one
+ * is not; and a pool whose workers are all busy still finishes the render. */
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "../testhelp.h"
+#include "phong.h"
+#include "util/alloc.h"
+#include "util/pool.h"
+
+static void set3(double *d, double a, double b, double c)
+{
+    d[0] = a;
+    d[1] = b;
+    d[2] = c;
+}
+
+struct tscene {
+    struct phong_scene s;
+    struct phong_light l[4];
+};
+
+/* A lit sphere: an ambient light, a point light and a spot, w x h, k x k samples. */
+static void scene(struct tscene *t, uint32_t w, uint32_t h, uint32_t k, uint32_t bits, bool alpha)
+{
+    memset(t, 0, sizeof *t);
+    struct phong_scene *s = &t->s;
+    s->radius = 1;
+    set3(s->material.ambient, 0.2, 0.2, 0.2);
+    set3(s->material.diffuse, 0.8, 0.6, 0.4);
+    set3(s->material.specular, 0.5, 0.5, 0.5);
+    s->material.shininess = 30;
+    s->camera.projection = PHONG_PERSPECTIVE;
+    set3(s->camera.eye, 0.3, 0.2, 4);
+    set3(s->camera.up, 0, 1, 0);
+    s->camera.fov = 40;
+    s->specular_model = PHONG_MODEL_PHONG;
+    s->local_viewer = true;
+    s->image = (struct phong_image){w, h, {0.1, 0.1, 0.2}, k, bits, PHONG_ENCODING_SRGB, alpha, {0, 0, w, h}};
+    t->l[0].type = PHONG_LIGHT_AMBIENT;
+    set3(t->l[0].color, 0.2, 0.2, 0.2);
+    t->l[1].type = PHONG_LIGHT_POINT;
+    set3(t->l[1].position, 3, 3, 3);
+    set3(t->l[1].attenuation, 1, 0.05, 0);
+    set3(t->l[1].diffuse, 1, 1, 1);
+    set3(t->l[1].specular, 1, 1, 1);
+    t->l[2].type = PHONG_LIGHT_SPOT;
+    set3(t->l[2].position, -3, 1, 3);
+    set3(t->l[2].direction, 3, -1, -3);
+    set3(t->l[2].attenuation, 1, 0, 0);
+    t->l[2].cutoff = 25;
+    t->l[2].exponent = 4;
+    set3(t->l[2].diffuse, 0.6, 0.6, 1);
+    set3(t->l[2].specular, 1, 1, 1);
+    s->lights = t->l;
+    s->nlights = 3;
+}
+
+/* A parallel for that counts its calls and tasks, then hands on to the pool. */
+struct counting {
+    struct pool *pool;
+    atomic_uint calls, tasks, max_width;
+};
+
+static void counting_for(void *ctx, unsigned n, unsigned width, void (*task)(void *, unsigned), void *arg)
+{
+    struct counting *c = ctx;
+    atomic_fetch_add(&c->calls, 1);
+    atomic_fetch_add(&c->tasks, n);
+    unsigned m = atomic_load(&c->max_width);
+    while (width > m && !atomic_compare_exchange_weak(&c->max_width, &m, width)) {
+    }
+    pool_for(c->pool, n, width, task, arg);
+}
+
+/* Keeps every worker of a pool busy until released. */
+struct hog {
+    struct pool *pool;
+    atomic_int release, started;
+};
+static void hog_task(void *arg, unsigned i)
+{
+    (void)i;
+    struct hog *h = arg;
+    atomic_fetch_add(&h->started, 1);
+    while (!atomic_load(&h->release)) {
+    }
+}
+static void *hog_thread(void *arg)
+{
+    struct hog *h = arg;
+    pool_for(h->pool, 4, 4, hog_task, h); /* the caller and all three workers */
+    return NULL;
+}
+
+int main(void)
+{
+    struct pool *pool = pool_create(3);
+    check(pool != NULL, "a pool of three workers");
+    static const uint32_t sizes[][2] = {{256, 256}, {300, 257}, {512, 384}, {64, 600}};
+    for (size_t si = 0; si < sizeof sizes / sizeof sizes[0]; si++) {
+        for (int variant = 0; variant < 3; variant++) {
+            struct tscene t;
+            scene(&t, sizes[si][0], sizes[si][1], variant == 2 ? 2 : 1, variant == 1 ? 16 : 8, variant == 1);
+            size_t nb = phong_image_bytes(&t.s);
+            uint8_t *ref = mem_alloc(nb), *got = mem_alloc(nb);
+            for (int path = 1; path <= 2; path++) {
+                phong_render(&t.s, (enum phong_path)path, 1, ref, NULL);
+                for (unsigned width = 2; width <= 4; width++) {
+                    struct counting c = {.pool = pool};
+                    struct phong_exec ex = {width, counting_for, &c};
+                    memset(got, 0xA5, nb);
+                    struct phong_render_info info;
+                    int rc = phong_render_exec(&t.s, (enum phong_path)path, &ex, got, &info);
+                    checkf(rc == 0 && memcmp(ref, got, nb) == 0,
+                           "%ux%u variant %d %s on a lent pool of width %u: phong_render's bytes",
+                           sizes[si][0], sizes[si][1], variant, phong_path_name((enum phong_path)path), width);
+                    checkf(atomic_load(&c.calls) == 1 && atomic_load(&c.tasks) > 1 &&
+                               atomic_load(&c.max_width) == width,
+                           "%ux%u: the render was split (%u tasks, width %u)", sizes[si][0], sizes[si][1],
+                           atomic_load(&c.tasks), atomic_load(&c.max_width));
+                }
+            }
+            mem_free(ref);
+            mem_free(got);
+        }
+    }
+
+    /* small renders stay on the caller: the pool is not asked */
+    {
+        struct tscene t;
+        scene(&t, 128, 128, 1, 8, false);
+        size_t nb = phong_image_bytes(&t.s);
+        uint8_t *a = mem_alloc(nb), *b = mem_alloc(nb);
+        struct counting c = {.pool = pool};
+        struct phong_exec ex = {4, counting_for, &c};
+        phong_render(&t.s, PHONG_PATH_AUTO, 1, a, NULL);
+        phong_render_exec(&t.s, PHONG_PATH_AUTO, &ex, b, NULL);
+        check(memcmp(a, b, nb) == 0 && atomic_load(&c.calls) == 0,
+              "a 128x128 render stays on the calling thread (the pool is not called)");
+        struct phong_exec one = {1, counting_for, &c};
+        scene(&t, 512, 512, 1, 8, false);
+        nb = phong_image_bytes(&t.s);
+        mem_free(a);
+        mem_free(b);
+        a = mem_alloc(nb);
+        b = mem_alloc(nb);
+        phong_render(&t.s, PHONG_PATH_AUTO, 1, a, NULL);
+        phong_render_exec(&t.s, PHONG_PATH_AUTO, &one, b, NULL);
+        check(memcmp(a, b, nb) == 0 && atomic_load(&c.calls) == 0,
+              "threads 1 with a pool: the render stays on the caller");
+        phong_render_exec(&t.s, PHONG_PATH_AUTO, NULL, b, NULL);
+        check(memcmp(a, b, nb) == 0, "a NULL exec renders on the caller, the same bytes");
+
+        /* every worker busy elsewhere: the caller renders it all, and finishes */
+        struct hog h = {.pool = pool};
+        pthread_t th;
+        int hogging = pthread_create(&th, NULL, hog_thread, &h) == 0;
+        while (hogging && atomic_load(&h.started) < 4) {
+        }
+        struct counting c2 = {.pool = pool};
+        struct phong_exec ex2 = {4, counting_for, &c2};
+        memset(b, 0, nb);
+        phong_render_exec(&t.s, PHONG_PATH_AUTO, &ex2, b, NULL);
+        atomic_store(&h.release, 1);
+        if (hogging) pthread_join(th, NULL);
+        check(hogging && memcmp(a, b, nb) == 0 && atomic_load(&c2.calls) == 1,
+              "with every worker busy, a split render is finished by its caller, the same bytes");
+        mem_free(a);
+        mem_free(b);
+    }
+    pool_destroy(pool);
+    return test_report("test_render_exec");
+}
