@@ -46,6 +46,17 @@
 extern const unsigned char phongd_openapi_yaml[];
 extern const size_t phongd_openapi_yaml_len;
 
+/* The playground's files (ui/), embedded at build time (mk/ui.mk generates
+ * them): GET / serves /ui/index.html, GET /ui/NAME the file ui/NAME. */
+struct handler_ui_file {
+    const char *path;         /* "/ui/app.js" */
+    const char *content_type; /* "text/javascript; charset=utf-8" */
+    const unsigned char *data;
+    size_t len;
+};
+extern const struct handler_ui_file handler_ui_files[];
+extern const size_t handler_ui_files_count;
+
 /* The endpoints, for routing and for the metrics' `endpoint` label. */
 enum handler_endpoint {
     HANDLER_EP_RENDER,      /* POST /v1/render */
@@ -54,6 +65,7 @@ enum handler_endpoint {
     HANDLER_EP_READYZ,      /* GET /readyz */
     HANDLER_EP_METRICS,     /* GET /metrics */
     HANDLER_EP_OPENAPI,     /* GET /v1/openapi.yaml */
+    HANDLER_EP_UI,          /* GET / and /ui/...: the playground */
     HANDLER_EP_OTHER,       /* no such path: 404 */
     HANDLER_EP_COUNT
 };
@@ -83,6 +95,7 @@ struct handler_response {
     char allow[32];            /* the Allow header (405s): "POST" or "GET, HEAD" */
     unsigned retry_after;      /* seconds for Retry-After (every 503), 0 = none */
     char server_timing[256];   /* the Server-Timing header (renders, intensities) */
+    const char *csp;           /* Content-Security-Policy (the playground), static; NULL = none */
     char *body;                /* body_len bytes; owned unless body_static */
     size_t body_len;
     bool body_static;          /* body is static storage: do not free it */
@@ -97,7 +110,7 @@ struct handler_env handler_env_default(void);
 enum handler_endpoint handler_route(const char *path);
 
 /* The label of an endpoint in /metrics: "render", "intensities", "healthz",
- * "readyz", "metrics", "openapi", "other". */
+ * "readyz", "metrics", "openapi", "ui", "other". */
 const char *handler_endpoint_name(enum handler_endpoint ep);
 
 /* What can be decided from the request line and headers alone, before any

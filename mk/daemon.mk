@@ -1,6 +1,7 @@
 # mk/daemon.mk -- the daemon around the core: HTTP glue, handler, PNG and
-# intensities encoders, metrics, config; the OpenAPI document embedded at
-# build time; the pngdiff test tool; the daemon's unit tests' objects.
+# intensities encoders, metrics, config; the OpenAPI document and the
+# playground's files embedded at build time; the pngdiff test tool; the
+# daemon's unit tests' objects.
 
 # api/openapi.yaml as a C array. od and sed are in every Debian (coreutils,
 # sed); no xxd, no objcopy tricks, so any C compiler builds it.
@@ -15,6 +16,39 @@ $(B)/gen/openapi.c: api/openapi.yaml mk/daemon.mk
 	  echo 'const size_t phongd_openapi_yaml_len = sizeof phongd_openapi_yaml - 1;'; \
 	} > $@.tmp && mv $@.tmp $@
 $(B)/gen/openapi.o: $(B)/gen/openapi.c | $(DEPS_STAMP)
+	$(CC) $(FINAL_CFLAGS) -c -o $@ $<
+
+# The playground (issue 15): the files of ui/ as C arrays the same way, with
+# their media types, served at GET / (ui/index.html) and GET /ui/NAME. A new
+# file here also needs its route in src/handler.c.
+UI_FILES := ui/index.html ui/app.js ui/style.css ui/icon.svg
+OBJS += $(B)/gen/ui.o
+$(B)/gen/ui.c: $(UI_FILES) mk/daemon.mk
+	@mkdir -p $(dir $@)
+	@{ echo '/* generated from ui/ by mk/daemon.mk: do not edit */'; \
+	  echo '#include "handler.h"'; \
+	  for f in $(UI_FILES); do \
+	    n=$$(echo "$$f" | sed 's/[^A-Za-z0-9]/_/g'); \
+	    echo "static const unsigned char $$n[] = {"; \
+	    od -An -v -tx1 "$$f" | sed -e 's/\([0-9a-f][0-9a-f]\)/0x\1,/g' -e 's/ //g'; \
+	    echo '0x00};'; \
+	  done; \
+	  echo 'const struct handler_ui_file handler_ui_files[] = {'; \
+	  for f in $(UI_FILES); do \
+	    n=$$(echo "$$f" | sed 's/[^A-Za-z0-9]/_/g'); \
+	    case "$$f" in \
+	      *.html) t='text/html; charset=utf-8' ;; \
+	      *.js) t='text/javascript; charset=utf-8' ;; \
+	      *.css) t='text/css; charset=utf-8' ;; \
+	      *.svg) t='image/svg+xml' ;; \
+	      *) echo "mk/daemon.mk: no media type for $$f" >&2; exit 1 ;; \
+	    esac; \
+	    echo "    {\"/$$f\", \"$$t\", $$n, sizeof $$n - 1},"; \
+	  done; \
+	  echo '};'; \
+	  echo 'const size_t handler_ui_files_count = sizeof handler_ui_files / sizeof handler_ui_files[0];'; \
+	} > $@.tmp && mv $@.tmp $@
+$(B)/gen/ui.o: $(B)/gen/ui.c | $(DEPS_STAMP)
 	$(CC) $(FINAL_CFLAGS) -c -o $@ $<
 
 # pngdiff: decode PNGs with libpng, print their header and chunks, compare

@@ -22,9 +22,10 @@ FUZZERS += fuzz_handler fuzz_intensities
 # core file is picked up without editing this list).
 HANDLER_FUZZ_SRCS := $(filter-out src/main.c src/http.c src/tiles.c,$(SRCS))
 HANDLER_FUZZ_OBJS := $(HANDLER_FUZZ_SRCS:%.c=$(B)/fuzzobj/%.o)
-# The embedded API document: daemon.mk generates $(B)/gen/openapi.c; clang
-# compiles it again here (scene.mk's pattern rule), never mixing in gcc objects.
-HANDLER_FUZZ_OBJS += $(B)/fuzzobj/$(B)/gen/openapi.o
+# The embedded API document and playground files: daemon.mk generates
+# $(B)/gen/openapi.c and ui.c; clang compiles them again here (scene.mk's
+# pattern rule), never mixing in gcc objects.
+HANDLER_FUZZ_OBJS += $(B)/fuzzobj/$(B)/gen/openapi.o $(B)/fuzzobj/$(B)/gen/ui.o
 
 $(B)/fuzz/fuzz_handler: $(B)/fuzzobj/tests/fuzz/fuzz_handler.o $(HANDLER_FUZZ_OBJS)
 $(B)/fuzz/fuzz_intensities: $(B)/fuzzobj/tests/fuzz/fuzz_intensities.o \

@@ -27,12 +27,22 @@ static const struct route routes[] = {
     {"/readyz", HANDLER_EP_READYZ, false},
     {"/metrics", HANDLER_EP_METRICS, false},
     {"/v1/openapi.yaml", HANDLER_EP_OPENAPI, false},
+    {"/", HANDLER_EP_UI, false},
+    {"/ui/app.js", HANDLER_EP_UI, false},
+    {"/ui/style.css", HANDLER_EP_UI, false},
+    {"/ui/icon.svg", HANDLER_EP_UI, false},
 };
 
 static const char *const ep_names[HANDLER_EP_COUNT] = {
-    "render", "intensities", "healthz", "readyz", "metrics", "openapi", "other"};
+    "render", "intensities", "healthz", "readyz", "metrics", "openapi", "ui", "other"};
 
 static const char PROBLEM_JSON[] = "application/problem+json";
+
+/* The playground's pages load only the daemon's own files and talk only to
+ * the daemon; images arrive as data: URLs (or blob: URLs) made by app.js. */
+static const char UI_CSP[] =
+    "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
+    "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'";
 
 /* When even the 500 cannot be allocated. */
 static const char OOM_BODY[] =
@@ -183,6 +193,24 @@ int handler_precheck(const struct handler_request *rq, struct handler_response *
         return rs->status;
     }
     return 0;
+}
+
+/* GET / and /ui/NAME: an embedded file of ui/ (mk/ui.mk). */
+static int serve_ui(const char *path, struct handler_response *rs)
+{
+    size_t n = strcspn(path, "?");
+    if (n == 1) {
+        path = "/ui/index.html";
+        n = strlen(path);
+    }
+    for (size_t i = 0; i < handler_ui_files_count; i++) {
+        const struct handler_ui_file *f = &handler_ui_files[i];
+        if (strlen(f->path) == n && !memcmp(f->path, path, n)) {
+            rs->csp = UI_CSP;
+            return set_static(rs, 200, f->content_type, (const char *)f->data, f->len);
+        }
+    }
+    return handler_error(rs, 404, "no such resource");
 }
 
 static double now(void)
@@ -340,6 +368,9 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
     case HANDLER_EP_OPENAPI:
         st = set_static(rs, 200, "application/yaml", (const char *)phongd_openapi_yaml,
                         phongd_openapi_yaml_len);
+        break;
+    case HANDLER_EP_UI:
+        st = serve_ui(rq->path, rs);
         break;
     default:
         st = handler_error(rs, 404, "no such resource");

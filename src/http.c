@@ -98,6 +98,7 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
         MHD_add_response_header(resp, MHD_HTTP_HEADER_RETRY_AFTER, ra);
     }
     if (rs->server_timing[0]) MHD_add_response_header(resp, "Server-Timing", rs->server_timing);
+    if (rs->csp) MHD_add_response_header(resp, "Content-Security-Policy", rs->csp);
     if (close || atomic_load(&s->draining))
         MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
     r->answered = true;

@@ -8,7 +8,7 @@
 
 #include "body.h"
 
-#define NEP 8 /* endpoints tracked; the last one is "other" */
+#define NEP 9 /* endpoints tracked; the last one is "other" */
 static const int codes[] = {200, 400, 404, 405, 413, 415, 422, 500, 503};
 #define NCODE (sizeof codes / sizeof codes[0] + 1) /* + "any other code" */
 static const double buckets[] = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
@@ -16,9 +16,9 @@ static const double buckets[] = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
 #define NBUCKET (sizeof buckets / sizeof buckets[0])
 
 static const char *const default_names[NEP] = {"render", "intensities", "healthz", "readyz",
-                                               "metrics", "openapi", "other", "other"};
+                                               "metrics", "openapi", "ui", "other", "other"};
 static const char *const *ep_names = default_names;
-static int nep = 7;
+static int nep = 8;
 
 static atomic_uint_fast64_t requests[NEP][NCODE];
 static atomic_uint_fast64_t other_code_seen[NEP]; /* last unusual code, for its label */
