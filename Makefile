@@ -4,6 +4,7 @@
 #   make run        build, start the daemon on 127.0.0.1:8080, render the example
 #   make test       build and run every test suite; ends with "N passed, N failed"
 #   make test T=test_scene      run only the suites whose name contains T
+#                               (with its folder: T=browser, T=integration)
 #   make sanitize   the whole test suite under -fsanitize=address,undefined
 #   make install    PREFIX=/usr/local DESTDIR= honoured
 #   make format     clang-format every C source in place

@@ -4,7 +4,9 @@
 # A suite is a unit-test program ($B/tests/unit/test_*) or a shell script
 # (tests/integration/*.sh, tests/api/*.sh, ...). Each prints "RESULT passed failed";
 # a suite that exits non-zero without counting a failure counts as one failure.
-# T=substring runs only the suites whose name contains it.
+# T=substring runs only the suites whose name contains it; the name includes
+# the suite's folder (browser/playground.sh, unit/test_scene), so T=browser
+# runs tests/browser/*.sh.
 B=${B:-build}
 export PHONGD=${PHONGD:-$B/phongd} B
 passed=0; failed=0; suites_failed=""
@@ -15,7 +17,7 @@ for suite in $B/tests/unit/test_* tests/*/*.sh; do
     [ -f "$suite" ] || continue
     case "$suite" in tests/lib.sh) continue ;; esac
     name=$(basename "$suite")
-    case "$name" in *"${T:-}"*) ;; *) continue ;; esac
+    case "$(basename "$(dirname "$suite")")/$name" in *"${T:-}"*) ;; *) continue ;; esac
     echo "== $name"
     start=$(date +%s)
     case "$suite" in

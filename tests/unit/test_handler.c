@@ -289,6 +289,37 @@ int main(void)
     free(doc);
     handler_response_free(&rs);
 
+    /* the playground: GET / is ui/index.html; every embedded file is routed,
+     * served with its media type and the Content-Security-Policy */
+    req("GET", "/", NULL, NULL, &rs);
+    check(rs.status == 200 && rs.endpoint == HANDLER_EP_UI &&
+              !strcmp(rs.content_type, "text/html; charset=utf-8") && rs.csp &&
+              strstr(rs.csp, "default-src 'none'") && strstr(rs.csp, "script-src 'self'") &&
+              !strstr(rs.csp, "unsafe") && rs.body_len > 0 && !memcmp(rs.body, "<!doctype html>", 15),
+          "GET / is the playground's page, with a strict Content-Security-Policy");
+    handler_response_free(&rs);
+    check(handler_ui_files_count >= 4, "the playground has its page, script, styles and icon");
+    for (size_t i = 0; i < handler_ui_files_count; i++) {
+        const struct handler_ui_file *uf = &handler_ui_files[i];
+        bool page = !strcmp(uf->path, "/ui/index.html"); /* served at / */
+        req("GET", page ? "/" : uf->path, NULL, NULL, &rs);
+        checkf(rs.status == 200 && !strcmp(rs.content_type, uf->content_type) && rs.csp &&
+                   rs.body_len == uf->len && !memcmp(rs.body, uf->data, uf->len) &&
+                   handler_route(page ? "/" : uf->path) == HANDLER_EP_UI,
+               "GET %s serves %s as %s", page ? "/" : uf->path, uf->path, uf->content_type);
+        handler_response_free(&rs);
+    }
+    req("GET", "/ui/nope.js", NULL, NULL, &rs);
+    check(is_problem(&rs, 404, "") && !rs.csp, "GET /ui/nope.js is a 404 problem");
+    handler_response_free(&rs);
+    req("POST", "/", "application/json", "{}", &rs);
+    check(is_problem(&rs, 405, "") && !strcmp(rs.allow, "GET, HEAD"), "POST / is 405 with Allow: GET, HEAD");
+    handler_response_free(&rs);
+    req("GET", "/metrics", NULL, NULL, &rs);
+    check(rs.status == 200 && !rs.csp, "the API's answers carry no Content-Security-Policy");
+    handler_response_free(&rs);
+    check(!strcmp(handler_endpoint_name(HANDLER_EP_UI), "ui"), "the playground's endpoint label is ui");
+
     check(handler_error(&rs, 503, "busy") == 503 && is_problem(&rs, 503, "") && rs.retry_after > 0,
           "handler_error builds a 503 problem with Retry-After");
     handler_response_free(&rs);
