@@ -61,6 +61,8 @@ tags:
     description: The two computations.
   - name: operations
     description: Health, readiness, metrics and this document.
+  - name: playground
+    description: The page that edits a scene and shows its render as it changes.
 paths:
   /v1/render:
     post:
@@ -259,6 +261,80 @@ paths:
       responses:
         '200':
           description: As GET, without the body.
+  /:
+    get:
+      tags: [playground]
+      operationId: playground
+      summary: The playground, a page for the browser.
+      description: |
+        An HTML page (its script, styles and icon under `/ui/`, embedded in
+        the binary at build time) that edits a scene with controls or as
+        text and renders it with `POST /v1/render` as it changes, probes it
+        with `POST /v1/intensities`, and shows the problems. It loads
+        nothing from another host.
+      responses:
+        '200':
+          description: The page.
+          headers:
+            Content-Security-Policy:
+              $ref: '#/components/headers/Content-Security-Policy'
+          content:
+            text/html:
+              schema:
+                type: string
+    head:
+      tags: [playground]
+      operationId: playgroundHead
+      summary: The playground, headers only.
+      responses:
+        '200':
+          description: As GET, without the body.
+  /ui/{file}:
+    get:
+      tags: [playground]
+      operationId: playgroundFile
+      summary: A file of the playground.
+      parameters:
+        - name: file
+          in: path
+          required: true
+          schema:
+            type: string
+            enum: [app.js, style.css, icon.svg]
+      responses:
+        '200':
+          description: '`app.js` is `text/javascript`, `style.css` `text/css`, `icon.svg` `image/svg+xml`.'
+          headers:
+            Content-Security-Policy:
+              $ref: '#/components/headers/Content-Security-Policy'
+          content:
+            text/javascript:
+              schema:
+                type: string
+            text/css:
+              schema:
+                type: string
+            image/svg+xml:
+              schema:
+                type: string
+        '404':
+          $ref: '#/components/responses/NotFound'
+    head:
+      tags: [playground]
+      operationId: playgroundFileHead
+      summary: A file of the playground, headers only.
+      parameters:
+        - name: file
+          in: path
+          required: true
+          schema:
+            type: string
+            enum: [app.js, style.css, icon.svg]
+      responses:
+        '200':
+          description: As GET, without the body.
+        '404':
+          $ref: '#/components/responses/NotFound'
 components:
   headers:
     Content-Length:
@@ -266,6 +342,13 @@ components:
       schema:
         type: integer
         minimum: 0
+    Content-Security-Policy:
+      description: |
+        On the playground's files only: `default-src 'none'; script-src
+        'self'; style-src 'self'; img-src 'self' blob: data:; connect-src
+        'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'`.
+      schema:
+        type: string
     Server-Timing:
       description: |
         W3C Server-Timing: the stages of this request in milliseconds,

@@ -1,11 +1,16 @@
 #!/bin/sh
-# `make run`: start phongd on 127.0.0.1:8080 in the foreground and, once it
-# answers, render examples/sphere.json once to build/sphere.png to show it works.
+# `make run`: start phongd on 127.0.0.1:8080 in the foreground, print the
+# playground's URL and, once it answers, render examples/sphere.json once to
+# build/sphere.png to show it works.
 set -eu
 bin=${1:-build/phongd}
 port=${PHONGD_PORT:-8080}
 cat <<MSG
-phongd: starting on http://127.0.0.1:$port (Ctrl-C stops it). Try:
+phongd: starting on http://127.0.0.1:$port (Ctrl-C stops it).
+
+Playground: open http://127.0.0.1:$port/ in a browser.
+
+Or try:
 
   curl -s -H 'Content-Type: application/json' --data-binary @examples/sphere.json \\
        http://127.0.0.1:$port/v1/render -o sphere.png
