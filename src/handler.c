@@ -38,8 +38,9 @@ static const char *const ep_names[HANDLER_EP_COUNT] = {
 
 static const char PROBLEM_JSON[] = "application/problem+json";
 
-/* The playground's pages load only the daemon's own files and talk only to
- * the daemon; images arrive as data: URLs (or blob: URLs) made by app.js. */
+/* The playground's files (ui/): the page loads only the daemon's own files,
+ * talks only to the daemon, and shows the renders as data: (or blob:) URLs
+ * that app.js makes from the daemon's answers. No inline script or style. */
 static const char UI_CSP[] =
     "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
     "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'";

@@ -866,6 +866,20 @@
     const end = () => { dragging = null; h.classList.remove("dragging"); };
     h.addEventListener("pointerup", end);
     h.addEventListener("pointercancel", end);
+    // the arrow keys move the light too (shift: further), in the image's plane
+    h.addEventListener("keydown", (e) => {
+      const step = { ArrowLeft: [-1, 0], ArrowRight: [1, 0], ArrowUp: [0, -1], ArrowDown: [0, 1] }[e.key];
+      const cam = viewCamera();
+      if (!step || !cam) return;
+      const i = +h.dataset.light;
+      const l = scene.lights[i];
+      const pr = project(cam, vecOr(l.position, LIGHT_DEFAULTS[l.type].position));
+      if (!pr) return;
+      const at = toCss(cam, pr.px, pr.py), k = e.shiftKey ? 20 : 4;
+      const p = toImage(cam, at.x + k * step[0], at.y + k * step[1]);
+      changed("/lights/" + i + "/position", unproject(cam, p.px, p.py, pr.z).map((x) => round(x, 3)));
+      e.preventDefault();
+    });
     return h;
   }
 

@@ -320,7 +320,8 @@ try:
     check(not errors, "no other error in the browser console", json.dumps(errors)[:600])
 
     # -- access tokens: a front that wants "Bearer sekrit" on /v1/, as --auth-token-file will
-    seen = {"401": 0, "bearer": 0, "render": None}
+    # (with seen["term"] on, it also plays a daemon that takes image.term, for the strip)
+    seen = {"401": 0, "bearer": 0, "render": None, "term": False, "terms": set()}
 
     class Front(http.server.BaseHTTPRequestHandler):
         def log_message(self, *a):
@@ -344,7 +345,13 @@ try:
                 seen["bearer"] += 1
             if self.path == "/v1/render" and body is not None:
                 seen["render"] = body.decode()
+                sc = json.loads(body)
+                if seen["term"] and "term" in sc.get("image", {}):
+                    seen["terms"].add(sc["image"].pop("term"))
+                    body = json.dumps(sc).encode()
             st, h, data = request(self.command, self.path, body)
+            if seen["term"] and self.path == "/v1/openapi.yaml":
+                data += b"        term:\n          type: string\n"
             self.send_response(st)
             for k in ("Content-Type", "Content-Security-Policy", "Server-Timing"):
                 if h.get(k):
@@ -374,6 +381,24 @@ try:
     check(seen["401"] == asked and not js("return document.getElementById('token-dialog').open")
           and shown_png() is not None, "after a reload the page does not ask again", repr(seen))
     check(seen["render"] == text(), "the body of the last render is the textarea's text, byte for byte")
+
+    # -- the term strip: hidden above (this daemon has no image.term), shown by a daemon that has
+    check(not driver.find_element(By.ID, "strip").is_displayed(), "without image.term the strip is hidden")
+    seen["term"] = True
+    before = len(console())
+    driver.get(furl)
+    idle()
+    strip = driver.find_element(By.ID, "strip")
+    figs = {f.get_attribute("data-term"): f for f in strip.find_elements(By.TAG_NAME, "figure")}
+    check(strip.is_displayed() and all(figs[t].is_displayed() and (figs[t].find_element(By.TAG_NAME, "img")
+          .get_attribute("src") or "").startswith("data:image/png") for t in ("ambient", "diffuse", "specular", "all"))
+          and not figs["emission"].is_displayed(),
+          "with image.term the strip shows ambient, diffuse, specular and all (no emission in this scene)")
+    check(seen["terms"] == {"ambient", "diffuse", "specular", "all"}, "the strip asks for each term",
+          repr(seen["terms"]))
+    driver.save_screenshot(SHOT.replace(".png", "-strip.png"))  # the strip's look (its images are full renders)
+    errors = [e for e in console()[before:] if e["level"] == "SEVERE"]
+    check(not errors, "the strip puts no error in the console", json.dumps(errors)[:600])
     front.shutdown()
     check(time.time() - t0 < 60, "the browser checks take under 60 s", "%.1f s" % (time.time() - t0))
 finally:
