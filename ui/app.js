@@ -962,6 +962,7 @@
   let termChecked = false;
   let stripOn = false;
   let stripVersion = -1;
+  // emission, when the material has any, then the three terms of the lecture and I
   const STRIP = ["emission", "ambient", "diffuse", "specular", "all"];
   const stripStale = () => stripOn && stripVersion !== version && shownVersion === version;
 
