@@ -42,7 +42,7 @@
 #define PHONGD_VERSION "1.0.0"
 #endif
 
-/* api/openapi.yaml, embedded at build time (mk/daemon.mk generates it). */
+/* api/openapi.yaml, embedded at build time (mk/service.mk generates it). */
 extern const unsigned char phongd_openapi_yaml[];
 extern const size_t phongd_openapi_yaml_len;
 
