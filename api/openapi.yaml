@@ -63,6 +63,8 @@ tags:
     description: The two computations.
   - name: operations
     description: Health, readiness, metrics and this document.
+  - name: playground
+    description: The page that edits a scene and shows its render as it changes.
 paths:
   /v1/render:
     post:
@@ -296,6 +298,101 @@ paths:
           description: As GET, without the body.
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+  /:
+    get:
+      tags: [playground]
+      operationId: playground
+      summary: The playground, a page for the browser.
+      description: |
+        An HTML page (its script, styles and icon under `/ui/`, embedded in
+        the binary at build time) that edits a scene with controls or as
+        text and renders it with `POST /v1/render` as it changes, probes it
+        with `POST /v1/intensities`, and shows the problems. It loads
+        nothing from another host. Open, like the health endpoints: a
+        browser cannot add a token to a navigation, so the page asks for
+        one when an API request is answered 401 and sends it itself.
+      security: []
+      responses:
+        '200':
+          description: The page.
+          headers:
+            Content-Security-Policy:
+              $ref: '#/components/headers/Content-Security-Policy'
+          content:
+            text/html:
+              schema:
+                type: string
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
+    head:
+      tags: [playground]
+      operationId: playgroundHead
+      summary: The playground, headers only.
+      description: The status and headers of `GET /`, without the body.
+      security: []
+      responses:
+        '200':
+          description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
+  /ui/{file}:
+    get:
+      tags: [playground]
+      operationId: playgroundFile
+      summary: A file of the playground.
+      description: |
+        The page's script (`text/javascript`), styles (`text/css`) and icon
+        (`image/svg+xml`); any other name under `/ui/` is 404. Open, as `/`.
+      security: []
+      parameters:
+        - name: file
+          in: path
+          required: true
+          description: The file's name.
+          schema:
+            type: string
+            enum: [app.js, style.css, icon.svg]
+      responses:
+        '200':
+          description: The file.
+          headers:
+            Content-Security-Policy:
+              $ref: '#/components/headers/Content-Security-Policy'
+          content:
+            text/javascript:
+              schema:
+                type: string
+            text/css:
+              schema:
+                type: string
+            image/svg+xml:
+              schema:
+                type: string
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
+    head:
+      tags: [playground]
+      operationId: playgroundFileHead
+      summary: A file of the playground, headers only.
+      description: The status and headers of `GET /ui/{file}`, without the body.
+      security: []
+      parameters:
+        - name: file
+          in: path
+          required: true
+          description: The file's name.
+          schema:
+            type: string
+            enum: [app.js, style.css, icon.svg]
+      responses:
+        '200':
+          description: As GET, without the body.
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
 components:
   securitySchemes:
     bearerAuth:
@@ -315,6 +412,13 @@ components:
       schema:
         type: integer
         minimum: 0
+    Content-Security-Policy:
+      description: |
+        On the playground's files only: `default-src 'none'; script-src
+        'self'; style-src 'self'; img-src 'self' blob: data:; connect-src
+        'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'`.
+      schema:
+        type: string
     Server-Timing:
       description: |
         W3C Server-Timing: the stages of this request in milliseconds,

@@ -6,13 +6,15 @@
 #   $(B)/phong    the one-shot renderer: the handler without the HTTP server,
 #                 so it loads neither libmicrohttpd nor GnuTLS
 #
-# Also the OpenAPI document embedded at build time and the pngdiff test tool.
+# Also the OpenAPI document and the playground's files (ui/) embedded at build
+# time, and the pngdiff test tool.
 
 # The handler and what it reaches, without a socket: what `phong`, the unit
 # tests, the allocation sweep and the handler fuzzer link.
 HANDLER_OBJS = $(filter-out $(B)/src/service/http.o $(B)/src/service/main.o \
                    $(B)/src/service/phong_main.o,$(SERVICE_OBJS)) \
-               $(B)/gen/openapi.o $(OUTPUT_OBJS) $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
+               $(B)/gen/openapi.o $(B)/gen/ui.o \
+               $(OUTPUT_OBJS) $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
 HANDLER_LIBS = $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 SERVICE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/service/*.c))
 SERVICE_LIBS := -lmicrohttpd
@@ -35,6 +37,38 @@ $(B)/gen/openapi.c: api/openapi.yaml mk/service.mk
 	  echo 'const size_t phongd_openapi_yaml_len = sizeof phongd_openapi_yaml - 1;'; \
 	} > $@.tmp && mv $@.tmp $@
 $(B)/gen/openapi.o: $(B)/gen/openapi.c | $(DEPS_STAMP)
+	$(CC) $(FINAL_CFLAGS) -c -o $@ $<
+
+# The playground (issue 15): the files of ui/ as C arrays the same way, with
+# their media types, served at GET / (ui/index.html) and GET /ui/NAME. A new
+# file here also needs its route in src/service/handler.c.
+UI_FILES := ui/index.html ui/app.js ui/style.css ui/icon.svg
+$(B)/gen/ui.c: $(UI_FILES) mk/service.mk
+	@mkdir -p $(dir $@)
+	@{ echo '/* generated from ui/ by mk/service.mk: do not edit */'; \
+	  echo '#include "service/handler.h"'; \
+	  for f in $(UI_FILES); do \
+	    n=$$(echo "$$f" | sed 's/[^A-Za-z0-9]/_/g'); \
+	    echo "static const unsigned char $$n[] = {"; \
+	    od -An -v -tx1 "$$f" | sed -e 's/\([0-9a-f][0-9a-f]\)/0x\1,/g' -e 's/ //g'; \
+	    echo '0x00};'; \
+	  done; \
+	  echo 'const struct handler_ui_file handler_ui_files[] = {'; \
+	  for f in $(UI_FILES); do \
+	    n=$$(echo "$$f" | sed 's/[^A-Za-z0-9]/_/g'); \
+	    case "$$f" in \
+	      *.html) t='text/html; charset=utf-8' ;; \
+	      *.js) t='text/javascript; charset=utf-8' ;; \
+	      *.css) t='text/css; charset=utf-8' ;; \
+	      *.svg) t='image/svg+xml' ;; \
+	      *) echo "mk/service.mk: no media type for $$f" >&2; exit 1 ;; \
+	    esac; \
+	    echo "    {\"/$$f\", \"$$t\", $$n, sizeof $$n - 1},"; \
+	  done; \
+	  echo '};'; \
+	  echo 'const size_t handler_ui_files_count = sizeof handler_ui_files / sizeof handler_ui_files[0];'; \
+	} > $@.tmp && mv $@.tmp $@
+$(B)/gen/ui.o: $(B)/gen/ui.c | $(DEPS_STAMP)
 	$(CC) $(FINAL_CFLAGS) -c -o $@ $<
 
 # pngdiff: decode PNGs with libpng, print their header and chunks, compare
