@@ -22,6 +22,10 @@ st=$(curl_status "$TMP/ref.png" -H 'Content-Type: application/json' \
     --data-binary @"$SCENES/render384.json" "$URL/v1/render")
 [ "$st" = 200 ] && pngok "$TMP/ref.png" && ok "reference render" \
     || fail "reference render: $st"
+# The access-log line is written when MHD reports the request complete,
+# which can be just after curl has the whole answer: wait for it (bounded).
+i=0
+while [ "$(grep -c '/v1/render 200' "$LOG" || true)" -lt 1 ] && [ $i -lt 40 ]; do sleep 0.05; i=$((i + 1)); done
 before200=$(grep -c '/v1/render 200' "$LOG" || true)
 $ABUSE sigterm "$PORT" --pid "$PID" --body "$SCENES/render384.json" --ref "$TMP/ref.png" \
     --workers "$WORKERS" --after 1.5 --grace 10 >"$TMP/term.json" 2>"$TMP/term.err"
