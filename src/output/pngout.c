@@ -99,6 +99,7 @@ struct squeeze {
     struct isal_zstream *iz;
     unsigned char *level_buf;
     int started;
+    int primed; /* ISA-L: the stream has had its first bytes (see PRIME) */
 };
 
 static voidpf z_alloc_cb(voidpf opaque, uInt n, uInt size)
@@ -126,13 +127,10 @@ static int squeeze_init(struct squeeze *s, const struct pngout_params *pp, bool 
                                        ISAL_DEF_LVL2_DEFAULT, ISAL_DEF_LVL3_DEFAULT};
         s->iz->level = (uint32_t)pp->level;
         s->iz->level_buf_size = lbs[pp->level];
-        /* Zeroed, as the stream above: with blocks the heap handed back
-         * holding an earlier image's ISA-L state, the daemon now and then
-         * deflated the same pixels to other (valid) bytes -- tests/scale
-         * saw it in about 1 of 10 runs of 200 requests on this VM, never
-         * after zeroing (31 runs). The cause inside ISA-L is not pinned
-         * down, and an in-process repeat of the pattern did not reproduce it:
-         * tests/scale is the check. */
+        /* Zeroed, as the stream above, so that nothing of an earlier
+         * image is even there to be read. (It was not what made the same
+         * pixels deflate to other bytes: that is the stream's address, see
+         * squeeze_isal().) */
         s->level_buf = mem_calloc(1, lbs[pp->level]);
         if (!s->level_buf) return -1;
         s->iz->level_buf = s->level_buf;
@@ -157,6 +155,53 @@ static void squeeze_end(struct squeeze *s)
 /* How a block passed to squeeze() ends its stream. */
 enum squeeze_end { SQ_MORE, SQ_PART, SQ_LAST };
 
+static const size_t out_chunk = 64 * 1024;
+
+static int squeeze_isal(struct squeeze *s, const unsigned char *in, size_t n,
+                        enum squeeze_end end, struct body *out)
+{
+    int last = end == SQ_LAST;
+    struct isal_zstream *z = s->iz;
+    z->next_in = (uint8_t *)(uintptr_t)in;
+    z->avail_in = (uint32_t)n;
+    z->end_of_stream = last ? 1 : 0;
+    z->flush = end == SQ_PART ? SYNC_FLUSH : NO_FLUSH;
+    for (;;) {
+        unsigned char *p = (unsigned char *)body_reserve(out, out_chunk, NULL);
+        if (!p) return -1;
+        z->next_out = p;
+        z->avail_out = (uint32_t)out_chunk;
+        if (isal_deflate(z) != COMP_OK) return -1;
+        body_commit(out, out_chunk - z->avail_out);
+        if (last ? z->internal_state.state == ZSTATE_END
+                 : z->avail_in == 0 && z->avail_out != 0 &&
+                       (end == SQ_MORE || z->internal_state.state == ZSTATE_NEW_HDR))
+            return 0;
+    }
+}
+
+/* Why a stream's first bytes are deflated on their own (ISA-L 2.30, the
+ * igzip in Debian 12): its level 1-2 body loop (isal_deflate_icf_body_hash_hist_*,
+ * igzip_icf_body_h1_gr_bt.asm), entered with no match history, takes a
+ * first-byte path that hashes the wrong register for the third position:
+ * not the input bytes but the isal_zstream pointer shifted right by 16. That
+ * position is filed in a hash bucket chosen by the stream's heap address, so
+ * whether later bytes find it (or a false candidate) -- the match choice, and
+ * so the deflate bytes -- depends on where mem_calloc() put the stream: on
+ * what the process allocated before, on the thread's arena and on ASLR. The
+ * output is valid deflate either way (every candidate is compared), which is
+ * why decoded pixels never differed, and memcheck cannot see it (the
+ * register holds a defined value). Small images are hit most: their hash
+ * table is shrunk to the input's size, so the stray bucket collides often.
+ * The body loop is skipped while the input still in hand is no more than
+ * its flushing look-ahead (16 bytes), and the finish code that handles such
+ * a short input hashes its first byte correctly and records the history; so
+ * the first PRIME bytes are deflated alone and flushed (byte-aligned, not
+ * final), and the body never starts without history. This costs a few bytes
+ * per part, the same on every run; tests/unit/test_pngdet.c puts the stream
+ * at a thousand addresses and checks the bytes never change. */
+#define PRIME 8
+
 /* Compresses n bytes, appending to out. SQ_MORE: more input follows;
  * SQ_PART (ISA-L raw parts only): the part ends byte-aligned, its blocks not
  * final, so that the next part's deflate data can follow it; SQ_LAST: the
@@ -164,26 +209,17 @@ enum squeeze_end { SQ_MORE, SQ_PART, SQ_LAST };
 static int squeeze(struct squeeze *s, const unsigned char *in, size_t n, enum squeeze_end end,
                    struct body *out)
 {
-    const size_t chunk = 64 * 1024;
+    const size_t chunk = out_chunk;
     int last = end == SQ_LAST;
     if (s->engine == PNGOUT_ENGINE_ISAL) {
-        struct isal_zstream *z = s->iz;
-        z->next_in = (uint8_t *)(uintptr_t)in;
-        z->avail_in = (uint32_t)n;
-        z->end_of_stream = last ? 1 : 0;
-        z->flush = end == SQ_PART ? SYNC_FLUSH : NO_FLUSH;
-        for (;;) {
-            unsigned char *p = (unsigned char *)body_reserve(out, chunk, NULL);
-            if (!p) return -1;
-            z->next_out = p;
-            z->avail_out = (uint32_t)chunk;
-            if (isal_deflate(z) != COMP_OK) return -1;
-            body_commit(out, chunk - z->avail_out);
-            if (last ? z->internal_state.state == ZSTATE_END
-                     : z->avail_in == 0 && z->avail_out != 0 &&
-                           (end == SQ_MORE || z->internal_state.state == ZSTATE_NEW_HDR))
-                return 0;
+        if (!s->primed && n > PRIME) {
+            s->primed = 1;
+            if (squeeze_isal(s, in, PRIME, SQ_PART, out)) return -1;
+            in += PRIME;
+            n -= PRIME;
         }
+        s->primed = 1;
+        return squeeze_isal(s, in, n, end, out);
     }
     z_stream *z = &s->z;
     z->next_in = (Bytef *)(uintptr_t)in;
