@@ -9,7 +9,9 @@
 
 Every check prints one line, "ok - ..." or "FAIL - ...", and informational
 lines start with "# "; scale.sh counts them. Everything is seeded (the seed is
-printed) and bounded in time.
+printed) and bounded in time. A 200 whose body differs from the expected one
+has both bodies kept in $B/test-logs/scale-mismatch/, and the failure says
+whether the decoded pixels (or parsed JSON) differ or only the bytes.
 """
 import argparse
 import http.client
@@ -265,6 +267,51 @@ def mixed_requests(seed, n):
     return out
 
 
+# Where mismatching bodies are kept, and the pixel judge that says what kind
+# of mismatch it was (scale.sh's build directory; B= as in `make test`).
+BUILD = os.environ.get("B", "build")
+KEEP_DIR = os.path.join(BUILD, "test-logs", "scale-mismatch")
+PNGSAME = os.path.join(BUILD, "tests", "scale", "pngsame")
+_kept = {}
+
+
+def keep_mismatch(ba, bb, content_type):
+    """Keeps both bodies of a 200 that differs under build/test-logs/ and
+    returns what kind of difference it is: for PNGs, whether the decoded
+    pixels differ or only the bytes (pngsame); for JSON, whether the parsed
+    values differ. The same pair is kept once."""
+    import hashlib
+    import subprocess
+    key = (hashlib.sha256(ba).hexdigest()[:16], hashlib.sha256(bb).hexdigest()[:16])
+    if key in _kept:
+        return _kept[key]
+    png = content_type.startswith("image/png")
+    ext = "png" if png else "json" if "json" in content_type else "bin"
+    os.makedirs(KEEP_DIR, exist_ok=True)
+    stem = os.path.join(KEEP_DIR, "%d-%d-%s" % (os.getpid(), len(_kept) + 1, key[0]))
+    fa, fb = stem + ".a." + ext, stem + ".b." + ext
+    with open(fa, "wb") as f:
+        f.write(ba)
+    with open(fb, "wb") as f:
+        f.write(bb)
+    if png:
+        try:
+            rc = subprocess.run([PNGSAME, fa, fb], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                timeout=60).returncode
+            how = {0: "decoded pixels identical, only the bytes differ",
+                   1: "DECODED PIXELS DIFFER"}.get(rc, "a body does not decode as PNG")
+        except (OSError, subprocess.TimeoutExpired) as e:
+            how = "pixels not compared (%s)" % e
+    else:
+        try:
+            how = "parsed JSON identical, only the bytes differ" if json.loads(ba) == json.loads(bb) \
+                else "PARSED JSON DIFFERS"
+        except ValueError:
+            how = "a body is not JSON"
+    _kept[key] = "%s; kept %s and %s" % (how, fa, fb)
+    return _kept[key]
+
+
 def same_answer(a, b):
     """None if two answers are the same answer, else why not. Successes must
     match byte for byte; errors by status, media type and JSON pointer."""
@@ -276,7 +323,7 @@ def same_answer(a, b):
         if ca != cb:
             return "content-type %r vs %r" % (ca, cb)
         if ba != bb:
-            return "bodies differ (%d vs %d bytes)" % (len(ba), len(bb))
+            return "bodies differ (%d vs %d bytes): %s" % (len(ba), len(bb), keep_mismatch(ba, bb, ca))
         return None
     if not ca.startswith("application/problem+json") or not cb.startswith("application/problem+json"):
         return "error media types %r vs %r" % (ca, cb)

@@ -15,7 +15,7 @@
 # Run alone with `make test-scale` (or `make test T=scale`). SEED=n reproduces
 # the request mix.
 . tests/lib.sh
-B=${B:-build}
+B=${B:-build}; export B  # scale.py keeps mismatching bodies under $B/test-logs
 HERE=tests/scale
 PNGSAME=$B/tests/scale/pngsame
 NGINX_CONF=${NGINX_CONF:-deploy/nginx.conf}  # another config can be tried the same way
@@ -36,6 +36,8 @@ cleanup() {
 }
 trap cleanup EXIT
 trap 'exit 1' INT TERM HUP
+# only this run's mismatching bodies (scale.py keeps both of any 200 that differs)
+rm -rf "$B/test-logs/scale-mismatch"
 
 
 now() { date +%s.%N; }
