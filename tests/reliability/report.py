@@ -100,6 +100,45 @@ def table(rows, head):
     return "\n".join(out)
 
 
+# Fixed text: what made the same request give other bytes, and what keeps it
+# from coming back. Written once by hand (issue 12), kept by every rerun.
+DETERMINISM = [
+    "## Same bytes for the same request (issue 12)",
+    "",
+    "Cause. The same pixels sometimes deflated to other (valid) bytes, e.g. the 3 x 2 image",
+    "of issue 12 as 75 and as 77 bytes, decoded rows identical. It was not stale heap",
+    "contents: filling every reused block with garbage never changed an output, and valgrind",
+    "memcheck reported nothing. It was the *address* of the `isal_zstream`: with ASLR off",
+    "(`setarch -R`) an in-process harness was repeatable, and with the stream placed in each",
+    "64 KiB window of a mapping, the 3 x 2 image gave other bytes in 32 of 1024 windows, the",
+    "choice set by the address bits above the 16th. Stepping two encodes (gdb, streams 64 KiB",
+    "apart) showed where: ISA-L 2.30's level 1-2 body loop (`isal_deflate_icf_body_hash_hist_04`,",
+    "`igzip_icf_body_h1_gr_bt.asm`), entered without history, takes a first-byte path that",
+    "computes the third position's hash from `rcx` (still the stream pointer, shifted right",
+    "by 16) instead of the input bytes. That position is filed in a bucket chosen by the",
+    "stream's heap address, which depends on what the process allocated before, the thread's",
+    "arena and ASLR; small images, whose hash table ISA-L shrinks to the input, were hit",
+    "most. Every candidate is still compared, so the output always decoded to the same pixels,",
+    "and memcheck could not see it (the register holds a defined value).",
+    "",
+    "Fix (`src/pngout.c`, `squeeze()`): each ISA-L stream's first 8 bytes are deflated on",
+    "their own with a sync flush. ISA-L skips the body loop for so short an input and its",
+    "finish code hashes the first byte correctly and records the history, so the body never",
+    "starts without it. Cost: 7 to 9 bytes per deflate part (3 x 2 image 75 -> 82 bytes,",
+    "512 x 512 sphere 46696 -> 46716).",
+    "",
+    "Checks. `tests/unit/test_pngdet.c` supplies the allocator, puts the stream in each 64 KiB",
+    "window of a large mapping and fills other blocks with garbage: without the priming 19 of",
+    "its 44 checks fail, with it none. `tests/integration/daemon_determinism.sh` renders 350",
+    "random scenes 8 times each, shuffled, 4 at a time, on three daemons in turn, and compares",
+    "every answer with the first daemon's first: with the daemon before the fix it failed in",
+    "4 of 6 runs on this machine, with the fix in none of 8. `tests/scale` keeps both bodies",
+    "of any mismatching 200 under `build/test-logs/scale-mismatch/` and says whether the",
+    "decoded pixels differ or only the bytes.",
+    "",
+]
+
+
 def main():
     bdir, outp = sys.argv[1], sys.argv[2]
     rel = os.path.join(bdir, "reliability")
@@ -132,6 +171,7 @@ def main():
         lines.append(table([[k, v] for k, v in d.items() if k not in ("date", "suite")],
                            ["figure", "value"]))
         lines.append("")
+    lines.extend(DETERMINISM)
     missing = [n for n in ORDER if n not in figs]
     if missing:
         lines.append("Not recorded in this build directory yet: %s." % ", ".join(missing))
