@@ -132,7 +132,7 @@ DETERMINISM = [
     "its 44 checks fail, with it none. `tests/integration/daemon_determinism.sh` renders 350",
     "random scenes 8 times each, shuffled, 4 at a time, on three daemons in turn, and compares",
     "every answer with the first daemon's first: with the daemon before the fix it failed in",
-    "4 of 6 runs on this machine, with the fix in none of 8. `tests/scale` keeps both bodies",
+    "7 of 10 runs on this machine, with the fix in none of 10. `tests/scale` keeps both bodies",
     "of any mismatching 200 under `build/test-logs/scale-mismatch/` and says whether the",
     "decoded pixels differ or only the bytes.",
     "",
