@@ -12,6 +12,6 @@ $(B)/src/output/pngout.o: CFLAGS += -O3
 $(B)/tests/unit/test_pngout: $(B)/src/output/pngout.o $(UTIL_OBJS)
 $(B)/tests/unit/test_intensities: $(B)/src/output/intensities.o $(UTIL_OBJS)
 # test_pngdet supplies the allocator itself (it places the ISA-L stream), so
-# it links the body buffer but not src/util/alloc.o
-$(B)/tests/unit/test_pngdet: $(B)/src/output/pngout.o $(B)/src/util/body.o
-$(B)/tests/unit/test_pngdet: TEST_LIBS = $(OUTPUT_LIBS)
+# it links the body buffer and the pool but not src/util/alloc.o
+$(B)/tests/unit/test_pngdet: $(B)/src/output/pngout.o $(B)/src/util/body.o $(B)/src/util/pool.o
+$(B)/tests/unit/test_pngdet: TEST_LIBS = $(OUTPUT_LIBS) -lpthread
