@@ -71,6 +71,20 @@ int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoi
                         const struct limits *limits, unsigned threads, struct scene *out,
                         struct problem *err);
 
+/* Where scene_canonical() writes: called with consecutive pieces of the form. */
+typedef void scene_sink(void *cls, const void *bytes, size_t len);
+
+/* The normalized scene as canonical bytes, for ETags and cache keys: every
+ * member of a validated *sc (every default filled in, so {"sphere": {}} and
+ * the same scene spelled out in full give the same bytes), each number by
+ * its IEEE 754 bits, the lights and the points in order, and the endpoint.
+ * Two scenes give the same bytes exactly when their structs are equal member
+ * for member; the layout is in src/scene/canonical.c. The bytes are passed to
+ * sink(cls, ...) in pieces (24 bytes per point, 188 per light, on top of about 330
+ * more); nothing is allocated, nothing can fail. */
+void scene_canonical(const struct scene *sc, enum scene_endpoint endpoint, scene_sink *sink,
+                     void *cls);
+
 /* Frees what scene_parse allocated; safe on a zeroed struct. */
 void scene_free(struct scene *sc);
 

@@ -15,7 +15,8 @@ HANDLER_OBJS = $(filter-out $(B)/src/service/http.o $(B)/src/service/main.o \
                    $(B)/src/service/phong_main.o,$(SERVICE_OBJS)) \
                $(B)/gen/openapi.o $(B)/gen/ui.o \
                $(OUTPUT_OBJS) $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
-HANDLER_LIBS = $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
+# xxHash for the ETags and the cache's table, Nettle for base64url (GET ?scene=)
+HANDLER_LIBS = -lxxhash -lnettle -lpthread $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 SERVICE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/service/*.c))
 SERVICE_LIBS := -lmicrohttpd
 
@@ -94,3 +95,13 @@ $(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(HANDLER_OBJS) | $(DEPS_STAMP)
 $(B)/tests/unit/test_config: $(B)/src/service/config.o $(UTIL_OBJS)
 # the handler reaches every layer below it: link what `phong` links, but its main
 $(B)/tests/unit/test_handler: $(HANDLER_OBJS)
+$(B)/tests/unit/test_handler: TEST_LIBS = -lmpfr -lgmp $(HANDLER_LIBS)
+# the response cache and the query reader, each alone
+# (test_cache.c includes cache.c itself, with a colliding hash)
+$(B)/tests/unit/test_cache: $(UTIL_OBJS)
+$(B)/tests/unit/test_cache: TEST_LIBS = -lxxhash -lpthread
+$(B)/tests/unit/test_query: $(B)/src/service/query.o $(B)/src/scene/problem.o $(UTIL_OBJS)
+$(B)/tests/unit/test_query: TEST_LIBS = -lnettle $(SCENE_LIBS)
+# the canonical form and the ETag: the scene layer and etag.c
+$(B)/tests/unit/test_etag: $(B)/src/service/etag.o $(SCENE_OBJS) $(UTIL_OBJS)
+$(B)/tests/unit/test_etag: TEST_LIBS = -lxxhash $(SCENE_LIBS) $(CORE_LIBS)

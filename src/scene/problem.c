@@ -26,6 +26,7 @@ static const struct problem_kind kinds[] = {
     {404, "urn:phongd:problem:not-found", "Not found"},
     {405, "urn:phongd:problem:method-not-allowed", "Method not allowed"},
     {413, "urn:phongd:problem:body-too-large", "Body is too large"},
+    {414, "urn:phongd:problem:uri-too-long", "URI is too long"},
     {415, "urn:phongd:problem:unsupported-media-type", "Unsupported media type"},
     {422, "urn:phongd:problem:invalid-scene", "Scene breaks the contract"},
     {500, "urn:phongd:problem:internal", "Internal server error"},

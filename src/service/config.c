@@ -7,7 +7,7 @@
 #include <string.h>
 #include <unistd.h>
 
-enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG };
+enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG, OPT_ORIGIN };
 
 struct opt {
     const char *name; /* the long option without "--"; env name is PHONGD_ + upper(name) */
@@ -28,6 +28,9 @@ static const struct opt opts[] = {
     {"max-inflight", OPT_UINT, OFF(max_inflight), 1, 1u << 20},
     {"timeout", OPT_UINT, OFF(timeout), 0, 86400},
     {"max-connections", OPT_UINT, OFF(max_connections), 1, 1u << 20},
+    {"cache-bytes", OPT_SIZE, OFF(cache_bytes), 0, (unsigned long long)1 << 40},
+    {"max-url", OPT_SIZE, OFF(max_url), 256, 1u << 20},
+    {"cors-origin", OPT_ORIGIN, OFF(cors_origins), 0, 0},
     {"quiet", OPT_FLAG, OFF(quiet), 0, 0},
     {"help", OPT_FLAG, OFF(help), 0, 0},
     {"version", OPT_FLAG, OFF(version), 0, 0},
@@ -50,6 +53,10 @@ const char *config_usage(void)
            "  --max-inflight N       requests handled at once, more get 503 (64)\n"
            "  --timeout SECONDS      idle connections are closed after this (30)\n"
            "  --max-connections N    open connections, more get a fast 503 (1000)\n"
+           "  --cache-bytes BYTES    response cache for renders and intensities, 0 = off (64M)\n"
+           "  --max-url BYTES        longest URL (path and query) of a request, more is 414 (16K)\n"
+           "  --cors-origin ORIGIN   allow this origin (https://host[:port], or *) to call\n"
+           "                         the API from a browser; repeatable (off)\n"
            "  --quiet                no access log on stderr\n"
            "  --help, --version\n";
 }
@@ -65,6 +72,52 @@ static void set_defaults(struct config *c)
     c->max_inflight = PHONGD_DEFAULT_MAX_INFLIGHT;
     c->timeout = PHONGD_DEFAULT_TIMEOUT;
     c->max_connections = PHONGD_DEFAULT_MAX_CONNECTIONS;
+    c->cache_bytes = PHONGD_DEFAULT_CACHE_BYTES;
+    c->max_url = PHONGD_DEFAULT_MAX_URL;
+}
+
+/* One origin of --cors-origin: "*", or http(s)://host[:port] with nothing after. */
+static bool origin_ok(const char *o, size_t n)
+{
+    if (n == 1 && o[0] == '*') return true;
+    size_t scheme = !strncmp(o, "https://", 8) ? 8 : !strncmp(o, "http://", 7) ? 7 : 0;
+    if (!scheme || n == scheme) return false;
+    for (size_t i = scheme; i < n; i++) {
+        unsigned char ch = (unsigned char)o[i];
+        if (ch <= 0x20 || ch >= 0x7f || ch == '/' || ch == '*' || ch == '"') return false;
+    }
+    return true;
+}
+
+/* Appends a comma-separated list of origins to c->cors_origins. */
+static int add_origins(struct config *c, const char *val, const char *from, char *err,
+                       size_t errlen)
+{
+    if (!strncmp(from, "command line", 12) && !c->cors_from_cli) {
+        c->cors_from_cli = true;
+        c->cors_origins[0] = '\0'; /* the command line replaces the environment's list */
+    }
+    const char *p = val ? val : "";
+    do {
+        size_t n = strcspn(p, ",");
+        if (!origin_ok(p, n)) {
+            snprintf(err, errlen,
+                     "%s: --cors-origin needs * or an origin such as https://example.com:8443 "
+                     "(scheme, host, optional port, no path), got '%.*s'",
+                     from, (int)n, p);
+            return -1;
+        }
+        size_t have = strlen(c->cors_origins);
+        if (have + n + 2 > sizeof c->cors_origins) {
+            snprintf(err, errlen, "%s: --cors-origin: too many origins", from);
+            return -1;
+        }
+        if (have) c->cors_origins[have++] = ',';
+        memcpy(c->cors_origins + have, p, n);
+        c->cors_origins[have + n] = '\0';
+        p += n;
+    } while (*p++ == ',');
+    return 0;
 }
 
 /* An unsigned decimal, optionally followed by a K/M/G (binary) suffix when sized. */
@@ -108,6 +161,8 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
         *(bool *)(base + o->off) =
             !val || !(!strcmp(val, "0") || !strcmp(val, "false") || !strcmp(val, "no") || !*val);
         return 0;
+    case OPT_ORIGIN:
+        return add_origins(c, val, from, err, errlen);
     case OPT_STR:
         if (!val || !*val || strlen(val) >= sizeof c->bind) {
             snprintf(err, errlen, "%s: --%s needs an address", from, o->name);

@@ -18,6 +18,8 @@
 #define PHONGD_DEFAULT_MAX_INFLIGHT    64u   /* requests past their headers at once */
 #define PHONGD_DEFAULT_TIMEOUT         30u   /* idle connection seconds */
 #define PHONGD_DEFAULT_MAX_CONNECTIONS 1000u /* more get a fast 503 */
+#define PHONGD_DEFAULT_MAX_URL         (16u * 1024u) /* request-target bytes; more is 414 */
+#define PHONGD_DEFAULT_CACHE_BYTES     ((size_t)64 << 20) /* --cache-bytes, 0 = off */
 #define PHONGD_CONFIG_MAX_ARGS 8
 
 struct config {
@@ -28,6 +30,11 @@ struct config {
     unsigned max_inflight;    /* --max-inflight: more requests at once get 503 */
     unsigned timeout;         /* --timeout: idle seconds before a connection is closed */
     unsigned max_connections; /* --max-connections */
+    size_t cache_bytes;       /* --cache-bytes: the response cache's size, 0 = off */
+    size_t max_url;           /* --max-url: longest request-target (path and query), more is 414 */
+    char cors_origins[1024];  /* --cors-origin, repeatable: the allowed origins, comma-separated
+                               * ("*" = any); "" = CORS off */
+    bool cors_from_cli;       /* (parsing) a --cors-origin was seen: the environment's is replaced */
     bool quiet;               /* --quiet: no access log */
     bool help, version;       /* --help, --version were given */
     const char *output;       /* -o FILE (one-shot render), NULL if absent */

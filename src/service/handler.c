@@ -7,8 +7,12 @@
 #include <time.h>
 
 #include "util/alloc.h"
+#include "util/body.h"
 #include "output/intensities.h"
+#include "service/cache.h"
+#include "service/etag.h"
 #include "service/metrics.h"
+#include "service/query.h"
 #include "output/pngout.h"
 #include "problem.h"
 #include "scene.h"
@@ -17,8 +21,10 @@
 struct route {
     const char *path;
     enum handler_endpoint ep;
-    bool post; /* POST only; else GET and HEAD */
+    bool post; /* the API: POST, and GET and HEAD with ?scene=, and OPTIONS; else GET and HEAD */
 };
+
+#define API_ALLOW "GET, HEAD, POST, OPTIONS"
 
 static const struct route routes[] = {
     {"/v1/render", HANDLER_EP_RENDER, true},
@@ -88,6 +94,32 @@ static void reset(struct handler_response *rs)
     rs->endpoint = HANDLER_EP_OTHER;
 }
 
+void handler_cors(const struct handler_env *env, const char *origin, struct handler_response *rs)
+{
+    const char *list = env ? env->cors_origins : NULL;
+    rs->cors_origin[0] = '\0';
+    rs->cors_vary = false;
+    if (!list || !*list) return;
+    rs->cors_vary = true;
+    size_t olen = origin ? strlen(origin) : 0;
+    for (const char *p = list; *p;) {
+        size_t n = strcspn(p, ",");
+        if (n == 1 && *p == '*') {
+            snprintf(rs->cors_origin, sizeof rs->cors_origin, "*");
+            return;
+        }
+        /* exact bytes: browsers send the origin serialised (lowercase scheme
+         * and host, no default port), as the list is written */
+        if (origin && n == olen && !memcmp(p, origin, n) && n < sizeof rs->cors_origin) {
+            memcpy(rs->cors_origin, origin, n);
+            rs->cors_origin[n] = '\0';
+            return;
+        }
+        p += n;
+        if (*p == ',') p++;
+    }
+}
+
 void handler_response_free(struct handler_response *rs)
 {
     if (!rs) return;
@@ -114,6 +146,8 @@ static int set_problem(struct handler_response *rs, const struct problem *pb)
     handler_response_free(rs);
     size_t len = 0;
     char *json = problem_to_json(pb, &len);
+    rs->etag[0] = '\0'; /* an error is not the scene's answer */
+    rs->cache_control = NULL;
     if (!json) return set_static(rs, 500, PROBLEM_JSON, OOM_BODY, sizeof OOM_BODY - 1);
     rs->status = pb->status;
     rs->content_type = PROBLEM_JSON;
@@ -171,20 +205,21 @@ int handler_precheck(const struct handler_request *rq, struct handler_response *
     }
     rs->endpoint = r->ep;
     const char *m = rq->method ? rq->method : "";
-    bool ok = r->post ? !strcmp(m, "POST") : (!strcmp(m, "GET") || !strcmp(m, "HEAD"));
+    bool ok = !strcmp(m, "GET") || !strcmp(m, "HEAD") ||
+              (r->post && (!strcmp(m, "POST") || !strcmp(m, "OPTIONS")));
     if (!ok) {
         clean_path(rq->path, path, sizeof path);
         char meth[32];
         clean_path(m, meth, sizeof meth);
         struct problem pb = {0};
         problem_set(&pb, 405, "", "%s does not take %s; it takes %s", path, meth,
-                    r->post ? "POST" : "GET and HEAD");
+                    r->post ? API_ALLOW : "GET, HEAD");
         set_problem(rs, &pb);
-        snprintf(rs->allow, sizeof rs->allow, "%s", r->post ? "POST" : "GET, HEAD");
+        snprintf(rs->allow, sizeof rs->allow, "%s", r->post ? API_ALLOW : "GET, HEAD");
         rs->endpoint = r->ep;
         return rs->status;
     }
-    if (r->post && !is_json_type(rq->content_type)) {
+    if (r->post && !strcmp(m, "POST") && !is_json_type(rq->content_type)) {
         char ct[256];
         clean_path(rq->content_type ? rq->content_type : "(none)", ct, sizeof ct);
         struct problem pb = {0};
@@ -228,24 +263,105 @@ static int oom(struct handler_response *rs, const char *what)
     return set_problem(rs, &pb);
 }
 
-static int do_render(const struct handler_env *env, const struct handler_request *rq,
-                     struct handler_response *rs)
+static bool is_get(const struct handler_request *rq)
+{
+    return rq->method && (!strcmp(rq->method, "GET") || !strcmp(rq->method, "HEAD"));
+}
+
+/* A scene request up to the shading: the scene from the body (POST) or the
+ * query (GET, HEAD), parsed; its ETag; If-None-Match; the cache. Returns 0
+ * with *sc parsed and *key holding the cache key (key->len == 0: not
+ * cacheable) when the work is to be done, or the status of the response it
+ * filled (an error, 304, or 200 from the cache; *sc and *key hold nothing). */
+static int scene_prologue(const struct handler_env *env, const struct handler_request *rq,
+                          struct handler_response *rs, enum scene_endpoint sep, struct scene *sc,
+                          struct body *key, double *t1)
 {
     double t0 = now();
-    struct scene sc;
     struct problem pb = {0};
-    memset(&sc, 0, sizeof sc);
-    if (scene_parse(rq->body ? rq->body : "", rq->body_len, SCENE_FOR_RENDER, &env->limits, &sc,
-                    &pb) != 0) {
+    memset(sc, 0, sizeof *sc);
+    body_init(key, cache_max_entry(env->cache));
+    const char *body = rq->body ? rq->body : "";
+    size_t len = rq->body_len;
+    char *decoded = NULL;
+    bool get = is_get(rq);
+    if (get) {
+        if (query_scene(rq->query, env->limits.max_body, &decoded, &len, &pb) != 0)
+            return set_problem(rs, &pb);
+        body = decoded;
+    }
+    int r = sep == SCENE_FOR_RENDER
+                ? scene_parse(body, len, sep, &env->limits, sc, &pb)
+                : scene_parse_threads(body, len, sep, &env->limits,
+                                      env->threads ? env->threads : 1, sc, &pb);
+    mem_free(decoded);
+    if (r != 0) {
         if (!pb.status) problem_set(&pb, 500, "", "the scene could not be read");
         return set_problem(rs, &pb);
     }
-    double t1 = now();
+    *t1 = now();
+    bool keyed = etag_scene(sc, sep, PHONGD_VERSION, rs->etag, env->cache ? key : NULL);
+    if (get) rs->cache_control = HANDLER_CACHE_CONTROL_GET;
+    if (etag_none_match(rq->if_none_match, rs->etag)) {
+        scene_free(sc);
+        body_free(key);
+        rs->status = 304;
+        snprintf(rs->server_timing, sizeof rs->server_timing, "parse;dur=%.3f",
+                 (*t1 - t0) * 1e3);
+        return 304;
+    }
+    if (!env->cache) return 0;
+    struct cache_hit hit;
+    if (keyed && cache_get(env->cache, key->data, key->len, &hit) == 0) {
+        scene_free(sc);
+        body_free(key);
+        metrics_cache_lookup(true);
+        rs->status = 200;
+        rs->content_type = hit.content_type;
+        rs->body = hit.body;
+        rs->body_len = hit.len;
+        rs->body_static = false;
+        snprintf(rs->server_timing, sizeof rs->server_timing,
+                 "parse;dur=%.3f, cache;desc=\"hit\"", (now() - t0) * 1e3);
+        return 200;
+    }
+    metrics_cache_lookup(false);
+    if (!keyed) body_free(key);
+    return 0;
+}
+
+/* Keeps a fresh 200 in the cache under key (when there is one), and frees key. */
+static void scene_epilogue(const struct handler_env *env, struct handler_response *rs,
+                           struct body *key)
+{
+    if (env->cache && key->len && rs->status == 200) {
+        cache_put(env->cache, key->data, key->len, rs->content_type, rs->body, rs->body_len);
+        struct cache_stats st;
+        cache_stats(env->cache, &st);
+        metrics_cache_bytes(st.bytes);
+    }
+    if (env->cache) {
+        size_t n = strlen(rs->server_timing);
+        snprintf(rs->server_timing + n, sizeof rs->server_timing - n, ", cache;desc=\"miss\"");
+    }
+    body_free(key);
+}
+
+static int do_render(const struct handler_env *env, const struct handler_request *rq,
+                     struct handler_response *rs)
+{
+    double t0 = now(), t1 = t0;
+    struct scene sc;
+    struct body key;
+    struct problem pb = {0};
+    int st = scene_prologue(env, rq, rs, SCENE_FOR_RENDER, &sc, &key, &t1);
+    if (st) return st;
     const struct phong_image *im = &sc.core.image;
     size_t nbytes = phong_image_bytes(&sc.core);
     void *px = mem_alloc(nbytes);
     if (!px) {
         scene_free(&sc);
+        body_free(&key);
         return oom(rs, "allocating the image");
     }
     struct phong_render_info info = {PHONG_PATH_AUTO, 0};
@@ -253,6 +369,7 @@ static int do_render(const struct handler_env *env, const struct handler_request
     if (phong_render_exec(&sc.core, env->path, &ex, px, &info) != 0) {
         mem_free(px);
         scene_free(&sc);
+        body_free(&key);
         problem_set(&pb, 500, "", "a render thread could not be started");
         return set_problem(rs, &pb);
     }
@@ -267,7 +384,10 @@ static int do_render(const struct handler_env *env, const struct handler_request
     int r = pngout_encode(&pim, &pp, &png, &len);
     mem_free(px);
     scene_free(&sc);
-    if (r != 0) return oom(rs, "encoding the PNG");
+    if (r != 0) {
+        body_free(&key);
+        return oom(rs, "encoding the PNG");
+    }
     double t3 = now();
     rs->status = 200;
     rs->content_type = "image/png";
@@ -278,27 +398,24 @@ static int do_render(const struct handler_env *env, const struct handler_request
     snprintf(rs->server_timing, sizeof rs->server_timing,
              "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
              (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3, phong_path_name(info.path));
+    scene_epilogue(env, rs, &key);
     return 200;
 }
 
 static int do_intensities(const struct handler_env *env, const struct handler_request *rq,
                           struct handler_response *rs)
 {
-    double t0 = now();
+    double t0 = now(), t1 = t0;
     struct scene sc;
-    struct problem pb = {0};
-    memset(&sc, 0, sizeof sc);
-    if (scene_parse_threads(rq->body ? rq->body : "", rq->body_len, SCENE_FOR_INTENSITIES,
-                            &env->limits, env->threads ? env->threads : 1, &sc, &pb) != 0) {
-        if (!pb.status) problem_set(&pb, 500, "", "the scene could not be read");
-        return set_problem(rs, &pb);
-    }
-    double t1 = now();
+    struct body key;
+    int st = scene_prologue(env, rq, rs, SCENE_FOR_INTENSITIES, &sc, &key, &t1);
+    if (st) return st;
     size_t n = sc.npoints;
     size_t sets = sc.terms ? 5 : 1;
     double(*buf)[3] = n ? mem_calloc(n * sets, sizeof *buf) : NULL;
     if (n && !buf) {
         scene_free(&sc);
+        body_free(&key);
         return oom(rs, "allocating the intensities");
     }
     struct phong_terms terms = {0};
@@ -318,7 +435,10 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
                                         env->threads ? env->threads : 1, &len);
     mem_free(buf);
     scene_free(&sc);
-    if (!json) return oom(rs, "writing the intensities");
+    if (!json) {
+        body_free(&key);
+        return oom(rs, "writing the intensities");
+    }
     double t3 = now();
     rs->status = 200;
     rs->content_type = "application/json";
@@ -328,6 +448,7 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
     snprintf(rs->server_timing, sizeof rs->server_timing,
              "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
              (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3, phong_path_name(PHONG_PATH_DOUBLE));
+    scene_epilogue(env, rs, &key);
     return 200;
 }
 
@@ -338,6 +459,14 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
     enum handler_endpoint ep = handler_route(rq->path);
     rs->endpoint = ep;
     int st;
+    if (rq->method && !strcmp(rq->method, "OPTIONS")) {
+        /* precheck let it through: an API endpoint. A CORS preflight when
+         * handler_cors() allows the origin; the Allow list either way. */
+        st = set_static(rs, 204, "text/plain", "", 0);
+        snprintf(rs->allow, sizeof rs->allow, "%s", API_ALLOW);
+        rs->preflight = true;
+        return st;
+    }
     switch (ep) {
     case HANDLER_EP_RENDER:
         st = do_render(env, rq, rs);

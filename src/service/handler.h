@@ -19,9 +19,15 @@
  *   handler_response_free(&rs);
  *
  * Threads: handler_handle() is reentrant; any number may run at once. It reads
- * the metrics counters (for GET /metrics) but records nothing in them: the
- * caller counts the request once it knows the final status (http.c also
- * answers some requests itself: 413, 503).
+ * the metrics counters (for GET /metrics) and records only the response
+ * cache's hits, misses and size in them: the caller counts the request once
+ * it knows the final status (http.c also answers some requests itself: 413,
+ * 414, 503).
+ *
+ * Caching: a 200 from render or intensities carries an ETag (service/etag.h);
+ * a request whose If-None-Match matches it gets 304 with no body, before any
+ * shading. With env->cache, answers are kept by their normalized scene and a
+ * repeated scene is answered from there (Server-Timing: cache;desc="hit").
  *
  * Memory: all allocation goes through alloc.h. Out of memory anywhere gives a
  * 500 problem (or, if even that cannot be allocated, a fixed static 500 body);
@@ -37,6 +43,8 @@
 #include "service/config.h"
 #include "phong.h"
 #include "util/pool.h"
+
+struct cache;
 
 /* The version /metrics, --version and the ready line report. */
 #ifndef PHONGD_VERSION
@@ -60,8 +68,8 @@ extern const size_t handler_ui_files_count;
 
 /* The endpoints, for routing and for the metrics' `endpoint` label. */
 enum handler_endpoint {
-    HANDLER_EP_RENDER,      /* POST /v1/render */
-    HANDLER_EP_INTENSITIES, /* POST /v1/intensities */
+    HANDLER_EP_RENDER,      /* POST, GET, HEAD, OPTIONS /v1/render */
+    HANDLER_EP_INTENSITIES, /* POST, GET, HEAD, OPTIONS /v1/intensities */
     HANDLER_EP_HEALTHZ,     /* GET /healthz */
     HANDLER_EP_READYZ,      /* GET /readyz */
     HANDLER_EP_METRICS,     /* GET /metrics */
@@ -79,6 +87,8 @@ struct handler_env {
                                 starts threads of its own */
     enum phong_path path;    /* PHONG_PATH_AUTO, or a forced path (benchmarks) */
     bool draining;           /* true after SIGTERM: /readyz answers 503 */
+    struct cache *cache;     /* the response cache (service/cache.h), NULL = none */
+    const char *cors_origins; /* config.h's cors_origins: comma-separated, "*", NULL or "" = off */
 };
 
 /* One request. Nothing is owned; the strings are NUL-terminated, body need
@@ -89,6 +99,10 @@ struct handler_request {
     const char *content_type; /* the Content-Type header's value, NULL if absent */
     const char *body;
     size_t body_len;
+    const char *query;         /* the raw query string after '?', without it; NULL if none
+                                * (GET and HEAD of /v1/render and /v1/intensities read
+                                * `scene` from it, see service/query.h) */
+    const char *if_none_match; /* the If-None-Match header's value, NULL if absent */
 };
 
 /* One response. Header fields that are "" (or 0) are not sent. */
@@ -104,7 +118,26 @@ struct handler_response {
     bool body_static;          /* body is static storage: do not free it */
     enum handler_endpoint endpoint; /* for metrics and the access log */
     uint64_t pixels_shaded;    /* for phongd_pixels_shaded_total */
+    char etag[40];             /* the ETag of a 200 or 304 from render / intensities, "" = none */
+    const char *cache_control; /* Cache-Control (static storage), NULL = none */
+    bool preflight;            /* a 204 to OPTIONS: CORS preflight headers, if allowed */
+    /* CORS, filled by handler_cors(): */
+    char cors_origin[256];     /* Access-Control-Allow-Origin, "" = none */
+    bool cors_vary;            /* send Vary: Origin (CORS is on) */
 };
+
+/* What a CORS answer carries besides Access-Control-Allow-Origin: a preflight
+ * gets -Allow-Methods (the Allow header's list), -Allow-Headers and -Max-Age,
+ * every other answer -Expose-Headers. */
+#define HANDLER_CORS_ALLOW_HEADERS "Content-Type, Authorization, If-None-Match"
+#define HANDLER_CORS_EXPOSE_HEADERS "ETag, Server-Timing"
+#define HANDLER_CORS_MAX_AGE "86400"
+
+/* Cache-Control of a GET's (or HEAD's) 200 and 304 from render / intensities:
+ * the answer never changes for a given URL and server version, and the ETag
+ * (which includes the version) makes revalidation after the day cheap. */
+#define HANDLER_CACHE_CONTROL_GET "public, max-age=86400"
+
 
 /* The defaults: limits_default(), 1 thread, PHONG_PATH_AUTO, not draining. */
 struct handler_env handler_env_default(void);
@@ -135,6 +168,13 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
  * 503 with retry_after, 500 ...) and detail, pointer "". For the HTTP layer's
  * own refusals, so that every error has the same shape. Returns status. */
 int handler_error(struct handler_response *resp, int status, const char *detail);
+
+/* Fills resp's CORS fields for a request from origin (the Origin header's
+ * value, NULL if absent) under env->cors_origins: nothing when CORS is off;
+ * otherwise cors_vary, and cors_origin when the origin is allowed ("*" when
+ * any is). For every response, the HTTP layer's own refusals included. */
+void handler_cors(const struct handler_env *env, const char *origin,
+                  struct handler_response *resp);
 
 /* Frees the body (unless static) and resets resp; safe on a zeroed struct
  * and twice. */

@@ -20,6 +20,7 @@
 #include "util/alloc.h"
 #include "util/body.h"
 #include "util/pool.h"
+#include "service/cache.h"
 #include "service/handler.h"
 #include "service/metrics.h"
 
@@ -36,6 +37,7 @@ struct http_server {
     struct pool *pool;        /* render and PNG workers shared by every request (or NULL) */
     MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
     bool quiesced;
+    struct cache *cache;      /* the response cache, NULL when --cache-bytes 0 */
 };
 
 /* The state of one request, MHD's *con_cls. */
@@ -51,6 +53,9 @@ struct req {
     enum handler_endpoint ep;
     char method[16];
     char path[200];
+    bool started;   /* on_request has seen the headers (phase 1 is over) */
+    size_t url_len; /* the request-target's bytes as sent (on_uri) */
+    char *query;    /* its raw query string, after '?'; NULL if none or too long */
 };
 
 /* The state of a request whose own state could not be allocated: it is
@@ -72,13 +77,29 @@ static double now(void)
     return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
 }
 
+static ssize_t no_content(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    (void)cls;
+    (void)pos;
+    (void)buf;
+    (void)max;
+    return MHD_CONTENT_READER_END_OF_STREAM;
+}
+
 /* Queues rs as the response (taking its body) and records what the access
  * log and the metrics need. close: add Connection: close. */
 static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, struct req *r,
                                struct handler_response *rs, bool close)
 {
     struct MHD_Response *resp;
-    if (rs->body_static || rs->body_len == 0)
+    if (rs->status == 304)
+        /* no Content-Length: RFC 9110 §8.6 allows one in a 304 only if it is
+         * the 200's, which is not known without the render. MHD 0.9.75 writes
+         * one for every buffer response, so the 304 is a response of unknown
+         * size, whose body MHD never sends (HTTP/1.1 clients see
+         * Transfer-Encoding: chunked, which RFC 9112 §6.1 allows on a 304) */
+        resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 64, &no_content, NULL, NULL);
+    else if (rs->body_static || rs->body_len == 0)
         resp = MHD_create_response_from_buffer(
             rs->body_len, rs->body ? rs->body : (char *)(uintptr_t)"", MHD_RESPMEM_PERSISTENT);
     else
@@ -92,8 +113,27 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
     /* the response owns the body now (freed by MHD through mem_free) */
     rs->body = NULL;
     rs->body_static = false;
-    MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, rs->content_type);
+    /* 204 and 304 have no content to type */
+    if (rs->status != 204 && rs->status != 304)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, rs->content_type);
     if (rs->allow[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, rs->allow);
+    if (rs->etag[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ETAG, rs->etag);
+    if (rs->cache_control)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CACHE_CONTROL, rs->cache_control);
+    handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
+    if (rs->cors_origin[0]) {
+        MHD_add_response_header(resp, "Access-Control-Allow-Origin", rs->cors_origin);
+        if (rs->preflight) {
+            MHD_add_response_header(resp, "Access-Control-Allow-Methods", rs->allow);
+            MHD_add_response_header(resp, "Access-Control-Allow-Headers",
+                                    HANDLER_CORS_ALLOW_HEADERS);
+            MHD_add_response_header(resp, "Access-Control-Max-Age", HANDLER_CORS_MAX_AGE);
+        } else {
+            MHD_add_response_header(resp, "Access-Control-Expose-Headers",
+                                    HANDLER_CORS_EXPOSE_HEADERS);
+        }
+    }
+    if (rs->cors_vary) MHD_add_response_header(resp, MHD_HTTP_HEADER_VARY, "Origin");
     if (rs->retry_after) {
         char ra[16];
         snprintf(ra, sizeof ra, "%u", rs->retry_after);
@@ -125,14 +165,21 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
  * side shut, and the connection drained for a moment (a lingering close, as
  * Apache and nginx do: the client stops sending when it sees Connection:
  * close, and its FIN ends the wait, at most 1 s) before MHD closes it. */
-static enum MHD_Result answer_and_close(struct MHD_Connection *c, struct req *r,
-                                        struct handler_response *rs)
+static enum MHD_Result answer_and_close(struct http_server *s, struct MHD_Connection *c,
+                                        struct req *r, struct handler_response *rs)
 {
-    char msg[2048], extra[160] = "";
+    char msg[2048], extra[640] = "";
     if (rs->allow[0]) snprintf(extra, sizeof extra, "Allow: %s\r\n", rs->allow);
     if (rs->retry_after)
         snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Retry-After: %u\r\n",
                  rs->retry_after);
+    handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
+    if (rs->cors_origin[0])
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra),
+                 "Access-Control-Allow-Origin: %s\r\nAccess-Control-Expose-Headers: %s\r\n",
+                 rs->cors_origin, HANDLER_CORS_EXPOSE_HEADERS);
+    if (rs->cors_vary)
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Vary: Origin\r\n");
     const char *reason = MHD_get_reason_phrase_for((unsigned)rs->status);
     /* a HEAD answer has the GET's headers and no body (RFC 9110 9.3.2) */
     bool head = !strcmp(r->method, "HEAD");
@@ -184,7 +231,7 @@ static enum MHD_Result too_large(struct http_server *s, struct MHD_Connection *c
     struct handler_response rs;
     memset(&rs, 0, sizeof rs);
     handler_error(&rs, 413, detail);
-    return answer_and_close(c, r, &rs);
+    return answer_and_close(s, c, r, &rs);
 }
 
 /* Does the request announce a body (that a refusal leaves unread)? */
@@ -204,7 +251,34 @@ static enum MHD_Result refuse(struct http_server *s, struct MHD_Connection *c, s
     rs.endpoint = r->ep;
     if (status == 503 && !rs.retry_after) rs.retry_after = 1;
     /* a refused body is never read: the connection cannot be reused */
-    return has_body(c) ? answer_and_close(c, r, &rs) : respond(s, c, r, &rs, true);
+    return has_body(c) ? answer_and_close(s, c, r, &rs) : respond(s, c, r, &rs, true);
+}
+
+/* MHD_OPTION_URI_LOG_CALLBACK: the first word on a request, as soon as its
+ * request line is read and before MHD decodes the URI in place. The request's
+ * state starts here, with the raw URI's length (for 414) and a copy of its
+ * query (the handler reads `scene` from it). NULL when out of memory:
+ * on_request then answers 500. */
+static void *on_uri(void *cls, const char *uri, struct MHD_Connection *c)
+{
+    (void)c;
+    struct http_server *s = cls;
+    struct req *r = mem_calloc(1, sizeof *r);
+    if (!r) return NULL;
+    r->t0 = now();
+    r->url_len = uri ? strlen(uri) : 0;
+    const char *q = uri ? strchr(uri, '?') : NULL;
+    if (q && r->url_len <= s->cfg.max_url) {
+        size_t n = strcspn(q + 1, "#");
+        r->query = mem_alloc(n + 1);
+        if (!r->query) {
+            mem_free(r);
+            return NULL;
+        }
+        memcpy(r->query, q + 1, n);
+        r->query[n] = '\0';
+    }
+    return r;
 }
 
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
@@ -215,8 +289,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     (void)version;
     struct http_server *s = cls;
     struct req *r = *con_cls;
-    if (!r) {
-        /* phase 1: the headers are in */
+    if (!r || !r->started) {
+        /* phase 1: the headers are in (on_uri made r, or ran out of memory) */
         const union MHD_ConnectionInfo *ci =
             MHD_get_connection_info(c, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
         struct conn *cs = ci ? ci->socket_context : NULL;
@@ -224,7 +298,6 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             cs->used = true;
             atomic_fetch_sub(&s->fresh, 1);
         }
-        r = mem_calloc(1, sizeof *r);
         if (!r) {
             /* out of memory: a static 500 (MHD allocates the response itself) */
             *con_cls = &oom_req;
@@ -237,22 +310,32 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             MHD_destroy_response(resp);
             return ret;
         }
-        *con_cls = r;
-        r->t0 = now();
+        r->started = true;
         r->ep = handler_route(url);
         snprintf(r->method, sizeof r->method, "%s", method);
         snprintf(r->path, sizeof r->path, "%s", url);
         body_init(&r->body, s->cfg.limits.max_body);
+
+        /* the URL's length is known before anything else (and the
+         * connection's memory limit lets a URL of max_url reach here) */
+        if (r->url_len > s->cfg.max_url) {
+            char detail[160];
+            snprintf(detail, sizeof detail,
+                     "the URL is %zu bytes, longer than this server's limit of %zu: send the "
+                     "scene in a POST body",
+                     r->url_len, s->cfg.max_url);
+            return refuse(s, c, r, 414, detail);
+        }
 
         if (atomic_load(&s->connections) > (int)s->cfg.max_connections)
             return refuse(s, c, r, 503, "too many connections; retry later");
 
         struct handler_request hrq = {
             method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
-            NULL, 0};
+            NULL, 0, r->query, NULL};
         struct handler_response rs;
         if (handler_precheck(&hrq, &rs))
-            return has_body(c) ? answer_and_close(c, r, &rs) : respond(s, c, r, &rs, false);
+            return has_body(c) ? answer_and_close(s, c, r, &rs) : respond(s, c, r, &rs, false);
 
         const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
                                                      MHD_HTTP_HEADER_CONTENT_LENGTH);
@@ -315,7 +398,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     if (atomic_load(&s->heavy) > 1) env.threads = 1;
     struct handler_request hrq = {
         method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
-        r->body.data, r->body.len};
+        r->body.data, r->body.len, r->query,
+        MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_IF_NONE_MATCH)};
     struct handler_response rs;
     handler_handle(&env, &hrq, &rs);
     body_free(&r->body);
@@ -361,6 +445,7 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
         metrics_inflight_add(-1);
     }
     body_free(&r->body);
+    mem_free(r->query);
     mem_free(r);
 }
 
@@ -413,6 +498,16 @@ static unsigned fit_fd_limit(unsigned want)
     return want;
 }
 
+/* A connection's memory (MHD_OPTION_CONNECTION_MEMORY_LIMIT): MHD reads the
+ * request line and the headers into it and answers 414 or 431 itself when
+ * they do not fit, so it must hold a URL of max_url and still leave the
+ * headers the room MHD's default of 32 KiB gives them. */
+static size_t conn_memory(size_t max_url)
+{
+    const size_t mhd_default = 32u * 1024u;
+    return max_url + mhd_default;
+}
+
 struct http_server *http_start(const struct config *cfg, char *err, size_t errlen)
 {
     struct http_server *s = mem_calloc(1, sizeof *s);
@@ -430,6 +525,15 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
      * core to start threads of its own. */
     if (s->env.threads > 1) s->pool = pool_create(s->env.threads - 1);
     s->env.pool = s->pool;
+    s->cache = cache_create(cfg->cache_bytes);
+    if (cfg->cache_bytes && !s->cache) {
+        snprintf(err, errlen, "out of memory");
+        pool_destroy(s->pool);
+        mem_free(s);
+        return NULL;
+    }
+    s->env.cache = s->cache;
+    s->env.cors_origins = s->cfg.cors_origins;
     atomic_init(&s->draining, false);
     atomic_init(&s->inflight, 0);
     atomic_init(&s->heavy, 0);
@@ -455,6 +559,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     } else {
         snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
         pool_destroy(s->pool);
+        cache_destroy(s->cache);
         mem_free(s);
         return NULL;
     }
@@ -469,11 +574,14 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         MHD_OPTION_THREAD_POOL_SIZE, (unsigned int)(threads > 1 ? threads : 0),
         MHD_OPTION_CONNECTION_LIMIT, (unsigned int)hard, MHD_OPTION_CONNECTION_TIMEOUT,
         (unsigned int)cfg->timeout, MHD_OPTION_NOTIFY_COMPLETED, &on_completed, s,
-        MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024, MHD_OPTION_END);
+        MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024,
+        MHD_OPTION_URI_LOG_CALLBACK, &on_uri, s,
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, conn_memory(cfg->max_url), MHD_OPTION_END);
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
         pool_destroy(s->pool);
+        cache_destroy(s->cache);
         mem_free(s);
         return NULL;
     }
@@ -555,5 +663,6 @@ void http_stop(struct http_server *s)
     if (s->d) MHD_stop_daemon(s->d);
     pool_destroy(s->pool);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
+    cache_destroy(s->cache);
     mem_free(s);
 }

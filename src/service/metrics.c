@@ -9,7 +9,7 @@
 #include "util/body.h"
 
 #define NEP 9 /* endpoints tracked; the last one is "other" */
-static const int codes[] = {200, 400, 404, 405, 413, 415, 422, 500, 503};
+static const int codes[] = {200, 204, 304, 400, 404, 405, 413, 414, 415, 422, 500, 503};
 #define NCODE (sizeof codes / sizeof codes[0] + 1) /* + "any other code" */
 static const double buckets[] = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
                                  0.25,  0.5,    1,     2.5,  5,     10};
@@ -26,6 +26,7 @@ static atomic_uint_fast64_t hist[NEP][NBUCKET + 1]; /* + the +Inf bucket */
 static atomic_uint_fast64_t hist_sum_us[NEP];       /* microseconds */
 static atomic_uint_fast64_t pixels;
 static atomic_int_fast64_t inflight;
+static atomic_uint_fast64_t cache_hits, cache_misses, cache_bytes;
 
 static int ep_index(int ep) { return ep >= 0 && ep < nep && ep < NEP ? ep : nep - 1; }
 
@@ -62,6 +63,13 @@ void metrics_inflight_add(int delta)
 
 int64_t metrics_inflight(void) { return (int64_t)atomic_load(&inflight); }
 
+void metrics_cache_lookup(int hit)
+{
+    atomic_fetch_add_explicit(hit ? &cache_hits : &cache_misses, 1, memory_order_relaxed);
+}
+
+void metrics_cache_bytes(uint64_t bytes) { atomic_store(&cache_bytes, bytes); }
+
 void metrics_reset(void)
 {
     for (int e = 0; e < NEP; e++) {
@@ -72,6 +80,9 @@ void metrics_reset(void)
     }
     atomic_store(&pixels, 0);
     atomic_store(&inflight, 0);
+    atomic_store(&cache_hits, 0);
+    atomic_store(&cache_misses, 0);
+    atomic_store(&cache_bytes, 0);
 }
 
 static int put(struct body *b, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -138,6 +149,21 @@ char *metrics_render(const char *version, size_t *len)
                  "# TYPE phongd_inflight_requests gauge\n"
                  "phongd_inflight_requests %lld\n",
              (long long)atomic_load(&inflight));
+    r |= put(&b, "# HELP phongd_cache_hits_total Renders and intensities answered from the "
+                 "response cache.\n"
+                 "# TYPE phongd_cache_hits_total counter\n"
+                 "phongd_cache_hits_total %llu\n",
+             (unsigned long long)atomic_load(&cache_hits));
+    r |= put(&b, "# HELP phongd_cache_misses_total Renders and intensities the response cache "
+                 "did not hold (computed).\n"
+                 "# TYPE phongd_cache_misses_total counter\n"
+                 "phongd_cache_misses_total %llu\n",
+             (unsigned long long)atomic_load(&cache_misses));
+    r |= put(&b, "# HELP phongd_cache_bytes Bytes the response cache holds (keys, answers, "
+                 "overhead).\n"
+                 "# TYPE phongd_cache_bytes gauge\n"
+                 "phongd_cache_bytes %llu\n",
+             (unsigned long long)atomic_load(&cache_bytes));
     r |= put(&b, "# HELP phongd_build_info The running build.\n"
                  "# TYPE phongd_build_info gauge\n"
                  "phongd_build_info{version=\"%s\"} 1\n",

@@ -112,7 +112,7 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
     struct pool *pool = env.threads > 1 ? pool_create(env.threads - 1) : NULL;
     env.pool = pool;
     struct handler_request rq = {"POST", render ? "/v1/render" : "/v1/intensities",
-                                 "application/json", scene, len};
+                                 "application/json", scene, len, NULL, NULL};
     struct handler_response rs;
     handler_handle(&env, &rq, &rs);
     pool_destroy(pool);

@@ -184,8 +184,8 @@ if [ "$m_kind" = pair ] && [ "$m_s1 $m_sh $m_s2" = "200 200 200" ] && [ "$m_hl" 
 else
     fail "HEAD /metrics: $(cat "$TMP/mhead")"
 fi
-code=$(curl -s -I -o /dev/null -w '%{http_code}' "$URL/v1/render")
-[ "$code" = 405 ] && ok "HEAD /v1/render is 405" || fail "HEAD /v1/render: $code"
+code=$(curl -s -X DELETE -o /dev/null -w '%{http_code}' "$URL/v1/render")
+[ "$code" = 405 ] && ok "DELETE /v1/render is 405" || fail "DELETE /v1/render: $code"
 
 # -- keep-alive: two requests, one connection
 curl -sv -o /dev/null -o /dev/null "$URL/healthz" "$URL/healthz" 2>"$TMP/ka"

@@ -40,8 +40,9 @@ expect "point at the centre" 422 /points/1 -H "$J" --data-binary '{"sphere": {},
 expect "text/plain" 415 "" -H 'Content-Type: text/plain' --data-binary '{"sphere": {}}' "$URL/v1/render"
 expect "form encoded (curl's default)" 415 "" --data-binary '{"sphere": {}}' "$URL/v1/intensities"
 expect "no such path" 404 "" "$URL/v2/render"
-expect "GET on render" 405 "" "$URL/v1/render"
-grep -qi '^Allow: POST' "$TMP/e.hdr" && ok "405 on /v1/render carries Allow: POST" || fail "405 without Allow: POST"
+expect "GET on render without ?scene=" 400 "" "$URL/v1/render"
+expect "PATCH on render" 405 "" -X PATCH "$URL/v1/render"
+grep -qi '^Allow: GET, HEAD, POST, OPTIONS' "$TMP/e.hdr" && ok "405 on /v1/render carries Allow: GET, HEAD, POST, OPTIONS" || fail "405 without Allow: GET, HEAD, POST, OPTIONS"
 expect "DELETE on healthz" 405 "" -X DELETE "$URL/healthz"
 grep -qi '^Allow: GET, HEAD' "$TMP/e.hdr" && ok "405 on /healthz carries Allow: GET, HEAD" || fail "405 without Allow: GET, HEAD"
 

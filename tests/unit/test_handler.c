@@ -10,6 +10,7 @@
 
 #include "../testhelp.h"
 #include "util/alloc.h"
+#include "service/cache.h"
 #include "service/handler.h"
 #include "scene.h"
 
@@ -18,8 +19,174 @@ static struct handler_env env;
 static int req(const char *method, const char *path, const char *ct, const char *body,
                struct handler_response *rs)
 {
-    struct handler_request rq = {method, path, ct, body, body ? strlen(body) : 0};
+    struct handler_request rq = {method, path, ct, body, body ? strlen(body) : 0, NULL, NULL};
     return handler_handle(&env, &rq, rs);
+}
+
+/* A GET (or HEAD) with a raw query string and an optional If-None-Match. */
+static int get(const char *method, const char *path, const char *query, const char *inm,
+               struct handler_response *rs)
+{
+    struct handler_request rq = {method, path, NULL, NULL, 0, query, inm};
+    return handler_handle(&env, &rq, rs);
+}
+
+/* A POST with If-None-Match. */
+static int post_inm(const char *path, const char *body, const char *inm,
+                    struct handler_response *rs)
+{
+    struct handler_request rq = {"POST", path, "application/json", body, strlen(body), NULL, inm};
+    return handler_handle(&env, &rq, rs);
+}
+
+static int same_body(const struct handler_response *a, const struct handler_response *b)
+{
+    return a->status == 200 && b->status == 200 && a->body_len == b->body_len &&
+           !memcmp(a->body, b->body, a->body_len) && !strcmp(a->content_type, b->content_type);
+}
+
+/* base64url of s, unpadded, into out */
+static void b64url(const char *s, char *out)
+{
+    static const char al[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+    size_t n = strlen(s), k = 0;
+    const unsigned char *u = (const unsigned char *)s;
+    for (size_t i = 0; i < n; i += 3) {
+        unsigned v = (unsigned)u[i] << 16 | (i + 1 < n ? (unsigned)u[i + 1] << 8 : 0) |
+                     (i + 2 < n ? u[i + 2] : 0);
+        out[k++] = al[v >> 18 & 63];
+        out[k++] = al[v >> 12 & 63];
+        if (i + 1 < n) out[k++] = al[v >> 6 & 63];
+        if (i + 2 < n) out[k++] = al[v & 63];
+    }
+    out[k] = 0;
+}
+
+static int is_problem(const struct handler_response *rs, int status, const char *pointer);
+
+/* ETag, 304, GET ?scene=, the response cache and CORS, below the socket */
+static void caching(void)
+{
+    struct handler_response a, b, c;
+    const char *scene = "{\"sphere\":{},\"image\":{\"width\":8,\"height\":6}}";
+    const char *spelled = "{\"image\":{\"height\":6,\"width\":8.0,\"samples\":1},"
+                          "\"sphere\":{\"radius\":1e0}}";
+    char q[512];
+    strcpy(q, "scene=");
+    b64url(scene, q + 6);
+
+    req("POST", "/v1/render", "application/json", scene, &a);
+    check(a.status == 200 && strlen(a.etag) == 34 && a.cache_control == NULL,
+          "a POST render carries a strong ETag and no Cache-Control");
+    req("POST", "/v1/render", "application/json", spelled, &b);
+    check(b.status == 200 && !strcmp(a.etag, b.etag), "the same scene spelled otherwise has the same ETag");
+    handler_response_free(&b);
+    get("GET", "/v1/render", q, NULL, &b);
+    check(same_body(&a, &b) && !strcmp(a.etag, b.etag), "GET ?scene= gives the POST's bytes and ETag");
+    check(b.cache_control && !strcmp(b.cache_control, HANDLER_CACHE_CONTROL_GET),
+          "a GET's 200 carries the Cache-Control for GETs");
+    handler_response_free(&b);
+    get("HEAD", "/v1/intensities", "scene=eyJzcGhlcmUiOnt9LCJwb2ludHMiOltbMCwwLDFdXX0", NULL, &b);
+    check(b.status == 200 && b.etag[0] && !strcmp(b.content_type, "application/json"),
+          "HEAD /v1/intensities?scene= is answered like GET");
+    handler_response_free(&b);
+    get("GET", "/v1/render", q, a.etag, &b);
+    check(b.status == 304 && b.body_len == 0 && !strcmp(b.etag, a.etag) && b.cache_control,
+          "If-None-Match with the tag is 304, no body, with the ETag and Cache-Control");
+    handler_response_free(&b);
+    post_inm("/v1/render", spelled, a.etag, &b);
+    check(b.status == 304 && b.body_len == 0 && b.pixels_shaded == 0,
+          "a POST with a matching If-None-Match is 304 too, nothing shaded");
+    handler_response_free(&b);
+    post_inm("/v1/render", scene, "\"00000000000000000000000000000000\"", &b);
+    check(same_body(&a, &b), "another tag in If-None-Match: the 200");
+    handler_response_free(&b);
+    post_inm("/v1/render", "{\"sphere\":{\"radius\":-1}}", "*", &b);
+    check(is_problem(&b, 422, "/sphere/radius") && b.etag[0] == 0,
+          "If-None-Match: * on an invalid scene is its 422, without ETag");
+    handler_response_free(&b);
+    get("GET", "/v1/render", NULL, NULL, &b);
+    check(is_problem(&b, 400, "") && b.etag[0] == 0, "GET /v1/render without ?scene= is 400");
+    handler_response_free(&b);
+    get("GET", "/v1/render", "scene=e30", NULL, &b);
+    check(is_problem(&b, 422, "/sphere"), "GET with the scene {} is the POST's 422 at /sphere");
+    handler_response_free(&b);
+    get("GET", "/v1/render", "scene=eyJz", NULL, &b);
+    check(is_problem(&b, 400, ""), "GET with truncated JSON is 400");
+    handler_response_free(&b);
+
+    /* the response cache */
+    struct cache *cache = cache_create(1 << 20);
+    env.cache = cache;
+    req("POST", "/v1/render", "application/json", scene, &b);
+    check(same_body(&a, &b) && strstr(b.server_timing, "cache;desc=\"miss\"") && b.pixels_shaded > 0,
+          "with a cache, the first render is a miss, shaded");
+    handler_response_free(&b);
+    get("GET", "/v1/render", q, NULL, &b);
+    check(same_body(&a, &b) && strstr(b.server_timing, "cache;desc=\"hit\"") && b.pixels_shaded == 0 &&
+              !strcmp(b.etag, a.etag),
+          "the same scene again (as a GET) is a hit: the same bytes and ETag, nothing shaded");
+    handler_response_free(&b);
+    req("POST", "/v1/render", "application/json",
+        "{\"sphere\":{},\"image\":{\"width\":8,\"height\":6,\"background\":[0,0,1]}}", &b);
+    check(b.status == 200 && strstr(b.server_timing, "miss") && strcmp(b.etag, a.etag) &&
+              !(b.body_len == a.body_len && !memcmp(a.body, b.body, a.body_len)),
+          "another scene is a miss, with its own bytes");
+    handler_response_free(&b);
+    req("POST", "/v1/intensities", "application/json", "{\"sphere\":{},\"points\":[[0,0,1]]}", &b);
+    req("POST", "/v1/intensities", "application/json", "{\"sphere\":{},\"points\":[[0,0,1.0]]}", &c);
+    check(b.status == 200 && c.status == 200 && strstr(c.server_timing, "hit") &&
+              b.body_len == c.body_len && !memcmp(b.body, c.body, b.body_len),
+          "intensities are cached by their points too");
+    handler_response_free(&b);
+    handler_response_free(&c);
+    struct cache_stats st;
+    cache_stats(cache, &st);
+    check(st.hits == 2 && st.misses == 3 && st.entries == 3, "the cache counted 2 hits, 3 misses");
+    /* allocation failure with the cache on: a 500 or the answer, never a wrong one */
+    int wrong = 0;
+    long k;
+    for (k = 0; k < 400; k++) {
+        mem_fail_after(k);
+        get("GET", "/v1/render", q, NULL, &b);
+        mem_fail_after(-1);
+        if (b.status == 200 && !same_body(&a, &b)) wrong++;
+        if (b.status != 200 && b.status != 500) wrong++;
+        int done = b.status == 200;
+        handler_response_free(&b);
+        if (done && k > 20) break;
+    }
+    check(wrong == 0, "with the cache on, every failing allocation gives a 500 or the right bytes");
+    env.cache = NULL;
+    cache_destroy(cache);
+    handler_response_free(&a);
+
+    /* OPTIONS and CORS */
+    req("OPTIONS", "/v1/render", NULL, NULL, &b);
+    check(b.status == 204 && b.preflight && !strcmp(b.allow, "GET, HEAD, POST, OPTIONS") &&
+              b.body_len == 0,
+          "OPTIONS /v1/render is 204 with Allow");
+    handler_cors(&env, "https://a.example", &b);
+    check(!b.cors_origin[0] && !b.cors_vary, "CORS off: no CORS field at all");
+    env.cors_origins = "https://a.example,http://b.example:8080";
+    handler_cors(&env, "https://a.example", &b);
+    check(!strcmp(b.cors_origin, "https://a.example") && b.cors_vary, "a listed origin is echoed, with Vary");
+    handler_cors(&env, "http://b.example:8080", &b);
+    check(!strcmp(b.cors_origin, "http://b.example:8080"), "the second origin of the list too");
+    handler_cors(&env, "https://a.example.evil", &b);
+    check(!b.cors_origin[0] && b.cors_vary, "an origin not in the list gets none (but Vary)");
+    handler_cors(&env, "https://a.exampl", &b);
+    check(!b.cors_origin[0], "nor does a prefix of a listed origin");
+    handler_cors(&env, NULL, &b);
+    check(!b.cors_origin[0] && b.cors_vary, "no Origin: no Allow-Origin");
+    env.cors_origins = "*";
+    handler_cors(&env, "https://x.example", &b);
+    check(!strcmp(b.cors_origin, "*"), "with * any origin gets *");
+    env.cors_origins = NULL;
+    handler_response_free(&b);
+    req("OPTIONS", "/healthz", NULL, NULL, &b);
+    check(b.status == 405, "OPTIONS on /healthz stays 405");
+    handler_response_free(&b);
 }
 
 /* status, problem+json, and the "status" and "pointer" members */
@@ -159,8 +326,9 @@ int main(void)
     req("GET", "/nope", NULL, NULL, &rs);
     check(is_problem(&rs, 404, ""), "GET /nope is a 404 problem");
     handler_response_free(&rs);
-    req("GET", "/v1/render", NULL, NULL, &rs);
-    check(is_problem(&rs, 405, "") && !strcmp(rs.allow, "POST"), "GET /v1/render is 405 with Allow: POST");
+    req("PUT", "/v1/render", NULL, NULL, &rs);
+    check(is_problem(&rs, 405, "") && !strcmp(rs.allow, "GET, HEAD, POST, OPTIONS"),
+          "PUT /v1/render is 405 with Allow: GET, HEAD, POST, OPTIONS");
     handler_response_free(&rs);
     req("POST", "/healthz", "application/json", "{}", &rs);
     check(is_problem(&rs, 405, "") && !strcmp(rs.allow, "GET, HEAD"),
@@ -185,9 +353,9 @@ int main(void)
     }
 
     /* precheck alone: what the HTTP layer asks before reading a body */
-    struct handler_request pre = {"POST", "/v1/render", "application/json", NULL, 0};
+    struct handler_request pre = {"POST", "/v1/render", "application/json", NULL, 0, NULL, NULL};
     check(handler_precheck(&pre, &rs) == 0, "precheck lets a POST /v1/render with JSON through");
-    struct handler_request pre2 = {"PUT", "/v1/render", "application/json", NULL, 0};
+    struct handler_request pre2 = {"PUT", "/v1/render", "application/json", NULL, 0, NULL, NULL};
     check(handler_precheck(&pre2, &rs) == 405 && rs.allow[0], "precheck answers 405 from the request line");
     handler_response_free(&rs);
 
@@ -382,5 +550,6 @@ int main(void)
         checkf(wrong == 0 && k < 2000,
                "%s: each of the first %d allocations failing gives a 500 problem, then 200", paths[p][0], fails);
     }
+    caching();
     return test_report("test_handler");
 }
