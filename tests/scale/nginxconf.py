@@ -6,7 +6,7 @@
 
 Rewrites only what a test must change: the listen port, the replica lines
 between "# BEGIN replicas" and "# END replicas" (keeping their parameters),
-pid/log paths into DIR, the temp paths into DIR, and `user` (root when run as
+pid/log paths into DIR, the temp and cache paths into DIR, and `user` (root when run as
 root, so that the workers can write the temp directories of a private DIR;
 dropped otherwise). Everything else -- keepalive, retries, limits, error
 pages -- is the deployed file itself. Each rewrite must match exactly once:
@@ -55,6 +55,8 @@ def main():
                     "access_log directive")
     text = sub_once(r"^(\s*)listen\s+127\.0\.0\.1:\d+;", r"\g<1>listen 127.0.0.1:%d;" % a.listen, text,
                     "listen 127.0.0.1:PORT directive")
+    text = sub_once(r"^(\s*)proxy_cache_path\s+\S+", r"\1proxy_cache_path %s/cache" % d, text,
+                    "proxy_cache_path directive")
     temps = "".join("    %s_temp_path %s/%s;\n" % (k, d, k) for k in
                     ("client_body", "proxy", "fastcgi", "uwsgi", "scgi"))
     text = sub_once(r"^http\s*\{\n", "http {\n" + temps, text, "http block")

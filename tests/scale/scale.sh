@@ -9,6 +9,7 @@
 #   2. a 4096 x 4096 scene as 64 tiles through nginx with `phongd tiles`,
 #      equal pixel for pixel to the one-shot full render; 16-bit RGBA with
 #      ragged edge tiles, a region, the tile client's own retries, a failing tile.
+#   0. GET ?scene= cached by nginx: the second GET is a HIT with the same bytes
 #   3. one replica SIGKILLed in the middle of a run of renders, then (after it
 #      is restarted) the other SIGTERMed: no request fails (nginx retries),
 #      and the drained replica exits 0.
@@ -118,6 +119,58 @@ code=$(curl -sS -o /dev/null -w '%{http_code}' "$LB/readyz")
 [ "$code" = 200 ] && ok "/readyz passes through nginx" || fail "/readyz via nginx answered $code"
 
 phase "start two replicas and nginx"
+
+# ---- 0. nginx's cache of GET ?scene= ----------------------------------------
+# The second GET of a scene is nginx's (X-Cache-Status: HIT), with the bytes
+# and ETag a replica sends; HEAD and If-None-Match are answered from it too; a
+# POST is never cached; a URL of phongd's --max-url gets through nginx.
+b64url() { printf '%s' "$1" | base64 -w0 | tr '+/' '-_' | tr -d '='; }
+xcs() { sed -n 's/^[Xx]-[Cc]ache-[Ss]tatus: *//p' "$1" | tr -d '\r'; }
+etag() { sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' "$1" | tr -d '\r'; }
+SC="{\"sphere\": {\"radius\": 1.25}, \"image\": {\"width\": 48, \"height\": 32}, \"material\": {\"shininess\": 7}}"
+GU="/v1/render?scene=$(b64url "$SC")"
+curl -sS -D "$TMP/c1.h" -o "$TMP/c1.png" "$LB$GU"
+curl -sS -D "$TMP/c2.h" -o "$TMP/c2.png" "$LB$GU"
+curl -sS -D "$TMP/cd.h" -o "$TMP/cd.png" "$A_URL$GU"
+if [ "$(xcs "$TMP/c1.h")" = MISS ] && [ "$(xcs "$TMP/c2.h")" = HIT ]; then
+    ok "the first GET of a scene is a MISS in nginx's cache, the second a HIT"
+else
+    fail "X-Cache-Status: first '$(xcs "$TMP/c1.h")', second '$(xcs "$TMP/c2.h")'"
+fi
+cmp -s "$TMP/c1.png" "$TMP/c2.png" && cmp -s "$TMP/c2.png" "$TMP/cd.png" \
+    && [ -n "$(etag "$TMP/c2.h")" ] && [ "$(etag "$TMP/c2.h")" = "$(etag "$TMP/cd.h")" ] \
+    && ok "the HIT has the bytes and the ETag a replica sends directly" \
+    || fail "the cached answer differs from the replica's ($(wc -c <"$TMP/c2.png") vs $(wc -c <"$TMP/cd.png") bytes, ETag '$(etag "$TMP/c2.h")' vs '$(etag "$TMP/cd.h")')"
+code=$(curl -sS -o /dev/null -D "$TMP/c3.h" -w '%{http_code}' -H "If-None-Match: $(etag "$TMP/c1.h")" "$LB$GU")
+[ "$code" = 304 ] && [ "$(xcs "$TMP/c3.h")" = HIT ] && ok "If-None-Match through nginx: 304 from its cache" \
+    || fail "If-None-Match through nginx: $code, X-Cache-Status '$(xcs "$TMP/c3.h")'"
+curl -sS -I "$LB$GU" >"$TMP/c4.h"
+[ "$(xcs "$TMP/c4.h")" = HIT ] && grep -qi "^content-length: $(wc -c <"$TMP/c1.png" | tr -d ' ')" "$TMP/c4.h" \
+    && ok "HEAD is answered from nginx's cache, with the GET's Content-Length" || fail "HEAD through nginx: $(tr -d '\r' <"$TMP/c4.h" | tr '\n' '|')"
+for k in 1 2; do
+    curl -sS -D "$TMP/p$k.h" -o "$TMP/p$k.png" -H 'Content-Type: application/json' --data-binary "$SC" "$LB/v1/render"
+done
+cmp -s "$TMP/p2.png" "$TMP/c1.png" && [ "$(xcs "$TMP/p2.h")" != HIT ] && [ "$(etag "$TMP/p2.h")" = "$(etag "$TMP/c1.h")" ] \
+    && ok "a POST of the same scene is not answered from nginx's cache, and has the GET's bytes and ETag" \
+    || fail "POST through nginx: X-Cache-Status '$(xcs "$TMP/p2.h")', ETag '$(etag "$TMP/p2.h")'"
+curl -sS -D "$TMP/i1.h" -o "$TMP/i1.json" "$LB/v1/intensities?scene=$(b64url '{"sphere": {}, "points": [[0, 0, 1]]}')"
+curl -sS -D "$TMP/i2.h" -o "$TMP/i2.json" "$LB/v1/intensities?scene=$(b64url '{"sphere": {}, "points": [[0, 0, 1]]}')"
+[ "$(xcs "$TMP/i2.h")" = HIT ] && cmp -s "$TMP/i1.json" "$TMP/i2.json" && ok "GET /v1/intensities?scene= is cached too" \
+    || fail "intensities through nginx: X-Cache-Status '$(xcs "$TMP/i2.h")'"
+LONG=$($PY -c '
+import base64, sys
+js = b"{\"sphere\":{},\"image\":{\"width\":8,\"height\":8}}"
+n = 16384 - len("/v1/render?scene=")
+js += b" " * (n // 4 * 3 + {0: 0, 2: 1, 3: 2}[n % 4] - len(js))
+print("/v1/render?scene=" + base64.urlsafe_b64encode(js).rstrip(b"=").decode())')
+for k in 1 2; do code=$(curl -sS -o /dev/null -D "$TMP/l$k.h" -w '%{http_code}' "$LB$LONG"); done
+[ ${#LONG} = 16384 ] && [ "$code" = 200 ] && [ "$(xcs "$TMP/l2.h")" = HIT ] \
+    && ok "a URL of 16384 bytes (phongd's --max-url) passes nginx and is cached" \
+    || fail "a 16 KiB URL through nginx: ${#LONG} bytes, $code, X-Cache-Status '$(xcs "$TMP/l2.h")'"
+code=$(curl -sS -o "$TMP/l3.body" -w '%{http_code} %{content_type}' "$LB${LONG}AAAA")
+[ "$code" = "414 application/problem+json" ] && ok "one past it is the replica's 414 problem, through nginx" \
+    || fail "16 KiB + 4 through nginx: $code"
+phase "nginx's cache of GET ?scene="
 
 # ---- 1. mixed requests ---------------------------------------------------
 tally $PY $HERE/scale.py mixed --lb "$LB" --direct "$A_URL" --replica "$A_URL" --replica "$B_URL" --n 200
