@@ -41,9 +41,42 @@ info:
     pointer it would have (`/sphere`, `/points`, `/lights/0/type`). An
     unknown key is reported at the key itself. A path that does not exist is
     404; a known path with a method it does not serve is 405 with an `Allow`
-    header (`POST` for the `/v1/` POST endpoints, `GET, HEAD` for the
-    others). When the server is saturated (too many requests in flight or
-    too many connections) it answers 503 with `Retry-After`.
+    header (`GET, HEAD, POST, OPTIONS` for `/v1/render` and
+    `/v1/intensities`, `GET, HEAD` for the others). When the server is
+    saturated (too many requests in flight or too many connections) it
+    answers 503 with `Retry-After`. A URL (path and query) longer than the
+    server's limit (`--max-url`, 16 KiB by default) is 414, on any path.
+
+    **Scenes by URL** (contract 1.1). `GET /v1/render?scene=…` and
+    `GET /v1/intensities?scene=…` take the scene as the query parameter
+    `scene`: the base64url (RFC 4648 §5) of the same JSON bytes a POST
+    sends, `=` padding optional. The answer is the POST's, byte for byte, so
+    `<img src="…/v1/render?scene=…">` works in any page and any HTTP cache
+    can keep renders. `scene` missing, given twice, empty or not base64url,
+    or another query parameter beside it, is 400
+    (`urn:phongd:problem:invalid-query`, pointer `""`); the decoded bytes
+    are then judged as a POST body (400 not JSON, 422 with the pointer).
+    HEAD is answered like GET, without the body.
+
+    **Caching** (contract 1.1). Every 200 of `/v1/render` and
+    `/v1/intensities` carries a strong `ETag`: the XXH3-128 hash of the
+    server's version and the *normalized* scene (every default filled in,
+    numbers by value: `{"sphere": {}}` and the same scene spelled out in
+    full share it, any change to a member changes it). A request whose
+    `If-None-Match` holds that tag (weak comparison; a list, or `*`) gets
+    304 with no body, and nothing is shaded; POST too, since a render is a
+    safe computation. A GET's 200 and 304 carry
+    `Cache-Control: public, max-age=86400`. The server also keeps recent
+    answers (`--cache-bytes`, 64 MiB by default): `Server-Timing` then says
+    `cache;desc="hit"` or `"miss"`.
+
+    **CORS.** Off by default: no CORS header at all. With `--cors-origin`
+    (an origin, repeatable, or `*`), `OPTIONS` on the two `/v1/` endpoints
+    is a preflight (204 with `Access-Control-Allow-Origin`, `-Methods`,
+    `-Headers` and `-Max-Age`), and every answer, errors included, carries
+    `Access-Control-Allow-Origin` (the request's `Origin` if listed, or
+    `*`), `Access-Control-Expose-Headers: ETag, Server-Timing` and
+    `Vary: Origin`. An origin not in the list gets no CORS header.
 
     **Numbers.** Every number must be finite (`1e999` parses to infinity
     and is rejected); a number is an integer when its value is integral
@@ -78,6 +111,8 @@ paths:
         `"srgb"` image carries an `sRGB` chunk; a `"linear"` one carries no
         colour-space chunk. `points` and `terms` are not accepted here
         (422 at `/points`, `/terms`). An error never leaves a partial PNG.
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
       requestBody:
         required: true
         content:
@@ -103,6 +138,8 @@ paths:
           headers:
             Content-Length:
               $ref: '#/components/headers/Content-Length'
+            ETag:
+              $ref: '#/components/headers/ETag'
             Server-Timing:
               $ref: '#/components/headers/Server-Timing'
           content:
@@ -110,6 +147,8 @@ paths:
               schema:
                 type: string
                 contentMediaType: image/png
+        '304':
+          $ref: '#/components/responses/NotModifiedPost'
         '400':
           $ref: '#/components/responses/InvalidJson'
         '413':
@@ -122,6 +161,89 @@ paths:
           $ref: '#/components/responses/Overloaded'
         '500':
           $ref: '#/components/responses/Internal'
+    get:
+      tags: [shading]
+      operationId: renderGet
+      security: [{}, {bearerAuth: []}]
+      summary: Render the scene to a PNG, the scene in the URL.
+      description: |
+        The same answer as `POST /v1/render`, byte for byte, for the scene given
+        as the query parameter `scene` (base64url of its JSON). Cacheable:
+        the 200 carries `ETag` and `Cache-Control`, and `If-None-Match` with
+        the tag gives 304.
+      parameters:
+        - $ref: '#/components/parameters/Scene'
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The PNG image, as the POST's.
+          headers:
+            Content-Length:
+              $ref: '#/components/headers/Content-Length'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+            Server-Timing:
+              $ref: '#/components/headers/Server-Timing'
+          content:
+            image/png:
+              schema:
+                type: string
+                contentMediaType: image/png
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/InvalidQuery'
+        '414':
+          $ref: '#/components/responses/UriTooLong'
+        '422':
+          $ref: '#/components/responses/InvalidScene'
+        '503':
+          $ref: '#/components/responses/Overloaded'
+        '500':
+          $ref: '#/components/responses/Internal'
+    head:
+      tags: [shading]
+      operationId: renderHead
+      security: [{}, {bearerAuth: []}]
+      summary: Render the scene to a PNG, the scene in the URL, headers only.
+      description: The status and headers of `GET /v1/render?scene=…`, without the body.
+      parameters:
+        - $ref: '#/components/parameters/Scene'
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: As GET, without the body.
+          headers:
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          description: As GET (a bad or missing `scene`), without the body.
+        '414':
+          description: As GET (the URL is too long), without the body.
+        '422':
+          description: As GET (the scene breaks the contract), without the body.
+    options:
+      tags: [shading]
+      operationId: renderOptions
+      security: []
+      summary: The methods of /v1/render; a CORS preflight.
+      description: |
+        204 with `Allow`. When the server allows the request's `Origin`
+        (`--cors-origin`), also the CORS preflight headers; otherwise none
+        of them.
+      parameters:
+        - $ref: '#/components/parameters/Origin'
+      responses:
+        '204':
+          $ref: '#/components/responses/Preflight'
+        '414':
+          $ref: '#/components/responses/UriTooLong'
   /v1/intensities:
     post:
       tags: [shading]
@@ -135,6 +257,8 @@ paths:
         order; with `"terms": true` also the unclamped sums of the four
         terms. Every number is printed so that it reads back as the same
         double.
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
       requestBody:
         required: true
         content:
@@ -154,12 +278,16 @@ paths:
           headers:
             Content-Length:
               $ref: '#/components/headers/Content-Length'
+            ETag:
+              $ref: '#/components/headers/ETag'
             Server-Timing:
               $ref: '#/components/headers/Server-Timing'
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/IntensitiesResponse'
+        '304':
+          $ref: '#/components/responses/NotModifiedPost'
         '400':
           $ref: '#/components/responses/InvalidJson'
         '413':
@@ -172,6 +300,88 @@ paths:
           $ref: '#/components/responses/Overloaded'
         '500':
           $ref: '#/components/responses/Internal'
+    get:
+      tags: [shading]
+      operationId: intensitiesGet
+      security: [{}, {bearerAuth: []}]
+      summary: The intensities at given points, the scene in the URL.
+      description: |
+        The same answer as `POST /v1/intensities`, byte for byte, for the scene given
+        as the query parameter `scene` (base64url of its JSON). Cacheable:
+        the 200 carries `ETag` and `Cache-Control`, and `If-None-Match` with
+        the tag gives 304.
+      parameters:
+        - $ref: '#/components/parameters/Scene'
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The intensities, as the POST's.
+          headers:
+            Content-Length:
+              $ref: '#/components/headers/Content-Length'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+            Server-Timing:
+              $ref: '#/components/headers/Server-Timing'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/IntensitiesResponse'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/InvalidQuery'
+        '414':
+          $ref: '#/components/responses/UriTooLong'
+        '422':
+          $ref: '#/components/responses/InvalidScene'
+        '503':
+          $ref: '#/components/responses/Overloaded'
+        '500':
+          $ref: '#/components/responses/Internal'
+    head:
+      tags: [shading]
+      operationId: intensitiesHead
+      security: [{}, {bearerAuth: []}]
+      summary: The intensities at given points, the scene in the URL, headers only.
+      description: The status and headers of `GET /v1/intensities?scene=…`, without the body.
+      parameters:
+        - $ref: '#/components/parameters/Scene'
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: As GET, without the body.
+          headers:
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          description: As GET (a bad or missing `scene`), without the body.
+        '414':
+          description: As GET (the URL is too long), without the body.
+        '422':
+          description: As GET (the scene breaks the contract), without the body.
+    options:
+      tags: [shading]
+      operationId: intensitiesOptions
+      security: []
+      summary: The methods of /v1/intensities; a CORS preflight.
+      description: |
+        204 with `Allow`. When the server allows the request's `Origin`
+        (`--cors-origin`), also the CORS preflight headers; otherwise none
+        of them.
+      parameters:
+        - $ref: '#/components/parameters/Origin'
+      responses:
+        '204':
+          $ref: '#/components/responses/Preflight'
+        '414':
+          $ref: '#/components/responses/UriTooLong'
   /healthz:
     get:
       tags: [operations]
@@ -425,10 +635,54 @@ components:
         `parse;dur=…` (JSON to validated scene), `shade;dur=…` (the core),
         `encode;dur=…` (PNG or JSON), and `path;desc=…`, the arithmetic the
         core used for an image (`double` or `float`; `double` for
-        intensities).
+        intensities); with the response cache on (`--cache-bytes`),
+        `cache;desc="miss"` after a computation, or only `parse;dur=…` and
+        `cache;desc="hit"` for an answer from the cache (nothing shaded).
       schema:
         type: string
       example: parse;dur=0.041, shade;dur=0.512, encode;dur=0.388, path;desc=float
+    ETag:
+      description: |
+        A strong entity-tag: the XXH3-128 hash of the server's version and
+        the normalized scene (defaults filled in, numbers by value, the
+        endpoint), 32 lowercase hex digits in quotes. Two requests that mean
+        the same scene on the same server version share it.
+      schema:
+        type: string
+        pattern: '^"[0-9a-f]{32}"$'
+      example: '"06697dcec64c4545e5c4cea191fe4238"'
+    Cache-Control:
+      description: |
+        `public, max-age=86400` on a GET's (or HEAD's) 200 and 304: the answer
+        for a URL changes only with the server's version, which the ETag
+        includes, so a day's freshness and then a cheap revalidation.
+      schema:
+        type: string
+        const: public, max-age=86400
+    Vary:
+      description: '`Origin` on every answer while CORS is on (`--cors-origin`).'
+      schema:
+        type: string
+        const: Origin
+    Access-Control-Allow-Origin:
+      description: The request's `Origin` when the server allows it, or `*` when it allows any.
+      schema:
+        type: string
+    Access-Control-Allow-Methods:
+      description: The methods of the path, as `Allow`.
+      schema:
+        type: string
+        const: GET, HEAD, POST, OPTIONS
+    Access-Control-Allow-Headers:
+      description: The request headers a page may send.
+      schema:
+        type: string
+        const: Content-Type, Authorization, If-None-Match
+    Access-Control-Max-Age:
+      description: Seconds a browser may keep the preflight's answer.
+      schema:
+        type: integer
+        const: 86400
     Retry-After:
       description: Seconds after which to try again (an integer, RFC 9110).
       schema:
@@ -439,10 +693,41 @@ components:
       schema:
         type: string
       examples:
-        post:
-          value: POST
+        api:
+          value: GET, HEAD, POST, OPTIONS
         get:
           value: GET, HEAD
+  parameters:
+    Scene:
+      name: scene
+      in: query
+      required: true
+      description: |
+        The scene: the base64url (RFC 4648 §5: `A-Z a-z 0-9 - _`) of its JSON
+        bytes, `=` padding optional (percent-escaped or not). The only query
+        parameter: another one is 400.
+      schema:
+        type: string
+        pattern: '^[A-Za-z0-9_-]+={0,2}$'
+      example: eyJzcGhlcmUiOnt9fQ
+    IfNoneMatch:
+      name: If-None-Match
+      in: header
+      required: false
+      description: |
+        Entity-tags from earlier answers (a list, weak ones allowed, or
+        `*`). When one matches this scene's tag the answer is 304, no body.
+      schema:
+        type: string
+      example: '"06697dcec64c4545e5c4cea191fe4238"'
+    Origin:
+      name: Origin
+      in: header
+      required: false
+      description: The page's origin; CORS headers are sent only for an allowed one.
+      schema:
+        type: string
+      example: https://app.example
   responses:
     Ok:
       description: The process is up.
@@ -451,6 +736,68 @@ components:
           schema:
             type: string
             pattern: '^ok\n?$'
+    NotModified:
+      description: |
+        The scene's tag is in `If-None-Match`: no body, the ETag and
+        Cache-Control the 200 would have had, and nothing was shaded.
+      headers:
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Cache-Control:
+          $ref: '#/components/headers/Cache-Control'
+    NotModifiedPost:
+      description: |
+        The scene's tag is in `If-None-Match`: no body, the ETag, and nothing
+        was shaded (a render is a safe computation, so a POST is answered
+        304 as a GET is).
+      headers:
+        ETag:
+          $ref: '#/components/headers/ETag'
+    Preflight:
+      description: |
+        `Allow`; and with an allowed `Origin` (`--cors-origin`) the CORS
+        preflight headers and `Vary: Origin`.
+      headers:
+        Allow:
+          $ref: '#/components/headers/Allow'
+        Access-Control-Allow-Origin:
+          $ref: '#/components/headers/Access-Control-Allow-Origin'
+        Access-Control-Allow-Methods:
+          $ref: '#/components/headers/Access-Control-Allow-Methods'
+        Access-Control-Allow-Headers:
+          $ref: '#/components/headers/Access-Control-Allow-Headers'
+        Access-Control-Max-Age:
+          $ref: '#/components/headers/Access-Control-Max-Age'
+        Vary:
+          $ref: '#/components/headers/Vary'
+    InvalidQuery:
+      description: |
+        `scene` is missing, given twice, empty or not base64url, or the query
+        has another parameter (`urn:phongd:problem:invalid-query`); or the
+        decoded bytes are not JSON, as for a POST body
+        (`urn:phongd:problem:invalid-json`). The pointer is `""`.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type:
+                    enum: ['urn:phongd:problem:invalid-query', 'urn:phongd:problem:invalid-json']
+                  status: {const: 400}
+    UriTooLong:
+      description: |
+        The URL (path and query, as sent) is longer than the server's limit
+        (`--max-url`, 16 KiB by default), or its scene decodes to more than
+        the body limit. Send the scene in a POST body instead.
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:uri-too-long'}
+                  status: {const: 414}
     InvalidJson:
       description: The body is not JSON, not UTF-8 (or has a byte-order mark), has trailing bytes after the value, or has a duplicate key.
       content:
@@ -551,11 +898,13 @@ components:
       additionalProperties: false
       properties:
         type:
-          description: A URN naming the kind of problem, one per status.
+          description: A URN naming the kind of problem, one per status but 400, which has two (a body that is not JSON, a query that holds no scene).
           type: string
           enum:
             - urn:phongd:problem:invalid-json
+            - urn:phongd:problem:invalid-query
             - urn:phongd:problem:body-too-large
+            - urn:phongd:problem:uri-too-long
             - urn:phongd:problem:unsupported-media-type
             - urn:phongd:problem:invalid-scene
             - urn:phongd:problem:not-found
@@ -568,7 +917,7 @@ components:
         status:
           description: The HTTP status code, repeated.
           type: integer
-          enum: [400, 404, 405, 413, 415, 422, 500, 503]
+          enum: [400, 404, 405, 413, 414, 415, 422, 500, 503]
         detail:
           description: 'A sentence a person understands: what was expected, what was found (for an unknown key, the closest valid key).'
           type: string

@@ -9,7 +9,7 @@ DOC=api/openapi.yaml
 
 
 if [ ! -x "$PHONGD" ]; then fail "$PHONGD exists"; finish; exit; fi
-start_daemon --quiet --max-body 4096 || { fail "the daemon starts"; finish; exit; }
+start_daemon --quiet --max-body 4096 --cors-origin https://app.example || { fail "the daemon starts"; finish; exit; }
 
 # req NAME METHOD PATH EXPECTED [curl args...]: one request, checked against the document.
 req() {
@@ -17,9 +17,13 @@ req() {
     got=$(curl -s --max-time 20 -X "$method" -D "$TMP/$name.h" -o "$TMP/$name.b" \
         -w '%{http_code} %{content_type}' "$@" "$URL$path")
     code=${got%% *} ctype=${got#* }
-    [ "$code" = "$want" ] && ok "$method $path is $want" || fail "$method $path is $want (got $code)"
+    # the document's path has no query; a long one is shortened in the sentences
+    doc_path=${path%%\?*}
+    shown=$path
+    [ "$doc_path" != "$path" ] && shown="$doc_path?$(printf '%s' "${path#*\?}" | cut -c1-40)"
+    [ "$code" = "$want" ] && ok "$method $shown is $want" || fail "$method $shown is $want (got $code)"
     if [ "$method" != HEAD ] && [ -n "$ctype" ] && [ "$ctype" != "$got" ]; then
-        "$PY" tests/api/apicheck.py response "$DOC" "$path" "$method" "$code" "$ctype" \
+        "$PY" tests/api/apicheck.py response "$DOC" "$doc_path" "$method" "$code" "$ctype" \
             "$TMP/$name.b" "$TMP/$name.h" > "$TMP/$name.r" 2>&1
         count "$TMP/$name.r" "response $name"
     fi
@@ -37,8 +41,22 @@ req big POST /v1/render 413 -H "$J" --data-binary @"$TMP/big.json"
 req bigget GET /healthz 413 --data-binary @"$TMP/big.json"
 req scene POST /v1/intensities 422 -H "$J" --data-binary '{"sphere": {"radius": 0}, "points": [[0, 0, 1]]}'
 req notfound GET /v1/nothing 404
-req method GET /v1/render 405
-grep -qi '^Allow: POST' "$TMP/method.h" && ok "405 on /v1/render allows POST" || fail "405 on /v1/render allows POST"
+req method DELETE /v1/render 405
+grep -qi '^Allow: GET, HEAD, POST, OPTIONS' "$TMP/method.h" && ok "405 on /v1/render allows GET, HEAD, POST, OPTIONS" \
+    || fail "405 on /v1/render allows GET, HEAD, POST, OPTIONS"
+# contract 1.1: the scene in the URL, ETag and 304, 414, OPTIONS (CORS is on: see start_daemon)
+SQ=$(printf '{"sphere": {}, "image": {"width": 16, "height": 16}}' | base64 -w0 | tr '+/' '-_' | tr -d '=')
+PQ=$(printf '%s' '{"sphere": {}, "points": [[0, 0, 1]]}' | base64 -w0 | tr '+/' '-_' | tr -d '=')
+req getrender GET "/v1/render?scene=$SQ" 200
+req getintens GET "/v1/intensities?scene=$PQ" 200
+TAG=$(sed -n 's/^[Ee][Tt][Aa][Gg]: *//p' "$TMP/getrender.h" | tr -d '\r')
+req notmod GET "/v1/render?scene=$SQ" 304 -H "If-None-Match: $TAG"
+req notmodpost POST /v1/render 304 -H "$J" -H "If-None-Match: $TAG" --data-binary '{"sphere": {}, "image": {"width": 16, "height": 16}}'
+req badquery GET "/v1/render?scene=%2B%2B" 400
+req badscene GET "/v1/intensities?scene=e30" 422
+req toolong GET "/v1/render?scene=$(head -c 17000 /dev/zero | tr '\0' A)" 414
+req preflight OPTIONS /v1/render 204 -H 'Origin: https://app.example' -H 'Access-Control-Request-Method: POST'
+req preflight2 OPTIONS /v1/intensities 204 -H 'Origin: https://app.example' -H 'Access-Control-Request-Method: GET'
 req method2 POST /healthz 405 -H "$J" --data-binary '{}'
 grep -qi '^Allow: GET, HEAD' "$TMP/method2.h" && ok "405 on /healthz allows GET, HEAD" || fail "405 on /healthz allows GET, HEAD"
 req healthz GET /healthz 200

@@ -19,8 +19,8 @@ awk -v dir="$TMP/blocks" '
     inb { print >> f }
 ' "$R"
 kinds=$(ls "$TMP/blocks" | sed 's/^[0-9]*\.//' | sort | tr '\n' ' ')
-[ "$kinds" = "error intensities oneshot operations render " ] && ok "README has its five tested blocks" \
-    || fail "README has its five tested blocks (render, intensities, error, operations, oneshot): found '$kinds'"
+[ "$kinds" = "error get intensities oneshot operations render " ] && ok "README has its six tested blocks" \
+    || fail "README has its six tested blocks (render, intensities, error, get, operations, oneshot): found '$kinds'"
 
 if [ ! -x "$PHONGD" ]; then fail "$PHONGD exists"; finish; exit; fi
 case "$PHONGD" in /*) BIN=$PHONGD ;; *) BIN=$ROOT/$PHONGD ;; esac
@@ -49,7 +49,7 @@ P
 
 for b in "$TMP"/blocks/*; do
     n=$(basename "$b"); kind=${n#*.}
-    rm -f "$TMP/run/sphere.png" "$TMP/run/openapi.yaml"
+    rm -f "$TMP/run/sphere.png" "$TMP/run/openapi.yaml" "$TMP/run/headers.txt"
     if run "$n"; then ok "README block $n runs"; else fail "README block $n runs: $(tail -n 3 "$TMP/$n.err")"; fi
     out=$TMP/$n.out
     case $kind in
@@ -91,6 +91,11 @@ assert all(len(d["terms"][k]) == n for k in d["terms"])
         grep -q '"pointer":"/lights/0/positon"' "$TMP/problem.json" \
             && ok "the README error points at /lights/0/positon, as the README shows" \
             || fail "the README error points at /lights/0/positon: $(cat "$TMP/problem.json")" ;;
+    get)
+        png_is "$TMP/run/sphere.png" 512 512 && ok "the README GET ?scene= writes a 512x512 PNG" \
+            || fail "the README GET ?scene= writes a 512x512 PNG"
+        [ "$(tail -n 1 "$out")" = 304 ] && ok "the README If-None-Match gets 304, as it says" \
+            || fail "the README If-None-Match gets 304: $(tail -n 1 "$out")" ;;
     operations)
         [ "$(sed -n 1p "$out")" = ok ] && ok "README /healthz says ok" || fail "README /healthz says ok: $(sed -n 1p "$out")"
         [ "$(sed -n 2p "$out")" = ready ] && ok "README /readyz says ready" || fail "README /readyz says ready: $(sed -n 2p "$out")"
@@ -106,8 +111,12 @@ stop_daemon || fail "the daemon stops cleanly"
 help=$("$PHONGD" --help 2>&1)
 flags=$(sed -n 's/^| `\(--[a-z-]*\).*| `\(PHONGD_[A-Z_]*\)` |.*/\1 \2/p' "$R")
 nflags=$(echo "$flags" | grep -c .)
-[ "$nflags" -eq 11 ] && ok "README's configuration table has the 11 options" \
-    || fail "README's configuration table has the 11 options ($nflags)"
+# every option --help lists (but --help and --version) has its row, and no row is extra
+hflags=$(echo "$help" | sed -n 's/^  \(--[a-z-]*\) .*/\1/p' | grep -v -x -e --help -e --version | sort)
+tflags=$(echo "$flags" | cut -d' ' -f1 | sort)
+nhelp=$(echo "$hflags" | grep -c .)
+[ "$hflags" = "$tflags" ] && [ "$nflags" -ge 11 ] && ok "README's configuration table has the $nhelp options of --help" \
+    || fail "README's configuration table ($nflags rows) and --help ($nhelp options) differ: $(echo "$hflags" "$tflags" | tr ' ' '\n' | sort | uniq -u | tr '\n' ' ')"
 echo "$flags" | while read -r f e; do
     want=PHONGD_$(echo "${f#--}" | tr 'a-z-' 'A-Z_')
     if echo "$help" | grep -q -- "$f " && [ "$e" = "$want" ]; then echo "PASS $f / $e"; else echo "FAIL $f / $e (help knows it? want $want)"; fi
