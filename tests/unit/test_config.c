@@ -45,6 +45,32 @@ int main(void)
     const char *env0[] = {"PHONGD_QUIET=0", NULL};
     check(parse(a0, env0, &c, err) == 0 && !c.quiet, "PHONGD_QUIET=0 is off");
 
+    /* contract 1.1: the response cache, the URL limit, CORS */
+    check(parse(a0, NULL, &c, err) == 0 && c.cache_bytes == (size_t)64 << 20 &&
+              c.max_url == 16384 && c.cors_origins[0] == '\0',
+          "defaults: a 64 MiB cache, URLs up to 16 KiB, CORS off");
+    const char *c3[] = {"phongd", "--cache-bytes", "0", "--max-url=1K", "--cors-origin",
+                        "https://a.example", "--cors-origin", "http://b.example:8080,*", NULL};
+    check(parse(c3, NULL, &c, err) == 0 && c.cache_bytes == 0 && c.max_url == 1024 &&
+              !strcmp(c.cors_origins, "https://a.example,http://b.example:8080,*"),
+          "--cache-bytes 0, --max-url 1K, --cors-origin repeated and as a list");
+    const char *envc[] = {"PHONGD_CACHE_BYTES=1M", "PHONGD_CORS_ORIGIN=https://env.example", NULL};
+    check(parse(a0, envc, &c, err) == 0 && c.cache_bytes == 1u << 20 &&
+              !strcmp(c.cors_origins, "https://env.example"),
+          "PHONGD_CACHE_BYTES and PHONGD_CORS_ORIGIN are read");
+    const char *c4[] = {"phongd", "--cors-origin", "https://cli.example", NULL};
+    check(parse(c4, envc, &c, err) == 0 && !strcmp(c.cors_origins, "https://cli.example"),
+          "a --cors-origin on the command line replaces the environment's list");
+    const char *badc[][4] = {{"phongd", "--cors-origin", "example.com", NULL},
+                             {"phongd", "--cors-origin", "https://example.com/", NULL},
+                             {"phongd", "--cors-origin", "https://", NULL},
+                             {"phongd", "--cors-origin", "https://a,,https://b", NULL},
+                             {"phongd", "--max-url", "100", NULL},
+                             {"phongd", "--cache-bytes", "-1", NULL}};
+    for (size_t i = 0; i < sizeof badc / sizeof badc[0]; i++)
+        checkf(parse(badc[i], NULL, &c, err) == -1 && strstr(err, badc[i][1] + 2),
+               "%s %s is refused, naming the option", badc[i][1], badc[i][2]);
+
     const char *bad1[] = {"phongd", "--port", "70000", NULL};
     check(parse(bad1, NULL, &c, err) == -1 && strstr(err, "port"), "--port 70000 is refused, naming --port");
     const char *bad2[] = {"phongd", "--frobnicate", NULL};
