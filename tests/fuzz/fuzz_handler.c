@@ -143,8 +143,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     char method[64], path[1024], ctype[256];
     long fail;
     size_t off = parse_head(data, size, method, path, ctype, &fail);
+    /* a query in the path is the GET's (the HTTP layer hands it over apart) */
+    const char *query = strchr(path, '?');
     struct handler_request rq = {method, path, strcmp(ctype, "-") ? ctype : NULL,
-                                 (const char *)data + off, size - off};
+                                 (const char *)data + off, size - off,
+                                 query ? query + 1 : NULL, NULL};
     if (rq.body_len == 0) rq.body = NULL;
 
     struct handler_response rs;

@@ -27,6 +27,9 @@ struct rq {
 };
 
 static const struct rq requests[] = {
+    /* contract 1.1: the scene in the URL (base64url of the JSON) */
+    {"GET", "/v1/render?scene=eyJzcGhlcmUiOiB7fSwgImltYWdlIjogeyJ3aWR0aCI6IDEyLCAiaGVpZ2h0IjogOCwgImFscGhhIjogdHJ1ZX19", NULL, NULL},
+    {"GET", "/v1/intensities?scene=eyJzcGhlcmUiOiB7fSwgInBvaW50cyI6IFtbMCwgMCwgMV0sIFsxLCAwLCAwXV0sICJ0ZXJtcyI6IHRydWV9", NULL, NULL},
     {"POST", "/v1/render", "application/json", "{\"sphere\": {}, \"image\": {\"width\": 16, \"height\": 12}}"},
     {"POST", "/v1/render", "application/json",
      "{\"sphere\": {\"radius\": 2}, \"material\": {\"specular\": [1, 1, 1], \"shininess\": 30},"
@@ -51,7 +54,7 @@ static const struct rq requests[] = {
      "{\"sphere\": {}, \"image\": {\"width\": 100000, \"height\": 100000}}"},         /* 422 pixels */
     {"POST", "/v1/intensities", "application/json", "{\"sphere\": {}}"},              /* 422 */
     {"POST", "/v1/render", "text/plain", "{\"sphere\": {}}"},                         /* 415 */
-    {"GET", "/v1/render", NULL, NULL},                                                /* 405 */
+    {"GET", "/v1/render", NULL, NULL},                                 /* 400: no ?scene= */
     {"GET", "/nowhere", NULL, NULL},                                                  /* 404 */
     {"GET", "/healthz", NULL, NULL},
     {"GET", "/readyz", NULL, NULL},
@@ -97,8 +100,10 @@ int main(void)
     size_t nreq = sizeof requests / sizeof requests[0];
     for (size_t k = 0; k < nreq; k++) {
         const struct rq *r = &requests[k];
+        const char *query = strchr(r->path, '?');
         struct handler_request rq = {r->method, r->path, r->ctype, r->body,
-                                     r->body ? strlen(r->body) : 0};
+                                     r->body ? strlen(r->body) : 0, query ? query + 1 : NULL,
+                                     NULL};
         struct handler_response rs;
         memset(&rs, 0, sizeof rs);
         int plain = handler_handle(&env, &rq, &rs);
