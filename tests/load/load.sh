@@ -62,8 +62,10 @@ for pair in "400 {\"sphere\": {" "422 {\"sphere\": {\"positon\": 1}}" \
 done
 st=$(curl_status /dev/null -H 'Content-Type: text/plain' --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$st" = 415 ] && ok "text/plain is 415" || fail "text/plain is $st, expected 415"
+st=$(curl_status /dev/null -X DELETE "$URL/v1/render")
+[ "$st" = 405 ] && ok "DELETE /v1/render is 405" || fail "DELETE /v1/render is $st, expected 405"
 st=$(curl_status /dev/null "$URL/v1/render")
-[ "$st" = 405 ] && ok "GET /v1/render is 405" || fail "GET /v1/render is $st, expected 405"
+[ "$st" = 400 ] && ok "GET /v1/render without ?scene= is 400" || fail "GET /v1/render is $st, expected 400"
 
 # Sample renders with curl while wrk runs: each must decode and equal the reference.
 : >"$TMP/samples.txt"

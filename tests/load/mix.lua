@@ -41,7 +41,9 @@ local reqs = {
    { "POST", "/v1/render", { ["Content-Type"] = "text/plain" }, render(8, 8) }, -- 415
    { "POST", "/v1/intensities", json, '{"sphere": {}}' },                   -- 422 no points
    { "GET", "/v1/nowhere", {}, nil },                                       -- 404
-   { "GET", "/v1/render", {}, nil },                                        -- 405
+   { "DELETE", "/v1/render", {}, nil },                                     -- 405
+   { "GET", "/v1/render", {}, nil },                                        -- 400 no ?scene=
+   { "GET", "/v1/render?scene=eyJzcGhlcmUiOiB7fSwgImltYWdlIjogeyJ3aWR0aCI6IDY0LCAiaGVpZ2h0IjogNjR9fQ", {}, nil },
    { "GET", "/healthz", {}, nil },
 }
 
