@@ -433,6 +433,13 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
     if (!r) return;
     *con_cls = NULL;
     if (r == &oom_req) return;
+    if (!r->started) {
+        /* on_uri made it, then MHD itself ended the request (headers too
+         * large, a client gone): nothing was counted, nothing to log */
+        mem_free(r->query);
+        mem_free(r);
+        return;
+    }
     double dt = now() - r->t0;
     if (r->status) {
         metrics_request((int)r->ep, r->status, dt);
