@@ -299,7 +299,7 @@ def write_results(res, out, plot_name):
     # ---- e2e
     if res["e2e"]:
         L.append("## End to end: the daemon under wrk\n")
-        L.append("`phongd --port 0 --quiet --max-body 64M` on 127.0.0.1, `wrk -t min(c, cores) -c c -d %ds` "
+        L.append("`phongd --port 0 --quiet --max-body 64M --cache-bytes 0` on 127.0.0.1, `wrk -t min(c, cores) -c c -d %ds` "
                  "with `bench/wrk/post.lua` POSTing the default-with-one-point-light scene (wrk runs "
                  "on the same %s cores as the daemon). Server-Timing: of 7 `curl -D` of the "
                  "same request one after the other (3 for bodies over 4 MiB), the one whose stages add up "

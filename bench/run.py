@@ -214,8 +214,9 @@ def bench_peers(cfg, B, work, refdir, res):
 # ---------------------------------------------------------------- end to end
 
 def start_daemon(B):
+    # --cache-bytes 0: wrk repeats one scene, and a cache hit is not a render
     cmd = [os.path.join(B, "phongd"), "--port", "0", "--bind", "127.0.0.1", "--quiet",
-           "--max-body", "64M"]
+           "--max-body", "64M", "--cache-bytes", "0"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t = time.time()
     while time.time() - t < 10:

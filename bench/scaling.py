@@ -89,8 +89,9 @@ def bench_oneshot(cfg, B, work, res, run, log, pov_peer, scenejson):
 
 
 def _daemon(B, *args):
+    # --cache-bytes 0: the runs repeat one scene, and a cache hit is not a render
     cmd = [os.path.join(B, "phongd"), "--port", "0", "--bind", "127.0.0.1", "--quiet",
-           "--max-body", "64M"] + list(args)
+           "--max-body", "64M", "--cache-bytes", "0"] + list(args)
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     t = time.time()
     while time.time() - t < 10:

@@ -54,7 +54,8 @@ stop_daemon && ok "exit 0 after the concurrent run" || fail "exit status after t
 printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 6}}' >"$TMP/slow.json"
 # (lib.sh could read the previous daemon's ready line before the new one truncates it)
 rm -f "$TMP/daemon.out"
-start_daemon --threads 4 --max-inflight 1 || { fail "daemon starts"; finish; exit 1; }
+# (no response cache: it would answer a repeat of the one scene without taking a slot)
+start_daemon --threads 4 --max-inflight 1 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
 k=0; pids=""
 while [ $k -lt 8 ]; do
     curl -s -D "$TMP/sat$k.hdr" -o "$TMP/sat$k.out" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/slow.json" "$URL/v1/render" >"$TMP/satcode$k" &

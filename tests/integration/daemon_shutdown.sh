@@ -10,7 +10,9 @@ printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "im
 
 for sig in TERM INT; do
     rm -f "$TMP/daemon.out"
-    start_daemon --threads 2 || { fail "daemon starts"; finish; exit 1; }
+    # --cache-bytes 0: the eight renders are one scene, and the response cache
+    # would answer the queued ones at once, leaving nothing in flight to drain
+    start_daemon --threads 2 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
     # a kept-alive connection that asks /readyz before and after the signal
     cat >"$TMP/ready.py" <<'PY'
 import http.client, os, sys, time

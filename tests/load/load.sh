@@ -40,10 +40,12 @@ fi
 figures "$NAME"
 fig connections "$CONNS"
 fig seconds "$SECS"
-fig daemon "--threads $DTHREADS --max-inflight $INFLIGHT --max-pixels $MAX_PIXELS --max-body $MAX_BODY"
+fig daemon "--threads $DTHREADS --max-inflight $INFLIGHT --max-pixels $MAX_PIXELS --max-body $MAX_BODY --cache-bytes 0"
 
+# --cache-bytes 0: the mix repeats a few scenes, and the load is meant to be
+# shading, not cache hits (tests/integration/daemon_cache.sh loads the cache)
 if ! start_daemon --quiet --threads "$DTHREADS" --max-pixels $MAX_PIXELS --max-body $MAX_BODY \
-        --max-inflight "$INFLIGHT" --max-connections 1024 --timeout 10; then
+        --max-inflight "$INFLIGHT" --max-connections 1024 --timeout 10 --cache-bytes 0; then
     fail "the daemon starts with the load-test limits"
     finish; exit
 fi
