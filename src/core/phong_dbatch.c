@@ -222,12 +222,12 @@ static void d_pow(struct dbatch *b, const double *om, double *pw, const double *
 /* The direction to the light, the attenuation's denominator, the cone test
  * and 1 - c for the spot power; ACT = the light reaches the lane. */
 static inline __attribute__((always_inline)) void
-d_light_geom_body(const struct phong__light *l, struct dbatch *b, int M, const int type, const int cone,
-                  const int sexp)
+d_light_geom_body(const struct phong__light *l, struct dbatch *b, int M, const enum phong_light_type type,
+                  const int cone, const int sexp)
 {
     for (int m = 0; m < M; m++) {
         double Lx = l->L[0], Ly = l->L[1], Lz = l->L[2], den = 1, act = b->hit[m];
-        if (type != 1) {
+        if (type != PHONG_LIGHT_DIRECTIONAL) {
             double lx = l->pos[0] - b->Px[m], ly = l->pos[1] - b->Py[m], lz = l->pos[2] - b->Pz[m];
             double d2 = lx * lx + ly * ly + lz * lz;
             int fast = d2 > 1e-290 && d2 < 1e290; /* else normalize_fast's scaled branch */
@@ -238,7 +238,7 @@ d_light_geom_body(const struct phong__light *l, struct dbatch *b, int M, const i
             Ly = ly / d;
             Lz = lz / d;
             den = l->kc + l->kl * d + l->kq * d * d;
-            if (type == 3 && cone) {
+            if (type == PHONG_LIGHT_SPOT && cone) {
                 double c = -(Lx * l->S[0] + Ly * l->S[1] + Lz * l->S[2]);
                 act = c < l->cosc ? 0.0 : act;
                 if (sexp) {
@@ -258,10 +258,11 @@ d_light_geom_body(const struct phong__light *l, struct dbatch *b, int M, const i
 PHONG__DCLONES
 static void d_light_geom(const struct phong__light *l, struct dbatch *b, int M)
 {
-    if (l->type == PHONG_LIGHT_DIRECTIONAL) d_light_geom_body(l, b, M, 1, 0, 0);
-    else if (l->type == PHONG_LIGHT_POINT || !l->cone) d_light_geom_body(l, b, M, 2, 0, 0);
-    else if (l->expo == 0) d_light_geom_body(l, b, M, 3, 1, 0);
-    else d_light_geom_body(l, b, M, 3, 1, 1);
+    /* a spot light without a cone (cutoff 180) is lit as a point light */
+    if (l->type == PHONG_LIGHT_DIRECTIONAL) d_light_geom_body(l, b, M, PHONG_LIGHT_DIRECTIONAL, 0, 0);
+    else if (l->type == PHONG_LIGHT_POINT || !l->cone) d_light_geom_body(l, b, M, PHONG_LIGHT_POINT, 0, 0);
+    else if (l->expo == 0) d_light_geom_body(l, b, M, PHONG_LIGHT_SPOT, 1, 0);
+    else d_light_geom_body(l, b, M, PHONG_LIGHT_SPOT, 1, 1);
 }
 
 /* wmul of phong_shade.c: w * g, and 0 for a zero weight (inf never meets 0) */

@@ -125,7 +125,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
         const struct phong__light *l = &x->lc[i];
         const struct phong_light *L = l->src;
         struct phong__flight *o = &f->l[i];
-        o->type = l->type == PHONG_LIGHT_DIRECTIONAL ? 1 : l->type == PHONG_LIGHT_POINT ? 2 : 3;
+        o->type = l->type;
         o->has_s = l->has_s;
         for (int c = 0; c < 3; c++) {
             double wa = m->ambient[c] * L->ambient[c];
@@ -140,7 +140,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
             o->pos[c] = (float)(l->pos[c] / r);
             o->S[c] = (float)l->S[c];
         }
-        if (o->type != 1) {
+        if (o->type != PHONG_LIGHT_DIRECTIONAL) {
             double pl = sqrt(l->pos[0] * l->pos[0] + l->pos[1] * l->pos[1] + l->pos[2] * l->pos[2]);
             if (!(pl <= 1e6 * r)) return false;
             double kl = l->kl * r, kq = l->kq * r * r;
@@ -150,7 +150,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
             o->kl = (float)kl;
             o->kq = (float)kq;
         }
-        if (o->type == 3) {
+        if (o->type == PHONG_LIGHT_SPOT) {
             o->cone = l->cone;
             /* the cone test compares 1 - c = |L + S|^2 / 2 (float, absolute
              * error ~1e-7 from the rounding of L) with 1 - cos(cutoff), formed
@@ -316,7 +316,8 @@ static void f_geometry(const struct phong__fctx *F, struct fbatch *b, int M, flo
  * the power in a second pass and adds the light in a third. */
 static inline __attribute__((always_inline)) void
 f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
-             float we, const int type, const int cone, const int sexp, const int spec)
+             float we, const enum phong_light_type type, const int cone, const int sexp,
+             const int spec)
 {
     const float expo = l->expo;
     const uint32_t iexp = sexp == 2 ? (uint32_t)expo : 0;
@@ -327,7 +328,7 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
         int ok = 1, jump = 0;
         /* |N.D|: the decisions' error grows as 1 / |N.D| (f_light_err) */
         float sqa = (spec || cone) ? (b->SQ[m] > 0.0f ? b->SQ[m] : 0.0f) : 0.0f;
-        if (type != 1) {
+        if (type != PHONG_LIGHT_DIRECTIONAL) {
             float lx = l->pos[0] - b->Px[m], ly = l->pos[1] - b->Py[m], lz = l->pos[2] - b->Pz[m];
             float d2 = lx * lx + ly * ly + lz * lz;
             float d = sqrtf(d2);
@@ -338,7 +339,7 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
             Lz = lz / dd;
             float den = l->kc + l->kl * d + l->kq * d2;
             inv = den > 1e-30f ? 1.0f / den : 1e30f;
-            if (type == 3 && cone) {
+            if (type == PHONG_LIGHT_SPOT && cone) {
                 float sx = Lx + l->S[0], sy = Ly + l->S[1], sz = Lz + l->S[2];
                 float omc = 0.5f * (sx * sx + sy * sy + sz * sz); /* 1 - c */
                 ok = ok & (omc <= l->cosc);
@@ -516,12 +517,13 @@ PHONG__CLONES
 static void f_light_geom(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
                          int spec, float we)
 {
-    if (l->type == 1) F_SPEC(1, 0, 0);
-    else if (l->type == 2) F_SPEC(2, 0, 0);
-    else if (!l->cone) F_SPEC(3, 0, 0);
-    else if (l->expo == 0.0f) F_SPEC(3, 1, 0);
-    else if (l->expo <= F_SPOT_IPOW && l->expo == floorf(l->expo)) F_SPEC(3, 1, 2);
-    else F_SPEC(3, 1, 1);
+    const enum phong_light_type D = PHONG_LIGHT_DIRECTIONAL, P = PHONG_LIGHT_POINT, S = PHONG_LIGHT_SPOT;
+    if (l->type == D) F_SPEC(D, 0, 0);
+    else if (l->type == P) F_SPEC(P, 0, 0);
+    else if (!l->cone) F_SPEC(S, 0, 0);
+    else if (l->expo == 0.0f) F_SPEC(S, 1, 0);
+    else if (l->expo <= F_SPOT_IPOW && l->expo == floorf(l->expo)) F_SPEC(S, 1, 2);
+    else F_SPEC(S, 1, 1);
 }
 
 /* we, wse: the light's error weights (f_light_err) */
@@ -672,12 +674,12 @@ static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
             wad = wad > t ? wad : t;
             ws = ws > l->ws[c] ? ws : l->ws[c];
         }
-        int sexp = l->type == 3 && l->cone && l->expo != 0.0f;
+        int sexp = l->type == PHONG_LIGHT_SPOT && l->cone && l->expo != 0.0f;
         int power = l->has_s && F->shin != 0.0f;
         /* with a power, the specular term's scale is per sample (f_light_add) */
         float we = wad + (l->has_s && !power ? ws : 0.0f);
         double g = 1, near = 1;
-        if (l->type != 1) {
+        if (l->type != PHONG_LIGHT_DIRECTIONAL) {
             /* the largest att over the sphere, den at the nearest point, d_min
              * away; and L = (pos - P) / d carries P's error over d (> 1 for
              * a light within 1 r of the surface) */
@@ -689,7 +691,7 @@ static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
         }
         err[i][0] = sexp ? (float)((double)we * near) : 0.0f;
         err[i][1] = power ? (float)((double)ws * near) : 0.0f;
-        *px |= sexp | power | l->has_s | (l->type == 3 && l->cone);
+        *px |= sexp | power | l->has_s | (l->type == PHONG_LIGHT_SPOT && l->cone);
         if (!sexp) e0 += (float)(g * (double)we * near);
     }
     return e0;

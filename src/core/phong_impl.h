@@ -92,7 +92,7 @@ struct phong__out {
 
 /* the float path's scene constants, in units of r relative to C */
 struct phong__flight {
-    int type; /* 1 directional, 2 point, 3 spot */
+    enum phong_light_type type; /* never ambient: ambient lights are in base */
     float L[3], pos[3], S[3];
     float kc, kl, kq, cosc, expo; /* cosc: 1 - cos(cutoff) (the cone test is on 1 - c) */
     int cone, has_s;
