@@ -13,24 +13,27 @@
 #include "problem.h"
 #include "scene.h"
 
-/* The routing table: path, endpoint, the methods it takes (its Allow header). */
+/* The route table, one row per endpoint: everything the server knows about
+ * an endpoint besides its handler below. Routing and the Allow header read
+ * the path and methods, /metrics its label (handler_endpoint_name), the HTTP
+ * layer its weight (handler_endpoint_heavy). */
 struct route {
-    const char *path;
-    enum handler_endpoint ep;
-    bool post; /* POST only; else GET and HEAD */
+    const char *path; /* NULL: no path routes here (HANDLER_EP_OTHER) */
+    const char *name; /* the metrics' `endpoint` label */
+    bool post;        /* the methods: POST only; else GET and HEAD */
+    bool heavy;       /* real work (a render): bounded by --max-inflight */
 };
 
-static const struct route routes[] = {
-    {"/v1/render", HANDLER_EP_RENDER, true},
-    {"/v1/intensities", HANDLER_EP_INTENSITIES, true},
-    {"/healthz", HANDLER_EP_HEALTHZ, false},
-    {"/readyz", HANDLER_EP_READYZ, false},
-    {"/metrics", HANDLER_EP_METRICS, false},
-    {"/v1/openapi.yaml", HANDLER_EP_OPENAPI, false},
+static const struct route routes[HANDLER_EP_COUNT] = {
+    [HANDLER_EP_RENDER] = {"/v1/render", "render", true, true},
+    [HANDLER_EP_INTENSITIES] = {"/v1/intensities", "intensities", true, true},
+    [HANDLER_EP_HEALTHZ] = {"/healthz", "healthz", false, false},
+    [HANDLER_EP_READYZ] = {"/readyz", "readyz", false, false},
+    [HANDLER_EP_METRICS] = {"/metrics", "metrics", false, false},
+    [HANDLER_EP_OPENAPI] = {"/v1/openapi.yaml", "openapi", false, false},
+    [HANDLER_EP_OTHER] = {NULL, "other", false, false},
 };
-
-static const char *const ep_names[HANDLER_EP_COUNT] = {
-    "render", "intensities", "healthz", "readyz", "metrics", "openapi", "other"};
+_Static_assert(HANDLER_EP_COUNT <= METRICS_MAX_ENDPOINTS, "every endpoint has its metrics");
 
 static const char PROBLEM_JSON[] = "application/problem+json";
 
@@ -52,22 +55,29 @@ struct handler_env handler_env_default(void)
 
 const char *handler_endpoint_name(enum handler_endpoint ep)
 {
-    return (unsigned)ep < HANDLER_EP_COUNT ? ep_names[ep] : "other";
+    return routes[(unsigned)ep < HANDLER_EP_COUNT ? ep : HANDLER_EP_OTHER].name;
 }
 
-static const struct route *find_route(const char *path)
+bool handler_endpoint_heavy(enum handler_endpoint ep)
 {
-    if (!path) return NULL;
+    return (unsigned)ep < HANDLER_EP_COUNT && routes[ep].heavy;
+}
+
+/* The endpoint of a path (the part before any '?'), or HANDLER_EP_OTHER. */
+static enum handler_endpoint find_route(const char *path)
+{
+    if (!path) return HANDLER_EP_OTHER;
     size_t n = strcspn(path, "?");
-    for (size_t i = 0; i < sizeof routes / sizeof routes[0]; i++)
-        if (strlen(routes[i].path) == n && !memcmp(routes[i].path, path, n)) return &routes[i];
-    return NULL;
+    for (int e = 0; e < HANDLER_EP_COUNT; e++) {
+        const char *p = routes[e].path;
+        if (p && strlen(p) == n && !memcmp(p, path, n)) return (enum handler_endpoint)e;
+    }
+    return HANDLER_EP_OTHER;
 }
 
 enum handler_endpoint handler_route(const char *path)
 {
-    const struct route *r = find_route(path);
-    return r ? r->ep : HANDLER_EP_OTHER;
+    return find_route(path);
 }
 
 static void reset(struct handler_response *rs)
@@ -150,15 +160,16 @@ static bool is_json_type(const char *ct)
 int handler_precheck(const struct handler_request *rq, struct handler_response *rs)
 {
     reset(rs);
-    const struct route *r = find_route(rq->path);
+    enum handler_endpoint ep = find_route(rq->path);
+    const struct route *r = &routes[ep];
     char path[256];
-    if (!r) {
+    if (ep == HANDLER_EP_OTHER) {
         clean_path(rq->path, path, sizeof path);
         struct problem pb = {0};
         problem_set(&pb, 404, "", "no such resource: %s", path);
         return set_problem(rs, &pb);
     }
-    rs->endpoint = r->ep;
+    rs->endpoint = ep;
     const char *m = rq->method ? rq->method : "";
     bool ok = r->post ? !strcmp(m, "POST") : (!strcmp(m, "GET") || !strcmp(m, "HEAD"));
     if (!ok) {
@@ -170,7 +181,7 @@ int handler_precheck(const struct handler_request *rq, struct handler_response *
                     r->post ? "POST" : "GET and HEAD");
         set_problem(rs, &pb);
         snprintf(rs->allow, sizeof rs->allow, "%s", r->post ? "POST" : "GET, HEAD");
-        rs->endpoint = r->ep;
+        rs->endpoint = ep;
         return rs->status;
     }
     if (r->post && !is_json_type(rq->content_type)) {
@@ -179,7 +190,7 @@ int handler_precheck(const struct handler_request *rq, struct handler_response *
         struct problem pb = {0};
         problem_set(&pb, 415, "", "the body must be application/json, not %s", ct);
         set_problem(rs, &pb);
-        rs->endpoint = r->ep;
+        rs->endpoint = ep;
         return rs->status;
     }
     return 0;
@@ -325,8 +336,10 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
         }
         break;
     case HANDLER_EP_METRICS: {
+        const char *labels[HANDLER_EP_COUNT];
+        for (int e = 0; e < HANDLER_EP_COUNT; e++) labels[e] = routes[e].name;
         size_t len = 0;
-        char *text = metrics_render(PHONGD_VERSION, &len);
+        char *text = metrics_render(PHONGD_VERSION, labels, HANDLER_EP_COUNT, &len);
         if (!text) {
             st = oom(rs, "writing the metrics");
             break;

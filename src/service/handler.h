@@ -46,7 +46,8 @@
 extern const unsigned char phongd_openapi_yaml[];
 extern const size_t phongd_openapi_yaml_len;
 
-/* The endpoints, for routing and for the metrics' `endpoint` label. */
+/* The endpoints, for routing and for the metrics' `endpoint` label; each has
+ * one row in handler.c's route table (path, methods, label, weight). */
 enum handler_endpoint {
     HANDLER_EP_RENDER,      /* POST /v1/render */
     HANDLER_EP_INTENSITIES, /* POST /v1/intensities */
@@ -97,8 +98,12 @@ struct handler_env handler_env_default(void);
 enum handler_endpoint handler_route(const char *path);
 
 /* The label of an endpoint in /metrics: "render", "intensities", "healthz",
- * "readyz", "metrics", "openapi", "other". */
+ * "readyz", "metrics", "openapi", "other" (also for an out-of-range ep). */
 const char *handler_endpoint_name(enum handler_endpoint ep);
+
+/* Whether an endpoint does real work (renders, intensities): the requests
+ * --max-inflight bounds. False for an out-of-range ep. */
+bool handler_endpoint_heavy(enum handler_endpoint ep);
 
 /* What can be decided from the request line and headers alone, before any
  * body is read: 404 for an unknown path, 405 (with Allow) for a method the

@@ -260,7 +260,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         }
         /* only the work is bounded: /healthz, /readyz, /metrics and the
          * document are always answered, however busy the server is */
-        if (r->ep == HANDLER_EP_RENDER || r->ep == HANDLER_EP_INTENSITIES) {
+        if (handler_endpoint_heavy(r->ep)) {
             if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
                 atomic_fetch_sub(&s->heavy, 1);
                 return refuse(s, c, r, 503, "the server is busy; retry later");

@@ -8,17 +8,12 @@
 
 #include "util/body.h"
 
-#define NEP 8 /* endpoints tracked; the last one is "other" */
+#define NEP METRICS_MAX_ENDPOINTS
 static const int codes[] = {200, 400, 404, 405, 413, 415, 422, 500, 503};
 #define NCODE (sizeof codes / sizeof codes[0] + 1) /* + "any other code" */
 static const double buckets[] = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
                                  0.25,  0.5,    1,     2.5,  5,     10};
 #define NBUCKET (sizeof buckets / sizeof buckets[0])
-
-static const char *const default_names[NEP] = {"render", "intensities", "healthz", "readyz",
-                                               "metrics", "openapi", "other", "other"};
-static const char *const *ep_names = default_names;
-static int nep = 7;
 
 static atomic_uint_fast64_t requests[NEP][NCODE];
 static atomic_uint_fast64_t other_code_seen[NEP]; /* last unusual code, for its label */
@@ -27,19 +22,10 @@ static atomic_uint_fast64_t hist_sum_us[NEP];       /* microseconds */
 static atomic_uint_fast64_t pixels;
 static atomic_int_fast64_t inflight;
 
-static int ep_index(int ep) { return ep >= 0 && ep < nep && ep < NEP ? ep : nep - 1; }
-
-void metrics_set_endpoint_names(const char *const *names, int n)
-{
-    if (names && n > 0 && n <= NEP) {
-        ep_names = names;
-        nep = n;
-    }
-}
-
 void metrics_request(int endpoint, int status, double seconds)
 {
-    int e = ep_index(endpoint);
+    if (endpoint < 0 || endpoint >= NEP) return;
+    int e = endpoint;
     size_t c = NCODE - 1;
     for (size_t i = 0; i < NCODE - 1; i++)
         if (codes[i] == status) c = i;
@@ -86,8 +72,9 @@ static int put(struct body *b, const char *fmt, ...)
     return body_append(b, line, (size_t)n) == BODY_OK ? 0 : -1;
 }
 
-char *metrics_render(const char *version, size_t *len)
+char *metrics_render(const char *version, const char *const *ep_names, int nep, size_t *len)
 {
+    if (nep > NEP) nep = NEP;
     struct body b;
     body_init(&b, (size_t)1 << 20);
     int r = 0;

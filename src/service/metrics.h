@@ -7,7 +7,8 @@
  *   phongd_inflight_requests                      gauge
  *   phongd_build_info{version}                    gauge, always 1
  * Endpoints are handler.h's (enum handler_endpoint, passed as an int so that
- * this module depends on nothing); an out-of-range one counts as "other".
+ * this module depends on nothing), their labels given by the caller of
+ * metrics_render (handler.c's route table).
  */
 #ifndef PHONGD_METRICS_H
 #define PHONGD_METRICS_H
@@ -15,19 +16,20 @@
 #include <stddef.h>
 #include <stdint.h>
 
-/* One finished request: its endpoint, status code and duration. */
+/* Endpoints counted: 0 .. METRICS_MAX_ENDPOINTS - 1. */
+#define METRICS_MAX_ENDPOINTS 16
+
+/* One finished request: its endpoint, status code and duration (an endpoint
+ * out of range is not counted). */
 void metrics_request(int endpoint, int status, double seconds);
 void metrics_pixels(uint64_t n);
 void metrics_inflight_add(int delta);
 int64_t metrics_inflight(void);
 
-/* Endpoint labels, indexed by endpoint; nendpoints of them (set once at start,
- * before any thread records; the default is handler.h's list). */
-void metrics_set_endpoint_names(const char *const *names, int nendpoints);
-
 /* The exposition text (version 0.0.4) as a mem_alloc'd NUL-terminated string
- * with its length in *len, or NULL when out of memory. */
-char *metrics_render(const char *version, size_t *len);
+ * with its length in *len, or NULL when out of memory. The endpoints 0 ..
+ * nep - 1 are shown, endpoint e with the label ep_names[e]. */
+char *metrics_render(const char *version, const char *const *ep_names, int nep, size_t *len);
 
 /* Resets every counter (tests). */
 void metrics_reset(void);
