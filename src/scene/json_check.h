@@ -31,7 +31,6 @@
 #include <stddef.h>
 
 #include "problem.h"
-#include "scene.h"
 
 #define JSON_MAX_DEPTH 512
 
@@ -87,11 +86,6 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct json_ch
  * strtod otherwise), or 0 when the bytes there do not start with a JSON
  * number or it is longer than 63 characters. What follows is not looked at. */
 size_t json_number(const char *s, size_t n, double *out);
-
-/* For tests: scene_parse without the fast "points" reader (the general path
- * for every byte). The outcome must be the same as scene_parse's. */
-int scene_parse_general(const char *body, size_t len, enum scene_endpoint endpoint,
-                        const struct limits *limits, struct scene *out, struct problem *err);
 
 void json_check_free(struct json_check *jc);
 

@@ -41,6 +41,7 @@
 
 #include "util/alloc.h"
 #include "scene/json_check.h"
+#include "scene/scene_test.h"
 
 #define TYPE(n) ((n)->type & 0xFF)
 #define F_KEY_NUL (1 << 20) /* the member's key holds U+0000 (cJSON cut it short) */
@@ -399,6 +400,20 @@ static int want_bool(struct vctx *v, const cJSON *n, bool *out)
     return 0;
 }
 
+/* "one of \"a\", \"b\" or \"c\"" into e: what an enum member expects. */
+static void one_of(char *e, size_t size, const char *const *names, size_t count)
+{
+    snprintf(e, size, "one of ");
+    for (size_t i = 0; i < count; i++) {
+        size_t l = strlen(e);
+        snprintf(e + l, size - l, "%s\"%s\"",
+                 i == 0           ? ""
+                 : i + 1 == count ? " or "
+                                  : ", ",
+                 names[i]);
+    }
+}
+
 static int want_enum(struct vctx *v, const cJSON *n, const char *const *names, size_t count,
                      int *out)
 {
@@ -409,15 +424,8 @@ static int want_enum(struct vctx *v, const cJSON *n, const char *const *names, s
             return 0;
         }
     }
-    char e[256] = "one of ";
-    for (size_t i = 0; i < count; i++) {
-        size_t l = strlen(e);
-        snprintf(e + l, sizeof e - l, "%s\"%s\"",
-                 i == 0           ? ""
-                 : i + 1 == count ? " or "
-                                  : ", ",
-                 names[i]);
-    }
+    char e[256];
+    one_of(e, sizeof e, names, count);
     expected(v, n, e);
     return -1;
 }
@@ -538,28 +546,65 @@ static void read_material(struct vctx *v, const cJSON *n, struct phong_material 
     }
 }
 
-/* Light keys: every type takes `type`; the rest by type (bit per type). */
-static const char *const light_keys[] = {"type",        "color",   "position", "direction",
-                                         "attenuation", "cutoff",  "exponent", "ambient",
-                                         "diffuse",     "specular"};
-#define NLIGHT_KEYS 10
-#define B(t) (1u << (t))
-static const unsigned light_key_types[NLIGHT_KEYS] = {
-    B(PHONG_LIGHT_AMBIENT) | B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) |
-        B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_AMBIENT),
-    B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
-    B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+/* The light types, indexed by enum phong_light_type: the contract's names
+ * (the `type` member) and how a detail names a light of each. A new type is
+ * a line in each, its defaults in light_defaults and its keys' bits below. */
+static const char *const light_types[] = {
+    [PHONG_LIGHT_AMBIENT] = "ambient",
+    [PHONG_LIGHT_DIRECTIONAL] = "directional",
+    [PHONG_LIGHT_POINT] = "point",
+    [PHONG_LIGHT_SPOT] = "spot",
 };
-static const char *const light_types[] = {"ambient", "directional", "point", "spot"};
-static const char *const light_type_names[] = {"an ambient light", "a directional light",
-                                               "a point light", "a spot light"};
+#define NLIGHT_TYPES (sizeof light_types / sizeof light_types[0])
+static const char *const light_type_names[NLIGHT_TYPES] = {
+    [PHONG_LIGHT_AMBIENT] = "an ambient light",
+    [PHONG_LIGHT_DIRECTIONAL] = "a directional light",
+    [PHONG_LIGHT_POINT] = "a point light",
+    [PHONG_LIGHT_SPOT] = "a spot light",
+};
+
+/* Light keys, in the order details list them: every type takes `type`; the
+ * rest the types whose bits light_key_types sets. */
+enum light_key {
+    LK_TYPE,
+    LK_COLOR,
+    LK_POSITION,
+    LK_DIRECTION,
+    LK_ATTENUATION,
+    LK_CUTOFF,
+    LK_EXPONENT,
+    LK_AMBIENT,
+    LK_DIFFUSE,
+    LK_SPECULAR,
+    NLIGHT_KEYS
+};
+static const char *const light_keys[NLIGHT_KEYS] = {
+    [LK_TYPE] = "type",
+    [LK_COLOR] = "color",
+    [LK_POSITION] = "position",
+    [LK_DIRECTION] = "direction",
+    [LK_ATTENUATION] = "attenuation",
+    [LK_CUTOFF] = "cutoff",
+    [LK_EXPONENT] = "exponent",
+    [LK_AMBIENT] = "ambient",
+    [LK_DIFFUSE] = "diffuse",
+    [LK_SPECULAR] = "specular",
+};
+#define B(t) (1u << (t))
+#define ALL_TYPES ((1u << NLIGHT_TYPES) - 1)
+#define LIT_TYPES (B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT))
+static const unsigned light_key_types[NLIGHT_KEYS] = {
+    [LK_TYPE] = ALL_TYPES,
+    [LK_COLOR] = B(PHONG_LIGHT_AMBIENT),
+    [LK_POSITION] = B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+    [LK_DIRECTION] = B(PHONG_LIGHT_DIRECTIONAL) | B(PHONG_LIGHT_SPOT),
+    [LK_ATTENUATION] = B(PHONG_LIGHT_POINT) | B(PHONG_LIGHT_SPOT),
+    [LK_CUTOFF] = B(PHONG_LIGHT_SPOT),
+    [LK_EXPONENT] = B(PHONG_LIGHT_SPOT),
+    [LK_AMBIENT] = LIT_TYPES,
+    [LK_DIFFUSE] = LIT_TYPES,
+    [LK_SPECULAR] = LIT_TYPES,
+};
 
 static void set3(double d[3], double a, double b, double c)
 {
@@ -591,28 +636,97 @@ static void light_defaults(struct phong_light *l, enum phong_light_type t)
     if (t == PHONG_LIGHT_POINT || t == PHONG_LIGHT_SPOT) set3(l->attenuation, 1, 0, 0);
 }
 
+/* The light's `type`, read before its other members (it decides which keys
+ * are valid; its errors sit at its node): the type, or -1 after an error. */
+static int read_light_type(struct vctx *v, const cJSON *n)
+{
+    const cJSON *tn = NULL;
+    for (const cJSON *m = n->child; m; m = m->next)
+        if (!(m->type & F_KEY_NUL) && strcmp(m->string, light_keys[LK_TYPE]) == 0) tn = m;
+    int type = -1;
+    size_t mark = push(v, light_keys[LK_TYPE]);
+    if (tn) {
+        want_enum(v, tn, light_types, NLIGHT_TYPES, &type);
+    } else {
+        char e[256];
+        one_of(e, sizeof e, light_types, NLIGHT_TYPES);
+        verr(v, end_of(n), NULL, "every light needs a `type`: expected %s, found no `type` member",
+             e);
+    }
+    pop(v, mark);
+    return type;
+}
+
+/* A spot light's cutoff: degrees in [0, 90] or exactly 180. */
+static void read_cutoff(struct vctx *v, const cJSON *m, double *cutoff)
+{
+    if (TYPE(m) != cJSON_Number) {
+        expected(v, m, "a cutoff angle in degrees, in [0, 90] or exactly 180");
+        return;
+    }
+    double c = m->valuedouble;
+    if ((c >= 0 && c <= 90) || c == 180) {
+        *cutoff = c;
+    } else {
+        char f[80];
+        fmt_num(c, f, sizeof f);
+        verr(v, at(m), NULL,
+             "expected a cutoff angle in degrees, in [0, 90] or exactly 180, found %s", f);
+    }
+}
+
+/* Member m of a light (key k, valid for the light's type) into l. */
+static void read_light_member(struct vctx *v, const cJSON *m, enum light_key k,
+                              struct phong_light *l)
+{
+    switch (k) {
+    case LK_COLOR:
+        want_vec3(v, m, V_NONNEG, "a colour", l->color);
+        break;
+    case LK_POSITION:
+        want_vec3(v, m, V_COORD, "a position", l->position);
+        break;
+    case LK_DIRECTION:
+        if (want_vec3(v, m, V_COORD, "a direction", l->direction) == 0 && is_zero3(l->direction))
+            verr(v, at(m), NULL, "expected a non-zero direction, found [0, 0, 0]");
+        break;
+    case LK_ATTENUATION:
+        if (want_vec3(v, m, V_NONNEG, "attenuation terms [constant, linear, quadratic]",
+                      l->attenuation) == 0 &&
+            is_zero3(l->attenuation))
+            verr(v, at(m), NULL,
+                 "expected attenuation terms [constant, linear, quadratic] not all zero, "
+                 "found [0, 0, 0]");
+        break;
+    case LK_CUTOFF:
+        read_cutoff(v, m, &l->cutoff);
+        break;
+    case LK_EXPONENT:
+        want_number(v, m, V_NONNEG, &l->exponent);
+        break;
+    case LK_AMBIENT:
+        want_vec3(v, m, V_NONNEG, "a colour", l->ambient);
+        break;
+    case LK_DIFFUSE:
+        want_vec3(v, m, V_NONNEG, "a colour", l->diffuse);
+        break;
+    case LK_SPECULAR:
+        want_vec3(v, m, V_NONNEG, "a colour", l->specular);
+        break;
+    case LK_TYPE: /* read first, by read_light_type */
+    case NLIGHT_KEYS:
+        break;
+    }
+}
+
 static void read_light(struct vctx *v, const cJSON *n, struct phong_light *out)
 {
     if (TYPE(n) != cJSON_Object) {
         expected(v, n, "a light object with a \"type\"");
         return;
     }
-    /* The type decides the keys, so read it first (its errors sit at its node). */
-    const cJSON *tn = NULL;
-    for (const cJSON *m = n->child; m; m = m->next)
-        if (!(m->type & F_KEY_NUL) && strcmp(m->string, "type") == 0) tn = m;
-    int type = -1;
-    if (tn) {
-        size_t mark = push(v, "type");
-        want_enum(v, tn, light_types, 4, &type);
-        pop(v, mark);
-    } else {
-        size_t mark = push(v, "type");
-        verr(v, end_of(n), NULL,
-             "every light needs a `type`: expected one of \"ambient\", \"directional\", "
-             "\"point\" or \"spot\", found no `type` member");
-        pop(v, mark);
-    }
+    int type = read_light_type(v, n);
+    /* without a type, the keys of every type are read (a spot's defaults) */
     struct phong_light l;
     light_defaults(&l, type >= 0 ? (enum phong_light_type)type : PHONG_LIGHT_SPOT);
     const char *valid[NLIGHT_KEYS];
@@ -623,7 +737,7 @@ static void read_light(struct vctx *v, const cJSON *n, struct phong_light *out)
 
     for (const cJSON *m = n->child; m; m = m->next) {
         int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, light_keys, NLIGHT_KEYS);
-        if (k == 0) continue;
+        if (k == LK_TYPE) continue;
         if (k < 0) {
             unknown_key(v, m, where, valid, nvalid);
             continue;
@@ -634,58 +748,8 @@ static void read_light(struct vctx *v, const cJSON *n, struct phong_light *out)
             list_keys(keys, sizeof keys, valid, nvalid);
             verr(v, at(m), NULL, "`%s` is not a member of %s, which takes only %s", m->string,
                  where, keys);
-            pop(v, mark);
-            continue;
-        }
-        switch (k) {
-        case 1:
-            want_vec3(v, m, V_NONNEG, "a colour", l.color);
-            break;
-        case 2:
-            want_vec3(v, m, V_COORD, "a position", l.position);
-            break;
-        case 3:
-            if (want_vec3(v, m, V_COORD, "a direction", l.direction) == 0 && is_zero3(l.direction))
-                verr(v, at(m), NULL, "expected a non-zero direction, found [0, 0, 0]");
-            break;
-        case 4:
-            if (want_vec3(v, m, V_NONNEG, "attenuation terms [constant, linear, quadratic]",
-                          l.attenuation) == 0 &&
-                is_zero3(l.attenuation))
-                verr(v, at(m), NULL,
-                     "expected attenuation terms [constant, linear, quadratic] not all zero, "
-                     "found [0, 0, 0]");
-            break;
-        case 5:
-            if (TYPE(m) != cJSON_Number) {
-                expected(v, m, "a cutoff angle in degrees, in [0, 90] or exactly 180");
-            } else {
-                double c = m->valuedouble;
-                if ((c >= 0 && c <= 90) || c == 180) {
-                    l.cutoff = c;
-                } else {
-                    char f[80];
-                    fmt_num(c, f, sizeof f);
-                    verr(v, at(m), NULL,
-                         "expected a cutoff angle in degrees, in [0, 90] or exactly 180, found %s",
-                         f);
-                }
-            }
-            break;
-        case 6:
-            want_number(v, m, V_NONNEG, &l.exponent);
-            break;
-        case 7:
-            want_vec3(v, m, V_NONNEG, "a colour", l.ambient);
-            break;
-        case 8:
-            want_vec3(v, m, V_NONNEG, "a colour", l.diffuse);
-            break;
-        case 9:
-            want_vec3(v, m, V_NONNEG, "a colour", l.specular);
-            break;
-        default:
-            break;
+        } else {
+            read_light_member(v, m, (enum light_key)k, &l);
         }
         pop(v, mark);
     }
@@ -962,8 +1026,25 @@ static void read_points_fast(struct vctx *v, const cJSON *n, struct scene *sc, s
     s->npoints_ok = count;
 }
 
-static const char *const root_keys[] = {"sphere", "material", "lights", "camera",
-                                        "model",  "image",    "points", "terms"};
+/* The scene's members; the last two belong to POST /v1/intensities only (a
+ * render's details list the first NROOT_RENDER_KEYS). */
+enum root_key {
+    RK_SPHERE,
+    RK_MATERIAL,
+    RK_LIGHTS,
+    RK_CAMERA,
+    RK_MODEL,
+    RK_IMAGE,
+    RK_POINTS,
+    RK_TERMS,
+    NROOT_KEYS
+};
+#define NROOT_RENDER_KEYS RK_POINTS
+static const char *const root_keys[NROOT_KEYS] = {
+    [RK_SPHERE] = "sphere", [RK_MATERIAL] = "material", [RK_LIGHTS] = "lights",
+    [RK_CAMERA] = "camera", [RK_MODEL] = "model",       [RK_IMAGE] = "image",
+    [RK_POINTS] = "points", [RK_TERMS] = "terms",
+};
 
 /* ---- the whole scene ------------------------------------------------------- */
 
@@ -993,103 +1074,105 @@ static void scene_defaults(struct scene *sc)
     c->image.alpha = false;
 }
 
-static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
+/* ---- validation, one object at a time: each member by its read_*, then
+ * the checks across members (check_*), in an order that keeps the first
+ * error (by position, verr) what it has always been ---- */
+
+/* Member m of the root (key k) by its reader, noted in s. */
+static void read_root_member(struct vctx *v, const cJSON *m, enum root_key k, struct scene *sc,
+                             struct seen *s)
 {
-    struct seen s;
-    memset(&s, 0, sizeof s);
-    s.center_ok = s.radius_ok = s.eye_ok = s.look_ok = s.up_ok = 1;
-    s.width_ok = s.height_ok = 1;
     struct phong_scene *core = &sc->core;
-    size_t nroot = v->ep == SCENE_FOR_INTENSITIES ? 8 : 6;
-
-    for (const cJSON *m = root->child; m; m = m->next) {
-        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, root_keys, 8);
-        if (k < 0) {
-            unknown_key(v, m, "the scene", root_keys, nroot);
-            continue;
-        }
-        size_t mark = push(v, m->string);
-        switch (k) {
-        case 0:
-            s.sphere = m;
-            read_sphere(v, m, sc, &s);
-            break;
-        case 1:
-            s.material = m;
-            read_material(v, m, &core->material);
-            break;
-        case 2:
-            s.lights = m;
-            read_lights(v, m, sc);
-            break;
-        case 3:
-            s.camera = m;
-            read_camera(v, m, &core->camera, &s);
-            break;
-        case 4:
-            s.model = m;
-            read_model(v, m, sc);
-            break;
-        case 5:
-            s.image = m;
-            read_image(v, m, &core->image, &s);
-            break;
-        case 6:
-            s.points = m;
-            if (v->ep == SCENE_FOR_INTENSITIES && v->fp_used && ord(m) == v->fp_ord)
-                read_points_fast(v, m, sc, &s);
-            else if (v->ep == SCENE_FOR_INTENSITIES)
-                read_points(v, m, sc, &s);
-            else
-                verr(v, at(m), NULL,
-                     "`points` belongs to POST /v1/intensities only: expected no `points` in a "
-                     "scene for POST /v1/render");
-            break;
-        case 7:
-            s.terms = m;
-            if (v->ep == SCENE_FOR_INTENSITIES)
-                want_bool(v, m, &sc->terms);
-            else
-                verr(v, at(m), NULL,
-                     "`terms` belongs to POST /v1/intensities only: expected no `terms` in a "
-                     "scene for POST /v1/render");
-            break;
-        }
-        pop(v, mark);
+    switch (k) {
+    case RK_SPHERE:
+        s->sphere = m;
+        read_sphere(v, m, sc, s);
+        break;
+    case RK_MATERIAL:
+        s->material = m;
+        read_material(v, m, &core->material);
+        break;
+    case RK_LIGHTS:
+        s->lights = m;
+        read_lights(v, m, sc);
+        break;
+    case RK_CAMERA:
+        s->camera = m;
+        read_camera(v, m, &core->camera, s);
+        break;
+    case RK_MODEL:
+        s->model = m;
+        read_model(v, m, sc);
+        break;
+    case RK_IMAGE:
+        s->image = m;
+        read_image(v, m, &core->image, s);
+        break;
+    case RK_POINTS:
+        s->points = m;
+        if (v->ep == SCENE_FOR_INTENSITIES && v->fp_used && ord(m) == v->fp_ord)
+            read_points_fast(v, m, sc, s);
+        else if (v->ep == SCENE_FOR_INTENSITIES)
+            read_points(v, m, sc, s);
+        else
+            verr(v, at(m), NULL,
+                 "`points` belongs to POST /v1/intensities only: expected no `points` in a "
+                 "scene for POST /v1/render");
+        break;
+    case RK_TERMS:
+        s->terms = m;
+        if (v->ep == SCENE_FOR_INTENSITIES)
+            want_bool(v, m, &sc->terms);
+        else
+            verr(v, at(m), NULL,
+                 "`terms` belongs to POST /v1/intensities only: expected no `terms` in a "
+                 "scene for POST /v1/render");
+        break;
+    case NROOT_KEYS:
+        break;
     }
+}
 
-    /* Members the document lacks, and the checks across members. */
-    size_t root_end = end_of(root);
-    char p[128];
-    if (!s.sphere)
+/* The members every scene (or every intensities request) needs. */
+static void check_required(struct vctx *v, size_t root_end, const struct seen *s)
+{
+    if (!s->sphere)
         verr(v, root_end, "/sphere",
              "the scene needs a `sphere`: expected a member such as \"sphere\": {\"center\": "
              "[0, 0, 0], \"radius\": 1}, found none");
-    if (v->ep == SCENE_FOR_INTENSITIES && !s.points)
+    if (v->ep == SCENE_FOR_INTENSITIES && !s->points)
         verr(v, root_end, "/points",
              "POST /v1/intensities needs `points`: expected an array of 1 to %zu points [x, y, "
              "z], found no `points` member",
              v->lim->max_points);
+}
 
+/* The camera against the sphere: the eye and look_at defaults, a view
+ * direction (into view, 0 when unknown) and an up vector not parallel to it. */
+static void check_camera(struct vctx *v, size_t root_end, struct scene *sc, const struct seen *s,
+                         double view[3])
+{
+    struct phong_scene *core = &sc->core;
     struct phong_camera *cam = &core->camera;
-    int sphere_ok = s.center_ok && s.radius_ok;
-    if (!s.eye && sphere_ok) {
+    char p[128];
+    int sphere_ok = s->center_ok && s->radius_ok;
+    if (!s->eye && sphere_ok) {
         set3(cam->eye, core->center[0], core->center[1], core->center[2] + 4 * core->radius);
     }
-    if (!s.look_at && s.center_ok) memcpy(cam->look_at, core->center, sizeof cam->look_at);
-    int eye_known = s.eye ? s.eye_ok : sphere_ok;
-    int look_known = s.look_at ? s.look_ok : s.center_ok;
-    size_t cam_end = s.camera ? end_of(s.camera) : root_end;
-    double view[3] = {0, 0, 0};
+    if (!s->look_at && s->center_ok) memcpy(cam->look_at, core->center, sizeof cam->look_at);
+    int eye_known = s->eye ? s->eye_ok : sphere_ok;
+    int look_known = s->look_at ? s->look_ok : s->center_ok;
+    size_t cam_end = s->camera ? end_of(s->camera) : root_end;
+    set3(view, 0, 0, 0);
     int view_ok = 0;
     if (eye_known && look_known) {
         for (int i = 0; i < 3; i++)
             view[i] = cam->look_at[i] - cam->eye[i];
         if (is_zero3(view)) {
             char e[80], l[80];
-            snprintf(e, sizeof e, "%s", s.eye ? "" : " (the default, sphere.center + (0, 0, 4r))");
-            snprintf(l, sizeof l, "%s", s.look_at ? "" : " (the default, sphere.center)");
-            verr(v, s.look_at ? at(s.look_at) : cam_end, ptr2(p, sizeof p, "camera", "look_at"),
+            snprintf(e, sizeof e, "%s", s->eye ? "" : " (the default, sphere.center + (0, 0, 4r))");
+            snprintf(l, sizeof l, "%s", s->look_at ? "" : " (the default, sphere.center)");
+            verr(v, s->look_at ? at(s->look_at) : cam_end, ptr2(p, sizeof p, "camera", "look_at"),
                  "expected a look_at different from the eye, found look_at%s equal to eye%s: the "
                  "camera has no direction",
                  l, e);
@@ -1097,35 +1180,41 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
             view_ok = 1;
         }
     }
-    if (view_ok && s.up_ok) {
+    if (view_ok && s->up_ok) {
         double a[3], b[3];
         unitize(view, a);
         unitize(cam->up, b);
         double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2],
                z = a[0] * b[1] - a[1] * b[0];
         if (x == 0 && y == 0 && z == 0)
-            verr(v, s.up ? at(s.up) : cam_end, ptr2(p, sizeof p, "camera", "up"),
+            verr(v, s->up ? at(s->up) : cam_end, ptr2(p, sizeof p, "camera", "up"),
                  "expected an up vector not parallel to the view direction look_at - eye, found "
                  "up%s parallel to it",
-                 s.up ? "" : " (the default, [0, 1, 0])");
+                 s->up ? "" : " (the default, [0, 1, 0])");
     }
+}
 
-    struct phong_image *im = &core->image;
-    if (s.width_ok && s.height_ok) {
+/* The image's pixel count against the limit, and its region inside it (the
+ * whole image by default). */
+static void check_image(struct vctx *v, size_t root_end, struct phong_image *im,
+                        const struct seen *s)
+{
+    char p[128];
+    if (s->width_ok && s->height_ok) {
         uint64_t px = (uint64_t)im->width * (uint64_t)im->height;
         if (px > v->lim->max_pixels)
-            verr(v, s.image ? at(s.image) : root_end, ptr2(p, sizeof p, "image", NULL),
+            verr(v, s->image ? at(s->image) : root_end, ptr2(p, sizeof p, "image", NULL),
                  "expected at most %llu pixels (this server's limit), found width * height = %lu "
                  "* %lu = %llu",
                  (unsigned long long)v->lim->max_pixels, (unsigned long)im->width,
                  (unsigned long)im->height, (unsigned long long)px);
     }
-    if (s.region && s.region_ok) {
-        const double *r = s.rg;
+    if (s->region && s->region_ok) {
+        const double *r = s->rg;
         /* x, y >= 0 and w, h >= 1 hold (read_region); is it inside? Without a
          * valid width and height there is an error already, and the region's
          * numbers may not even fit a uint32_t: it is left alone. */
-        int checked = s.width_ok && s.height_ok;
+        int checked = s->width_ok && s->height_ok;
         int inside = checked && r[0] <= im->width && r[2] <= im->width - r[0] &&
                      r[1] <= im->height && r[3] <= im->height - r[1];
         if (!checked) {
@@ -1134,7 +1223,7 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
             char f[4][40];
             for (int i = 0; i < 4; i++)
                 fmt_num(r[i], f[i], sizeof f[i]);
-            verr(v, at(s.region), ptr2(p, sizeof p, "image", "region"),
+            verr(v, at(s->region), ptr2(p, sizeof p, "image", "region"),
                  "expected a region [x, y, w, h] inside the %lu x %lu image, found [%s, %s, %s, "
                  "%s]",
                  (unsigned long)im->width, (unsigned long)im->height, f[0], f[1], f[2], f[3]);
@@ -1142,26 +1231,29 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
             for (int i = 0; i < 4; i++)
                 im->region[i] = (uint32_t)r[i];
         }
-    } else if (!s.region) {
+    } else if (!s->region) {
         im->region[0] = im->region[1] = 0;
         im->region[2] = im->width;
         im->region[3] = im->height;
     }
+}
 
-    if (s.points && s.center_ok && sc->points && v->fp_used && ord(s.points) == v->fp_ord) {
-        for (size_t i = 0; i < s.npoints_ok; i++) {
-            if (sc->points[i][0] == core->center[0] && sc->points[i][1] == core->center[1] &&
-                sc->points[i][2] == core->center[2]) {
+/* No point at the sphere's centre (its projection onto the sphere is undefined). */
+static void check_points(struct vctx *v, struct scene *sc, const struct seen *s)
+{
+    const double *C = sc->core.center;
+    if (s->points && s->center_ok && sc->points && v->fp_used && ord(s->points) == v->fp_ord) {
+        for (size_t i = 0; i < s->npoints_ok; i++) {
+            if (sc->points[i][0] == C[0] && sc->points[i][1] == C[1] && sc->points[i][2] == C[2]) {
                 v->fp_bad = 1;
-                verr(v, at(s.points), "/points", "a point at the centre");
+                verr(v, at(s->points), "/points", "a point at the centre");
                 break;
             }
         }
-    } else if (s.points && s.center_ok && sc->points) {
+    } else if (s->points && s->center_ok && sc->points) {
         size_t i = 0;
-        for (const cJSON *c = s.points->child; c && i < s.npoints_ok; c = c->next, i++) {
-            if (sc->points[i][0] == core->center[0] && sc->points[i][1] == core->center[1] &&
-                sc->points[i][2] == core->center[2]) {
+        for (const cJSON *c = s->points->child; c && i < s->npoints_ok; c = c->next, i++) {
+            if (sc->points[i][0] == C[0] && sc->points[i][1] == C[1] && sc->points[i][2] == C[2]) {
                 char q[64];
                 snprintf(q, sizeof q, "/points/%zu", i);
                 verr(v, at(c), q,
@@ -1171,20 +1263,53 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
             }
         }
     }
+}
 
-    /* The two default lights: ambient 0.2, and white from the eye towards look_at. */
-    if (!s.lights) {
-        sc->lights = mem_calloc(2, sizeof *sc->lights);
-        if (!sc->lights) {
-            v->oom = 1;
-            return;
-        }
-        sc->core.nlights = 2;
-        light_defaults(&sc->lights[0], PHONG_LIGHT_AMBIENT);
-        light_defaults(&sc->lights[1], PHONG_LIGHT_DIRECTIONAL);
-        memcpy(sc->lights[1].direction, view, sizeof view);
+/* Without `lights`, the contract's two: ambient 0.2, and white from the eye
+ * towards look_at (view). */
+static void default_lights(struct vctx *v, struct scene *sc, const double view[3])
+{
+    sc->lights = mem_calloc(2, sizeof *sc->lights);
+    if (!sc->lights) {
+        v->oom = 1;
+        return;
     }
-    core->lights = sc->lights;
+    sc->core.nlights = 2;
+    light_defaults(&sc->lights[0], PHONG_LIGHT_AMBIENT);
+    light_defaults(&sc->lights[1], PHONG_LIGHT_DIRECTIONAL);
+    memcpy(sc->lights[1].direction, view, sizeof sc->lights[1].direction);
+}
+
+static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
+{
+    struct seen s;
+    memset(&s, 0, sizeof s);
+    s.center_ok = s.radius_ok = s.eye_ok = s.look_ok = s.up_ok = 1;
+    s.width_ok = s.height_ok = 1;
+    size_t nroot = v->ep == SCENE_FOR_INTENSITIES ? NROOT_KEYS : NROOT_RENDER_KEYS;
+    for (const cJSON *m = root->child; m; m = m->next) {
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, root_keys, NROOT_KEYS);
+        if (k < 0) {
+            unknown_key(v, m, "the scene", root_keys, nroot);
+            continue;
+        }
+        size_t mark = push(v, m->string);
+        read_root_member(v, m, (enum root_key)k, sc, &s);
+        pop(v, mark);
+    }
+
+    /* Members the document lacks, and the checks across members. */
+    size_t root_end = end_of(root);
+    double view[3];
+    check_required(v, root_end, &s);
+    check_camera(v, root_end, sc, &s, view);
+    check_image(v, root_end, &sc->core.image, &s);
+    check_points(v, sc, &s);
+    if (!s.lights) {
+        default_lights(v, sc, view);
+        if (v->oom) return;
+    }
+    sc->core.lights = sc->lights;
 }
 
 void scene_free(struct scene *sc)

@@ -11,6 +11,7 @@
 
 #include "util/alloc.h"
 #include "scene/json_check.h"
+#include "scene/scene_test.h"
 #include "scene.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);

@@ -14,7 +14,7 @@
 #include <time.h>
 
 #include "util/alloc.h"
-#include "scene/json_check.h"
+#include "scene/scene_test.h"
 #include "scene.h"
 
 static double now_ms(void)

@@ -21,6 +21,7 @@
 #include "../testhelp.h"
 #include "util/alloc.h"
 #include "scene/json_check.h"
+#include "scene/scene_test.h"
 #include "scene.h"
 
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
