@@ -45,10 +45,10 @@
  * power below 1e-290, a non-integer exponent's libm exp/log1p) taken by
  * lane, so its bytes are the scalar code's (tested equal on random scenes);
  * only scenes with more than 64 contributing non-ambient lights or a radius
- * outside [1e-100, 1e100] keep the scalar loop. Measured against an independent MPFR reference
- * (tests/ref/ref_mpfr.c) on the contract's hard cases and thousands of random
- * scenes: points <= 1e-3 of the bound; both image paths 100 % exact on all
- * but a handful of channel values (never more than 1 LSB).
+ * outside [1e-100, 1e100] keep the scalar loop. Both bounds are tested
+ * against an independent MPFR reference (tests/ref/ref_mpfr.c) on the
+ * contract's hard cases and random scenes (tests/unit/test_phong.c); how
+ * close each path comes is in bench/RESULTS.md (`make bench`).
  */
 #ifndef PHONGD_PHONG_H
 #define PHONGD_PHONG_H
@@ -128,12 +128,12 @@ struct phong_terms {
  * seen from the camera as the contract defines (two-sided, local or infinite
  * viewer; for the inside/outside rule O is E, or for an orthographic camera
  * the foot of P on the eye's plane). Evaluated in long double (64-bit
- * significand on x86-64) with the stable forms, rounded to double: measured
- * within ~1e-3 of the points bound on the hard cases and random scenes (the
- * rounding of the result itself dominates). No point may equal the centre
- * (scene.c rejects it). terms and any of its members may be NULL. An eye
- * exactly at the point (no direction to it) takes V = N. No allocation;
- * never fails; never NaN or inf (a term beyond the double range is DBL_MAX,
+ * significand on x86-64) with the stable forms, rounded to double, so that
+ * the rounding of the result itself dominates the error (tested against the
+ * MPFR reference; the figures are bench/RESULTS.md's). No point may equal
+ * the centre (scene.c rejects it). terms and any of its members may be
+ * NULL. An eye exactly at the point (no direction to it) takes V = N. No
+ * allocation; never fails; never NaN or inf (a term beyond the double range is DBL_MAX,
  * its rgb channel 1). From 65536 points on, the points are split over the
  * online CPUs (at most 8 threads; the same bits as one thread; a thread that
  * cannot start leaves its share to the caller). */
@@ -154,13 +154,9 @@ const char *phong_path_name(enum phong_path p);
 /* The cheapest path that holds the image bound for this scene, decided from
  * its conditioning. Both paths give the same bytes (FLOAT re-renders with
  * DOUBLE every pixel float could round differently), so this is about speed
- * only. FLOAT (measured at 1024^2, one thread: 2.1 against the batched DOUBLE
- * path's 3.7 ms on the default scene, 9.3 against 11.4 with eight lights,
- * 17.7 against 30.2 with 2x2 samples and alpha; DOUBLE is faster only on
- * the bench's sRGB scene, one spot light, 5.4 against 5.7 ms, while the
- * default and eight-light scenes in sRGB stay faster on FLOAT, 3.5 against
- * 3.6 and 10.4 against 10.9 ms: sRGB alone does not decide) only
- * when all of: 8-bit output;
+ * only: FLOAT wherever it holds the bound, as it is the faster path on
+ * nearly every scene it can take (bench/RESULTS.md, written by `make bench`,
+ * times both paths on each bench scene), when all of: 8-bit output;
  * look_at within 4 r of the centre; for perspective the eye not within 1e-3 r
  * of the surface, for orthographic the eye plane at least 1.001 r from the
  * centre; |eye - look_at| and view_height at most 1e12 r; shininess (if any
@@ -196,8 +192,8 @@ struct phong_render_info {
  * thread only; a render of fewer than 2^20 samples x non-ambient lights stays
  * on one). No allocation.
  * Returns 0, or -1 if a worker thread could not be started (out is then
- * unspecified). info may be NULL. Both paths measured 100 % exact against the
- * MPFR reference on the test scenes (tests/unit/test_phong.c). */
+ * unspecified). info may be NULL. Both paths are tested against the MPFR
+ * reference (tests/unit/test_phong.c). */
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
                  void *out, struct phong_render_info *info);
 

@@ -147,12 +147,11 @@ int phong__render_with(const struct phong_scene *s, enum phong_path path, unsign
     uint64_t work = (uint64_t)im->region[2] * im->region[3] * im->samples * im->samples;
     unsigned T = nthreads < 1 ? 1 : nthreads;
     if (T > PHONG__MAXT) T = PHONG__MAXT;
-    /* small jobs: a thread costs more than it saves (create + join measured
-     * 28 us at best, ~120 us on a loaded 2-core machine). Work counts the
-     * samples times the lights that are not ambient: the default scene at
-     * 512^2 (one light) rendered in 0.56 ms on one thread and 0.69 ms on two
-     * on the 2-core VM in `make bench` before this cut-off (auto and auto x2
-     * rows), at 1024^2 in 2.10 and 1.54 ms (still so in bench/RESULTS.md). */
+    /* small jobs: a thread costs more than it saves (creating and joining
+     * one is worth a fair part of a small render). Work counts the samples
+     * times the lights that are not ambient; PHONG__THREAD_MIN_WORK is where
+     * a second thread starts to pay on the bench scenes (bench/RESULTS.md,
+     * the auto and auto x2 rows). */
     uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
     if (work * lights < PHONG__THREAD_MIN_WORK) T = 1;
     if (T > im->region[3]) T = im->region[3];

@@ -79,8 +79,9 @@ uint32_t phong__encode(const struct phong__out *o, double v)
  * then stepped over. Built once per process (pthread_once). */
 
 static struct phong__enc8 enc8_tab[2];
-/* each table is built on its first use (the sRGB one costs ~16k pow calls,
- * ~0.5 ms, once per process) */
+/* each table is built on its first use (the sRGB one costs 255 bisections
+ * of pow calls, once per process; a process that never writes sRGB never
+ * pays for it) */
 static pthread_once_t enc8_once[2] = {PTHREAD_ONCE_INIT, PTHREAD_ONCE_INIT};
 
 static uint32_t enc8_direct(int srgb, double v)

@@ -37,8 +37,8 @@
  * The loops are compiled for AVX-512, AVX2 and baseline x86-64
  * (target_clones; the same IEEE operations, so the same bits, on each).
  * Unlike the float path's, these loops are bound by the divider and the
- * square root (the scalar code's own divisions and roots, which must stay):
- * eight lanes instead of four measured ~1.5x faster on a Zen core.
+ * square root (the scalar code's own divisions and roots, which must stay),
+ * so the widest vectors (AVX-512's eight lanes) pay where the CPU has them.
  */
 #include "phong.h"
 #include "core/phong_impl.h"

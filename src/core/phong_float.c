@@ -18,9 +18,9 @@
  * The codes are the DOUBLE path's, bit for bit: each sample carries a bound
  * on its float error (f_light_err), and a pixel whose code could depend on
  * it (a value within the bound of a rounding threshold, a ray at the
- * silhouette, a cone or terminator decision too close to call: 0.2 to
- * 1.7 % of the covered pixels of the bench scenes at 1024^2, 3.4 % with
- * eight lights) is rendered again by the DOUBLE path after its batch is
+ * silhouette, a cone or terminator decision too close to call: a small
+ * fraction of the covered pixels, larger with many lights) is rendered
+ * again by the DOUBLE path after its batch is
  * written: the kernel lists the row's flagged pixels (struct
  * phong__fallback) and the dispatcher (phong.c) has them shaded as gathered
  * DOUBLE batches, a batch lane each. The kernel itself calls only the shared
@@ -43,15 +43,15 @@
 #include <math.h>
 #include <string.h>
 
-/* samples per batch, ~30 KB of stack: measured faster than 128 at 1024^2
- * (2-eight-lights 9.2 against 9.4 ms, 8-alpha 16.6 against 17.2) */
+/* samples per batch, ~30 KB of stack: long enough to amortise each loop's
+ * per-light set-up, short enough for the batch to stay in L1 */
 #define FBATCH 256
 /* a batch's pixels (at most FBATCH) always fit into an empty fallback list */
 _Static_assert(PHONG__FALLBACK_MAX >= FBATCH, "a float batch fits into the fallback list");
 
 /* The certified fallback (f_light_err below): a sample whose ray passes
- * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2; its float
- * error was measured below 1.1e-6, 1/200 of FB_EDGE), or whose cone test
+ * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2, a few u of
+ * error in float, so FB_EDGE is a wide band around it), or whose cone test
  * (1 - c against 1 - cos(cutoff)) or terminator test (n.l > 0, which cuts
  * the specular term off) is within FB_JUMP (1 + 1 / |N.D|) of its switch
  * (float error a few u (1 + 1 / |N.D|), u = 2^-24; FB_JUMP is 1024 u), is
@@ -62,9 +62,8 @@ _Static_assert(PHONG__FALLBACK_MAX >= FBATCH, "a float batch fits into the fallb
 #define FB_JUMP 0x1p-14f
 #define FB_SAFETY 24.0
 /* integer spot exponents up to this are taken by binary powering in double
- * (f_light_body), the rest by the polynomials; measured at 1024^2 against
- * the polynomials for every exponent: 2-eight-lights (spot exponents 8 and
- * 2) 9.5 against 10.0 ms, 7-srgb (exponent 2) 5.7 against 6.1 */
+ * (f_light_body: a fixed six bits, cheaper than the polynomial log and exp,
+ * and exact to double rounding), the rest by the polynomials */
 #define F_SPOT_IPOW 40
 /* the error of a difference of unit vectors (R - V, N - H, L + S), in u */
 #define FB_DIFF 4.0f
@@ -654,13 +653,13 @@ static void f_codes(const struct phong__out *o, struct fbatch *b, int M, float d
  *   e (1 + 1 / |N.D|).
  * Lights with neither a power nor a per-sample decision (px = 0) take the
  * largest att over the sphere, per scene (e0); the others add E per sample.
- * Measured (per sample, clamped float against phong__trace_double): the
- * worst |float - double| / (u e (1 + 1 / |N.D|)) is 2.41 over 4,800 random
- * float-range scenes (48^2, 1 to 3 samples; tests/unit/test_phong.c's
- * random_scene) and 1.61 on the bench scenes at 1024^2: FB_SAFETY = 24 is
- * 10 times the worst seen. A threshold within FB_SAFETY u e (1 + 1 / |N.D|)
- * of a value sends its pixel to the DOUBLE path, so every code is the
- * DOUBLE path's. */
+ * The bound was calibrated per sample, clamped float against
+ * phong__trace_double, on random float-range scenes (test_phong's
+ * random_scene) and the bench scenes: FB_SAFETY is an order of magnitude
+ * above the worst |float - double| / (u e (1 + 1 / |N.D|)) seen there. A
+ * threshold within FB_SAFETY u e (1 + 1 / |N.D|) of a value sends its pixel
+ * to the DOUBLE path, so every code is the DOUBLE path's (test_phong
+ * compares the two images on random scenes). */
 static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
 {
     float e0 = 0.0f;

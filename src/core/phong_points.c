@@ -23,7 +23,8 @@
 typedef long double real;
 
 /* Large requests are split over the online CPUs (at most 8 threads, at least
- * 32768 points each); thread start-up costs ~50 us, a point ~0.3 us. */
+ * 32768 points each): a share must be long enough to repay the thread's
+ * start-up many times over (bench/RESULTS.md's points section times them). */
 #define PHONG__POINT_THREADS 8
 #define PHONG__POINTS_PER_THREAD 32768
 

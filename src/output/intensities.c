@@ -1,8 +1,8 @@
 /* intensities.c -- the /v1/intensities JSON writer and its exact double printer.
  *
- * Printing 3 million doubles with snprintf("%.17g") and checking each shorter
- * form with strtod costs a few microseconds a number -- seconds for a
- * 1 000 000-point request, far more than the shading. Every number is the
+ * Printing every double with snprintf("%.17g") and checking each shorter
+ * form with strtod costs far more than shading the point it belongs to, for
+ * the three numbers of each of up to a million points. Every number is the
  * first of its correctly rounded 15, 16 and 17 significant digits that reads
  * back as itself, decided exactly:
  *
@@ -10,7 +10,7 @@
  *     gives but 0 and 1): v * 10^(16-k) = m * 5^p / 2^s in 64.64 fixed point
  *     from one 64x64-bit product, both shorter candidates rounded from it and
  *     tested against half an ulp in 128-bit integers, the digits made eight at
- *     a time (about 40 ns a number on the test VM, 55 before);
+ *     a time;
  *   - format_general, for everything else (the code format_fast was derived
  *     from, and its reference in tests/unit/test_intensities.c): the same
  *     arithmetic step by step, Clinger's fast path or strtod where the

@@ -49,7 +49,7 @@ struct pngout_params {
                          caller's only. The bytes do not depend on it. */
 };
 
-/* The measured choice for this bit depth (pngout.c has the table): ISA-L
+/* The chosen parameters for this bit depth (pngout.c says why): ISA-L
  * level 1, filter NONE for 8 bit, UP for 16 bit; one thread. */
 struct pngout_params pngout_default_params(unsigned bit_depth);
 

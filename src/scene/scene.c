@@ -20,9 +20,9 @@
  * (an array of [number, number, number]): json_check reads its numbers
  * straight into the points array (json_number: strtod's double, bit for bit)
  * and cJSON sees "[]" in its place, the ordinals of everything after it kept;
- * read_points_fast then checks the count and each number's range. A million
- * points cost tens of milliseconds instead of seconds (no cJSON node, strtod
- * call or JSON pointer per number). Whenever that parse fails for any reason
+ * read_points_fast then checks the count and each number's range: no cJSON
+ * node, strtod call or JSON pointer per number, which is most of what a
+ * large request costs otherwise. Whenever that parse fails for any reason
  * but memory, scene_parse parses again without the short cut, so every 400 and
  * 422 -- which one, its pointer, its detail -- is the general path's own.
  * tests/unit/test_fastparse.c and tests/fuzz/fuzz_fastparse.c hold the two

@@ -116,8 +116,8 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
  * libmicrohttpd 0.9.75 queues a response only before the upload starts or
  * after it ends; reading and discarding the rest costs unbounded time, and
  * closing on a client that is still sending makes the kernel send a RST,
- * which loses the response in the client's receive buffer (measured: 1 in
- * 10 of 413s queued at the first call, 3 in 20 of 415s). So the whole
+ * which loses the response in the client's receive buffer (now and then:
+ * often enough for the daemon tests to see it). So the whole
  * response, a few hundred bytes, is written to the socket here, the write
  * side shut, and the connection drained for a moment (a lingering close, as
  * Apache and nginx do: the client stops sending when it sees Connection:
@@ -268,8 +268,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             r->heavy = true;
             /* The whole declared body in one block (the limit was checked
              * above; only --max-inflight requests get here): growing a
-             * 60 MB upload by doubling copied it ~2 times and faulted in
-             * every copy. A failed reservation is no error: the body then
+             * large upload by doubling copies it about twice over and
+             * faults in every copy. A failed reservation is no error: the body then
              * grows as it arrives, and a failure there is answered. */
             if (declared > 0) (void)body_reserve(&r->body, (size_t)declared, NULL);
         }

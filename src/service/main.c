@@ -44,9 +44,9 @@ static int serve(int argc, char **argv)
     /* Keep freed request buffers in the heap instead of returning them to the
      * kernel: glibc's defaults mmap every block over 128 KiB (a 512x512 image,
      * its PNG, a large body) and unmap it on free, so every request paid its
-     * page faults again -- measured as ~75 % of a 512x512 render's time. Up to
-     * 32 MiB blocks now come from the heap, and the heap is trimmed only past
-     * 64 MiB of free space at its top. */
+     * page faults again, most of a small render's time. Up to 32 MiB blocks
+     * now come from the heap, and the heap is trimmed only past 64 MiB of
+     * free space at its top. */
     mallopt(M_MMAP_THRESHOLD, 32 << 20);
     mallopt(M_TRIM_THRESHOLD, 64 << 20);
 #endif

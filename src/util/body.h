@@ -51,10 +51,10 @@ void body_free(struct body *b);
 /* Asks the kernel to back the n bytes at p (a block of at least
  * BODY_HUGE_MIN bytes; smaller ones are left alone) with 2 MiB pages when it
  * next faults them in. Blocks above glibc's mmap threshold (32 MiB in the
- * daemon) are fresh mappings on every request, and on the test VM faulting
- * in 60 MB of 4 KiB pages took 150 ms, 2 MiB pages 9 ms. body_reserve does
- * this for every buffer it grows past that size. Advice only: harmless
- * where transparent huge pages are off. */
+ * daemon) are fresh mappings on every request, and faulting them in by
+ * 4 KiB pages costs one fault per page where 2 MiB pages cost one per 512
+ * of them. body_reserve does this for every buffer it grows past that size.
+ * Advice only: harmless where transparent huge pages are off. */
 #define BODY_HUGE_MIN ((size_t)8 << 20)
 void body_advise_huge(void *p, size_t n);
 
