@@ -57,6 +57,14 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* The light types: the one list. A new type is the contract's first
+ * (api/scene-v1.md, api/openapi.yaml), then the core's (its constants in
+ * phong__light_prep and its term in shade_light, src/core/phong_shade.c,
+ * which define the DOUBLE path; the batched and float kernels, or their
+ * gates phong__dbatch_ok and phong__fctx_init keeping it off them; the
+ * points path, phong_points.c) and the scene reader's (its name, defaults
+ * and keys in src/scene/scene.c's light tables). Nothing above the scene
+ * layer knows the types. */
 enum phong_light_type {
     PHONG_LIGHT_AMBIENT,
     PHONG_LIGHT_DIRECTIONAL,
