@@ -92,7 +92,8 @@ static uint64_t float_row(const struct job *jb, uint32_t j, uint32_t c0, uint32_
         if (jb->use_dbatch) {
             phong__render_cols_dbatch(jb->x, jb->o, j, fb.col, fb.n, row);
         } else {
-            for (uint32_t m = 0; m < fb.n; m++) phong__render_row_scalar(jb->x, jb->o, j, fb.col[m], fb.col[m] + 1, row);
+            for (uint32_t m = 0; m < fb.n; m++)
+                phong__render_row_scalar(jb->x, jb->o, j, fb.col[m], fb.col[m] + 1, row);
         }
     }
     return c1 - c0;
