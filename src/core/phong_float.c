@@ -18,9 +18,9 @@
  * The codes are the DOUBLE path's, bit for bit: each sample carries a bound
  * on its float error (f_light_err), and a pixel whose code could depend on
  * it (a value within the bound of a rounding threshold, a ray at the
- * silhouette, a cone or terminator decision too close to call: 0.2 to
- * 1.7 % of the covered pixels of the bench scenes at 1024^2, 3.4 % with
- * eight lights) is rendered again by the DOUBLE path after its batch is
+ * silhouette, a cone or terminator decision too close to call: a small
+ * fraction of the covered pixels, larger with many lights) is rendered
+ * again by the DOUBLE path after its batch is
  * written: the kernel lists the row's flagged pixels (struct
  * phong__fallback) and the dispatcher (phong.c) has them shaded as gathered
  * DOUBLE batches, a batch lane each. The kernel itself calls only the shared
@@ -43,15 +43,15 @@
 #include <math.h>
 #include <string.h>
 
-/* samples per batch, ~30 KB of stack: measured faster than 128 at 1024^2
- * (2-eight-lights 9.2 against 9.4 ms, 8-alpha 16.6 against 17.2) */
+/* samples per batch, ~30 KB of stack: long enough to amortise each loop's
+ * per-light set-up, short enough for the batch to stay in L1 */
 #define FBATCH 256
 /* a batch's pixels (at most FBATCH) always fit into an empty fallback list */
 _Static_assert(PHONG__FALLBACK_MAX >= FBATCH, "a float batch fits into the fallback list");
 
 /* The certified fallback (f_light_err below): a sample whose ray passes
- * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2; its float
- * error was measured below 1.1e-6, 1/200 of FB_EDGE), or whose cone test
+ * within |disc| < FB_EDGE of the silhouette (disc = 1 - |p|^2, a few u of
+ * error in float, so FB_EDGE is a wide band around it), or whose cone test
  * (1 - c against 1 - cos(cutoff)) or terminator test (n.l > 0, which cuts
  * the specular term off) is within FB_JUMP (1 + 1 / |N.D|) of its switch
  * (float error a few u (1 + 1 / |N.D|), u = 2^-24; FB_JUMP is 1024 u), is
@@ -62,9 +62,8 @@ _Static_assert(PHONG__FALLBACK_MAX >= FBATCH, "a float batch fits into the fallb
 #define FB_JUMP 0x1p-14f
 #define FB_SAFETY 24.0
 /* integer spot exponents up to this are taken by binary powering in double
- * (f_light_body), the rest by the polynomials; measured at 1024^2 against
- * the polynomials for every exponent: 2-eight-lights (spot exponents 8 and
- * 2) 9.5 against 10.0 ms, 7-srgb (exponent 2) 5.7 against 6.1 */
+ * (f_light_body: a fixed six bits, cheaper than the polynomial log and exp,
+ * and exact to double rounding), the rest by the polynomials */
 #define F_SPOT_IPOW 40
 /* the error of a difference of unit vectors (R - V, N - H, L + S), in u */
 #define FB_DIFF 4.0f
@@ -125,7 +124,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
         const struct phong__light *l = &x->lc[i];
         const struct phong_light *L = l->src;
         struct phong__flight *o = &f->l[i];
-        o->type = l->type == PHONG_LIGHT_DIRECTIONAL ? 1 : l->type == PHONG_LIGHT_POINT ? 2 : 3;
+        o->type = l->type;
         o->has_s = l->has_s;
         for (int c = 0; c < 3; c++) {
             double wa = m->ambient[c] * L->ambient[c];
@@ -140,7 +139,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
             o->pos[c] = (float)(l->pos[c] / r);
             o->S[c] = (float)l->S[c];
         }
-        if (o->type != 1) {
+        if (o->type != PHONG_LIGHT_DIRECTIONAL) {
             double pl = sqrt(l->pos[0] * l->pos[0] + l->pos[1] * l->pos[1] + l->pos[2] * l->pos[2]);
             if (!(pl <= 1e6 * r)) return false;
             double kl = l->kl * r, kq = l->kq * r * r;
@@ -150,7 +149,7 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
             o->kl = (float)kl;
             o->kq = (float)kq;
         }
-        if (o->type == 3) {
+        if (o->type == PHONG_LIGHT_SPOT) {
             o->cone = l->cone;
             /* the cone test compares 1 - c = |L + S|^2 / 2 (float, absolute
              * error ~1e-7 from the rounding of L) with 1 - cos(cutoff), formed
@@ -316,7 +315,8 @@ static void f_geometry(const struct phong__fctx *F, struct fbatch *b, int M, flo
  * the power in a second pass and adds the light in a third. */
 static inline __attribute__((always_inline)) void
 f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
-             float we, const int type, const int cone, const int sexp, const int spec)
+             float we, const enum phong_light_type type, const int cone, const int sexp,
+             const int spec)
 {
     const float expo = l->expo;
     const uint32_t iexp = sexp == 2 ? (uint32_t)expo : 0;
@@ -327,7 +327,7 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
         int ok = 1, jump = 0;
         /* |N.D|: the decisions' error grows as 1 / |N.D| (f_light_err) */
         float sqa = (spec || cone) ? (b->SQ[m] > 0.0f ? b->SQ[m] : 0.0f) : 0.0f;
-        if (type != 1) {
+        if (type != PHONG_LIGHT_DIRECTIONAL) {
             float lx = l->pos[0] - b->Px[m], ly = l->pos[1] - b->Py[m], lz = l->pos[2] - b->Pz[m];
             float d2 = lx * lx + ly * ly + lz * lz;
             float d = sqrtf(d2);
@@ -338,7 +338,7 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
             Lz = lz / dd;
             float den = l->kc + l->kl * d + l->kq * d2;
             inv = den > 1e-30f ? 1.0f / den : 1e30f;
-            if (type == 3 && cone) {
+            if (type == PHONG_LIGHT_SPOT && cone) {
                 float sx = Lx + l->S[0], sy = Ly + l->S[1], sz = Lz + l->S[2];
                 float omc = 0.5f * (sx * sx + sy * sy + sz * sz); /* 1 - c */
                 ok = ok & (omc <= l->cosc);
@@ -516,12 +516,13 @@ PHONG__CLONES
 static void f_light_geom(const struct phong__fctx *F, const struct phong__flight *l, struct fbatch *b, int M,
                          int spec, float we)
 {
-    if (l->type == 1) F_SPEC(1, 0, 0);
-    else if (l->type == 2) F_SPEC(2, 0, 0);
-    else if (!l->cone) F_SPEC(3, 0, 0);
-    else if (l->expo == 0.0f) F_SPEC(3, 1, 0);
-    else if (l->expo <= F_SPOT_IPOW && l->expo == floorf(l->expo)) F_SPEC(3, 1, 2);
-    else F_SPEC(3, 1, 1);
+    const enum phong_light_type D = PHONG_LIGHT_DIRECTIONAL, P = PHONG_LIGHT_POINT, S = PHONG_LIGHT_SPOT;
+    if (l->type == D) F_SPEC(D, 0, 0);
+    else if (l->type == P) F_SPEC(P, 0, 0);
+    else if (!l->cone) F_SPEC(S, 0, 0);
+    else if (l->expo == 0.0f) F_SPEC(S, 1, 0);
+    else if (l->expo <= F_SPOT_IPOW && l->expo == floorf(l->expo)) F_SPEC(S, 1, 2);
+    else F_SPEC(S, 1, 1);
 }
 
 /* we, wse: the light's error weights (f_light_err) */
@@ -652,13 +653,13 @@ static void f_codes(const struct phong__out *o, struct fbatch *b, int M, float d
  *   e (1 + 1 / |N.D|).
  * Lights with neither a power nor a per-sample decision (px = 0) take the
  * largest att over the sphere, per scene (e0); the others add E per sample.
- * Measured (per sample, clamped float against phong__trace_double): the
- * worst |float - double| / (u e (1 + 1 / |N.D|)) is 2.41 over 4,800 random
- * float-range scenes (48^2, 1 to 3 samples; tests/unit/test_phong.c's
- * random_scene) and 1.61 on the bench scenes at 1024^2: FB_SAFETY = 24 is
- * 10 times the worst seen. A threshold within FB_SAFETY u e (1 + 1 / |N.D|)
- * of a value sends its pixel to the DOUBLE path, so every code is the
- * DOUBLE path's. */
+ * The bound was calibrated per sample, clamped float against
+ * phong__trace_double, on random float-range scenes (test_phong's
+ * random_scene) and the bench scenes: FB_SAFETY is an order of magnitude
+ * above the worst |float - double| / (u e (1 + 1 / |N.D|)) seen there. A
+ * threshold within FB_SAFETY u e (1 + 1 / |N.D|) of a value sends its pixel
+ * to the DOUBLE path, so every code is the DOUBLE path's (test_phong
+ * compares the two images on random scenes). */
 static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
 {
     float e0 = 0.0f;
@@ -672,12 +673,12 @@ static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
             wad = wad > t ? wad : t;
             ws = ws > l->ws[c] ? ws : l->ws[c];
         }
-        int sexp = l->type == 3 && l->cone && l->expo != 0.0f;
+        int sexp = l->type == PHONG_LIGHT_SPOT && l->cone && l->expo != 0.0f;
         int power = l->has_s && F->shin != 0.0f;
         /* with a power, the specular term's scale is per sample (f_light_add) */
         float we = wad + (l->has_s && !power ? ws : 0.0f);
         double g = 1, near = 1;
-        if (l->type != 1) {
+        if (l->type != PHONG_LIGHT_DIRECTIONAL) {
             /* the largest att over the sphere, den at the nearest point, d_min
              * away; and L = (pos - P) / d carries P's error over d (> 1 for
              * a light within 1 r of the surface) */
@@ -689,7 +690,7 @@ static float f_light_err(const struct phong__fctx *F, float err[][2], int *px)
         }
         err[i][0] = sexp ? (float)((double)we * near) : 0.0f;
         err[i][1] = power ? (float)((double)ws * near) : 0.0f;
-        *px |= sexp | power | l->has_s | (l->type == 3 && l->cone);
+        *px |= sexp | power | l->has_s | (l->type == PHONG_LIGHT_SPOT && l->cone);
         if (!sexp) e0 += (float)(g * (double)we * near);
     }
     return e0;

@@ -53,7 +53,7 @@ struct pngout_params {
     struct pool *pool; /* the workers (util/pool.h); NULL = the caller's only */
 };
 
-/* The measured choice for this bit depth (pngout.c has the table): ISA-L
+/* The chosen parameters for this bit depth (pngout.c says why): ISA-L
  * level 1, filter NONE for 8 bit, UP for 16 bit; one thread. */
 struct pngout_params pngout_default_params(unsigned bit_depth);
 

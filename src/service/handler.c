@@ -17,30 +17,32 @@
 #include "problem.h"
 #include "scene.h"
 
-/* The routing table: path, endpoint, the methods it takes (its Allow header). */
+/* The route table, one row per endpoint: everything the server knows about
+ * an endpoint besides its handler below. Routing and the Allow header read
+ * the paths and methods, /metrics its label (handler_endpoint_name), the
+ * HTTP layer its weight (handler_endpoint_heavy). */
 struct route {
-    const char *path;
-    enum handler_endpoint ep;
-    bool post; /* the API: POST, and GET and HEAD with ?scene=, and OPTIONS; else GET and HEAD */
+    const char *const *paths; /* NULL-terminated; NULL: no path routes here (OTHER) */
+    const char *name;         /* the metrics' `endpoint` label */
+    bool api;                 /* the methods: API_ALLOW (POST, GET and HEAD with ?scene=,
+                                 OPTIONS); else GET and HEAD */
+    bool heavy;               /* real work (a render): bounded by --max-inflight */
 };
 
 #define API_ALLOW "GET, HEAD, POST, OPTIONS"
+#define PATHS(...) ((const char *const[]){__VA_ARGS__, NULL})
 
-static const struct route routes[] = {
-    {"/v1/render", HANDLER_EP_RENDER, true},
-    {"/v1/intensities", HANDLER_EP_INTENSITIES, true},
-    {"/healthz", HANDLER_EP_HEALTHZ, false},
-    {"/readyz", HANDLER_EP_READYZ, false},
-    {"/metrics", HANDLER_EP_METRICS, false},
-    {"/v1/openapi.yaml", HANDLER_EP_OPENAPI, false},
-    {"/", HANDLER_EP_UI, false},
-    {"/ui/app.js", HANDLER_EP_UI, false},
-    {"/ui/style.css", HANDLER_EP_UI, false},
-    {"/ui/icon.svg", HANDLER_EP_UI, false},
+static const struct route routes[HANDLER_EP_COUNT] = {
+    [HANDLER_EP_RENDER] = {PATHS("/v1/render"), "render", true, true},
+    [HANDLER_EP_INTENSITIES] = {PATHS("/v1/intensities"), "intensities", true, true},
+    [HANDLER_EP_HEALTHZ] = {PATHS("/healthz"), "healthz", false, false},
+    [HANDLER_EP_READYZ] = {PATHS("/readyz"), "readyz", false, false},
+    [HANDLER_EP_METRICS] = {PATHS("/metrics"), "metrics", false, false},
+    [HANDLER_EP_OPENAPI] = {PATHS("/v1/openapi.yaml"), "openapi", false, false},
+    [HANDLER_EP_UI] = {PATHS("/", "/ui/app.js", "/ui/style.css", "/ui/icon.svg"), "ui", false, false},
+    [HANDLER_EP_OTHER] = {NULL, "other", false, false},
 };
-
-static const char *const ep_names[HANDLER_EP_COUNT] = {
-    "render", "intensities", "healthz", "readyz", "metrics", "openapi", "ui", "other"};
+_Static_assert(HANDLER_EP_COUNT <= METRICS_MAX_ENDPOINTS, "every endpoint has its metrics");
 
 static const char PROBLEM_JSON[] = "application/problem+json";
 
@@ -69,22 +71,28 @@ struct handler_env handler_env_default(void)
 
 const char *handler_endpoint_name(enum handler_endpoint ep)
 {
-    return (unsigned)ep < HANDLER_EP_COUNT ? ep_names[ep] : "other";
+    return routes[(unsigned)ep < HANDLER_EP_COUNT ? ep : HANDLER_EP_OTHER].name;
 }
 
-static const struct route *find_route(const char *path)
+bool handler_endpoint_heavy(enum handler_endpoint ep)
 {
-    if (!path) return NULL;
+    return (unsigned)ep < HANDLER_EP_COUNT && routes[ep].heavy;
+}
+
+/* The endpoint of a path (the part before any '?'), or HANDLER_EP_OTHER. */
+static enum handler_endpoint find_route(const char *path)
+{
+    if (!path) return HANDLER_EP_OTHER;
     size_t n = strcspn(path, "?");
-    for (size_t i = 0; i < sizeof routes / sizeof routes[0]; i++)
-        if (strlen(routes[i].path) == n && !memcmp(routes[i].path, path, n)) return &routes[i];
-    return NULL;
+    for (int e = 0; e < HANDLER_EP_COUNT; e++)
+        for (const char *const *p = routes[e].paths; p && *p; p++)
+            if (strlen(*p) == n && !memcmp(*p, path, n)) return (enum handler_endpoint)e;
+    return HANDLER_EP_OTHER;
 }
 
 enum handler_endpoint handler_route(const char *path)
 {
-    const struct route *r = find_route(path);
-    return r ? r->ep : HANDLER_EP_OTHER;
+    return find_route(path);
 }
 
 static void reset(struct handler_response *rs)
@@ -195,37 +203,38 @@ static bool is_json_type(const char *ct)
 int handler_precheck(const struct handler_request *rq, struct handler_response *rs)
 {
     reset(rs);
-    const struct route *r = find_route(rq->path);
+    enum handler_endpoint ep = find_route(rq->path);
+    const struct route *r = &routes[ep];
     char path[256];
-    if (!r) {
+    if (ep == HANDLER_EP_OTHER) {
         clean_path(rq->path, path, sizeof path);
         struct problem pb = {0};
         problem_set(&pb, 404, "", "no such resource: %s", path);
         return set_problem(rs, &pb);
     }
-    rs->endpoint = r->ep;
+    rs->endpoint = ep;
     const char *m = rq->method ? rq->method : "";
     bool ok = !strcmp(m, "GET") || !strcmp(m, "HEAD") ||
-              (r->post && (!strcmp(m, "POST") || !strcmp(m, "OPTIONS")));
+              (r->api && (!strcmp(m, "POST") || !strcmp(m, "OPTIONS")));
     if (!ok) {
         clean_path(rq->path, path, sizeof path);
         char meth[32];
         clean_path(m, meth, sizeof meth);
         struct problem pb = {0};
         problem_set(&pb, 405, "", "%s does not take %s; it takes %s", path, meth,
-                    r->post ? API_ALLOW : "GET, HEAD");
+                    r->api ? API_ALLOW : "GET, HEAD");
         set_problem(rs, &pb);
-        snprintf(rs->allow, sizeof rs->allow, "%s", r->post ? API_ALLOW : "GET, HEAD");
-        rs->endpoint = r->ep;
+        snprintf(rs->allow, sizeof rs->allow, "%s", r->api ? API_ALLOW : "GET, HEAD");
+        rs->endpoint = ep;
         return rs->status;
     }
-    if (r->post && !strcmp(m, "POST") && !is_json_type(rq->content_type)) {
+    if (r->api && !strcmp(m, "POST") && !is_json_type(rq->content_type)) {
         char ct[256];
         clean_path(rq->content_type ? rq->content_type : "(none)", ct, sizeof ct);
         struct problem pb = {0};
         problem_set(&pb, 415, "", "the body must be application/json, not %s", ct);
         set_problem(rs, &pb);
-        rs->endpoint = r->ep;
+        rs->endpoint = ep;
         return rs->status;
     }
     return 0;
@@ -485,8 +494,10 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
         }
         break;
     case HANDLER_EP_METRICS: {
+        const char *labels[HANDLER_EP_COUNT];
+        for (int e = 0; e < HANDLER_EP_COUNT; e++) labels[e] = routes[e].name;
         size_t len = 0;
-        char *text = metrics_render(PHONGD_VERSION, &len);
+        char *text = metrics_render(PHONGD_VERSION, labels, HANDLER_EP_COUNT, &len);
         if (!text) {
             st = oom(rs, "writing the metrics");
             break;

@@ -66,7 +66,8 @@ struct handler_ui_file {
 extern const struct handler_ui_file handler_ui_files[];
 extern const size_t handler_ui_files_count;
 
-/* The endpoints, for routing and for the metrics' `endpoint` label. */
+/* The endpoints, for routing and for the metrics' `endpoint` label; each has
+ * one row in handler.c's route table (paths, methods, label, weight). */
 enum handler_endpoint {
     HANDLER_EP_RENDER,      /* POST, GET, HEAD, OPTIONS /v1/render */
     HANDLER_EP_INTENSITIES, /* POST, GET, HEAD, OPTIONS /v1/intensities */
@@ -146,8 +147,12 @@ struct handler_env handler_env_default(void);
 enum handler_endpoint handler_route(const char *path);
 
 /* The label of an endpoint in /metrics: "render", "intensities", "healthz",
- * "readyz", "metrics", "openapi", "ui", "other". */
+ * "readyz", "metrics", "openapi", "ui", "other" (also for an out-of-range ep). */
 const char *handler_endpoint_name(enum handler_endpoint ep);
+
+/* Whether an endpoint does real work (renders, intensities): the requests
+ * --max-inflight bounds. False for an out-of-range ep. */
+bool handler_endpoint_heavy(enum handler_endpoint ep);
 
 /* What can be decided from the request line and headers alone, before any
  * body is read: 404 for an unknown path, 405 (with Allow) for a method the

@@ -26,6 +26,7 @@
 #include "../testhelp.h"
 #include "util/alloc.h"
 #include "scene/json_check.h"
+#include "scene/scene_test.h"
 #include "scene.h"
 
 /* Threads that really ran: this program's pthread_create (the one json_check.o
