@@ -51,8 +51,30 @@ enum scene_endpoint {
     SCENE_FOR_INTENSITIES  /* POST /v1/intensities: "points" required, "terms" allowed */
 };
 
+/* image.format (1.1): the encoding of a render. */
+enum scene_format {
+    SCENE_FORMAT_PNG, /* image/png: core.image.bit_depth 8 or 16 */
+    SCENE_FORMAT_EXR  /* image/x-exr: core.image.bit_depth 16 (half) or 32 (float), linear */
+};
+
+/* image.term (1.1): which of the contract's terms a render shows in place of I. */
+enum scene_term {
+    SCENE_TERM_ALL,
+    SCENE_TERM_EMISSION,
+    SCENE_TERM_AMBIENT,
+    SCENE_TERM_DIFFUSE,
+    SCENE_TERM_SPECULAR
+};
+
 struct scene {
-    struct phong_scene core;     /* core.lights points into lights below */
+    /* core.lights points into lights below. For SCENE_FOR_RENDER with a term
+     * other than SCENE_TERM_ALL, core.material holds that term's coefficient
+     * only (the others are 0: see scene.c, "image.term"), so that any
+     * renderer of core draws the term; material_given is the request's. */
+    struct phong_scene core;
+    struct phong_material material_given;
+    enum scene_format format;    /* image.format, "png" by default */
+    enum scene_term term;        /* image.term, "all" by default */
     struct phong_light *lights;  /* owned */
     double (*points)[3];         /* owned; npoints of them (intensities only) */
     size_t npoints;
@@ -70,6 +92,13 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
 int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoint,
                         const struct limits *limits, unsigned threads, struct scene *out,
                         struct problem *err);
+
+/* The material that renders term t alone (image.term, 1.1): every
+ * coefficient of the other terms set to 0 (emission ke, ambient ka, diffuse
+ * kd, specular ks; shininess kept); SCENE_TERM_ALL changes nothing. Exact on
+ * every core path (scene.c says why). scene_parse applies it to core.material
+ * of a render. */
+void scene_term_material(enum scene_term t, struct phong_material *m);
 
 /* Frees what scene_parse allocated; safe on a zeroed struct. */
 void scene_free(struct scene *sc);

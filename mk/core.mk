@@ -19,7 +19,7 @@ $(B)/src/core/phong.o: CFLAGS += -O3
 $(B)/src/core/phong_dbatch.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
 
 $(B)/tests/unit/test_phong: $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
-$(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(CORE_LIBS)
+$(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
 
 # The core's own timing harness (not part of make test): make B=... $(B)/tests/perf/core_perf
 $(B)/tests/perf/core_perf: $(B)/tests/perf/core_perf.o $(CORE_OBJS)

@@ -22,6 +22,8 @@ SCENE_LIBS := -lcjson
 $(B)/tests/unit/test_scene: $(SCENE_OBJS) $(UTIL_OBJS)
 $(B)/tests/unit/test_fastparse: $(SCENE_OBJS) $(UTIL_OBJS)
 $(B)/tests/unit/test_problem: $(B)/src/scene/problem.o $(UTIL_OBJS)
+# the core's test renders image.term as a render gets it (scene_term_material)
+$(B)/tests/unit/test_phong: $(SCENE_OBJS)
 
 FUZZ_SECONDS ?= 15
 export FUZZ_SECONDS

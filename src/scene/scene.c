@@ -463,7 +463,9 @@ static void unitize(const double a[3], double out[3])
 struct seen {
     const cJSON *sphere, *material, *lights, *camera, *model, *image, *points, *terms;
     const cJSON *eye, *look_at, *up, *width, *height, *region;
+    const cJSON *bit_depth, *encoding, *format; /* image members checked against each other */
     int center_ok, radius_ok, eye_ok, look_ok, up_ok, width_ok, height_ok, region_ok;
+    int encoding_ok, format_ok;
     double rg[4];
     size_t npoints_ok; /* points read without error, from the first */
 };
@@ -814,9 +816,13 @@ static void read_model(struct vctx *v, const cJSON *n, struct scene *sc)
     }
 }
 
-static const char *const image_keys[] = {"width",     "height",   "background", "samples",
-                                         "bit_depth", "encoding", "alpha",      "region"};
+static const char *const image_keys[] = {"width",    "height", "background", "samples", "bit_depth",
+                                         "encoding", "alpha",  "region",     "format",  "term"};
+#define NIMAGE_KEYS 10
 static const char *const encodings[] = {"linear", "srgb"};
+static const char *const formats[] = {"png", "exr"};
+/* in the order of enum scene_term */
+static const char *const term_names[] = {"all", "emission", "ambient", "diffuse", "specular"};
 
 static void read_region(struct vctx *v, const cJSON *m, struct seen *s)
 {
@@ -852,7 +858,48 @@ static void read_region(struct vctx *v, const cJSON *m, struct seen *s)
     s->region_ok = 1;
 }
 
-static void read_image(struct vctx *v, const cJSON *n, struct phong_image *im, struct seen *s)
+/* bit_depth and encoding against the format (1.1), once the whole image
+ * object is read (format may come after them): "png" takes 8 or 16 and
+ * either encoding, "exr" 16 (half) or 32 (float) and "linear" only. Each
+ * error sits at the member that is wrong for the format, so document order
+ * still decides which is reported. With a bad format only what no format
+ * takes is an error (that format's own error comes first or is kept). */
+static void check_image_format(struct vctx *v, struct phong_image *im, const struct scene *sc,
+                               const struct seen *s)
+{
+    int fmt_known = !s->format || s->format_ok;
+    int exr = fmt_known && sc->format == SCENE_FORMAT_EXR;
+    im->bit_depth = exr ? 16 : 8; /* the format's default */
+    if (s->bit_depth) {
+        const cJSON *m = s->bit_depth;
+        double d = TYPE(m) == cJSON_Number ? m->valuedouble : 0;
+        int good = !fmt_known ? d == 8 || d == 16 || d == 32
+                   : exr      ? d == 16 || d == 32
+                              : d == 8 || d == 16;
+        size_t mark = push(v, "bit_depth");
+        if (good)
+            im->bit_depth = (uint32_t)d;
+        else if (!fmt_known)
+            expected(v, m, "a bit depth of 8 or 16 (\"png\"), or 16 or 32 (\"exr\")");
+        else if (exr)
+            expected(v, m, "a bit depth of 16 (half) or 32 (float) for \"format\": \"exr\"");
+        else if (d == 32)
+            expected(v, m, "a bit depth of 8 or 16 (32-bit float is for \"format\": \"exr\")");
+        else
+            expected(v, m, "a bit depth of 8 or 16");
+        pop(v, mark);
+    }
+    if (exr && s->encoding_ok && im->encoding == PHONG_ENCODING_SRGB) {
+        size_t mark = push(v, "encoding");
+        expected(v, s->encoding,
+                 "\"linear\" for \"format\": \"exr\" (an OpenEXR file holds linear values, never "
+                 "sRGB-encoded ones)");
+        pop(v, mark);
+    }
+}
+
+static void read_image(struct vctx *v, const cJSON *n, struct phong_image *im, struct scene *sc,
+                       struct seen *s)
 {
     if (TYPE(n) != cJSON_Object) {
         expected(v, n, "an object (the image)");
@@ -860,7 +907,7 @@ static void read_image(struct vctx *v, const cJSON *n, struct phong_image *im, s
         return;
     }
     for (const cJSON *m = n->child; m; m = m->next) {
-        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, image_keys, 8);
+        int k = (m->type & F_KEY_NUL) ? -1 : key_index(m->string, image_keys, NIMAGE_KEYS);
         size_t mark = k >= 0 ? push(v, m->string) : NONE;
         double x;
         int e;
@@ -886,13 +933,12 @@ static void read_image(struct vctx *v, const cJSON *n, struct phong_image *im, s
                 im->samples = (uint32_t)x;
             break;
         case 4:
-            if (TYPE(m) == cJSON_Number && (m->valuedouble == 8 || m->valuedouble == 16))
-                im->bit_depth = (uint32_t)m->valuedouble;
-            else
-                expected(v, m, "a bit depth of 8 or 16");
+            s->bit_depth = m; /* checked against the format below */
             break;
         case 5:
-            if (want_enum(v, m, encodings, 2, &e) == 0) im->encoding = (enum phong_encoding)e;
+            s->encoding = m;
+            s->encoding_ok = want_enum(v, m, encodings, 2, &e) == 0;
+            if (s->encoding_ok) im->encoding = (enum phong_encoding)e;
             break;
         case 6:
             if (want_bool(v, m, &b) == 0) im->alpha = b;
@@ -900,10 +946,50 @@ static void read_image(struct vctx *v, const cJSON *n, struct phong_image *im, s
         case 7:
             read_region(v, m, s);
             break;
+        case 8:
+            s->format = m;
+            s->format_ok = want_enum(v, m, formats, 2, &e) == 0;
+            if (s->format_ok) sc->format = (enum scene_format)e;
+            break;
+        case 9:
+            if (want_enum(v, m, term_names, 5, &e) == 0) sc->term = (enum scene_term)e;
+            break;
         default:
-            unknown_key(v, m, "`image`", image_keys, 8);
+            unknown_key(v, m, "`image`", image_keys, NIMAGE_KEYS);
         }
         pop(v, mark);
+    }
+    check_image_format(v, im, sc, s);
+}
+
+/* image.term (1.1) on a render: the term alone in place of I, attenuated,
+ * clamped, averaged and encoded as I is. It is done here, by zeroing the
+ * material coefficients of the other terms, and not in the core, because
+ * that is exact on every path and needs no kernel of its own:
+ * - in exact arithmetic, I with the other coefficients 0 is the term: each
+ *   other term is a product with its coefficient k (ke itself; ka * color;
+ *   att * spot * ka * La, kd * Ld * ndl, ks * Ls * s^n), every factor finite;
+ * - in the core every path forms the weights k * L (finite by finite, so 0
+ *   exactly), skips a light or term whose weights are all 0, and multiplies
+ *   a weight by a factor that may have overflowed only through wmul (0 for
+ *   a zero weight: no 0 * inf, no NaN); the float path caps its factors at
+ *   1e30, so a zero weight adds +0 there. Adding +0 changes no bit (x + 0 = x
+ *   for x >= 0), so the double paths compute exactly the term's own sum;
+ * - a term scene is an ordinary valid scene, so phong_choose_path and the
+ *   float path's certificate apply to it unchanged (the float path may even
+ *   be chosen where I's shininess kept it out: with ks = 0 the power is not
+ *   taken), and the bytes stay the DOUBLE path's.
+ * The hits, alpha and the background do not depend on the material.
+ * tests/unit/test_phong.c holds both paths to the MPFR reference's own
+ * term images (ref_render_term computes the term directly). */
+void scene_term_material(enum scene_term t, struct phong_material *m)
+{
+    if (t == SCENE_TERM_ALL) return;
+    for (int c = 0; c < 3; c++) {
+        if (t != SCENE_TERM_EMISSION) m->emission[c] = 0;
+        if (t != SCENE_TERM_AMBIENT) m->ambient[c] = 0;
+        if (t != SCENE_TERM_DIFFUSE) m->diffuse[c] = 0;
+        if (t != SCENE_TERM_SPECULAR) m->specular[c] = 0;
     }
 }
 
@@ -1032,7 +1118,7 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
             break;
         case 5:
             s.image = m;
-            read_image(v, m, &core->image, &s);
+            read_image(v, m, &core->image, sc, &s);
             break;
         case 6:
             s.points = m;
@@ -1185,6 +1271,8 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
         memcpy(sc->lights[1].direction, view, sizeof view);
     }
     core->lights = sc->lights;
+    sc->material_given = core->material;
+    if (v->ep == SCENE_FOR_RENDER) scene_term_material(sc->term, &core->material);
 }
 
 void scene_free(struct scene *sc)

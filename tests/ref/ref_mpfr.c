@@ -359,12 +359,19 @@ static void terms_clear(mpfr_t T[4][3])
         for (int c = 0; c < 3; c++) mpfr_clear(T[t][c]);
 }
 
-/* clamp(sum of terms) into o */
+/* The term an image shows (ref_render_term): 0 = I, 1 + t = term t alone. */
+static int term_shown;
+
+/* clamp(sum of terms) into o, or clamp(the shown term) */
 static void intensity(mpfr_t o, mpfr_t T[4][3], int c)
 {
-    mpfr_add(o, T[0][c], T[1][c], MPFR_RNDN);
-    mpfr_add(o, o, T[2][c], MPFR_RNDN);
-    mpfr_add(o, o, T[3][c], MPFR_RNDN);
+    if (term_shown) {
+        mpfr_set(o, T[term_shown - 1][c], MPFR_RNDN);
+    } else {
+        mpfr_add(o, T[0][c], T[1][c], MPFR_RNDN);
+        mpfr_add(o, o, T[2][c], MPFR_RNDN);
+        mpfr_add(o, o, T[3][c], MPFR_RNDN);
+    }
     if (mpfr_cmp_ui(o, 1) > 0) mpfr_set_ui(o, 1, MPFR_RNDN);
     if (mpfr_sgn(o) < 0) mpfr_set_zero(o, 1);
 }
@@ -683,4 +690,11 @@ int ref_pixel_ambiguous(const struct phong_scene *s, uint32_t i, uint32_t j, dou
 int ref_last_exempt(void)
 {
     return last_exempt;
+}
+
+void ref_render_term(const struct phong_scene *s, int term, void *out)
+{
+    term_shown = term;
+    ref_render(s, out);
+    term_shown = 0;
 }

@@ -38,6 +38,13 @@ int ref_last_exempt(void);
  * layout (rows top to bottom, R G B (A), uint8_t or host-order uint16_t). */
 void ref_render(const struct phong_scene *s, void *out);
 
+/* ref_render with the image showing one term of the contract in place of I
+ * (image.term, 1.1): term 0 is I itself, 1 emission, 2 ambient, 3 diffuse,
+ * 4 specular; that term alone, clamped, averaged and quantised as I is.
+ * Computed from the term's own sum (the scene's material untouched), not by
+ * zeroing coefficients as phongd does. */
+void ref_render_term(const struct phong_scene *s, int term, void *out);
+
 /* 1 if some sample ray of pixel (i, j) (full-image coordinates) passes within
  * 1e-6 r of the silhouette (its distance to C within 1e-6 r of r), the
  * pixels the contract lets show either side; else 0. */

@@ -17,6 +17,7 @@
 #include "../testhelp.h"
 #include "../ref/ref_mpfr.h"
 #include "core/phong_impl.h" /* the core's private numerical pieces, tested directly */
+#include "scene.h"            /* scene_term_material: how a render gets image.term */
 
 extern int phong__debug_nocull;
 
@@ -860,6 +861,88 @@ static void test_random(unsigned seed)
     }
 }
 
+/* ---------- image.term (1.1) ---------- */
+
+extern int phong__debug_nodbatch;
+static struct imgstat st_term_double, st_term_float;
+static unsigned long term_images, term_float_images;
+
+/* Each term of s alone, as a render gets it (scene_term_material: the other
+ * terms' coefficients 0), on the DOUBLE path (batched and scalar: the same
+ * bytes) and, where phong_choose_path picks it, the float path, against the
+ * reference's own term image (ref_render_term: the term's sum in MPFR). */
+static void check_term_images(const struct phong_scene *s, const char *what)
+{
+    static const char *const names[] = {"all", "emission", "ambient", "diffuse", "specular"};
+    size_t bytes = phong_image_bytes(s);
+    void *ref = mem_alloc(bytes), *a = mem_alloc(bytes), *b = mem_alloc(bytes);
+    struct imgstat sd = st_double, sf = st_float;
+    st_double = st_term_double;
+    st_float = st_term_float;
+    for (int t = 1; t <= 4; t++) {
+        struct phong_scene z = *s;
+        scene_term_material((enum scene_term)t, &z.material);
+        ref_render_term(s, t, ref);
+        char name[224];
+        snprintf(name, sizeof name, "%s, term %s", what, names[t]);
+        enum phong_path used;
+        check_image_path(&z, PHONG_PATH_DOUBLE, ref, name, &used);
+        phong_render(&z, PHONG_PATH_DOUBLE, 1, a, NULL);
+        phong__debug_nodbatch = 1;
+        phong_render(&z, PHONG_PATH_DOUBLE, 1, b, NULL);
+        phong__debug_nodbatch = 0;
+        checkf(memcmp(a, b, bytes) == 0, "%s: the batched and the scalar DOUBLE loop give the same bytes", name);
+        term_images++;
+        if (phong_choose_path(&z) == PHONG_PATH_FLOAT) {
+            check_image_path(&z, PHONG_PATH_FLOAT, ref, name, &used);
+            term_float_images++;
+        }
+    }
+    st_term_double = st_double;
+    st_term_float = st_float;
+    st_double = sd;
+    st_float = sf;
+    mem_free(ref);
+    mem_free(a);
+    mem_free(b);
+}
+
+static void random_scene(struct tscene *t, int float_ok);
+
+static void test_terms(unsigned seed)
+{
+    struct tscene t;
+    char name[160];
+    /* every term lit, each one clamped somewhere: emission and colours above 1 */
+    lit_scene(&t, 41, 37);
+    check_term_images(&t.s, "lit scene");
+    lit_scene(&t, 23, 19);
+    set3(t.s.material.emission, 0.3, 1.5, 0);
+    set3(t.s.material.ambient, 2, 0.5, 0.1);
+    set3(t.s.material.specular, 3, 1, 0.2);
+    t.s.material.shininess = 1e6;
+    t.s.image.samples = 3;
+    t.s.image.alpha = true;
+    t.s.image.encoding = PHONG_ENCODING_SRGB;
+    set3(t.s.image.background, 0.3, 0.7, 0.9);
+    check_term_images(&t.s, "bright lit scene, shininess 1e6, 3x3 samples, alpha, srgb");
+    lit_scene(&t, 17, 29);
+    t.s.specular_model = PHONG_MODEL_BLINN_PHONG;
+    t.s.image.bit_depth = 16;
+    t.s.material.shininess = 1e-6;
+    check_term_images(&t.s, "Blinn-Phong, shininess 1e-6, 16 bit");
+    /* random scenes, half of them in the float path's range */
+    srand(seed + 14);
+    for (int k = 0; k < 48; k++) {
+        random_scene(&t, k % 2);
+        snprintf(name, sizeof name, "random term image %d (seed %u, %s)", k, seed,
+                 k % 2 ? "float range" : "any");
+        check_term_images(&t.s, name);
+    }
+    checkf(term_float_images > 0, "the float path rendered some term images (%lu of %lu)", term_float_images,
+           term_images);
+}
+
 /* ---------- properties ---------- */
 
 static void test_properties(void)
@@ -1504,12 +1587,18 @@ int main(void)
     test_dbatch(seed);
     test_render_cols(seed);
     test_float_int_spot(seed);
+    test_terms(seed);
     printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
            pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
     printf("# image double: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_double.maxlsb,
            st_double.values ? 100.0 * st_double.exact / st_double.values : 100.0, st_double.values, st_double.excepted);
     printf("# image float: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_float.maxlsb,
            st_float.values ? 100.0 * st_float.exact / st_float.values : 100.0, st_float.values, st_float.excepted);
+    printf("# term images (%lu, %lu on the float path): double max %u LSB, %.4f %% exact over %lu values; float max %u LSB, %.4f %% exact over %lu values\n",
+           term_images, term_float_images, st_term_double.maxlsb,
+           st_term_double.values ? 100.0 * st_term_double.exact / st_term_double.values : 100.0, st_term_double.values,
+           st_term_float.maxlsb, st_term_float.values ? 100.0 * st_term_float.exact / st_term_float.values : 100.0,
+           st_term_float.values);
     if (!getenv("PHONG_NO_TIMING")) timing();
     return test_report("test_phong");
 }

@@ -293,6 +293,53 @@ static const struct row rows[] = {
     {R, "{'sphere':{},'image':{'encoding':'sRGB'}}", 422, "/image/encoding",
      "\"linear\" or \"srgb\""},
 
+    /* ---- image.format and image.term (1.1) ---- */
+    {R, "{'sphere':{},'image':{'format':'exr'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'format':'png','term':'all'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'bit_depth':32,'format':'exr','alpha':true}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'format':'exr','bit_depth':16,'encoding':'linear'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'term':'emission'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'term':'ambient'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'term':'diffuse','format':'exr'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'term':'specular','bit_depth':16}}", 0, NULL, NULL},
+    {I, "{'sphere':{},'points':[[0,0,1]],'image':{'term':'diffuse','format':'exr'}}", 0, NULL, NULL},
+    {R, "{'sphere':{},'image':{'format':'EXR'}}", 422, "/image/format", "\"png\" or \"exr\""},
+    {R, "{'sphere':{},'image':{'format':'tiff'}}", 422, "/image/format", "found the string \"tiff\""},
+    {R, "{'sphere':{},'image':{'format':1}}", 422, "/image/format", "\"png\" or \"exr\", found 1"},
+    {R, "{'sphere':{},'image':{'term':'spec'}}", 422, "/image/term",
+     "one of \"all\", \"emission\", \"ambient\", \"diffuse\" or \"specular\""},
+    {R, "{'sphere':{},'image':{'term':null}}", 422, "/image/term", "found null"},
+    {R, "{'sphere':{},'image':{'term':['diffuse']}}", 422, "/image/term", "an array"},
+    {I, "{'sphere':{},'points':[[0,0,1]],'image':{'term':'Diffuse'}}", 422, "/image/term", "\"diffuse\""},
+    {R, "{'sphere':{},'image':{'terms':'diffuse'}}", 422, "/image/terms", "`term`"},
+    {R, "{'sphere':{},'image':{'fromat':'exr'}}", 422, "/image/fromat", "`format`"},
+    {R, "{'sphere':{},'image':{'format':'exr','bit_depth':8}}", 422, "/image/bit_depth",
+     "16 (half) or 32 (float) for \"format\": \"exr\", found 8"},
+    {R, "{'sphere':{},'image':{'bit_depth':8,'format':'exr'}}", 422, "/image/bit_depth",
+     "16 (half) or 32 (float)"},
+    {R, "{'sphere':{},'image':{'format':'exr','bit_depth':12}}", 422, "/image/bit_depth",
+     "16 (half) or 32 (float) for \"format\": \"exr\", found 12"},
+    {R, "{'sphere':{},'image':{'bit_depth':32}}", 422, "/image/bit_depth",
+     "8 or 16 (32-bit float is for \"format\": \"exr\"), found 32"},
+    {R, "{'sphere':{},'image':{'format':'png','bit_depth':32}}", 422, "/image/bit_depth",
+     "32-bit float is for"},
+    {R, "{'sphere':{},'image':{'format':'exr','encoding':'srgb'}}", 422, "/image/encoding",
+     "expected \"linear\" for \"format\": \"exr\""},
+    {R, "{'sphere':{},'image':{'encoding':'srgb','bit_depth':32,'format':'exr'}}", 422,
+     "/image/encoding", "found the string \"srgb\""},
+    /* document order across the members: the first wrong one is reported */
+    {R, "{'sphere':{},'image':{'bit_depth':8,'encoding':'srgb','format':'exr'}}", 422,
+     "/image/bit_depth", "found 8"},
+    {R, "{'sphere':{},'image':{'encoding':'srgb','bit_depth':8,'format':'exr'}}", 422,
+     "/image/encoding", "\"linear\""},
+    {R, "{'sphere':{},'image':{'format':'tiff','bit_depth':32}}", 422, "/image/format", "tiff"},
+    {R, "{'sphere':{},'image':{'bit_depth':12,'format':'tiff'}}", 422, "/image/bit_depth",
+     "8 or 16 (\"png\"), or 16 or 32 (\"exr\"), found 12"},
+    {R, "{'sphere':{},'image':{'bit_depth':32,'format':'tiff'}}", 422, "/image/format", "tiff"},
+    {R, "{'sphere':{},'image':{'format':'exr','bit_depth':'16'}}", 422, "/image/bit_depth",
+     "found the string \"16\""},
+    {R, "{'sphere':{},'image':{'format':'exr','term':'none'}}", 422, "/image/term", "\"none\""},
+
     /* ---- degenerate geometry ---- */
     {R, "{'sphere':{},'lights':[{'type':'directional','direction':[0,0,0]}]}", 422,
      "/lights/0/direction", "non-zero direction"},
@@ -527,6 +574,8 @@ static void test_defaults(void)
           "default light 1 is directional white (diffuse, specular 1; ambient 0)");
     check(d && eq3(d->direction, 0, 0, -4), "default light 1 shines from the eye towards look_at");
     check(sc.points == NULL && sc.npoints == 0 && sc.terms == false, "no points on render");
+    check(sc.format == SCENE_FORMAT_PNG, "default image.format is png");
+    check(sc.term == SCENE_TERM_ALL, "default image.term is all");
     scene_free(&sc);
     check(sc.lights == NULL && sc.core.lights == NULL, "scene_free clears the scene");
     scene_free(&sc); /* twice is harmless */
@@ -909,9 +958,64 @@ static void test_alloc_failure(void)
     }
 }
 
+/* image.format's bit depth, and image.term as the material a render gets */
+static void test_format_term(void)
+{
+    struct scene sc;
+    struct problem pb;
+    const char *b = "{\"sphere\": {}, \"image\": {\"format\": \"exr\"}}";
+    int rc = parse(b, strlen(b), R, NULL, &sc, &pb);
+    check(rc == 0 && sc.format == SCENE_FORMAT_EXR && sc.core.image.bit_depth == 16,
+          "format exr reads back, and its bit_depth defaults to 16 (half)");
+    if (rc == 0) scene_free(&sc);
+    b = "{\"sphere\": {}, \"image\": {\"bit_depth\": 32, \"format\": \"exr\"}}";
+    rc = parse(b, strlen(b), R, NULL, &sc, &pb);
+    check(rc == 0 && sc.core.image.bit_depth == 32, "bit_depth 32 before format exr is read");
+    if (rc == 0) scene_free(&sc);
+    b = "{\"sphere\": {}, \"image\": {\"format\": \"png\", \"bit_depth\": 16}}";
+    rc = parse(b, strlen(b), R, NULL, &sc, &pb);
+    check(rc == 0 && sc.format == SCENE_FORMAT_PNG && sc.core.image.bit_depth == 16,
+          "format png with bit_depth 16 reads back");
+    if (rc == 0) scene_free(&sc);
+
+    static const char *const names[] = {"all", "emission", "ambient", "diffuse", "specular"};
+    for (int t = 0; t < 5; t++) {
+        for (int ep = 0; ep < 2; ep++) {
+            char body[512];
+            snprintf(body, sizeof body,
+                     "{\"sphere\": {}, \"material\": {\"ambient\": [1, 2, 3], \"diffuse\": [4, 5, 6], "
+                     "\"specular\": [7, 8, 9], \"emission\": [10, 11, 12], \"shininess\": 13}, "
+                     "\"image\": {\"term\": \"%s\"}%s}",
+                     names[t], ep ? ", \"points\": [[0, 0, 1]]" : "");
+            rc = parse(body, strlen(body), ep ? I : R, NULL, &sc, &pb);
+            checkf(rc == 0 && sc.term == (enum scene_term)t, "term %s reads back (%s)", names[t],
+                   ep ? "intensities" : "render");
+            if (rc) continue;
+            const struct phong_material *m = &sc.core.material, *g = &sc.material_given;
+            int keep = ep == 1 || t == 0; /* intensities: the terms are their own output */
+            int ok = g->ambient[0] == 1 && g->diffuse[1] == 5 && g->specular[2] == 9 &&
+                     g->emission[0] == 10 && g->shininess == 13 && m->shininess == 13;
+            ok = ok && eq3(m->emission, keep || t == 1 ? 10 : 0, keep || t == 1 ? 11 : 0,
+                           keep || t == 1 ? 12 : 0);
+            ok = ok && eq3(m->ambient, keep || t == 2 ? 1 : 0, keep || t == 2 ? 2 : 0,
+                           keep || t == 2 ? 3 : 0);
+            ok = ok && eq3(m->diffuse, keep || t == 3 ? 4 : 0, keep || t == 3 ? 5 : 0,
+                           keep || t == 3 ? 6 : 0);
+            ok = ok && eq3(m->specular, keep || t == 4 ? 7 : 0, keep || t == 4 ? 8 : 0,
+                           keep || t == 4 ? 9 : 0);
+            checkf(ok,
+                   "term %s on %s: the core's material keeps %s, material_given the request's",
+                   names[t], ep ? "intensities" : "render",
+                   keep ? "every coefficient" : "that term's coefficient only");
+            scene_free(&sc);
+        }
+    }
+}
+
 int main(void)
 {
     run_table();
+    test_format_term();
     test_defaults();
     test_values_read();
     test_limits();
