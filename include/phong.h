@@ -132,7 +132,8 @@ struct phong_terms {
  * within ~1e-3 of the points bound on the hard cases and random scenes (the
  * rounding of the result itself dominates). No point may equal the centre
  * (scene.c rejects it). terms and any of its members may be NULL. An eye
- * exactly at the point (no direction to it) takes V = N. No allocation;
+ * exactly at the point (E = P, local viewer: no direction to it) gives no
+ * specular term there for any light (contract 1.1). No allocation;
  * never fails; never NaN or inf (a term beyond the double range is DBL_MAX,
  * its rgb channel 1). From 65536 points on, the points are split over the
  * online CPUs (at most 8 threads; the same bits as one thread; a thread that

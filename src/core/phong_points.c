@@ -202,7 +202,7 @@ static void light_at(const struct lctx *x, const struct llight *ll, const real P
     if (ndl > 1) ndl = 1;
     for (int c = 0; c < 3; c++) acc[1][c] += contribl((real)m->diffuse[c], (real)src->diffuse[c], ndl * spot, den);
 #endif
-    if (!ll->spec) return;
+    if (!ll->spec || !V) return; /* V NULL: the eye at the point, no specular term (1.1) */
     real omx;
     if (!x->blinn) {
         real d[3];
@@ -260,10 +260,15 @@ static void shade_range(const struct pjob *J)
             inside = normalizel(O, on) < x->r;
         }
         for (int c = 0; c < 3; c++) N[c] = inside ? -N0[c] : N0[c];
+        /* the viewer, or NULL where there is none (Vp) */
+        const real *Vp = V;
         if (x->localv) {
             real ev[3] = {x->Ep[0] - P[0], x->Ep[1] - P[1], x->Ep[2] - P[2]};
-            /* an eye exactly on the point has no direction: take V = N */
-            if (normalizel(ev, V) == 0) memcpy(V, N, sizeof V);
+            /* an eye exactly on the point (E = P) has no direction to it: V
+             * is undefined, and the contract (1.1) gives every light no
+             * specular term there, whatever the model and shininess, as a
+             * light at d = 0 gives nothing; ambient and diffuse stay */
+            if (normalizel(ev, V) == 0) Vp = NULL;
         } else {
             memcpy(V, x->Vinf, sizeof V);
         }
@@ -272,12 +277,12 @@ static void shade_range(const struct pjob *J)
             if (s->lights[i].type == PHONG_LIGHT_AMBIENT) continue;
             if (i < PHONG__MAXL) {
                 if (!J->lt[i].active) continue; /* all of k L zero: adds exactly 0 */
-                light_at(x, &J->lt[i], P, N, V, acc);
+                light_at(x, &J->lt[i], P, N, Vp, acc);
             } else {
                 /* beyond the table: prepared on the fly (same numbers) */
                 struct llight one;
                 llight_init(s, &s->lights[i], &one);
-                light_at(x, &one, P, N, V, acc);
+                light_at(x, &one, P, N, Vp, acc);
             }
         }
         for (int c = 0; c < 3; c++) {

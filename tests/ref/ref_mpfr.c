@@ -246,7 +246,8 @@ static void note_pow(const mpfr_t base, double e)
 }
 
 /* The contract's I at P with normal N, viewer V: terms[4][3] (emission,
- * ambient, diffuse, specular), in MPFR. */
+ * ambient, diffuse, specular), in MPFR. V NULL: there is no viewer direction
+ * (the eye at P, 1.1), so no light has a specular term. */
 static void shade(const struct rs *x, const vec *P, const vec *N, const vec *V, mpfr_t T[4][3])
 {
     const struct phong_scene *s = x->s;
@@ -304,7 +305,7 @@ static void shade(const struct rs *x, const vec *P, const vec *N, const vec *V, 
         if (has_spec) min_disc = fmin(min_disc, fabs(mpfr_get_d(ndl, MPFR_RNDN)));
         /* the spec power s^n */
         mpfr_set_zero(sv, 1);
-        if (lit) {
+        if (lit && V) {
             if (s->specular_model == PHONG_MODEL_PHONG) {
                 mpfr_mul_ui(tmp, ndl, 2, MPFR_RNDN);
                 v_scale(&R, N, tmp);
@@ -416,15 +417,16 @@ void ref_shade_point(const struct phong_scene *s, const double p[3], double rgb[
     }
     if (mpfr_cmp(q, x.r) < 0)
         for (int i = 0; i < 3; i++) mpfr_neg(N.c[i], N.c[i], MPFR_RNDN);
+    int viewer = 1;
     if (x.localv) {
         v_sub(&V, &x.E, &P);
-        if (!v_norm(&V, &V)) v_set(&V, &N);
+        viewer = v_norm(&V, &V); /* 0: E = P, V undefined */
     } else {
         for (int i = 0; i < 3; i++) mpfr_neg(V.c[i], x.w.c[i], MPFR_RNDN);
     }
     mpfr_t T[4][3];
     terms_init(T);
-    shade(&x, &P, &N, &V, T);
+    shade(&x, &P, &N, viewer ? &V : NULL, T);
     last_exempt = pow_exempt || min_disc <= 1e-14;
     for (int c = 0; c < 3; c++) {
         intensity(q, T, c);

@@ -861,6 +861,51 @@ static void test_random(unsigned seed)
     }
 }
 
+/* ---------- the eye on the surface (1.1) ---------- */
+
+/* A point of points exactly at the eye (E = P) has no viewer direction: no
+ * light gives it a specular term, whatever the model and shininess (with
+ * the old V = N, shininess 0 gave the full ks Ls there), while its ambient
+ * and diffuse terms stay; a point beside it, or an infinite viewer, keeps
+ * its specular term. */
+static int eq3(const double *a, double x, double y, double z)
+{
+    return a[0] == x && a[1] == y && a[2] == z;
+}
+
+static void test_eye_at_point(void)
+{
+    static const double shins[] = {0, 1, 20, 1e6};
+    for (int model = 0; model < 2; model++)
+        for (size_t k = 0; k < sizeof shins / sizeof shins[0]; k++) {
+            struct tscene t;
+            lit_scene(&t, 8, 8);
+            set3(t.s.camera.eye, 0, 0, 1); /* on the unit sphere */
+            set3(t.s.camera.look_at, 0, 0, -1);
+            t.s.specular_model = model ? PHONG_MODEL_BLINN_PHONG : PHONG_MODEL_PHONG;
+            t.s.material.shininess = shins[k];
+            struct phong_light *l = add_light(&t, PHONG_LIGHT_POINT);
+            set3(l->position, 0, 0, 3); /* straight above the eye: R.V would be 1 */
+            /* the eye itself, a point projecting onto it, one beside it */
+            double p[3][3] = {{0, 0, 1}, {0, 0, 7}, {0, 1e-3, 1}};
+            double rgb[3][3], te[3][3], ta[3][3], td[3][3], ts[3][3];
+            struct phong_terms terms = {te, ta, td, ts};
+            phong_shade_points(&t.s, (const double(*)[3])p, 3, rgb, &terms);
+            char what[128];
+            snprintf(what, sizeof what, "the eye at the point (%s, shininess %g)", model ? "Blinn-Phong" : "Phong",
+                     shins[k]);
+            checkf(eq3(ts[0], 0, 0, 0) && eq3(ts[1], 0, 0, 0), "%s: no specular term at E = P", what);
+            /* beside the eye V is tangent (R.V ~ 0): only s^0 = 1 shows there */
+            if (shins[k] == 0)
+                checkf(ts[2][0] > 0, "%s: a point 1e-3 beside the eye keeps its specular term (%g)", what, ts[2][0]);
+            checkf(td[0][0] > 0 && ta[0][0] > 0, "%s: ambient and diffuse stay at E = P", what);
+            checkf(check_points(&t.s, (const double(*)[3])p, 3, what) == 0, "%s: the reference agrees", what);
+            t.s.local_viewer = false;
+            phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+            checkf(ts[0][0] > 0, "%s, infinite viewer: V = -w, the specular term stays", what);
+        }
+}
+
 /* ---------- image.term (1.1) ---------- */
 
 extern int phong__debug_nodbatch;
@@ -1587,6 +1632,7 @@ int main(void)
     test_dbatch(seed);
     test_render_cols(seed);
     test_float_int_spot(seed);
+    test_eye_at_point();
     test_terms(seed);
     printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
            pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
