@@ -97,7 +97,7 @@ struct phong_image {
     uint32_t width, height;  /* >= 1 */
     double background[3];    /* clamped to [0, 1] when written */
     uint32_t samples;        /* k in [1, 16]: k x k samples per pixel */
-    uint32_t bit_depth;      /* 8 or 16 */
+    uint32_t bit_depth;      /* 8 or 16 (phong_render); "exr" also 32 (phong_render_linear ignores it) */
     enum phong_encoding encoding;
     bool alpha;              /* RGBA, alpha = fraction of samples that hit */
     uint32_t region[4];      /* x, y, w, h inside the image (the whole image by default) */
@@ -201,6 +201,26 @@ struct phong_render_info {
  * MPFR reference on the test scenes (tests/unit/test_phong.c). */
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
                  void *out, struct phong_render_info *info);
+
+/* Linear pixels for an HDR file (image.format "exr", contract 1.1): renders
+ * the rows [row0, row0 + nrows) of s->image.region (row0 counted from the
+ * region's top row, row0 + nrows <= region height) into out, caller-owned:
+ * nrows * w * ch doubles, w the region's width, ch 3 (R, G, B) or 4 with
+ * alpha (R, G, B, A), rows top to bottom, pixels left to right. A pixel is
+ * the mean of its k x k samples' I, unclamped and unencoded (a sample that
+ * misses counts as the background, unclamped); with alpha, A = hits / k^2
+ * and R, G, B are premultiplied: the hitting samples' I summed over k^2 (a
+ * miss counts 0), so a pixel no sample hits is 0, 0, 0, 0. Values are >= 0,
+ * never NaN, +inf where I overflows the double range. image.bit_depth and
+ * image.encoding are not looked at. The DOUBLE path's arithmetic (its
+ * scalar per-sample trace); a region's pixels equal the full image's, and
+ * the bytes do not depend on nthreads or on how the rows are split into
+ * calls. Uses up to nthreads threads as phong_render does; no allocation.
+ * Returns 0, or -1 if a worker thread could not be started (out is then
+ * unspecified). info (may be NULL) gets PHONG_PATH_DOUBLE and the pixels
+ * traced. */
+int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, unsigned nthreads,
+                        double *out, struct phong_render_info *info);
 
 /* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
  * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to

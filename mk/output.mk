@@ -1,13 +1,30 @@
 # mk/output.mk -- src/output/: the encoders of an answer: PNG (pngout.c,
-# deflated with ISA-L's igzip, Debian libisal-dev) and the intensities JSON
+# deflated with ISA-L's igzip, Debian libisal-dev), OpenEXR (exr.c, through
+# OpenEXRCore, Debian libopenexr-dev) and the intensities JSON
 # (intensities.c). They take the core's pixels and numbers; they know nothing
 # of scenes or HTTP.
 
 OUTPUT_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/output/*.c))
-OUTPUT_LIBS := -lpng16 -lz -lisal
+# OpenEXR's C library alone (OpenEXRCore, libopenexr-dev 3.1): not the C++
+# libraries pkg-config's OpenEXR.pc lists
+OUTPUT_LIBS := -lpng16 -lz -lisal -lOpenEXRCore-3_1
+EXR_CFLAGS  := -I/usr/include/OpenEXR
+$(B)/src/output/exr.o: CFLAGS += $(EXR_CFLAGS)
 
 # the row filters and the byte swap vectorise only at -O3
 $(B)/src/output/pngout.o: CFLAGS += -O3
 
 $(B)/tests/unit/test_pngout: $(B)/src/output/pngout.o $(UTIL_OBJS)
 $(B)/tests/unit/test_intensities: $(B)/src/output/intensities.o $(UTIL_OBJS)
+# the EXR test renders (core), encodes, and reads the file back with OpenEXRCore
+$(B)/tests/unit/test_exr: $(B)/src/output/exr.o $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
+$(B)/tests/unit/test_exr.o: CFLAGS += $(EXR_CFLAGS)
+# the fuzzers' clang objects (scene.mk's rule) need the same include path
+$(B)/fuzzobj/src/output/exr.o: FUZZ_CFLAGS += $(EXR_CFLAGS)
+
+# exrsame: reads EXR files with OpenEXRCore and compares tiles with the full
+# image (tests/integration/daemon_exr.sh's judge)
+TEST_EXTRA += $(B)/tools/exrsame
+$(B)/tools/exrsame: tests/tools/exrsame.c tests/tools/exrread.h | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) $(EXR_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lOpenEXRCore-3_1

@@ -157,4 +157,8 @@ void phong__test_dbatch_trace(const struct phong__ctx *x, const double *X, int n
 void phong__test_dbatch_row(const struct phong__ctx *x, uint32_t j, uint32_t q, uint32_t ia, uint32_t np,
                             int *hit, double (*rgb)[3]);
 
+/* ---- linear output (phong_linear.c) ---- */
+/* phong__trace_double's ray and hit, returning I unclamped: 1 and I on a hit */
+int phong__trace_linear(const struct phong__ctx *x, double X, double Y, double out[3]);
+
 #endif

@@ -7,6 +7,7 @@
 #include <time.h>
 
 #include "util/alloc.h"
+#include "output/exr.h"
 #include "output/intensities.h"
 #include "service/metrics.h"
 #include "output/pngout.h"
@@ -199,6 +200,51 @@ static int oom(struct handler_response *rs, const char *what)
     return set_problem(rs, &pb);
 }
 
+/* image.format "exr": the core's linear pixels, band by band (a band of
+ * doubles, then rounded once to half or float into the whole image), then
+ * OpenEXRCore. *px and *file are the caller's to free (either may be set on
+ * failure). Returns 0, 1 (a render thread could not start) or -1 (out of
+ * memory). */
+#define EXR_BAND_ROWS 64
+static int render_exr(const struct handler_env *env, const struct scene *sc,
+                      struct phong_render_info *info, double *t_shaded, char **file, size_t *len)
+{
+    const struct phong_image *im = &sc->core.image;
+    uint32_t w = im->region[2], h = im->region[3];
+    size_t ch = im->alpha ? 4 : 3, bpe = im->bit_depth / 8;
+    size_t rowvals = (size_t)w * ch;
+    uint32_t band = h < EXR_BAND_ROWS ? h : EXR_BAND_ROWS;
+    double *lin = mem_alloc(rowvals * band * sizeof *lin);
+    char *px = mem_alloc(rowvals * h * bpe);
+    if (!lin || !px) {
+        mem_free(lin);
+        mem_free(px);
+        return -1;
+    }
+    info->pixels_shaded = 0;
+    int rc = 0;
+    for (uint32_t y = 0; y < h && rc == 0; y += band) {
+        uint32_t n = h - y < band ? h - y : band;
+        struct phong_render_info bi = {PHONG_PATH_DOUBLE, 0};
+        if (phong_render_linear(&sc->core, y, n, env->threads ? env->threads : 1, lin, &bi) != 0) {
+            rc = 1;
+            break;
+        }
+        info->pixels_shaded += bi.pixels_shaded;
+        exrout_pack(lin, rowvals * n, im->bit_depth, px + (size_t)y * rowvals * bpe);
+    }
+    info->path = PHONG_PATH_DOUBLE;
+    mem_free(lin);
+    *t_shaded = now();
+    if (rc == 0) {
+        struct exrout_image ei = {px, w, h, im->region[0], im->region[1], im->width, im->height,
+                                  im->bit_depth, im->alpha};
+        rc = exrout_encode(&ei, file, len) == 0 ? 0 : -1;
+    }
+    mem_free(px);
+    return rc;
+}
+
 static int do_render(const struct handler_env *env, const struct handler_request *rq,
                      struct handler_response *rs)
 {
@@ -213,6 +259,30 @@ static int do_render(const struct handler_env *env, const struct handler_request
     }
     double t1 = now();
     const struct phong_image *im = &sc.core.image;
+    if (sc.format == SCENE_FORMAT_EXR) {
+        struct phong_render_info info = {PHONG_PATH_DOUBLE, 0};
+        char *file = NULL;
+        size_t len = 0;
+        double t2 = t1;
+        int r = render_exr(env, &sc, &info, &t2, &file, &len);
+        scene_free(&sc);
+        if (r == 1) {
+            problem_set(&pb, 500, "", "a render thread could not be started");
+            return set_problem(rs, &pb);
+        }
+        if (r != 0) return oom(rs, "rendering or encoding the EXR");
+        double t3 = now();
+        rs->status = 200;
+        rs->content_type = "image/x-exr";
+        rs->body = file;
+        rs->body_len = len;
+        rs->body_static = false;
+        rs->pixels_shaded = info.pixels_shaded;
+        snprintf(rs->server_timing, sizeof rs->server_timing,
+                 "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
+                 (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3, phong_path_name(info.path));
+        return 200;
+    }
     size_t nbytes = phong_image_bytes(&sc.core);
     void *px = mem_alloc(nbytes);
     if (!px) {

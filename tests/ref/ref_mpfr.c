@@ -362,6 +362,8 @@ static void terms_clear(mpfr_t T[4][3])
 
 /* The term an image shows (ref_render_term): 0 = I, 1 + t = term t alone. */
 static int term_shown;
+/* ref_render_linear: the samples' values unclamped */
+static int unclamped;
 
 /* clamp(sum of terms) into o, or clamp(the shown term) */
 static void intensity(mpfr_t o, mpfr_t T[4][3], int c)
@@ -373,6 +375,7 @@ static void intensity(mpfr_t o, mpfr_t T[4][3], int c)
         mpfr_add(o, o, T[2][c], MPFR_RNDN);
         mpfr_add(o, o, T[3][c], MPFR_RNDN);
     }
+    if (unclamped) return;
     if (mpfr_cmp_ui(o, 1) > 0) mpfr_set_ui(o, 1, MPFR_RNDN);
     if (mpfr_sgn(o) < 0) mpfr_set_zero(o, 1);
 }
@@ -699,4 +702,83 @@ void ref_render_term(const struct phong_scene *s, int term, void *out)
     term_shown = term;
     ref_render(s, out);
     term_shown = 0;
+}
+
+/* v >= 0 rounded to binary16 (round to nearest, ties to even), as bits */
+static uint16_t mp_half(const mpfr_t v)
+{
+    if (mpfr_cmp_d(v, 65520.0) >= 0) return 0x7c00; /* from the midpoint above 65504 on: inf */
+    mpfr_t t;
+    mpfr_init2(t, mpfr_get_prec(v) + 64);
+    uint16_t h;
+    if (mpfr_cmp_d(v, 0x1p-14) < 0) {
+        /* subnormal: the nearest multiple of 2^-24 (1024 of them is the
+         * smallest normal, whose bits are 0x0400 too) */
+        mpfr_mul_2si(t, v, 24, MPFR_RNDN);
+        mpfr_rint(t, t, MPFR_RNDN);
+        h = (uint16_t)mpfr_get_ui(t, MPFR_RNDN);
+    } else {
+        mpfr_set(t, v, MPFR_RNDN);
+        mpfr_prec_round(t, 11, MPFR_RNDN);
+        mpfr_exp_t e = mpfr_get_exp(t); /* t = m 2^e, m in [0.5, 1) */
+        mpfr_mul_2si(t, t, 11 - (long)e, MPFR_RNDN); /* the 11-bit integer significand */
+        unsigned long q = mpfr_get_ui(t, MPFR_RNDN);
+        h = (uint16_t)((unsigned long)(e - 1 + 15) << 10 | (q - 1024));
+    }
+    mpfr_clear(t);
+    return h;
+}
+
+void ref_render_linear(const struct phong_scene *s, int term, unsigned bits, void *out)
+{
+    term_shown = term;
+    unclamped = 1;
+    struct rs x;
+    rs_init(&x, s);
+    const struct phong_image *im = &s->image;
+    unsigned ch = im->alpha ? 4 : 3;
+    uint32_t k = im->samples;
+    mpfr_t col[3], sum[3], val;
+    for (int c = 0; c < 3; c++) mpfr_inits2(prec, col[c], sum[c], (mpfr_ptr)0);
+    mpfr_init2(val, prec);
+    size_t n = 0;
+    for (uint32_t j = im->region[1]; j < im->region[1] + im->region[3]; j++)
+        for (uint32_t i = im->region[0]; i < im->region[0] + im->region[2]; i++) {
+            unsigned nhit = 0;
+            for (int c = 0; c < 3; c++) mpfr_set_zero(sum[c], 1);
+            for (uint32_t q = 0; q < k; q++)
+                for (uint32_t p = 0; p < k; p++) {
+                    if (sample(&x, i, j, p, q, col, NULL)) {
+                        nhit++;
+                        for (int c = 0; c < 3; c++) mpfr_add(sum[c], sum[c], col[c], MPFR_RNDN);
+                    } else if (!im->alpha) {
+                        /* a miss is the background, unclamped; with alpha 0 */
+                        for (int c = 0; c < 3; c++) mpfr_add_d(sum[c], sum[c], im->background[c], MPFR_RNDN);
+                    }
+                }
+            for (unsigned c = 0; c < ch; c++) {
+                if (c < 3) mpfr_div_ui(val, sum[c], k * k, MPFR_RNDN);
+                else {
+                    mpfr_set_ui(val, nhit, MPFR_RNDN);
+                    mpfr_div_ui(val, val, k * k, MPFR_RNDN);
+                }
+                if (bits == 16) ((uint16_t *)out)[n++] = mp_half(val);
+                else ((float *)out)[n++] = mpfr_get_flt(val, MPFR_RNDN);
+            }
+        }
+    for (int c = 0; c < 3; c++) mpfr_clears(col[c], sum[c], (mpfr_ptr)0);
+    mpfr_clear(val);
+    rs_clear(&x);
+    unclamped = 0;
+    term_shown = 0;
+}
+
+uint16_t ref_half(double v)
+{
+    mpfr_t t;
+    mpfr_init2(t, 64);
+    mpfr_set_d(t, v, MPFR_RNDN);
+    uint16_t h = mp_half(t);
+    mpfr_clear(t);
+    return h;
 }

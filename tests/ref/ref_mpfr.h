@@ -45,6 +45,17 @@ void ref_render(const struct phong_scene *s, void *out);
  * zeroing coefficients as phongd does. */
 void ref_render_term(const struct phong_scene *s, int term, void *out);
 
+/* The EXR reference (image.format "exr", 1.1): the exact unclamped mean of
+ * each pixel's samples' I (or of the term, as ref_render_term; a miss counts
+ * the background unclamped, or 0 with alpha, where A = hits / k^2 and the
+ * colour is premultiplied), rounded once to the channel type: bits 16 to
+ * binary16 bit patterns (uint16_t), bits 32 to float; round to nearest
+ * even. Layout as ref_render: rows, R G B (A). */
+void ref_render_linear(const struct phong_scene *s, int term, unsigned bits, void *out);
+
+/* v >= 0 rounded to binary16 by MPFR (nearest, ties to even), as bits. */
+uint16_t ref_half(double v);
+
 /* 1 if some sample ray of pixel (i, j) (full-image coordinates) passes within
  * 1e-6 r of the silhouette (its distance to C within 1e-6 r of r), the
  * pixels the contract lets show either side; else 0. */

@@ -1,0 +1,194 @@
+/* exr.c -- OpenEXR through OpenEXRCore, into memory (see exr.h).
+ *
+ * OpenEXRCore writes through a pwrite-like callback (exr_write_func_ptr_t):
+ * the header in order, the chunks, and at exr_finish the chunk offset table
+ * back at its place after the header. The callback keeps a growable buffer
+ * and writes each piece at its offset. Chunks are encoded one after the
+ * other by the library's own pipeline (exr_encoding_*: pack the channels,
+ * ZIP-compress), reading the interleaved pixels through per-channel strides.
+ */
+#include "output/exr.h"
+
+#include <math.h>
+#include <openexr.h>
+#include <string.h>
+
+#include "util/alloc.h"
+
+/* ---- half from double ---- */
+
+uint16_t exrout_half(double v)
+{
+    if (isnan(v)) return 0x7e00;
+    uint16_t sign = signbit(v) ? 0x8000 : 0;
+    double a = fabs(v);
+    /* 65504 is the largest half; the midpoint to the next binade (65520)
+     * rounds to even, which is infinity */
+    if (a >= 65520.0) return sign | 0x7c00;
+    if (a < 0x1p-14) {
+        /* subnormal (or 0): a multiple of 2^-24; rint rounds to nearest even
+         * (the default rounding mode), the scaling by 2^24 is exact; 1024
+         * is the smallest normal, whose bits are exactly 0x0400 */
+        return sign | (uint16_t)rint(a * 0x1p24);
+    }
+    int e;
+    double m = frexp(a, &e); /* a = m 2^e, m in [0.5, 1) */
+    /* 11 significant bits: m 2^11 in [1024, 2048), rounded to an integer */
+    double q = rint(ldexp(m, 11));
+    if (q == 2048) {
+        q = 1024;
+        e++;
+    }
+    /* a = q 2^(e - 11), q in [1024, 2048): biased exponent e - 1 + 15 */
+    uint32_t bexp = (uint32_t)(e - 1 + 15);
+    if (bexp >= 31) return sign | 0x7c00;
+    return sign | (uint16_t)(bexp << 10 | ((uint32_t)q - 1024));
+}
+
+void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
+{
+    if (bits == 16) {
+        uint16_t *h = dst;
+        for (size_t i = 0; i < n; i++) h[i] = exrout_half(v[i]);
+    } else {
+        float *f = dst;
+        for (size_t i = 0; i < n; i++) f[i] = (float)v[i];
+    }
+}
+
+/* ---- the file in memory ---- */
+
+struct sink {
+    char *data;
+    size_t len, cap;
+    int oom;
+};
+
+/* pwrite into the buffer: the pieces may come out of order (the offset
+ * table last); a gap, if ever, is zeros */
+static int64_t sink_write(exr_const_context_t ctxt, void *userdata, const void *buffer, uint64_t sz,
+                          uint64_t offset, exr_stream_error_func_ptr_t error_cb)
+{
+    struct sink *s = userdata;
+    if (offset > SIZE_MAX / 2 || sz > SIZE_MAX / 2) {
+        s->oom = 1;
+        if (error_cb) error_cb(ctxt, EXR_ERR_WRITE_IO, "write beyond the address space");
+        return -1;
+    }
+    size_t end = (size_t)offset + (size_t)sz;
+    if (end > s->cap) {
+        size_t cap = s->cap ? s->cap : 65536;
+        while (cap < end) cap *= 2;
+        char *p = mem_realloc(s->data, cap);
+        if (!p) {
+            s->oom = 1;
+            if (error_cb) error_cb(ctxt, EXR_ERR_OUT_OF_MEMORY, "out of memory");
+            return -1;
+        }
+        s->data = p;
+        s->cap = cap;
+    }
+    if (offset > s->len) memset(s->data + s->len, 0, (size_t)offset - s->len);
+    memcpy(s->data + offset, buffer, (size_t)sz);
+    if (end > s->len) s->len = end;
+    return (int64_t)sz;
+}
+
+/* OpenEXRCore reports every failure through the return codes too */
+static void quiet(exr_const_context_t ctxt, exr_result_t code, const char *msg)
+{
+    (void)ctxt;
+    (void)code;
+    (void)msg;
+}
+
+static int channel_index(const char *name)
+{
+    switch (name[0]) {
+    case 'R': return 0;
+    case 'G': return 1;
+    case 'B': return 2;
+    default: return 3;
+    }
+}
+
+int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
+{
+    *exr = NULL;
+    *len = 0;
+    if (!im || !im->pixels || im->width < 1 || im->height < 1 || (im->bits != 16 && im->bits != 32) ||
+        im->x0 > INT32_MAX - im->width || im->y0 > INT32_MAX - im->height)
+        return -1;
+    struct sink sk = {NULL, 0, 0, 0};
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.error_handler_fn = quiet;
+    init.alloc_fn = mem_alloc;
+    init.free_fn = mem_free;
+    init.user_data = &sk;
+    init.write_fn = sink_write;
+    exr_context_t ctxt = NULL;
+    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
+    int piped = 0;
+    int part = 0;
+    exr_result_t r = exr_start_write(&ctxt, "phongd.exr", EXR_WRITE_FILE_DIRECTLY, &init);
+    if (r == EXR_ERR_SUCCESS) r = exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, &part);
+    if (r == EXR_ERR_SUCCESS) {
+        exr_attr_box2i_t disp, data;
+        memset(&disp, 0, sizeof disp);
+        memset(&data, 0, sizeof data);
+        disp.max.x = (int32_t)im->full_width - 1;
+        disp.max.y = (int32_t)im->full_height - 1;
+        data.min.x = (int32_t)im->x0;
+        data.min.y = (int32_t)im->y0;
+        data.max.x = (int32_t)(im->x0 + im->width - 1);
+        data.max.y = (int32_t)(im->y0 + im->height - 1);
+        exr_attr_v2f_t swc;
+        memset(&swc, 0, sizeof swc);
+        r = exr_initialize_required_attr(ctxt, part, &disp, &data, 1.f, &swc, 1.f,
+                                         EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
+    }
+    exr_pixel_type_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
+    static const char *const names[4] = {"R", "G", "B", "A"};
+    unsigned ch = im->alpha ? 4 : 3;
+    for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
+        r = exr_add_channel(ctxt, part, names[c], pt, EXR_PERCEPTUALLY_LINEAR, 1, 1);
+    if (r == EXR_ERR_SUCCESS) r = exr_write_header(ctxt);
+    int32_t lines = 16; /* ZIP's scanlines per chunk */
+    if (r == EXR_ERR_SUCCESS) r = exr_get_scanlines_per_chunk(ctxt, part, &lines);
+    size_t bpe = im->bits / 8, pxbytes = ch * bpe, rowbytes = (size_t)im->width * pxbytes;
+    for (uint32_t y = 0; y < im->height && r == EXR_ERR_SUCCESS; y += (uint32_t)lines) {
+        exr_chunk_info_t ci;
+        r = exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + y), &ci);
+        if (r != EXR_ERR_SUCCESS) break;
+        r = piped ? exr_encoding_update(ctxt, part, &ci, &pipe) : exr_encoding_initialize(ctxt, part, &ci, &pipe);
+        if (r != EXR_ERR_SUCCESS) break;
+        piped = 1;
+        for (int k = 0; k < pipe.channel_count; k++) {
+            exr_coding_channel_info_t *c = &pipe.channels[k];
+            c->encode_from_ptr = (const uint8_t *)im->pixels + (size_t)y * rowbytes +
+                                 (size_t)channel_index(c->channel_name) * bpe;
+            c->user_pixel_stride = (int32_t)pxbytes;
+            c->user_line_stride = (int32_t)rowbytes;
+            c->user_data_type = (uint16_t)pt;
+            c->user_bytes_per_element = (int16_t)bpe;
+        }
+        r = exr_encoding_choose_default_routines(ctxt, part, &pipe);
+        if (r == EXR_ERR_SUCCESS) r = exr_encoding_run(ctxt, part, &pipe);
+    }
+    if (piped) {
+        exr_result_t d = exr_encoding_destroy(ctxt, &pipe);
+        if (r == EXR_ERR_SUCCESS) r = d;
+    }
+    if (ctxt) {
+        /* exr_finish writes the offset table (on success) and frees the context */
+        exr_result_t f = exr_finish(&ctxt);
+        if (r == EXR_ERR_SUCCESS) r = f;
+    }
+    if (r != EXR_ERR_SUCCESS || sk.oom) {
+        mem_free(sk.data);
+        return -1;
+    }
+    *exr = sk.data;
+    *len = sk.len;
+    return 0;
+}
