@@ -29,6 +29,10 @@ info:
       `attenuation` not all zero (`/lights/N/attenuation`);
     - `image.region` inside the image: `x + w <= width`, `y + h <= height`
       (`/image/region`);
+    - `image.bit_depth` 8 or 16 for `"format": "png"` (the default) and 16
+      or 32 for `"format": "exr"` (`/image/bit_depth`); `image.encoding`
+      `"linear"` with `"exr"` (`/image/encoding`); whichever of the two
+      comes first in the document is reported (1.1);
     - `width * height` at most the server's pixel limit (16 777 216 by
       default; `/image`), at most the server's light limit of lights (64 by
       default; `/lights`), 1 to the server's point limit of points (1 000 000
@@ -71,8 +75,15 @@ paths:
         The image (or only the `image.region` rectangle of it), as an RGB or
         RGBA (`image.alpha`) PNG of `image.bit_depth` bits per channel. An
         `"srgb"` image carries an `sRGB` chunk; a `"linear"` one carries no
-        colour-space chunk. `points` and `terms` are not accepted here
-        (422 at `/points`, `/terms`). An error never leaves a partial PNG.
+        colour-space chunk. With `"format": "exr"` (1.1) the answer is
+        `image/x-exr`: an OpenEXR scanline file with channels R, G, B (and A
+        with `alpha`), half (`bit_depth` 16, the default) or float (32),
+        holding the unclamped linear mean of each pixel's samples
+        (premultiplied with alpha), ZIP-compressed, its data window the
+        region and its display window the full image. `image.term` (1.1)
+        shows one term of the lighting alone in place of `I`. `points` and
+        `terms` are not accepted here (422 at `/points`, `/terms`). An error
+        never leaves a partial image.
       requestBody:
         required: true
         content:
@@ -94,7 +105,7 @@ paths:
                   image: {width: 256, height: 256}
       responses:
         '200':
-          description: The PNG image.
+          description: 'The image: PNG, or OpenEXR with `"format": "exr"`.'
           headers:
             Content-Length:
               $ref: '#/components/headers/Content-Length'
@@ -105,6 +116,10 @@ paths:
               schema:
                 type: string
                 contentMediaType: image/png
+            image/x-exr:
+              schema:
+                type: string
+                contentMediaType: image/x-exr
         '400':
           $ref: '#/components/responses/InvalidJson'
         '413':
@@ -690,12 +705,12 @@ components:
           maximum: 16
           default: 1
         bit_depth:
-          description: Bits per PNG channel.
+          description: 'Bits per channel: 8 or 16 for `"png"` (default 8), 16 (half) or 32 (float) for `"exr"` (default 16); any other pairing is 422 at `/image/bit_depth` (1.1).'
           type: integer
-          enum: [8, 16]
+          enum: [8, 16, 32]
           default: 8
         encoding:
-          description: '`srgb` applies the IEC 61966-2-1 transfer function and writes an `sRGB` chunk; `linear` writes the values as they are, with no colour-space chunk.'
+          description: '`srgb` applies the IEC 61966-2-1 transfer function and writes an `sRGB` chunk; `linear` writes the values as they are, with no colour-space chunk. `"exr"` is always linear: `srgb` with it is 422 at `/image/encoding` (1.1).'
           type: string
           enum: [linear, srgb]
           default: linear
@@ -718,6 +733,16 @@ components:
             - type: integer
               minimum: 1
           items: false
+        format:
+          description: '`png` (`image/png`) or `exr` (`image/x-exr`: OpenEXR, the unclamped linear radiance, half or float per `bit_depth`) (1.1).'
+          type: string
+          enum: [png, exr]
+          default: png
+        term:
+          description: '`all` shows `I`; `emission`, `ambient`, `diffuse` or `specular` shows that term alone in its place (each with `att * spot` as in `I`), clamped, averaged and encoded exactly as `I` is; the background is unchanged (1.1). Only `/v1/render` draws it; on `/v1/intensities` use `terms`.'
+          type: string
+          enum: [all, emission, ambient, diffuse, specular]
+          default: all
     Scene:
       description: 'A scene for `/v1/render`. Every member is optional except `sphere`; `{"sphere": {}}` is a valid scene.'
       type: object

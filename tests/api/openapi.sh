@@ -21,15 +21,16 @@ count "$TMP/lint" lint
 count "$TMP/self" selftest
 
 # The schema against the contract itself. shared/ lies beside the work tree in
-# the team's checkouts and in CI; api/scene-v1.md is the copy this version of
-# phongd implements, so the check also runs in a clone on its own, and a
-# changed contract shows up as a failure here.
-SHARED=../shared/scene-v1.md
+# the team's checkouts and in CI; api/scene-v1.1.md is the copy this version of
+# phongd implements (1.1; api/scene-v1.md is the 1.0 text it extends), so the
+# check also runs in a clone on its own, and a changed contract shows up as a
+# failure here.
+SHARED=../shared/scene-v1.1.md
 if [ -f "$SHARED" ]; then
-    cmp -s "$SHARED" api/scene-v1.md && ok "api/scene-v1.md is the shared contract, unchanged" \
-        || fail "api/scene-v1.md differs from $SHARED: the contract changed, update phongd to it"
+    cmp -s "$SHARED" api/scene-v1.1.md && ok "api/scene-v1.1.md is the shared contract, unchanged" \
+        || fail "api/scene-v1.1.md differs from $SHARED: the contract changed, update phongd to it"
 fi
-CONTRACT=${CONTRACT:-api/scene-v1.md}
+CONTRACT=${CONTRACT:-api/scene-v1.1.md}
 if [ -f "$CONTRACT" ]; then
     "$PY" tests/api/apicheck.py contract "$DOC" "$CONTRACT" >"$TMP/contract" 2>&1 || fail "apicheck.py contract ran to the end"
     count "$TMP/contract" contract

@@ -19,8 +19,8 @@ awk -v dir="$TMP/blocks" '
     inb { print >> f }
 ' "$R"
 kinds=$(ls "$TMP/blocks" | sed 's/^[0-9]*\.//' | sort | tr '\n' ' ')
-[ "$kinds" = "error intensities oneshot operations render " ] && ok "README has its five tested blocks" \
-    || fail "README has its five tested blocks (render, intensities, error, operations, oneshot): found '$kinds'"
+[ "$kinds" = "error exr intensities oneshot operations render term " ] && ok "README has its seven tested blocks" \
+    || fail "README has its seven tested blocks (render, intensities, error, operations, oneshot, term, exr): found '$kinds'"
 
 if [ ! -x "$PHONGD" ]; then fail "$PHONGD exists"; finish; exit; fi
 case "$PHONGD" in /*) BIN=$PHONGD ;; *) BIN=$ROOT/$PHONGD ;; esac
@@ -49,13 +49,22 @@ P
 
 for b in "$TMP"/blocks/*; do
     n=$(basename "$b"); kind=${n#*.}
-    rm -f "$TMP/run/sphere.png" "$TMP/run/openapi.yaml"
+    rm -f "$TMP/run/sphere.png" "$TMP/run/openapi.yaml" "$TMP/run/specular.png" "$TMP/run/sphere.exr"
     if run "$n"; then ok "README block $n runs"; else fail "README block $n runs: $(tail -n 3 "$TMP/$n.err")"; fi
     out=$TMP/$n.out
     case $kind in
     render)
         png_is "$TMP/run/sphere.png" 512 512 && ok "the README render writes a 512x512 PNG" \
             || fail "the README render writes a 512x512 PNG" ;;
+    term)
+        png_is "$TMP/run/specular.png" 256 256 && ok "the README term image is a 256x256 PNG" \
+            || fail "the README term image is a 256x256 PNG" ;;
+    exr)
+        head -c 4 "$TMP/run/sphere.exr" | od -An -tx1 | grep -q '76 2f 31 01' &&
+            grep -q 'dataWindow (type box2i): (0 0) - (511 511)' "$out" &&
+            [ "$(grep -c '^ *[RGBA], 32-bit floating-point' "$out")" = 4 ] &&
+            ok "the README EXR is a 512x512 RGBA float OpenEXR file, as exrheader prints" ||
+            fail "the README EXR: $(cat "$out")" ;;
     intensities|oneshot)
         if [ "$kind" = oneshot ]; then
             png_is "$TMP/run/sphere.png" 512 512 && ok "phong render writes a 512x512 PNG" \
