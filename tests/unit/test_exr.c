@@ -303,6 +303,33 @@ static void test_linear(unsigned seed)
     set3(t.s.camera.eye, 0, 0, 0.5); /* inside the sphere */
     t.s.camera.fov = 120;
     both_depths(&t.s, "the eye inside the sphere");
+    /* the contract's hard cases that reach the linear values */
+    lit_scene(&t, 16, 16);
+    t.s.radius = 1;
+    set3(t.s.camera.eye, 0, 0, 1e8); /* radius 1 at distance 1e8 */
+    t.s.camera.fov = 2.5e-6;
+    both_depths(&t.s, "radius 1 at distance 1e8");
+    lit_scene(&t, 16, 16);
+    t.s.radius = 1e30;
+    set3(t.s.camera.eye, 0, 0, 4e30);
+    set3(t.l[2].position, 5e30, 5e30, 5e30);
+    set3(t.l[2].attenuation, 1, 1e-31, 1e-62);
+    set3(t.l[3].position, 0, 5e30, 5e30);
+    both_depths(&t.s, "radius 1e30, the scene scaled to match");
+    lit_scene(&t, 16, 16);
+    t.s.material.shininess = 1e9;
+    t.l[3].exponent = 1e6;
+    t.l[3].cutoff = 90;
+    both_depths(&t.s, "shininess 1e9, spot exponent 1e6, cutoff 90");
+    lit_scene(&t, 16, 16);
+    t.l[3].cutoff = 0;
+    t.s.material.shininess = 1e-6;
+    set3(t.l[1].direction, 0, 0, 1); /* a light exactly behind: no specular leak */
+    both_depths(&t.s, "cutoff 0, shininess 1e-6, a light from behind");
+    lit_scene(&t, 16, 16);
+    set3(t.l[2].position, 0, 0, 1); /* a light on the surface */
+    set3(t.s.material.diffuse, 1e10, 1e-10, 0);
+    both_depths(&t.s, "a light on the surface, diffuse 1e10 and 1e-10");
     /* a term alone, linear: the reference computes it from its own sum */
     for (int term = 1; term <= 4; term++) {
         lit_scene(&t, 20, 16);
@@ -334,7 +361,7 @@ static void test_linear(unsigned seed)
         mem_free(want);
     }
     srand(seed);
-    for (int k = 0; k < 60; k++) {
+    for (int k = 0; k < 200; k++) {
         random_scene(&t);
         snprintf(name, sizeof name, "random HDR scene %d (seed %u)", k, seed);
         check_linear(&t.s, 0, name);
