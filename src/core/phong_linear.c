@@ -2,14 +2,14 @@
  * "exr", contract 1.1): phong_render_linear.
  *
  * The DOUBLE path's arithmetic, sample by sample: phong__trace_linear is
- * phong__trace_double's ray and hit (phong.c), operation for operation, and
- * the same phong__shade_all, but returns I itself where phong__trace_double
- * returns min(1, max(0, I)). test_phong holds the two to each other on every
- * sample of its scenes (clamp(linear) == the DOUBLE path's colour, bit for
- * bit), so a change to the hit arithmetic in phong.c that is not mirrored
- * here fails there. (The copy keeps this file apart from phong.c while that
- * file is restructured; phong__trace_double could then clamp this function's
- * result.)
+ * phong__trace_double's ray and hit (phong_shade.c), operation for
+ * operation, and the same phong__shade_all, but returns I itself where
+ * phong__trace_double returns min(1, max(0, I)). test_exr holds the two to
+ * each other on every sample of its scenes (clamp(linear) == the DOUBLE
+ * path's colour, bit for bit), so a change to the hit arithmetic in
+ * phong_shade.c that is not mirrored here fails there. (The copy was made
+ * while phong_shade.c was being split out of phong.c; phong__trace_double
+ * could now clamp this function's result instead, one definition.)
  *
  * Why the contract's 1-ulp bound holds for half and float channels: every
  * sample's I is the DOUBLE path's sum, whose relative error is that of the
@@ -33,7 +33,7 @@ static double dot3(const double a[3], const double b[3])
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
-/* phong.c's len_fast: the plain form inside the safe range, else scaled */
+/* phong_shade.c's len_fast: the plain form inside the safe range, else scaled */
 static double len3(const double x[3])
 {
     double d2 = dot3(x, x);
