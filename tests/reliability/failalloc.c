@@ -42,6 +42,12 @@ static const struct rq requests[] = {
     {"POST", "/v1/intensities", "application/json",
      "{\"sphere\": {}, \"terms\": true, \"material\": {\"specular\": [1, 1, 1], \"shininess\": 1e6},"
      " \"points\": [[0, 0, 1], [0, 1e-9, 1]]}"},
+    /* image.format "exr" (1.1): bands of doubles, the half image, OpenEXRCore */
+    {"POST", "/v1/render", "application/json",
+     "{\"sphere\": {}, \"image\": {\"width\": 20, \"height\": 70, \"format\": \"exr\"}}"},
+    {"POST", "/v1/render", "application/json",
+     "{\"sphere\": {}, \"image\": {\"width\": 12, \"height\": 9, \"format\": \"exr\", \"bit_depth\": 32,"
+     " \"alpha\": true, \"term\": \"diffuse\", \"region\": [1, 2, 8, 5]}}"},
     {"POST", "/v1/render", "application/json", "{\"sphere\": {"},                    /* 400 */
     {"POST", "/v1/render", "application/json", "{\"sphere\": {}, \"sphere\": {}}"},  /* 400 dup */
     {"POST", "/v1/render", "application/json", "{\"sphere\": {\"positon\": 1}}"},   /* 422 */
