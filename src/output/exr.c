@@ -146,6 +146,10 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
         memset(&swc, 0, sizeof swc);
         r = exr_initialize_required_attr(ctxt, part, &disp, &data, 1.f, &swc, 1.f,
                                          EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
+        /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
+         * before size (the library's default level is slower for smaller
+         * files; api/CHOICES.md 32) */
+        if (r == EXR_ERR_SUCCESS) r = exr_set_zip_compression_level(ctxt, part, 1);
     }
     exr_pixel_type_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
     static const char *const names[4] = {"R", "G", "B", "A"};

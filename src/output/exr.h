@@ -12,7 +12,7 @@
  *
  * The file: one scanline part, channels R, G, B (and A with alpha; stored in
  * OpenEXR's alphabetical order A, B, G, R) of type HALF (bits 16) or FLOAT
- * (bits 32), ZIP compression (zlib, 16 scanlines a chunk: lossless), line
+ * (bits 32), ZIP compression (zlib level 1, 16 scanlines a chunk: lossless), line
  * order increasing y; the data window is the rendered region (x0, y0) ..
  * (x0 + w - 1, y0 + h - 1) and the display window the full image, so tiles
  * of one render are the same image's pieces to any EXR tool; no other
