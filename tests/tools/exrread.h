@@ -114,7 +114,12 @@ static int exrread(const char *file, size_t len, struct exrread *d)
     }
     if (inited) exr_decoding_destroy(c, &dec);
     exr_finish(&c);
-    return r == EXR_ERR_SUCCESS ? 0 : -1;
+    if (r != EXR_ERR_SUCCESS || !d->px) {
+        free(d->px);
+        d->px = NULL;
+        return -1;
+    }
+    return 0;
 }
 
 #endif

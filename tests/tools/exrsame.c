@@ -62,17 +62,21 @@ int main(int argc, char **argv)
     if (argc == 2) {
         printf("%d %d %d %d %.*s %s\n", fw, full.y1 - full.y0 + 1, full.x0, full.y0, full.nch, full.names,
                bpe == 4 ? "float" : "half");
+        free(full.px);
         return 0;
     }
     for (int a = 2; a < argc; a++) {
         struct exrread t;
         if (load(argv[a], &t) != 0) {
             printf("%s: not readable by OpenEXRCore\n", argv[a]);
+            free(full.px);
             return 1;
         }
         if (t.nch != ch || t.types[0] != full.types[0] || t.x0 < full.x0 || t.y0 < full.y0 || t.x1 > full.x1 ||
             t.y1 > full.y1) {
             printf("%s: channels or window do not fit the full image\n", argv[a]);
+            free(t.px);
+            free(full.px);
             return 1;
         }
         int tw = t.x1 - t.x0 + 1;
@@ -81,6 +85,8 @@ int main(int argc, char **argv)
             const char *tt = (const char *)t.px + (size_t)(y - t.y0) * tw * ch * bpe;
             if (memcmp(ft, tt, (size_t)tw * ch * bpe)) {
                 printf("%s: row %d differs from the full image\n", argv[a], y);
+                free(t.px);
+                free(full.px);
                 return 1;
             }
         }
