@@ -28,3 +28,5 @@ TEST_EXTRA += $(B)/tools/exrsame
 $(B)/tools/exrsame: tests/tools/exrsame.c tests/tools/exrread.h | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FINAL_CFLAGS) $(EXR_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lOpenEXRCore-3_1
+# the handler fuzzer decodes EXR answers with OpenEXRCore (tests/tools/exrread.h)
+$(B)/fuzzobj/tests/fuzz/fuzz_handler.o: FUZZ_CFLAGS += $(EXR_CFLAGS)

@@ -16,7 +16,9 @@
  *   - a status in 200..599, a content type, a body pointer when there are bytes;
  *   - an error (>= 400) is application/problem+json whose "status" is the status;
  *   - 405 carries Allow, 503 carries Retry-After;
- *   - a 200 render is a PNG that libpng decodes completely, of the region's size;
+ *   - a 200 render is a PNG that libpng decodes completely, of the region's size,
+ *     or (image/x-exr, 1.1) an OpenEXR file that OpenEXRCore decodes completely,
+ *     whose data window is the region;
  *   - a 200 intensities is {"rgb": [[r, g, b], ...]} with every number in [0, 1];
  *   - with no allocation failure injected, no 500;
  *   - with one injected, the status is what it is without one, or 500.
@@ -31,6 +33,7 @@
 
 #include "util/alloc.h"
 #include "service/handler.h"
+#include "../tools/exrread.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
@@ -178,10 +181,18 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         FUZZ_CHECK(ok, "problem body lacks status/title/pointer");
     } else if (rs.status == 200 && rs.endpoint == HANDLER_EP_RENDER && strcmp(method, "POST") == 0) {
         uint32_t w = 0, h = 0, ew, eh;
-        FUZZ_CHECK(strcmp(rs.content_type, "image/png") == 0, "render 200 not image/png");
-        FUZZ_CHECK(png_decodes(rs.body, rs.body_len, &w, &h) == 0, "render 200 is not a whole PNG");
+        if (strcmp(rs.content_type, "image/x-exr") == 0) {
+            struct exrread d;
+            FUZZ_CHECK(exrread(rs.body, rs.body_len, &d) == 0, "render 200 is not a whole EXR");
+            free(d.px);
+            w = (uint32_t)(d.x1 - d.x0 + 1);
+            h = (uint32_t)(d.y1 - d.y0 + 1);
+        } else {
+            FUZZ_CHECK(strcmp(rs.content_type, "image/png") == 0, "render 200 neither image/png nor image/x-exr");
+            FUZZ_CHECK(png_decodes(rs.body, rs.body_len, &w, &h) == 0, "render 200 is not a whole PNG");
+        }
         expected_size(rq.body, rq.body_len, &ew, &eh);
-        FUZZ_CHECK(ew == 0 || (w == ew && h == eh), "PNG size is not the region's");
+        FUZZ_CHECK(ew == 0 || (w == ew && h == eh), "image size is not the region's");
     } else if (rs.status == 200 && rs.endpoint == HANDLER_EP_INTENSITIES) {
         cJSON *j = cJSON_ParseWithLength(rs.body, rs.body_len);
         FUZZ_CHECK(j != NULL, "intensities 200 is not JSON");
