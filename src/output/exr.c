@@ -11,6 +11,7 @@
 
 #include <math.h>
 #include <openexr.h>
+#include <pthread.h>
 #include <string.h>
 
 #include "util/alloc.h"
@@ -112,6 +113,105 @@ static int channel_index(const char *name)
     }
 }
 
+/* One chunk: where it goes (exr_write_scanline_chunk_info), then its
+ * compressed bytes (a copy of the pipeline's), mem_alloc'd. */
+struct chunk {
+    exr_chunk_info_t ci;
+    void *data;
+    uint64_t len;
+};
+
+struct cjob {
+    exr_const_context_t ctxt;
+    int part;
+    const struct exrout_image *im;
+    uint32_t lines, nchunks, tid, nthreads;
+    struct chunk *chunks;
+    exr_result_t r;
+};
+
+/* Compresses chunks tid, tid + nthreads, ... with one pipeline: the
+ * library's pack and ZIP, with its write and its wait-for-my-turn step
+ * switched off, so that threads may run at once; the caller writes them. */
+static void *cworker(void *arg)
+{
+    struct cjob *jb = arg;
+    const struct exrout_image *im = jb->im;
+    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
+    int piped = 0;
+    exr_result_t r = EXR_ERR_SUCCESS;
+    size_t bpe = im->bits / 8, ch = im->alpha ? 4 : 3, pxbytes = ch * bpe;
+    size_t rowbytes = (size_t)im->width * pxbytes;
+    uint16_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
+    for (uint32_t c = jb->tid; c < jb->nchunks && r == EXR_ERR_SUCCESS; c += jb->nthreads) {
+        struct chunk *ck = &jb->chunks[c];
+        r = piped ? exr_encoding_update(jb->ctxt, jb->part, &ck->ci, &pipe)
+                  : exr_encoding_initialize(jb->ctxt, jb->part, &ck->ci, &pipe);
+        if (r != EXR_ERR_SUCCESS) break;
+        piped = 1;
+        size_t y = (size_t)c * jb->lines;
+        for (int k = 0; k < pipe.channel_count; k++) {
+            exr_coding_channel_info_t *cc = &pipe.channels[k];
+            cc->encode_from_ptr = (const uint8_t *)im->pixels + y * rowbytes +
+                                  (size_t)channel_index(cc->channel_name) * bpe;
+            cc->user_pixel_stride = (int32_t)pxbytes;
+            cc->user_line_stride = (int32_t)rowbytes;
+            cc->user_data_type = pt;
+            cc->user_bytes_per_element = (int16_t)bpe;
+        }
+        r = exr_encoding_choose_default_routines(jb->ctxt, jb->part, &pipe);
+        if (r != EXR_ERR_SUCCESS) break;
+        pipe.yield_until_ready_fn = NULL;
+        pipe.write_fn = NULL;
+        r = exr_encoding_run(jb->ctxt, jb->part, &pipe);
+        if (r != EXR_ERR_SUCCESS) break;
+        if (!pipe.compressed_buffer || pipe.compressed_bytes == 0) {
+            r = EXR_ERR_INVALID_ARGUMENT;
+            break;
+        }
+        ck->data = mem_alloc(pipe.compressed_bytes);
+        if (!ck->data) {
+            r = EXR_ERR_OUT_OF_MEMORY;
+            break;
+        }
+        memcpy(ck->data, pipe.compressed_buffer, pipe.compressed_bytes);
+        ck->len = pipe.compressed_bytes;
+    }
+    if (piped) {
+        exr_result_t d = exr_encoding_destroy(jb->ctxt, &pipe);
+        if (r == EXR_ERR_SUCCESS) r = d;
+    }
+    jb->r = r;
+    return NULL;
+}
+
+#define EXROUT_MAXT 64
+
+static exr_result_t compress_chunks(exr_const_context_t ctxt, int part, const struct exrout_image *im,
+                                    uint32_t lines, struct chunk *chunks, uint32_t nchunks)
+{
+    unsigned T = im->threads < 1 ? 1 : im->threads;
+    if (T > EXROUT_MAXT) T = EXROUT_MAXT;
+    if (T > nchunks) T = nchunks;
+    struct cjob jobs[EXROUT_MAXT];
+    pthread_t th[EXROUT_MAXT];
+    for (unsigned t = 0; t < T; t++)
+        jobs[t] = (struct cjob){ctxt, part, im, lines, nchunks, t, T, chunks, EXR_ERR_SUCCESS};
+    unsigned started = 0;
+    exr_result_t r = EXR_ERR_SUCCESS;
+    for (unsigned t = 1; t < T; t++) {
+        if (pthread_create(&th[t], NULL, cworker, &jobs[t]) != 0) break; /* its chunks: below */
+        started = t;
+    }
+    cworker(&jobs[0]);
+    for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
+    /* a thread that did not start leaves its chunks to this one */
+    for (unsigned t = started + 1; t < T; t++) cworker(&jobs[t]);
+    for (unsigned t = 0; t < T; t++)
+        if (r == EXR_ERR_SUCCESS) r = jobs[t].r;
+    return r;
+}
+
 int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
 {
     *exr = NULL;
@@ -127,8 +227,6 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
     init.user_data = &sk;
     init.write_fn = sink_write;
     exr_context_t ctxt = NULL;
-    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
-    int piped = 0;
     int part = 0;
     exr_result_t r = exr_start_write(&ctxt, "phongd.exr", EXR_WRITE_FILE_DIRECTLY, &init);
     if (r == EXR_ERR_SUCCESS) r = exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, &part);
@@ -151,38 +249,31 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
          * files; api/CHOICES.md 32) */
         if (r == EXR_ERR_SUCCESS) r = exr_set_zip_compression_level(ctxt, part, 1);
     }
-    exr_pixel_type_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
     static const char *const names[4] = {"R", "G", "B", "A"};
     unsigned ch = im->alpha ? 4 : 3;
     for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
-        r = exr_add_channel(ctxt, part, names[c], pt, EXR_PERCEPTUALLY_LINEAR, 1, 1);
+        r = exr_add_channel(ctxt, part, names[c], im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
+                            EXR_PERCEPTUALLY_LINEAR, 1, 1);
     if (r == EXR_ERR_SUCCESS) r = exr_write_header(ctxt);
     int32_t lines = 16; /* ZIP's scanlines per chunk */
     if (r == EXR_ERR_SUCCESS) r = exr_get_scanlines_per_chunk(ctxt, part, &lines);
-    size_t bpe = im->bits / 8, pxbytes = ch * bpe, rowbytes = (size_t)im->width * pxbytes;
-    for (uint32_t y = 0; y < im->height && r == EXR_ERR_SUCCESS; y += (uint32_t)lines) {
-        exr_chunk_info_t ci;
-        r = exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + y), &ci);
-        if (r != EXR_ERR_SUCCESS) break;
-        r = piped ? exr_encoding_update(ctxt, part, &ci, &pipe) : exr_encoding_initialize(ctxt, part, &ci, &pipe);
-        if (r != EXR_ERR_SUCCESS) break;
-        piped = 1;
-        for (int k = 0; k < pipe.channel_count; k++) {
-            exr_coding_channel_info_t *c = &pipe.channels[k];
-            c->encode_from_ptr = (const uint8_t *)im->pixels + (size_t)y * rowbytes +
-                                 (size_t)channel_index(c->channel_name) * bpe;
-            c->user_pixel_stride = (int32_t)pxbytes;
-            c->user_line_stride = (int32_t)rowbytes;
-            c->user_data_type = (uint16_t)pt;
-            c->user_bytes_per_element = (int16_t)bpe;
-        }
-        r = exr_encoding_choose_default_routines(ctxt, part, &pipe);
-        if (r == EXR_ERR_SUCCESS) r = exr_encoding_run(ctxt, part, &pipe);
+    if (r == EXR_ERR_SUCCESS && lines < 1) r = EXR_ERR_INVALID_ARGUMENT;
+    uint32_t nchunks = r == EXR_ERR_SUCCESS ? (im->height + (uint32_t)lines - 1) / (uint32_t)lines : 0;
+    struct chunk *chunks = nchunks ? mem_calloc(nchunks, sizeof *chunks) : NULL;
+    if (nchunks && !chunks) {
+        r = EXR_ERR_OUT_OF_MEMORY;
+        nchunks = 0;
     }
-    if (piped) {
-        exr_result_t d = exr_encoding_destroy(ctxt, &pipe);
-        if (r == EXR_ERR_SUCCESS) r = d;
-    }
+    /* every chunk's place, on this thread (the library's write bookkeeping) */
+    for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
+        r = exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), &chunks[c].ci);
+    if (r == EXR_ERR_SUCCESS && nchunks) r = compress_chunks(ctxt, part, im, (uint32_t)lines, chunks, nchunks);
+    /* and written in order: the same bytes whichever thread compressed what */
+    for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
+        r = exr_write_scanline_chunk(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), chunks[c].data,
+                                     chunks[c].len);
+    for (uint32_t c = 0; c < nchunks; c++) mem_free(chunks[c].data);
+    mem_free(chunks);
     if (ctxt) {
         /* exr_finish writes the offset table (on success) and frees the context */
         exr_result_t f = exr_finish(&ctxt);

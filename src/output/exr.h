@@ -5,7 +5,7 @@
  *   double band[rows * w * ch];                    // phong_render_linear's output
  *   uint16_t *px = mem_alloc(w * h * ch * 2);      // half: bits 16
  *   exrout_pack(band, rows * w * ch, 16, px + ...); // once per band of rows
- *   struct exrout_image im = {px, w, h, x0, y0, W, H, 16, alpha};
+ *   struct exrout_image im = {px, w, h, x0, y0, W, H, 16, alpha, threads};
  *   char *exr; size_t len;
  *   if (exrout_encode(&im, &exr, &len) != 0) ...   // out of memory: 500
  *   ... mem_free(exr);
@@ -18,7 +18,8 @@
  * of one render are the same image's pieces to any EXR tool; no other
  * attribute (no chromaticities: the values are the scene's linear colours,
  * read as OpenEXR's default Rec. 709 primaries). The same pixels give the
- * same bytes. Allocation goes through alloc.h. (Not "openexr.h": that is the
+ * same bytes, however many threads compress the chunks (each chunk is
+ * compressed on its own and all are written in order). Allocation goes through alloc.h. (Not "openexr.h": that is the
  * library's own header.)
  */
 #ifndef PHONGD_EXROUT_H
@@ -36,6 +37,8 @@ struct exrout_image {
     uint32_t full_width, full_height; /* the display window (the whole image) */
     unsigned bits;                    /* 16 (half) or 32 (float) */
     bool alpha;                       /* RGBA (premultiplied, as OpenEXR defines it), else RGB */
+    unsigned threads;                 /* chunks compressed by up to this many threads (0 or 1:
+                                         the caller's only); the bytes do not depend on it */
 };
 
 /* Encodes im; returns 0 with a mem_alloc'd file in *exr (*len bytes, caller

@@ -238,7 +238,7 @@ static int render_exr(const struct handler_env *env, const struct scene *sc,
     *t_shaded = now();
     if (rc == 0) {
         struct exrout_image ei = {px, w, h, im->region[0], im->region[1], im->width, im->height,
-                                  im->bit_depth, im->alpha};
+                                  im->bit_depth, im->alpha, env->threads ? env->threads : 1};
         rc = exrout_encode(&ei, file, len) == 0 ? 0 : -1;
     }
     mem_free(px);

@@ -450,16 +450,19 @@ static void test_file(void)
         phong_render_linear(&t.s, 0, im->region[3], 1, lin, NULL);
         exrout_pack(lin, n, bits, px);
         struct exrout_image ei = {px, im->region[2], im->region[3], im->region[0], im->region[1],
-                                  im->width, im->height, bits, im->alpha};
+                                  im->width, im->height, bits, im->alpha, 1};
         char *file = NULL, *again = NULL;
         size_t len = 0, len2 = 0;
         int rc = exrout_encode(&ei, &file, &len);
+        ei.threads = 3; /* chunks compressed by three threads: the same bytes */
         exrout_encode(&ei, &again, &len2);
+        ei.threads = 0;
         char what[96];
         snprintf(what, sizeof what, "%u-bit %s%s", bits, im->alpha ? "RGBA" : "RGB", v == 3 ? ", region" : "");
         checkf(rc == 0 && len > 8 && !memcmp(file, "\x76\x2f\x31\x01", 4), "%s: an OpenEXR file (magic 76 2f 31 01)",
                what);
-        checkf(len == len2 && !memcmp(file, again, len), "%s: the same pixels give the same bytes", what);
+        checkf(len == len2 && !memcmp(file, again, len),
+               "%s: the same pixels give the same bytes, with 1 and with 3 threads", what);
         struct exrread d;
         int dr = rc == 0 ? exrread(file, len, &d) : -1;
         checkf(dr == 0, "%s: OpenEXRCore reads it back", what);
@@ -495,7 +498,7 @@ static void test_file(void)
     /* allocation failure: -1, nothing leaked (the sweep ends when it succeeds) */
     {
         uint16_t one[3] = {0x3c00, 0, 0x7c00};
-        struct exrout_image ei = {one, 1, 1, 0, 0, 1, 1, 16, false};
+        struct exrout_image ei = {one, 1, 1, 0, 0, 1, 1, 16, false, 2};
         int ok = 1, k;
         for (k = 0; k < 200; k++) {
             char *f = NULL;
