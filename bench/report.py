@@ -99,6 +99,10 @@ def targets(res):
         row("HTTP overhead of a 16 × 16 render ≤ 60 µs (1-connection p50 against in-process)",
             "%.0f µs (%.0f against %.1f µs)" % (ov["overhead_us"], ov["http_p50_us"], ov["inproc_p50_us"]),
             ov["overhead_us"] <= 60)
+    for p in res.get("print", []):
+        row("intensities printer ≥ 3× snprintf + strtod (%s doubles in [0, 1), 1 thread)" %
+            format(p["doubles"], ","), "%.1f× (%s ms against %s ms)" % (
+                p["ratio"], fmt_ms(p["fast_ms"]), fmt_ms(p["slow_ms"])), p["ratio"] >= 3)
     slower, better = [], []
     for pr in res["peers"]:
         a = ci.get((pr["scene"], pr["size"], "auto", 1))
@@ -277,6 +281,19 @@ def write_results(res, out, plot_name):
             L.append("| %s | %s | %s | %.1f | %.3g |" % (p["scene"], format(p["n_time"], ","),
                                                      fmt_ms(p["median_ms"]),
                                                      p["median_ms"] * 1e6 / p["n_time"], p["max_scaled_err"]))
+        L.append("")
+
+    # ---- printer
+    if res.get("print"):
+        L.append("## The intensities printer (`bench/bench_print.c`)\n")
+        L.append("`intensities_to_json` (1 thread) on n points of random doubles in [0, 1), "
+                 "against the obvious printer: `snprintf` with %%.15g, %%.16g, %%.17g, each read back "
+                 "with `strtod` until one round-trips. Median of %d runs each.\n" % cfg["runs"])
+        L.append("| doubles | printer ms | ns/double | snprintf + strtod ms | ratio |")
+        L.append("| ---: | ---: | ---: | ---: | ---: |")
+        for p in res["print"]:
+            L.append("| %s | %s | %.1f | %s | %.1f× |" % (format(p["doubles"], ","), fmt_ms(p["fast_ms"]),
+                                                       p["ns_per_double"], fmt_ms(p["slow_ms"]), p["ratio"]))
         L.append("")
 
     # ---- e2e

@@ -30,7 +30,14 @@ CORE_KERNEL_OBJS := $(B)/src/core/phong_float.o $(B)/src/core/phong_dbatch.o
 $(B)/tests/unit/test_phong: $(filter-out $(CORE_KERNEL_OBJS),$(CORE_OBJS)) $(B)/tests/unit/core_hooks.o \
     $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
 $(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
+# test_phong counts the rows the batched kernel renders (its own wrapper of
+# phong__render_row_dbatch, which phong.c calls), to show the batch really ran.
+$(B)/tests/unit/test_phong: LDFLAGS += -Wl,--wrap=phong__render_row_dbatch
 
 # The core's own timing harness (not part of make test): make B=... $(B)/tests/perf/core_perf
 $(B)/tests/perf/core_perf: $(B)/tests/perf/core_perf.o $(CORE_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(CORE_LIBS)
+
+# phong_render_exec on a lent pool (util/pool.c lends it in the tests as in the daemon)
+$(B)/tests/unit/test_render_exec: $(CORE_OBJS) $(UTIL_OBJS)
+$(B)/tests/unit/test_render_exec: TEST_LIBS = $(CORE_LIBS)

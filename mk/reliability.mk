@@ -19,10 +19,11 @@ FUZZERS += fuzz_handler fuzz_intensities
 
 # Everything below the socket, compiled by clang for libFuzzer (scene.mk's
 # rule): service.mk's HANDLER_OBJS, so a new file is picked up without editing
-# this list. The embedded API document ($(B)/gen/openapi.c) is compiled by
+# this list. The embedded files ($(B)/gen/openapi.c, ui.c) are compiled by
 # clang again, never mixing in gcc objects.
-HANDLER_FUZZ_OBJS = $(patsubst $(B)/%,$(B)/fuzzobj/%,$(filter-out $(B)/gen/openapi.o,$(HANDLER_OBJS))) \
-                    $(B)/fuzzobj/$(B)/gen/openapi.o
+HANDLER_GEN_OBJS = $(filter $(B)/gen/%,$(HANDLER_OBJS))
+HANDLER_FUZZ_OBJS = $(patsubst $(B)/%,$(B)/fuzzobj/%,$(filter-out $(HANDLER_GEN_OBJS),$(HANDLER_OBJS))) \
+                    $(addprefix $(B)/fuzzobj/,$(HANDLER_GEN_OBJS))
 
 $(B)/fuzz/fuzz_handler: $(B)/fuzzobj/tests/fuzz/fuzz_handler.o $(HANDLER_FUZZ_OBJS)
 $(B)/fuzz/fuzz_intensities: $(B)/fuzzobj/tests/fuzz/fuzz_intensities.o \

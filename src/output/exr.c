@@ -246,7 +246,7 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
                                          EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
         /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
          * before size (the library's default level is slower for smaller
-         * files; api/CHOICES.md 32) */
+         * files; api/CHOICES.md 33) */
         if (r == EXR_ERR_SUCCESS) r = exr_set_zip_compression_level(ctxt, part, 1);
     }
     static const char *const names[4] = {"R", "G", "B", "A"};

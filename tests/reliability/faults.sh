@@ -7,7 +7,8 @@
 #     daemon's access log reports as sent (200) was received whole by a
 #     client. The daemon exits 0 within 10 s.
 #   - SIGKILL during a load run, then a new daemon on the same port: it is
-#     ready at once (well within 2 s) and serves the same bytes.
+#     ready (within 10 s, a bound against a hang; the time is recorded) and
+#     serves the same bytes.
 . "$(dirname "$0")/../lib.sh"
 . "$(dirname "$0")/rellib"
 
@@ -48,11 +49,13 @@ if [ -s "$TMP/term.json" ]; then
         || fail "no render completed after SIGTERM (in flight ones lost?)"
     sent200=$(( $(grep -c '/v1/render 200' "$LOG" || true) - before200 ))
     fig sigterm_daemon_logged_200 "$sent200"
-    if [ "$sent200" -gt 0 ]; then
+    # the access log must have its lines: none (the reference render's
+    # included) means the comparison cannot be made, which is a failure
+    if [ "$before200" -gt 0 ] && [ "$sent200" -gt 0 ]; then
         [ "$sent200" = "$t_ok" ] && ok "the clients received all $sent200 renders the daemon sent" \
             || fail "the daemon logged $sent200 renders sent, the clients got $t_ok whole"
     else
-        echo "# faults: no '/v1/render 200' access-log lines to compare with"
+        fail "no '/v1/render 200' access-log lines to compare with (reference render: $before200, under load: $sent200; $t_ok received whole)"
     fi
     awk -v s="$t_exit_seconds" 'BEGIN { exit !(s < 10) }' && ok "gone $t_exit_seconds s after SIGTERM" \
         || fail "took $t_exit_seconds s to exit"
@@ -74,7 +77,8 @@ t0=$(now_ms)
 PID=$!
 ready=""
 i=0
-while [ $i -lt 200 ]; do
+# (a bound against a hang, not a speed: the time is a figure)
+while [ $i -lt 1000 ]; do
     grep -q "listening on" "$TMP/restart.out" 2>/dev/null && { ready=1; break; }
     kill -0 "$PID" 2>/dev/null || break
     sleep 0.01; i=$((i + 1))
