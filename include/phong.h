@@ -246,6 +246,12 @@ int phong_render_exec(const struct phong_scene *s, enum phong_path path, const s
 int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, unsigned nthreads,
                         double *out, struct phong_render_info *info);
 
+/* phong_render_linear, run as ex says (NULL: on the calling thread alone),
+ * as phong_render_exec runs phong_render; the same values whatever the
+ * split. Returns -1 only if a thread of its own could not be started. */
+int phong_render_linear_exec(const struct phong_scene *s, uint32_t row0, uint32_t nrows,
+                             const struct phong_exec *ex, double *out, struct phong_render_info *info);
+
 /* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
  * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to
  * [0, 1] first; and round(v * (2^bits - 1)) of the exact product of the

@@ -160,37 +160,62 @@ static void *lworker(void *arg)
     return NULL;
 }
 
-int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, unsigned nthreads,
-                        double *out, struct phong_render_info *info)
+/* A task of a lent parallel for: the job of its index. */
+static void ljob_task(void *arg, unsigned i) { lworker((struct ljob *)arg + i); }
+
+int phong_render_linear_exec(const struct phong_scene *s, uint32_t row0, uint32_t nrows,
+                             const struct phong_exec *ex, double *out, struct phong_render_info *info)
 {
+    static const struct phong_exec alone = {1, NULL, NULL};
+    if (!ex) ex = &alone;
     struct phong__ctx x;
     phong__ctx_init(s, &x);
     phong__span_init(&x);
     const struct phong_image *im = &s->image;
     uint64_t work = (uint64_t)im->region[2] * nrows * im->samples * im->samples;
     uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
-    unsigned T = nthreads < 1 ? 1 : nthreads;
+    bool lent = ex->parallel_for != NULL;
+    unsigned T = ex->threads < 1 ? 1 : ex->threads;
     if (T > PHONG__MAXT) T = PHONG__MAXT;
-    if (work * lights < PHONG__THREAD_MIN_WORK) T = 1;
+    /* phong_render's cut-offs: below them a split costs more than it saves */
+    if (work * lights < (lent ? PHONG__POOL_MIN_WORK : PHONG__THREAD_MIN_WORK)) T = 1;
     if (T > nrows) T = nrows ? nrows : 1;
-    struct ljob jobs[PHONG__MAXT];
-    pthread_t th[PHONG__MAXT];
-    for (unsigned t = 0; t < T; t++) jobs[t] = (struct ljob){&x, row0, nrows, out, t, T, 0};
-    unsigned started = 0;
-    int rc = 0;
-    for (unsigned t = 1; t < T; t++) {
-        if (pthread_create(&th[t], NULL, lworker, &jobs[t]) != 0) {
-            rc = -1;
-            break;
-        }
-        started = t;
+    /* a lent pool gets more tasks than threads, as in phong_render */
+    unsigned ntasks = T;
+    if (lent && T > 1) {
+        ntasks = 4 * T;
+        if (ntasks > PHONG__MAXT) ntasks = PHONG__MAXT;
+        if (ntasks > nrows) ntasks = nrows;
     }
-    lworker(&jobs[0]);
-    for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
+    struct ljob jobs[PHONG__MAXT];
+    for (unsigned t = 0; t < ntasks; t++) jobs[t] = (struct ljob){&x, row0, nrows, out, t, ntasks, 0};
+    int rc = 0;
+    if (lent && T > 1) {
+        ex->parallel_for(ex->pool, ntasks, T, ljob_task, jobs);
+    } else {
+        pthread_t th[PHONG__MAXT];
+        unsigned started = 0;
+        for (unsigned t = 1; t < T; t++) {
+            if (pthread_create(&th[t], NULL, lworker, &jobs[t]) != 0) {
+                rc = -1;
+                break;
+            }
+            started = t;
+        }
+        lworker(&jobs[0]);
+        for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
+    }
     if (info) {
         info->path = PHONG_PATH_DOUBLE;
         info->pixels_shaded = 0;
-        for (unsigned t = 0; t < T; t++) info->pixels_shaded += jobs[t].shaded;
+        for (unsigned t = 0; t < ntasks; t++) info->pixels_shaded += jobs[t].shaded;
     }
     return rc;
+}
+
+int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, unsigned nthreads,
+                        double *out, struct phong_render_info *info)
+{
+    struct phong_exec ex = {nthreads, NULL, NULL};
+    return phong_render_linear_exec(s, row0, nrows, &ex, out, info);
 }

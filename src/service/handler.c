@@ -230,11 +230,12 @@ static int oom(struct handler_response *rs, const char *what)
 }
 
 /* image.format "exr": the core's linear pixels, band by band (a band of
- * doubles, then rounded once to half or float into the whole image), then
- * OpenEXRCore. *px and *file are the caller's to free (either may be set on
- * failure). Returns 0, 1 (a render thread could not start) or -1 (out of
- * memory). */
-#define EXR_BAND_ROWS 64
+ * doubles, on the request's threads, then rounded once to half or float into
+ * the whole image), then OpenEXRCore. Returns 0 with the file in *file
+ * (*len bytes, the caller frees it with mem_free), 1 (a render thread could
+ * not start) or -1 (out of memory); *t_shaded gets the time the shading
+ * ended. */
+#define EXR_BAND_ROWS 128
 static int render_exr(const struct handler_env *env, const struct scene *sc,
                       struct phong_render_info *info, double *t_shaded, char **file, size_t *len)
 {
@@ -252,10 +253,11 @@ static int render_exr(const struct handler_env *env, const struct scene *sc,
     }
     info->pixels_shaded = 0;
     int rc = 0;
+    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool};
     for (uint32_t y = 0; y < h && rc == 0; y += band) {
         uint32_t n = h - y < band ? h - y : band;
         struct phong_render_info bi = {PHONG_PATH_DOUBLE, 0};
-        if (phong_render_linear(&sc->core, y, n, env->threads ? env->threads : 1, lin, &bi) != 0) {
+        if (phong_render_linear_exec(&sc->core, y, n, &ex, lin, &bi) != 0) {
             rc = 1;
             break;
         }

@@ -398,6 +398,14 @@ static void test_trace_copy(unsigned seed)
            samples, bad);
 }
 
+/* a lent parallel for that runs the tasks backwards, on the caller */
+static void backwards_for(void *pool, unsigned n, unsigned width, void (*task)(void *, unsigned), void *arg)
+{
+    (void)pool;
+    (void)width;
+    for (unsigned i = n; i-- > 0;) task(arg, i);
+}
+
 /* regions, bands and threads change no value */
 static void test_stitch(void)
 {
@@ -410,6 +418,16 @@ static void test_stitch(void)
     phong_render_linear(&t.s, 0, 53, 1, full, NULL);
     phong_render_linear(&t.s, 0, 53, 4, part, NULL);
     check(memcmp(full, part, full_n * sizeof *full) == 0, "4 threads give the 1 thread's values");
+    memset(part, 0, full_n * sizeof *part);
+    struct phong_exec ex = {4, backwards_for, NULL};
+    t.s.image.samples = 8; /* enough work for a lent pool to split */
+    double *big = mem_alloc(full_n * sizeof *big);
+    phong_render_linear(&t.s, 0, 53, 1, big, NULL);
+    phong_render_linear_exec(&t.s, 0, 53, &ex, part, NULL);
+    check(memcmp(big, part, full_n * sizeof *big) == 0,
+          "phong_render_linear_exec on a lent parallel for (tasks in any order) gives the same values");
+    mem_free(big);
+    t.s.image.samples = 2;
     for (uint32_t y = 0; y < 53; y += 10) phong_render_linear(&t.s, y, 53 - y < 10 ? 53 - y : 10, 2, part + (size_t)y * 67 * 4, NULL);
     check(memcmp(full, part, full_n * sizeof *full) == 0, "bands of 10 rows give the whole call's values");
     static const uint32_t regs[4][4] = {{0, 0, 1, 1}, {13, 7, 30, 20}, {66, 52, 1, 1}, {5, 40, 62, 13}};
