@@ -16,6 +16,10 @@ $(B)/src/output/pngout.o: CFLAGS += -O3
 
 $(B)/tests/unit/test_pngout: $(B)/src/output/pngout.o $(UTIL_OBJS)
 $(B)/tests/unit/test_intensities: $(B)/src/output/intensities.o $(UTIL_OBJS)
+# test_pngdet supplies the allocator itself (it places the ISA-L stream), so
+# it links the body buffer and the pool but not src/util/alloc.o
+$(B)/tests/unit/test_pngdet: $(B)/src/output/pngout.o $(B)/src/util/body.o $(B)/src/util/pool.o
+$(B)/tests/unit/test_pngdet: TEST_LIBS = $(OUTPUT_LIBS) -lpthread
 # the EXR test renders (core), encodes, and reads the file back with OpenEXRCore
 $(B)/tests/unit/test_exr: $(B)/src/output/exr.o $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
 $(B)/tests/unit/test_exr.o: CFLAGS += $(EXR_CFLAGS)
