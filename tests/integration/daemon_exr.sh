@@ -64,6 +64,29 @@ c1=$(curl -s -o "$TMP/d.png" -w '%{http_code} %{content_type}' -H "$J" --data-bi
 c2=$(curl -s -o "$TMP/a.png" -w '%{http_code}' -H "$J" --data-binary @"$TMP/a.json" "$URL/v1/render")
 if [ "$c1" = "200 image/png" ] && [ "$c2" = 200 ] && ! cmp -s "$TMP/d.png" "$TMP/a.png"; then ok "term diffuse: a PNG that differs from the full render"; else fail "term diffuse: $c1 / $c2"; fi
 
+# the cache and the ETag tell a PNG from an EXR of one scene (16 bits both:
+# the same core scene), and a term image from the full one
+printf '{"sphere": {}, "image": {"width": 16, "height": 16, "bit_depth": 16}}' >"$TMP/p16.json"
+printf '{"sphere": {}, "image": {"width": 16, "height": 16, "format": "exr"}}' >"$TMP/e16.json"
+printf '{"sphere": {}, "image": {"width": 16, "height": 16, "bit_depth": 16, "term": "all"}}' >"$TMP/p16all.json"
+printf '{"sphere": {}, "material": {"ambient": [0, 0, 0]}, "image": {"width": 16, "height": 16, "term": "diffuse"}}' >"$TMP/dif.json"
+printf '{"sphere": {}, "material": {"ambient": [0, 0, 0]}, "image": {"width": 16, "height": 16}}' >"$TMP/all.json"
+for f in p16 e16 p16 e16 p16all dif all; do
+    curl -s -D "$TMP/$f.h" -o "$TMP/$f.out" -H "$J" --data-binary @"$TMP/$f.json" "$URL/v1/render"
+done
+tag() { sed -n 's/^[Ee][Tt]ag: *//p' "$TMP/$1.h" | tr -d '\r'; }
+ctype() { sed -n 's/^[Cc]ontent-[Tt]ype: *//p' "$TMP/$1.h" | tr -d '\r'; }
+if [ "$(ctype p16)" = image/png ] && [ "$(ctype e16)" = image/x-exr ] && [ -n "$(tag p16)" ] &&
+    [ "$(tag p16)" != "$(tag e16)" ]; then
+    ok "a PNG and an EXR of one scene have their own ETags and types, the second time too (cache)"
+else
+    fail "PNG vs EXR: $(ctype p16) $(tag p16) / $(ctype e16) $(tag e16)"
+fi
+[ "$(tag p16)" = "$(tag p16all)" ] && ok "term all spelled out shares the default's ETag" ||
+    fail "term all: $(tag p16) vs $(tag p16all)"
+[ "$(tag dif)" != "$(tag all)" ] && ok "a term image has its own ETag (even where its pixels may equal I's)" ||
+    fail "term diffuse and all share ETag $(tag dif)"
+
 # the new 422s, with their pointers
 check422() { # $1 body, $2 pointer
     out=$(curl -s -w ' %{http_code}' -H "$J" --data-binary "$1" "$URL/v1/render")
