@@ -23,11 +23,13 @@ $(B)/src/core/phong.o $(B)/src/core/phong_shade.o $(B)/src/core/phong_colour.o \
     $(B)/src/core/phong_scalar.o: CFLAGS += -O3
 
 # test_phong reaches the kernels' statics through core_hooks.o (phong_test.h),
-# which holds the two kernels: it replaces their objects.
+# which holds the two kernels: it replaces their objects. It renders
+# image.term as a render gets it (scene_term_material: scene.mk adds the
+# scene layer's objects).
 CORE_KERNEL_OBJS := $(B)/src/core/phong_float.o $(B)/src/core/phong_dbatch.o
 $(B)/tests/unit/test_phong: $(filter-out $(CORE_KERNEL_OBJS),$(CORE_OBJS)) $(B)/tests/unit/core_hooks.o \
     $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
-$(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(CORE_LIBS)
+$(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
 # test_phong counts the rows the batched kernel renders (its own wrapper of
 # phong__render_row_dbatch, which phong.c calls), to show the batch really ran.
 $(B)/tests/unit/test_phong: LDFLAGS += -Wl,--wrap=phong__render_row_dbatch

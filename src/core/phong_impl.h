@@ -15,6 +15,11 @@
  *   phong_colour.c  the output transfer: sRGB, quantisation, the 8-bit
  *                   tables, writing a pixel
  *
+ * phong_linear.c (phong_render_linear: unclamped pixels for EXR) is a
+ * dispatcher beside phong.c: its threads and rows, and its own copy of
+ * phong__trace_double's ray that keeps I unclamped; it calls phong_shade.c
+ * only.
+ *
  * phong_points.c (phong_shade_points, in long double) stands apart and uses
  * none of this. Test-only entry points are in phong_test.h. */
 #ifndef PHONGD_PHONG_IMPL_H
@@ -211,5 +216,9 @@ struct phong__render_opts {
 /* phong_render with opts (NULL: none set). */
 int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
                        struct phong_render_info *info, const struct phong__render_opts *opts);
+
+/* ---- linear output (phong_linear.c) ---- */
+/* phong__trace_double's ray and hit, returning I unclamped: 1 and I on a hit */
+int phong__trace_linear(const struct phong__ctx *x, double X, double Y, double out[3]);
 
 #endif

@@ -1,8 +1,8 @@
 /* canonical.c -- a validated scene as canonical bytes (see scene.h, scene_canonical).
  *
- * The form, version 1 (all integers little-endian, whatever the host):
+ * The form, version 2 (all integers little-endian, whatever the host):
  *
- *   "phongd-scene/1" NUL                     magic, so that a later form never collides
+ *   "phongd-scene/2" NUL                     magic, so that a later form never collides
  *   u8  endpoint                             0 render, 1 intensities
  *   f64 center[3], radius
  *   f64 material ambient[3] diffuse[3] specular[3] emission[3] shininess
@@ -13,6 +13,9 @@
  *   u32 specular_model; u8 local_viewer
  *   u32 width height; f64 background[3]; u32 samples bit_depth encoding; u8 alpha;
  *   u32 region[4]
+ *   u32 format term (1.1); f64 material_given ambient[3] diffuse[3] specular[3]
+ *       emission[3] shininess (the request's material: with a term, the core's
+ *       holds only that term's coefficients)
  *   u8  terms; u64 npoints, then f64 points[npoints][3]
  *
  * An f64 is the IEEE 754 bits of the double, so two scenes share the form
@@ -36,7 +39,7 @@ _Static_assert(sizeof(struct phong_material) == 104,
 _Static_assert(sizeof(struct phong_camera) == 96, "a phong_camera member is missing from the form");
 _Static_assert(sizeof(struct phong_image) == 64, "a phong_image member is missing from the form");
 _Static_assert(sizeof(struct phong_scene) == 320, "a phong_scene member is missing from the form");
-_Static_assert(sizeof(struct scene) == 352, "a scene member is missing from the form");
+_Static_assert(sizeof(struct scene) == 464, "a scene member is missing from the form");
 #endif
 
 /* A small buffer in front of the sink, so that it sees a few large writes. */
@@ -113,7 +116,7 @@ void scene_canonical(const struct scene *sc, enum scene_endpoint endpoint, scene
     o.sink = sink;
     o.cls = cls;
     o.n = 0;
-    static const char magic[] = "phongd-scene/1";
+    static const char magic[] = "phongd-scene/2";
     put(&o, magic, sizeof magic); /* with its NUL */
     u8(&o, endpoint == SCENE_FOR_INTENSITIES ? 1 : 0);
 
@@ -150,6 +153,17 @@ void scene_canonical(const struct scene *sc, enum scene_endpoint endpoint, scene
     u32(&o, (uint32_t)im->encoding);
     u8(&o, im->alpha);
     for (int i = 0; i < 4; i++) u32(&o, im->region[i]);
+
+    /* 1.1: the format (a PNG and an EXR of one scene are different answers)
+     * and the term, and the material as the request gave it */
+    u32(&o, (uint32_t)sc->format);
+    u32(&o, (uint32_t)sc->term);
+    const struct phong_material *g = &sc->material_given;
+    f64s(&o, g->ambient, 3);
+    f64s(&o, g->diffuse, 3);
+    f64s(&o, g->specular, 3);
+    f64s(&o, g->emission, 3);
+    f64(&o, g->shininess);
 
     u8(&o, sc->terms);
     u64(&o, (uint64_t)sc->npoints);
