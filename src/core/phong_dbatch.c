@@ -48,6 +48,7 @@
 #include <string.h>
 
 #define DBATCH 64 /* samples per batch: ~20 KB of stack (L1-resident passes) */
+_Static_assert(DBATCH % 8 == 0, "d_pow works on groups of eight lanes");
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 #define PHONG__DCLONES __attribute__((target_clones("avx512f", "avx2", "default")))
@@ -67,7 +68,7 @@ struct dbatch {
     /* one light's per-sample values between the passes */
     double Lx[DBATCH], Ly[DBATCH], Lz[DBATCH], DEN[DBATCH], ACT[DBATCH];
     double OM[DBATCH], SPOT[DBATCH], G[DBATCH], PW[DBATCH];
-    double T0[DBATCH], T1[DBATCH], T2[DBATCH]; /* scratch of d_pow */
+    long long T0[DBATCH]; /* scratch of d_pow: the lanes that take its exp/log1p form */
     double C[3][DBATCH]; /* the clamped colour, 0 where the sample misses */
 };
 
@@ -165,9 +166,17 @@ static inline __attribute__((always_inline)) double d_pow_exp(double omx, double
     return n * omx > 800 ? 0.0 : exp(n * log1p(-omx));
 }
 
-/* PW[m] = pow_from_1m(OM[m], n) wherever ACT[m] (other lanes: any value). */
+/* Four doubles; a 32-byte vector may not cross a function boundary in the
+ * default, non-AVX ABI, so the select is a macro: where the lane mask c is
+ * set x, else y (bit masks, no arithmetic). */
+typedef double d_v4d __attribute__((vector_size(32)));
+typedef long long d_v4l __attribute__((vector_size(32)));
+#define D_SEL(c, x, y) ((d_v4d)(((d_v4l)(c) & (d_v4l)(x)) | (~(d_v4l)(c) & (d_v4l)(y))))
+
+/* PW[m] = pow_from_1m(OM[m], n) wherever ACT[m] (other lanes: any value;
+ * om[M] up to the next multiple of 8 is overwritten, a padding). */
 PHONG__DCLONES
-static void d_pow(struct dbatch *b, const double *om, double *pw, const double *act, int M, double n)
+static void d_pow(struct dbatch *b, double *om, double *pw, const double *act, int M, double n)
 {
     if (n == 0) {
         for (int m = 0; m < M; m++) pw[m] = 1;
@@ -178,37 +187,61 @@ static void d_pow(struct dbatch *b, const double *om, double *pw, const double *
         return;
     }
     if (n <= 65536 && n == floor(n)) {
-        /* binary powering as pow_from_1m; U marks a lane whose partial power
+        /* binary powering as pow_from_1m; u marks a lane whose partial power
          * fell below 1e-290 (there pow_from_1m returns the exp/log1p form);
-         * its power is reset to 1 so that no later product is subnormal */
-        double *xs = b->T0, *a = b->T1, *u = b->T2;
+         * its power is reset to 1 so that no later product is subnormal.
+         * Eight lanes at a time through all the bits, so that a, u and s
+         * stay in registers (each lane's operations are the same whatever
+         * the grouping; the selects are bit masks); the last group's lanes
+         * past M compute on a padding of om. */
+        long long *flag = b->T0;
         uint32_t k = (uint32_t)n;
         int top = 31;
         while (!(k >> top & 1u)) top--;
-        for (int m = 0; m < M; m++) {
-            xs[m] = 1 - om[m];
-            a[m] = xs[m];
-            u[m] = 0;
-        }
-        for (int bit = top - 1; bit >= 0; bit--) {
-            if (k >> bit & 1u) {
-                for (int m = 0; m < M; m++) {
-                    double t = a[m] * a[m];
-                    t *= xs[m];
-                    u[m] = t < 1e-290 ? 1.0 : u[m];
-                    a[m] = u[m] != 0 ? 1.0 : t;
+        for (int m = M; m < DBATCH && (m & 7); m++) om[m] = 0.5;
+        const d_v4d one = {1, 1, 1, 1}, tiny = {1e-290, 1e-290, 1e-290, 1e-290}, zero = {0, 0, 0, 0};
+        d_v4l any = {0, 0, 0, 0};
+        for (int m0 = 0; m0 < M; m0 += 8) {
+            d_v4d s0, s1;
+            memcpy(&s0, om + m0, sizeof s0);
+            memcpy(&s1, om + m0 + 4, sizeof s1);
+            s0 = one - s0;
+            s1 = one - s1;
+            d_v4d a0 = s0, a1 = s1, u0 = zero, u1 = zero;
+            for (int bit = top - 1; bit >= 0; bit--) {
+                d_v4d t0 = a0 * a0, t1 = a1 * a1;
+                if (k >> bit & 1u) {
+                    t0 = t0 * s0;
+                    t1 = t1 * s1;
                 }
-            } else {
-                for (int m = 0; m < M; m++) {
-                    double t = a[m] * a[m];
-                    u[m] = t < 1e-290 ? 1.0 : u[m];
-                    a[m] = u[m] != 0 ? 1.0 : t;
-                }
+                u0 = D_SEL(t0 < tiny, one, u0);
+                u1 = D_SEL(t1 < tiny, one, u1);
+                a0 = D_SEL(u0 != zero, one, t0);
+                a1 = D_SEL(u1 != zero, one, t1);
             }
+            /* pw as pow_from_1m's first tests; all eight lanes are stored
+             * (pw and flag have room up to DBATCH, the lanes past M are
+             * never read) */
+            d_v4d o0, o1, c0, c1;
+            memcpy(&o0, om + m0, sizeof o0);
+            memcpy(&o1, om + m0 + 4, sizeof o1);
+            memcpy(&c0, act + m0, sizeof c0);
+            memcpy(&c1, act + m0 + 4, sizeof c1);
+            a0 = D_SEL(o0 >= one, zero, D_SEL(o0 <= zero, one, a0));
+            a1 = D_SEL(o1 >= one, zero, D_SEL(o1 <= zero, one, a1));
+            memcpy(pw + m0, &a0, sizeof a0);
+            memcpy(pw + m0 + 4, &a1, sizeof a1);
+            /* the lanes that take the exp/log1p form: left the powering,
+             * active, and omx in (0, 1) */
+            d_v4l f0 = (u0 != zero) & (c0 != zero) & (o0 < one) & (o0 > zero);
+            d_v4l f1 = (u1 != zero) & (c1 != zero) & (o1 < one) & (o1 > zero);
+            memcpy(flag + m0, &f0, sizeof f0);
+            memcpy(flag + m0 + 4, &f1, sizeof f1);
+            any = any | f0 | f1;
         }
-        for (int m = 0; m < M; m++) pw[m] = om[m] >= 1 ? 0.0 : om[m] <= 0 ? 1.0 : a[m];
+        if (!(any[0] | any[1] | any[2] | any[3])) return;
         for (int m = 0; m < M; m++)
-            if (u[m] != 0 && act[m] != 0 && !(om[m] >= 1) && !(om[m] <= 0)) pw[m] = d_pow_exp(om[m], n);
+            if (flag[m] != 0) pw[m] = d_pow_exp(om[m], n);
         return;
     }
     for (int m = 0; m < M; m++) {
@@ -452,7 +485,12 @@ static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const
         const double bg = o->bgc[c];
         const double *Sc = S[c];
         double *vc = v + (size_t)c * np;
-        if (alpha) {
+        if (kk == 1) {
+            /* one sample: the expressions below with nhit = kk = 1 are
+             * (S + 0 bg) / 1 and S / 1, S itself (S is a clamped colour, +0
+             * or more, and bg is finite): the same bits without the division */
+            for (uint32_t p = 0; p < np; p++) vc[p] = NH[p] == 0 ? 0.0 : Sc[p];
+        } else if (alpha) {
             for (uint32_t p = 0; p < np; p++) /* straight colour: the hitting samples' mean */
                 vc[p] = NH[p] == 0 ? 0.0 : Sc[p] / NH[p];
         } else {

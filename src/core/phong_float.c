@@ -12,8 +12,8 @@
  * never depends on where a batch starts (regions stitch exactly). With one
  * sample per pixel the 8-bit codes are formed straight from the batch
  * (f_codes), else the means go through phong__finish_pixel.
- * The loops are compiled for AVX2 and for baseline x86-64 (target_clones;
- * the same IEEE operations, so the same bits, on either).
+ * The loops are compiled for AVX-512, AVX2 and baseline x86-64
+ * (target_clones; the same IEEE operations, so the same bits, on each).
  *
  * The codes are the DOUBLE path's, bit for bit: each sample carries a bound
  * on its float error (f_light_err), and a pixel whose code could depend on
@@ -72,7 +72,7 @@ _Static_assert(PHONG__FALLBACK_MAX >= FBATCH, "a float batch fits into the fallb
 #define FB_POLY 8.0f
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define PHONG__CLONES __attribute__((target_clones("avx2", "default")))
+#define PHONG__CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define PHONG__CLONES
 #endif
