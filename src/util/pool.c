@@ -64,7 +64,7 @@ static void *worker(void *arg)
     struct pool *p = arg;
     pthread_mutex_lock(&p->mu);
     for (;;) {
-        struct pool_call *c;
+        struct pool_call *c = NULL;
         while (!p->stop && !(c = pick(p))) pthread_cond_wait(&p->work, &p->mu);
         if (p->stop) break;
         c->helpers++;
