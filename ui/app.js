@@ -751,7 +751,6 @@
       img.src = url;
       showTiming(serverTiming(res.headers.get("Server-Timing")), t1 - t0);
       if (v === version) clearProblem();
-      stripVersion = -1;
       return;
     }
     const p = await problemOf(res);
@@ -766,6 +765,7 @@
     $("t-shade").textContent = ms(st.shade);
     $("t-encode").textContent = ms(st.encode);
     $("t-path").textContent = st.path || "–";
+    $("t-cache").textContent = st.cache || "–"; // "hit": the daemon's cache answered, nothing was shaded
     $("t-rtt").textContent = ms(rtt);
     // frames per second of one burst of changes (frames less than 1 s apart), over its last 2 s
     const now = performance.now();
@@ -959,12 +959,33 @@
   // when the daemon takes it: its API document lists it and a 1x1 render
   // with it is a 200 (asked once; asking only the render would put a 422 in
   // the console of every daemon that does not have it).
+  //
+  // Each image is the scene shown above with image.term set, scaled to
+  // STRIP_SIZE px on its long side (image.region dropped: the whole view).
+  // One render shows one term, so there is no "emission + ambient" image:
+  // emission has its own, shown only when the material emits; without
+  // emission the ambient image is emission + ambient. The requests go
+  // through pump() like every other, one term per job and only once the
+  // main render of the newest version is shown, so a change waits for at
+  // most one strip answer; an answer for an older version is dropped, and
+  // the images of one version are swapped in together.
   let termChecked = false;
   let stripOn = false;
-  let stripVersion = -1;
-  // emission, when the material has any, then the three terms of the lecture and I
+  let stripVersion = -1;     // the version the strip's images show
+  let stripWork = null;      // {v, bodies: [[term, body]], got: [[term, url]]} being fetched
   const STRIP = ["emission", "ambient", "diffuse", "specular", "all"];
+  const STRIP_SIZE = 128;
   const stripStale = () => stripOn && stripVersion !== version && shownVersion === version;
+  const CAPTIONS = { all: "all (I)" };
+  const TITLES = {
+    emission: "image.term \"emission\": the material's emission alone",
+    ambient: "image.term \"ambient\": the ambient lights and every light's ambient part, times att * spot " +
+             "(emission is in an image of its own when the material emits)",
+    diffuse: "image.term \"diffuse\": the diffuse term alone",
+    specular: "image.term \"specular\": the specular term alone",
+    all: "image.term \"all\": I, the picture above (each term is clamped on its own, so where I clips " +
+         "the terms do not add up to it)",
+  };
 
   async function detectTerm() {
     termChecked = true;
@@ -976,33 +997,55 @@
       stripOn = true;
       const strip = $("strip");
       for (const t of STRIP) {
-        strip.append(el("figure", { "data-term": t }, [el("img", { alt: t + " term" }),
-          el("figcaption", { text: t === "all" ? "all (I)" : t })]));
+        strip.append(el("figure", { "data-term": t, title: TITLES[t], hidden: true },
+          [el("img", { alt: "the " + t + " term alone" }), el("figcaption", { text: CAPTIONS[t] || t })]));
       }
+      strip.append(el("p", { class: "note muted",
+        text: "One term at a time (image.term). Emission gets its own image when the material emits." }));
       strip.hidden = false;
     } catch (e) { /* no strip */ }
   }
 
-  async function stripJob() {
-    const v = version;
-    stripVersion = v;
-    const sc = parsedText();
-    if (!sc) return;
+  // The strip's bodies for the text of version v (null: the text is not a scene).
+  function stripBodies(sc) {
+    if (!sc) return null;
     const emissive = vecOr(getAt(sc, "/material/emission"), [0, 0, 0]).some((x) => x > 0);
     const im = isObj(sc.image) ? sc.image : {};
     const W = numOr(im.width, 512), H = numOr(im.height, 512);
-    const s = 128 / Math.max(W, H);
-    for (const t of STRIP) {
-      const fig = $("strip").querySelector("[data-term=\"" + t + "\"]");
-      fig.hidden = t === "emission" && !emissive;
-      if (fig.hidden) continue;
+    const s = STRIP_SIZE / Math.max(W, H);
+    return STRIP.filter((t) => t !== "emission" || emissive).map((t) => {
       const small = Object.assign({}, sc, { image: Object.assign({}, im, {
         width: Math.max(1, Math.round(W * s)), height: Math.max(1, Math.round(H * s)), term: t }) });
       delete small.image.region;
-      const res = await call("/v1/render", JSON.stringify(small));
-      if (v !== version) return; // stale
-      if (res.ok) fig.querySelector("img").src = await blobToDataUrl(await res.blob());
+      return [t, JSON.stringify(small)];
+    });
+  }
+
+  async function stripJob() {
+    const v = version;
+    if (!stripWork || stripWork.v !== v) { // a newer scene: what was fetched for an older one is dropped
+      const bodies = stripBodies(parsedText());
+      if (!bodies) { stripVersion = v; stripWork = null; return; }
+      stripWork = { v, bodies, got: [] };
     }
+    const work = stripWork;
+    const [t, body] = work.bodies[work.got.length];
+    const res = await call("/v1/render", body);
+    const url = res.ok ? await blobToDataUrl(await res.blob()) : null;
+    if (v !== version || stripWork !== work) return; // stale: dropped, the next job starts over
+    work.got.push([t, url]);
+    if (work.got.length < work.bodies.length) return;
+    const got = new Map(work.got);
+    for (const fig of $("strip").querySelectorAll("figure")) {
+      const term = fig.dataset.term;
+      fig.hidden = !got.has(term);
+      if (fig.hidden) continue;
+      const im = fig.querySelector("img");
+      if (got.get(term)) { im.src = got.get(term); fig.classList.remove("failed"); }
+      else fig.classList.add("failed");
+    }
+    stripVersion = v;
+    stripWork = null;
   }
 
   // ------------------------------------------------------------ copy as curl

@@ -144,6 +144,44 @@ def image_matches(what):
                  "status %s, %s bytes shown, %s posted" % (st, len(got or b""), len(png)))
 
 
+STRIP = ("emission", "ambient", "diffuse", "specular", "all")
+FOUR = ("ambient", "diffuse", "specular", "all")  # the strip of a material that emits nothing
+
+
+def strip_body(term, sc=None):
+    """The page's strip image for term: the scene with image.term set, 128 px on its long side."""
+    sc = json.loads(text()) if sc is None else sc
+    im = dict(sc.get("image") or {})
+    W, H = im.get("width", 512), im.get("height", 512)
+    s = 128 / max(W, H)
+    im.update(width=max(1, math.floor(W * s + 0.5)), height=max(1, math.floor(H * s + 0.5)), term=term)
+    im.pop("region", None)
+    return json.dumps(dict(sc, image=im))
+
+
+def strip_shown():
+    """term -> the PNG its figure shows, or None when the figure is not shown."""
+    out = {}
+    prefix = "data:image/png;base64,"
+    for f in driver.find_elements(By.CSS_SELECTOR, "#strip figure"):
+        src = f.find_element(By.TAG_NAME, "img").get_attribute("src") or ""
+        out[f.get_attribute("data-term")] = (base64.b64decode(src[len(prefix):])
+                                             if f.is_displayed() and src.startswith(prefix) else None)
+    return out
+
+
+def strip_matches(what, terms):
+    shown, bad = strip_shown(), []
+    for t in STRIP:
+        if t in terms:
+            st, _, png = request("POST", "/v1/render", strip_body(t))
+            if st != 200 or shown.get(t) != png:
+                bad.append("%s: status %s, %s bytes shown, %s posted" % (t, st, len(shown.get(t) or b""), len(png)))
+        elif shown.get(t) is not None:
+            bad.append(t + " is shown")
+    return check(driver.find_element(By.ID, "strip").is_displayed() and not bad, what, "; ".join(bad))
+
+
 def alert():
     a = driver.find_elements(By.CSS_SELECTOR, "[role=alert]")
     return a[0] if a and a[0].is_displayed() else None
@@ -171,8 +209,13 @@ try:
           "every file the page asked for (the icon too) was there", repr(bad))
     check(json.loads(text()) is not None, "textarea#scene holds JSON")
     image_matches("img#render is exactly POST /v1/render of the textarea's scene")
-    st = {k: driver.find_element(By.ID, "t-" + k).text for k in ("parse", "shade", "encode", "path")}
-    check(all(re.fullmatch(r"\d+\.\d\d ms", st[k]) for k in ("parse", "shade", "encode")) and st["path"] not in ("", "–"),
+    # -- the term strip: this daemon has image.term (contract 1.1)
+    check(driver.find_element(By.ID, "strip").is_displayed(), "the daemon takes image.term, so the term strip is shown")
+    strip_matches("the strip shows ambient, diffuse, specular and all, each exactly POST /v1/render of the scene"
+                  " with that image.term (at 128 px); no emission image for a material that emits none", FOUR)
+    st = {k: driver.find_element(By.ID, "t-" + k).text for k in ("parse", "shade", "encode", "path", "cache")}
+    check(all(re.fullmatch(r"\d+\.\d\d ms", st[k]) for k in ("parse", "shade", "encode")) and st["path"] not in ("", "–")
+          and st["cache"] == "miss",
           "the Server-Timing figures are shown", repr(st))
 
     # -- shininess: the slider re-renders and the text follows
@@ -187,6 +230,7 @@ try:
           "slider %d: textarea %r, wanted %r (was %r)" % (pos, now, want, before))
     check(shown_png() != before_png, "moving #shininess re-renders")
     image_matches("after #shininess, img#render is POST /v1/render of the textarea's scene")
+    strip_matches("after #shininess, the strip shows the new scene's terms", FOUR)
     check(float(driver.find_element(By.ID, "shininess-value").get_attribute("value") or "nan") == now,
           "the shininess number follows the slider")
 
@@ -234,6 +278,20 @@ try:
     idle()
     check(alert() is None, "putting the text back clears the alert")
     image_matches("after the text edit, img#render is POST /v1/render of the textarea's scene")
+    check(driver.find_element(By.ID, "t-cache").text == "hit",
+          "the text put back is a scene rendered before: the header says the daemon's cache answered",
+          driver.find_element(By.ID, "t-cache").text)
+
+    # -- an emitting material: emission gets its own image in the strip
+    sc = json.loads(good)
+    sc["material"]["emission"] = [0.15, 0.05, 0.0]
+    set_text(json.dumps(sc, indent=2))
+    idle()
+    strip_matches("with an emitting material the strip adds the emission image, each still POST /v1/render of the"
+                  " scene with that image.term", STRIP)
+    set_text(good)
+    idle()
+    strip_matches("without the emission again, the emission image goes", FOUR)
 
     # -- lights: add a spot light, then remove it
     n0 = len(json.loads(text())["lights"])
@@ -319,46 +377,71 @@ try:
               and not (e.get("source") == "network" and "422" in e["message"])]
     check(not errors, "no other error in the browser console", json.dumps(errors)[:600])
 
-    # -- access tokens: a front that wants "Bearer sekrit" on /v1/, as --auth-token-file will
-    # (with seen["term"] on, it also plays a daemon that takes image.term, for the strip)
-    seen = {"401": 0, "bearer": 0, "render": None, "term": False, "terms": set()}
+    # -- access tokens: a front that wants "Bearer sekrit" on /v1/, as --auth-token-file will.
+    # While seen["old"] it plays a daemon before contract 1.1: no image.term in its API document
+    # and a 422 for it. It holds each strip request (image.term, larger than the page's 1x1
+    # question) seen["hold"] s, and counts the page's /v1/ requests in flight.
+    seen = {"401": 0, "bearer": 0, "render": None, "old": True, "hold": 0.0, "terms": [], "held": 0,
+            "inflight": 0, "most": 0}
+    lock = threading.Lock()
 
     class Front(http.server.BaseHTTPRequestHandler):
         def log_message(self, *a):
             pass
 
-        def relay(self):
-            n = int(self.headers.get("Content-Length") or 0)
-            body = self.rfile.read(n) if n else None
-            if self.path.startswith("/v1/") and self.headers.get("Authorization") != "Bearer sekrit":
-                seen["401"] += 1
-                msg = b'{"type":"urn:phongd:problem:unauthorized","title":"Unauthorized","status":401,' \
-                      b'"detail":"a valid access token is needed","pointer":""}'
-                self.send_response(401)
-                self.send_header("WWW-Authenticate", "Bearer")
-                self.send_header("Content-Type", "application/problem+json")
-                self.send_header("Content-Length", str(len(msg)))
-                self.end_headers()
-                self.wfile.write(msg)
-                return
-            if self.path.startswith("/v1/"):
-                seen["bearer"] += 1
-            if self.path == "/v1/render" and body is not None:
-                seen["render"] = body.decode()
-                sc = json.loads(body)
-                if seen["term"] and "term" in sc.get("image", {}):
-                    seen["terms"].add(sc["image"].pop("term"))
-                    body = json.dumps(sc).encode()
-            st, h, data = request(self.command, self.path, body)
-            if seen["term"] and self.path == "/v1/openapi.yaml":
-                data += b"        term:\n          type: string\n"
+        def answer(self, st, h, data):
             self.send_response(st)
-            for k in ("Content-Type", "Content-Security-Policy", "Server-Timing"):
+            for k in ("Content-Type", "Content-Security-Policy", "Server-Timing", "WWW-Authenticate"):
                 if h.get(k):
                     self.send_header(k, h[k])
             self.send_header("Content-Length", str(len(data)))
             self.end_headers()
             self.wfile.write(data)
+
+        def relay(self):
+            n = int(self.headers.get("Content-Length") or 0)
+            body = self.rfile.read(n) if n else None
+            if not self.path.startswith("/v1/"):
+                self.answer(*request(self.command, self.path, body))
+                return
+            with lock:
+                seen["inflight"] += 1
+                seen["most"] = max(seen["most"], seen["inflight"])
+            try:
+                reply = self.v1(body)
+            finally:
+                # before the answer goes out: the page cannot ask again before it has it
+                with lock:
+                    seen["inflight"] -= 1
+            self.answer(*reply)
+
+        def v1(self, body):
+            if self.headers.get("Authorization") != "Bearer sekrit":
+                seen["401"] += 1
+                return (401, {"WWW-Authenticate": "Bearer", "Content-Type": "application/problem+json"},
+                        b'{"type":"urn:phongd:problem:unauthorized","title":"Unauthorized","status":401,'
+                        b'"detail":"a valid access token is needed","pointer":""}')
+            seen["bearer"] += 1
+            if self.path == "/v1/render" and body is not None:
+                try:
+                    sc = json.loads(body)
+                    im = sc.get("image") or {}
+                except (ValueError, AttributeError):
+                    sc, im = None, {}
+                if "term" not in im:
+                    seen["render"] = body.decode()  # the main render's body
+                elif seen["old"]:
+                    return (422, {"Content-Type": "application/problem+json"},
+                            b'{"type":"urn:phongd:problem:invalid-scene","title":"Scene breaks the contract",'
+                            b'"status":422,"detail":"unknown member \\"term\\"","pointer":"/image/term"}')
+                elif im.get("width") != 1:
+                    seen["terms"].append((im["term"], (sc.get("material") or {}).get("shininess")))
+                    seen["held"] += 1
+                    time.sleep(seen["hold"])
+            st, h, data = request(self.command, self.path, body)
+            if seen["old"] and self.path == "/v1/openapi.yaml":
+                data = re.sub(rb"(?m)^( +)term:\n(?:\1 .*\n)*", b"", data)
+            return st, h, data
 
         do_GET = do_POST = relay
 
@@ -381,22 +464,40 @@ try:
     check(seen["401"] == asked and not js("return document.getElementById('token-dialog').open")
           and shown_png() is not None, "after a reload the page does not ask again", repr(seen))
     check(seen["render"] == text(), "the body of the last render is the textarea's text, byte for byte")
+    check(not driver.find_element(By.ID, "strip").is_displayed() and not seen["terms"],
+          "without image.term (a daemon before contract 1.1) the strip is hidden and no term is asked for",
+          repr(seen["terms"]))
 
-    # -- the term strip: hidden above (this daemon has no image.term), shown by a daemon that has
-    check(not driver.find_element(By.ID, "strip").is_displayed(), "without image.term the strip is hidden")
-    seen["term"] = True
+    # -- the same front, now passing image.term on: the strip, one request at a time
+    seen["old"] = False
     before = len(console())
     driver.get(furl)
     idle()
-    strip = driver.find_element(By.ID, "strip")
-    figs = {f.get_attribute("data-term"): f for f in strip.find_elements(By.TAG_NAME, "figure")}
-    check(strip.is_displayed() and all(figs[t].is_displayed() and (figs[t].find_element(By.TAG_NAME, "img")
-          .get_attribute("src") or "").startswith("data:image/png") for t in ("ambient", "diffuse", "specular", "all"))
-          and not figs["emission"].is_displayed(),
-          "with image.term the strip shows ambient, diffuse, specular and all (no emission in this scene)")
-    check(seen["terms"] == {"ambient", "diffuse", "specular", "all"}, "the strip asks for each term",
+    strip_matches("through the front, the strip shows ambient, diffuse, specular and all of the scene", FOUR)
+    check(sorted(t for t, _ in seen["terms"]) == sorted(FOUR), "the strip asks for each term once",
           repr(seen["terms"]))
-    driver.save_screenshot(SHOT.replace(".png", "-strip.png"))  # the strip's look (its images are full renders)
+    check(seen["render"] == text(), "with the strip's renders after it, the body of the last render without"
+          " image.term is still the textarea's text, byte for byte")
+    # a change while a strip request is in flight: that answer is dropped, the rest of the older strip
+    # is never asked for, the strip is redone for the newest scene
+    seen["hold"] = 0.4
+    mark, held = len(seen["terms"]), seen["held"]
+    slider = driver.find_element(By.ID, "shininess")
+    slider.send_keys(Keys.ARROW_RIGHT)
+    wait(lambda: seen["held"] > held, "the strip asks again after a change")
+    older = json.loads(text())["material"]["shininess"]
+    slider.send_keys(Keys.ARROW_RIGHT)
+    idle(15)
+    newest = json.loads(text())["material"]["shininess"]
+    asked = seen["terms"][mark:]
+    check(newest != older and [t for t, n in asked if n == older] == ["ambient"]
+          and sorted(t for t, n in asked if n == newest) == sorted(FOUR),
+          "a change while a strip request is in flight ends the older strip; the newest scene gets the whole strip",
+          "%r -> %r: %r" % (older, newest, asked))
+    strip_matches("after that change, the strip shows the newest scene's terms", FOUR)
+    image_matches("and img#render is POST /v1/render of the newest text")
+    check(seen["most"] == 1, "the page never had more than one request in flight (the strip's included)",
+          "%d at once" % seen["most"])
     errors = [e for e in console()[before:] if e["level"] == "SEVERE"]
     check(not errors, "the strip puts no error in the console", json.dumps(errors)[:600])
     front.shutdown()
