@@ -2,7 +2,7 @@ openapi: 3.1.0
 jsonSchemaDialect: https://spec.openapis.org/oas/3.1/dialect/base
 info:
   title: phongd
-  version: 1.0.0
+  version: 1.1.0
   summary: Phong lighting of one sphere, as a network service.
   description: |
     phongd shades one sphere with OpenGL's fixed-function Phong (or
@@ -11,7 +11,7 @@ info:
     (`POST /v1/render`) or the intensities at given surface points
     (`POST /v1/intensities`).
 
-    The source of truth is the scene contract, version 1 (`scene-v1.md`);
+    The source of truth is the scene contract, version 1.1 (`scene-v1.1.md`);
     this document describes exactly that contract. Where the contract is
     silent, the choice made is written down in `api/CHOICES.md`.
 

@@ -3,7 +3,7 @@
  * Pure computation: no I/O, no JSON, no HTTP, no allocation in the per-pixel
  * loop. It trusts its input: a scene that scene_parse() accepted (every default
  * filled in, every range checked). The formulas, defaults and accuracy bounds
- * are those of the contract, shared/scene-v1.md; api/CHOICES.md lists what the
+ * are those of the contract, shared/scene-v1.1.md; api/CHOICES.md lists what the
  * contract leaves open and what this core does there.
  *
  * USAGE
@@ -58,7 +58,7 @@
 #include <stdint.h>
 
 /* The light types: the one list. A new type is the contract's first
- * (api/scene-v1.md, api/openapi.yaml), then the core's (its constants in
+ * (api/scene-v1.1.md, api/openapi.yaml), then the core's (its constants in
  * phong__light_prep and its term in shade_light, src/core/phong_shade.c,
  * which define the DOUBLE path; the batched and float kernels, or their
  * gates phong__dbatch_ok and phong__fctx_init keeping it off them; the

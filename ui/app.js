@@ -6,7 +6,7 @@
 // change bumps `version`; one request at a time goes out (pump()), always
 // for the newest version, so changes made while a request is in flight are
 // folded into the next one and an answer older than the one shown is dropped.
-// The camera formulas of the scene contract (api/scene-v1.md) place the
+// The camera formulas of the scene contract (api/scene-v1.1.md) place the
 // light handles on the image and turn a click into the surface point that
 // POST /v1/intensities is asked about.
 "use strict";

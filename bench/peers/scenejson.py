@@ -1,4 +1,4 @@
-"""scenejson.py -- a scene JSON (shared/scene-v1.md) with every default filled in.
+"""scenejson.py -- a scene JSON (shared/scene-v1.1.md) with every default filled in.
 
 Shared by the peer translators (pov.py, gl.py) and the numpy peer, so that the
 three read a scene exactly the same way. No validation beyond what the bench

@@ -48,7 +48,7 @@ struct cache;
 
 /* The version /metrics, --version and the ready line report. */
 #ifndef PHONGD_VERSION
-#define PHONGD_VERSION "1.0.0"
+#define PHONGD_VERSION "1.1.0"
 #endif
 
 /* api/openapi.yaml, embedded at build time (mk/service.mk generates it). */

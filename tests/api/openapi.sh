@@ -22,7 +22,7 @@ count "$TMP/self" selftest
 
 # The schema against the contract itself. shared/ lies beside the work tree in
 # the team's checkouts and in CI; api/scene-v1.1.md is the copy this version of
-# phongd implements (1.1; api/scene-v1.md is the 1.0 text it extends), so the
+# phongd implements (1.1), so the
 # check also runs in a clone on its own, and a changed contract shows up as a
 # failure here.
 SHARED=../shared/scene-v1.1.md

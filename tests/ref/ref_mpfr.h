@@ -1,6 +1,6 @@
 /* ref_mpfr.h -- the independent high-precision reference for the shading core.
  *
- * Written from the contract (shared/scene-v1.md, "What is computed" and
+ * Written from the contract (shared/scene-v1.1.md, "What is computed" and
  * "Output") with GNU MPFR, sharing no code with src/: the textbook formulas
  * (the quadratic for the hit, pow() for the powers, the ray from E), each
  * evaluated with at least 200 bits, and more when the scene is badly scaled

@@ -1,4 +1,4 @@
-/* test_scene.c -- src/scene/scene.c and src/scene/json_check.c against shared/scene-v1.md.
+/* test_scene.c -- src/scene/scene.c and src/scene/json_check.c against shared/scene-v1.1.md.
  *
  * One table row per rule: the body, the endpoint, the expected status, the
  * expected pointer and a fragment of the detail. Bodies are written with '
