@@ -33,7 +33,14 @@ info:
       default; `/image`), at most the server's light limit of lights (64 by
       default; `/lights`), 1 to the server's point limit of points (1 000 000
       by default; `/points`), no point equal to `sphere.center`
-      (`/points/N`).
+      (`/points/N`);
+    - the request's work at most the server's work limit (`--max-work`,
+      2 147 483 648 = 2^31 by default): a render's work is
+      `w * h * samples^2 * (1 + m)` for its region's `w x h` and the `m`
+      lights that are not ambient (`/image`), an intensities request's is
+      `points * (1 + m)` (`/points`); the detail states the request's work,
+      the limit and what to lower. Checked once the scene is otherwise
+      valid, before anything is rendered.
 
     **Errors** are `application/problem+json` (RFC 9457) with a JSON Pointer
     (RFC 6901) to the offending member. The first error in document order is

@@ -30,19 +30,24 @@
 #define PHONGD_DEFAULT_MAX_PIXELS (4096u * 4096u)      /* width * height */
 #define PHONGD_DEFAULT_MAX_POINTS 1000000u
 #define PHONGD_DEFAULT_MAX_LIGHTS 64u
+/* Work: samples times (1 + non-ambient lights), see scene_work(); what the
+ * largest accepted request costs is measured in tests/RELIABILITY.md. */
+#define PHONGD_DEFAULT_MAX_WORK   ((uint64_t)1 << 31)
 
 struct limits {
     size_t max_body;     /* request body bytes; more is 413 */
     uint64_t max_pixels; /* image.width * image.height; more is 422 */
     size_t max_points;   /* points on /v1/intensities; more is 422 */
     size_t max_lights;   /* lights; more is 422 */
+    uint64_t max_work;   /* scene_work(); more is 422 at /image or /points */
 };
 
 /* The contract's default limits. */
 static inline struct limits limits_default(void)
 {
     struct limits l = {PHONGD_DEFAULT_MAX_BODY, PHONGD_DEFAULT_MAX_PIXELS,
-                       PHONGD_DEFAULT_MAX_POINTS, PHONGD_DEFAULT_MAX_LIGHTS};
+                       PHONGD_DEFAULT_MAX_POINTS, PHONGD_DEFAULT_MAX_LIGHTS,
+                       PHONGD_DEFAULT_MAX_WORK};
     return l;
 }
 
@@ -70,6 +75,15 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
 int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoint,
                         const struct limits *limits, unsigned threads, struct scene *out,
                         struct problem *err);
+
+/* The work a validated scene asks for, the unit of --max-work: for a render
+ * w * h * samples^2 * (1 + m) over the region's w x h, for intensities
+ * npoints * (1 + m), m the lights that are not ambient (the two default
+ * lights count one). Saturates at UINT64_MAX. scene_parse() refuses a scene
+ * whose work is over limits->max_work (422 at /image or /points), after
+ * every other check has passed and before anything but the scene itself
+ * (and its points) is allocated. */
+uint64_t scene_work(const struct scene *sc, enum scene_endpoint endpoint);
 
 /* Frees what scene_parse allocated; safe on a zeroed struct. */
 void scene_free(struct scene *sc);

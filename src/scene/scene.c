@@ -1185,6 +1185,50 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
         memcpy(sc->lights[1].direction, view, sizeof view);
     }
     core->lights = sc->lights;
+
+    /* The work limit, once the scene is otherwise valid: the numbers in the
+     * detail are then the scene's own, and what to lower is clear. */
+    if (v->best == NONE && !v->oom && !v->fp_bad) {
+        uint64_t work = scene_work(sc, v->ep);
+        if (work > v->lim->max_work) {
+            size_t m = 0;
+            for (size_t i = 0; i < core->nlights; i++)
+                m += core->lights[i].type != PHONG_LIGHT_AMBIENT;
+            if (v->ep == SCENE_FOR_INTENSITIES)
+                verr(v, s.points ? at(s.points) : root_end, "/points",
+                     "expected work at most %llu (this server's limit), found %zu points * (1 + "
+                     "%zu non-ambient lights) = %llu: send fewer points or fewer lights",
+                     (unsigned long long)v->lim->max_work, sc->npoints, m,
+                     (unsigned long long)work);
+            else
+                verr(v, s.image ? at(s.image) : root_end, "/image",
+                     "expected work at most %llu (this server's limit), found the region's %lu * "
+                     "%lu pixels * samples %lu^2 * (1 + %zu non-ambient lights) = %llu: lower "
+                     "image.width and image.height (or render a smaller image.region), "
+                     "image.samples, or the number of lights",
+                     (unsigned long long)v->lim->max_work, (unsigned long)im->region[2],
+                     (unsigned long)im->region[3], (unsigned long)im->samples, m,
+                     (unsigned long long)work);
+        }
+    }
+}
+
+/* a * b, or UINT64_MAX if that overflows */
+static uint64_t sat_mul(uint64_t a, uint64_t b)
+{
+    return b && a > UINT64_MAX / b ? UINT64_MAX : a * b;
+}
+
+uint64_t scene_work(const struct scene *sc, enum scene_endpoint endpoint)
+{
+    const struct phong_scene *c = &sc->core;
+    uint64_t lights = 1;
+    for (size_t i = 0; i < c->nlights; i++)
+        lights += c->lights[i].type != PHONG_LIGHT_AMBIENT;
+    if (endpoint == SCENE_FOR_INTENSITIES) return sat_mul(sc->npoints, lights);
+    const struct phong_image *im = &c->image;
+    uint64_t k = im->samples;
+    return sat_mul(sat_mul((uint64_t)im->region[2] * im->region[3], k * k), lights);
 }
 
 void scene_free(struct scene *sc)

@@ -7,7 +7,7 @@
 #include <string.h>
 #include <unistd.h>
 
-enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG };
+enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG, OPT_U64, OPT_FILE };
 
 struct opt {
     const char *name; /* the long option without "--"; env name is PHONGD_ + upper(name) */
@@ -25,6 +25,12 @@ static const struct opt opts[] = {
     {"max-pixels", OPT_PIXELS, OFF(limits.max_pixels), 1, (unsigned long long)1 << 40},
     {"max-points", OPT_SIZE, OFF(limits.max_points), 1, (unsigned long long)1 << 32},
     {"max-lights", OPT_SIZE, OFF(limits.max_lights), 0, 1u << 20},
+    {"max-work", OPT_U64, OFF(limits.max_work), 1, (unsigned long long)1 << 62},
+    {"deadline", OPT_UINT, OFF(deadline), 0, 86400},
+    {"auth-token-file", OPT_FILE, OFF(auth_token_file), 0, 0},
+    {"metrics-public", OPT_FLAG, OFF(metrics_public), 0, 0},
+    {"tls-cert", OPT_FILE, OFF(tls_cert), 0, 0},
+    {"tls-key", OPT_FILE, OFF(tls_key), 0, 0},
     {"max-inflight", OPT_UINT, OFF(max_inflight), 1, 1u << 20},
     {"timeout", OPT_UINT, OFF(timeout), 0, 86400},
     {"max-connections", OPT_UINT, OFF(max_connections), 1, 1u << 20},
@@ -47,6 +53,9 @@ const char *config_usage(void)
            "  --max-pixels N|WxH     largest width*height (4096x4096)\n"
            "  --max-points N         most points per /v1/intensities (1000000)\n"
            "  --max-lights N         most lights per scene (64)\n"
+           "  --max-work N           most work per request, K/M/G suffixes (2G = 2^31):\n"
+           "                         width*height*samples^2*(1+lights) of a render's region,\n"
+           "                         points*(1+lights) of intensities, ambient lights not counted\n"
            "  --max-inflight N       requests handled at once, more get 503 (64)\n"
            "  --timeout SECONDS      idle connections are closed after this (30)\n"
            "  --max-connections N    open connections, more get a fast 503 (1000)\n"
@@ -65,6 +74,7 @@ static void set_defaults(struct config *c)
     c->max_inflight = PHONGD_DEFAULT_MAX_INFLIGHT;
     c->timeout = PHONGD_DEFAULT_TIMEOUT;
     c->max_connections = PHONGD_DEFAULT_MAX_CONNECTIONS;
+    c->deadline = PHONGD_DEFAULT_DEADLINE;
 }
 
 /* An unsigned decimal, optionally followed by a K/M/G (binary) suffix when sized. */
@@ -108,6 +118,13 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
         *(bool *)(base + o->off) =
             !val || !(!strcmp(val, "0") || !strcmp(val, "false") || !strcmp(val, "no") || !*val);
         return 0;
+    case OPT_FILE:
+        if (!val || !*val) {
+            snprintf(err, errlen, "%s: --%s needs a file name", from, o->name);
+            return -1;
+        }
+        *(const char **)(base + o->off) = val;
+        return 0;
     case OPT_STR:
         if (!val || !*val || strlen(val) >= sizeof c->bind) {
             snprintf(err, errlen, "%s: --%s needs an address", from, o->name);
@@ -136,6 +153,7 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
         if (parse_num(val, false, &v)) goto bad;
         break;
     case OPT_SIZE:
+    case OPT_U64:
         if (parse_num(val, true, &v)) goto bad;
         break;
     }
@@ -147,7 +165,8 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
     switch (o->kind) {
     case OPT_UINT: *(unsigned *)(base + o->off) = (unsigned)v; break;
     case OPT_SIZE: *(size_t *)(base + o->off) = (size_t)v; break;
-    case OPT_PIXELS: *(uint64_t *)(base + o->off) = v; break;
+    case OPT_PIXELS:
+    case OPT_U64: *(uint64_t *)(base + o->off) = v; break;
     default: break;
     }
     return 0;

@@ -18,16 +18,21 @@
 #define PHONGD_DEFAULT_MAX_INFLIGHT    64u   /* requests past their headers at once */
 #define PHONGD_DEFAULT_TIMEOUT         30u   /* idle connection seconds */
 #define PHONGD_DEFAULT_MAX_CONNECTIONS 1000u /* more get a fast 503 */
+#define PHONGD_DEFAULT_DEADLINE        30u   /* seconds a render or intensities request may take */
 #define PHONGD_CONFIG_MAX_ARGS 8
 
 struct config {
     char bind[64];            /* --bind: an IPv4 or IPv6 address literal */
     unsigned port;            /* --port: 0 = any free port */
     unsigned threads;         /* --threads: MHD pool threads and core threads per render */
-    struct limits limits;     /* --max-body, --max-pixels, --max-points, --max-lights */
+    struct limits limits;     /* --max-body, --max-pixels, --max-points, --max-lights, --max-work */
     unsigned max_inflight;    /* --max-inflight: more requests at once get 503 */
     unsigned timeout;         /* --timeout: idle seconds before a connection is closed */
     unsigned max_connections; /* --max-connections */
+    unsigned deadline;        /* --deadline: seconds from the headers to the answer, 0 = none */
+    const char *auth_token_file; /* --auth-token-file, NULL = no tokens required */
+    bool metrics_public;      /* --metrics-public: /metrics without a token */
+    const char *tls_cert, *tls_key; /* --tls-cert, --tls-key: PEM files, NULL = plain HTTP */
     bool quiet;               /* --quiet: no access log */
     bool help, version;       /* --help, --version were given */
     const char *output;       /* -o FILE (one-shot render), NULL if absent */

@@ -100,8 +100,11 @@ stop_daemon || fail "the daemon stops cleanly"
 help=$("$PHONGD" --help 2>&1)
 flags=$(sed -n 's/^| `\(--[a-z-]*\).*| `\(PHONGD_[A-Z_]*\)` |.*/\1 \2/p' "$R")
 nflags=$(echo "$flags" | grep -c .)
-[ "$nflags" -eq 11 ] && ok "README's configuration table has the 11 options" \
-    || fail "README's configuration table has the 11 options ($nflags)"
+# as many as --help lists (but --help and --version)
+nhelp=$(echo "$help" | grep -c '^  --[a-z]' )
+nhelp=$((nhelp - $(echo "$help" | grep -c '^  --help')))
+[ "$nflags" -eq "$nhelp" ] && ok "README's configuration table has the $nhelp options of --help" \
+    || fail "README's configuration table has the $nhelp options of --help ($nflags)"
 echo "$flags" | while read -r f e; do
     want=PHONGD_$(echo "${f#--}" | tr 'a-z-' 'A-Z_')
     if echo "$help" | grep -q -- "$f " && [ "$e" = "$want" ]; then echo "PASS $f / $e"; else echo "FAIL $f / $e (help knows it? want $want)"; fi

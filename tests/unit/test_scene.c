@@ -699,6 +699,92 @@ static void test_limits(void)
     free(big);
 }
 
+/* The work limit: w * h * samples^2 * (1 + non-ambient lights) of the
+ * region, points * (1 + m); equal to the limit is accepted, one more refused. */
+static void test_work_limit(void)
+{
+    struct limits lim = limits_default();
+    struct scene sc;
+    struct problem pb;
+    check(lim.max_work == (uint64_t)1 << 31, "the default work limit is 2^31");
+    /* 10 x 10, samples 3, two default lights (one non-ambient): 100 * 9 * 2 = 1800 */
+    const char *b = "{\"sphere\":{},\"image\":{\"width\":10,\"height\":10,\"samples\":3}}";
+    lim.max_work = 1800;
+    int rc = parse(b, strlen(b), R, &lim, &sc, &pb);
+    check(rc == 0 && scene_work(&sc, R) == 1800, "work 1800 (10 x 10 x 3^2 x 2) fits a limit of 1800");
+    if (rc == 0) scene_free(&sc);
+    lim.max_work = 1799;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), R, &lim, &sc, &pb);
+    check(rc == -1 && pb.status == 422 && strcmp(pb.pointer, "/image") == 0 &&
+              strstr(pb.detail, "at most 1799") && strstr(pb.detail, "= 1800") &&
+              strstr(pb.detail, "samples"),
+          "work 1800 breaks a limit of 1799: 422 at /image, work, limit and what to lower stated");
+    /* the region counts, not the image; ambient lights do not count */
+    b = "{\"sphere\":{},\"image\":{\"width\":100,\"height\":100,\"region\":[3,4,5,6],"
+        "\"samples\":2},\"lights\":[{\"type\":\"ambient\"},{\"type\":\"point\"},"
+        "{\"type\":\"spot\"},{\"type\":\"ambient\"}]}";
+    lim.max_work = 5 * 6 * 4 * 3;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), R, &lim, &sc, &pb);
+    check(rc == 0, "a 5 x 6 region, samples 2, two non-ambient lights: work 360 fits 360");
+    if (rc == 0) scene_free(&sc);
+    lim.max_work--;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), R, &lim, &sc, &pb);
+    check(rc == -1 && strcmp(pb.pointer, "/image") == 0 && strstr(pb.detail, "= 360"),
+          "the same region breaks a limit of 359");
+    /* no lights at all: work = pixels */
+    b = "{\"sphere\":{},\"image\":{\"width\":7,\"height\":3},\"lights\":[]}";
+    lim.max_work = 21;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), R, &lim, &sc, &pb);
+    check(rc == 0, "no lights: work is the pixels, 21 fits 21");
+    if (rc == 0) scene_free(&sc);
+    /* another error wins over the work limit */
+    b = "{\"sphere\":{\"radius\":-1},\"image\":{\"width\":100,\"height\":100}}";
+    lim.max_work = 1;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), R, &lim, &sc, &pb);
+    check(rc == -1 && strcmp(pb.pointer, "/sphere/radius") == 0,
+          "an invalid scene is reported for its error, not for its work");
+    /* intensities: points * (1 + m) */
+    b = "{\"sphere\":{},\"points\":[[1,0,0],[0,1,0],[0,0,1]],\"lights\":[{\"type\":"
+        "\"directional\"},{\"type\":\"point\"}]}";
+    lim.max_work = 9;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), I, &lim, &sc, &pb);
+    check(rc == 0 && scene_work(&sc, I) == 9, "3 points, 2 non-ambient lights: work 9 fits 9");
+    if (rc == 0) scene_free(&sc);
+    lim.max_work = 8;
+    memset(&pb, 0, sizeof pb);
+    rc = parse(b, strlen(b), I, &lim, &sc, &pb);
+    check(rc == -1 && pb.status == 422 && strcmp(pb.pointer, "/points") == 0 &&
+              strstr(pb.detail, "at most 8") && strstr(pb.detail, "= 9") &&
+              strstr(pb.detail, "fewer points"),
+          "work 9 breaks a limit of 8 on intensities: 422 at /points");
+    /* the default limit: 4096 x 4096, samples 2, 31 non-ambient lights = 2^31 exactly */
+    lim = limits_default();
+    size_t cap = 4096;
+    char *big = malloc(cap);
+    strcpy(big, "{\"sphere\":{},\"image\":{\"width\":4096,\"height\":4096,\"samples\":2},"
+                "\"lights\":[");
+    for (int i = 0; i < 31; i++) strcat(big, i ? ",{\"type\":\"point\"}" : "{\"type\":\"point\"}");
+    strcat(big, "]}");
+    memset(&pb, 0, sizeof pb);
+    rc = parse(big, strlen(big), R, &lim, &sc, &pb);
+    check(rc == 0 && scene_work(&sc, R) == (uint64_t)1 << 31,
+          "4096^2 x 2^2 x (1 + 31) = 2^31 fits the default limit");
+    if (rc == 0) scene_free(&sc);
+    big[strlen(big) - 2] = '\0';
+    strcat(big, ",{\"type\":\"point\"}]}");
+    memset(&pb, 0, sizeof pb);
+    rc = parse(big, strlen(big), R, &lim, &sc, &pb);
+    check(rc == -1 && pb.status == 422 && strcmp(pb.pointer, "/image") == 0,
+          "one light more (2^31 + 4096^2 x 4) breaks the default limit");
+    free(big);
+}
+
 /* Builds a body of n bytes with f. */
 static char *repeat(const char *pre, const char *unit, size_t n, const char *post)
 {
@@ -915,6 +1001,7 @@ int main(void)
     test_defaults();
     test_values_read();
     test_limits();
+    test_work_limit();
     test_raw_edges();
     test_examples();
     test_alloc_failure();
