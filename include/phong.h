@@ -53,6 +53,7 @@
 #ifndef PHONGD_PHONG_H
 #define PHONGD_PHONG_H
 
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -140,6 +141,21 @@ struct phong_terms {
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                         double (*rgb)[3], const struct phong_terms *terms);
 
+/* CANCELLATION. The _cancellable variants take a flag the caller owns and
+ * may set from any thread (a deadline, a client gone): the core only reads
+ * it, between points, rows and chunks of a row small enough that a set flag
+ * is seen within well under 10 ms on any path and any image size. They then
+ * return PHONG_CANCELLED and the output is unspecified (never to be sent).
+ * With the flag NULL, or never set, they are exactly the plain functions:
+ * the same bytes, the same bits. */
+#define PHONG_CANCELLED 1
+
+/* phong_shade_points(), stopping early when *cancel becomes non-zero.
+ * Returns 0, or PHONG_CANCELLED (rgb and terms then unspecified). */
+int phong_shade_points_cancellable(const struct phong_scene *s, const double (*points)[3],
+                                   size_t n, double (*rgb)[3], const struct phong_terms *terms,
+                                   const atomic_int *cancel);
+
 /* Which arithmetic renders an image. AUTO lets phong_choose_path() decide. */
 enum phong_path {
     PHONG_PATH_AUTO,
@@ -200,6 +216,12 @@ struct phong_render_info {
  * MPFR reference on the test scenes (tests/unit/test_phong.c). */
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
                  void *out, struct phong_render_info *info);
+
+/* phong_render(), stopping early when *cancel (may be NULL) becomes
+ * non-zero: returns 0, -1 (a thread could not start), or PHONG_CANCELLED
+ * (out unspecified; every thread has stopped when it returns). */
+int phong_render_cancellable(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
+                             void *out, struct phong_render_info *info, const atomic_int *cancel);
 
 /* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
  * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to

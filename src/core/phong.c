@@ -742,7 +742,20 @@ struct job {
     void *out;
     unsigned tid, nthreads;
     uint64_t shaded;
+    const atomic_int *cancel; /* NULL, or looked at before every row and chunk */
 };
+
+/* With a cancellation flag a row's span is rendered in chunks of about this
+ * many samples x (1 + lights), so that the flag is seen often enough; the
+ * columns of a chunk are a multiple of 8 (whole batches of the float path
+ * from 2 x 2 samples up, 8 lanes of the double path). A variable so that a
+ * test can make every chunk 8 columns. */
+unsigned phong__cancel_chunk_work = 262144u;
+
+static bool cancelled(const struct job *jb)
+{
+    return jb->cancel && atomic_load_explicit(jb->cancel, memory_order_relaxed);
+}
 
 static void *worker(void *arg)
 {
@@ -752,7 +765,15 @@ static void *worker(void *arg)
     uint32_t rx = im->region[0], ry = im->region[1], rw = im->region[2], rh = im->region[3];
     size_t rowbytes = (size_t)rw * jb->o->ch * (jb->o->bits / 8);
     /* Rows interleaved over the threads: the sphere's rows are spread evenly. */
+    /* columns per chunk: the whole span without a flag */
+    uint32_t chunk = UINT32_MAX;
+    if (jb->cancel) {
+        uint64_t per = (uint64_t)im->samples * im->samples * (1u + (unsigned)x->n_active);
+        uint64_t c = phong__cancel_chunk_work / per;
+        chunk = c < 8 ? 8 : (uint32_t)(c / 8 * 8);
+    }
     for (uint32_t jj = jb->tid; jj < rh; jj += jb->nthreads) {
+        if (cancelled(jb)) return NULL;
         uint32_t j = ry + jj;
         void *row = (char *)jb->out + rowbytes * jj;
         uint32_t i0, i1;
@@ -765,15 +786,25 @@ static void *worker(void *arg)
         }
         fill_bg(jb->o, row, 0, i0 - rx);
         fill_bg(jb->o, row, i1 - rx, rw);
-        if (jb->use_float) jb->shaded += phong__render_row_float(jb->fctx, x, jb->o, j, i0, i1, row);
-        else if (jb->use_dbatch) jb->shaded += phong__render_row_dbatch(x, jb->o, j, i0, i1, row);
-        else jb->shaded += render_row_scalar(x, jb->o, j, i0, i1, row);
+        for (uint32_t c0 = i0; c0 < i1; c0 = i1 - c0 > chunk ? c0 + chunk : i1) {
+            uint32_t c1 = i1 - c0 > chunk ? c0 + chunk : i1;
+            if (c0 > i0 && cancelled(jb)) return NULL;
+            if (jb->use_float) jb->shaded += phong__render_row_float(jb->fctx, x, jb->o, j, c0, c1, row);
+            else if (jb->use_dbatch) jb->shaded += phong__render_row_dbatch(x, jb->o, j, c0, c1, row);
+            else jb->shaded += render_row_scalar(x, jb->o, j, c0, c1, row);
+        }
     }
     return NULL;
 }
 
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
                  struct phong_render_info *info)
+{
+    return phong_render_cancellable(s, path, nthreads, out, info, NULL);
+}
+
+int phong_render_cancellable(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
+                             void *out, struct phong_render_info *info, const atomic_int *cancel)
 {
     struct phong__ctx x;
     phong__ctx_init(s, &x);
@@ -802,7 +833,7 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
     struct job jobs[PHONG__MAXT];
     pthread_t th[PHONG__MAXT];
     for (unsigned t = 0; t < T; t++) {
-        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, T, 0};
+        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, T, 0, cancel};
     }
     unsigned started = 0;
     int rc = 0;
@@ -820,5 +851,6 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
         info->pixels_shaded = 0;
         for (unsigned t = 0; t < T; t++) info->pixels_shaded += jobs[t].shaded;
     }
+    if (rc == 0 && cancel && atomic_load(cancel)) rc = PHONG_CANCELLED;
     return rc;
 }

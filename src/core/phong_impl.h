@@ -130,6 +130,10 @@ uint64_t phong__render_row_float(const void *fctx, const struct phong__ctx *x,
                                  const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
                                  void *row);
 
+/* samples x (1 + lights) per chunk of a row under a cancellation flag
+ * (phong.c; a test sets it to 1 for 8-column chunks) */
+extern unsigned phong__cancel_chunk_work;
+
 /* ---- the DOUBLE path's batched kernel (phong_dbatch.c) ---- */
 /* true if phong__render_row_dbatch should render this scene's rows (it is
  * the scalar DOUBLE arithmetic, bit for bit; this gate is about speed) */

@@ -235,7 +235,11 @@ struct pjob {
     double (*rgb)[3];
     const struct phong_terms *terms;
     size_t k0, k1;
+    const atomic_int *cancel; /* NULL, or checked every PHONG__POINTS_CHECK points */
 };
+
+/* points between two looks at the cancellation flag */
+#define PHONG__POINTS_CHECK 256
 
 /* points [k0, k1): each point depends on nothing but the scene, so any split
  * over threads gives the same bits */
@@ -245,6 +249,9 @@ static void shade_range(const struct pjob *J)
     const struct lctx *x = J->x;
     size_t k0 = J->k0, k1 = J->k1;
     for (size_t k = k0; k < k1; k++) {
+        if (J->cancel && (k - k0) % PHONG__POINTS_CHECK == 0 &&
+            atomic_load_explicit(J->cancel, memory_order_relaxed))
+            return;
         real d[3], N0[3], P[3], N[3], V[3];
         for (int c = 0; c < 3; c++) d[c] = (real)J->points[k][c] - (real)s->center[c];
         normalizel(d, N0);
@@ -306,6 +313,13 @@ static void *shade_thread(void *arg)
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                         double (*rgb)[3], const struct phong_terms *terms)
 {
+    (void)phong_shade_points_cancellable(s, points, n, rgb, terms, NULL);
+}
+
+int phong_shade_points_cancellable(const struct phong_scene *s, const double (*points)[3],
+                                   size_t n, double (*rgb)[3], const struct phong_terms *terms,
+                                   const atomic_int *cancel)
+{
     struct lctx x;
     memset(&x, 0, sizeof x);
     x.s = s;
@@ -343,7 +357,8 @@ void phong_shade_points(const struct phong_scene *s, const double (*points)[3], 
     pthread_t th[PHONG__POINT_THREADS];
     bool started[PHONG__POINT_THREADS] = {false};
     for (unsigned t = 0; t < T; t++) {
-        jobs[t] = (struct pjob){s, &x, lt, ambsum, points, rgb, terms, n * t / T, n * (t + 1) / T};
+        jobs[t] = (struct pjob){s, &x, lt, ambsum, points, rgb, terms, n * t / T, n * (t + 1) / T,
+                                cancel};
         /* a thread that cannot start leaves its share to the caller */
         if (t > 0) started[t] = pthread_create(&th[t], NULL, shade_thread, &jobs[t]) == 0;
     }
@@ -352,4 +367,5 @@ void phong_shade_points(const struct phong_scene *s, const double (*points)[3], 
         if (started[t]) pthread_join(th[t], NULL);
         else shade_range(&jobs[t]);
     }
+    return cancel && atomic_load(cancel) ? PHONG_CANCELLED : 0;
 }

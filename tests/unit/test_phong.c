@@ -7,6 +7,8 @@
  */
 #include <float.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -1487,6 +1489,160 @@ static void test_render_cols(unsigned seed)
            scenes, seed);
 }
 
+/* ---------- cancellation ---------- */
+
+/* A flag never set changes nothing: the same bytes as phong_render, with the
+ * rows cut into 8-column chunks (the smallest), on both paths, any threads,
+ * full images and regions. */
+static void test_cancel_same(unsigned seed)
+{
+    srand(seed ^ 0x5afe);
+    unsigned saved = phong__cancel_chunk_work;
+    phong__cancel_chunk_work = 1;
+    atomic_int flag;
+    atomic_init(&flag, 0);
+    int bad = 0, n = 0;
+    for (int k = 0; k < 80; k++) {
+        struct tscene t;
+        random_scene(&t, k % 2);
+        struct phong_image *im = &t.s.image;
+        im->width = 8 + (uint32_t)(rand() % 300);
+        im->height = 4 + (uint32_t)(rand() % 12);
+        im->region[0] = k % 3 == 0 ? (uint32_t)rand() % (im->width / 2) : 0;
+        im->region[1] = 0;
+        im->region[2] = im->width - im->region[0];
+        im->region[3] = im->height;
+        size_t nb = phong_image_bytes(&t.s);
+        void *a = mem_alloc(nb), *b = mem_alloc(nb);
+        for (int pi = 0; pi < 2; pi++) {
+            enum phong_path path = pi ? PHONG_PATH_DOUBLE : PHONG_PATH_AUTO;
+            struct phong_render_info ia, ib;
+            phong_render(&t.s, path, 1, a, &ia);
+            int rc = phong_render_cancellable(&t.s, path, 1 + (unsigned)(k % 3), b, &ib, &flag);
+            n++;
+            if (rc != 0 || memcmp(a, b, nb) || ia.path != ib.path) {
+                bad++;
+                printf("# cancellable differs: scene %d (seed %u), path %s, rc %d\n", k, seed,
+                       phong_path_name(path), rc);
+            }
+        }
+        mem_free(a);
+        mem_free(b);
+    }
+    phong__cancel_chunk_work = saved;
+    checkf(bad == 0, "an unset cancellation flag gives phong_render's bytes (%d of %d renders differ, seed %u)",
+           bad, n, seed);
+}
+
+struct canceller {
+    atomic_int *flag;
+    double after;     /* seconds */
+    double set_at;    /* CLOCK_MONOTONIC when the flag was set */
+    clockid_t render; /* the rendering thread's CPU clock */
+    double cpu_at;    /* its CPU time then */
+};
+
+static void *cancel_later(void *arg)
+{
+    struct canceller *c = arg;
+    struct timespec ts = {0, (long)(c->after * 1e9)};
+    nanosleep(&ts, NULL);
+    c->cpu_at = now(c->render);
+    c->set_at = now(CLOCK_MONOTONIC);
+    atomic_store(c->flag, 1);
+    return NULL;
+}
+
+/* The worst case for a flag to be seen: the largest samples and lights
+ * (16^2 samples, 64 lights), rows 4096 wide. Returns the seconds from the
+ * flag being set to the render's return, or -1 if it was not cancelled; in
+ * *cpu the CPU time the calling thread spent in that interval (what the
+ * latency is on a core of its own; the wall time includes waiting for a
+ * core on a loaded machine). */
+static double cancel_latency(enum phong_path path, unsigned threads, int points, double *cpu)
+{
+    struct tscene t;
+    base_scene(&t, 4096, 4096);
+    static struct phong_light many[64];
+    struct phong_scene *s = &t.s;
+    for (int i = 0; i < 64; i++) {
+        memset(&many[i], 0, sizeof many[i]);
+        many[i].type = i % 2 ? PHONG_LIGHT_POINT : PHONG_LIGHT_DIRECTIONAL;
+        set3(many[i].diffuse, 0.01, 0.01, 0.01);
+        set3(many[i].specular, 0.01, 0.01, 0.01);
+        set3(many[i].attenuation, 1, 0, 0);
+        set3(many[i].position, 3 + i, 2, 5);
+        set3(many[i].direction, -1, -1 - 0.01 * i, -2);
+        many[i].cutoff = 180;
+    }
+    s->lights = many;
+    s->nlights = 64;
+    s->material.shininess = 20;
+    set3(s->material.specular, 0.5, 0.5, 0.5);
+    s->image.samples = 16;
+    /* the sphere fills the frame: every row is a full 4096 pixels of work */
+    set3(s->camera.eye, 0, 0, 1.2);
+    atomic_int flag;
+    atomic_init(&flag, 0);
+    struct canceller c = {&flag, 0.1, 0, CLOCK_THREAD_CPUTIME_ID, 0};
+    pthread_getcpuclockid(pthread_self(), &c.render);
+    pthread_t th;
+    if (pthread_create(&th, NULL, cancel_later, &c) != 0) return -1;
+    int rc;
+    double(*pts)[3] = NULL, (*rgb)[3] = NULL;
+    void *px = NULL;
+    if (points) {
+        size_t n = 1000000;
+        pts = mem_alloc(n * sizeof *pts);
+        rgb = mem_alloc(n * sizeof *rgb);
+        for (size_t i = 0; i < n; i++) set3(pts[i], 1 + (double)i / n, 0.5, 0.25);
+        rc = phong_shade_points_cancellable(s, (const double(*)[3])pts, n, rgb, NULL, &flag);
+    } else {
+        px = mem_alloc(phong_image_bytes(s));
+        rc = phong_render_cancellable(s, path, threads, px, NULL, &flag);
+    }
+    double end = now(CLOCK_MONOTONIC), cend = now(CLOCK_THREAD_CPUTIME_ID);
+    pthread_join(th, NULL);
+    *cpu = cend - c.cpu_at;
+    mem_free(px);
+    mem_free(pts);
+    mem_free(rgb);
+    return rc == PHONG_CANCELLED ? end - c.set_at : -1;
+}
+
+static void test_cancel_latency(void)
+{
+    /* preset: nothing is rendered */
+    struct tscene t;
+    base_scene(&t, 4096, 4096);
+    default_lights(&t);
+    t.s.image.samples = 16;
+    atomic_int flag;
+    atomic_init(&flag, 1);
+    void *px = mem_alloc(phong_image_bytes(&t.s));
+    double t0 = now(CLOCK_MONOTONIC);
+    int rc = phong_render_cancellable(&t.s, PHONG_PATH_AUTO, 2, px, NULL, &flag);
+    double dt = now(CLOCK_MONOTONIC) - t0;
+    mem_free(px);
+    checkf(rc == PHONG_CANCELLED && dt < 0.01, "a flag set before the render: cancelled at once (%.3f ms)", dt * 1e3);
+    /* the bound is 10 ms; a loaded shared machine gets some slack here, the
+     * figures are printed (and reported in tests/RELIABILITY.md) */
+    struct { enum phong_path path; unsigned threads; int points; const char *name; } cases[] = {
+        {PHONG_PATH_FLOAT, 1, 0, "float path, 1 thread"},
+        {PHONG_PATH_DOUBLE, 1, 0, "double path, 1 thread"},
+        {PHONG_PATH_DOUBLE, 2, 0, "double path, 2 threads"},
+        {PHONG_PATH_AUTO, 1, 1, "1e6 points"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        double cpu = 0, lat = cancel_latency(cases[i].path, cases[i].threads, cases[i].points, &cpu);
+        printf("# cancellation latency, 4096^2 x 16^2 samples x 64 lights, %s: %.3f ms CPU, %.3f ms wall\n",
+               cases[i].name, cpu * 1e3, lat * 1e3);
+        checkf(lat >= 0 && cpu < 0.01 && lat < 0.1,
+               "a render cancelled mid-way stops within 10 ms of CPU (%s: %.3f ms; %.3f ms wall)", cases[i].name,
+               cpu * 1e3, lat * 1e3);
+    }
+}
+
 int main(void)
 {
     unsigned seed = (unsigned)time(NULL);
@@ -1504,6 +1660,8 @@ int main(void)
     test_dbatch(seed);
     test_render_cols(seed);
     test_float_int_spot(seed);
+    test_cancel_same(seed);
+    test_cancel_latency();
     printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
            pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
     printf("# image double: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_double.maxlsb,
