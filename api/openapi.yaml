@@ -50,7 +50,11 @@ info:
     404; a known path with a method it does not serve is 405 with an `Allow`
     header (`POST` for the `/v1/` POST endpoints, `GET, HEAD` for the
     others). When the server is saturated (too many requests in flight or
-    too many connections) it answers 503 with `Retry-After`.
+    too many connections) it answers 503 with `Retry-After`. A render or
+    intensities request still being worked on at the server's deadline
+    (`--deadline`, 30 s by default) is abandoned: 503 with `Retry-After`
+    and a problem of type `urn:phongd:problem:deadline`; so is one whose
+    client closed the connection, which gets no answer at all.
 
     **Numbers.** Every number must be finite (`1e999` parses to infinity
     and is rejected); a number is an integer when its value is integral
@@ -121,7 +125,7 @@ paths:
         '422':
           $ref: '#/components/responses/InvalidScene'
         '503':
-          $ref: '#/components/responses/Overloaded'
+          $ref: '#/components/responses/OverloadedOrDeadline'
         '500':
           $ref: '#/components/responses/Internal'
   /v1/intensities:
@@ -170,7 +174,7 @@ paths:
         '422':
           $ref: '#/components/responses/InvalidScene'
         '503':
-          $ref: '#/components/responses/Overloaded'
+          $ref: '#/components/responses/OverloadedOrDeadline'
         '500':
           $ref: '#/components/responses/Internal'
   /healthz:
@@ -229,6 +233,9 @@ paths:
         `phongd_request_duration_seconds{endpoint}` (histogram; render
         seconds are those of `endpoint="render"`),
         `phongd_pixels_shaded_total` (counter),
+        `phongd_deadline_exceeded_total` and `phongd_client_gone_total`
+        (counters: requests abandoned at the deadline, and because the
+        client closed the connection),
         `phongd_inflight_requests` (gauge) and `phongd_build_info{version}`
         (gauge, 1). Errors by status are the `code` label of
         `phongd_requests_total`.
@@ -387,6 +394,19 @@ components:
               - properties:
                   type: {const: 'urn:phongd:problem:overloaded'}
                   status: {const: 503}
+    OverloadedOrDeadline:
+      description: Either the server is saturated or draining (`urn:phongd:problem:overloaded`; nothing was computed), or the request was still being worked on at the server's deadline (`--deadline`, 30 s by default, counted from the request's headers) and was abandoned (`urn:phongd:problem:deadline`; nothing partial is sent; `Retry-After` is the deadline in seconds).
+      headers:
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {enum: ['urn:phongd:problem:overloaded', 'urn:phongd:problem:deadline']}
+                  status: {const: 503}
     Internal:
       description: The server failed (for example, out of memory); nothing partial was sent.
       content:
@@ -405,7 +425,7 @@ components:
       additionalProperties: false
       properties:
         type:
-          description: A URN naming the kind of problem, one per status.
+          description: A URN naming the kind of problem, one per status (503 has two, `overloaded` and `deadline`).
           type: string
           enum:
             - urn:phongd:problem:invalid-json
@@ -415,6 +435,7 @@ components:
             - urn:phongd:problem:not-found
             - urn:phongd:problem:method-not-allowed
             - urn:phongd:problem:overloaded
+            - urn:phongd:problem:deadline
             - urn:phongd:problem:internal
         title:
           description: A short summary, fixed per type.

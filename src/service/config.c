@@ -56,6 +56,8 @@ const char *config_usage(void)
            "  --max-work N           most work per request, K/M/G suffixes (2G = 2^31):\n"
            "                         width*height*samples^2*(1+lights) of a render's region,\n"
            "                         points*(1+lights) of intensities, ambient lights not counted\n"
+           "  --deadline SECONDS     a render or intensities request still running after\n"
+           "                         this is abandoned with 503, 0 = none (30)\n"
            "  --max-inflight N       requests handled at once, more get 503 (64)\n"
            "  --timeout SECONDS      idle connections are closed after this (30)\n"
            "  --max-connections N    open connections, more get a fast 503 (1000)\n"

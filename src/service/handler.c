@@ -199,6 +199,28 @@ static int oom(struct handler_response *rs, const char *what)
     return set_problem(rs, &pb);
 }
 
+static bool is_cancelled(const struct handler_env *env)
+{
+    return env->cancel && atomic_load(env->cancel);
+}
+
+/* The answer to an abandoned request: 503, a problem of its own type. */
+static int abandoned(const struct handler_env *env, struct handler_response *rs)
+{
+    struct problem pb = {0};
+    problem_set(&pb, 503, "",
+                "the request was still being worked on at this server's deadline of %u s and was "
+                "abandoned: ask for less work (a smaller image or region, fewer samples, lights or "
+                "points), or retry when the server is less busy",
+                env->deadline);
+    pb.type = "urn:phongd:problem:deadline";
+    pb.title = "Deadline exceeded";
+    set_problem(rs, &pb);
+    rs->retry_after = env->deadline ? env->deadline : 1;
+    rs->cancelled = true;
+    return rs->status;
+}
+
 static int do_render(const struct handler_env *env, const struct handler_request *rq,
                      struct handler_response *rs)
 {
@@ -212,6 +234,10 @@ static int do_render(const struct handler_env *env, const struct handler_request
         return set_problem(rs, &pb);
     }
     double t1 = now();
+    if (is_cancelled(env)) {
+        scene_free(&sc);
+        return abandoned(env, rs);
+    }
     const struct phong_image *im = &sc.core.image;
     size_t nbytes = phong_image_bytes(&sc.core);
     void *px = mem_alloc(nbytes);
@@ -220,9 +246,12 @@ static int do_render(const struct handler_env *env, const struct handler_request
         return oom(rs, "allocating the image");
     }
     struct phong_render_info info = {PHONG_PATH_AUTO, 0};
-    if (phong_render(&sc.core, env->path, env->threads ? env->threads : 1, px, &info) != 0) {
+    int rc = phong_render_cancellable(&sc.core, env->path, env->threads ? env->threads : 1, px,
+                                      &info, env->cancel);
+    if (rc != 0) {
         mem_free(px);
         scene_free(&sc);
+        if (rc == PHONG_CANCELLED) return abandoned(env, rs);
         problem_set(&pb, 500, "", "a render thread could not be started");
         return set_problem(rs, &pb);
     }
@@ -237,6 +266,10 @@ static int do_render(const struct handler_env *env, const struct handler_request
     mem_free(px);
     scene_free(&sc);
     if (r != 0) return oom(rs, "encoding the PNG");
+    if (is_cancelled(env)) {
+        mem_free(png);
+        return abandoned(env, rs);
+    }
     double t3 = now();
     rs->status = 200;
     rs->content_type = "image/png";
@@ -263,6 +296,10 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
         return set_problem(rs, &pb);
     }
     double t1 = now();
+    if (is_cancelled(env)) {
+        scene_free(&sc);
+        return abandoned(env, rs);
+    }
     size_t n = sc.npoints;
     size_t sets = sc.terms ? 5 : 1;
     double(*buf)[3] = n ? mem_calloc(n * sets, sizeof *buf) : NULL;
@@ -277,8 +314,12 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
         terms.diffuse = buf + 3 * n;
         terms.specular = buf + 4 * n;
     }
-    phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, buf,
-                       sc.terms ? &terms : NULL);
+    if (phong_shade_points_cancellable(&sc.core, (const double(*)[3])sc.points, n, buf,
+                                       sc.terms ? &terms : NULL, env->cancel) != 0) {
+        mem_free(buf);
+        scene_free(&sc);
+        return abandoned(env, rs);
+    }
     double t2 = now();
     size_t len = 0;
     /* env->threads is 1 when other renders or intensities are in flight
@@ -288,6 +329,10 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
     mem_free(buf);
     scene_free(&sc);
     if (!json) return oom(rs, "writing the intensities");
+    if (is_cancelled(env)) {
+        mem_free(json);
+        return abandoned(env, rs);
+    }
     double t3 = now();
     rs->status = 200;
     rs->content_type = "application/json";

@@ -30,6 +30,7 @@
 #ifndef PHONGD_HANDLER_H
 #define PHONGD_HANDLER_H
 
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -64,6 +65,9 @@ struct handler_env {
     unsigned threads;        /* worker threads one render may use (>= 1) */
     enum phong_path path;    /* PHONG_PATH_AUTO, or a forced path (benchmarks) */
     bool draining;           /* true after SIGTERM: /readyz answers 503 */
+    const atomic_int *cancel; /* NULL, or a flag another thread sets to abandon the
+                                 request (the deadline, a client gone): see below */
+    unsigned deadline;       /* seconds, for the detail of the deadline's 503 */
 };
 
 /* One request. Nothing is owned; the strings are NUL-terminated, body need
@@ -88,6 +92,7 @@ struct handler_response {
     bool body_static;          /* body is static storage: do not free it */
     enum handler_endpoint endpoint; /* for metrics and the access log */
     uint64_t pixels_shaded;    /* for phongd_pixels_shaded_total */
+    bool cancelled;            /* env->cancel was set: the 503 deadline problem, nothing else */
 };
 
 /* The defaults: limits_default(), 1 thread, PHONG_PATH_AUTO, not draining. */
@@ -109,7 +114,12 @@ const char *handler_endpoint_name(enum handler_endpoint ep);
 int handler_precheck(const struct handler_request *req, struct handler_response *resp);
 
 /* Handles a complete request: handler_precheck(), then the endpoint. Always
- * fills *resp (status 200 or an error) and returns resp->status. HEAD is
+ * fills *resp (status 200 or an error) and returns resp->status. When
+ * env->cancel is set while a render or intensities request is worked on
+ * (the core stops within milliseconds), or is found set when it is done,
+ * the answer is 503 with Retry-After and a problem of type
+ * urn:phongd:problem:deadline, resp->cancelled is true, and nothing of the
+ * image or the numbers is in it. HEAD is
  * answered like GET, body included: the HTTP layer sends the headers only,
  * with the GET's Content-Length. */
 int handler_handle(const struct handler_env *env, const struct handler_request *req,

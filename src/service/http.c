@@ -21,6 +21,7 @@
 #include "util/body.h"
 #include "service/handler.h"
 #include "service/metrics.h"
+#include "service/watchdog.h"
 
 struct http_server {
     struct MHD_Daemon *d;
@@ -34,6 +35,7 @@ struct http_server {
     atomic_int fresh;         /* connections that have not yet sent a request */
     MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
     bool quiesced;
+    struct watchdog *wd;      /* deadlines and clients gone, of the heavy requests */
 };
 
 /* The state of one request, MHD's *con_cls. */
@@ -49,7 +51,11 @@ struct req {
     enum handler_endpoint ep;
     char method[16];
     char path[200];
+    struct watchdog_entry wde; /* while a heavy request is worked on */
 };
+
+/* The flag of a request whose deadline passed before its work began. */
+static atomic_int expired = 1;
 
 /* The state of a request whose own state could not be allocated: it is
  * answered with a static 500 and ignored from then on. */
@@ -311,9 +317,37 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     struct handler_request hrq = {
         method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
         r->body.data, r->body.len};
+    /* A render or intensities request is watched while it is worked on: the
+     * watchdog sets its flag at the deadline (counted from the headers) or
+     * when the client closes the connection, and the core stops. */
+    bool watched = false;
+    env.deadline = s->cfg.deadline;
+    if (r->heavy) {
+        double deadline = s->cfg.deadline ? r->t0 + s->cfg.deadline : 0;
+        if (deadline > 0 && now() >= deadline) {
+            env.cancel = &expired;
+        } else {
+            const union MHD_ConnectionInfo *ci =
+                MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+            watchdog_add(s->wd, &r->wde, ci ? ci->connect_fd : -1, deadline);
+            env.cancel = &r->wde.flag;
+            watched = true;
+        }
+    }
     struct handler_response rs;
     handler_handle(&env, &hrq, &rs);
+    int why = watched ? watchdog_remove(s->wd, &r->wde) : env.cancel ? WATCHDOG_DEADLINE : 0;
     body_free(&r->body);
+    if (rs.cancelled && why == WATCHDOG_GONE) {
+        /* nobody to answer: close, and log it as nginx does (499) */
+        metrics_client_gone();
+        handler_response_free(&rs);
+        r->answered = true;
+        r->status = 499;
+        r->ep = rs.endpoint;
+        return MHD_NO;
+    }
+    if (rs.cancelled) metrics_deadline_exceeded();
     return respond(s, c, r, &rs, false);
 }
 
@@ -416,6 +450,11 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         return NULL;
     }
     s->cfg = *cfg;
+    s->wd = watchdog_start(err, errlen);
+    if (!s->wd) {
+        mem_free(s);
+        return NULL;
+    }
     s->env = handler_env_default();
     s->env.limits = cfg->limits;
     s->env.threads = cfg->threads ? cfg->threads : 1;
@@ -443,6 +482,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         flags |= MHD_USE_IPv6;
     } else {
         snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
+        watchdog_stop(s->wd);
         mem_free(s);
         return NULL;
     }
@@ -461,6 +501,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
+        watchdog_stop(s->wd);
         mem_free(s);
         return NULL;
     }
@@ -541,5 +582,6 @@ void http_stop(struct http_server *s)
     if (!s) return;
     if (s->d) MHD_stop_daemon(s->d);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
+    watchdog_stop(s->wd);
     mem_free(s);
 }

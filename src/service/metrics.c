@@ -9,7 +9,7 @@
 #include "util/body.h"
 
 #define NEP 8 /* endpoints tracked; the last one is "other" */
-static const int codes[] = {200, 400, 404, 405, 413, 415, 422, 500, 503};
+static const int codes[] = {200, 400, 401, 404, 405, 413, 415, 422, 499, 500, 503};
 #define NCODE (sizeof codes / sizeof codes[0] + 1) /* + "any other code" */
 static const double buckets[] = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
                                  0.25,  0.5,    1,     2.5,  5,     10};
@@ -25,6 +25,7 @@ static atomic_uint_fast64_t other_code_seen[NEP]; /* last unusual code, for its 
 static atomic_uint_fast64_t hist[NEP][NBUCKET + 1]; /* + the +Inf bucket */
 static atomic_uint_fast64_t hist_sum_us[NEP];       /* microseconds */
 static atomic_uint_fast64_t pixels;
+static atomic_uint_fast64_t deadline_exceeded, client_gone;
 static atomic_int_fast64_t inflight;
 
 static int ep_index(int ep) { return ep >= 0 && ep < nep && ep < NEP ? ep : nep - 1; }
@@ -53,6 +54,13 @@ void metrics_request(int endpoint, int status, double seconds)
                               memory_order_relaxed);
 }
 
+void metrics_deadline_exceeded(void)
+{
+    atomic_fetch_add_explicit(&deadline_exceeded, 1, memory_order_relaxed);
+}
+
+void metrics_client_gone(void) { atomic_fetch_add_explicit(&client_gone, 1, memory_order_relaxed); }
+
 void metrics_pixels(uint64_t n) { atomic_fetch_add_explicit(&pixels, n, memory_order_relaxed); }
 
 void metrics_inflight_add(int delta)
@@ -71,6 +79,8 @@ void metrics_reset(void)
         atomic_store(&other_code_seen[e], 0);
     }
     atomic_store(&pixels, 0);
+    atomic_store(&deadline_exceeded, 0);
+    atomic_store(&client_gone, 0);
     atomic_store(&inflight, 0);
 }
 
@@ -134,6 +144,15 @@ char *metrics_render(const char *version, size_t *len)
                  "# TYPE phongd_pixels_shaded_total counter\n"
                  "phongd_pixels_shaded_total %llu\n",
              (unsigned long long)atomic_load(&pixels));
+    r |= put(&b, "# HELP phongd_deadline_exceeded_total Requests abandoned at the deadline (503).\n"
+                 "# TYPE phongd_deadline_exceeded_total counter\n"
+                 "phongd_deadline_exceeded_total %llu\n",
+             (unsigned long long)atomic_load(&deadline_exceeded));
+    r |= put(&b, "# HELP phongd_client_gone_total Requests abandoned because the client closed "
+                 "the connection.\n"
+                 "# TYPE phongd_client_gone_total counter\n"
+                 "phongd_client_gone_total %llu\n",
+             (unsigned long long)atomic_load(&client_gone));
     r |= put(&b, "# HELP phongd_inflight_requests Requests being handled now.\n"
                  "# TYPE phongd_inflight_requests gauge\n"
                  "phongd_inflight_requests %lld\n",

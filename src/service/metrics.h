@@ -4,6 +4,8 @@
  *   phongd_requests_total{endpoint,code}          counter
  *   phongd_request_duration_seconds{endpoint}     histogram
  *   phongd_pixels_shaded_total                    counter
+ *   phongd_deadline_exceeded_total                counter
+ *   phongd_client_gone_total                      counter
  *   phongd_inflight_requests                      gauge
  *   phongd_build_info{version}                    gauge, always 1
  * Endpoints are handler.h's (enum handler_endpoint, passed as an int so that
@@ -18,6 +20,9 @@
 /* One finished request: its endpoint, status code and duration. */
 void metrics_request(int endpoint, int status, double seconds);
 void metrics_pixels(uint64_t n);
+/* A request abandoned at its deadline; one whose client closed the connection. */
+void metrics_deadline_exceeded(void);
+void metrics_client_gone(void);
 void metrics_inflight_add(int delta);
 int64_t metrics_inflight(void);
 

@@ -1,0 +1,150 @@
+/* watchdog.c -- the thread that sets cancellation flags (see watchdog.h). */
+#define _GNU_SOURCE /* POLLRDHUP */
+#include "service/watchdog.h"
+
+#include <errno.h>
+#include <poll.h>
+#include <pthread.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+
+#include "util/alloc.h"
+
+struct watchdog {
+    pthread_t thread;
+    pthread_mutex_t lock;
+    pthread_cond_t wake;          /* an entry was added, or stop */
+    bool stop;
+    struct watchdog_entry *head;  /* the entries, under lock */
+    uint64_t snap;                /* the current poll round */
+    struct pollfd *pfd;           /* that round's sockets, the thread's own */
+    size_t cap;
+};
+
+double watchdog_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
+}
+
+static void *run(void *arg)
+{
+    struct watchdog *w = arg;
+    pthread_mutex_lock(&w->lock);
+    while (!w->stop) {
+        if (!w->head) {
+            pthread_cond_wait(&w->wake, &w->lock);
+            continue;
+        }
+        /* this round's sockets: the entries not yet flagged */
+        size_t n = 0;
+        for (struct watchdog_entry *e = w->head; e; e = e->next) n++;
+        if (n > w->cap) {
+            struct pollfd *p = mem_realloc(w->pfd, n * sizeof *p);
+            if (p) {
+                w->pfd = p;
+                w->cap = n;
+            }
+        }
+        w->snap++;
+        size_t m = 0;
+        for (struct watchdog_entry *e = w->head; e && m < w->cap; e = e->next) {
+            if (e->fd < 0 || atomic_load(&e->flag)) continue;
+            e->snap = w->snap;
+            e->slot = (unsigned)m;
+            w->pfd[m].fd = e->fd;
+            w->pfd[m].events = POLLRDHUP; /* POLLHUP and POLLERR come anyway */
+            w->pfd[m].revents = 0;
+            m++;
+        }
+        pthread_mutex_unlock(&w->lock);
+        /* An fd whose entry is removed meanwhile may be closed (POLLNVAL)
+         * or even reused: its result is ignored below, since the entry is
+         * no longer in the list. */
+        if (m) {
+            /* a hang-up ends the wait at once; its entry is flagged below
+             * and left out of the next round, so nothing spins */
+            int r = poll(w->pfd, m, WATCHDOG_PERIOD_MS);
+            if (r < 0 && errno != EINTR) m = 0;
+        }
+        struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
+        if (!m) nanosleep(&t, NULL);
+        pthread_mutex_lock(&w->lock);
+        double now = watchdog_now();
+        for (struct watchdog_entry *e = w->head; e; e = e->next) {
+            if (atomic_load(&e->flag)) continue;
+            if (m && e->snap == w->snap && e->slot < m &&
+                (w->pfd[e->slot].revents & (POLLRDHUP | POLLHUP | POLLERR)))
+                atomic_store(&e->flag, WATCHDOG_GONE);
+            else if (e->deadline > 0 && now >= e->deadline)
+                atomic_store(&e->flag, WATCHDOG_DEADLINE);
+        }
+    }
+    pthread_mutex_unlock(&w->lock);
+    return NULL;
+}
+
+struct watchdog *watchdog_start(char *err, size_t errlen)
+{
+    struct watchdog *w = mem_calloc(1, sizeof *w);
+    if (!w) {
+        snprintf(err, errlen, "out of memory");
+        return NULL;
+    }
+    pthread_mutex_init(&w->lock, NULL);
+    pthread_cond_init(&w->wake, NULL);
+    int rc = pthread_create(&w->thread, NULL, run, w);
+    if (rc != 0) {
+        snprintf(err, errlen, "cannot start the watchdog thread: %s", strerror(rc));
+        pthread_cond_destroy(&w->wake);
+        pthread_mutex_destroy(&w->lock);
+        mem_free(w);
+        return NULL;
+    }
+    return w;
+}
+
+void watchdog_add(struct watchdog *w, struct watchdog_entry *e, int fd, double deadline)
+{
+    atomic_init(&e->flag, 0);
+    e->fd = fd;
+    e->deadline = deadline;
+    e->snap = 0;
+    e->slot = 0;
+    e->prev = NULL;
+    pthread_mutex_lock(&w->lock);
+    e->next = w->head;
+    if (w->head) w->head->prev = e;
+    w->head = e;
+    pthread_cond_signal(&w->wake);
+    pthread_mutex_unlock(&w->lock);
+}
+
+int watchdog_remove(struct watchdog *w, struct watchdog_entry *e)
+{
+    pthread_mutex_lock(&w->lock);
+    if (e->prev) e->prev->next = e->next;
+    else w->head = e->next;
+    if (e->next) e->next->prev = e->prev;
+    e->prev = e->next = NULL;
+    int why = atomic_load(&e->flag);
+    pthread_mutex_unlock(&w->lock);
+    return why;
+}
+
+void watchdog_stop(struct watchdog *w)
+{
+    if (!w) return;
+    pthread_mutex_lock(&w->lock);
+    w->stop = true;
+    pthread_cond_signal(&w->wake);
+    pthread_mutex_unlock(&w->lock);
+    pthread_join(w->thread, NULL);
+    pthread_cond_destroy(&w->wake);
+    pthread_mutex_destroy(&w->lock);
+    mem_free(w->pfd);
+    mem_free(w);
+}
