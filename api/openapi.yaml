@@ -77,6 +77,7 @@ paths:
     post:
       tags: [shading]
       operationId: render
+      security: [{}, {bearerAuth: []}]
       summary: Render the scene to a PNG.
       description: |
         The image (or only the `image.region` rectangle of it), as an RGB or
@@ -104,6 +105,8 @@ paths:
                   model: {specular: blinn-phong}
                   image: {width: 256, height: 256}
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The PNG image.
           headers:
@@ -132,6 +135,7 @@ paths:
     post:
       tags: [shading]
       operationId: intensities
+      security: [{}, {bearerAuth: []}]
       summary: The intensities at given points of the sphere.
       description: |
         Each point `p` is projected radially onto the sphere,
@@ -154,6 +158,8 @@ paths:
                   points: [[0, 0, 1], [0.6, 0.8, 0]]
                   terms: true
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The intensities.
           headers:
@@ -226,6 +232,7 @@ paths:
     get:
       tags: [operations]
       operationId: metrics
+      security: [{}, {bearerAuth: []}]
       summary: Prometheus metrics.
       description: |
         The Prometheus text exposition format, version 0.0.4:
@@ -240,6 +247,8 @@ paths:
         (gauge, 1). Errors by status are the `code` label of
         `phongd_requests_total`.
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The metrics.
           content:
@@ -249,17 +258,23 @@ paths:
     head:
       tags: [operations]
       operationId: metricsHead
+      security: [{}, {bearerAuth: []}]
       summary: Metrics, headers only.
       responses:
+        '401':
+          description: As GET, without the body.
         '200':
           description: As GET, without the body.
   /v1/openapi.yaml:
     get:
       tags: [operations]
       operationId: openapi
+      security: [{}, {bearerAuth: []}]
       summary: This document.
       description: The document `api/openapi.yaml`, embedded in the binary at build time.
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The OpenAPI document.
           content:
@@ -269,12 +284,30 @@ paths:
     head:
       tags: [operations]
       operationId: openapiHead
+      security: [{}, {bearerAuth: []}]
       summary: This document, headers only.
       responses:
+        '401':
+          description: As GET, without the body.
         '200':
           description: As GET, without the body.
 components:
+  securitySchemes:
+    bearerAuth:
+      type: http
+      scheme: bearer
+      description: |
+        When the server runs with `--auth-token-file`, every operation but
+        `/healthz` and `/readyz` (and `/metrics` with `--metrics-public`)
+        needs `Authorization: Bearer TOKEN` with one of the file's tokens;
+        else 401 with `WWW-Authenticate: Bearer realm="phongd"`. Without a
+        token file the server is open, hence `security: [{}, {bearerAuth: []}]`.
   headers:
+    WWW-Authenticate:
+      description: '`Bearer realm="phongd"`, with `error="invalid_token"` when a token was sent but is not valid (RFC 6750).'
+      schema:
+        type: string
+        pattern: '^Bearer realm="phongd"'
     Content-Length:
       description: Every response carries its length; keep-alive works.
       schema:
@@ -407,6 +440,19 @@ components:
               - properties:
                   type: {enum: ['urn:phongd:problem:overloaded', 'urn:phongd:problem:deadline']}
                   status: {const: 503}
+    Unauthorized:
+      description: The server requires access tokens (`--auth-token-file`) and the request has no valid `Authorization` `Bearer` token. Decided from the headers alone, before the path is looked at and before any body is read.
+      headers:
+        WWW-Authenticate:
+          $ref: '#/components/headers/WWW-Authenticate'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:unauthorized'}
+                  status: {const: 401}
     Internal:
       description: The server failed (for example, out of memory); nothing partial was sent.
       content:
@@ -429,6 +475,7 @@ components:
           type: string
           enum:
             - urn:phongd:problem:invalid-json
+            - urn:phongd:problem:unauthorized
             - urn:phongd:problem:body-too-large
             - urn:phongd:problem:unsupported-media-type
             - urn:phongd:problem:invalid-scene
@@ -443,7 +490,7 @@ components:
         status:
           description: The HTTP status code, repeated.
           type: integer
-          enum: [400, 404, 405, 413, 415, 422, 500, 503]
+          enum: [400, 401, 404, 405, 413, 415, 422, 500, 503]
         detail:
           description: 'A sentence a person understands: what was expected, what was found (for an unknown key, the closest valid key).'
           type: string

@@ -53,3 +53,4 @@ $(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(B)/src/output/pngout.o $(UTIL_
 $(B)/tests/unit/test_config: $(B)/src/service/config.o $(UTIL_OBJS)
 # the handler reaches every layer below it: link what `phong` links, but its main
 $(B)/tests/unit/test_handler: $(HANDLER_OBJS)
+$(B)/tests/unit/test_auth: $(B)/src/service/auth.o $(UTIL_OBJS)

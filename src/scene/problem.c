@@ -23,6 +23,7 @@ struct problem_kind {
 
 static const struct problem_kind kinds[] = {
     {400, "urn:phongd:problem:invalid-json", "Body is not valid JSON"},
+    {401, "urn:phongd:problem:unauthorized", "Unauthorized"},
     {404, "urn:phongd:problem:not-found", "Not found"},
     {405, "urn:phongd:problem:method-not-allowed", "Method not allowed"},
     {413, "urn:phongd:problem:body-too-large", "Body is too large"},

@@ -120,6 +120,19 @@ int handler_error(struct handler_response *rs, int status, const char *detail)
     return set_problem(rs, &pb);
 }
 
+int handler_unauthorized(struct handler_response *rs, bool presented)
+{
+    struct problem pb = {0};
+    problem_set(&pb, 401, "", "%s",
+                presented ? "the Authorization: Bearer token is not one this server accepts"
+                          : "this server needs an Authorization: Bearer token");
+    set_problem(rs, &pb);
+    /* RFC 6750 section 3: an error code only when a token was presented */
+    snprintf(rs->www_authenticate, sizeof rs->www_authenticate, "Bearer realm=\"phongd\"%s",
+             presented ? ", error=\"invalid_token\"" : "");
+    return rs->status;
+}
+
 /* A path fit for a detail sentence: printable ASCII, at most 200 bytes. */
 static void clean_path(const char *path, char *out, size_t size)
 {

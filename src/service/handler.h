@@ -93,6 +93,7 @@ struct handler_response {
     enum handler_endpoint endpoint; /* for metrics and the access log */
     uint64_t pixels_shaded;    /* for phongd_pixels_shaded_total */
     bool cancelled;            /* env->cancel was set: the 503 deadline problem, nothing else */
+    char www_authenticate[64]; /* the WWW-Authenticate header (401s) */
 };
 
 /* The defaults: limits_default(), 1 thread, PHONG_PATH_AUTO, not draining. */
@@ -129,6 +130,11 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
  * 503 with retry_after, 500 ...) and detail, pointer "". For the HTTP layer's
  * own refusals, so that every error has the same shape. Returns status. */
 int handler_error(struct handler_response *resp, int status, const char *detail);
+
+/* Fills resp with the 401 problem for a request without a valid
+ * `Authorization: Bearer` token (presented: one was sent, but it is not
+ * valid), with its WWW-Authenticate challenge. Returns 401. */
+int handler_unauthorized(struct handler_response *resp, bool presented);
 
 /* Frees the body (unless static) and resets resp; safe on a zeroed struct
  * and twice. */

@@ -22,6 +22,7 @@
 #include "service/handler.h"
 #include "service/metrics.h"
 #include "service/watchdog.h"
+#include "service/auth.h"
 
 struct http_server {
     struct MHD_Daemon *d;
@@ -36,6 +37,7 @@ struct http_server {
     MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
     bool quiesced;
     struct watchdog *wd;      /* deadlines and clients gone, of the heavy requests */
+    struct auth *auth;        /* the tokens of --auth-token-file, NULL = open */
 };
 
 /* The state of one request, MHD's *con_cls. */
@@ -104,6 +106,8 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
         MHD_add_response_header(resp, MHD_HTTP_HEADER_RETRY_AFTER, ra);
     }
     if (rs->server_timing[0]) MHD_add_response_header(resp, "Server-Timing", rs->server_timing);
+    if (rs->www_authenticate[0])
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_WWW_AUTHENTICATE, rs->www_authenticate);
     if (close || atomic_load(&s->draining))
         MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
     r->answered = true;
@@ -133,6 +137,9 @@ static enum MHD_Result answer_and_close(struct MHD_Connection *c, struct req *r,
 {
     char msg[2048], extra[160] = "";
     if (rs->allow[0]) snprintf(extra, sizeof extra, "Allow: %s\r\n", rs->allow);
+    if (rs->www_authenticate[0])
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "WWW-Authenticate: %s\r\n",
+                 rs->www_authenticate);
     if (rs->retry_after)
         snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Retry-After: %u\r\n",
                  rs->retry_after);
@@ -247,6 +254,22 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
 
         if (atomic_load(&s->connections) > (int)s->cfg.max_connections)
             return refuse(s, c, r, 503, "too many connections; retry later");
+
+        /* Tokens first, before anything about the path is told: only the
+         * probes (and /metrics with --metrics-public) are open. */
+        bool open_ep = r->ep == HANDLER_EP_HEALTHZ || r->ep == HANDLER_EP_READYZ ||
+                       (r->ep == HANDLER_EP_METRICS && s->cfg.metrics_public);
+        if (s->auth && !open_ep) {
+            const char *ah = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
+                                                         MHD_HTTP_HEADER_AUTHORIZATION);
+            if (!auth_check(s->auth, ah)) {
+                struct handler_response ur;
+                memset(&ur, 0, sizeof ur);
+                handler_unauthorized(&ur, ah != NULL);
+                ur.endpoint = r->ep;
+                return has_body(c) ? answer_and_close(c, r, &ur) : respond(s, c, r, &ur, false);
+            }
+        }
 
         struct handler_request hrq = {
             method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
@@ -450,8 +473,17 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         return NULL;
     }
     s->cfg = *cfg;
+    if (cfg->auth_token_file) {
+        s->auth = auth_load(cfg->auth_token_file, err, errlen);
+        if (!s->auth) {
+            mem_free(s);
+            errno = EINVAL;
+            return NULL;
+        }
+    }
     s->wd = watchdog_start(err, errlen);
     if (!s->wd) {
+        auth_free(s->auth);
         mem_free(s);
         return NULL;
     }
@@ -483,7 +515,9 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     } else {
         snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
         watchdog_stop(s->wd);
+        auth_free(s->auth);
         mem_free(s);
+        errno = EINVAL;
         return NULL;
     }
     /* MHD's own hard limit sits above ours, so that the connections between
@@ -502,6 +536,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
         watchdog_stop(s->wd);
+        auth_free(s->auth);
         mem_free(s);
         return NULL;
     }
@@ -583,5 +618,12 @@ void http_stop(struct http_server *s)
     if (s->d) MHD_stop_daemon(s->d);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
     watchdog_stop(s->wd);
+    auth_free(s->auth);
     mem_free(s);
+}
+
+int http_reload(struct http_server *s, char *err, size_t errlen)
+{
+    if (!s->auth) return 0;
+    return auth_reload(s->auth, err, errlen);
 }

@@ -23,7 +23,9 @@
 struct http_server;
 
 /* Starts serving; cfg is copied. Returns NULL with a message in err if the
- * address cannot be parsed or bound. */
+ * address cannot be parsed or bound, or a file it names (tokens,
+ * certificate, key) cannot be read or is not valid; errno is then EINVAL
+ * when the configuration is at fault (exit status 2), else the bind's. */
 struct http_server *http_start(const struct config *cfg, char *err, size_t errlen);
 
 /* The port actually bound (the picked one when cfg->port was 0). */
@@ -35,6 +37,10 @@ unsigned http_port(const struct http_server *s);
  * (later clients are refused) and the call waits until no request is in flight, at most
  * max_seconds in all. */
 void http_drain(struct http_server *s, unsigned max_seconds);
+
+/* SIGHUP: reads --auth-token-file again (the old tokens stay on failure,
+ * -1 with err). Returns the number of tokens, 0 without a token file. */
+int http_reload(struct http_server *s, char *err, size_t errlen);
 
 /* Stops the daemon (closing every connection) and frees s. NULL is a no-op. */
 void http_stop(struct http_server *s);

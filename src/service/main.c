@@ -56,12 +56,14 @@ static int serve(int argc, char **argv)
     sigemptyset(&sigs);
     sigaddset(&sigs, SIGTERM);
     sigaddset(&sigs, SIGINT);
+    sigaddset(&sigs, SIGHUP);
     pthread_sigmask(SIG_BLOCK, &sigs, NULL);
 
+    errno = 0;
     struct http_server *s = http_start(&cfg, err, sizeof err);
     if (!s) {
         fprintf(stderr, "phongd: %s\n", err);
-        return 1;
+        return errno == EINVAL ? 2 : 1;
     }
     bool v6 = strchr(cfg.bind, ':') != NULL;
     printf("phongd %s listening on http://%s%s%s:%u\n", PHONGD_VERSION, v6 ? "[" : "", cfg.bind,
@@ -69,7 +71,15 @@ static int serve(int argc, char **argv)
     fflush(stdout);
 
     int sig = 0;
-    while (sigwait(&sigs, &sig) != 0) {
+    for (;;) {
+        if (sigwait(&sigs, &sig) != 0) continue;
+        if (sig != SIGHUP) break;
+        /* SIGHUP: the tokens again; never a token in the log */
+        int n = http_reload(s, err, sizeof err);
+        if (n < 0) fprintf(stderr, "phongd: SIGHUP: %s (the old tokens stay)\n", err);
+        else if (cfg.auth_token_file && !cfg.quiet)
+            fprintf(stderr, "phongd: SIGHUP: %d token%s from %s\n", n, n == 1 ? "" : "s",
+                    cfg.auth_token_file);
     }
     if (!cfg.quiet) fprintf(stderr, "phongd: signal %d: draining\n", sig);
     http_drain(s, 30);

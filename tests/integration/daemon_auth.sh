@@ -1,0 +1,78 @@
+#!/bin/sh
+# daemon_auth.sh -- access tokens (--auth-token-file, --metrics-public):
+# 401 problem+json with WWW-Authenticate: Bearer realm="phongd" without a
+# valid token (before the body is read, before 404), the probes open,
+# /metrics behind the token unless --metrics-public, SIGHUP rereads the
+# file (a bad file keeps the old tokens), no token or Authorization header
+# in any log line, an unreadable file is exit 2 at start-up.
+. tests/lib.sh
+J='Content-Type: application/json'
+T1=tok-$$-alpha-$(date +%s%N)
+T2=tok-$$-beta-7f3a9c
+printf '# the tokens of the test\n%s\n\n  %s  \r\n' "$T1" "$T2" >"$TMP/tokens"
+
+# code ARGS...: the status (headers in $TMP/a.hdr, body in $TMP/a.body)
+code() { curl -s --max-time 10 -D "$TMP/a.hdr" -o "$TMP/a.body" -w '%{http_code}' "$@"; }
+is401() {
+    grep -qi '^WWW-Authenticate: Bearer realm="phongd"' "$TMP/a.hdr" &&
+        grep -qi '^Content-Type: application/problem+json' "$TMP/a.hdr" &&
+        "$PY" -c 'import json,sys; p=json.load(open(sys.argv[1])); assert p["status"]==401 and p["type"]=="urn:phongd:problem:unauthorized", p' "$TMP/a.body"
+}
+
+start_daemon --auth-token-file "$TMP/tokens" || { fail "daemon starts"; finish; exit 1; }
+c=$(code -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
+[ "$c" = 401 ] && is401 && ! grep -qi 'error=' "$TMP/a.hdr" && ok "render without a token: 401 problem, WWW-Authenticate: Bearer realm=\"phongd\"" || fail "no token: $c $(cat "$TMP/a.hdr")"
+c=$(code -H "$J" -H "Authorization: Bearer wrong" --data-binary '{"sphere": {}}' "$URL/v1/render")
+[ "$c" = 401 ] && is401 && grep -qi 'error="invalid_token"' "$TMP/a.hdr" && ok "a wrong token: 401 with error=\"invalid_token\"" || fail "wrong token: $c"
+c=$(code -H "$J" -H "Authorization: Bearer ${T1}x" --data-binary '{"sphere": {}}' "$URL/v1/render")
+[ "$c" = 401 ] && ok "a token with one byte more: 401" || fail "longer token: $c"
+c=$(code -H "$J" -H "Authorization: Basic $T1" --data-binary '{"sphere": {}}' "$URL/v1/render")
+[ "$c" = 401 ] && ok "another scheme: 401" || fail "Basic: $c"
+c=$(code -H "$J" -H "Authorization: Bearer $T1" --data-binary '{"sphere": {}}' "$URL/v1/render")
+[ "$c" = 200 ] && ok "the first token: 200" || fail "token 1: $c"
+c=$(code -H "$J" -H "Authorization: bearer $T2" --data-binary '{"sphere": {}, "points": [[0, 0, 1]]}' "$URL/v1/intensities")
+[ "$c" = 200 ] && ok "the second token (spaces around it in the file, scheme in lower case): 200" || fail "token 2: $c"
+# a large body without a token is refused from the headers, unread
+head -c 6000000 /dev/zero | tr '\0' ' ' >"$TMP/big.json"
+c=$(code -H "$J" --data-binary @"$TMP/big.json" "$URL/v1/render")
+[ "$c" = 401 ] && is401 && ok "a 6 MB body without a token: 401 from the headers" || fail "big body no token: $c"
+for p in /healthz /readyz; do
+    c=$(code "$URL$p"); [ "$c" = 200 ] && ok "$p needs no token" || fail "$p: $c"
+done
+c=$(code "$URL/metrics"); [ "$c" = 401 ] && is401 && ok "/metrics needs a token" || fail "/metrics without token: $c"
+c=$(code -H "Authorization: Bearer $T2" "$URL/metrics"); [ "$c" = 200 ] && ok "/metrics with a token: 200" || fail "/metrics token: $c"
+grep -q 'phongd_requests_total{endpoint="render",code="401"} 5' "$TMP/a.body" && ok "401s are counted by code" || fail "401 count: $(grep 401 "$TMP/a.body")"
+c=$(code "$URL/v1/openapi.yaml"); [ "$c" = 401 ] && ok "the API document needs a token" || fail "openapi: $c"
+c=$(code "$URL/nope"); [ "$c" = 401 ] && ok "an unknown path without a token: 401, not 404" || fail "/nope no token: $c"
+c=$(code -H "Authorization: Bearer $T1" "$URL/nope"); [ "$c" = 404 ] && ok "an unknown path with a token: 404" || fail "/nope token: $c"
+# keep-alive: a 401 without a body leaves the connection usable
+curl -s -v --max-time 10 -o /dev/null "$URL/metrics" -o /dev/null -H "Authorization: Bearer $T1" "$URL/metrics" 2>"$TMP/ka.err"
+grep -q 'Re-using existing connection' "$TMP/ka.err" && ok "a 401 keeps the connection" || fail "401 closed the connection"
+
+# SIGHUP: a new file
+T3=tok-$$-gamma
+printf '%s\n' "$T3" >"$TMP/tokens"
+kill -HUP "$PID"; sleep 0.3
+c=$(code -H "Authorization: Bearer $T1" "$URL/metrics"); [ "$c" = 401 ] && ok "after SIGHUP a removed token is refused" || fail "old token after SIGHUP: $c"
+c=$(code -H "Authorization: Bearer $T3" "$URL/metrics"); [ "$c" = 200 ] && ok "after SIGHUP the new token works" || fail "new token after SIGHUP: $c"
+grep -q 'SIGHUP: 1 token from' "$LOG" && ok "SIGHUP is logged with the count" || fail "no SIGHUP line: $(tail -n 2 "$LOG")"
+# a bad file keeps the old tokens
+printf 'has a space\n' >"$TMP/tokens"
+kill -HUP "$PID"; sleep 0.3
+c=$(code -H "Authorization: Bearer $T3" "$URL/metrics"); [ "$c" = 200 ] && ok "a bad file on SIGHUP keeps the old tokens" || fail "bad file SIGHUP: $c"
+grep -q 'the old tokens stay' "$LOG" && ok "... and says so" || fail "no line for the bad file"
+kill -0 "$PID" && ok "the daemon lives through SIGHUP" || fail "SIGHUP killed it"
+stop_daemon || fail "the daemon stops cleanly"
+if grep -qF -e "$T1" -e "$T2" -e "$T3" -e 'has a space' "$LOG" || grep -qi 'authorization' "$LOG"; then
+    fail "a token or an Authorization header in the log: $(grep -iF -e "$T1" -e authorization "$LOG" | head -n 2)"
+else ok "no token and no Authorization header in the $(wc -l <"$LOG")-line log"; fi
+
+printf '%s\n' "$T1" >"$TMP/tokens"
+start_daemon --auth-token-file "$TMP/tokens" --metrics-public || { fail "daemon starts"; finish; exit 1; }
+c=$(code "$URL/metrics"); [ "$c" = 200 ] && ok "--metrics-public: /metrics without a token" || fail "metrics-public: $c"
+c=$(code -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render"); [ "$c" = 401 ] && ok "--metrics-public leaves renders closed" || fail "render with metrics-public: $c"
+stop_daemon
+
+"$PHONGD" --port 0 --auth-token-file "$TMP/none" >/dev/null 2>"$TMP/e"; rc=$?
+[ $rc = 2 ] && [ "$(wc -l <"$TMP/e")" = 1 ] && grep -q "none" "$TMP/e" && ok "a missing token file: one line, exit 2" || fail "missing file: exit $rc: $(cat "$TMP/e")"
+finish
