@@ -15,7 +15,7 @@ HANDLER_OBJS = $(filter-out $(B)/src/service/http.o $(B)/src/service/main.o \
                $(B)/gen/openapi.o $(OUTPUT_OBJS) $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
 HANDLER_LIBS = $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 SERVICE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/service/*.c))
-SERVICE_LIBS := -lmicrohttpd
+SERVICE_LIBS := -lmicrohttpd -lgnutls
 
 PROGRAMS += $(B)/phongd $(B)/phong
 $(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(HANDLER_OBJS) | $(DEPS_STAMP)

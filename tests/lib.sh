@@ -26,7 +26,7 @@ fail() { FAILED=$((FAILED + 1)); echo "FAIL - $*"; return 0; }
 wait_ready() {
     i=0
     while [ $i -lt 100 ]; do
-        p=$(sed -n 's/.*listening on http:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$1" | head -n1)
+        p=$(sed -n 's/.*listening on https\{0,1\}:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$1" | head -n1)
         [ -n "$p" ] && { echo "$p"; return 0; }
         kill -0 "$2" 2>/dev/null || return 1
         sleep 0.05; i=$((i + 1))

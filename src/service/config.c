@@ -61,6 +61,8 @@ const char *config_usage(void)
            "  --auth-token-file FILE require Authorization: Bearer with one of the tokens in\n"
            "                         FILE (one a line, reread on SIGHUP); /healthz, /readyz open\n"
            "  --metrics-public       /metrics needs no token\n"
+           "  --tls-cert FILE        serve HTTPS with this PEM certificate (chain) ...\n"
+           "  --tls-key FILE         ... and this PEM private key (both or neither)\n"
            "  --max-inflight N       requests handled at once, more get 503 (64)\n"
            "  --timeout SECONDS      idle connections are closed after this (30)\n"
            "  --max-connections N    open connections, more get a fast 503 (1000)\n"

@@ -4,6 +4,7 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
+#include <gnutls/gnutls.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -38,6 +39,8 @@ struct http_server {
     bool quiesced;
     struct watchdog *wd;      /* deadlines and clients gone, of the heavy requests */
     struct auth *auth;        /* the tokens of --auth-token-file, NULL = open */
+    char *tls_cert, *tls_key; /* PEM, NUL-terminated, while the daemon runs (HTTPS) */
+    size_t tls_key_len;
 };
 
 /* The state of one request, MHD's *con_cls. */
@@ -54,6 +57,7 @@ struct req {
     char method[16];
     char path[200];
     struct watchdog_entry wde; /* while a heavy request is worked on */
+    struct http_server *srv;
 };
 
 /* The flag of a request whose deadline passed before its work began. */
@@ -135,6 +139,9 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
 static enum MHD_Result answer_and_close(struct MHD_Connection *c, struct req *r,
                                         struct handler_response *rs)
 {
+    /* Over TLS the socket carries records, not bytes: MHD answers (with
+     * Connection: close) and closes */
+    if (r->srv && r->srv->tls_cert) return respond(r->srv, c, r, rs, true);
     char msg[2048], extra[160] = "";
     if (rs->allow[0]) snprintf(extra, sizeof extra, "Allow: %s\r\n", rs->allow);
     if (rs->www_authenticate[0])
@@ -246,6 +253,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             return ret;
         }
         *con_cls = r;
+        r->srv = s;
         r->t0 = now();
         r->ep = handler_route(url);
         snprintf(r->method, sizeof r->method, "%s", method);
@@ -449,6 +457,75 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
     (void)w;
 }
 
+/* The whole of a PEM file, NUL-terminated (MHD and GnuTLS take strings). */
+static char *read_pem(const char *opt, const char *path, size_t *len, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(err, errlen, "%s %s: %s", opt, path, strerror(errno));
+        return NULL;
+    }
+    size_t cap = 1 << 20, n = 0; /* a certificate chain or key is a few KiB */
+    char *b = mem_alloc(cap + 1);
+    if (b) n = fread(b, 1, cap + 1, f);
+    int bad = !b || ferror(f) || n > cap || n == 0;
+    fclose(f);
+    if (bad) {
+        snprintf(err, errlen, "%s %s: %s", opt, path,
+                 !b ? "out of memory" : n == 0 ? "the file is empty" : n > cap ? "larger than 1 MiB" : "read error");
+        mem_free(b);
+        return NULL;
+    }
+    b[n] = '\0';
+    *len = n;
+    return b;
+}
+
+/* Reads --tls-cert and --tls-key and checks with GnuTLS (MHD's own TLS
+ * library) that they are PEM, and that the key is the certificate's, so
+ * that a bad pair is one clear line at start-up and not a failure at the
+ * first handshake. Returns 0, or -1 with err. */
+static int tls_load(struct http_server *s, const struct config *cfg, char *err, size_t errlen)
+{
+    if (!cfg->tls_cert || !cfg->tls_key) {
+        snprintf(err, errlen, "--tls-cert and --tls-key go together: %s is missing",
+                 cfg->tls_cert ? "--tls-key" : "--tls-cert");
+        return -1;
+    }
+    if (MHD_is_feature_supported(MHD_FEATURE_TLS) != MHD_YES) {
+        snprintf(err, errlen, "--tls-cert: this libmicrohttpd is built without TLS");
+        return -1;
+    }
+    size_t clen = 0;
+    s->tls_cert = read_pem("--tls-cert", cfg->tls_cert, &clen, err, errlen);
+    if (!s->tls_cert) return -1;
+    s->tls_key = read_pem("--tls-key", cfg->tls_key, &s->tls_key_len, err, errlen);
+    if (!s->tls_key) return -1;
+    gnutls_certificate_credentials_t cr;
+    if (gnutls_certificate_allocate_credentials(&cr) < 0) {
+        snprintf(err, errlen, "--tls-cert: out of memory");
+        return -1;
+    }
+    gnutls_datum_t cd = {(unsigned char *)s->tls_cert, (unsigned)clen};
+    gnutls_datum_t kd = {(unsigned char *)s->tls_key, (unsigned)s->tls_key_len};
+    int rc = gnutls_certificate_set_x509_key_mem(cr, &cd, &kd, GNUTLS_X509_FMT_PEM);
+    gnutls_certificate_free_credentials(cr);
+    if (rc < 0) {
+        snprintf(err, errlen, "--tls-cert %s --tls-key %s: not a usable PEM certificate and key: %s",
+                 cfg->tls_cert, cfg->tls_key, gnutls_strerror(rc));
+        return -1;
+    }
+    return 0;
+}
+
+static void tls_free(struct http_server *s)
+{
+    if (s->tls_key) memset(s->tls_key, 0, s->tls_key_len);
+    mem_free(s->tls_key);
+    mem_free(s->tls_cert);
+    s->tls_key = s->tls_cert = NULL;
+}
+
 /* Enough descriptors for the connection limit, if the hard limit allows. */
 static unsigned fit_fd_limit(unsigned want)
 {
@@ -481,8 +558,16 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
             return NULL;
         }
     }
+    if ((cfg->tls_cert || cfg->tls_key) && tls_load(s, cfg, err, errlen) != 0) {
+        tls_free(s);
+        auth_free(s->auth);
+        mem_free(s);
+        errno = EINVAL;
+        return NULL;
+    }
     s->wd = watchdog_start(err, errlen);
     if (!s->wd) {
+        tls_free(s);
         auth_free(s->auth);
         mem_free(s);
         return NULL;
@@ -515,6 +600,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     } else {
         snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
         watchdog_stop(s->wd);
+        tls_free(s);
         auth_free(s->auth);
         mem_free(s);
         errno = EINVAL;
@@ -525,17 +611,26 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     unsigned slack = cfg->max_connections / 4 > 16 ? cfg->max_connections / 4 : 16;
     unsigned hard = fit_fd_limit(cfg->max_connections + slack);
     unsigned threads = cfg->threads ? cfg->threads : 1;
+    /* HTTPS through MHD's own GnuTLS: the options only when asked for */
+    struct MHD_OptionItem tls_opts[3] = {{MHD_OPTION_END, 0, NULL}};
+    if (s->tls_cert) {
+        flags |= MHD_USE_TLS;
+        tls_opts[0] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_KEY, 0, s->tls_key};
+        tls_opts[1] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_CERT, 0, s->tls_cert};
+        tls_opts[2] = (struct MHD_OptionItem){MHD_OPTION_END, 0, NULL};
+    }
     s->d = MHD_start_daemon(
         flags, (uint16_t)cfg->port, NULL, NULL, &on_request, s, MHD_OPTION_EXTERNAL_LOGGER,
         &mhd_log, s, MHD_OPTION_SOCK_ADDR, sa,
         MHD_OPTION_THREAD_POOL_SIZE, (unsigned int)(threads > 1 ? threads : 0),
         MHD_OPTION_CONNECTION_LIMIT, (unsigned int)hard, MHD_OPTION_CONNECTION_TIMEOUT,
         (unsigned int)cfg->timeout, MHD_OPTION_NOTIFY_COMPLETED, &on_completed, s,
-        MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024, MHD_OPTION_END);
+        MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024, MHD_OPTION_ARRAY, tls_opts, MHD_OPTION_END);
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
         watchdog_stop(s->wd);
+        tls_free(s);
         auth_free(s->auth);
         mem_free(s);
         return NULL;
@@ -618,6 +713,7 @@ void http_stop(struct http_server *s)
     if (s->d) MHD_stop_daemon(s->d);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
     watchdog_stop(s->wd);
+    tls_free(s);
     auth_free(s->auth);
     mem_free(s);
 }

@@ -66,8 +66,8 @@ static int serve(int argc, char **argv)
         return errno == EINVAL ? 2 : 1;
     }
     bool v6 = strchr(cfg.bind, ':') != NULL;
-    printf("phongd %s listening on http://%s%s%s:%u\n", PHONGD_VERSION, v6 ? "[" : "", cfg.bind,
-           v6 ? "]" : "", http_port(s));
+    printf("phongd %s listening on %s://%s%s%s:%u\n", PHONGD_VERSION,
+           cfg.tls_cert ? "https" : "http", v6 ? "[" : "", cfg.bind, v6 ? "]" : "", http_port(s));
     fflush(stdout);
 
     int sig = 0;

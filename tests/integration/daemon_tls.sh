@@ -1,0 +1,66 @@
+#!/bin/sh
+# daemon_tls.sh -- HTTPS with --tls-cert/--tls-key (libmicrohttpd's GnuTLS):
+# a self-signed certificate made here with openssl, curl --cacert against
+# it, a render byte-identical to plain HTTP's, keep-alive (two requests, one
+# connection), errors as problem+json, plain HTTP refused on the TLS port;
+# a missing, bad or mismatched key or certificate is one line and exit 2.
+. tests/lib.sh
+command -v openssl >/dev/null || { echo "openssl missing (deps.txt: test openssl)"; fail "openssl is installed"; finish; exit 1; }
+J='Content-Type: application/json'
+mkcert() { # DIR: a self-signed certificate for 127.0.0.1 and localhost
+    mkdir -p "$1"
+    openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 \
+        -subj /CN=localhost -addext 'subjectAltName=DNS:localhost,IP:127.0.0.1' \
+        -keyout "$1/key.pem" -out "$1/cert.pem" >/dev/null 2>&1
+}
+mkcert "$TMP/a" && mkcert "$TMP/b" && ok "openssl makes two self-signed certificates" || { fail "openssl req"; finish; exit 1; }
+SCENE='{"sphere": {}, "image": {"width": 64, "height": 48}}'
+
+start_daemon --quiet || { fail "plain daemon starts"; finish; exit 1; }
+curl -s --max-time 10 -o "$TMP/plain.png" -H "$J" --data-binary "$SCENE" "$URL/v1/render"
+stop_daemon
+
+start_daemon --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/a/key.pem" || { fail "TLS daemon starts"; finish; exit 1; }
+grep -q 'listening on https://' "$TMP/daemon.out" && ok "the ready line says https" || fail "ready line: $(cat "$TMP/daemon.out")"
+S="https://127.0.0.1:$PORT"
+C="--cacert $TMP/a/cert.pem"
+res=$(curl -s --max-time 10 $C -o "$TMP/tls.png" -w '%{http_code} %{content_type}' -H "$J" --data-binary "$SCENE" "$S/v1/render")
+[ "$res" = "200 image/png" ] && cmp -s "$TMP/tls.png" "$TMP/plain.png" && ok "a render over TLS: 200, the bytes of plain HTTP" || fail "TLS render: $res"
+res=$(curl -s --max-time 10 $C -o "$TMP/e.body" -w '%{http_code} %{content_type}' -H "$J" --data-binary '{"sphere": {"radius": 0}}' "$S/v1/render")
+[ "$res" = "422 application/problem+json" ] && ok "an error over TLS is problem+json" || fail "TLS 422: $res"
+# keep-alive: two requests, one connection
+curl -s -v --max-time 10 $C -o /dev/null -o /dev/null -H "$J" --data-binary "$SCENE" "$S/v1/render" "$S/v1/render" 2>"$TMP/ka.err"
+if grep -q 'Re-using existing connection' "$TMP/ka.err" && [ "$(grep -c 'SSL connection using\|TLS handshake, Finished' "$TMP/ka.err")" -ge 1 ]; then
+    ok "keep-alive over TLS: the second request re-uses the connection"
+else fail "no connection re-use over TLS: $(grep -i 'connect\|re-us' "$TMP/ka.err" | head -n 5)"; fi
+# a body over the limit is refused over TLS too (MHD closes, no raw bytes on the socket)
+head -c 9000000 /dev/zero | tr '\0' ' ' >"$TMP/big.json"
+res=$(curl -s --max-time 10 $C -o "$TMP/e.body" -w '%{http_code}' -H "$J" --data-binary @"$TMP/big.json" "$S/v1/render")
+[ "$res" = 413 ] && ok "413 over TLS" || fail "413 over TLS: $res"
+# the wrong CA is refused by the client; plain HTTP on the TLS port gets no HTTP answer
+curl -s --max-time 10 --cacert "$TMP/b/cert.pem" -o /dev/null "$S/healthz"; rc=$?
+[ $rc = 60 ] || [ $rc = 35 ] && ok "another CA does not verify (curl exit $rc)" || fail "wrong CA: curl exit $rc"
+res=$(curl -s --max-time 5 -o /dev/null -w '%{http_code}' "http://127.0.0.1:$PORT/healthz")
+[ "$res" != 200 ] && ok "plain HTTP on the TLS port is not served ($res)" || fail "plain HTTP answered 200 on the TLS port"
+stop_daemon || fail "the TLS daemon stops cleanly"
+
+# start-up errors: one line, exit 2
+bad() { # NAME ARGS...
+    name=$1; shift
+    "$PHONGD" --port 0 "$@" >"$TMP/o" 2>"$TMP/e" & p=$!
+    i=0; while kill -0 $p 2>/dev/null && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+    if kill -0 $p 2>/dev/null; then kill $p; wait $p; fail "$name: the daemon started"; return; fi
+    wait $p; rc=$?
+    n=$(wc -l <"$TMP/e")
+    [ $rc = 2 ] && [ "$n" = 1 ] && ok "$name: exit 2, one line: $(cat "$TMP/e")" || fail "$name: exit $rc, $n lines: $(cat "$TMP/e")"
+}
+bad "a missing certificate" --tls-cert "$TMP/none.pem" --tls-key "$TMP/a/key.pem"
+bad "a missing key" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/none.pem"
+bad "a certificate without its key" --tls-cert "$TMP/a/cert.pem"
+printf 'not a certificate\n' >"$TMP/junk.pem"
+bad "a certificate that is not PEM" --tls-cert "$TMP/junk.pem" --tls-key "$TMP/a/key.pem"
+bad "a key that is not PEM" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/junk.pem"
+bad "the key of another certificate" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/b/key.pem"
+: >"$TMP/empty.pem"
+bad "an empty key file" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/empty.pem"
+finish
