@@ -7,10 +7,15 @@ $B/reliability/<name>.txt of "key value..." lines. This turns them into one
 table per test plus a summary table. Usage:
 
     python3 tests/reliability/report.py BUILD_DIR OUT.md
+
+Sections between "<!-- kept: NAME -->" and "<!-- /kept: NAME -->" in the
+existing OUT.md (written by tests/reliability/section.py for the long runs,
+make stress and make worstcase) are carried over as they are.
 """
 import glob
 import os
 import platform
+import re
 import subprocess
 import sys
 
@@ -135,6 +140,14 @@ def main():
     missing = [n for n in ORDER if n not in figs]
     if missing:
         lines.append("Not recorded in this build directory yet: %s." % ", ".join(missing))
+        lines.append("")
+    # the kept sections (tests/reliability/section.py) of the file as it was
+    try:
+        prev = open(outp).read()
+    except OSError:
+        prev = ""
+    for m in re.finditer(r"<!-- kept: ([\w-]+) -->.*?<!-- /kept: \1 -->", prev, re.S):
+        lines.append(m.group(0))
         lines.append("")
     with open(outp, "w") as f:
         f.write("\n".join(lines))
