@@ -61,6 +61,8 @@ info:
     (`512`, `512.0` and `5.12e2` are the same), as in JSON Schema 2020-12.
     Unbounded quantities are written here with the largest finite double as
     their maximum, so that a validator rejects infinity too.
+  contact:
+    name: The phongd maintainers
   license:
     name: MIT
     identifier: MIT
@@ -188,17 +190,28 @@ paths:
       tags: [operations]
       operationId: healthz
       summary: Liveness.
-      description: 200 `ok` whenever the process serves HTTP at all, draining included.
+      description: |
+        200 `ok` whenever the process serves HTTP at all, draining included.
+        Always open: no access token is asked for, even on a server that has
+        tokens. A request that announces a body larger than the body limit
+        is 413, as on every path (a smaller body is read and ignored).
+      security: []
       responses:
         '200':
           $ref: '#/components/responses/Ok'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
     head:
       tags: [operations]
       operationId: healthzHead
       summary: Liveness, headers only.
+      description: The status and headers of `GET /healthz`, without the body.
+      security: []
       responses:
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
   /readyz:
     get:
       tags: [operations]
@@ -208,7 +221,9 @@ paths:
         200 `ready` while the server accepts new work; 503 (a problem, with
         `Retry-After`) from the moment it received SIGTERM or SIGINT and
         drains the requests in flight, so that a load balancer stops sending
-        it traffic. `/healthz` stays 200 while draining.
+        it traffic. `/healthz` stays 200 while draining. Always open, like
+        `/healthz`.
+      security: []
       responses:
         '200':
           description: Serving.
@@ -217,22 +232,27 @@ paths:
               schema:
                 type: string
                 pattern: '^ready\n?$'
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
         '503':
           $ref: '#/components/responses/Overloaded'
     head:
       tags: [operations]
       operationId: readyzHead
       summary: Readiness, headers only.
+      description: The status and headers of `GET /readyz`, without the body.
+      security: []
       responses:
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
         '503':
           description: As GET, without the body.
   /metrics:
     get:
       tags: [operations]
       operationId: metrics
-      security: [{}, {bearerAuth: []}]
       summary: Prometheus metrics.
       description: |
         The Prometheus text exposition format, version 0.0.4:
@@ -246,6 +266,7 @@ paths:
         `phongd_inflight_requests` (gauge) and `phongd_build_info{version}`
         (gauge, 1). Errors by status are the `code` label of
         `phongd_requests_total`.
+      security: [{}, {bearerAuth: []}]
       responses:
         '401':
           $ref: '#/components/responses/Unauthorized'
@@ -255,23 +276,28 @@ paths:
             text/plain; version=0.0.4:
               schema:
                 type: string
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
     head:
       tags: [operations]
       operationId: metricsHead
-      security: [{}, {bearerAuth: []}]
       summary: Metrics, headers only.
+      description: The status and headers of `GET /metrics`, without the body.
+      security: [{}, {bearerAuth: []}]
       responses:
         '401':
           description: As GET, without the body.
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
   /v1/openapi.yaml:
     get:
       tags: [operations]
       operationId: openapi
-      security: [{}, {bearerAuth: []}]
       summary: This document.
       description: The document `api/openapi.yaml`, embedded in the binary at build time.
+      security: [{}, {bearerAuth: []}]
       responses:
         '401':
           $ref: '#/components/responses/Unauthorized'
@@ -281,27 +307,37 @@ paths:
             application/yaml:
               schema:
                 type: string
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
     head:
       tags: [operations]
       operationId: openapiHead
-      security: [{}, {bearerAuth: []}]
       summary: This document, headers only.
+      description: The status and headers of `GET /v1/openapi.yaml`, without the body.
+      security: [{}, {bearerAuth: []}]
       responses:
         '401':
           description: As GET, without the body.
         '200':
           description: As GET, without the body.
+        '413':
+          $ref: '#/components/responses/BodyTooLarge'
 components:
   securitySchemes:
     bearerAuth:
       type: http
       scheme: bearer
       description: |
-        When the server runs with `--auth-token-file`, every operation but
-        `/healthz` and `/readyz` (and `/metrics` with `--metrics-public`)
-        needs `Authorization: Bearer TOKEN` with one of the file's tokens;
-        else 401 with `WWW-Authenticate: Bearer realm="phongd"`. Without a
-        token file the server is open, hence `security: [{}, {bearerAuth: []}]`.
+        An access token, sent as `Authorization: Bearer TOKEN` (contract
+        1.1). Tokens are the server's configuration: a server started
+        without them asks for none, and one started with them answers a
+        request without a valid token with 401 and `WWW-Authenticate:
+        Bearer`. So every operation but `/healthz` and `/readyz` lists two
+        alternatives, no token (`{}`) or this one, and the two health
+        endpoints list none (`security: []`): they are always open.
+        The tokens are those of `--auth-token-file` (one a line, reread on
+        SIGHUP); `/metrics` is open too with `--metrics-public`. The 401
+        carries `WWW-Authenticate: Bearer realm="phongd"`.
   headers:
     WWW-Authenticate:
       description: '`Bearer realm="phongd"`, with `error="invalid_token"` when a token was sent but is not valid (RFC 6750).'
@@ -792,7 +828,11 @@ components:
               minimum: 1
             - type: integer
               minimum: 1
-          items: false
+          # maxItems already allows no fifth member; `items` says what every
+          # member is for a reader or tool that does not know prefixItems.
+          items:
+            type: integer
+            minimum: 0
     Scene:
       description: 'A scene for `/v1/render`. Every member is optional except `sphere`; `{"sphere": {}}` is a valid scene.'
       type: object
