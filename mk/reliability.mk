@@ -55,3 +55,9 @@ reliability-report: $(B)/phongd $(TEST_EXTRA)
 	@B=$(B) PHONGD=$(B)/phongd FUZZERS="$(FUZZERS)" FUZZ_SECONDS=$(FUZZ_SECONDS) \
 	    tests/reliability/report-run; st=$$?; \
 	python3 tests/reliability/report.py $(B) tests/RELIABILITY.md; exit $$st
+
+# make worstcase: the most expensive requests the default limits accept,
+# timed on one core on both paths (tests/reliability/worstcase.sh; minutes)
+.PHONY: worstcase
+worstcase: $(B)/phongd $(B)/tools/worstcase
+	@B=$(B) PHONGD=$(B)/phongd sh tests/reliability/worstcase.sh

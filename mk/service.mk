@@ -54,3 +54,8 @@ $(B)/tests/unit/test_config: $(B)/src/service/config.o $(UTIL_OBJS)
 # the handler reaches every layer below it: link what `phong` links, but its main
 $(B)/tests/unit/test_handler: $(HANDLER_OBJS)
 $(B)/tests/unit/test_auth: $(B)/src/service/auth.o $(UTIL_OBJS)
+
+# worstcase: one core's time for a scene on each path (tests/reliability/worstcase.sh)
+$(B)/tools/worstcase: tests/tools/worstcase.c $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $(filter %.c %.o,$^) $(SCENE_LIBS) $(CORE_LIBS)

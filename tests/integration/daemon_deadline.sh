@@ -39,6 +39,7 @@ for ep in render intensities; do
     t1=$(ms)
     dt=$((t1 - t0))
     echo "# $ep past a 1 s deadline answered after $dt ms"
+    eval "client_ms_$ep=$dt"
     if [ "$res" = "503 application/problem+json" ] && is_deadline "$TMP/d.body" && grep -qi '^Retry-After: [1-9]' "$TMP/d.hdr"; then
         ok "$ep past the deadline: 503 deadline problem with Retry-After"
     else fail "$ep past the deadline: got '$res' $(head -c 300 "$TMP/d.body")"; fi
@@ -47,7 +48,9 @@ for ep in render intensities; do
 done
 # the daemon's own measure, headers to response queued (the access log)
 for ep in render intensities; do
-    echo "# $ep, 1 s deadline: the access log says $(sed -n "s/^phongd: POST \/v1\/$ep 503 [0-9]* \([0-9.]*ms\)$/\1/p" "$LOG" | head -n1)"
+    v=$(sed -n "s/^phongd: POST \/v1\/$ep 503 [0-9]* \([0-9.]*\)ms$/\1/p" "$LOG" | head -n1)
+    echo "# $ep, 1 s deadline: the access log says ${v}ms"
+    eval "log_ms_$ep=$v"
 done
 [ "$(metric phongd_deadline_exceeded_total)" = 2 ] && ok "phongd_deadline_exceeded_total counts both" \
     || fail "phongd_deadline_exceeded_total is '$(metric phongd_deadline_exceeded_total)', want 2"
@@ -69,7 +72,9 @@ echo "# CPU after the client left: $grow ticks in 1 s (of $hz)"
     || fail "the daemon kept working after the client left: +$grow ticks in 1 s"
 [ "$(metric phongd_client_gone_total)" = 1 ] && ok "phongd_client_gone_total counts it" \
     || fail "phongd_client_gone_total is '$(metric phongd_client_gone_total)', want 1"
-echo "# render whose client left after 1 s (curl --max-time 1): the access log says $(sed -n 's/^phongd: POST \/v1\/render 499 [0-9]* \([0-9.]*ms\)$/\1/p' "$LOG" | head -n1)"
+gone_ms=$(sed -n 's/^phongd: POST \/v1\/render 499 [0-9]* \([0-9.]*\)ms$/\1/p' "$LOG" | head -n1)
+echo "# render whose client left after 1 s (curl --max-time 1): the access log says ${gone_ms}ms"
+gone_ticks=$grow
 grep -q 'POST /v1/render 499 ' "$LOG" && ok "the access log records it as 499" || fail "no 499 in the log: $(tail -n 3 "$LOG")"
 # intensities too
 curl -s --max-time 1 -o /dev/null -H "$J" --data-binary @"$TMP/points.json" "$URL/v1/intensities" 2>/dev/null
@@ -85,4 +90,15 @@ grow=$((c2 - c1))
 res=$(curl -s --max-time 10 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$res" = 200 ] && ok "the daemon serves on after a cancelled request" || fail "after the cancellation: $res"
 stop_daemon || fail "the daemon stops cleanly"
+# the figures, for tests/RELIABILITY.md
+mkdir -p "${B:-build}/reliability"
+{
+    echo "suite daemon_deadline.sh"
+    echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+    echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?})"
+    echo "intensities_deadline_1s_answered_ms ${log_ms_intensities:-?} (curl saw ${client_ms_intensities:-?}; 1e6 points, 30 MB body)"
+    echo "render_client_gone_after_1s_closed_ms ${gone_ms:-?} (curl --max-time 1; access log)"
+    echo "cpu_ticks_in_1s_after_client_left ${gone_ticks:-?} of $hz"
+    echo "result $PASSED passed, $FAILED failed"
+} >"${B:-build}/reliability/deadline.txt"
 finish

@@ -41,8 +41,10 @@ TITLES = {
     "faults": "SIGTERM under load, SIGKILL and restart",
     "failalloc": "Allocation failure on every path",
     "memcheck": "Integration suite under valgrind memcheck (`make memcheck`)",
+    "deadline": "Deadline and a client that leaves (tests/integration/daemon_deadline.sh)",
 }
-ORDER = ["load", "loadtest", "slowloris", "slowloris-full", "abuse", "faults", "failalloc", "memcheck"]
+ORDER = ["load", "loadtest", "slowloris", "slowloris-full", "abuse", "faults", "failalloc", "memcheck",
+         "deadline"]
 
 
 def machine():
