@@ -45,6 +45,26 @@ int main(void)
     const char *env0[] = {"PHONGD_QUIET=0", NULL};
     check(parse(a0, env0, &c, err) == 0 && !c.quiet, "PHONGD_QUIET=0 is off");
 
+    /* issue 12: the work limit, the deadline, tokens, TLS */
+    check(parse(a0, NULL, &c, err) == 0 && c.limits.max_work == (uint64_t)1 << 31 && c.deadline == 30 &&
+              !c.auth_token_file && !c.metrics_public && !c.tls_cert && !c.tls_key,
+          "defaults: work 2^31, deadline 30 s, no tokens, /metrics closed, no TLS");
+    const char *a12[] = {"phongd", "--max-work", "3G", "--deadline=0", "--auth-token-file", "/t",
+                        "--metrics-public", "--tls-cert", "/c.pem", "--tls-key=/k.pem", NULL};
+    check(parse(a12, NULL, &c, err) == 0 && c.limits.max_work == 3ull << 30 && c.deadline == 0 &&
+              !strcmp(c.auth_token_file, "/t") && c.metrics_public && !strcmp(c.tls_cert, "/c.pem") &&
+              !strcmp(c.tls_key, "/k.pem"),
+          "--max-work 3G, --deadline=0, --auth-token-file, --metrics-public, --tls-cert, --tls-key=");
+    const char *env12[] = {"PHONGD_MAX_WORK=1000", "PHONGD_DEADLINE=5", "PHONGD_AUTH_TOKEN_FILE=/e",
+                           NULL};
+    check(parse(a0, env12, &c, err) == 0 && c.limits.max_work == 1000 && c.deadline == 5 &&
+              !strcmp(c.auth_token_file, "/e"),
+          "PHONGD_MAX_WORK, PHONGD_DEADLINE, PHONGD_AUTH_TOKEN_FILE are read");
+    const char *bad12a[] = {"phongd", "--max-work", "0", NULL};
+    check(parse(bad12a, NULL, &c, err) == -1 && strstr(err, "max-work"), "--max-work 0 is refused");
+    const char *bad12b[] = {"phongd", "--tls-cert", "", NULL};
+    check(parse(bad12b, NULL, &c, err) == -1 && strstr(err, "tls-cert"), "an empty --tls-cert is refused");
+
     const char *bad1[] = {"phongd", "--port", "70000", NULL};
     check(parse(bad1, NULL, &c, err) == -1 && strstr(err, "port"), "--port 70000 is refused, naming --port");
     const char *bad2[] = {"phongd", "--frobnicate", NULL};
