@@ -326,16 +326,16 @@ int main(void)
         struct handler_env e2 = env;
         e2.cancel = &flag;
         e2.deadline = 7;
-        const char *paths[2][2] = {{"/v1/render", "{\"sphere\": {}}"},
+        const char *cases[2][2] = {{"/v1/render", "{\"sphere\": {}}"},
                                    {"/v1/intensities", "{\"sphere\": {}, \"points\": [[0, 0, 1]]}"}};
         for (int p = 0; p < 2; p++) {
-            struct handler_request rq = {"POST", paths[p][0], "application/json", paths[p][1],
-                                         strlen(paths[p][1])};
+            struct handler_request rq = {"POST", cases[p][0], "application/json", cases[p][1],
+                                         strlen(cases[p][1])};
             handler_handle(&e2, &rq, &rs);
             checkf(is_problem(&rs, 503, "") && rs.cancelled && rs.retry_after == 7 &&
                        strstr(rs.body, "urn:phongd:problem:deadline") &&
                        strstr(rs.body, "deadline of 7 s"),
-                   "%s with its cancellation flag set: 503 deadline problem, Retry-After 7", paths[p][0]);
+                   "%s with its cancellation flag set: 503 deadline problem, Retry-After 7", cases[p][0]);
             handler_response_free(&rs);
         }
         atomic_store(&flag, 0);
