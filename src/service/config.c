@@ -169,6 +169,7 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
                  o->max, val);
         return -1;
     }
+    if (o->off == OFF(deadline)) c->deadline_set = true;
     switch (o->kind) {
     case OPT_UINT: *(unsigned *)(base + o->off) = (unsigned)v; break;
     case OPT_SIZE: *(size_t *)(base + o->off) = (size_t)v; break;

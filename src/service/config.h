@@ -30,6 +30,8 @@ struct config {
     unsigned timeout;         /* --timeout: idle seconds before a connection is closed */
     unsigned max_connections; /* --max-connections */
     unsigned deadline;        /* --deadline: seconds from the headers to the answer, 0 = none */
+    bool deadline_set;        /* --deadline (or PHONGD_DEADLINE) was given: the one-shot
+                                 commands keep a deadline only then */
     const char *auth_token_file; /* --auth-token-file, NULL = no tokens required */
     bool metrics_public;      /* --metrics-public: /metrics without a token */
     const char *tls_cert, *tls_key; /* --tls-cert, --tls-key: PEM files, NULL = plain HTTP */

@@ -9,6 +9,7 @@
 
 #include "service/config.h"
 #include "service/handler.h"
+#include "service/watchdog.h"
 #include "util/alloc.h"
 #include "util/body.h"
 
@@ -109,7 +110,26 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
     struct handler_request rq = {"POST", render ? "/v1/render" : "/v1/intensities",
                                  "application/json", scene, len};
     struct handler_response rs;
+    /* no deadline unless one is asked for (--deadline, PHONGD_DEADLINE):
+     * then the watchdog abandons the work as the daemon does */
+    struct watchdog *wd = NULL;
+    struct watchdog_entry wde;
+    if (cfg.deadline_set && cfg.deadline > 0) {
+        wd = watchdog_start(err, sizeof err);
+        if (!wd) {
+            mem_free(scene);
+            fprintf(stderr, "%s %s: %s\n", prog, argv[0], err);
+            return 2;
+        }
+        watchdog_add(wd, &wde, -1, watchdog_now() + cfg.deadline);
+        env.cancel = &wde.flag;
+        env.deadline = cfg.deadline;
+    }
     handler_handle(&env, &rq, &rs);
+    if (wd) {
+        watchdog_remove(wd, &wde);
+        watchdog_stop(wd);
+    }
     mem_free(scene);
     int rc = 0;
     if (rs.status != 200) {

@@ -90,6 +90,23 @@ grow=$((c2 - c1))
 res=$(curl -s --max-time 10 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$res" = 200 ] && ok "the daemon serves on after a cancelled request" || fail "after the cancellation: $res"
 stop_daemon || fail "the daemon stops cleanly"
+# One-shot renders: no deadline unless asked for
+PHONG=${PHONG:-$(dirname "$PHONGD")/phong}
+for prog in "$PHONG render" "$PHONGD render"; do
+    t0=$(date +%s)
+    PHONGD_MAX_WORK=100G timeout 60 $prog "$TMP/heavy.json" --deadline 1 -o "$TMP/o.png" 2>"$TMP/o.err"; rc=$?
+    t1=$(date +%s)
+    if [ $rc = 1 ] && [ ! -s "$TMP/o.png" ] && grep -q 'urn:phongd:problem:deadline' "$TMP/o.err" && [ $((t1 - t0)) -le 4 ]; then
+        ok "$(basename "${prog% *}") render --deadline 1: exit 1 with the deadline problem after $((t1 - t0)) s, no image"
+    else fail "$prog --deadline 1: exit $rc after $((t1 - t0)) s: $(head -c 200 "$TMP/o.err")"; fi
+done
+# without --deadline the one-shot render has none, even with PHONGD_DEADLINE unset and the default 30
+printf '{"sphere": {}, "image": {"width": 64, "height": 64}}' >"$TMP/small.json"
+"$PHONG" render "$TMP/small.json" -o "$TMP/o.png" && [ -s "$TMP/o.png" ] && ok "a one-shot render without --deadline: exit 0" \
+    || fail "one-shot without deadline"
+"$PHONG" render "$TMP/small.json" --deadline 30 -o "$TMP/o2.png" && cmp -s "$TMP/o.png" "$TMP/o2.png" \
+    && ok "a one-shot render well within its --deadline: the same bytes" || fail "one-shot with a deadline it meets"
+
 # the figures, for tests/RELIABILITY.md
 mkdir -p "${B:-build}/reliability"
 {
