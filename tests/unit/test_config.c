@@ -60,6 +60,9 @@ int main(void)
     check(parse(a0, env12, &c, err) == 0 && c.limits.max_work == 1000 && c.deadline == 5 &&
               !strcmp(c.auth_token_file, "/e"),
           "PHONGD_MAX_WORK, PHONGD_DEADLINE, PHONGD_AUTH_TOKEN_FILE are read");
+    check(parse(a0, NULL, &c, err) == 0 && !c.deadline_set && parse(a12, NULL, &c, err) == 0 &&
+              c.deadline_set && parse(a0, env12, &c, err) == 0 && c.deadline_set,
+          "deadline_set says whether --deadline or PHONGD_DEADLINE was given");
     const char *bad12a[] = {"phongd", "--max-work", "0", NULL};
     check(parse(bad12a, NULL, &c, err) == -1 && strstr(err, "max-work"), "--max-work 0 is refused");
     const char *bad12b[] = {"phongd", "--tls-cert", "", NULL};
