@@ -37,7 +37,14 @@ info:
       default; `/image`), at most the server's light limit of lights (64 by
       default; `/lights`), 1 to the server's point limit of points (1 000 000
       by default; `/points`), no point equal to `sphere.center`
-      (`/points/N`).
+      (`/points/N`);
+    - the request's work at most the server's work limit (`--max-work`,
+      2 147 483 648 = 2^31 by default): a render's work is
+      `w * h * samples^2 * (1 + m)` for its region's `w x h` and the `m`
+      lights that are not ambient (`/image`), an intensities request's is
+      `points * (1 + m)` (`/points`); the detail states the request's work,
+      the limit and what to lower. Checked once the scene is otherwise
+      valid, before anything is rendered.
 
     **Errors** are `application/problem+json` (RFC 9457) with a JSON Pointer
     (RFC 6901) to the offending member. The first error in document order is
@@ -48,7 +55,11 @@ info:
     header (`GET, HEAD, POST, OPTIONS` for `/v1/render` and
     `/v1/intensities`, `GET, HEAD` for the others). When the server is
     saturated (too many requests in flight or too many connections) it
-    answers 503 with `Retry-After`. A URL (path and query) longer than the
+    answers 503 with `Retry-After`. A render or intensities request still
+    being worked on at the server's deadline (`--deadline`, 30 s by
+    default) is abandoned: 503 with `Retry-After` and a problem of type
+    `urn:phongd:problem:deadline`; so is one whose client closed the
+    connection, which gets no answer at all. A URL (path and query) longer than the
     server's limit (`--max-url`, 16 KiB by default) is 414, on any path.
 
     **Scenes by URL** (contract 1.1). `GET /v1/render?scene=…` and
@@ -144,6 +155,8 @@ paths:
                   model: {specular: blinn-phong}
                   image: {width: 256, height: 256}
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: 'The image: PNG, or OpenEXR with `"format": "exr"`.'
           headers:
@@ -173,7 +186,7 @@ paths:
         '422':
           $ref: '#/components/responses/InvalidScene'
         '503':
-          $ref: '#/components/responses/Overloaded'
+          $ref: '#/components/responses/OverloadedOrDeadline'
         '500':
           $ref: '#/components/responses/Internal'
     get:
@@ -292,6 +305,8 @@ paths:
                   points: [[0, 0, 1], [0.6, 0.8, 0]]
                   terms: true
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The intensities.
           headers:
@@ -316,7 +331,7 @@ paths:
         '422':
           $ref: '#/components/responses/InvalidScene'
         '503':
-          $ref: '#/components/responses/Overloaded'
+          $ref: '#/components/responses/OverloadedOrDeadline'
         '500':
           $ref: '#/components/responses/Internal'
     get:
@@ -476,11 +491,16 @@ paths:
         `phongd_request_duration_seconds{endpoint}` (histogram; render
         seconds are those of `endpoint="render"`),
         `phongd_pixels_shaded_total` (counter),
+        `phongd_deadline_exceeded_total` and `phongd_client_gone_total`
+        (counters: requests abandoned at the deadline, and because the
+        client closed the connection),
         `phongd_inflight_requests` (gauge) and `phongd_build_info{version}`
         (gauge, 1). Errors by status are the `code` label of
         `phongd_requests_total`.
       security: [{}, {bearerAuth: []}]
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The metrics.
           content:
@@ -496,6 +516,8 @@ paths:
       description: The status and headers of `GET /metrics`, without the body.
       security: [{}, {bearerAuth: []}]
       responses:
+        '401':
+          description: As GET, without the body.
         '200':
           description: As GET, without the body.
         '413':
@@ -508,6 +530,8 @@ paths:
       description: The document `api/openapi.yaml`, embedded in the binary at build time.
       security: [{}, {bearerAuth: []}]
       responses:
+        '401':
+          $ref: '#/components/responses/Unauthorized'
         '200':
           description: The OpenAPI document.
           content:
@@ -523,6 +547,8 @@ paths:
       description: The status and headers of `GET /v1/openapi.yaml`, without the body.
       security: [{}, {bearerAuth: []}]
       responses:
+        '401':
+          description: As GET, without the body.
         '200':
           description: As GET, without the body.
         '413':
@@ -635,7 +661,15 @@ components:
         Bearer`. So every operation but `/healthz` and `/readyz` lists two
         alternatives, no token (`{}`) or this one, and the two health
         endpoints list none (`security: []`): they are always open.
+        The tokens are those of `--auth-token-file` (one a line, reread on
+        SIGHUP); `/metrics` is open too with `--metrics-public`. The 401
+        carries `WWW-Authenticate: Bearer realm="phongd"`.
   headers:
+    WWW-Authenticate:
+      description: '`Bearer realm="phongd"`, with `error="invalid_token"` when a token was sent but is not valid (RFC 6750).'
+      schema:
+        type: string
+        pattern: '^Bearer realm="phongd"'
     Content-Length:
       description: Every response carries its length; keep-alive works.
       schema:
@@ -899,6 +933,32 @@ components:
               - properties:
                   type: {const: 'urn:phongd:problem:overloaded'}
                   status: {const: 503}
+    OverloadedOrDeadline:
+      description: Either the server is saturated or draining (`urn:phongd:problem:overloaded`; nothing was computed), or the request was still being worked on at the server's deadline (`--deadline`, 30 s by default, counted from the request's headers) and was abandoned (`urn:phongd:problem:deadline`; nothing partial is sent; `Retry-After` is the deadline in seconds).
+      headers:
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {enum: ['urn:phongd:problem:overloaded', 'urn:phongd:problem:deadline']}
+                  status: {const: 503}
+    Unauthorized:
+      description: The server requires access tokens (`--auth-token-file`) and the request has no valid `Authorization` `Bearer` token. Decided from the headers alone, before the path is looked at and before any body is read.
+      headers:
+        WWW-Authenticate:
+          $ref: '#/components/headers/WWW-Authenticate'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:unauthorized'}
+                  status: {const: 401}
     Internal:
       description: The server failed (for example, out of memory); nothing partial was sent.
       content:
@@ -917,11 +977,12 @@ components:
       additionalProperties: false
       properties:
         type:
-          description: A URN naming the kind of problem, one per status but 400, which has two (a body that is not JSON, a query that holds no scene).
+          description: A URN naming the kind of problem, one per status but 400 (a body that is not JSON, a query that holds no scene) and 503 (`overloaded` and `deadline`).
           type: string
           enum:
             - urn:phongd:problem:invalid-json
             - urn:phongd:problem:invalid-query
+            - urn:phongd:problem:unauthorized
             - urn:phongd:problem:body-too-large
             - urn:phongd:problem:uri-too-long
             - urn:phongd:problem:unsupported-media-type
@@ -929,6 +990,7 @@ components:
             - urn:phongd:problem:not-found
             - urn:phongd:problem:method-not-allowed
             - urn:phongd:problem:overloaded
+            - urn:phongd:problem:deadline
             - urn:phongd:problem:internal
         title:
           description: A short summary, fixed per type.
@@ -936,7 +998,7 @@ components:
         status:
           description: The HTTP status code, repeated.
           type: integer
-          enum: [400, 404, 405, 413, 414, 415, 422, 500, 503]
+          enum: [400, 401, 404, 405, 413, 414, 415, 422, 500, 503]
         detail:
           description: 'A sentence a person understands: what was expected, what was found (for an unknown key, the closest valid key).'
           type: string

@@ -53,6 +53,7 @@
 #ifndef PHONGD_PHONG_H
 #define PHONGD_PHONG_H
 
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -149,6 +150,21 @@ struct phong_terms {
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                         double (*rgb)[3], const struct phong_terms *terms);
 
+/* CANCELLATION. The _cancellable variants take a flag the caller owns and
+ * may set from any thread (a deadline, a client gone): the core only reads
+ * it, between points, rows and chunks of a row small enough that a set flag
+ * is seen within well under 10 ms on any path and any image size. They then
+ * return PHONG_CANCELLED and the output is unspecified (never to be sent).
+ * With the flag NULL, or never set, they are exactly the plain functions:
+ * the same bytes, the same bits. */
+#define PHONG_CANCELLED 1
+
+/* phong_shade_points(), stopping early when *cancel becomes non-zero.
+ * Returns 0, or PHONG_CANCELLED (rgb and terms then unspecified). */
+int phong_shade_points_cancellable(const struct phong_scene *s, const double (*points)[3],
+                                   size_t n, double (*rgb)[3], const struct phong_terms *terms,
+                                   const atomic_int *cancel);
+
 /* Which arithmetic renders an image. AUTO lets phong_choose_path() decide. */
 enum phong_path {
     PHONG_PATH_AUTO,
@@ -219,14 +235,17 @@ struct phong_exec {
     unsigned threads;                 /* at most this many at once, the caller's included (0 = 1) */
     phong_parallel_for *parallel_for; /* NULL: the core starts and joins threads of its own */
     void *pool;                       /* handed to parallel_for */
+    const atomic_int *cancel;         /* may be NULL: when it becomes non-zero the render
+                                         stops early (PHONG_CANCELLED, as below) */
 };
 
 /* phong_render, run as ex says (NULL: on the calling thread alone). With a
  * lent parallel for, a render of 256^2 samples (one light) and more is split
  * over ex->threads; with threads of its own, only from 2^20 samples x lights,
  * since starting a thread costs more. The bytes are phong_render's whatever
- * the split. Returns 0, or -1 if a thread of its own could not be started
- * (never with a lent parallel for). */
+ * the split. Returns 0, -1 if a thread of its own could not be started
+ * (never with a lent parallel for), or PHONG_CANCELLED when ex->cancel was
+ * set (out unspecified; every task has stopped when it returns). */
 int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
                       void *out, struct phong_render_info *info);
 
@@ -255,6 +274,12 @@ int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nro
  * split. Returns -1 only if a thread of its own could not be started. */
 int phong_render_linear_exec(const struct phong_scene *s, uint32_t row0, uint32_t nrows,
                              const struct phong_exec *ex, double *out, struct phong_render_info *info);
+
+/* phong_render(), stopping early when *cancel (may be NULL) becomes
+ * non-zero: returns 0, -1 (a thread could not start), or PHONG_CANCELLED
+ * (out unspecified; every thread has stopped when it returns). */
+int phong_render_cancellable(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
+                             void *out, struct phong_render_info *info, const atomic_int *cancel);
 
 /* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
  * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to

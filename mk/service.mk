@@ -18,7 +18,7 @@ HANDLER_OBJS = $(filter-out $(B)/src/service/http.o $(B)/src/service/main.o \
 # xxHash for the ETags and the cache's table, Nettle for base64url (GET ?scene=)
 HANDLER_LIBS = -lxxhash -lnettle -lpthread $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 SERVICE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/service/*.c))
-SERVICE_LIBS := -lmicrohttpd
+SERVICE_LIBS := -lmicrohttpd -lgnutls
 
 PROGRAMS += $(B)/phongd $(B)/phong
 $(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(HANDLER_OBJS) | $(DEPS_STAMP)
@@ -105,3 +105,9 @@ $(B)/tests/unit/test_query: TEST_LIBS = -lnettle $(SCENE_LIBS)
 # the canonical form and the ETag: the scene layer and etag.c
 $(B)/tests/unit/test_etag: $(B)/src/service/etag.o $(SCENE_OBJS) $(UTIL_OBJS)
 $(B)/tests/unit/test_etag: TEST_LIBS = -lxxhash $(SCENE_LIBS) $(CORE_LIBS)
+$(B)/tests/unit/test_auth: $(B)/src/service/auth.o $(UTIL_OBJS)
+
+# worstcase: one core's time for a scene on each path (tests/reliability/worstcase.sh)
+$(B)/tools/worstcase: tests/tools/worstcase.c $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) $(FINAL_LDFLAGS) -o $@ $(filter %.c %.o,$^) $(SCENE_LIBS) $(CORE_LIBS)

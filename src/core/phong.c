@@ -70,7 +70,14 @@ struct job {
     void *out;
     unsigned tid, nthreads;
     uint64_t shaded;
+    const atomic_int *cancel; /* NULL, or looked at before every row and chunk */
+    uint32_t chunk;           /* columns per chunk of a span (UINT32_MAX without a flag) */
 };
+
+static bool cancelled(const struct job *jb)
+{
+    return jb->cancel && atomic_load_explicit(jb->cancel, memory_order_relaxed);
+}
 
 /* The DOUBLE path's pixels c0 .. c1 - 1 of row j, by the job's DOUBLE kernel. */
 static uint64_t double_row(const struct job *jb, uint32_t j, uint32_t c0, uint32_t c1, void *row)
@@ -108,6 +115,7 @@ static void *worker(void *arg)
     size_t rowbytes = (size_t)rw * jb->o->ch * (jb->o->bits / 8);
     /* Rows interleaved over the threads: the sphere's rows are spread evenly. */
     for (uint32_t jj = jb->tid; jj < rh; jj += jb->nthreads) {
+        if (cancelled(jb)) return NULL;
         uint32_t j = ry + jj;
         void *row = (char *)jb->out + rowbytes * jj;
         uint32_t i0, i1;
@@ -120,8 +128,14 @@ static void *worker(void *arg)
         }
         fill_bg(jb->o, row, 0, i0 - rx);
         fill_bg(jb->o, row, i1 - rx, rw);
-        if (jb->use_float) jb->shaded += float_row(jb, j, i0, i1, row);
-        else jb->shaded += double_row(jb, j, i0, i1, row);
+        /* under a flag, the span in chunks, so that a set flag is seen soon */
+        for (uint32_t c0 = i0; c0 < i1;) {
+            uint32_t c1 = i1 - c0 > jb->chunk ? c0 + jb->chunk : i1;
+            if (c0 > i0 && cancelled(jb)) return NULL;
+            if (jb->use_float) jb->shaded += float_row(jb, j, c0, c1, row);
+            else jb->shaded += double_row(jb, j, c0, c1, row);
+            c0 = c1;
+        }
     }
     return NULL;
 }
@@ -171,9 +185,18 @@ static int render(const struct phong_scene *s, enum phong_path path, const struc
         if (ntasks > PHONG__MAXT) ntasks = PHONG__MAXT;
         if (ntasks > im->region[3]) ntasks = im->region[3];
     }
+    const atomic_int *cancel = opts->cancel ? opts->cancel : ex->cancel;
+    /* the columns of a chunk are a multiple of 8 (whole batches of the float
+     * kernel from 2 x 2 samples up, 8 lanes of the double one) */
+    uint32_t chunk = UINT32_MAX;
+    if (cancel) {
+        uint64_t per = (uint64_t)im->samples * im->samples * (1u + (unsigned)x.n_active);
+        uint64_t c = (opts->chunk_work ? opts->chunk_work : PHONG__CANCEL_CHUNK_WORK) / per;
+        chunk = c < 8 ? 8 : c > UINT32_MAX ? UINT32_MAX / 8 * 8 : (uint32_t)(c / 8 * 8);
+    }
     struct job jobs[PHONG__MAXT];
     for (unsigned t = 0; t < ntasks; t++)
-        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, ntasks, 0};
+        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, ntasks, 0, cancel, chunk};
     int rc = 0;
     if (lent && T > 1) {
         ex->parallel_for(ex->pool, ntasks, T, job_task, jobs);
@@ -195,20 +218,21 @@ static int render(const struct phong_scene *s, enum phong_path path, const struc
         info->pixels_shaded = 0;
         for (unsigned t = 0; t < ntasks; t++) info->pixels_shaded += jobs[t].shaded;
     }
+    if (rc == 0 && cancel && atomic_load(cancel)) rc = PHONG_CANCELLED;
     return rc;
 }
 
 int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
                        struct phong_render_info *info, const struct phong__render_opts *opts)
 {
-    struct phong_exec ex = {nthreads, NULL, NULL};
+    struct phong_exec ex = {nthreads, NULL, NULL, NULL};
     return render(s, path, &ex, out, info, opts);
 }
 
 int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
                       void *out, struct phong_render_info *info)
 {
-    static const struct phong_exec alone = {1, NULL, NULL};
+    static const struct phong_exec alone = {1, NULL, NULL, NULL};
     return render(s, path, ex ? ex : &alone, out, info, NULL);
 }
 
@@ -216,4 +240,11 @@ int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nth
                  struct phong_render_info *info)
 {
     return phong__render_with(s, path, nthreads, out, info, NULL);
+}
+
+int phong_render_cancellable(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
+                             void *out, struct phong_render_info *info, const atomic_int *cancel)
+{
+    struct phong__render_opts opts = {false, false, cancel, 0};
+    return phong__render_with(s, path, nthreads, out, info, &opts);
 }

@@ -212,7 +212,13 @@ uint32_t phong__render_row_float(const struct phong__fctx *F, const struct phong
 struct phong__render_opts {
     bool no_cull;       /* trace every pixel: no per-row span culling */
     bool scalar_double; /* the DOUBLE path on its scalar loop, never the batched kernel */
+    /* phong_render_cancellable's flag (NULL: none); with one, a row's span
+     * is rendered in chunks of about chunk_work samples x (1 + lights)
+     * (0: PHONG__CANCEL_CHUNK_WORK; a test sets 1 for 8-column chunks) */
+    const atomic_int *cancel;
+    unsigned chunk_work;
 };
+#define PHONG__CANCEL_CHUNK_WORK 262144u
 /* phong_render with opts (NULL: none set). */
 int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
                        struct phong_render_info *info, const struct phong__render_opts *opts);

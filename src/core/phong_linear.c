@@ -166,7 +166,7 @@ static void ljob_task(void *arg, unsigned i) { lworker((struct ljob *)arg + i); 
 int phong_render_linear_exec(const struct phong_scene *s, uint32_t row0, uint32_t nrows,
                              const struct phong_exec *ex, double *out, struct phong_render_info *info)
 {
-    static const struct phong_exec alone = {1, NULL, NULL};
+    static const struct phong_exec alone = {1, NULL, NULL, NULL};
     if (!ex) ex = &alone;
     struct phong__ctx x;
     phong__ctx_init(s, &x);
@@ -216,6 +216,6 @@ int phong_render_linear_exec(const struct phong_scene *s, uint32_t row0, uint32_
 int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, unsigned nthreads,
                         double *out, struct phong_render_info *info)
 {
-    struct phong_exec ex = {nthreads, NULL, NULL};
+    struct phong_exec ex = {nthreads, NULL, NULL, NULL};
     return phong_render_linear_exec(s, row0, nrows, &ex, out, info);
 }

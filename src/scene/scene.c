@@ -1366,6 +1366,35 @@ static void default_lights(struct vctx *v, struct scene *sc, const double view[3
     memcpy(sc->lights[1].direction, view, sizeof sc->lights[1].direction);
 }
 
+/* The work limit (--max-work), once the scene is otherwise valid: the
+ * numbers in the detail are then the scene's own, and what to lower is clear. */
+static void check_work(struct vctx *v, const struct scene *sc, const struct seen *s, size_t root_end)
+{
+    if (v->best == NONE && !v->oom && !v->fp_bad) {
+        uint64_t work = scene_work(sc, v->ep);
+        if (work > v->lim->max_work) {
+            size_t m = 0;
+            for (size_t i = 0; i < sc->core.nlights; i++)
+                m += sc->core.lights[i].type != PHONG_LIGHT_AMBIENT;
+            if (v->ep == SCENE_FOR_INTENSITIES)
+                verr(v, s->points ? at(s->points) : root_end, "/points",
+                     "expected work at most %llu (this server's limit), found %zu points * (1 + "
+                     "%zu non-ambient lights) = %llu: send fewer points or fewer lights",
+                     (unsigned long long)v->lim->max_work, sc->npoints, m,
+                     (unsigned long long)work);
+            else
+                verr(v, s->image ? at(s->image) : root_end, "/image",
+                     "expected work at most %llu (this server's limit), found the region's %lu * "
+                     "%lu pixels * samples %lu^2 * (1 + %zu non-ambient lights) = %llu: lower "
+                     "image.width and image.height (or render a smaller image.region), "
+                     "image.samples, or the number of lights",
+                     (unsigned long long)v->lim->max_work, (unsigned long)sc->core.image.region[2],
+                     (unsigned long)sc->core.image.region[3], (unsigned long)sc->core.image.samples, m,
+                     (unsigned long long)work);
+        }
+    }
+}
+
 static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
 {
     struct seen s;
@@ -1398,6 +1427,26 @@ static void validate(struct vctx *v, const cJSON *root, struct scene *sc)
     sc->core.lights = sc->lights;
     sc->material_given = sc->core.material;
     if (v->ep == SCENE_FOR_RENDER) scene_term_material(sc->term, &sc->core.material);
+
+    check_work(v, sc, &s, root_end);
+}
+
+/* a * b, or UINT64_MAX if that overflows */
+static uint64_t sat_mul(uint64_t a, uint64_t b)
+{
+    return b && a > UINT64_MAX / b ? UINT64_MAX : a * b;
+}
+
+uint64_t scene_work(const struct scene *sc, enum scene_endpoint endpoint)
+{
+    const struct phong_scene *c = &sc->core;
+    uint64_t lights = 1;
+    for (size_t i = 0; i < c->nlights; i++)
+        lights += c->lights[i].type != PHONG_LIGHT_AMBIENT;
+    if (endpoint == SCENE_FOR_INTENSITIES) return sat_mul(sc->npoints, lights);
+    const struct phong_image *im = &c->image;
+    uint64_t k = im->samples;
+    return sat_mul(sat_mul((uint64_t)im->region[2] * im->region[3], k * k), lights);
 }
 
 void scene_free(struct scene *sc)

@@ -174,6 +174,19 @@ int handler_error(struct handler_response *rs, int status, const char *detail)
     return set_problem(rs, &pb);
 }
 
+int handler_unauthorized(struct handler_response *rs, bool presented)
+{
+    struct problem pb = {0};
+    problem_set(&pb, 401, "", "%s",
+                presented ? "the Authorization: Bearer token is not one this server accepts"
+                          : "this server needs an Authorization: Bearer token");
+    set_problem(rs, &pb);
+    /* RFC 6750 section 3: an error code only when a token was presented */
+    snprintf(rs->www_authenticate, sizeof rs->www_authenticate, "Bearer realm=\"phongd\"%s",
+             presented ? ", error=\"invalid_token\"" : "");
+    return rs->status;
+}
+
 /* A path fit for a detail sentence: printable ASCII, at most 200 bytes. */
 static void clean_path(const char *path, char *out, size_t size)
 {
@@ -271,6 +284,28 @@ static int oom(struct handler_response *rs, const char *what)
     struct problem pb = {0};
     problem_set(&pb, 500, "", "out of memory while %s", what);
     return set_problem(rs, &pb);
+}
+
+static bool is_cancelled(const struct handler_env *env)
+{
+    return env->cancel && atomic_load(env->cancel);
+}
+
+/* The answer to an abandoned request: 503, a problem of its own type. */
+static int abandoned(const struct handler_env *env, struct handler_response *rs)
+{
+    struct problem pb = {0};
+    problem_set(&pb, 503, "",
+                "the request was still being worked on at this server's deadline of %u s and was "
+                "abandoned: ask for less work (a smaller image or region, fewer samples, lights or "
+                "points), or retry when the server is less busy",
+                env->deadline);
+    pb.type = "urn:phongd:problem:deadline";
+    pb.title = "Deadline exceeded";
+    set_problem(rs, &pb);
+    rs->retry_after = env->deadline ? env->deadline : 1;
+    rs->cancelled = true;
+    return rs->status;
 }
 
 static bool is_get(const struct handler_request *rq)
@@ -381,8 +416,9 @@ static int render_exr(const struct handler_env *env, const struct scene *sc,
     }
     info->pixels_shaded = 0;
     int rc = 0;
-    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool};
-    for (uint32_t y = 0; y < h && rc == 0; y += band) {
+    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool,
+                            NULL};
+    for (uint32_t y = 0; y < h && rc == 0 && !is_cancelled(env); y += band) {
         uint32_t n = h - y < band ? h - y : band;
         struct phong_render_info bi = {PHONG_PATH_DOUBLE, 0};
         if (phong_render_linear_exec(&sc->core, y, n, &ex, lin, &bi) != 0) {
@@ -413,6 +449,11 @@ static int do_render(const struct handler_env *env, const struct handler_request
     struct problem pb = {0};
     int st = scene_prologue(env, rq, rs, SCENE_FOR_RENDER, &sc, &key, &t1);
     if (st) return st;
+    if (is_cancelled(env)) {
+        scene_free(&sc);
+        body_free(&key);
+        return abandoned(env, rs);
+    }
     const struct phong_image *im = &sc.core.image;
     if (sc.format == SCENE_FORMAT_EXR) {
         struct phong_render_info info = {PHONG_PATH_DOUBLE, 0};
@@ -421,6 +462,11 @@ static int do_render(const struct handler_env *env, const struct handler_request
         double t2 = t1;
         int r = render_exr(env, &sc, &info, &t2, &file, &len);
         scene_free(&sc);
+        if (r == 0 && is_cancelled(env)) {
+            mem_free(file);
+            body_free(&key);
+            return abandoned(env, rs);
+        }
         if (r != 0) {
             body_free(&key);
             if (r == 1) {
@@ -450,11 +496,14 @@ static int do_render(const struct handler_env *env, const struct handler_request
         return oom(rs, "allocating the image");
     }
     struct phong_render_info info = {PHONG_PATH_AUTO, 0};
-    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool};
-    if (phong_render_exec(&sc.core, env->path, &ex, px, &info) != 0) {
+    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool,
+                            env->cancel};
+    int rc = phong_render_exec(&sc.core, env->path, &ex, px, &info);
+    if (rc != 0) {
         mem_free(px);
         scene_free(&sc);
         body_free(&key);
+        if (rc == PHONG_CANCELLED) return abandoned(env, rs);
         problem_set(&pb, 500, "", "a render thread could not be started");
         return set_problem(rs, &pb);
     }
@@ -472,6 +521,11 @@ static int do_render(const struct handler_env *env, const struct handler_request
     if (r != 0) {
         body_free(&key);
         return oom(rs, "encoding the PNG");
+    }
+    if (is_cancelled(env)) {
+        mem_free(png);
+        body_free(&key);
+        return abandoned(env, rs);
     }
     double t3 = now();
     rs->status = 200;
@@ -495,6 +549,11 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
     struct body key;
     int st = scene_prologue(env, rq, rs, SCENE_FOR_INTENSITIES, &sc, &key, &t1);
     if (st) return st;
+    if (is_cancelled(env)) {
+        scene_free(&sc);
+        body_free(&key);
+        return abandoned(env, rs);
+    }
     size_t n = sc.npoints;
     size_t sets = sc.terms ? 5 : 1;
     double(*buf)[3] = n ? mem_calloc(n * sets, sizeof *buf) : NULL;
@@ -510,8 +569,13 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
         terms.diffuse = buf + 3 * n;
         terms.specular = buf + 4 * n;
     }
-    phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, buf,
-                       sc.terms ? &terms : NULL);
+    if (phong_shade_points_cancellable(&sc.core, (const double(*)[3])sc.points, n, buf,
+                                       sc.terms ? &terms : NULL, env->cancel) != 0) {
+        mem_free(buf);
+        scene_free(&sc);
+        body_free(&key);
+        return abandoned(env, rs);
+    }
     double t2 = now();
     size_t len = 0;
     /* env->threads is 1 when other renders or intensities are in flight
@@ -523,6 +587,11 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
     if (!json) {
         body_free(&key);
         return oom(rs, "writing the intensities");
+    }
+    if (is_cancelled(env)) {
+        mem_free(json);
+        body_free(&key);
+        return abandoned(env, rs);
     }
     double t3 = now();
     rs->status = 200;

@@ -36,6 +36,7 @@
 #ifndef PHONGD_HANDLER_H
 #define PHONGD_HANDLER_H
 
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -90,6 +91,9 @@ struct handler_env {
     bool draining;           /* true after SIGTERM: /readyz answers 503 */
     struct cache *cache;     /* the response cache (service/cache.h), NULL = none */
     const char *cors_origins; /* config.h's cors_origins: comma-separated, "*", NULL or "" = off */
+    const atomic_int *cancel; /* NULL, or a flag another thread sets to abandon the
+                                 request (the deadline, a client gone): see below */
+    unsigned deadline;       /* seconds, for the detail of the deadline's 503 */
 };
 
 /* One request. Nothing is owned; the strings are NUL-terminated, body need
@@ -125,6 +129,8 @@ struct handler_response {
     /* CORS, filled by handler_cors(): */
     char cors_origin[256];     /* Access-Control-Allow-Origin, "" = none */
     bool cors_vary;            /* send Vary: Origin (CORS is on) */
+    bool cancelled;            /* env->cancel was set: the 503 deadline problem, nothing else */
+    char www_authenticate[64]; /* the WWW-Authenticate header (401s) */
 };
 
 /* What a CORS answer carries besides Access-Control-Allow-Origin: a preflight
@@ -163,7 +169,12 @@ bool handler_endpoint_heavy(enum handler_endpoint ep);
 int handler_precheck(const struct handler_request *req, struct handler_response *resp);
 
 /* Handles a complete request: handler_precheck(), then the endpoint. Always
- * fills *resp (status 200 or an error) and returns resp->status. HEAD is
+ * fills *resp (status 200 or an error) and returns resp->status. When
+ * env->cancel is set while a render or intensities request is worked on
+ * (the core stops within milliseconds), or is found set when it is done,
+ * the answer is 503 with Retry-After and a problem of type
+ * urn:phongd:problem:deadline, resp->cancelled is true, and nothing of the
+ * image or the numbers is in it. HEAD is
  * answered like GET, body included: the HTTP layer sends the headers only,
  * with the GET's Content-Length. */
 int handler_handle(const struct handler_env *env, const struct handler_request *req,
@@ -180,6 +191,10 @@ int handler_error(struct handler_response *resp, int status, const char *detail)
  * any is). For every response, the HTTP layer's own refusals included. */
 void handler_cors(const struct handler_env *env, const char *origin,
                   struct handler_response *resp);
+/* Fills resp with the 401 problem for a request without a valid
+ * `Authorization: Bearer` token (presented: one was sent, but it is not
+ * valid), with its WWW-Authenticate challenge. Returns 401. */
+int handler_unauthorized(struct handler_response *resp, bool presented);
 
 /* Frees the body (unless static) and resets resp; safe on a zeroed struct
  * and twice. */

@@ -4,6 +4,7 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
+#include <gnutls/gnutls.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -23,6 +24,8 @@
 #include "service/cache.h"
 #include "service/handler.h"
 #include "service/metrics.h"
+#include "service/watchdog.h"
+#include "service/auth.h"
 
 struct http_server {
     struct MHD_Daemon *d;
@@ -38,6 +41,10 @@ struct http_server {
     MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
     bool quiesced;
     struct cache *cache;      /* the response cache, NULL when --cache-bytes 0 */
+    struct watchdog *wd;      /* deadlines and clients gone, of the heavy requests */
+    struct auth *auth;        /* the tokens of --auth-token-file, NULL = open */
+    char *tls_cert, *tls_key; /* PEM, NUL-terminated, while the daemon runs (HTTPS) */
+    size_t tls_key_len;
 };
 
 /* The state of one request, MHD's *con_cls. */
@@ -56,7 +63,12 @@ struct req {
     bool started;   /* on_request has seen the headers (phase 1 is over) */
     size_t url_len; /* the request-target's bytes as sent (on_uri) */
     char *query;    /* its raw query string, after '?'; NULL if none or too long */
+    struct watchdog_entry wde; /* while a heavy request is worked on */
+    struct http_server *srv;
 };
+
+/* The flag of a request whose deadline passed before its work began. */
+static atomic_int expired = 1;
 
 /* The state of a request whose own state could not be allocated: it is
  * answered with a static 500 and ignored from then on. */
@@ -141,6 +153,8 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
     }
     if (rs->server_timing[0]) MHD_add_response_header(resp, "Server-Timing", rs->server_timing);
     if (rs->csp) MHD_add_response_header(resp, "Content-Security-Policy", rs->csp);
+    if (rs->www_authenticate[0])
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_WWW_AUTHENTICATE, rs->www_authenticate);
     if (close || atomic_load(&s->draining))
         MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
     r->answered = true;
@@ -168,8 +182,14 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
 static enum MHD_Result answer_and_close(struct http_server *s, struct MHD_Connection *c,
                                         struct req *r, struct handler_response *rs)
 {
+    /* Over TLS the socket carries records, not bytes: MHD answers (with
+     * Connection: close) and closes */
+    if (r->srv && r->srv->tls_cert) return respond(r->srv, c, r, rs, true);
     char msg[2048], extra[640] = "";
     if (rs->allow[0]) snprintf(extra, sizeof extra, "Allow: %s\r\n", rs->allow);
+    if (rs->www_authenticate[0])
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "WWW-Authenticate: %s\r\n",
+                 rs->www_authenticate);
     if (rs->retry_after)
         snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Retry-After: %u\r\n",
                  rs->retry_after);
@@ -311,6 +331,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             return ret;
         }
         r->started = true;
+        r->srv = s;
         r->ep = handler_route(url);
         snprintf(r->method, sizeof r->method, "%s", method);
         snprintf(r->path, sizeof r->path, "%s", url);
@@ -329,6 +350,24 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
 
         if (atomic_load(&s->connections) > (int)s->cfg.max_connections)
             return refuse(s, c, r, 503, "too many connections; retry later");
+
+        /* Tokens first, before anything about the path is told: only the
+         * probes, the playground page (a browser cannot send a token with a
+         * page load) and /metrics with --metrics-public are open. */
+        bool open_ep = r->ep == HANDLER_EP_HEALTHZ || r->ep == HANDLER_EP_READYZ ||
+                       r->ep == HANDLER_EP_UI ||
+                       (r->ep == HANDLER_EP_METRICS && s->cfg.metrics_public);
+        if (s->auth && !open_ep) {
+            const char *ah = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
+                                                         MHD_HTTP_HEADER_AUTHORIZATION);
+            if (!auth_check(s->auth, ah)) {
+                struct handler_response ur;
+                memset(&ur, 0, sizeof ur);
+                handler_unauthorized(&ur, ah != NULL);
+                ur.endpoint = r->ep;
+                return has_body(c) ? answer_and_close(s, c, r, &ur) : respond(s, c, r, &ur, false);
+            }
+        }
 
         struct handler_request hrq = {
             method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
@@ -400,9 +439,37 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
         r->body.data, r->body.len, r->query,
         MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_IF_NONE_MATCH)};
+    /* A render or intensities request is watched while it is worked on: the
+     * watchdog sets its flag at the deadline (counted from the headers) or
+     * when the client closes the connection, and the core stops. */
+    bool watched = false;
+    env.deadline = s->cfg.deadline;
+    if (r->heavy) {
+        double deadline = s->cfg.deadline ? r->t0 + s->cfg.deadline : 0;
+        if (deadline > 0 && now() >= deadline) {
+            env.cancel = &expired;
+        } else {
+            const union MHD_ConnectionInfo *ci =
+                MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+            watchdog_add(s->wd, &r->wde, ci ? ci->connect_fd : -1, deadline);
+            env.cancel = &r->wde.flag;
+            watched = true;
+        }
+    }
     struct handler_response rs;
     handler_handle(&env, &hrq, &rs);
+    int why = watched ? watchdog_remove(s->wd, &r->wde) : env.cancel ? WATCHDOG_DEADLINE : 0;
     body_free(&r->body);
+    if (rs.cancelled && why == WATCHDOG_GONE) {
+        /* nobody to answer: close, and log it as nginx does (499) */
+        metrics_client_gone();
+        handler_response_free(&rs);
+        r->answered = true;
+        r->status = 499;
+        r->ep = rs.endpoint;
+        return MHD_NO;
+    }
+    if (rs.cancelled) metrics_deadline_exceeded();
     return respond(s, c, r, &rs, false);
 }
 
@@ -489,6 +556,75 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
     (void)w;
 }
 
+/* The whole of a PEM file, NUL-terminated (MHD and GnuTLS take strings). */
+static char *read_pem(const char *opt, const char *path, size_t *len, char *err, size_t errlen)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(err, errlen, "%s %s: %s", opt, path, strerror(errno));
+        return NULL;
+    }
+    size_t cap = 1 << 20, n = 0; /* a certificate chain or key is a few KiB */
+    char *b = mem_alloc(cap + 1);
+    if (b) n = fread(b, 1, cap + 1, f);
+    int bad = !b || ferror(f) || n > cap || n == 0;
+    fclose(f);
+    if (bad) {
+        snprintf(err, errlen, "%s %s: %s", opt, path,
+                 !b ? "out of memory" : n == 0 ? "the file is empty" : n > cap ? "larger than 1 MiB" : "read error");
+        mem_free(b);
+        return NULL;
+    }
+    b[n] = '\0';
+    *len = n;
+    return b;
+}
+
+/* Reads --tls-cert and --tls-key and checks with GnuTLS (MHD's own TLS
+ * library) that they are PEM, and that the key is the certificate's, so
+ * that a bad pair is one clear line at start-up and not a failure at the
+ * first handshake. Returns 0, or -1 with err. */
+static int tls_load(struct http_server *s, const struct config *cfg, char *err, size_t errlen)
+{
+    if (!cfg->tls_cert || !cfg->tls_key) {
+        snprintf(err, errlen, "--tls-cert and --tls-key go together: %s is missing",
+                 cfg->tls_cert ? "--tls-key" : "--tls-cert");
+        return -1;
+    }
+    if (MHD_is_feature_supported(MHD_FEATURE_TLS) != MHD_YES) {
+        snprintf(err, errlen, "--tls-cert: this libmicrohttpd is built without TLS");
+        return -1;
+    }
+    size_t clen = 0;
+    s->tls_cert = read_pem("--tls-cert", cfg->tls_cert, &clen, err, errlen);
+    if (!s->tls_cert) return -1;
+    s->tls_key = read_pem("--tls-key", cfg->tls_key, &s->tls_key_len, err, errlen);
+    if (!s->tls_key) return -1;
+    gnutls_certificate_credentials_t cr;
+    if (gnutls_certificate_allocate_credentials(&cr) < 0) {
+        snprintf(err, errlen, "--tls-cert: out of memory");
+        return -1;
+    }
+    gnutls_datum_t cd = {(unsigned char *)s->tls_cert, (unsigned)clen};
+    gnutls_datum_t kd = {(unsigned char *)s->tls_key, (unsigned)s->tls_key_len};
+    int rc = gnutls_certificate_set_x509_key_mem(cr, &cd, &kd, GNUTLS_X509_FMT_PEM);
+    gnutls_certificate_free_credentials(cr);
+    if (rc < 0) {
+        snprintf(err, errlen, "--tls-cert %s --tls-key %s: not a usable PEM certificate and key: %s",
+                 cfg->tls_cert, cfg->tls_key, gnutls_strerror(rc));
+        return -1;
+    }
+    return 0;
+}
+
+static void tls_free(struct http_server *s)
+{
+    if (s->tls_key) memset(s->tls_key, 0, s->tls_key_len);
+    mem_free(s->tls_key);
+    mem_free(s->tls_cert);
+    s->tls_key = s->tls_cert = NULL;
+}
+
 /* Enough descriptors for the connection limit, if the hard limit allows. */
 static unsigned fit_fd_limit(unsigned want)
 {
@@ -523,6 +659,28 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         return NULL;
     }
     s->cfg = *cfg;
+    if (cfg->auth_token_file) {
+        s->auth = auth_load(cfg->auth_token_file, err, errlen);
+        if (!s->auth) {
+            mem_free(s);
+            errno = EINVAL;
+            return NULL;
+        }
+    }
+    if ((cfg->tls_cert || cfg->tls_key) && tls_load(s, cfg, err, errlen) != 0) {
+        tls_free(s);
+        auth_free(s->auth);
+        mem_free(s);
+        errno = EINVAL;
+        return NULL;
+    }
+    s->wd = watchdog_start(err, errlen);
+    if (!s->wd) {
+        tls_free(s);
+        auth_free(s->auth);
+        mem_free(s);
+        return NULL;
+    }
     s->env = handler_env_default();
     s->env.limits = cfg->limits;
     s->env.threads = cfg->threads ? cfg->threads : 1;
@@ -567,7 +725,11 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
         pool_destroy(s->pool);
         cache_destroy(s->cache);
+        watchdog_stop(s->wd);
+        tls_free(s);
+        auth_free(s->auth);
         mem_free(s);
+        errno = EINVAL;
         return NULL;
     }
     /* MHD's own hard limit sits above ours, so that the connections between
@@ -575,6 +737,14 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     unsigned slack = cfg->max_connections / 4 > 16 ? cfg->max_connections / 4 : 16;
     unsigned hard = fit_fd_limit(cfg->max_connections + slack);
     unsigned threads = cfg->threads ? cfg->threads : 1;
+    /* HTTPS through MHD's own GnuTLS: the options only when asked for */
+    struct MHD_OptionItem tls_opts[3] = {{MHD_OPTION_END, 0, NULL}};
+    if (s->tls_cert) {
+        flags |= MHD_USE_TLS;
+        tls_opts[0] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_KEY, 0, s->tls_key};
+        tls_opts[1] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_CERT, 0, s->tls_cert};
+        tls_opts[2] = (struct MHD_OptionItem){MHD_OPTION_END, 0, NULL};
+    }
     s->d = MHD_start_daemon(
         flags, (uint16_t)cfg->port, NULL, NULL, &on_request, s, MHD_OPTION_EXTERNAL_LOGGER,
         &mhd_log, s, MHD_OPTION_SOCK_ADDR, sa,
@@ -583,12 +753,16 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         (unsigned int)cfg->timeout, MHD_OPTION_NOTIFY_COMPLETED, &on_completed, s,
         MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024,
         MHD_OPTION_URI_LOG_CALLBACK, &on_uri, s,
-        MHD_OPTION_CONNECTION_MEMORY_LIMIT, conn_memory(cfg->max_url), MHD_OPTION_END);
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, conn_memory(cfg->max_url), MHD_OPTION_ARRAY, tls_opts,
+        MHD_OPTION_END);
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
         pool_destroy(s->pool);
         cache_destroy(s->cache);
+        watchdog_stop(s->wd);
+        tls_free(s);
+        auth_free(s->auth);
         mem_free(s);
         return NULL;
     }
@@ -671,5 +845,14 @@ void http_stop(struct http_server *s)
     pool_destroy(s->pool);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
     cache_destroy(s->cache);
+    watchdog_stop(s->wd);
+    tls_free(s);
+    auth_free(s->auth);
     mem_free(s);
+}
+
+int http_reload(struct http_server *s, char *err, size_t errlen)
+{
+    if (!s->auth) return 0;
+    return auth_reload(s->auth, err, errlen);
 }

@@ -419,7 +419,7 @@ static void test_stitch(void)
     phong_render_linear(&t.s, 0, 53, 4, part, NULL);
     check(memcmp(full, part, full_n * sizeof *full) == 0, "4 threads give the 1 thread's values");
     memset(part, 0, full_n * sizeof *part);
-    struct phong_exec ex = {4, backwards_for, NULL};
+    struct phong_exec ex = {4, backwards_for, NULL, NULL};
     t.s.image.samples = 8; /* enough work for a lent pool to split */
     double *big = mem_alloc(full_n * sizeof *big);
     phong_render_linear(&t.s, 0, 53, 1, big, NULL);

@@ -114,7 +114,7 @@ int main(void)
                 phong_render(&t.s, (enum phong_path)path, 1, ref, NULL);
                 for (unsigned width = 2; width <= 4; width++) {
                     struct counting c = {.pool = pool};
-                    struct phong_exec ex = {width, counting_for, &c};
+                    struct phong_exec ex = {width, counting_for, &c, NULL};
                     memset(got, 0xA5, nb);
                     struct phong_render_info info;
                     int rc = phong_render_exec(&t.s, (enum phong_path)path, &ex, got, &info);
@@ -139,12 +139,12 @@ int main(void)
         size_t nb = phong_image_bytes(&t.s);
         uint8_t *a = mem_alloc(nb), *b = mem_alloc(nb);
         struct counting c = {.pool = pool};
-        struct phong_exec ex = {4, counting_for, &c};
+        struct phong_exec ex = {4, counting_for, &c, NULL};
         phong_render(&t.s, PHONG_PATH_AUTO, 1, a, NULL);
         phong_render_exec(&t.s, PHONG_PATH_AUTO, &ex, b, NULL);
         check(memcmp(a, b, nb) == 0 && atomic_load(&c.calls) == 0,
               "a 128x128 render stays on the calling thread (the pool is not called)");
-        struct phong_exec one = {1, counting_for, &c};
+        struct phong_exec one = {1, counting_for, &c, NULL};
         scene(&t, 512, 512, 1, 8, false);
         nb = phong_image_bytes(&t.s);
         mem_free(a);
@@ -165,7 +165,7 @@ int main(void)
         while (hogging && atomic_load(&h.started) < 4) {
         }
         struct counting c2 = {.pool = pool};
-        struct phong_exec ex2 = {4, counting_for, &c2};
+        struct phong_exec ex2 = {4, counting_for, &c2, NULL};
         memset(b, 0, nb);
         phong_render_exec(&t.s, PHONG_PATH_AUTO, &ex2, b, NULL);
         atomic_store(&h.release, 1);
