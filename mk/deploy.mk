@@ -17,11 +17,11 @@ $(B)/tests/scale/pngsame: tests/scale/pngsame.c | $(DEPS_STAMP)
 test-scale: $(B)/phongd $(B)/phongd-tiles $(B)/tests/scale/pngsame $(filter $(B)/tools/pngdiff,$(TEST_EXTRA))
 	@B=$(B) PHONGD=$(B)/phongd T=scale.sh tests/run.sh
 
-# make stress: the drain scenario repeated (tests/scale/stress.sh), not part
+# make stress: the drain scenario repeated (tests/scale/stress-run), not part
 # of make test: ROUNDS drain rounds (default 2000, tens of minutes on two
 # cores), each a SIGTERM of a replica behind nginx and of the daemon alone
 # with renders in flight, every 200 compared with a daemon never signalled.
 ROUNDS ?= 2000
 .PHONY: stress
 stress: $(B)/phongd
-	@B=$(B) PHONGD=$(B)/phongd ROUNDS=$(ROUNDS) sh tests/scale/stress.sh
+	@B=$(B) PHONGD=$(B)/phongd ROUNDS=$(ROUNDS) sh tests/scale/stress-run

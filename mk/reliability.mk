@@ -59,7 +59,7 @@ reliability-report: $(B)/phongd $(TEST_EXTRA)
 	python3 tests/reliability/report.py $(B) tests/RELIABILITY.md; exit $$st
 
 # make worstcase: the most expensive requests the default limits accept,
-# timed on one core on both paths (tests/reliability/worstcase.sh; minutes)
+# timed on one core on both paths (tests/reliability/worstcase-run; minutes)
 .PHONY: worstcase
 worstcase: $(B)/phongd $(B)/tools/worstcase
-	@B=$(B) PHONGD=$(B)/phongd sh tests/reliability/worstcase.sh
+	@B=$(B) PHONGD=$(B)/phongd sh tests/reliability/worstcase-run
