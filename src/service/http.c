@@ -801,11 +801,21 @@ void http_drain(struct http_server *s, unsigned max_seconds)
      * before the signal. The backlog empties as soon as a pool thread is
      * free to accept. Bounded by DRAIN_BACKLOG_SECONDS, not by the backlog
      * running dry: clients that keep reconnecting would otherwise keep the
-     * daemon accepting long after the signal. */
-    const double backlog_end = start + (max_seconds / 2.0 < DRAIN_BACKLOG_SECONDS
-                                            ? max_seconds / 2.0 : DRAIN_BACKLOG_SECONDS);
+     * daemon accepting long after the signal. The window counts only time
+     * when a server thread is free to accept: while every one of them is
+     * busy with a request (a long render), the connections that wait were
+     * made before the signal and would be reset if the socket closed now;
+     * the whole drain stays bounded by max_seconds. */
+    double window = max_seconds / 2.0 < DRAIN_BACKLOG_SECONDS ? max_seconds / 2.0
+                                                               : DRAIN_BACKLOG_SECONDS;
+    int server_threads = s->cfg.threads > 1 ? (int)s->cfg.threads : 1;
+    double backlog_end = start + window, last = start;
     int quiet = 0;
-    while (now() < backlog_end && quiet < 3) {
+    while (quiet < 3 && now() < end - 0.5) {
+        double t = now();
+        if (atomic_load(&s->inflight) >= server_threads) backlog_end += t - last; /* no one can accept */
+        last = t;
+        if (t >= backlog_end) break;
         quiet = backlog_pending(s) ? 0 : quiet + 1;
         nap(10);
     }

@@ -16,8 +16,13 @@ COREVALUES=$B/tools/corevalues
 # the double the core computed (corevalues: phong_shade_points, as hex
 # floats, no printer involved), in order; and its text is no longer than the
 # first of %.15g/%.16g/%.17g that reads back. Prints the count checked.
+# Under `make memcheck` the daemon runs in valgrind, which computes the x87
+# long double arithmetic of the points path in double precision (a documented
+# valgrind limitation): the core's values are then taken under valgrind too.
+CORE_RUN=
+case "$PHONGD" in *phongd-valgrind) CORE_RUN="valgrind -q" ;; esac
 numbers_exact() {
-    "$COREVALUES" "$1" >"$TMP/core.hex" 2>"$TMP/core.err" || { cat "$TMP/core.err" >&2; return 1; }
+    $CORE_RUN "$COREVALUES" "$1" >"$TMP/core.hex" 2>"$TMP/core.err" || { cat "$TMP/core.err" >&2; return 1; }
     "$PY" - "$2" "$TMP/core.hex" <<'PY'
 import json, re, struct, sys
 # the numbers as their text: parse_float / parse_int keep the source text
