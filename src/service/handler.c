@@ -392,6 +392,26 @@ static void scene_epilogue(const struct handler_env *env, struct handler_respons
     body_free(key);
 }
 
+/* The 200 of a render or intensities request: the body (taken), its
+ * Server-Timing from the stage times t (start, parsed, shaded, encoded),
+ * then the cache (scene_epilogue). Returns 200. */
+static int answer_200(const struct handler_env *env, struct handler_response *rs, struct body *key,
+                      const char *type, char *body, size_t len, uint64_t pixels, enum phong_path path,
+                      const double t[4])
+{
+    rs->status = 200;
+    rs->content_type = type;
+    rs->body = body;
+    rs->body_len = len;
+    rs->body_static = false;
+    rs->pixels_shaded = pixels;
+    snprintf(rs->server_timing, sizeof rs->server_timing,
+             "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
+             (t[1] - t[0]) * 1e3, (t[2] - t[1]) * 1e3, (t[3] - t[2]) * 1e3, phong_path_name(path));
+    scene_epilogue(env, rs, key);
+    return 200;
+}
+
 /* image.format "exr": the core's linear pixels, band by band (a band of
  * doubles, on the request's threads, then rounded once to half or float into
  * the whole image), then OpenEXRCore. Returns 0 with the file in *file
@@ -475,18 +495,8 @@ static int do_render(const struct handler_env *env, const struct handler_request
             }
             return oom(rs, "rendering or encoding the EXR");
         }
-        double t3 = now();
-        rs->status = 200;
-        rs->content_type = "image/x-exr";
-        rs->body = file;
-        rs->body_len = len;
-        rs->body_static = false;
-        rs->pixels_shaded = info.pixels_shaded;
-        snprintf(rs->server_timing, sizeof rs->server_timing,
-                 "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
-                 (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3, phong_path_name(info.path));
-        scene_epilogue(env, rs, &key);
-        return 200;
+        double t[4] = {t0, t1, t2, now()};
+        return answer_200(env, rs, &key, "image/x-exr", file, len, info.pixels_shaded, info.path, t);
     }
     size_t nbytes = phong_image_bytes(&sc.core);
     void *px = mem_alloc(nbytes);
@@ -527,18 +537,8 @@ static int do_render(const struct handler_env *env, const struct handler_request
         body_free(&key);
         return abandoned(env, rs);
     }
-    double t3 = now();
-    rs->status = 200;
-    rs->content_type = "image/png";
-    rs->body = png;
-    rs->body_len = len;
-    rs->body_static = false;
-    rs->pixels_shaded = info.pixels_shaded;
-    snprintf(rs->server_timing, sizeof rs->server_timing,
-             "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
-             (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3, phong_path_name(info.path));
-    scene_epilogue(env, rs, &key);
-    return 200;
+    double t[4] = {t0, t1, t2, now()};
+    return answer_200(env, rs, &key, "image/png", png, len, info.pixels_shaded, info.path, t);
 }
 
 static int do_intensities(const struct handler_env *env, const struct handler_request *rq,
@@ -593,17 +593,8 @@ static int do_intensities(const struct handler_env *env, const struct handler_re
         body_free(&key);
         return abandoned(env, rs);
     }
-    double t3 = now();
-    rs->status = 200;
-    rs->content_type = "application/json";
-    rs->body = json;
-    rs->body_len = len;
-    rs->body_static = false;
-    snprintf(rs->server_timing, sizeof rs->server_timing,
-             "parse;dur=%.3f, shade;dur=%.3f, encode;dur=%.3f, path;desc=\"%s\"",
-             (t1 - t0) * 1e3, (t2 - t1) * 1e3, (t3 - t2) * 1e3, phong_path_name(PHONG_PATH_DOUBLE));
-    scene_epilogue(env, rs, &key);
-    return 200;
+    double t[4] = {t0, t1, t2, now()};
+    return answer_200(env, rs, &key, "application/json", json, len, 0, PHONG_PATH_DOUBLE, t);
 }
 
 int handler_handle(const struct handler_env *env, const struct handler_request *rq,
