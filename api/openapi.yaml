@@ -685,8 +685,10 @@ components:
     Server-Timing:
       description: |
         W3C Server-Timing: the stages of this request in milliseconds,
-        `parse;dur=…` (JSON to validated scene), `shade;dur=…` (the core),
-        `encode;dur=…` (PNG or JSON), and `path;desc=…`, the arithmetic the
+        `parse;dur=…` (JSON to validated scene), `shade;dur=…` (the core;
+        for a PNG, shaded and deflated a block at a time, the time the
+        request's own thread spent shading), `encode;dur=…` (PNG or JSON:
+        the rest), and `path;desc=…`, the arithmetic the
         core used for an image (`double` or `float`; `double` for
         intensities); with the response cache on (`--cache-bytes`),
         `cache;desc="miss"` after a computation, or only `parse;dur=…` and

@@ -249,6 +249,26 @@ struct phong_exec {
 int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
                       void *out, struct phong_render_info *info);
 
+/* How many threads phong_render_exec would render s on, as ex allows (NULL:
+ * one): 1 for a render too small for a split to pay for waking a lent
+ * pool's workers or, without one, for starting threads of its own. A caller
+ * that would have to start a pool for one render asks this first. */
+unsigned phong_render_threads(const struct phong_scene *s, const struct phong_exec *ex);
+
+/* A render in pieces, for a caller that encodes rows as they are made
+ * instead of holding the whole image: phong_render_exec for the rows
+ * [row0, row0 + nrows) of s->image.region only (row0 counted from the
+ * region's top row), row r written at out + (r - row0) * stride (stride at
+ * least the region's row bytes; the bytes between rows are left alone). The
+ * rows are those rows of phong_render's image bit for bit, however the
+ * region is cut into calls. Pass the path phong_choose_path() gave (AUTO
+ * decides again on every call, with the same answer). Returns as
+ * phong_render_exec does, or -1 for rows outside the region or a short
+ * stride (nothing written). */
+int phong_render_rows(const struct phong_scene *s, enum phong_path path, uint32_t row0,
+                      uint32_t nrows, size_t stride, const struct phong_exec *ex, void *out,
+                      struct phong_render_info *info);
+
 /* Linear pixels for an HDR file (image.format "exr", contract 1.1): renders
  * the rows [row0, row0 + nrows) of s->image.region (row0 counted from the
  * region's top row, row0 + nrows <= region height) into out, caller-owned:

@@ -28,10 +28,16 @@ const char *phong_path_name(enum phong_path p)
     return "auto";
 }
 
-size_t phong_image_bytes(const struct phong_scene *s)
+/* Bytes of one row of the region. */
+static size_t region_row_bytes(const struct phong_scene *s)
 {
     size_t ch = s->image.alpha ? 4 : 3;
-    return (size_t)s->image.region[2] * s->image.region[3] * ch * (s->image.bit_depth / 8);
+    return (size_t)s->image.region[2] * ch * (s->image.bit_depth / 8);
+}
+
+size_t phong_image_bytes(const struct phong_scene *s)
+{
+    return region_row_bytes(s) * s->image.region[3];
 }
 
 /* The cheapest path that holds the bound: FLOAT wherever the float kernel
@@ -68,6 +74,8 @@ struct job {
     bool use_dbatch; /* DOUBLE pixels by the batched kernel, else by the scalar loop */
     const struct phong__fctx *fctx;
     void *out;
+    uint32_t row0, nrows; /* the region's rows [row0, row0 + nrows) */
+    size_t stride;        /* bytes from one row of out to the next */
     unsigned tid, nthreads;
     uint64_t shaded;
     const atomic_int *cancel; /* NULL, or looked at before every row and chunk */
@@ -111,13 +119,12 @@ static void *worker(void *arg)
     struct job *jb = arg;
     const struct phong__ctx *x = jb->x;
     const struct phong_image *im = &x->s->image;
-    uint32_t rx = im->region[0], ry = im->region[1], rw = im->region[2], rh = im->region[3];
-    size_t rowbytes = (size_t)rw * jb->o->ch * (jb->o->bits / 8);
+    uint32_t rx = im->region[0], ry = im->region[1], rw = im->region[2];
     /* Rows interleaved over the threads: the sphere's rows are spread evenly. */
-    for (uint32_t jj = jb->tid; jj < rh; jj += jb->nthreads) {
+    for (uint32_t jj = jb->tid; jj < jb->nrows; jj += jb->nthreads) {
         if (cancelled(jb)) return NULL;
-        uint32_t j = ry + jj;
-        void *row = (char *)jb->out + rowbytes * jj;
+        uint32_t j = ry + jb->row0 + jj;
+        void *row = (char *)jb->out + jb->stride * jj;
         uint32_t i0, i1;
         phong__row_span(x, j, &i0, &i1);
         if (i0 < rx) i0 = rx;
@@ -143,9 +150,37 @@ static void *worker(void *arg)
 /* A task of a lent parallel for: the job of its index. */
 static void job_task(void *arg, unsigned i) { worker((struct job *)arg + i); }
 
-/* The render itself: phong_render_exec with the tests' switches. */
-static int render(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
-                  void *out, struct phong_render_info *info, const struct phong__render_opts *opts)
+/* How many threads a render of nrows of the region takes, as ex allows.
+ * Small jobs stay on the calling thread: splitting costs a wake-up (a lent
+ * pool) or a thread's start and join (threads of our own), and below these
+ * amounts of work that costs more than it saves (bench/RESULTS.md has the
+ * single- and multi-thread rows behind them). Work counts the samples times
+ * the lights that are not ambient. */
+static unsigned split_threads(const struct phong__ctx *x, uint32_t nrows, const struct phong_exec *ex)
+{
+    const struct phong_image *im = &x->s->image;
+    uint64_t work = (uint64_t)im->region[2] * nrows * im->samples * im->samples;
+    unsigned T = ex->threads < 1 ? 1 : ex->threads;
+    if (T > PHONG__MAXT) T = PHONG__MAXT;
+    uint64_t lights = x->nfast > 1 ? (uint64_t)x->nfast : 1;
+    if (work * lights < (ex->parallel_for ? PHONG__POOL_MIN_WORK : PHONG__THREAD_MIN_WORK)) T = 1;
+    if (T > nrows) T = nrows ? nrows : 1;
+    return T;
+}
+
+unsigned phong_render_threads(const struct phong_scene *s, const struct phong_exec *ex)
+{
+    static const struct phong_exec alone = {1, NULL, NULL, NULL};
+    struct phong__ctx x;
+    phong__ctx_init(s, &x);
+    return split_threads(&x, s->image.region[3], ex ? ex : &alone);
+}
+
+/* The render itself: the region's rows [row0, row0 + nrows), row r at out +
+ * (r - row0) * stride, with the tests' switches. */
+static int render(const struct phong_scene *s, enum phong_path path, uint32_t row0, uint32_t nrows,
+                  size_t stride, const struct phong_exec *ex, void *out, struct phong_render_info *info,
+                  const struct phong__render_opts *opts)
 {
     static const struct phong__render_opts none;
     if (!opts) opts = &none;
@@ -163,18 +198,8 @@ static int render(const struct phong_scene *s, enum phong_path path, const struc
      * wherever that is faster (the same bytes) */
     bool use_dbatch = !opts->scalar_double && phong__dbatch_ok(&x);
     const struct phong_image *im = &s->image;
-    uint64_t work = (uint64_t)im->region[2] * im->region[3] * im->samples * im->samples;
     bool lent = ex->parallel_for != NULL;
-    unsigned T = ex->threads < 1 ? 1 : ex->threads;
-    if (T > PHONG__MAXT) T = PHONG__MAXT;
-    /* Small jobs stay on the calling thread: splitting costs a wake-up (a
-     * lent pool) or a thread's start and join (threads of our own), and below
-     * these amounts of work that costs more than it saves (bench/RESULTS.md
-     * has the single- and multi-thread rows behind them). Work counts the
-     * samples times the lights that are not ambient. */
-    uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
-    if (work * lights < (lent ? PHONG__POOL_MIN_WORK : PHONG__THREAD_MIN_WORK)) T = 1;
-    if (T > im->region[3]) T = im->region[3];
+    unsigned T = split_threads(&x, nrows, ex);
     /* A lent pool gets more tasks than threads, so that a worker that joins
      * late (busy with another request) still finds a share; our own threads
      * get one lane each. The rows are interleaved over the tasks either way,
@@ -183,7 +208,7 @@ static int render(const struct phong_scene *s, enum phong_path path, const struc
     if (lent && T > 1) {
         ntasks = 4 * T;
         if (ntasks > PHONG__MAXT) ntasks = PHONG__MAXT;
-        if (ntasks > im->region[3]) ntasks = im->region[3];
+        if (ntasks > nrows) ntasks = nrows;
     }
     const atomic_int *cancel = opts->cancel ? opts->cancel : ex->cancel;
     /* the columns of a chunk are a multiple of 8 (whole batches of the float
@@ -196,7 +221,9 @@ static int render(const struct phong_scene *s, enum phong_path path, const struc
     }
     struct job jobs[PHONG__MAXT];
     for (unsigned t = 0; t < ntasks; t++)
-        jobs[t] = (struct job){&x, &o, use_float, use_dbatch, &fx, out, t, ntasks, 0, cancel, chunk};
+        jobs[t] = (struct job){&x,     &o,     use_float, use_dbatch, &fx,   out,
+                               row0,   nrows,  stride,    t,          ntasks, 0,
+                               cancel, chunk};
     int rc = 0;
     if (lent && T > 1) {
         ex->parallel_for(ex->pool, ntasks, T, job_task, jobs);
@@ -226,14 +253,25 @@ int phong__render_with(const struct phong_scene *s, enum phong_path path, unsign
                        struct phong_render_info *info, const struct phong__render_opts *opts)
 {
     struct phong_exec ex = {nthreads, NULL, NULL, NULL};
-    return render(s, path, &ex, out, info, opts);
+    return render(s, path, 0, s->image.region[3], region_row_bytes(s), &ex, out, info, opts);
 }
 
 int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
                       void *out, struct phong_render_info *info)
 {
     static const struct phong_exec alone = {1, NULL, NULL, NULL};
-    return render(s, path, ex ? ex : &alone, out, info, NULL);
+    return render(s, path, 0, s->image.region[3], region_row_bytes(s), ex ? ex : &alone, out, info,
+                  NULL);
+}
+
+int phong_render_rows(const struct phong_scene *s, enum phong_path path, uint32_t row0,
+                      uint32_t nrows, size_t stride, const struct phong_exec *ex, void *out,
+                      struct phong_render_info *info)
+{
+    static const struct phong_exec alone = {1, NULL, NULL, NULL};
+    uint32_t rh = s->image.region[3];
+    if (row0 > rh || nrows > rh - row0 || stride < region_row_bytes(s)) return -1;
+    return render(s, path, row0, nrows, stride, ex ? ex : &alone, out, info, NULL);
 }
 
 int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,

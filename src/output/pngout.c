@@ -97,18 +97,22 @@ static int squeeze_init(struct squeeze *s, const struct pngout_params *pp, bool 
     s->engine = pp->engine;
     if (s->engine == PNGOUT_ENGINE_ISAL) {
         if (pp->level < 0 || pp->level > ISAL_DEF_MAX_LEVEL) return -1;
-        s->iz = mem_calloc(1, sizeof *s->iz);
+        /* Not zeroed either (isal_deflate_init sets every field a stream
+         * starts from; its 64 KiB history buffer is written before it is
+         * read): zeroing the two buffers was most of a small image's encode. */
+        s->iz = mem_alloc(sizeof *s->iz);
         if (!s->iz) return -1;
         isal_deflate_init(s->iz);
         static const uint32_t lbs[] = {ISAL_DEF_LVL0_DEFAULT, ISAL_DEF_LVL1_DEFAULT,
                                        ISAL_DEF_LVL2_DEFAULT, ISAL_DEF_LVL3_DEFAULT};
         s->iz->level = (uint32_t)pp->level;
         s->iz->level_buf_size = lbs[pp->level];
-        /* Zeroed, as the stream above, so that nothing of an earlier
-         * image is even there to be read. (It was not what made the same
-         * pixels deflate to other bytes: that is the stream's address, see
-         * squeeze_isal().) */
-        s->level_buf = mem_calloc(1, lbs[pp->level]);
+        /* Nor this: ISA-L sets up its hash table at a stream's start and
+         * writes the rest before reading it, so nothing of an earlier image
+         * is read (test_pngdet encodes after garbage and compares; memcheck
+         * sees every read). Left untouched, the pages of the buffer that a
+         * small image never reaches are never faulted in. */
+        s->level_buf = mem_alloc(lbs[pp->level]);
         if (!s->level_buf) return -1;
         s->iz->level_buf = s->level_buf;
         s->iz->gzip_flag = raw ? IGZIP_DEFLATE : IGZIP_ZLIB;
@@ -268,9 +272,11 @@ static int host_is_little_endian(void)
 /* One part of the IDAT data: rows y0..y1-1 filtered and deflated into out.
  * ISA-L parts are raw deflate (pngout_encode joins them under one zlib
  * header, adler32 combined); a zlib-engine image is one part, a whole zlib
- * stream. */
+ * stream. The rows come from im->pixels or, made as they are needed, from
+ * src. */
 struct part {
     const struct pngout_image *im;
+    const struct pngout_rows *src; /* NULL: im->pixels */
     const struct pngout_params *pp;
     uint32_t y0, y1;
     bool last; /* the stream's last part */
@@ -279,6 +285,48 @@ struct part {
     size_t nraw;    /* filtered bytes */
     int rc;
 };
+
+/* Where a part's rows are while its blocks are filtered: pointers into
+ * im->pixels, or a band of rows made by src, the band's first row being the
+ * one above (what the UP and PAETH filters read). */
+struct rows_in_hand {
+    const struct part *pt;
+    size_t stride;
+    bool need_above;      /* the filter reads the row above */
+    unsigned char *band;  /* src: 1 + rows_per_block rows */
+    unsigned char *zeros; /* the row above the image's first */
+    uint32_t last_rows;   /* src: the rows the band holds below its first */
+};
+
+/* Rows y .. y + n - 1 of the part in hand: *cur is row y, the others follow
+ * it at stride, *above is the row above y (zeros above the first). Returns
+ * 0 or what src->fill returned. */
+static int rows_get(struct rows_in_hand *h, uint32_t y, uint32_t n, const unsigned char **cur,
+                    const unsigned char **above)
+{
+    const struct part *pt = h->pt;
+    if (!pt->src) {
+        const unsigned char *px = (const unsigned char *)pt->im->pixels;
+        *cur = px + h->stride * y;
+        *above = y ? *cur - h->stride : h->zeros;
+        return 0;
+    }
+    if (y == pt->y0) {
+        if (y == 0 || !h->need_above) memset(h->band, 0, h->stride);
+        else {
+            int r = pt->src->fill(pt->src->ctx, y - 1, 1, h->band, h->stride);
+            if (r) return r;
+        }
+    } else if (h->need_above) {
+        /* the last row of the previous band becomes the row above this one */
+        memcpy(h->band, h->band + h->stride * h->last_rows, h->stride);
+    }
+    int r = pt->src->fill(pt->src->ctx, y, n, h->band + h->stride, h->stride);
+    h->last_rows = n;
+    *cur = h->band + h->stride;
+    *above = h->band;
+    return r;
+}
 
 static void deflate_part(struct part *pt)
 {
@@ -290,44 +338,58 @@ static void deflate_part(struct part *pt)
     /* rows are filtered into blocks of about 256 KiB before compression */
     size_t rows_per_block = (256 * 1024) / (stride + 1);
     if (rows_per_block < 1) rows_per_block = 1;
-    size_t blocksz = rows_per_block * (stride + 1);
-    /* the row above the image's first is zeros; a later part's first row is
-     * filtered against the row above it in the image, as one stream would */
-    unsigned char *zeros = pt->y0 == 0 ? mem_calloc(1, stride) : NULL;
+    size_t rows = pt->y1 - pt->y0;
+    size_t blocksz = (rows < rows_per_block ? rows : rows_per_block) * (stride + 1);
+    /* Made rows with filter NONE and no byte swap are their own filtered
+     * bytes: src writes them straight into the block, one byte apart for
+     * each row's filter type, and nothing is copied. */
+    bool direct = pt->src && f == 0 && !swap;
+    struct rows_in_hand h = {pt, stride, f == 2 || f == 4, NULL, NULL, 0};
     unsigned char *block = mem_alloc(blocksz);
+    int rc = block ? 0 : -1;
+    if (!pt->src && pt->y0 == 0 && !(h.zeros = mem_calloc(1, stride))) rc = -1;
+    if (pt->src && !direct && !(h.band = mem_alloc(stride + blocksz / (stride + 1) * stride))) rc = -1;
     struct squeeze s;
     bool raw = pt->pp->engine == PNGOUT_ENGINE_ISAL;
-    int rc = squeeze_init(&s, pt->pp, raw);
-    if (!block || (pt->y0 == 0 && !zeros)) rc = -1;
+    if (rc == 0) rc = squeeze_init(&s, pt->pp, raw);
+    else memset(&s, 0, sizeof s);
     uint32_t adler = 1;
-    const unsigned char *src = (const unsigned char *)im->pixels + stride * pt->y0;
-    size_t fill = 0;
-    for (uint32_t y = pt->y0; y < pt->y1 && rc == 0; y++, src += stride) {
-        /* Every filter works byte by byte against bytes at the same offset
-         * mod 2 (bpp is even at 16 bit), so filtering the host's bytes and
-         * then swapping each pair equals filtering the big-endian bytes: no
-         * converted copy of the rows is needed. */
-        unsigned char *dst = block + fill;
-        filter_row(f, src, y ? src - stride : zeros, stride, bpp, dst);
-        if (swap)
-            for (size_t i = 1; i < stride; i += 2) {
-                unsigned char t = dst[i];
-                dst[i] = dst[i + 1];
-                dst[i + 1] = t;
+    for (uint32_t y = pt->y0; y < pt->y1 && rc == 0;) {
+        uint32_t n = pt->y1 - y < rows_per_block ? pt->y1 - y : (uint32_t)rows_per_block;
+        size_t fill = n * (stride + 1);
+        if (direct) {
+            rc = pt->src->fill(pt->src->ctx, y, n, block + 1, stride + 1);
+            for (uint32_t k = 0; k < n; k++) block[k * (stride + 1)] = 0;
+        } else {
+            const unsigned char *cur, *above;
+            rc = rows_get(&h, y, n, &cur, &above);
+            for (uint32_t k = 0; k < n && rc == 0; k++, above = cur, cur += stride) {
+                /* Every filter works byte by byte against bytes at the same
+                 * offset mod 2 (bpp is even at 16 bit), so filtering the
+                 * host's bytes and then swapping each pair equals filtering
+                 * the big-endian bytes: no converted copy of the rows is
+                 * needed. */
+                unsigned char *dst = block + k * (stride + 1);
+                filter_row(f, cur, above, stride, bpp, dst);
+                if (swap)
+                    for (size_t i = 1; i < stride; i += 2) {
+                        unsigned char t = dst[i];
+                        dst[i] = dst[i + 1];
+                        dst[i + 1] = t;
+                    }
             }
-        fill += stride + 1;
-        int end = y + 1 == pt->y1;
-        if (fill + stride + 1 > blocksz || end) {
-            if (raw) adler = isal_adler32(adler, block, fill);
-            pt->nraw += fill;
-            rc = squeeze(&s, block, fill, !end ? SQ_MORE : pt->last ? SQ_LAST : SQ_PART,
-                         &pt->out);
-            fill = 0;
         }
+        if (rc) break;
+        y += n;
+        int end = y == pt->y1;
+        if (raw) adler = isal_adler32(adler, block, fill);
+        pt->nraw += fill;
+        rc = squeeze(&s, block, fill, !end ? SQ_MORE : pt->last ? SQ_LAST : SQ_PART, &pt->out);
     }
     squeeze_end(&s);
     mem_free(block);
-    mem_free(zeros);
+    mem_free(h.band);
+    mem_free(h.zeros);
     pt->adler = adler;
     pt->rc = rc;
 }
@@ -336,7 +398,7 @@ static void deflate_part(struct part *pt)
  * two. The split depends on the image only, never on the threads, so that a
  * request's PNG is the same bytes however busy the server is. Each part
  * starts without the previous part's history, which costs a little in size. */
-#define PART_BYTES (384u * 1024)
+#define PART_BYTES (192u * 1024)
 #define MAX_PARTS 16
 
 static size_t raw_bytes(const struct pngout_image *im)
@@ -353,17 +415,23 @@ static unsigned parts_for(const struct pngout_image *im, const struct pngout_par
     return n < 1 ? 1 : (unsigned)n;
 }
 
+unsigned pngout_parts(const struct pngout_image *im, const struct pngout_params *params)
+{
+    struct pngout_params pp = params ? *params : pngout_default_params(im->bit_depth);
+    return parts_for(im, &pp);
+}
+
 /* A task of the pool: one part. */
 static void part_task(void *arg, unsigned i) { deflate_part((struct part *)arg + i); }
 
 /* Everything after the signature and IHDR/sRGB: one IDAT, then IEND. */
-static int write_idat(const struct pngout_image *im, const struct pngout_params *pp,
-                      struct body *out)
+static int write_idat(const struct pngout_image *im, const struct pngout_rows *src,
+                      const struct pngout_params *pp, struct body *out)
 {
     unsigned nparts = parts_for(im, pp);
     struct part parts[MAX_PARTS];
     for (unsigned i = 0; i < nparts; i++) {
-        parts[i] = (struct part){im, pp, (uint32_t)((uint64_t)im->height * i / nparts),
+        parts[i] = (struct part){im, src, pp, (uint32_t)((uint64_t)im->height * i / nparts),
                                  (uint32_t)((uint64_t)im->height * (i + 1) / nparts),
                                  i + 1 == nparts, {0}, 1, 0, 0};
         body_init(&parts[i].out, SIZE_MAX - 1);
@@ -382,7 +450,7 @@ static int write_idat(const struct pngout_image *im, const struct pngout_params 
     int rc = 0;
     size_t data = 0;
     for (unsigned i = 0; i < nparts; i++) {
-        rc |= parts[i].rc;
+        if (!rc) rc = parts[i].rc;
         data += parts[i].out.len;
     }
     bool joined = pp->engine == PNGOUT_ENGINE_ISAL;
@@ -412,17 +480,18 @@ static int write_idat(const struct pngout_image *im, const struct pngout_params 
         body_commit(out, n + 12);
     }
     for (unsigned i = 0; i < nparts; i++) body_free(&parts[i].out);
+    if (rc) return rc;
     if (!p) return -1;
     return put_chunk(out, "IEND", NULL, 0);
 }
 
-int pngout_encode(const struct pngout_image *im, const struct pngout_params *params, char **png,
-                  size_t *len)
+static int encode(const struct pngout_image *im, const struct pngout_rows *src,
+                  const struct pngout_params *params, char **png, size_t *len)
 {
     *png = NULL;
     *len = 0;
-    if (!im || !im->pixels || im->width == 0 || im->height == 0 ||
-        im->width > 0x7fffffffu || im->height > 0x7fffffffu ||
+    if (!im || (!src && !im->pixels) || (src && !src->fill) || im->width == 0 ||
+        im->height == 0 || im->width > 0x7fffffffu || im->height > 0x7fffffffu ||
         (im->bit_depth != 8 && im->bit_depth != 16))
         return -1;
     struct pngout_params pp = params ? *params : pngout_default_params(im->bit_depth);
@@ -438,11 +507,25 @@ int pngout_encode(const struct pngout_image *im, const struct pngout_params *par
     ihdr[9] = im->alpha ? 6 : 2; /* colour type RGBA / RGB */
     ihdr[10] = ihdr[11] = ihdr[12] = 0; /* deflate, adaptive filtering, no interlace */
     unsigned char intent = 0; /* perceptual */
+    int rc = 0;
     if (body_append(&out, sig, sizeof sig) != BODY_OK || put_chunk(&out, "IHDR", ihdr, 13) ||
-        (im->srgb && put_chunk(&out, "sRGB", &intent, 1)) || write_idat(im, &pp, &out)) {
+        (im->srgb && put_chunk(&out, "sRGB", &intent, 1)) ||
+        (rc = write_idat(im, src, &pp, &out)) != 0) {
         body_free(&out);
-        return -1;
+        return rc ? rc : -1;
     }
     *png = body_take(&out, len);
     return 0;
+}
+
+int pngout_encode(const struct pngout_image *im, const struct pngout_params *params, char **png,
+                  size_t *len)
+{
+    return encode(im, NULL, params, png, len);
+}
+
+int pngout_encode_rows(const struct pngout_image *im, const struct pngout_rows *src,
+                       const struct pngout_params *params, char **png, size_t *len)
+{
+    return encode(im, src, params, png, len);
 }

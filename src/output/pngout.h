@@ -25,6 +25,13 @@
 
 struct pool; /* util/pool.h */
 
+/* Which bytes these pixels deflate to: raised whenever a change here (the
+ * parts, the deflate settings) makes the same pixels encode to other bytes,
+ * so that a strong ETag computed by an older build is never given to them
+ * (the service hashes it in). */
+#define PNGOUT_REVISION "2"
+
+
 struct pngout_image {
     const void *pixels;
     uint32_t width, height; /* >= 1 */
@@ -62,5 +69,28 @@ struct pngout_params pngout_default_params(unsigned bit_depth);
  * arguments) with *png = NULL, *len = 0. */
 int pngout_encode(const struct pngout_image *im, const struct pngout_params *params, char **png,
                   size_t *len);
+
+/* How many parts the image is cut into (a function of the image alone):
+ * at most this many threads share one encode. */
+unsigned pngout_parts(const struct pngout_image *im, const struct pngout_params *params);
+
+/* Where pngout_encode_rows() gets the rows: fill(ctx, y, n, dst, stride)
+ * writes the image's rows y .. y + n - 1 (pixels as above), row y + k at
+ * dst + k * stride, leaving the bytes between rows alone, and returns 0, or
+ * non-zero to stop the encode (pngout_encode_rows then returns that value).
+ * It is called from the pool's threads at once, for different rows. */
+struct pngout_rows {
+    int (*fill)(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride);
+    void *ctx;
+};
+
+/* pngout_encode() of an image that is never whole in memory: each part asks
+ * src for its rows a block at a time (im->pixels is not read), so that rows
+ * are made, filtered and deflated while they are still in the cache, and no
+ * image-sized buffer is allocated. The same bytes as pngout_encode() of the
+ * same pixels. Returns 0, -1 (out of memory, bad arguments), or the first
+ * non-zero value fill returned. */
+int pngout_encode_rows(const struct pngout_image *im, const struct pngout_rows *src,
+                       const struct pngout_params *params, char **png, size_t *len);
 
 #endif

@@ -1,6 +1,8 @@
 /* handler.c -- routing, parse -> validate -> core -> encode, errors (see handler.h). */
 #include "service/handler.h"
 
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <string.h>
 #include <strings.h>
@@ -9,6 +11,7 @@
 #include "util/alloc.h"
 #include "output/exr.h"
 #include "util/body.h"
+#include "util/pool.h"
 #include "output/intensities.h"
 #include "service/cache.h"
 #include "service/etag.h"
@@ -345,7 +348,10 @@ static int scene_prologue(const struct handler_env *env, const struct handler_re
         return set_problem(rs, &pb);
     }
     *t1 = now();
-    bool keyed = etag_scene(sc, sep, PHONGD_VERSION, rs->etag, env->cache ? key : NULL);
+    /* the encoder's revision too: the same scene and version from a build
+     * whose PNG bytes differ must not share an ETag */
+    bool keyed = etag_scene(sc, sep, PHONGD_VERSION "+png" PNGOUT_REVISION, rs->etag,
+                            env->cache ? key : NULL);
     if (get) rs->cache_control = HANDLER_CACHE_CONTROL_GET;
     if (etag_none_match(rq->if_none_match, rs->etag)) {
         scene_free(sc);
@@ -410,6 +416,34 @@ static int answer_200(const struct handler_env *env, struct handler_response *rs
              (t[1] - t[0]) * 1e3, (t[2] - t[1]) * 1e3, (t[3] - t[2]) * 1e3, phong_path_name(path));
     scene_epilogue(env, rs, key);
     return 200;
+}
+
+/* The rows of a PNG render, made for pngout_encode_rows on whichever
+ * thread asks (render_rows_fill). */
+struct render_rows {
+    const struct phong_scene *s;
+    enum phong_path path;      /* chosen once for the whole image */
+    struct phong_exec ex;      /* how each block's rows are rendered */
+    pthread_t caller;          /* the request's own thread */
+    double own_shade;          /* seconds the caller spent in fill */
+    _Atomic uint64_t shaded;   /* pixels traced, over every thread */
+    _Atomic int used;          /* the path the core reports (enum phong_path) */
+};
+
+/* pngout_rows.fill: rows y .. y + n - 1 of the region. Returns 0,
+ * PHONG_CANCELLED, or 1 + PHONG_CANCELLED (a thread could not start). */
+static int render_rows_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+{
+    struct render_rows *rr = ctx;
+    bool own = pthread_equal(pthread_self(), rr->caller);
+    double t = own ? now() : 0;
+    struct phong_render_info info = {PHONG_PATH_AUTO, 0};
+    int rc = phong_render_rows(rr->s, rr->path, y, n, stride, &rr->ex, dst, &info);
+    atomic_fetch_add(&rr->shaded, info.pixels_shaded);
+    atomic_store(&rr->used, (int)info.path);
+    if (own) rr->own_shade += now() - t;
+    if (rc == PHONG_CANCELLED) return PHONG_CANCELLED;
+    return rc ? 1 + PHONG_CANCELLED : 0;
 }
 
 /* image.format "exr": the core's linear pixels, band by band (a band of
@@ -498,46 +532,55 @@ static int do_render(const struct handler_env *env, const struct handler_request
         double t[4] = {t0, t1, t2, now()};
         return answer_200(env, rs, &key, "image/x-exr", file, len, info.pixels_shaded, info.path, t);
     }
-    size_t nbytes = phong_image_bytes(&sc.core);
-    void *px = mem_alloc(nbytes);
-    if (!px) {
-        scene_free(&sc);
-        body_free(&key);
-        return oom(rs, "allocating the image");
-    }
+    /* The rows are made as the PNG's parts ask for them (pngout_encode_rows):
+     * no image-sized buffer, and each block is deflated while it is still
+     * in the cache. The parts share the request's threads; when there are
+     * fewer parts than threads, each block's rows are split over them too. */
     struct phong_render_info info = {PHONG_PATH_AUTO, 0};
-    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool,
-                            env->cancel};
-    int rc = phong_render_exec(&sc.core, env->path, &ex, px, &info);
-    if (rc != 0) {
-        mem_free(px);
-        scene_free(&sc);
-        body_free(&key);
-        if (rc == PHONG_CANCELLED) return abandoned(env, rs);
-        problem_set(&pb, 500, "", "a render thread could not be started");
-        return set_problem(rs, &pb);
-    }
-    double t2 = now();
-    struct pngout_image pim = {px, im->region[2], im->region[3], im->bit_depth, im->alpha,
+    struct render_rows rr = {&sc.core, env->path, {1, NULL, NULL, env->cancel}, pthread_self(), 0, 0,
+                             PHONG_PATH_AUTO};
+    if (rr.path == PHONG_PATH_AUTO) rr.path = phong_choose_path(&sc.core);
+    struct pngout_image pim = {NULL, im->region[2], im->region[3], im->bit_depth, im->alpha,
                                im->encoding == PHONG_ENCODING_SRGB};
-    char *png = NULL;
-    size_t len = 0;
     struct pngout_params pp = pngout_default_params(im->bit_depth);
     pp.threads = env->threads ? env->threads : 1;
-    pp.pool = env->pool;
-    int r = pngout_encode(&pim, &pp, &png, &len);
-    mem_free(px);
+    /* Without a lent pool (phong, the one-shot), a pool of this request's
+     * own, and only when the render is large enough to pay for starting its
+     * threads (the core's rule for threads of its own). */
+    struct pool *own = NULL;
+    if (!env->pool && pp.threads > 1 &&
+        phong_render_threads(&sc.core, &(struct phong_exec){pp.threads, NULL, NULL, NULL}) > 1)
+        own = pool_create(pp.threads - 1);
+    pp.pool = env->pool ? env->pool : own;
+    if (!pp.pool) pp.threads = 1;
+    if (pp.pool && pp.threads > 1 && pngout_parts(&pim, &pp) < pp.threads)
+        rr.ex = (struct phong_exec){pp.threads, pool_for, pp.pool, env->cancel};
+    struct pngout_rows src = {render_rows_fill, &rr};
+    char *png = NULL;
+    size_t len = 0;
+    int r = pngout_encode_rows(&pim, &src, &pp, &png, &len);
+    pool_destroy(own);
     scene_free(&sc);
-    if (r != 0) {
-        body_free(&key);
-        return oom(rs, "encoding the PNG");
-    }
-    if (is_cancelled(env)) {
+    info.path = (enum phong_path)atomic_load(&rr.used);
+    info.pixels_shaded = atomic_load(&rr.shaded);
+    if (r == PHONG_CANCELLED || (r == 0 && is_cancelled(env))) {
         mem_free(png);
         body_free(&key);
         return abandoned(env, rs);
     }
-    double t[4] = {t0, t1, t2, now()};
+    if (r == 1 + PHONG_CANCELLED) {
+        body_free(&key);
+        problem_set(&pb, 500, "", "a render thread could not be started");
+        return set_problem(rs, &pb);
+    }
+    if (r != 0) {
+        body_free(&key);
+        return oom(rs, "encoding the PNG");
+    }
+    double t3 = now();
+    /* shade: the time this thread spent making rows; encode: the rest */
+    double t[4] = {t0, t1, t1 + rr.own_shade, t3};
+    if (t[2] > t3) t[2] = t3;
     return answer_200(env, rs, &key, "image/png", png, len, info.pixels_shaded, info.path, t);
 }
 

@@ -1,8 +1,10 @@
 /* test_pngout.c -- small asymmetric fixtures through pngout and back through
  * libpng: every sample, the header, the chunk list, 8 and 16 bit, RGB and
  * RGBA, sRGB or nothing; allocation failure at every step. */
+#include <isa-l/igzip_lib.h>
 #include <png.h>
 #include <setjmp.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -92,6 +94,54 @@ static unsigned fixture(uint32_t x, uint32_t y, int c, int depth)
     return depth == 16 ? v * 257u + x * 3u + (unsigned)c : v;
 }
 
+/* pngout_rows over pixels in memory: what the handler's renderer does, a
+ * block of rows at a time, to any stride; counts the rows asked for. */
+struct mem_rows {
+    const unsigned char *px;
+    size_t row_bytes;
+    uint32_t fail_at; /* a fill that reaches this row returns 7 (UINT32_MAX: never) */
+    _Atomic unsigned long rows;
+};
+
+static int mem_rows_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+{
+    struct mem_rows *m = ctx;
+    for (uint32_t k = 0; k < n; k++) {
+        if (y + k == m->fail_at) return 7;
+        memcpy((unsigned char *)dst + k * stride, m->px + (size_t)(y + k) * m->row_bytes, m->row_bytes);
+    }
+    m->rows += n;
+    return 0;
+}
+
+/* The same image by pngout_encode_rows: the same bytes, every row asked for
+ * at least once and at most twice (the row above a later part's first). */
+static void same_by_rows(const struct pngout_image *im, const struct pngout_params *pp,
+                         const char *png, size_t len)
+{
+    size_t row_bytes = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
+    struct mem_rows m = {im->pixels, row_bytes, UINT32_MAX, 0};
+    struct pngout_rows src = {mem_rows_fill, &m};
+    struct pngout_image blind = *im;
+    blind.pixels = NULL;
+    char *png2 = NULL;
+    size_t len2 = 0;
+    int r = pngout_encode_rows(&blind, &src, pp, &png2, &len2);
+    checkf(r == 0 && len2 == len && !memcmp(png, png2, len),
+           "%ux%u %u-bit %s: rows made on demand encode to the same %zu bytes (got %zu, rc %d)",
+           im->width, im->height, im->bit_depth, im->alpha ? "RGBA" : "RGB", len, len2, r);
+    checkf(m.rows >= im->height && m.rows < 2u * im->height + 1,
+           "%ux%u: each row asked for once (plus the rows above the parts): %lu for %u rows",
+           im->width, im->height, (unsigned long)m.rows, im->height);
+    mem_free(png2);
+    /* a fill that fails stops the encode with its value, nothing returned */
+    m.fail_at = im->height / 2;
+    r = pngout_encode_rows(&blind, &src, pp, &png2, &len2);
+    checkf(r == 7 && png2 == NULL && len2 == 0,
+           "%ux%u: a fill that fails at row %u ends the encode with its value (rc %d)", im->width,
+           im->height, m.fail_at, r);
+}
+
 static void one_with(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool srgb,
                      const struct pngout_params *pp)
 {
@@ -109,6 +159,7 @@ static void one_with(uint32_t w, uint32_t h, unsigned depth, bool alpha, bool sr
     char *png;
     size_t len;
     int r = pngout_encode(&im, pp, &png, &len);
+    if (r == 0) same_by_rows(&im, pp, png, len);
     checkf(r == 0 && png && len > 8 && !memcmp(png, "\x89PNG\r\n\x1a\n", 8),
            "%ux%u %u-bit %s%s encodes to a PNG (%s level %d filter %d)", w, h, depth,
            alpha ? "RGBA" : "RGB", srgb ? " sRGB" : "",
@@ -183,13 +234,13 @@ int main(void)
               "ISA-L level 4 (past ISAL_DEF_MAX_LEVEL) is refused, nothing returned");
     }
 
-    /* Images of several parts (about 384 KiB of pixels each), deflated on
+    /* Images of several parts (about 192 KiB of pixels each), deflated on
      * their own and joined under one zlib header: every sample reads back,
      * with every filter; and the bytes are the same with 1, 2 or 5 threads. */
     {
         static const struct { uint32_t w, h; unsigned depth; bool alpha; } multi[] = {
-            {600, 500, 8, false},  /* 900 000 bytes: 2 parts */
-            {512, 512, 8, true},   /* 1 MiB: 2 parts */
+            {600, 500, 8, false},  /* 900 000 bytes: 4 parts */
+            {512, 512, 8, true},   /* 1 MiB: 5 parts */
             {1024, 1024, 16, true} /* 8 MiB: 16 parts (the most) */
         };
         for (size_t b = 0; b < sizeof multi / sizeof multi[0]; b++)
@@ -215,6 +266,40 @@ int main(void)
             got = NULL;
         }
         checkf(same, "a 16-part image: the same %zu bytes with 1, 2 and 5 threads", rlen);
+        /* made on demand by the pool's threads at once: the same bytes */
+        {
+            struct mem_rows m = {(const unsigned char *)px, 1024 * 8, UINT32_MAX, 0};
+            struct pngout_rows src = {mem_rows_fill, &m};
+            struct pngout_image blind = im;
+            blind.pixels = NULL;
+            pp.threads = 5;
+            int rr = pngout_encode_rows(&blind, &src, &pp, &got, &glen);
+            checkf(rr == 0 && glen == rlen && !memcmp(got, ref, rlen),
+                   "a 16-part image made on demand on 5 threads: the same %zu bytes", rlen);
+            mem_free(got);
+            got = NULL;
+        }
+        /* The deflate stream and its level buffer are not zeroed: encode
+         * again after the heap's free blocks of their sizes were filled with
+         * garbage (so that the encoder is handed them back), and get the
+         * same bytes. */
+        {
+            static const size_t sizes[] = {sizeof(struct isal_zstream), ISAL_DEF_LVL1_DEFAULT,
+                                           256 * 1024, 1u << 20};
+            void *junk[sizeof sizes / sizeof sizes[0]];
+            for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) {
+                junk[k] = malloc(sizes[k]);
+                if (junk[k])
+                    for (size_t i = 0; i < sizes[k]; i++) ((unsigned char *)junk[k])[i] = (unsigned char)(i * 131u + 0xa5u);
+            }
+            for (size_t k = 0; k < sizeof sizes / sizeof sizes[0]; k++) free(junk[k]);
+            pp.threads = 1;
+            int rr = pngout_encode(&im, &pp, &got, &glen);
+            checkf(rr == 0 && glen == rlen && !memcmp(got, ref, rlen),
+                   "encoded again over garbage in the freed heap: the same %zu bytes", rlen);
+            mem_free(got);
+            got = NULL;
+        }
         checkf(pool && pool_worker_tasks(pool) > 0,
                "and the parts really went to the pool's workers (%lu parts)", pool_worker_tasks(pool));
         /* out of memory in any part, with two threads: -1 and no PNG */

@@ -2,7 +2,9 @@
  * parallel for: the bytes are phong_render's on one thread whatever the pool,
  * the width and the load; a render from 256^2 samples up is really split
  * (the lent parallel for is called with more than one task), a smaller one
- * is not; and a pool whose workers are all busy still finishes the render. */
+ * is not; and a pool whose workers are all busy still finishes the render.
+ * phong_render_rows: any cut of the region into row ranges, written at any
+ * stride, gives phong_render's rows and leaves the bytes between them. */
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdint.h>
@@ -174,6 +176,63 @@ int main(void)
               "with every worker busy, a split render is finished by its caller, the same bytes");
         mem_free(a);
         mem_free(b);
+    }
+    /* phong_render_rows: the region cut into row ranges of uneven sizes,
+     * each written at a stride with a gap (which must stay untouched), on
+     * the caller or a lent pool, gives phong_render's rows on both paths;
+     * with a region inside the image too. */
+    {
+        static const uint32_t cuts[] = {1, 7, 64, 3, 200, 1000};
+        for (int variant = 0; variant < 4; variant++) {
+            struct tscene t;
+            scene(&t, 301, 263, variant == 2 ? 3 : 1, variant == 1 ? 16 : 8, variant == 1);
+            if (variant == 3) {
+                t.s.image.region[0] = 40;
+                t.s.image.region[1] = 31;
+                t.s.image.region[2] = 200;
+                t.s.image.region[3] = 150;
+            }
+            size_t nb = phong_image_bytes(&t.s);
+            uint32_t rh = t.s.image.region[3];
+            size_t rb = nb / rh, stride = rb + 13;
+            uint8_t *ref = mem_alloc(nb), *got = mem_alloc(stride * rh);
+            for (int path = 1; path <= 2; path++) {
+                phong_render(&t.s, (enum phong_path)path, 1, ref, NULL);
+                for (int lent = 0; lent < 2; lent++) {
+                    memset(got, 0x5A, stride * rh);
+                    struct phong_exec ex = {lent ? 3 : 1, lent ? pool_for : NULL, lent ? pool : NULL, NULL};
+                    uint64_t shaded = 0;
+                    int rc = 0;
+                    size_t ci = 0;
+                    for (uint32_t y = 0; y < rh && rc == 0; ci++) {
+                        uint32_t n = cuts[ci % (sizeof cuts / sizeof cuts[0])];
+                        if (n > rh - y) n = rh - y;
+                        struct phong_render_info info = {PHONG_PATH_AUTO, 0};
+                        rc = phong_render_rows(&t.s, (enum phong_path)path, y, n, stride, &ex,
+                                               got + stride * y, &info);
+                        shaded += info.pixels_shaded;
+                        y += n;
+                    }
+                    size_t bad = 0, gap = 0;
+                    for (uint32_t y = 0; y < rh; y++) {
+                        if (memcmp(got + stride * y, ref + rb * y, rb)) bad++;
+                        for (size_t i = rb; i < stride; i++) gap += got[stride * y + i] != 0x5A;
+                    }
+                    checkf(rc == 0 && bad == 0 && gap == 0 && shaded > 0,
+                           "variant %d %s%s: rows rendered in ranges are phong_render's (%zu rows "
+                           "differ, %zu gap bytes written)",
+                           variant, phong_path_name((enum phong_path)path), lent ? " on a pool" : "", bad, gap);
+                }
+            }
+            check(phong_render_rows(&t.s, PHONG_PATH_AUTO, rh - 2, 3, stride, NULL, got, NULL) == -1 &&
+                      phong_render_rows(&t.s, PHONG_PATH_AUTO, rh + 1, 0, stride, NULL, got, NULL) == -1 &&
+                      phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 1, rb - 1, NULL, got, NULL) == -1,
+                  "rows past the region and a stride shorter than a row are refused");
+            check(phong_render_rows(&t.s, PHONG_PATH_AUTO, rh, 0, stride, NULL, got, NULL) == 0,
+                  "no rows at the region's end is nothing to do");
+            mem_free(ref);
+            mem_free(got);
+        }
     }
     pool_destroy(pool);
     return test_report("test_render_exec");
