@@ -14,6 +14,8 @@
 #include <time.h>
 
 #include "service/handler.h"
+#include "util/alloc.h"
+#include "util/pool.h"
 
 static double now_us(void)
 {
@@ -51,9 +53,13 @@ int main(int argc, char **argv)
     static char body[1 << 20];
     size_t len = fread(body, 1, sizeof body, f);
     fclose(f);
+    mem_keep_freed(); /* as phongd and phong do */
     struct handler_env env = handler_env_default();
     env.threads = threads;
-    struct handler_request rq = {"POST", path, "application/json", body, len};
+    /* the daemon's pool: threads - 1 workers beside the caller */
+    struct pool *pool = threads > 1 ? pool_create(threads - 1) : NULL;
+    env.pool = pool;
+    struct handler_request rq = {"POST", path, "application/json", body, len, NULL, NULL};
     double *t = malloc(sizeof *t * (size_t)runs);
     if (!t) return 2;
     int status = 0;
@@ -73,5 +79,6 @@ int main(int argc, char **argv)
            "\"bytes\": %zu}\n",
            t[runs / 2], t[0], runs, status, bytes);
     free(t);
+    pool_destroy(pool);
     return status == 200 ? 0 : 1;
 }

@@ -48,6 +48,42 @@ def _scene(work, size, base="1-default-point", extra=None):
     return path
 
 
+def _timed_process(argv, cwd, output):
+    """One whole process, timed from spawn to exit as hyperfine would: no
+    shell, no pipes (its output goes to a file read only on failure), so
+    that the harness adds as little as it can to a run of a few ms. The
+    output file is removed first, untimed, for both renderers alike: what
+    is timed is the renderer writing a new file, not the file system freeing
+    the last run's blocks (truncating an old file costs a synchronous
+    discard on some disks). Returns (seconds, exit status)."""
+    if os.path.exists(output):
+        os.unlink(output)
+    log = os.open(os.path.join(cwd, "run.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        actions = [(os.POSIX_SPAWN_DUP2, log, 1), (os.POSIX_SPAWN_DUP2, log, 2)]
+        old = os.getcwd()
+        os.chdir(cwd)
+        try:
+            exe = shutil.which(argv[0]) or argv[0]
+            t = time.perf_counter()
+            pid = os.posix_spawn(exe, argv, os.environ, file_actions=actions)
+            _, status = os.waitpid(pid, 0)
+            dt = time.perf_counter() - t
+        finally:
+            os.chdir(old)
+    finally:
+        os.close(log)
+    return dt, os.waitstatus_to_exitcode(status)
+
+
+def _tail(cwd):
+    try:
+        with open(os.path.join(cwd, "run.log"), errors="replace") as f:
+            return f.read()[-200:].strip()
+    except OSError:
+        return ""
+
+
 def bench_oneshot(cfg, B, work, res, run, log, pov_peer, scenejson):
     """Whole-process `phong render` against POV-Ray, runs interleaved."""
     if not shutil.which("povray"):
@@ -64,20 +100,24 @@ def bench_oneshot(cfg, B, work, res, run, log, pov_peer, scenejson):
         ours, theirs = [], []
         n_pov = cfg.get("oneshot_pov_runs", 3)
         n_ours = cfg.get("oneshot_runs", 21)
+        ours_png, pov_png = base + ".png", base + "-pov.png"
         for i in range(max(n_pov, n_ours)):
             if i < n_ours:
-                t = time.perf_counter()
-                rc, _, err = run([phong, "render", sf, "-o", base + ".png"], timeout=60, cwd=odir)
-                ours.append(time.perf_counter() - t)
+                dt, rc = _timed_process([phong, "render", sf, "-o", ours_png], odir, ours_png)
+                ours.append(dt)
                 if rc:
-                    res["failures"].append("oneshot phong %d: %s" % (size, err.strip()[:200]))
+                    res["failures"].append("oneshot phong %d: exit %d (%s)" % (size, rc, _tail(odir)))
                     return
             if i < n_pov:
-                t = time.perf_counter()
-                rc, _, err = run(["povray", ini], timeout=300, cwd=odir)
-                theirs.append(time.perf_counter() - t)
+                dt, rc = _timed_process(["povray", ini], odir, pov_png)
+                theirs.append(dt)
                 if rc:
-                    res["failures"].append("oneshot povray %d: %s" % (size, err.strip()[-200:]))
+                    res["failures"].append("oneshot povray %d: exit %d (%s)" % (size, rc, _tail(odir)))
+                    return
+        for f in (ours_png, pov_png):
+            with open(f, "rb") as fh:
+                if fh.read(8) != b"\x89PNG\r\n\x1a\n":
+                    res["failures"].append("oneshot %d: %s is not a PNG" % (size, f))
                     return
         rec = {"kind": "oneshot", "size": size, "phong_ms": statistics.median(ours) * 1e3,
                "phong_min_ms": min(ours) * 1e3, "phong_runs": len(ours),

@@ -23,8 +23,13 @@ SERVICE_LIBS := -lmicrohttpd -lgnutls
 PROGRAMS += $(B)/phongd $(B)/phong
 $(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(HANDLER_OBJS) | $(DEPS_STAMP)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
+# phong starts once per image, so what the dynamic loader does counts: the
+# two small libraries that have a static archive in Debian (libxxhash-dev,
+# nettle-dev) are linked into it, two fewer objects to map and relocate.
+PHONG_LIBS = -Wl,-Bstatic -lxxhash -lnettle -Wl,-Bdynamic \
+             $(filter-out -lxxhash -lnettle,$(HANDLER_LIBS))
 $(B)/phong: $(B)/src/service/phong_main.o $(HANDLER_OBJS) | $(DEPS_STAMP)
-	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(HANDLER_LIBS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(PHONG_LIBS)
 
 # api/openapi.yaml as a C array. od and sed are in every Debian (coreutils,
 # sed); no xxd, no objcopy tricks, so any C compiler builds it.

@@ -107,9 +107,35 @@ static void enc8_build(int t)
 {
     struct phong__enc8 *e = &enc8_tab[t];
     e->thr[0] = -HUGE_VAL;
+    const uint64_t one = double_to_bits(1.0);
     for (uint32_t q = 1; q <= 255; q++) {
-        /* smallest v in (0, 1] with code >= q: the code of 0 is 0, of 1 is 255 */
-        uint64_t lo = 0, hi = double_to_bits(1.0); /* code(lo) < q <= code(hi) */
+        /* The smallest v in (0, 1] with code >= q (the code of 0 is 0, of 1
+         * is 255), by bisection between lo and hi, code(lo) < q <= code(hi).
+         * The bracket is grown around the step's place by the inverse
+         * transfer, so that a process's first image pays a few calls of
+         * the direct function per code, not one per bit of a double; the
+         * bisection alone decides the answer. */
+        double c = (q - 0.5) / 255;
+        double guess = !t ? c : c <= 0.04045 ? c / 12.92 : pow((c + 0.055) / 1.055, 2.4);
+        uint64_t g = double_to_bits(guess > 0 && guess < 1 ? guess : 0.5);
+        uint64_t lo, hi, step = 4;
+        if (enc8_direct(t, bits_to_double(g)) >= q) {
+            hi = g;
+            for (;;) {
+                lo = hi > step ? hi - step : 0;
+                if (lo == 0 || enc8_direct(t, bits_to_double(lo)) < q) break;
+                hi = lo;
+                step *= 2;
+            }
+        } else {
+            lo = g;
+            for (;;) {
+                hi = one - lo > step ? lo + step : one;
+                if (hi == one || enc8_direct(t, bits_to_double(hi)) >= q) break;
+                lo = hi;
+                step *= 2;
+            }
+        }
         while (hi - lo > 1) {
             uint64_t mid = lo + (hi - lo) / 2;
             if (enc8_direct(t, bits_to_double(mid)) >= q) hi = mid;

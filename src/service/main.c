@@ -2,7 +2,6 @@
  * command, signals. */
 #include <errno.h>
 #ifdef __GLIBC__
-#include <malloc.h>
 #endif
 #include <pthread.h>
 #include <signal.h>
@@ -40,16 +39,7 @@ static int serve(int argc, char **argv)
                 cfg.nargs ? cfg.args[0] : "-o");
         return 2;
     }
-#ifdef __GLIBC__
-    /* Keep freed request buffers in the heap instead of returning them to the
-     * kernel: glibc's defaults mmap every block over 128 KiB (a 512x512 image,
-     * its PNG, a large body) and unmap it on free, so every request paid its
-     * page faults again, most of a small render's time. Up to 32 MiB blocks
-     * now come from the heap, and the heap is trimmed only past 64 MiB of
-     * free space at its top. */
-    mallopt(M_MMAP_THRESHOLD, 32 << 20);
-    mallopt(M_TRIM_THRESHOLD, 64 << 20);
-#endif
+    mem_keep_freed();
     /* SIGTERM and SIGINT are taken by sigwait() below, in this thread only:
      * block them before MHD starts its threads, which inherit the mask */
     sigset_t sigs;

@@ -108,9 +108,10 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
     struct handler_env env = handler_env_default();
     env.limits = cfg.limits;
     env.threads = cfg.threads;
-    /* a pool for this one request: it splits a render from 256^2 up, where
-     * the core's own threads would start only at four times that */
-    struct pool *pool = env.threads > 1 ? pool_create(env.threads - 1) : NULL;
+    /* No pool is lent: the handler starts one for this request only when the
+     * render is large enough for the threads to pay for their start (a
+     * process that renders once pays it every time). */
+    struct pool *pool = NULL;
     env.pool = pool;
     struct handler_request rq = {"POST", render ? "/v1/render" : "/v1/intensities",
                                  "application/json", scene, len, NULL, NULL};

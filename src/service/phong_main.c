@@ -17,6 +17,7 @@
 int main(int argc, char **argv)
 {
     mem_init_from_env();
+    mem_keep_freed();
     signal(SIGPIPE, SIG_IGN);
     if (argc >= 2 && !strcmp(argv[1], "render")) return oneshot_main("phong", argc - 1, argv + 1, true);
     if (argc >= 2 && !strcmp(argv[1], "intensities"))

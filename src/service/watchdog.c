@@ -17,6 +17,7 @@ struct watchdog {
     pthread_mutex_t lock;
     pthread_cond_t wake;          /* an entry was added, or stop */
     bool stop;
+    bool sleeping;                /* waiting on wake: an add must signal it */
     struct watchdog_entry *head;  /* the entries, under lock */
     uint64_t snap;                /* the current poll round */
     struct pollfd *pfd;           /* that round's sockets, the thread's own */
@@ -34,11 +35,30 @@ static void *run(void *arg)
 {
     struct watchdog *w = arg;
     pthread_mutex_lock(&w->lock);
+    double idle_since = 0;
     while (!w->stop) {
         if (!w->head) {
+            /* Nothing to watch: keep looking every period for a while
+             * before sleeping until an add signals. Under steady traffic
+             * the list empties between requests, and waking this thread for
+             * each one would cost every request a futex wake and another
+             * core's wake-up; in the linger an add is only a list insert. */
+            double now = watchdog_now();
+            if (idle_since == 0) idle_since = now;
+            if (now - idle_since < WATCHDOG_LINGER_S) {
+                pthread_mutex_unlock(&w->lock);
+                struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
+                nanosleep(&t, NULL);
+                pthread_mutex_lock(&w->lock);
+                continue;
+            }
+            w->sleeping = true;
             pthread_cond_wait(&w->wake, &w->lock);
+            w->sleeping = false;
+            idle_since = 0;
             continue;
         }
+        idle_since = 0;
         /* this round's sockets: the entries not yet flagged */
         size_t n = 0;
         for (struct watchdog_entry *e = w->head; e; e = e->next) n++;
@@ -119,7 +139,7 @@ void watchdog_add(struct watchdog *w, struct watchdog_entry *e, int fd, double d
     e->next = w->head;
     if (w->head) w->head->prev = e;
     w->head = e;
-    pthread_cond_signal(&w->wake);
+    if (w->sleeping) pthread_cond_signal(&w->wake);
     pthread_mutex_unlock(&w->lock);
 }
 

@@ -29,6 +29,9 @@
 
 /* How often the sockets are looked at, and the deadlines checked. */
 #define WATCHDOG_PERIOD_MS 2
+/* After the last entry leaves, the thread keeps its period this long before
+ * it sleeps until the next add (watchdog.c says why). */
+#define WATCHDOG_LINGER_S 0.1
 
 /* Why a flag was set (its value). */
 #define WATCHDOG_DEADLINE 1 /* the deadline passed */

@@ -1,6 +1,7 @@
 /* alloc.c -- the allocation wrapper with a failure-injection hook (see alloc.h). */
 #include "util/alloc.h"
 
+#include <malloc.h>
 #include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -45,4 +46,12 @@ void mem_init_from_env(void)
 {
     const char *s = getenv("PHONGD_FAIL_ALLOC");
     if (s && *s) mem_fail_after(strtol(s, NULL, 10));
+}
+
+void mem_keep_freed(void)
+{
+#ifdef __GLIBC__
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+    mallopt(M_TRIM_THRESHOLD, 64 << 20);
+#endif
 }

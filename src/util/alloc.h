@@ -22,4 +22,13 @@ void mem_free(void *ptr);
 void mem_fail_after(long n);
 void mem_init_from_env(void);
 
+/* Keeps freed blocks in the heap instead of returning them to the kernel:
+ * glibc's defaults mmap every block over 128 KiB (an image's rows, its PNG,
+ * a large body, a deflate stream) and unmap it on free, so that every
+ * request paid its page faults again, and in a process with threads every
+ * unmap costs a TLB shootdown on each core. With this, blocks up to 32 MiB
+ * come from the heap, and the heap is trimmed only past 64 MiB free at its
+ * top. Called once at start-up by each program (a no-op off glibc). */
+void mem_keep_freed(void);
+
 #endif
