@@ -141,8 +141,10 @@ d_geometry_body(const struct phong__ctx *x, struct dbatch *b, int M, double Y, c
         b->Vz[m] = localv ? -Dz : x->Vinf[2];
         b->hit[m] = h ? 1.0 : 0.0;
         b->redo[m] = redo;
+        /* the accumulators start at zero here, in the same pass (not nine
+         * memset calls per batch) */
+        for (int t = 0; t < 9; t++) b->A[t][m] = 0;
     }
-    for (int t = 0; t < 9; t++) memset(b->A[t], 0, sizeof(double) * (size_t)M);
 }
 
 PHONG__DCLONES
