@@ -7,8 +7,13 @@
 OUTPUT_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/output/*.c))
 # OpenEXR's C library alone (OpenEXRCore, libopenexr-dev 3.1): not the C++
 # libraries pkg-config's OpenEXR.pc lists
-OUTPUT_LIBS := -lpng16 -lz -lisal -lOpenEXRCore-3_1
-EXR_CFLAGS  := -I/usr/include/OpenEXR
+# OpenEXRCore is not linked: exr.c loads it on the first EXR, by the soname
+# of the library the build finds (read when exr.o is compiled, after the
+# packages are installed; the Debian 12 name if that fails).
+OUTPUT_LIBS := -lpng16 -lz -lisal
+EXR_SONAME   = $(or $(shell objdump -p "$$($(CC) -print-file-name=libOpenEXRCore-3_1.so)" 2>/dev/null | \
+                 awk '/SONAME/ {print $$2}'),libOpenEXRCore-3_1.so.30)
+EXR_CFLAGS   = -I/usr/include/OpenEXR -DEXR_SONAME='"$(EXR_SONAME)"'
 $(B)/src/output/exr.o: CFLAGS += $(EXR_CFLAGS)
 
 # the row filters and the byte swap vectorise only at -O3

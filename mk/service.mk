@@ -24,10 +24,12 @@ PROGRAMS += $(B)/phongd $(B)/phong
 $(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(HANDLER_OBJS) | $(DEPS_STAMP)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
 # phong starts once per image, so what the dynamic loader does counts: the
-# two small libraries that have a static archive in Debian (libxxhash-dev,
-# nettle-dev) are linked into it, two fewer objects to map and relocate.
-PHONG_LIBS = -Wl,-Bstatic -lxxhash -lnettle -Wl,-Bdynamic \
-             $(filter-out -lxxhash -lnettle,$(HANDLER_LIBS))
+# small libraries that have a static archive in Debian (libxxhash-dev,
+# nettle-dev, zlib1g-dev) are linked into it, fewer objects to map and
+# relocate (OpenEXRCore, which needs the shared zlib, is loaded only for an
+# EXR: src/output/exr.c).
+PHONG_LIBS = -Wl,-Bstatic -lxxhash -lnettle -lz -Wl,-Bdynamic \
+             $(filter-out -lxxhash -lnettle -lz,$(HANDLER_LIBS))
 $(B)/phong: $(B)/src/service/phong_main.o $(HANDLER_OBJS) | $(DEPS_STAMP)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(PHONG_LIBS)
 

@@ -6,9 +6,15 @@
  * and writes each piece at its offset. Chunks are encoded one after the
  * other by the library's own pipeline (exr_encoding_*: pack the channels,
  * ZIP-compress), reading the interleaved pixels through per-channel strides.
+ *
+ * The library is loaded on the first EXR (dlopen of the soname the build
+ * found, EXR_SONAME), not at start-up: `phong`, which starts once per image,
+ * would otherwise map it, and the zlib it needs, for every PNG too. Its
+ * functions are called through the table `lib`, filled once.
  */
 #include "output/exr.h"
 
+#include <dlfcn.h>
 #include <math.h>
 #include <openexr.h>
 #include <pthread.h>
@@ -55,6 +61,56 @@ void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
         float *f = dst;
         for (size_t i = 0; i < n; i++) f[i] = (float)v[i];
     }
+}
+
+/* ---- the library, loaded on first use ---- */
+
+#define EXR_FUNCTIONS(X) \
+    X(exr_add_channel) \
+    X(exr_add_part) \
+    X(exr_encoding_choose_default_routines) \
+    X(exr_encoding_destroy) \
+    X(exr_encoding_initialize) \
+    X(exr_encoding_run) \
+    X(exr_encoding_update) \
+    X(exr_finish) \
+    X(exr_get_scanlines_per_chunk) \
+    X(exr_initialize_required_attr) \
+    X(exr_set_zip_compression_level) \
+    X(exr_start_write) \
+    X(exr_write_header) \
+    X(exr_write_scanline_chunk) \
+    X(exr_write_scanline_chunk_info)
+
+static struct {
+#define EXR_FIELD(name) __typeof__(name) *name;
+    EXR_FUNCTIONS(EXR_FIELD)
+#undef EXR_FIELD
+} lib;
+static pthread_once_t lib_once = PTHREAD_ONCE_INIT;
+static int lib_ok;
+
+static void lib_load(void)
+{
+    void *h = dlopen(EXR_SONAME, RTLD_NOW | RTLD_LOCAL);
+    if (!h) return;
+    int ok = 1;
+    /* dlsym's object pointer to a function pointer, as POSIX requires */
+#define EXR_LOAD(name)                                                                             \
+    {                                                                                              \
+        void *f = dlsym(h, #name);                                                                 \
+        if (f) memcpy(&lib.name, &f, sizeof f);                                                    \
+        else ok = 0;                                                                               \
+    }
+    EXR_FUNCTIONS(EXR_LOAD)
+#undef EXR_LOAD
+    lib_ok = ok; /* the handle stays open for the process's life */
+}
+
+bool exrout_available(void)
+{
+    pthread_once(&lib_once, lib_load);
+    return lib_ok;
 }
 
 /* ---- the file in memory ---- */
@@ -145,8 +201,8 @@ static void *cworker(void *arg)
     uint16_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
     for (uint32_t c = jb->tid; c < jb->nchunks && r == EXR_ERR_SUCCESS; c += jb->nthreads) {
         struct chunk *ck = &jb->chunks[c];
-        r = piped ? exr_encoding_update(jb->ctxt, jb->part, &ck->ci, &pipe)
-                  : exr_encoding_initialize(jb->ctxt, jb->part, &ck->ci, &pipe);
+        r = piped ? lib.exr_encoding_update(jb->ctxt, jb->part, &ck->ci, &pipe)
+                  : lib.exr_encoding_initialize(jb->ctxt, jb->part, &ck->ci, &pipe);
         if (r != EXR_ERR_SUCCESS) break;
         piped = 1;
         size_t y = (size_t)c * jb->lines;
@@ -159,11 +215,11 @@ static void *cworker(void *arg)
             cc->user_data_type = pt;
             cc->user_bytes_per_element = (int16_t)bpe;
         }
-        r = exr_encoding_choose_default_routines(jb->ctxt, jb->part, &pipe);
+        r = lib.exr_encoding_choose_default_routines(jb->ctxt, jb->part, &pipe);
         if (r != EXR_ERR_SUCCESS) break;
         pipe.yield_until_ready_fn = NULL;
         pipe.write_fn = NULL;
-        r = exr_encoding_run(jb->ctxt, jb->part, &pipe);
+        r = lib.exr_encoding_run(jb->ctxt, jb->part, &pipe);
         if (r != EXR_ERR_SUCCESS) break;
         if (!pipe.compressed_buffer || pipe.compressed_bytes == 0) {
             r = EXR_ERR_INVALID_ARGUMENT;
@@ -178,7 +234,7 @@ static void *cworker(void *arg)
         ck->len = pipe.compressed_bytes;
     }
     if (piped) {
-        exr_result_t d = exr_encoding_destroy(jb->ctxt, &pipe);
+        exr_result_t d = lib.exr_encoding_destroy(jb->ctxt, &pipe);
         if (r == EXR_ERR_SUCCESS) r = d;
     }
     jb->r = r;
@@ -219,6 +275,7 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
     if (!im || !im->pixels || im->width < 1 || im->height < 1 || (im->bits != 16 && im->bits != 32) ||
         im->x0 > INT32_MAX - im->width || im->y0 > INT32_MAX - im->height)
         return -1;
+    if (!exrout_available()) return -2;
     struct sink sk = {NULL, 0, 0, 0};
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = quiet;
@@ -228,8 +285,8 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
     init.write_fn = sink_write;
     exr_context_t ctxt = NULL;
     int part = 0;
-    exr_result_t r = exr_start_write(&ctxt, "phongd.exr", EXR_WRITE_FILE_DIRECTLY, &init);
-    if (r == EXR_ERR_SUCCESS) r = exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, &part);
+    exr_result_t r = lib.exr_start_write(&ctxt, "phongd.exr", EXR_WRITE_FILE_DIRECTLY, &init);
+    if (r == EXR_ERR_SUCCESS) r = lib.exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, &part);
     if (r == EXR_ERR_SUCCESS) {
         exr_attr_box2i_t disp, data;
         memset(&disp, 0, sizeof disp);
@@ -242,21 +299,21 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
         data.max.y = (int32_t)(im->y0 + im->height - 1);
         exr_attr_v2f_t swc;
         memset(&swc, 0, sizeof swc);
-        r = exr_initialize_required_attr(ctxt, part, &disp, &data, 1.f, &swc, 1.f,
+        r = lib.exr_initialize_required_attr(ctxt, part, &disp, &data, 1.f, &swc, 1.f,
                                          EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
         /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
          * before size (the library's default level is slower for smaller
          * files; api/CHOICES.md 41) */
-        if (r == EXR_ERR_SUCCESS) r = exr_set_zip_compression_level(ctxt, part, 1);
+        if (r == EXR_ERR_SUCCESS) r = lib.exr_set_zip_compression_level(ctxt, part, 1);
     }
     static const char *const names[4] = {"R", "G", "B", "A"};
     unsigned ch = im->alpha ? 4 : 3;
     for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
-        r = exr_add_channel(ctxt, part, names[c], im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
+        r = lib.exr_add_channel(ctxt, part, names[c], im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
                             EXR_PERCEPTUALLY_LINEAR, 1, 1);
-    if (r == EXR_ERR_SUCCESS) r = exr_write_header(ctxt);
+    if (r == EXR_ERR_SUCCESS) r = lib.exr_write_header(ctxt);
     int32_t lines = 16; /* ZIP's scanlines per chunk */
-    if (r == EXR_ERR_SUCCESS) r = exr_get_scanlines_per_chunk(ctxt, part, &lines);
+    if (r == EXR_ERR_SUCCESS) r = lib.exr_get_scanlines_per_chunk(ctxt, part, &lines);
     if (r == EXR_ERR_SUCCESS && lines < 1) r = EXR_ERR_INVALID_ARGUMENT;
     uint32_t nchunks = r == EXR_ERR_SUCCESS ? (im->height + (uint32_t)lines - 1) / (uint32_t)lines : 0;
     struct chunk *chunks = nchunks ? mem_calloc(nchunks, sizeof *chunks) : NULL;
@@ -266,17 +323,17 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
     }
     /* every chunk's place, on this thread (the library's write bookkeeping) */
     for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
-        r = exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), &chunks[c].ci);
+        r = lib.exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), &chunks[c].ci);
     if (r == EXR_ERR_SUCCESS && nchunks) r = compress_chunks(ctxt, part, im, (uint32_t)lines, chunks, nchunks);
     /* and written in order: the same bytes whichever thread compressed what */
     for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
-        r = exr_write_scanline_chunk(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), chunks[c].data,
+        r = lib.exr_write_scanline_chunk(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), chunks[c].data,
                                      chunks[c].len);
     for (uint32_t c = 0; c < nchunks; c++) mem_free(chunks[c].data);
     mem_free(chunks);
     if (ctxt) {
         /* exr_finish writes the offset table (on success) and frees the context */
-        exr_result_t f = exr_finish(&ctxt);
+        exr_result_t f = lib.exr_finish(&ctxt);
         if (r == EXR_ERR_SUCCESS) r = f;
     }
     if (r != EXR_ERR_SUCCESS || sk.oom) {

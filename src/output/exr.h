@@ -41,9 +41,14 @@ struct exrout_image {
                                          the caller's only); the bytes do not depend on it */
 };
 
+/* Whether OpenEXRCore could be loaded (it is loaded on the first call of
+ * this or exrout_encode, once per process). */
+bool exrout_available(void);
+
 /* Encodes im; returns 0 with a mem_alloc'd file in *exr (*len bytes, caller
- * frees with mem_free), or -1 (out of memory, or OpenEXRCore refused the
- * arguments) with *exr = NULL, *len = 0. */
+ * frees with mem_free), -1 (out of memory, or OpenEXRCore refused the
+ * arguments) or -2 (OpenEXRCore could not be loaded) with *exr = NULL,
+ * *len = 0. */
 int exrout_encode(const struct exrout_image *im, char **exr, size_t *len);
 
 /* The IEEE 754 binary16 bit pattern nearest v (round to nearest, ties to

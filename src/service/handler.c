@@ -450,7 +450,7 @@ static int render_rows_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t
  * doubles, on the request's threads, then rounded once to half or float into
  * the whole image), then OpenEXRCore. Returns 0 with the file in *file
  * (*len bytes, the caller frees it with mem_free), 1 (a render thread could
- * not start) or -1 (out of memory); *t_shaded gets the time the shading
+ * not start), 2 (OpenEXRCore could not be loaded) or -1 (out of memory); *t_shaded gets the time the shading
  * ended. */
 #define EXR_BAND_ROWS 128
 static int render_exr(const struct handler_env *env, const struct scene *sc,
@@ -488,7 +488,8 @@ static int render_exr(const struct handler_env *env, const struct scene *sc,
     if (rc == 0) {
         struct exrout_image ei = {px, w, h, im->region[0], im->region[1], im->width, im->height,
                                   im->bit_depth, im->alpha, env->threads ? env->threads : 1};
-        rc = exrout_encode(&ei, file, len) == 0 ? 0 : -1;
+        int er = exrout_encode(&ei, file, len);
+        rc = er == 0 ? 0 : er == -2 ? 2 : -1;
     }
     mem_free(px);
     return rc;
@@ -525,6 +526,11 @@ static int do_render(const struct handler_env *env, const struct handler_request
             body_free(&key);
             if (r == 1) {
                 problem_set(&pb, 500, "", "a render thread could not be started");
+                return set_problem(rs, &pb);
+            }
+            if (r == 2) {
+                problem_set(&pb, 500, "/image/format",
+                            "the OpenEXR library (libOpenEXRCore) could not be loaded");
                 return set_problem(rs, &pb);
             }
             return oom(rs, "rendering or encoding the EXR");
