@@ -96,8 +96,12 @@ def targets(res):
                 r["four_over_ideal"] >= 0.9)
     ov = sc.get("overhead")
     if ov:
+        floor = ov.get("nginx_static_p50_us")
         row("HTTP overhead of a 16 × 16 render ≤ 60 µs (1-connection p50 against in-process)",
-            "%.0f µs (%.0f against %.1f µs)" % (ov["overhead_us"], ov["http_p50_us"], ov["inproc_p50_us"]),
+            "%.0f µs (%.0f against %.1f µs)%s" % (
+                ov["overhead_us"], ov["http_p50_us"], ov["inproc_p50_us"],
+                "; nginx serves the same PNG as a static file at a p50 of %.0f µs, the loopback "
+                "floor on this machine" % floor if floor else ""),
             ov["overhead_us"] <= 60)
     for p in res.get("print", []):
         row("intensities printer ≥ 3× snprintf + strtod (%s doubles in [0, 1), 1 thread)" %

@@ -221,6 +221,9 @@ def bench_scaling(cfg, B, work, res, run, log, json_lines):
         os.makedirs(os.path.dirname(png), exist_ok=True)
         run(["curl", "-s", "-o", png, "-H", "Content-Type: application/json", "--data-binary",
              "@" + bodies.get(512, small), url + "/v1/render"], timeout=60)
+        # and the 16² one: what the same bytes cost over loopback with no work at all
+        run(["curl", "-s", "-o", os.path.join(os.path.dirname(png), "tiny.png"), "-H",
+             "Content-Type: application/json", "--data-binary", "@" + small, url + "/v1/render"], timeout=60)
     finally:
         _stop(p)
     _nginx_ceiling(cfg, work, res, run, log, json_lines, png, secs, out)
@@ -262,6 +265,13 @@ http {
             out["ceiling"].append(r)
             if "p50_us" in r:
                 log("nginx static 512² PNG c%d: p50 %d µs, %.0f/s" % (c, r["p50_us"], r["rps"]))
+        # the loopback floor under the HTTP-overhead target: nginx serving
+        # the 16² render's PNG, 1 connection
+        if os.path.exists(os.path.join(os.path.dirname(png), "tiny.png")):
+            r = _wrk(run, json_lines, "http://127.0.0.1:%d/tiny.png" % port, 1, secs)
+            if "p50_us" in r and out.get("overhead"):
+                out["overhead"]["nginx_static_p50_us"] = r["p50_us"]
+                log("nginx static 16² PNG c1: p50 %d µs (the loopback floor)" % r["p50_us"])
     finally:
         p.terminate()
         p.wait(timeout=10)

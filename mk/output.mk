@@ -25,8 +25,11 @@ $(B)/tests/unit/test_intensities: $(B)/src/output/intensities.o $(UTIL_OBJS)
 # it links the body buffer and the pool but not src/util/alloc.o
 $(B)/tests/unit/test_pngdet: $(B)/src/output/pngout.o $(B)/src/util/body.o $(B)/src/util/pool.o
 $(B)/tests/unit/test_pngdet: TEST_LIBS = $(OUTPUT_LIBS) -lpthread
+# What reads EXR files back (tests/tools/exrread.h) links OpenEXRCore itself.
+EXR_READ_LIBS := -lOpenEXRCore-3_1
 # the EXR test renders (core), encodes, and reads the file back with OpenEXRCore
 $(B)/tests/unit/test_exr: $(B)/src/output/exr.o $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
+$(B)/tests/unit/test_exr: TEST_LIBS += $(EXR_READ_LIBS)
 $(B)/tests/unit/test_exr.o: CFLAGS += $(EXR_CFLAGS)
 # the fuzzers' clang objects (scene.mk's rule) need the same include path
 $(B)/fuzzobj/src/output/exr.o: FUZZ_CFLAGS += $(EXR_CFLAGS)
@@ -36,6 +39,6 @@ $(B)/fuzzobj/src/output/exr.o: FUZZ_CFLAGS += $(EXR_CFLAGS)
 TEST_EXTRA += $(B)/tools/exrsame
 $(B)/tools/exrsame: tests/tools/exrsame.c tests/tools/exrread.h | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(FINAL_CFLAGS) $(EXR_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< -lOpenEXRCore-3_1
+	$(CC) $(FINAL_CFLAGS) $(EXR_CFLAGS) $(FINAL_LDFLAGS) -o $@ $< $(EXR_READ_LIBS)
 # the handler fuzzer decodes EXR answers with OpenEXRCore (tests/tools/exrread.h)
 $(B)/fuzzobj/tests/fuzz/fuzz_handler.o: FUZZ_CFLAGS += $(EXR_CFLAGS)

@@ -17,6 +17,15 @@ for lib in libmicrohttpd libgnutls libcurl; do
 done
 echo "$l" | grep -q '^libisal' && ok "phong loads ISA-L (the check above sees its libraries)" \
     || fail "phong loads ISA-L (the check above sees its libraries): $l"
+# OpenEXRCore (and the shared zlib) are loaded only for an EXR
+for lib in libOpenEXRCore libz; do
+    if echo "$l" | grep -q "^$lib"; then fail "phong does not load $lib at start-up"
+    else ok "phong does not load $lib at start-up"; fi
+done
+printf '{"sphere": {}, "image": {"width": 8, "height": 8, "format": "exr"}}' >"$TMP/e.json"
+"$PHONG" render "$TMP/e.json" -o "$TMP/e.exr" && [ "$(head -c 4 "$TMP/e.exr" | od -An -tx1 | tr -d ' ')" = 762f3101 ] &&
+    ok "phong renders an EXR all the same (OpenEXRCore loaded on demand)" ||
+    fail "phong renders an EXR all the same (OpenEXRCore loaded on demand)"
 l=$(libs "$PHONGD")
 echo "$l" | grep -q '^libcurl' && fail "phongd does not load libcurl" || ok "phongd does not load libcurl"
 echo "$l" | grep -q '^libmicrohttpd' && ok "phongd loads libmicrohttpd" || fail "phongd loads libmicrohttpd"

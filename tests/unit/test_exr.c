@@ -545,6 +545,7 @@ int main(void)
     const char *e = getenv("PHONG_SEED");
     if (e) seed = (unsigned)strtoul(e, NULL, 10);
     printf("# seed %u (PHONG_SEED=%u reproduces this run)\n", seed, seed);
+    check(exrout_available(), "OpenEXRCore loads on first use (dlopen of the build's soname)");
     test_half();
     test_trace_copy(seed);
     test_stitch();
