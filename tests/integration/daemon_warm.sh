@@ -1,0 +1,53 @@
+#!/bin/sh
+# daemon_warm.sh -- warm buffers (issue 16): once a daemon has answered a few
+# requests, a render on a kept-alive connection faults in no fresh pages.
+# The rows are shaded and deflated a block at a time (no image-sized
+# buffer), and freed blocks stay in the heap (mem_keep_freed), so a request
+# reuses what the last one freed. Counted from the kernel's minor-fault
+# figure for the whole daemon (/proc/PID/stat), over 100 requests of each
+# kind after 30 of warm-up; a fresh 2048^2 image alone would be thousands of
+# faults a request. Not a timing: a count.
+. tests/lib.sh
+# valgrind and ASan have allocators of their own (a quarantine of freed
+# blocks): the count means nothing there
+case "$PHONGD" in *phongd-valgrind)
+    echo "# under valgrind: faults not counted"; ok "daemon_warm: skipped under valgrind"; finish; exit 0 ;;
+esac
+if grep -q __asan_init "$PHONGD" 2>/dev/null; then
+    echo "# an ASan build: faults not counted"; ok "daemon_warm: skipped under ASan"; finish; exit 0
+fi
+start_daemon --quiet --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
+"$PY" - "$PORT" "$PID" >"$TMP/warm.out" 2>&1 <<'PY'
+import http.client, sys
+port, pid = int(sys.argv[1]), int(sys.argv[2])
+
+def faults():
+    with open("/proc/%d/stat" % pid) as f:
+        return int(f.read().rsplit(") ", 1)[1].split()[7])  # minflt
+
+c = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+kinds = [
+    ("512² 8-bit", '{"sphere": {}, "image": {"width": 512, "height": 512}}'),
+    ("2048² 8-bit", '{"sphere": {}, "image": {"width": 2048, "height": 2048}}'),
+    ("1024² 16-bit RGBA", '{"sphere": {}, "image": {"width": 1024, "height": 1024, "bit_depth": 16, "alpha": true}}'),
+    ("1024² 8-bit, 2 x 2 samples, a region", '{"sphere": {}, "image": {"width": 1024, "height": 1024, '
+     '"samples": 2, "region": [100, 200, 700, 600]}}'),
+]
+for name, body in kinds:
+    def req():
+        c.request("POST", "/v1/render", body, {"Content-Type": "application/json"})
+        r = c.getresponse()
+        data = r.read()
+        return r.status == 200 and data[:8] == b"\x89PNG\r\n\x1a\n"
+    good = all(req() for _ in range(30))
+    a = faults()
+    good = all(req() for _ in range(100)) and good
+    n = faults() - a
+    # a few stray pages (a thread's stack touched deeper, the heap's top)
+    # are allowed; one image's worth on every request is not
+    print("%s %s: %d minor faults over 100 kept-alive requests after 30 (at most 100)"
+          % ("PASS" if good and n <= 100 else "FAIL", name, n))
+PY
+count "$TMP/warm.out" "the fault count"
+stop_daemon
+finish
