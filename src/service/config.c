@@ -27,6 +27,7 @@ static const struct opt opts[] = {
     {"max-lights", OPT_SIZE, OFF(limits.max_lights), 0, 1u << 20},
     {"max-work", OPT_U64, OFF(limits.max_work), 1, (unsigned long long)1 << 62},
     {"deadline", OPT_UINT, OFF(deadline), 0, 86400},
+    {"release-idle", OPT_UINT, OFF(release_idle), 0, 86400},
     {"auth-token-file", OPT_FILE, OFF(auth_token_file), 0, 0},
     {"metrics-public", OPT_FLAG, OFF(metrics_public), 0, 0},
     {"tls-cert", OPT_FILE, OFF(tls_cert), 0, 0},
@@ -61,6 +62,9 @@ const char *config_usage(void)
            "                         points*(1+lights) of intensities, ambient lights not counted\n"
            "  --deadline SECONDS     a render or intensities request still running after\n"
            "                         this is abandoned with 503, 0 = none (30)\n"
+           "  --release-idle SECONDS after this long with no request being worked on, the\n"
+           "                         memory kept for the next request goes back to the\n"
+           "                         kernel, 0 = keep it (10)\n"
            "  --auth-token-file FILE require Authorization: Bearer with one of the tokens in\n"
            "                         FILE (one a line, reread on SIGHUP); /healthz, /readyz open\n"
            "  --metrics-public       /metrics needs no token\n"
@@ -91,6 +95,7 @@ static void set_defaults(struct config *c)
     c->cache_bytes = PHONGD_DEFAULT_CACHE_BYTES;
     c->max_url = PHONGD_DEFAULT_MAX_URL;
     c->deadline = PHONGD_DEFAULT_DEADLINE;
+    c->release_idle = PHONGD_DEFAULT_RELEASE_IDLE;
 }
 
 /* One origin of --cors-origin: "*", or http(s)://host[:port] with nothing after. */

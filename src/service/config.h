@@ -21,6 +21,7 @@
 #define PHONGD_DEFAULT_MAX_URL         (16u * 1024u) /* request-target bytes; more is 414 */
 #define PHONGD_DEFAULT_CACHE_BYTES     ((size_t)64 << 20) /* --cache-bytes, 0 = off */
 #define PHONGD_DEFAULT_DEADLINE        30u   /* seconds a render or intensities request may take */
+#define PHONGD_DEFAULT_RELEASE_IDLE    10u   /* idle seconds before kept memory is returned */
 #define PHONGD_CONFIG_MAX_ARGS 8
 
 struct config {
@@ -37,6 +38,8 @@ struct config {
                                * ("*" = any); "" = CORS off */
     bool cors_from_cli;       /* (parsing) a --cors-origin was seen: the environment's is replaced */
     unsigned deadline;        /* --deadline: seconds from the headers to the answer, 0 = none */
+    unsigned release_idle;    /* --release-idle: seconds without a request before the
+                                 kept free memory is returned, 0 = never */
     bool deadline_set;        /* --deadline (or PHONGD_DEADLINE) was given: the one-shot
                                  commands keep a deadline only then */
     const char *auth_token_file; /* --auth-token-file, NULL = no tokens required */

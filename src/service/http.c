@@ -68,6 +68,13 @@ struct req {
 };
 
 /* The flag of a request whose deadline passed before its work began. */
+/* watchdog_on_idle's callback: the daemon has been idle a while. */
+static void release_memory(void *arg)
+{
+    (void)arg;
+    mem_release_idle();
+}
+
 static atomic_int expired = 1;
 
 /* The state of a request whose own state could not be allocated: it is
@@ -681,6 +688,10 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         mem_free(s);
         return NULL;
     }
+    /* Freed request buffers stay in the heap for the next request
+     * (mem_keep_freed); after --release-idle seconds with none in hand they
+     * go back to the kernel, as a malloc with a decay time would do. */
+    if (cfg->release_idle) watchdog_on_idle(s->wd, cfg->release_idle, release_memory, NULL);
     s->env = handler_env_default();
     s->env.limits = cfg->limits;
     s->env.threads = cfg->threads ? cfg->threads : 1;

@@ -18,6 +18,9 @@ struct watchdog {
     pthread_cond_t wake;          /* an entry was added, or stop */
     bool stop;
     bool sleeping;                /* waiting on wake: an add must signal it */
+    double idle_after;            /* watchdog_on_idle: seconds, 0 = never */
+    void (*on_idle)(void *);
+    void *idle_arg;
     struct watchdog_entry *head;  /* the entries, under lock */
     uint64_t snap;                /* the current poll round */
     struct pollfd *pfd;           /* that round's sockets, the thread's own */
@@ -45,7 +48,7 @@ static void *run(void *arg)
              * core's wake-up; in the linger an add is only a list insert. */
             double now = watchdog_now();
             if (idle_since == 0) idle_since = now;
-            if (now - idle_since < WATCHDOG_LINGER_S) {
+            if (idle_since > 0 && now - idle_since < WATCHDOG_LINGER_S) {
                 pthread_mutex_unlock(&w->lock);
                 struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
                 nanosleep(&t, NULL);
@@ -53,6 +56,32 @@ static void *run(void *arg)
                 continue;
             }
             w->sleeping = true;
+            if (w->on_idle && w->idle_after > 0 && idle_since > 0) {
+                /* the rest of the idle spell, then on_idle once */
+                double at = idle_since + w->idle_after;
+                struct timespec ts;
+                clock_gettime(CLOCK_MONOTONIC, &ts);
+                double left = at - watchdog_now();
+                if (left > 0) {
+                    ts.tv_sec += (time_t)left;
+                    ts.tv_nsec += (long)((left - (double)(time_t)left) * 1e9);
+                    if (ts.tv_nsec >= 1000000000L) {
+                        ts.tv_sec++;
+                        ts.tv_nsec -= 1000000000L;
+                    }
+                    int r = 0;
+                    while (!w->stop && !w->head && r != ETIMEDOUT)
+                        r = pthread_cond_timedwait(&w->wake, &w->lock, &ts);
+                }
+                if (!w->stop && !w->head) {
+                    pthread_mutex_unlock(&w->lock);
+                    w->on_idle(w->idle_arg);
+                    pthread_mutex_lock(&w->lock);
+                }
+                idle_since = -1; /* done for this spell */
+                w->sleeping = false;
+                continue;
+            }
             pthread_cond_wait(&w->wake, &w->lock);
             w->sleeping = false;
             idle_since = 0;
@@ -115,7 +144,12 @@ struct watchdog *watchdog_start(char *err, size_t errlen)
         return NULL;
     }
     pthread_mutex_init(&w->lock, NULL);
-    pthread_cond_init(&w->wake, NULL);
+    /* on the deadlines' clock: the idle wait is timed on it */
+    pthread_condattr_t ca;
+    pthread_condattr_init(&ca);
+    pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
+    pthread_cond_init(&w->wake, &ca);
+    pthread_condattr_destroy(&ca);
     int rc = pthread_create(&w->thread, NULL, run, w);
     if (rc != 0) {
         snprintf(err, errlen, "cannot start the watchdog thread: %s", strerror(rc));
@@ -125,6 +159,16 @@ struct watchdog *watchdog_start(char *err, size_t errlen)
         return NULL;
     }
     return w;
+}
+
+void watchdog_on_idle(struct watchdog *w, double after_s, void (*fn)(void *), void *arg)
+{
+    pthread_mutex_lock(&w->lock);
+    w->idle_after = after_s;
+    w->on_idle = fn;
+    w->idle_arg = arg;
+    pthread_cond_signal(&w->wake);
+    pthread_mutex_unlock(&w->lock);
 }
 
 void watchdog_add(struct watchdog *w, struct watchdog_entry *e, int fd, double deadline)

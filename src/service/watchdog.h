@@ -52,6 +52,11 @@ struct watchdog;
 /* Starts the thread. Returns NULL with a message in err on failure. */
 struct watchdog *watchdog_start(char *err, size_t errlen);
 
+/* Once nothing has been watched for after_s seconds (after_s > 0), fn(arg)
+ * runs on the watchdog's thread, once in each such idle spell: the daemon
+ * returns its free memory to the kernel there (--release-idle). */
+void watchdog_on_idle(struct watchdog *w, double after_s, void (*fn)(void *), void *arg);
+
 /* Watches e: the socket fd (-1: none) and the deadline (CLOCK_MONOTONIC
  * seconds; 0: none). e->flag starts at 0. */
 void watchdog_add(struct watchdog *w, struct watchdog_entry *e, int fd, double deadline);

@@ -55,3 +55,10 @@ void mem_keep_freed(void)
     mallopt(M_TRIM_THRESHOLD, 64 << 20);
 #endif
 }
+
+void mem_release_idle(void)
+{
+#ifdef __GLIBC__
+    malloc_trim(0);
+#endif
+}

@@ -31,4 +31,10 @@ void mem_init_from_env(void);
  * top. Called once at start-up by each program (a no-op off glibc). */
 void mem_keep_freed(void);
 
+/* Gives the heaps' free memory back to the kernel (glibc's malloc_trim: the
+ * free space at each heap's top, and the whole free pages inside it): what
+ * mem_keep_freed() kept for the next request, once the daemon has been idle
+ * long enough that no next request is expected soon. */
+void mem_release_idle(void);
+
 #endif

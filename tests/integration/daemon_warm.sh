@@ -6,7 +6,8 @@
 # reuses what the last one freed. Counted from the kernel's minor-fault
 # figure for the whole daemon (/proc/PID/stat), over 100 requests of each
 # kind after 30 of warm-up; a fresh 2048^2 image alone would be thousands of
-# faults a request. Not a timing: a count.
+# faults a request. Not a timing: a count. And --release-idle gives that
+# memory back once the daemon has been idle that long.
 . tests/lib.sh
 # valgrind and ASan have allocators of their own (a quarantine of freed
 # blocks): the count means nothing there
@@ -49,5 +50,31 @@ for name, body in kinds:
           % ("PASS" if good and n <= 100 else "FAIL", name, n))
 PY
 count "$TMP/warm.out" "the fault count"
+stop_daemon
+
+# --release-idle: what a burst of large requests left free in the heaps
+# (their bodies and answers) goes back to the kernel once the daemon has been
+# idle that long (the anonymous RSS falls), and not before
+rss() { awk '/^RssAnon:/ {print $2}' "/proc/$PID/status"; }
+"$PY" -c '
+import json, random
+random.seed(7)
+print(json.dumps({"sphere": {}, "points": [[random.uniform(-1, 1) for _ in range(3)] for _ in range(150000)]}))
+' >"$TMP/points.json"
+start_daemon --quiet --cache-bytes 0 --max-body 32M --release-idle 2 || { fail "daemon starts with --release-idle 2"; finish; exit 1; }
+for i in 1 2 3 4; do
+    code=$(curl -s --max-time 60 -o /dev/null -w "%{http_code}" -H "Content-Type: application/json" --data-binary @"$TMP/points.json" "$URL/v1/intensities")
+    [ "$code" = 200 ] || fail "intensities of 150 000 points: 200 (got $code)"
+done
+r0=$(rss)
+sleep 0.5
+r1=$(rss)
+sleep 3
+r2=$(rss)
+echo "# anonymous RSS after the burst $r0 KiB, 0.5 s later $r1 KiB, 3.5 s later $r2 KiB"
+[ "$r1" -ge $((r0 - 512)) ] && ok "--release-idle 2: the memory is kept while the daemon has been idle less long ($r0 -> $r1 KiB)" ||
+    fail "--release-idle 2: the memory is kept while the daemon has been idle less long ($r0 -> $r1 KiB)"
+[ "$r2" -le $((r0 - 4096)) ] && ok "--release-idle 2: after 2 s idle the kept memory goes back ($r0 -> $r2 KiB)" ||
+    fail "--release-idle 2: after 2 s idle the kept memory goes back ($r0 -> $r2 KiB)"
 stop_daemon
 finish
