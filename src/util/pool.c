@@ -5,10 +5,19 @@
  * lives on its caller's stack: the caller unlinks it when no task is left to
  * take, then waits until every worker that joined it has left, and only then
  * returns (after that no worker can see it).
+ *
+ * Where a worker starts: the scheduler puts a new thread on the CPU of the
+ * thread that made it and moves it to an idle CPU only at its next load
+ * balance, which on a virtual machine is milliseconds later: a pool made for
+ * one render (the one-shot's) then rendered on one core for most of it. So a
+ * worker is started on the CPUs other than its creator's, and as its first
+ * act lets itself run anywhere it may again.
  */
+#define _GNU_SOURCE /* pthread_attr_setaffinity_np, sched_getcpu */
 #include "util/pool.h"
 
 #include <pthread.h>
+#include <sched.h>
 #include <stdatomic.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -35,6 +44,8 @@ struct pool {
     unsigned nworkers;
     pthread_t *threads;
     atomic_ulong worker_tasks; /* tasks run by the workers */
+    cpu_set_t allowed;       /* the CPUs the process may run on */
+    bool have_allowed;
 };
 
 /* Takes and runs the call's tasks until none is left; returns how many it ran. */
@@ -62,6 +73,8 @@ static struct pool_call *pick(struct pool *p)
 static void *worker(void *arg)
 {
     struct pool *p = arg;
+    /* started away from the creator's CPU (pool_create): from now on anywhere */
+    if (p->have_allowed) pthread_setaffinity_np(pthread_self(), sizeof p->allowed, &p->allowed);
     pthread_mutex_lock(&p->mu);
     for (;;) {
         struct pool_call *c = NULL;
@@ -89,13 +102,28 @@ struct pool *pool_create(unsigned nworkers)
     pthread_mutex_init(&p->mu, NULL);
     pthread_cond_init(&p->work, NULL);
     pthread_cond_init(&p->left, NULL);
-    for (unsigned t = 0; t < nworkers; t++) {
-        if (pthread_create(&p->threads[t], NULL, worker, p) != 0) {
-            p->nworkers = t;
-            pool_destroy(p);
-            return NULL;
+    /* the workers start on the CPUs other than this thread's (see the top) */
+    pthread_attr_t attr;
+    bool hint = false;
+    if (nworkers && pthread_attr_init(&attr) == 0) {
+        hint = true;
+        p->have_allowed = sched_getaffinity(0, sizeof p->allowed, &p->allowed) == 0;
+        cpu_set_t others = p->allowed;
+        int me = sched_getcpu();
+        if (p->have_allowed && me >= 0 && me < CPU_SETSIZE && CPU_COUNT(&others) > 1) {
+            CPU_CLR(me, &others);
+            pthread_attr_setaffinity_np(&attr, sizeof others, &others);
         }
-        p->nworkers = t + 1;
+    }
+    int rc = 0;
+    for (unsigned t = 0; t < nworkers && rc == 0; t++) {
+        rc = pthread_create(&p->threads[t], hint ? &attr : NULL, worker, p);
+        if (rc == 0) p->nworkers = t + 1;
+    }
+    if (hint) pthread_attr_destroy(&attr);
+    if (rc != 0) {
+        pool_destroy(p);
+        return NULL;
     }
     return p;
 }
