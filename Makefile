@@ -67,7 +67,7 @@ PROGRAMS    :=
 # What a unit test links besides its objects: the reference's MPFR and the
 # libraries of every layer below the service (a test that needs more, such as
 # the tile client's libcurl, adds it for itself).
-TEST_LIBS    = -lmpfr -lgmp $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
+TEST_LIBS    = -lmpfr -lgmp $(PNG_READ_LIBS) $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE_LIBS)
 
 .DEFAULT_GOAL := all
 # The fragments come before the rules so that what they add to PROGRAMS,

@@ -259,12 +259,13 @@ unsigned phong_render_threads(const struct phong_scene *s, const struct phong_ex
  * instead of holding the whole image: phong_render_exec for the rows
  * [row0, row0 + nrows) of s->image.region only (row0 counted from the
  * region's top row), row r written at out + (r - row0) * stride (stride at
- * least the region's row bytes; the bytes between rows are left alone). The
+ * least the region's row bytes; the bytes between rows are left alone; out
+ * and stride a multiple of 2 at 16 bit, where samples are uint16_t). The
  * rows are those rows of phong_render's image bit for bit, however the
  * region is cut into calls. Pass the path phong_choose_path() gave (AUTO
  * decides again on every call, with the same answer). Returns as
- * phong_render_exec does, or -1 for rows outside the region or a short
- * stride (nothing written). */
+ * phong_render_exec does, or -1 for rows outside the region, a short stride
+ * or a misaligned one (nothing written). */
 int phong_render_rows(const struct phong_scene *s, enum phong_path path, uint32_t row0,
                       uint32_t nrows, size_t stride, const struct phong_exec *ex, void *out,
                       struct phong_render_info *info);

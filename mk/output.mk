@@ -10,7 +10,10 @@ OUTPUT_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/output/*.c))
 # OpenEXRCore is not linked: exr.c loads it on the first EXR, by the soname
 # of the library the build finds (read when exr.o is compiled, after the
 # packages are installed; the Debian 12 name if that fails).
-OUTPUT_LIBS := -lpng16 -lz -lisal
+# (pngout.c takes only libpng's filter constants from png.h: libpng itself is
+# linked by what decodes PNGs, the tests and tools: PNG_READ_LIBS)
+OUTPUT_LIBS   := -lz -lisal
+PNG_READ_LIBS := -lpng16
 EXR_SONAME   = $(or $(shell objdump -p "$$($(CC) -print-file-name=libOpenEXRCore-3_1.so)" 2>/dev/null | \
                  awk '/SONAME/ {print $$2}'),libOpenEXRCore-3_1.so.30)
 EXR_CFLAGS   = -I/usr/include/OpenEXR -DEXR_SONAME='"$(EXR_SONAME)"'

@@ -102,7 +102,7 @@ $(B)/tools/pngmeasure: tests/tools/pngmeasure.c $(HANDLER_OBJS) | $(DEPS_STAMP)
 $(B)/tests/unit/test_config: $(B)/src/service/config.o $(UTIL_OBJS)
 # the handler reaches every layer below it: link what `phong` links, but its main
 $(B)/tests/unit/test_handler: $(HANDLER_OBJS)
-$(B)/tests/unit/test_handler: TEST_LIBS = -lmpfr -lgmp $(HANDLER_LIBS)
+$(B)/tests/unit/test_handler: TEST_LIBS = -lmpfr -lgmp $(PNG_READ_LIBS) $(HANDLER_LIBS)
 # the response cache and the query reader, each alone
 # (test_cache.c includes cache.c itself, with a colliding hash)
 $(B)/tests/unit/test_cache: $(UTIL_OBJS)

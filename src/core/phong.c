@@ -270,7 +270,10 @@ int phong_render_rows(const struct phong_scene *s, enum phong_path path, uint32_
 {
     static const struct phong_exec alone = {1, NULL, NULL, NULL};
     uint32_t rh = s->image.region[3];
-    if (row0 > rh || nrows > rh - row0 || stride < region_row_bytes(s)) return -1;
+    size_t sample = s->image.bit_depth / 8;
+    if (row0 > rh || nrows > rh - row0 || stride < region_row_bytes(s) || stride % sample ||
+        (uintptr_t)out % sample)
+        return -1;
     return render(s, path, row0, nrows, stride, ex ? ex : &alone, out, info, NULL);
 }
 

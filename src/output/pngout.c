@@ -340,10 +340,11 @@ static void deflate_part(struct part *pt)
     if (rows_per_block < 1) rows_per_block = 1;
     size_t rows = pt->y1 - pt->y0;
     size_t blocksz = (rows < rows_per_block ? rows : rows_per_block) * (stride + 1);
-    /* Made rows with filter NONE and no byte swap are their own filtered
-     * bytes: src writes them straight into the block, one byte apart for
-     * each row's filter type, and nothing is copied. */
-    bool direct = pt->src && f == 0 && !swap;
+    /* Made 8-bit rows with filter NONE are their own filtered bytes: src
+     * writes them straight into the block, one byte apart for each row's
+     * filter type, and nothing is copied. (16-bit rows there would be at odd
+     * addresses, and are swapped on a little-endian host anyway.) */
+    bool direct = pt->src && f == 0 && im->bit_depth == 8;
     struct rows_in_hand h = {pt, stride, f == 2 || f == 4, NULL, NULL, 0};
     unsigned char *block = mem_alloc(blocksz);
     int rc = block ? 0 : -1;

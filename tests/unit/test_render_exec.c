@@ -194,7 +194,7 @@ int main(void)
             }
             size_t nb = phong_image_bytes(&t.s);
             uint32_t rh = t.s.image.region[3];
-            size_t rb = nb / rh, stride = rb + 13;
+            size_t rb = nb / rh, stride = rb + (variant == 1 ? 14 : 13); /* uint16_t rows: even */
             uint8_t *ref = mem_alloc(nb), *got = mem_alloc(stride * rh);
             for (int path = 1; path <= 2; path++) {
                 phong_render(&t.s, (enum phong_path)path, 1, ref, NULL);
@@ -228,6 +228,10 @@ int main(void)
                       phong_render_rows(&t.s, PHONG_PATH_AUTO, rh + 1, 0, stride, NULL, got, NULL) == -1 &&
                       phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 1, rb - 1, NULL, got, NULL) == -1,
                   "rows past the region and a stride shorter than a row are refused");
+            if (variant == 1)
+                check(phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 2, rb + 1, NULL, got, NULL) == -1 &&
+                          phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 1, rb, NULL, got + 1, NULL) == -1,
+                      "16 bit: an odd stride or an odd address is refused (uint16_t samples)");
             check(phong_render_rows(&t.s, PHONG_PATH_AUTO, rh, 0, stride, NULL, got, NULL) == 0,
                   "no rows at the region's end is nothing to do");
             mem_free(ref);
