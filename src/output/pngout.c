@@ -395,10 +395,11 @@ static void deflate_part(struct part *pt)
     pt->rc = rc;
 }
 
-/* Parts of about 384 KiB of pixels each (at most 16): a 512x512 RGB image is
- * two. The split depends on the image only, never on the threads, so that a
- * request's PNG is the same bytes however busy the server is. Each part
- * starts without the previous part's history, which costs a little in size. */
+/* Parts of about 192 KiB of pixels each (at most 16): a 512x512 RGB image is
+ * four, enough for two cores to share evenly whichever starts first. The
+ * split depends on the image only, never on the threads, so that a request's
+ * PNG is the same bytes however busy the server is. Each part starts without
+ * the previous part's history, which costs a little in size. */
 #define PART_BYTES (192u * 1024)
 #define MAX_PARTS 16
 

@@ -53,7 +53,7 @@ struct pngout_params {
                      every row; of a mask with several, the first in that order */
     int strategy; /* zlib Z_DEFAULT_STRATEGY, Z_FILTERED, Z_RLE, ... */
     int engine;   /* enum pngout_engine */
-    unsigned threads; /* ISA-L: the image's parts (~384 KiB of pixels each) are
+    unsigned threads; /* ISA-L: the image's parts (~192 KiB of pixels each) are
                          deflated by up to this many threads, the caller's and
                          pool's; 0 or 1 = the caller's only. The bytes do not
                          depend on it. */
