@@ -272,11 +272,11 @@ static int host_is_little_endian(void)
 /* One part of the IDAT data: rows y0..y1-1 filtered and deflated into out.
  * ISA-L parts are raw deflate (pngout_encode joins them under one zlib
  * header, adler32 combined); a zlib-engine image is one part, a whole zlib
- * stream. The rows come from im->pixels or, made as they are needed, from
- * src. */
+ * stream. The rows come from src, a block at a time (pngout_encode's source
+ * copies them from im->pixels). */
 struct part {
     const struct pngout_image *im;
-    const struct pngout_rows *src; /* NULL: im->pixels */
+    const struct pngout_rows *src;
     const struct pngout_params *pp;
     uint32_t y0, y1;
     bool last; /* the stream's last part */
@@ -286,31 +286,24 @@ struct part {
     int rc;
 };
 
-/* Where a part's rows are while its blocks are filtered: pointers into
- * im->pixels, or a band of rows made by src, the band's first row being the
- * one above (what the UP and PAETH filters read). */
+/* A part's rows while its blocks are filtered: a band of rows made by src,
+ * the band's first row being the one above (what the UP and PAETH filters
+ * read). */
 struct rows_in_hand {
     const struct part *pt;
     size_t stride;
-    bool need_above;      /* the filter reads the row above */
-    unsigned char *band;  /* src: 1 + rows_per_block rows */
-    unsigned char *zeros; /* the row above the image's first */
-    uint32_t last_rows;   /* src: the rows the band holds below its first */
+    bool need_above;     /* the filter reads the row above */
+    unsigned char *band; /* 1 + rows_per_block rows */
+    uint32_t last_rows;  /* the rows the band holds below its first */
 };
 
 /* Rows y .. y + n - 1 of the part in hand: *cur is row y, the others follow
- * it at stride, *above is the row above y (zeros above the first). Returns
- * 0 or what src->fill returned. */
+ * it at stride, *above is the row above y (zeros above the image's first).
+ * Returns 0 or what src->fill returned. */
 static int rows_get(struct rows_in_hand *h, uint32_t y, uint32_t n, const unsigned char **cur,
                     const unsigned char **above)
 {
     const struct part *pt = h->pt;
-    if (!pt->src) {
-        const unsigned char *px = (const unsigned char *)pt->im->pixels;
-        *cur = px + h->stride * y;
-        *above = y ? *cur - h->stride : h->zeros;
-        return 0;
-    }
     if (y == pt->y0) {
         if (y == 0 || !h->need_above) memset(h->band, 0, h->stride);
         else {
@@ -344,12 +337,11 @@ static void deflate_part(struct part *pt)
      * writes them straight into the block, one byte apart for each row's
      * filter type, and nothing is copied. (16-bit rows there would be at odd
      * addresses, and are swapped on a little-endian host anyway.) */
-    bool direct = pt->src && f == 0 && im->bit_depth == 8;
-    struct rows_in_hand h = {pt, stride, f == 2 || f == 4, NULL, NULL, 0};
+    bool direct = f == 0 && im->bit_depth == 8;
+    struct rows_in_hand h = {pt, stride, f == 2 || f == 4, NULL, 0};
     unsigned char *block = mem_alloc(blocksz);
     int rc = block ? 0 : -1;
-    if (!pt->src && pt->y0 == 0 && !(h.zeros = mem_calloc(1, stride))) rc = -1;
-    if (pt->src && !direct && !(h.band = mem_alloc(stride + blocksz / (stride + 1) * stride))) rc = -1;
+    if (!direct && !(h.band = mem_alloc(stride + blocksz / (stride + 1) * stride))) rc = -1;
     struct squeeze s;
     bool raw = pt->pp->engine == PNGOUT_ENGINE_ISAL;
     if (rc == 0) rc = squeeze_init(&s, pt->pp, raw);
@@ -390,7 +382,6 @@ static void deflate_part(struct part *pt)
     squeeze_end(&s);
     mem_free(block);
     mem_free(h.band);
-    mem_free(h.zeros);
     pt->adler = adler;
     pt->rc = rc;
 }
@@ -492,7 +483,7 @@ static int encode(const struct pngout_image *im, const struct pngout_rows *src,
 {
     *png = NULL;
     *len = 0;
-    if (!im || (!src && !im->pixels) || (src && !src->fill) || im->width == 0 ||
+    if (!im || !src || !src->fill || im->width == 0 ||
         im->height == 0 || im->width > 0x7fffffffu || im->height > 0x7fffffffu ||
         (im->bit_depth != 8 && im->bit_depth != 16))
         return -1;
@@ -520,10 +511,24 @@ static int encode(const struct pngout_image *im, const struct pngout_rows *src,
     return 0;
 }
 
+/* pngout_encode's row source: the rows copied from im->pixels. */
+static int copy_rows(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+{
+    const struct pngout_image *im = ctx;
+    size_t row = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bit_depth / 8);
+    const unsigned char *px = (const unsigned char *)im->pixels + row * y;
+    for (uint32_t k = 0; k < n; k++) memcpy((unsigned char *)dst + stride * k, px + row * k, row);
+    return 0;
+}
+
 int pngout_encode(const struct pngout_image *im, const struct pngout_params *params, char **png,
                   size_t *len)
 {
-    return encode(im, NULL, params, png, len);
+    *png = NULL;
+    *len = 0;
+    if (!im || !im->pixels) return -1;
+    struct pngout_rows src = {copy_rows, (void *)(uintptr_t)im};
+    return encode(im, &src, params, png, len);
 }
 
 int pngout_encode_rows(const struct pngout_image *im, const struct pngout_rows *src,
