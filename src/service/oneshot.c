@@ -12,7 +12,6 @@
 #include "service/watchdog.h"
 #include "util/alloc.h"
 #include "util/body.h"
-#include "util/pool.h"
 
 extern char **environ;
 
@@ -108,11 +107,9 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
     struct handler_env env = handler_env_default();
     env.limits = cfg.limits;
     env.threads = cfg.threads;
-    /* No pool is lent: the handler starts one for this request only when the
-     * render is large enough for the threads to pay for their start (a
-     * process that renders once pays it every time). */
-    struct pool *pool = NULL;
-    env.pool = pool;
+    /* No pool is lent (env.pool stays NULL): the handler starts one for
+     * this request only when the render is large enough for the threads to
+     * pay for their start (a process that renders once pays it every time). */
     struct handler_request rq = {"POST", render ? "/v1/render" : "/v1/intensities",
                                  "application/json", scene, len, NULL, NULL};
     struct handler_response rs;
@@ -136,7 +133,6 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
         watchdog_remove(wd, &wde);
         watchdog_stop(wd);
     }
-    pool_destroy(pool);
     mem_free(scene);
     int rc = 0;
     if (rs.status != 200) {

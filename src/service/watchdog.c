@@ -38,7 +38,8 @@ static void *run(void *arg)
 {
     struct watchdog *w = arg;
     pthread_mutex_lock(&w->lock);
-    double idle_since = 0;
+    double idle_since = 0; /* when the list last became empty; 0 while it is not */
+    bool idle_done = false; /* on_idle has run in this idle spell */
     while (!w->stop) {
         if (!w->head) {
             /* Nothing to watch: keep looking every period for a while
@@ -48,7 +49,7 @@ static void *run(void *arg)
              * core's wake-up; in the linger an add is only a list insert. */
             double now = watchdog_now();
             if (idle_since == 0) idle_since = now;
-            if (idle_since > 0 && now - idle_since < WATCHDOG_LINGER_S) {
+            if (now - idle_since < WATCHDOG_LINGER_S) {
                 pthread_mutex_unlock(&w->lock);
                 struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
                 nanosleep(&t, NULL);
@@ -56,38 +57,28 @@ static void *run(void *arg)
                 continue;
             }
             w->sleeping = true;
-            if (w->on_idle && w->idle_after > 0 && idle_since > 0) {
-                /* the rest of the idle spell, then on_idle once */
+            if (w->on_idle && w->idle_after > 0 && !idle_done) {
+                /* the rest of the idle spell (wake is on CLOCK_MONOTONIC,
+                 * watchdog_now's clock), then on_idle once */
                 double at = idle_since + w->idle_after;
-                struct timespec ts;
-                clock_gettime(CLOCK_MONOTONIC, &ts);
-                double left = at - watchdog_now();
-                if (left > 0) {
-                    ts.tv_sec += (time_t)left;
-                    ts.tv_nsec += (long)((left - (double)(time_t)left) * 1e9);
-                    if (ts.tv_nsec >= 1000000000L) {
-                        ts.tv_sec++;
-                        ts.tv_nsec -= 1000000000L;
-                    }
-                    int r = 0;
-                    while (!w->stop && !w->head && r != ETIMEDOUT)
-                        r = pthread_cond_timedwait(&w->wake, &w->lock, &ts);
-                }
+                struct timespec ts = {(time_t)at, (long)((at - (double)(time_t)at) * 1e9)};
+                int r = 0;
+                while (!w->stop && !w->head && r != ETIMEDOUT)
+                    r = pthread_cond_timedwait(&w->wake, &w->lock, &ts);
                 if (!w->stop && !w->head) {
                     pthread_mutex_unlock(&w->lock);
                     w->on_idle(w->idle_arg);
                     pthread_mutex_lock(&w->lock);
                 }
-                idle_since = -1; /* done for this spell */
-                w->sleeping = false;
-                continue;
+                idle_done = true;
+            } else {
+                pthread_cond_wait(&w->wake, &w->lock);
             }
-            pthread_cond_wait(&w->wake, &w->lock);
             w->sleeping = false;
-            idle_since = 0;
             continue;
         }
         idle_since = 0;
+        idle_done = false;
         /* this round's sockets: the entries not yet flagged */
         size_t n = 0;
         for (struct watchdog_entry *e = w->head; e; e = e->next) n++;
