@@ -430,8 +430,12 @@ struct render_rows {
     _Atomic int used;          /* the path the core reports (enum phong_path) */
 };
 
+/* render_rows_fill's answer when the core could not start a thread (beside
+ * 0 and PHONG_CANCELLED; pngout_encode_rows hands it back) */
+#define FILL_NO_THREAD (PHONG_CANCELLED + 1)
+
 /* pngout_rows.fill: rows y .. y + n - 1 of the region. Returns 0,
- * PHONG_CANCELLED, or 1 + PHONG_CANCELLED (a thread could not start). */
+ * PHONG_CANCELLED or FILL_NO_THREAD. */
 static int render_rows_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
 {
     struct render_rows *rr = ctx;
@@ -443,15 +447,15 @@ static int render_rows_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t
     atomic_store(&rr->used, (int)info.path);
     if (own) rr->own_shade += now() - t;
     if (rc == PHONG_CANCELLED) return PHONG_CANCELLED;
-    return rc ? 1 + PHONG_CANCELLED : 0;
+    return rc ? FILL_NO_THREAD : 0;
 }
 
 /* image.format "exr": the core's linear pixels, band by band (a band of
  * doubles, on the request's threads, then rounded once to half or float into
  * the whole image), then OpenEXRCore. Returns 0 with the file in *file
  * (*len bytes, the caller frees it with mem_free), 1 (a render thread could
- * not start), 2 (OpenEXRCore could not be loaded) or -1 (out of memory); *t_shaded gets the time the shading
- * ended. */
+ * not start), 2 (OpenEXRCore could not be loaded) or -1 (out of memory);
+ * *t_shaded gets the time the shading ended. */
 #define EXR_BAND_ROWS 128
 static int render_exr(const struct handler_env *env, const struct scene *sc,
                       struct phong_render_info *info, double *t_shaded, char **file, size_t *len)
@@ -542,7 +546,6 @@ static int do_render(const struct handler_env *env, const struct handler_request
      * no image-sized buffer, and each block is deflated while it is still
      * in the cache. The parts share the request's threads; when there are
      * fewer parts than threads, each block's rows are split over them too. */
-    struct phong_render_info info = {PHONG_PATH_AUTO, 0};
     struct render_rows rr = {&sc.core, env->path, {1, NULL, NULL, env->cancel}, pthread_self(), 0, 0,
                              PHONG_PATH_AUTO};
     if (rr.path == PHONG_PATH_AUTO) rr.path = phong_choose_path(&sc.core);
@@ -567,14 +570,12 @@ static int do_render(const struct handler_env *env, const struct handler_request
     int r = pngout_encode_rows(&pim, &src, &pp, &png, &len);
     pool_destroy(own);
     scene_free(&sc);
-    info.path = (enum phong_path)atomic_load(&rr.used);
-    info.pixels_shaded = atomic_load(&rr.shaded);
     if (r == PHONG_CANCELLED || (r == 0 && is_cancelled(env))) {
         mem_free(png);
         body_free(&key);
         return abandoned(env, rs);
     }
-    if (r == 1 + PHONG_CANCELLED) {
+    if (r == FILL_NO_THREAD) {
         body_free(&key);
         problem_set(&pb, 500, "", "a render thread could not be started");
         return set_problem(rs, &pb);
@@ -587,7 +588,8 @@ static int do_render(const struct handler_env *env, const struct handler_request
     /* shade: the time this thread spent making rows; encode: the rest */
     double t[4] = {t0, t1, t1 + rr.own_shade, t3};
     if (t[2] > t3) t[2] = t3;
-    return answer_200(env, rs, &key, "image/png", png, len, info.pixels_shaded, info.path, t);
+    return answer_200(env, rs, &key, "image/png", png, len, atomic_load(&rr.shaded),
+                      (enum phong_path)atomic_load(&rr.used), t);
 }
 
 static int do_intensities(const struct handler_env *env, const struct handler_request *rq,
