@@ -18,10 +18,12 @@ on any machine, not an absolute time that holds only on the one it came from:
 import json
 import os
 import shutil
+import signal
 import socket
 import statistics
 import subprocess
 import tempfile
+import threading
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -48,14 +50,15 @@ def _scene(work, size, base="1-default-point", extra=None):
     return path
 
 
-def _timed_process(argv, cwd, output):
+def _timed_process(argv, cwd, output, timeout):
     """One whole process, timed from spawn to exit as hyperfine would: no
     shell, no pipes (its output goes to a file read only on failure), so
     that the harness adds as little as it can to a run of a few ms. The
     output file is removed first, untimed, for both renderers alike: what
     is timed is the renderer writing a new file, not the file system freeing
     the last run's blocks (truncating an old file costs a synchronous
-    discard on some disks). Returns (seconds, exit status)."""
+    discard on some disks). A run still going after timeout seconds is
+    killed (exit status -9). Returns (seconds, exit status)."""
     if os.path.exists(output):
         os.unlink(output)
     log = os.open(os.path.join(cwd, "run.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -65,10 +68,16 @@ def _timed_process(argv, cwd, output):
         os.chdir(cwd)
         try:
             exe = shutil.which(argv[0]) or argv[0]
+            # the guard is started before the clock, so that it costs the run nothing
+            spawned = []
+            guard = threading.Timer(timeout, lambda: spawned and os.kill(spawned[0], signal.SIGKILL))
+            guard.start()
             t = time.perf_counter()
             pid = os.posix_spawn(exe, argv, os.environ, file_actions=actions)
+            spawned.append(pid)
             _, status = os.waitpid(pid, 0)
             dt = time.perf_counter() - t
+            guard.cancel()
         finally:
             os.chdir(old)
     finally:
@@ -103,13 +112,13 @@ def bench_oneshot(cfg, B, work, res, run, log, pov_peer, scenejson):
         ours_png, pov_png = base + ".png", base + "-pov.png"
         for i in range(max(n_pov, n_ours)):
             if i < n_ours:
-                dt, rc = _timed_process([phong, "render", sf, "-o", ours_png], odir, ours_png)
+                dt, rc = _timed_process([phong, "render", sf, "-o", ours_png], odir, ours_png, 60)
                 ours.append(dt)
                 if rc:
                     res["failures"].append("oneshot phong %d: exit %d (%s)" % (size, rc, _tail(odir)))
                     return
             if i < n_pov:
-                dt, rc = _timed_process(["povray", ini], odir, pov_png)
+                dt, rc = _timed_process(["povray", ini], odir, pov_png, 300)
                 theirs.append(dt)
                 if rc:
                     res["failures"].append("oneshot povray %d: exit %d (%s)" % (size, rc, _tail(odir)))
