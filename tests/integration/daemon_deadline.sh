@@ -91,7 +91,7 @@ res=$(curl -s --max-time 10 -o /dev/null -w '%{http_code}' -H "$J" --data-binary
 [ "$res" = 200 ] && ok "the daemon serves on after a cancelled request" || fail "after the cancellation: $res"
 stop_daemon || fail "the daemon stops cleanly"
 # One-shot renders: no deadline unless asked for
-PHONG=${PHONG:-$(dirname "$PHONGD")/phong}
+PHONG=${PHONG:-${B:-build}/phong}  # beside the daemon: not beside a wrapper such as phongd-valgrind
 for prog in "$PHONG render" "$PHONGD render"; do
     t0=$(date +%s)
     PHONGD_MAX_WORK=100G timeout 60 $prog "$TMP/heavy.json" --deadline 1 -o "$TMP/o.png" 2>"$TMP/o.err"; rc=$?
