@@ -26,10 +26,12 @@ static const struct problem_kind kinds[] = {
     {401, "urn:phongd:problem:unauthorized", "Unauthorized"},
     {404, "urn:phongd:problem:not-found", "Not found"},
     {405, "urn:phongd:problem:method-not-allowed", "Method not allowed"},
+    {408, "urn:phongd:problem:request-timeout", "Request timeout"},
     {413, "urn:phongd:problem:body-too-large", "Body is too large"},
     {414, "urn:phongd:problem:uri-too-long", "URI is too long"},
     {415, "urn:phongd:problem:unsupported-media-type", "Unsupported media type"},
     {422, "urn:phongd:problem:invalid-scene", "Scene breaks the contract"},
+    {429, "urn:phongd:problem:too-many-failures", "Too many failed requests"},
     {500, "urn:phongd:problem:internal", "Internal server error"},
     {503, "urn:phongd:problem:overloaded", "Server is overloaded"},
 };

@@ -7,6 +7,8 @@
 #include <stdio.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/socket.h>
+#include <netinet/in.h>
 
 #include "util/alloc.h"
 
@@ -22,41 +24,64 @@ struct auth {
     size_t n;
 };
 
-/* The tokens of path into *out (mem_alloc'd) and *n, or -1 with err. */
+/* The largest token file read: a few thousand tokens. */
+#define AUTH_FILE_MAX ((size_t)1 << 20)
+
+/* The tokens of path into *out (mem_alloc'd) and *n, or -1 with err. The
+ * file is read whole, so that a NUL byte is seen as a byte (fgets would end
+ * the line there and load what came before it as a token). */
 static int read_tokens(const char *path, struct token **out, size_t *n, char *err, size_t errlen)
 {
-    FILE *f = fopen(path, "r");
+    FILE *f = fopen(path, "rb");
     if (!f) {
         snprintf(err, errlen, "--auth-token-file %s: %s", path, strerror(errno));
         return -1;
     }
+    char *buf = mem_alloc(AUTH_FILE_MAX + 1);
+    size_t got = buf ? fread(buf, 1, AUTH_FILE_MAX + 1, f) : 0;
+    int bad = !buf ? 1 : ferror(f) ? 2 : got > AUTH_FILE_MAX ? 3 : 0;
+    fclose(f);
+    if (bad) {
+        snprintf(err, errlen, "--auth-token-file %s: %s", path,
+                 bad == 1 ? "out of memory" : bad == 2 ? "read error" : "larger than 1 MiB");
+        mem_free(buf);
+        return -1;
+    }
     struct token *t = NULL;
     size_t cnt = 0, cap = 0;
-    char line[AUTH_TOKEN_MAX + 64];
     unsigned lineno = 0;
     int rc = 0;
-    while (fgets(line, sizeof line, f)) {
+    for (size_t pos = 0; pos < got && rc == 0;) {
         lineno++;
-        size_t len = strlen(line);
-        if (len == sizeof line - 1 && line[len - 1] != '\n') {
+        char *s = buf + pos;
+        char *nl = memchr(s, '\n', got - pos);
+        size_t len = nl ? (size_t)(nl - s) : got - pos;
+        pos += len + (nl ? 1 : 0);
+        if (memchr(s, '\0', len)) {
+            snprintf(err, errlen, "--auth-token-file %s: line %u holds a NUL byte", path, lineno);
+            rc = -1;
+            break;
+        }
+        char *e = s + len;
+        if (e > s && e[-1] == '\r') e--;
+        if ((size_t)(e - s) > AUTH_TOKEN_MAX) {
             snprintf(err, errlen, "--auth-token-file %s: line %u is longer than %d bytes", path,
                      lineno, AUTH_TOKEN_MAX);
             rc = -1;
             break;
         }
-        char *s = line, *e = line + len;
-        while (e > s && (e[-1] == '\n' || e[-1] == '\r' || e[-1] == ' ' || e[-1] == '\t')) e--;
+        while (e > s && (e[-1] == ' ' || e[-1] == '\t')) e--;
         while (s < e && (*s == ' ' || *s == '\t')) s++;
         if (s == e || *s == '#') continue;
         size_t tl = (size_t)(e - s);
-        bool visible = tl <= AUTH_TOKEN_MAX;
+        bool visible = true;
         for (size_t i = 0; i < tl && visible; i++)
             visible = (unsigned char)s[i] > 0x20 && (unsigned char)s[i] < 0x7f;
-        if (!visible) {
+        if (!visible || tl < AUTH_TOKEN_MIN) {
             snprintf(err, errlen,
-                     "--auth-token-file %s: line %u is not a token (1 to %d visible ASCII "
+                     "--auth-token-file %s: line %u is not a token (%d to %d visible ASCII "
                      "characters, no spaces)",
-                     path, lineno, AUTH_TOKEN_MAX);
+                     path, lineno, AUTH_TOKEN_MIN, AUTH_TOKEN_MAX);
             rc = -1;
             break;
         }
@@ -76,12 +101,8 @@ static int read_tokens(const char *path, struct token **out, size_t *n, char *er
         t[cnt].len = tl;
         cnt++;
     }
-    if (rc == 0 && ferror(f)) {
-        snprintf(err, errlen, "--auth-token-file %s: read error", path);
-        rc = -1;
-    }
-    fclose(f);
-    memset(line, 0, sizeof line);
+    memset(buf, 0, got);
+    mem_free(buf);
     if (rc) {
         if (t) memset(t, 0, cnt * sizeof *t);
         mem_free(t);
@@ -164,4 +185,116 @@ void auth_free(struct auth *a)
     mem_free(a->path);
     pthread_rwlock_destroy(&a->lock);
     mem_free(a);
+}
+
+/* --- repeated failures ---------------------------------------------------- */
+
+/* Addresses remembered: a table this size, probed AUTH_PROBE slots deep; a
+ * full neighbourhood gives its oldest entry to the new address, so a flood
+ * of addresses costs the limit its memory of the oldest, never memory. */
+#define AUTH_SLOTS 4096
+#define AUTH_PROBE 8
+
+struct slot {
+    unsigned char addr[16]; /* IPv6, or IPv4 mapped */
+    bool used;
+    double window;          /* the start of its minute */
+    unsigned fails;
+};
+
+struct auth_limiter {
+    pthread_mutex_t lock;
+    unsigned limit;
+    struct slot s[AUTH_SLOTS];
+};
+
+struct auth_limiter *auth_limiter_create(unsigned per_minute)
+{
+    if (!per_minute) return NULL;
+    struct auth_limiter *l = mem_calloc(1, sizeof *l);
+    if (!l) return NULL;
+    l->limit = per_minute;
+    pthread_mutex_init(&l->lock, NULL);
+    return l;
+}
+
+void auth_limiter_free(struct auth_limiter *l)
+{
+    if (!l) return;
+    pthread_mutex_destroy(&l->lock);
+    mem_free(l);
+}
+
+static void addr_key(const struct sockaddr *sa, unsigned char k[16])
+{
+    memset(k, 0, 16);
+    if (!sa) return;
+    if (sa->sa_family == AF_INET) {
+        const struct sockaddr_in *in = (const struct sockaddr_in *)(const void *)sa;
+        k[10] = k[11] = 0xff;
+        memcpy(k + 12, &in->sin_addr, 4);
+    } else if (sa->sa_family == AF_INET6) {
+        const struct sockaddr_in6 *in6 = (const struct sockaddr_in6 *)(const void *)sa;
+        memcpy(k, &in6->sin6_addr, 16);
+    }
+}
+
+/* The slot of k, made (or taken from the oldest) when make is set; NULL if
+ * absent. Under l->lock. */
+static struct slot *find_slot(struct auth_limiter *l, const unsigned char k[16], bool make)
+{
+    uint32_t h = 2166136261u; /* FNV-1a */
+    for (int i = 0; i < 16; i++) h = (h ^ k[i]) * 16777619u;
+    struct slot *oldest = NULL;
+    for (unsigned p = 0; p < AUTH_PROBE; p++) {
+        struct slot *s = &l->s[(h + p) % AUTH_SLOTS];
+        if (s->used && !memcmp(s->addr, k, 16)) return s;
+        if (!oldest || !s->used || (oldest->used && s->window < oldest->window)) oldest = s;
+    }
+    if (!make) return NULL;
+    memset(oldest, 0, sizeof *oldest);
+    memcpy(oldest->addr, k, 16);
+    oldest->used = true;
+    return oldest;
+}
+
+bool auth_limited(struct auth_limiter *l, const struct sockaddr *sa, double now)
+{
+    if (!l) return false;
+    unsigned char k[16];
+    addr_key(sa, k);
+    pthread_mutex_lock(&l->lock);
+    struct slot *s = find_slot(l, k, false);
+    bool over = s && now - s->window < AUTH_WINDOW_S && s->fails >= l->limit;
+    pthread_mutex_unlock(&l->lock);
+    return over;
+}
+
+double auth_failed(struct auth_limiter *l, const struct sockaddr *sa, double now)
+{
+    if (!l) return 0;
+    unsigned char k[16];
+    addr_key(sa, k);
+    pthread_mutex_lock(&l->lock);
+    struct slot *s = find_slot(l, k, true);
+    if (now - s->window >= AUTH_WINDOW_S) {
+        s->window = now;
+        s->fails = 0;
+    }
+    s->fails++;
+    double left = s->fails >= l->limit ? AUTH_WINDOW_S - (now - s->window) : 0;
+    pthread_mutex_unlock(&l->lock);
+    return left;
+}
+
+double auth_retry_after(struct auth_limiter *l, const struct sockaddr *sa, double now)
+{
+    if (!l) return 0;
+    unsigned char k[16];
+    addr_key(sa, k);
+    pthread_mutex_lock(&l->lock);
+    struct slot *s = find_slot(l, k, false);
+    double left = s ? AUTH_WINDOW_S - (now - s->window) : 0;
+    pthread_mutex_unlock(&l->lock);
+    return left > 0 ? left : 0;
 }

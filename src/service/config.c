@@ -7,7 +7,8 @@
 #include <string.h>
 #include <unistd.h>
 
-enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG, OPT_ORIGIN, OPT_U64, OPT_FILE };
+enum opt_kind { OPT_STR, OPT_UINT, OPT_SIZE, OPT_PIXELS, OPT_FLAG, OPT_ORIGIN, OPT_U64, OPT_FILE,
+                OPT_TEXT, OPT_LOGFMT };
 
 struct opt {
     const char *name; /* the long option without "--"; env name is PHONGD_ + upper(name) */
@@ -38,6 +39,13 @@ static const struct opt opts[] = {
     {"cache-bytes", OPT_SIZE, OFF(cache_bytes), 0, (unsigned long long)1 << 40},
     {"max-url", OPT_SIZE, OFF(max_url), 256, 1u << 20},
     {"cors-origin", OPT_ORIGIN, OFF(cors_origins), 0, 0},
+    {"header-timeout", OPT_UINT, OFF(header_timeout), 0, 86400},
+    {"min-rate", OPT_SIZE, OFF(min_rate), 0, (unsigned long long)1 << 40},
+    {"min-rate-window", OPT_UINT, OFF(min_rate_window), 1, 3600},
+    {"max-body-memory", OPT_SIZE, OFF(max_body_memory), 0, (unsigned long long)1 << 44},
+    {"auth-fail-limit", OPT_UINT, OFF(auth_fail_limit), 0, 1u << 20},
+    {"tls-priorities", OPT_TEXT, OFF(tls_priorities), 0, 0},
+    {"log-format", OPT_LOGFMT, OFF(log_json), 0, 0},
     {"quiet", OPT_FLAG, OFF(quiet), 0, 0},
     {"help", OPT_FLAG, OFF(help), 0, 0},
     {"version", OPT_FLAG, OFF(version), 0, 0},
@@ -77,6 +85,19 @@ const char *config_usage(void)
            "  --max-url BYTES        longest URL (path and query) of a request, more is 414 (16K)\n"
            "  --cors-origin ORIGIN   allow this origin (https://host[:port], or *) to call\n"
            "                         the API from a browser; repeatable (off)\n"
+           "  --header-timeout SECONDS  a request line and headers not all in after this\n"
+           "                         get 408 and the connection is closed, 0 = none (10)\n"
+           "  --min-rate BYTES       an upload or a download slower than this many bytes a\n"
+           "                         second over a window is closed, 0 = none (1K)\n"
+           "  --min-rate-window SECONDS  the window --min-rate is measured over (10)\n"
+           "  --max-body-memory BYTES  request bodies held at once (arriving, queued, worked\n"
+           "                         on); more get 503; 0 = max-inflight x max-body (0)\n"
+           "  --auth-fail-limit N    after N 401s in a minute from one address, its requests\n"
+           "                         get 429 for the rest of that minute, 0 = no limit (10)\n"
+           "  --tls-priorities STR   GnuTLS priority string (Mozilla intermediate: TLS 1.2\n"
+           "                         and 1.3, forward-secret AEAD suites only)\n"
+           "  --log-format text|json the access log's lines: text, or one JSON object a\n"
+           "                         line (text)\n"
            "  --quiet                no access log on stderr\n"
            "  --help, --version\n";
 }
@@ -96,6 +117,10 @@ static void set_defaults(struct config *c)
     c->max_url = PHONGD_DEFAULT_MAX_URL;
     c->deadline = PHONGD_DEFAULT_DEADLINE;
     c->release_idle = PHONGD_DEFAULT_RELEASE_IDLE;
+    c->header_timeout = PHONGD_DEFAULT_HEADER_TIMEOUT;
+    c->min_rate = PHONGD_DEFAULT_MIN_RATE;
+    c->min_rate_window = PHONGD_DEFAULT_MIN_RATE_WINDOW;
+    c->auth_fail_limit = PHONGD_DEFAULT_AUTH_FAIL_LIMIT;
 }
 
 /* One origin of --cors-origin: "*", or http(s)://host[:port] with nothing after. */
@@ -191,6 +216,22 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
             return -1;
         }
         *(const char **)(base + o->off) = val;
+        return 0;
+    case OPT_TEXT:
+        if (!val || !*val) {
+            snprintf(err, errlen, "%s: --%s needs a value", from, o->name);
+            return -1;
+        }
+        *(const char **)(base + o->off) = val;
+        return 0;
+    case OPT_LOGFMT:
+        if (val && !strcmp(val, "json")) c->log_json = true;
+        else if (val && !strcmp(val, "text")) c->log_json = false;
+        else {
+            snprintf(err, errlen, "%s: --%s takes text or json, got '%s'", from, o->name,
+                     val ? val : "");
+            return -1;
+        }
         return 0;
     case OPT_STR:
         if (!val || !*val || strlen(val) >= sizeof c->bind) {

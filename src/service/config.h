@@ -22,6 +22,10 @@
 #define PHONGD_DEFAULT_CACHE_BYTES     ((size_t)64 << 20) /* --cache-bytes, 0 = off */
 #define PHONGD_DEFAULT_DEADLINE        30u   /* seconds a render or intensities request may take */
 #define PHONGD_DEFAULT_RELEASE_IDLE    10u   /* idle seconds before kept memory is returned */
+#define PHONGD_DEFAULT_HEADER_TIMEOUT  10u   /* seconds for a request line and headers; more is 408 */
+#define PHONGD_DEFAULT_MIN_RATE        1024u /* bytes a second an upload or a download keeps up */
+#define PHONGD_DEFAULT_MIN_RATE_WINDOW 10u   /* seconds over which --min-rate is measured */
+#define PHONGD_DEFAULT_AUTH_FAIL_LIMIT 10u   /* 401s a minute from one address before 429 */
 #define PHONGD_CONFIG_MAX_ARGS 8
 
 struct config {
@@ -45,6 +49,17 @@ struct config {
     const char *auth_token_file; /* --auth-token-file, NULL = no tokens required */
     bool metrics_public;      /* --metrics-public: /metrics without a token */
     const char *tls_cert, *tls_key; /* --tls-cert, --tls-key: PEM files, NULL = plain HTTP */
+    unsigned header_timeout;  /* --header-timeout: seconds for the request line and headers,
+                                 408 after; 0 = none */
+    size_t min_rate;          /* --min-rate: bytes/s an upload or download keeps, 0 = none */
+    unsigned min_rate_window; /* --min-rate-window: the seconds it is measured over */
+    size_t max_body_memory;   /* --max-body-memory: bytes of request bodies held at once
+                                 (arriving, queued, worked on); 0 = max_inflight * max_body */
+    unsigned auth_fail_limit; /* --auth-fail-limit: 401s a minute from one address, then
+                                 429 for the rest of the minute; 0 = no limit */
+    const char *tls_priorities; /* --tls-priorities: a GnuTLS priority string, NULL = the
+                                   Mozilla intermediate profile (http.h) */
+    bool log_json;            /* --log-format json: one JSON object a line */
     bool quiet;               /* --quiet: no access log */
     bool help, version;       /* --help, --version were given */
     const char *output;       /* -o FILE (one-shot render), NULL if absent */

@@ -4,6 +4,7 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <gnutls/gnutls.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
@@ -15,6 +16,7 @@
 #include <string.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -26,6 +28,8 @@
 #include "service/metrics.h"
 #include "service/watchdog.h"
 #include "service/auth.h"
+#include "service/jobs.h"
+#include "service/netguard.h"
 
 struct http_server {
     struct MHD_Daemon *d;
@@ -34,10 +38,15 @@ struct http_server {
     unsigned port;
     atomic_bool draining;
     atomic_int inflight;      /* requests past their headers, not yet completed */
-    atomic_int heavy;         /* of those, renders and intensities: --max-inflight bounds these */
+    atomic_int heavy;         /* compute slots taken: bounded by --max-inflight */
     atomic_int connections;   /* open connections */
     atomic_int fresh;         /* connections that have not yet sent a request */
-    struct pool *pool;        /* render and PNG workers shared by every request (or NULL) */
+    atomic_size_t body_bytes; /* request bodies held (charged), bounded by body_limit */
+    size_t body_limit;        /* --max-body-memory */
+    struct pool *pool;        /* render and PNG workers one request may split over (or NULL) */
+    struct jobs *jobs;        /* the compute threads: complete heavy requests run there */
+    struct netguard *guard;   /* header timeouts, --min-rate, lingering closes */
+    struct auth_limiter *limiter; /* repeated 401s per address (NULL: no limit) */
     MHD_socket quiesced_fd;   /* the listening socket after MHD_quiesce_daemon */
     bool quiesced;
     struct cache *cache;      /* the response cache, NULL when --cache-bytes 0 */
@@ -47,12 +56,19 @@ struct http_server {
     size_t tls_key_len;
 };
 
+/* A connection's state, MHD's socket context (MHD_OPTION_NOTIFY_CONNECTION). */
+struct conn {
+    bool used;                /* has sent a request; until then it counts in server->fresh */
+    struct netguard_conn g;   /* what the guard watches */
+};
+
 /* The state of one request, MHD's *con_cls. */
 struct req {
     struct body body;
-    double t0;
+    double t0;      /* the request line was read: the deadline counts from here */
     bool inflight;  /* counted in server->inflight */
-    bool heavy;     /* counted in server->heavy */
+    bool heavy;     /* holds a compute slot (server->heavy) */
+    size_t charged; /* bytes of server->body_bytes this request holds */
     bool answered;  /* a response is queued: ignore further upload data */
     int status;     /* of the queued response, 0 = none */
     size_t bytes;   /* its body length */
@@ -65,9 +81,19 @@ struct req {
     char *query;    /* its raw query string, after '?'; NULL if none or too long */
     struct watchdog_entry wde; /* while a heavy request is worked on */
     struct http_server *srv;
+    struct conn *cs;           /* its connection's state (NULL if that could not be made) */
+    char client[64];           /* the peer's address, for the log */
+    /* handed to a compute thread: */
+    struct MHD_Connection *c;
+    struct jobs_item job;
+    struct handler_env jenv;
+    struct handler_request jrq;
+    struct handler_response jrs;
+    bool watched;
+    int why;                   /* the watchdog's verdict */
+    atomic_bool done;          /* jrs is the answer: the connection was resumed for it */
 };
 
-/* The flag of a request whose deadline passed before its work began. */
 /* watchdog_on_idle's callback: the daemon has been idle a while. */
 static void release_memory(void *arg)
 {
@@ -75,6 +101,7 @@ static void release_memory(void *arg)
     mem_release_idle();
 }
 
+/* The flag of a request whose deadline passed before its work began. */
 static atomic_int expired = 1;
 
 /* The state of a request whose own state could not be allocated: it is
@@ -83,11 +110,6 @@ static struct req oom_req;
 static const char OOM_PROBLEM[] =
     "{\"type\":\"urn:phongd:problem:internal\",\"title\":\"Internal server error\","
     "\"status\":500,\"detail\":\"out of memory\",\"pointer\":\"\"}";
-
-/* A connection's state, MHD's socket context (MHD_OPTION_NOTIFY_CONNECTION). */
-struct conn {
-    bool used; /* has sent a request; until then it counts in server->fresh */
-};
 
 static double now(void)
 {
@@ -105,25 +127,73 @@ static ssize_t no_content(void *cls, uint64_t pos, char *buf, size_t max)
     return MHD_CONTENT_READER_END_OF_STREAM;
 }
 
+/* Answers larger than this are handed to MHD a block at a time (a reader
+ * callback), so that each block handed to the socket counts for --min-rate
+ * and a client that stops reading is seen stopping. */
+#define HTTP_SEND_BLOCK ((size_t)64 * 1024)
+
+/* A body sent by blocks: the buffer, and the connection whose rate it feeds. */
+struct sendbuf {
+    char *data;
+    size_t len;
+    struct netguard_conn *g; /* NULL: not counted */
+};
+
+static ssize_t send_block(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    struct sendbuf *sb = cls;
+    if (pos >= sb->len) return MHD_CONTENT_READER_END_OF_STREAM;
+    size_t n = sb->len - (size_t)pos < max ? sb->len - (size_t)pos : max;
+    memcpy(buf, sb->data + pos, n);
+    if (sb->g) netguard_bytes(sb->g, n);
+    return (ssize_t)n;
+}
+
+static void send_free(void *cls)
+{
+    struct sendbuf *sb = cls;
+    mem_free(sb->data);
+    mem_free(sb);
+}
+
+/* Cache-Control of an answer when tokens are on: a shared cache must not
+ * keep what one token holder was given for the next client (RFC 9111
+ * 5.2.2.7); the holder's own browser may (api/CHOICES.md). */
+#define HTTP_CACHE_CONTROL_PRIVATE "private, max-age=86400"
+
 /* Queues rs as the response (taking its body) and records what the access
  * log and the metrics need. close: add Connection: close. */
 static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, struct req *r,
                                struct handler_response *rs, bool close)
 {
     struct MHD_Response *resp;
-    if (rs->status == 304)
+    bool blocks = false;
+    if (rs->status == 304) {
         /* no Content-Length: RFC 9110 §8.6 allows one in a 304 only if it is
          * the 200's, which is not known without the render. MHD 0.9.75 writes
          * one for every buffer response, so the 304 is a response of unknown
          * size, whose body MHD never sends (HTTP/1.1 clients see
          * Transfer-Encoding: chunked, which RFC 9112 §6.1 allows on a 304) */
         resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 64, &no_content, NULL, NULL);
-    else if (rs->body_static || rs->body_len == 0)
+    } else if (rs->body_static || rs->body_len == 0) {
         resp = MHD_create_response_from_buffer(
             rs->body_len, rs->body ? rs->body : (char *)(uintptr_t)"", MHD_RESPMEM_PERSISTENT);
-    else
+    } else if (rs->body_len > HTTP_SEND_BLOCK) {
+        struct sendbuf *sb = mem_alloc(sizeof *sb);
+        resp = NULL;
+        if (sb) {
+            sb->data = rs->body;
+            sb->len = rs->body_len;
+            sb->g = r->cs && r->cs->g.fd >= 0 ? &r->cs->g : NULL;
+            resp = MHD_create_response_from_callback(rs->body_len, HTTP_SEND_BLOCK, &send_block,
+                                                     sb, &send_free);
+            if (!resp) mem_free(sb);
+        }
+        blocks = resp != NULL;
+    } else {
         resp = MHD_create_response_from_buffer_with_free_callback(rs->body_len, rs->body,
                                                                   &mem_free);
+    }
     if (!resp) {
         handler_response_free(rs);
         return MHD_NO;
@@ -138,7 +208,8 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
     if (rs->allow[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, rs->allow);
     if (rs->etag[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ETAG, rs->etag);
     if (rs->cache_control)
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_CACHE_CONTROL, rs->cache_control);
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CACHE_CONTROL,
+                                s->auth ? HTTP_CACHE_CONTROL_PRIVATE : rs->cache_control);
     handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
     if (rs->cors_origin[0]) {
         MHD_add_response_header(resp, "Access-Control-Allow-Origin", rs->cors_origin);
@@ -152,7 +223,13 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
                                     HANDLER_CORS_EXPOSE_HEADERS);
         }
     }
-    if (rs->cors_vary) MHD_add_response_header(resp, MHD_HTTP_HEADER_VARY, "Origin");
+    /* with tokens on, what a client gets depends on its Authorization (a
+     * 401 or the answer): a cache must tell the two apart */
+    if (rs->cors_vary || s->auth)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_VARY,
+                                rs->cors_vary && s->auth ? "Origin, Authorization"
+                                : s->auth                ? "Authorization"
+                                                         : "Origin");
     if (rs->retry_after) {
         char ra[16];
         snprintf(ra, sizeof ra, "%u", rs->retry_after);
@@ -169,96 +246,11 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
     r->bytes = rs->body_len;
     r->pixels = rs->pixels_shaded;
     if (rs->endpoint != HANDLER_EP_COUNT) r->ep = rs->endpoint;
+    /* a body sent by blocks is held to --min-rate; the rest fits the socket's buffers */
+    if (r->cs) netguard_phase(s->guard, &r->cs->g, blocks ? NETGUARD_SEND : NETGUARD_WORK);
     enum MHD_Result ret = MHD_queue_response(c, (unsigned)rs->status, resp);
     MHD_destroy_response(resp);
     return ret;
-}
-
-/* Answers a request whose body is (or may be) still arriving, and closes:
- * 413 for a body over the limit (declared, or passing it while it arrives),
- * and the 404/405/415/503 refusals of a request that announced a body.
- * libmicrohttpd 0.9.75 queues a response only before the upload starts or
- * after it ends; reading and discarding the rest costs unbounded time, and
- * closing on a client that is still sending makes the kernel send a RST,
- * which loses the response in the client's receive buffer (now and then:
- * often enough for the daemon tests to see it). So the whole
- * response, a few hundred bytes, is written to the socket here, the write
- * side shut, and the connection drained for a moment (a lingering close, as
- * Apache and nginx do: the client stops sending when it sees Connection:
- * close, and its FIN ends the wait, at most 1 s) before MHD closes it. */
-static enum MHD_Result answer_and_close(struct http_server *s, struct MHD_Connection *c,
-                                        struct req *r, struct handler_response *rs)
-{
-    /* Over TLS the socket carries records, not bytes: MHD answers (with
-     * Connection: close) and closes */
-    if (r->srv && r->srv->tls_cert) return respond(r->srv, c, r, rs, true);
-    char msg[2048], extra[640] = "";
-    if (rs->allow[0]) snprintf(extra, sizeof extra, "Allow: %s\r\n", rs->allow);
-    if (rs->www_authenticate[0])
-        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "WWW-Authenticate: %s\r\n",
-                 rs->www_authenticate);
-    if (rs->retry_after)
-        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Retry-After: %u\r\n",
-                 rs->retry_after);
-    handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
-    if (rs->cors_origin[0])
-        snprintf(extra + strlen(extra), sizeof extra - strlen(extra),
-                 "Access-Control-Allow-Origin: %s\r\nAccess-Control-Expose-Headers: %s\r\n",
-                 rs->cors_origin, HANDLER_CORS_EXPOSE_HEADERS);
-    if (rs->cors_vary)
-        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Vary: Origin\r\n");
-    const char *reason = MHD_get_reason_phrase_for((unsigned)rs->status);
-    /* a HEAD answer has the GET's headers and no body (RFC 9110 9.3.2) */
-    bool head = !strcmp(r->method, "HEAD");
-    int n = snprintf(msg, sizeof msg,
-                     "HTTP/1.1 %d %s\r\nContent-Type: %s\r\nContent-Length: %zu\r\n%s"
-                     "Connection: close\r\n\r\n%.*s",
-                     rs->status, reason ? reason : "", rs->content_type, rs->body_len, extra,
-                     head ? 0 : (int)rs->body_len, rs->body ? rs->body : "");
-    r->answered = true;
-    r->status = rs->status;
-    r->bytes = rs->body_len;
-    handler_response_free(rs);
-    const union MHD_ConnectionInfo *ci = MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
-    if (!ci || n <= 0 || (size_t)n >= sizeof msg) return MHD_NO;
-    int fd = ci->connect_fd;
-    size_t off = 0;
-    double give_up = now() + 0.5;
-    while (off < (size_t)n && now() < give_up) {
-        ssize_t w = send(fd, msg + off, (size_t)n - off, MSG_NOSIGNAL);
-        if (w > 0) {
-            off += (size_t)w;
-        } else if (w < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR)) {
-            struct pollfd p = {fd, POLLOUT, 0};
-            poll(&p, 1, 50);
-        } else {
-            return MHD_NO;
-        }
-    }
-    shutdown(fd, SHUT_WR);
-    char sink[16384];
-    double until = now() + 1.0;
-    while (now() < until) {
-        struct pollfd p = {fd, POLLIN, 0};
-        int pr = poll(&p, 1, 50);
-        if (pr < 0 && errno != EINTR) break;
-        if (pr <= 0) continue;
-        ssize_t got = recv(fd, sink, sizeof sink, 0);
-        if (got == 0) break; /* the client closed */
-        if (got < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR) break;
-    }
-    return MHD_NO; /* MHD closes the connection */
-}
-
-static enum MHD_Result too_large(struct http_server *s, struct MHD_Connection *c, struct req *r)
-{
-    char detail[128];
-    snprintf(detail, sizeof detail, "the body is larger than the limit of %zu bytes",
-             s->cfg.limits.max_body);
-    struct handler_response rs;
-    memset(&rs, 0, sizeof rs);
-    handler_error(&rs, 413, detail);
-    return answer_and_close(s, c, r, &rs);
 }
 
 /* Does the request announce a body (that a refusal leaves unread)? */
@@ -269,16 +261,117 @@ static bool has_body(struct MHD_Connection *c)
            MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_TRANSFER_ENCODING);
 }
 
+/* After a refusal queued before the body was read: MHD sends it and closes
+ * (it reads no more of the request). A second descriptor of the socket goes
+ * to the guard, which drains what the client still sends for a moment, so
+ * that the close is not a reset that destroys the refusal in the client's
+ * receive buffer. No thread waits for it. */
+static void linger_after(struct http_server *s, struct MHD_Connection *c)
+{
+    const union MHD_ConnectionInfo *ci = MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+    if (!ci) return;
+    int fd = fcntl(ci->connect_fd, F_DUPFD_CLOEXEC, 0);
+    if (fd >= 0) netguard_linger(s->guard, fd, NULL, 0);
+}
+
+/* A refusal while the body is arriving (413 past --max-body without a
+ * Content-Length, 503 past --max-body-memory, 500): libmicrohttpd 0.9.75
+ * queues a response only before the upload starts or after it ends, so the
+ * few hundred bytes are written here, without waiting, and the guard
+ * finishes the write, shuts the write side and drains (as linger_after).
+ * Over TLS the socket carries records: the connection is closed. */
+static enum MHD_Result answer_and_close(struct http_server *s, struct MHD_Connection *c,
+                                        struct req *r, struct handler_response *rs)
+{
+    r->answered = true;
+    r->status = rs->status;
+    r->bytes = rs->body_len;
+    if (s->tls_cert) {
+        handler_response_free(rs);
+        return MHD_NO;
+    }
+    char msg[2048], extra[640] = "";
+    if (rs->retry_after)
+        snprintf(extra, sizeof extra, "Retry-After: %u\r\n", rs->retry_after);
+    handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
+    if (rs->cors_origin[0])
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra),
+                 "Access-Control-Allow-Origin: %s\r\nAccess-Control-Expose-Headers: %s\r\n",
+                 rs->cors_origin, HANDLER_CORS_EXPOSE_HEADERS);
+    if (rs->cors_vary)
+        snprintf(extra + strlen(extra), sizeof extra - strlen(extra), "Vary: Origin\r\n");
+    const char *reason = MHD_get_reason_phrase_for((unsigned)rs->status);
+    int n = snprintf(msg, sizeof msg,
+                     "HTTP/1.1 %d %s\r\nContent-Type: %s\r\nContent-Length: %zu\r\n%s"
+                     "Connection: close\r\n\r\n%.*s",
+                     rs->status, reason ? reason : "", rs->content_type, rs->body_len, extra,
+                     (int)rs->body_len, rs->body ? rs->body : "");
+    handler_response_free(rs);
+    const union MHD_ConnectionInfo *ci = MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+    if (!ci || n <= 0 || (size_t)n >= sizeof msg) return MHD_NO;
+    int fd = fcntl(ci->connect_fd, F_DUPFD_CLOEXEC, 0);
+    if (fd < 0) return MHD_NO;
+    /* nothing has been sent on this request yet: the send buffer is empty
+     * and takes the whole answer at once, but a partial write is finished
+     * by the guard */
+    ssize_t w = send(fd, msg, (size_t)n, MSG_NOSIGNAL | MSG_DONTWAIT);
+    size_t off = w > 0 ? (size_t)w : 0;
+    if (off == (size_t)n) shutdown(fd, SHUT_WR);
+    netguard_linger(s->guard, fd, msg + off, (size_t)n - off);
+    return MHD_NO; /* MHD closes its descriptor; the guard's keeps the socket */
+}
+
+/* A refusal decided from the headers: queued at once. With a body announced
+ * the connection closes after it (linger_after), else it stays open unless
+ * close. */
+static enum MHD_Result refuse_rs(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                                 struct handler_response *rs, bool close)
+{
+    bool body = has_body(c);
+    if (rs->status == 503 && !rs->retry_after) rs->retry_after = 1;
+    enum MHD_Result ret = respond(s, c, r, rs, close || body);
+    if (ret == MHD_YES && body) linger_after(s, c);
+    return ret;
+}
+
 static enum MHD_Result refuse(struct http_server *s, struct MHD_Connection *c, struct req *r,
-                              int status, const char *detail)
+                              int status, const char *detail, bool close)
 {
     struct handler_response rs;
     memset(&rs, 0, sizeof rs);
     handler_error(&rs, status, detail);
     rs.endpoint = r->ep;
-    if (status == 503 && !rs.retry_after) rs.retry_after = 1;
-    /* a refused body is never read: the connection cannot be reused */
-    return has_body(c) ? answer_and_close(s, c, r, &rs) : respond(s, c, r, &rs, true);
+    return refuse_rs(s, c, r, &rs, close);
+}
+
+static enum MHD_Result too_large(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                                 bool arriving)
+{
+    char detail[128];
+    snprintf(detail, sizeof detail, "the body is larger than the limit of %zu bytes",
+             s->cfg.limits.max_body);
+    struct handler_response rs;
+    memset(&rs, 0, sizeof rs);
+    handler_error(&rs, 413, detail);
+    rs.endpoint = r->ep;
+    return arriving ? answer_and_close(s, c, r, &rs) : refuse_rs(s, c, r, &rs, true);
+}
+
+/* Takes n more bytes of --max-body-memory for r. False when they do not fit. */
+static bool charge(struct http_server *s, struct req *r, size_t n)
+{
+    size_t have = atomic_load(&s->body_bytes);
+    do {
+        if (have + n > s->body_limit || have + n < have) return false;
+    } while (!atomic_compare_exchange_weak(&s->body_bytes, &have, have + n));
+    r->charged += n;
+    return true;
+}
+
+static void uncharge(struct http_server *s, struct req *r)
+{
+    if (r->charged) atomic_fetch_sub(&s->body_bytes, r->charged);
+    r->charged = 0;
 }
 
 /* MHD_OPTION_URI_LOG_CALLBACK: the first word on a request, as soon as its
@@ -288,11 +381,15 @@ static enum MHD_Result refuse(struct http_server *s, struct MHD_Connection *c, s
  * on_request then answers 500. */
 static void *on_uri(void *cls, const char *uri, struct MHD_Connection *c)
 {
-    (void)c;
     struct http_server *s = cls;
+    const union MHD_ConnectionInfo *ci = MHD_get_connection_info(c, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
+    struct conn *cs = ci ? ci->socket_context : NULL;
+    /* a kept-alive connection's next request: its headers have header_timeout from now */
+    if (cs && cs->used) netguard_phase(s->guard, &cs->g, NETGUARD_HEADERS);
     struct req *r = mem_calloc(1, sizeof *r);
     if (!r) return NULL;
     r->t0 = now();
+    r->cs = cs;
     r->url_len = uri ? strlen(uri) : 0;
     const char *q = uri ? strchr(uri, '?') : NULL;
     if (q && r->url_len <= s->cfg.max_url) {
@@ -306,6 +403,60 @@ static void *on_uri(void *cls, const char *uri, struct MHD_Connection *c)
         r->query[n] = '\0';
     }
     return r;
+}
+
+/* The peer's address as text, for the log and the failure limit. */
+static const struct sockaddr *client_addr(struct MHD_Connection *c)
+{
+    const union MHD_ConnectionInfo *ci = MHD_get_connection_info(c, MHD_CONNECTION_INFO_CLIENT_ADDRESS);
+    return ci ? ci->client_addr : NULL;
+}
+
+static void addr_text(const struct sockaddr *sa, char *out, size_t n)
+{
+    out[0] = '\0';
+    if (!sa) return;
+    if (sa->sa_family == AF_INET)
+        inet_ntop(AF_INET, &((const struct sockaddr_in *)(const void *)sa)->sin_addr, out, (socklen_t)n);
+    else if (sa->sa_family == AF_INET6)
+        inet_ntop(AF_INET6, &((const struct sockaddr_in6 *)(const void *)sa)->sin6_addr, out,
+                  (socklen_t)n);
+}
+
+/* A compute thread: the request's work, then the connection back to the
+ * I/O thread with the answer. The compute slot is given back here, as soon
+ * as the answer exists; sending it is the I/O thread's. */
+static void compute(void *arg)
+{
+    struct req *r = arg;
+    struct http_server *s = r->srv;
+    handler_handle(&r->jenv, &r->jrq, &r->jrs);
+    r->why = r->watched ? watchdog_remove(s->wd, &r->wde) : r->jenv.cancel ? WATCHDOG_DEADLINE : 0;
+    body_free(&r->body);
+    uncharge(s, r);
+    atomic_fetch_sub(&s->heavy, 1);
+    r->heavy = false;
+    struct MHD_Connection *c = r->c;
+    atomic_store(&r->done, true);
+    /* r belongs to the I/O thread again from here on */
+    MHD_resume_connection(c);
+}
+
+/* The answer a compute thread made, back on the I/O thread. */
+static enum MHD_Result finish(struct http_server *s, struct MHD_Connection *c, struct req *r)
+{
+    struct handler_response *rs = &r->jrs;
+    if (rs->cancelled && r->why == WATCHDOG_GONE) {
+        /* nobody to answer: close, and log it as nginx does (499) */
+        metrics_client_gone();
+        handler_response_free(rs);
+        r->answered = true;
+        r->status = 499;
+        r->ep = rs->endpoint;
+        return MHD_NO;
+    }
+    if (rs->cancelled) metrics_deadline_exceeded();
+    return respond(s, c, r, rs, false);
 }
 
 static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
@@ -325,6 +476,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             cs->used = true;
             atomic_fetch_sub(&s->fresh, 1);
         }
+        /* the guard answered 408 an instant ago: this request is not ours */
+        if (cs && !netguard_phase(s->guard, &cs->g, NETGUARD_BODY)) return MHD_NO;
         if (!r) {
             /* out of memory: a static 500 (MHD allocates the response itself) */
             *con_cls = &oom_req;
@@ -342,6 +495,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         r->ep = handler_route(url);
         snprintf(r->method, sizeof r->method, "%s", method);
         snprintf(r->path, sizeof r->path, "%s", url);
+        const struct sockaddr *peer = client_addr(c);
+        addr_text(peer, r->client, sizeof r->client);
         body_init(&r->body, s->cfg.limits.max_body);
 
         /* the URL's length is known before anything else (and the
@@ -352,27 +507,44 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
                      "the URL is %zu bytes, longer than this server's limit of %zu: send the "
                      "scene in a POST body",
                      r->url_len, s->cfg.max_url);
-            return refuse(s, c, r, 414, detail);
+            return refuse(s, c, r, 414, detail, true);
         }
 
-        if (atomic_load(&s->connections) > (int)s->cfg.max_connections)
-            return refuse(s, c, r, 503, "too many connections; retry later");
+        bool probe = r->ep == HANDLER_EP_HEALTHZ || r->ep == HANDLER_EP_READYZ;
+        /* the probes pass: the connections between --max-connections and
+         * MHD's own limit are theirs (and the guard evicts slow headers) */
+        if (!probe && atomic_load(&s->connections) > (int)s->cfg.max_connections)
+            return refuse(s, c, r, 503, "too many connections; retry later", true);
 
         /* Tokens first, before anything about the path is told: only the
          * probes, the playground page (a browser cannot send a token with a
-         * page load) and /metrics with --metrics-public are open. */
-        bool open_ep = r->ep == HANDLER_EP_HEALTHZ || r->ep == HANDLER_EP_READYZ ||
-                       r->ep == HANDLER_EP_UI ||
+         * page load), CORS preflights (a browser never sends one with a
+         * token) and /metrics with --metrics-public are open. */
+        bool open_ep = probe || r->ep == HANDLER_EP_UI || !strcmp(method, "OPTIONS") ||
                        (r->ep == HANDLER_EP_METRICS && s->cfg.metrics_public);
         if (s->auth && !open_ep) {
+            double t = now();
+            if (auth_limited(s->limiter, peer, t)) {
+                metrics_auth_throttled();
+                struct handler_response tr;
+                memset(&tr, 0, sizeof tr);
+                handler_error(&tr, 429,
+                              "too many requests without a valid token from this address; "
+                              "retry later");
+                tr.endpoint = r->ep;
+                double left = auth_retry_after(s->limiter, peer, t);
+                tr.retry_after = left > 1 ? (unsigned)(left + 0.999) : 1;
+                return refuse_rs(s, c, r, &tr, false);
+            }
             const char *ah = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
                                                          MHD_HTTP_HEADER_AUTHORIZATION);
             if (!auth_check(s->auth, ah)) {
+                auth_failed(s->limiter, peer, t);
                 struct handler_response ur;
                 memset(&ur, 0, sizeof ur);
                 handler_unauthorized(&ur, ah != NULL);
                 ur.endpoint = r->ep;
-                return has_body(c) ? answer_and_close(s, c, r, &ur) : respond(s, c, r, &ur, false);
+                return refuse_rs(s, c, r, &ur, false);
             }
         }
 
@@ -380,9 +552,19 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
             NULL, 0, r->query, NULL};
         struct handler_response rs;
-        if (handler_precheck(&hrq, &rs))
-            return has_body(c) ? answer_and_close(s, c, r, &rs) : respond(s, c, r, &rs, false);
+        if (handler_precheck(&hrq, &rs)) return refuse_rs(s, c, r, &rs, false);
 
+        /* Only a POST to the API has a body to read: every other request
+         * that announces one is refused before a byte of it is read, so a
+         * body sent to an open endpoint costs no memory */
+        bool post = !strcmp(method, "POST");
+        if (!post && has_body(c)) {
+            struct handler_response nb;
+            memset(&nb, 0, sizeof nb);
+            handler_error(&nb, 413, "this request takes no body");
+            nb.endpoint = r->ep;
+            return refuse_rs(s, c, r, &nb, true);
+        }
         const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
                                                      MHD_HTTP_HEADER_CONTENT_LENGTH);
         unsigned long long declared = 0;
@@ -390,22 +572,17 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
             errno = 0;
             char *end;
             declared = strtoull(cl, &end, 10);
-            if (errno || end == cl || declared > s->cfg.limits.max_body) return too_large(s, c, r);
+            if (errno || end == cl || declared > s->cfg.limits.max_body)
+                return too_large(s, c, r, false);
         }
-        /* only the work is bounded: /healthz, /readyz, /metrics and the
-         * document are always answered, however busy the server is */
-        if (handler_endpoint_heavy(r->ep)) {
-            if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
-                atomic_fetch_sub(&s->heavy, 1);
-                return refuse(s, c, r, 503, "the server is busy; retry later");
-            }
-            r->heavy = true;
-            /* The whole declared body in one block (the limit was checked
-             * above; only --max-inflight requests get here): growing a
-             * large upload by doubling copies it about twice over and
-             * faults in every copy. A failed reservation is no error: the body then
-             * grows as it arrives, and a failure there is answered. */
-            if (declared > 0) (void)body_reserve(&r->body, (size_t)declared, NULL);
+        if (post && declared > 0) {
+            /* the declared body is charged to --max-body-memory at once and
+             * reserved in one block: growing a large upload by doubling
+             * copies it about twice over and faults in every copy */
+            if (!charge(s, r, (size_t)declared))
+                return refuse(s, c, r, 503, "too many request bodies in memory; retry later",
+                              true);
+            (void)body_reserve(&r->body, (size_t)declared, NULL);
         }
         atomic_fetch_add(&s->inflight, 1);
         r->inflight = true;
@@ -421,76 +598,172 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         size_t n = *upload_data_size;
         *upload_data_size = 0;
         if (r->answered) return MHD_YES;
+        if (r->cs) netguard_bytes(&r->cs->g, n);
+        /* a body of unknown length is charged as it grows */
+        if (r->body.len + n > r->charged && r->body.len + n <= r->body.limit &&
+            !charge(s, r, r->body.len + n - r->charged)) {
+            body_free(&r->body);
+            uncharge(s, r);
+            struct handler_response rs;
+            memset(&rs, 0, sizeof rs);
+            handler_error(&rs, 503, "too many request bodies in memory; retry later");
+            rs.endpoint = r->ep;
+            return answer_and_close(s, c, r, &rs);
+        }
         switch (body_append(&r->body, upload_data, n)) {
         case BODY_OK:
             return MHD_YES;
         case BODY_TOO_LARGE:
             body_free(&r->body);
-            return too_large(s, c, r);
+            uncharge(s, r);
+            return too_large(s, c, r, true);
         case BODY_NOMEM:
-        default:
+        default: {
             body_free(&r->body);
-            return refuse(s, c, r, 500, "out of memory while reading the body");
+            uncharge(s, r);
+            struct handler_response rs;
+            memset(&rs, 0, sizeof rs);
+            handler_error(&rs, 500, "out of memory while reading the body");
+            rs.endpoint = r->ep;
+            return answer_and_close(s, c, r, &rs);
+        }
         }
     }
     /* phase 3: the whole body is in */
     if (r->answered) return MHD_YES;
+    if (atomic_load(&r->done)) return finish(s, c, r);
     struct handler_env env = s->env;
     env.draining = atomic_load(&s->draining);
+    env.deadline = s->cfg.deadline;
+    struct handler_request hrq = {
+        method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
+        r->body.data, r->body.len, r->query,
+        MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_IF_NONE_MATCH)};
+    bool work = handler_endpoint_heavy(r->ep) && strcmp(method, "OPTIONS") != 0;
+    if (!work) {
+        /* probes, metrics, the document, the playground, preflights: answered
+         * here, on the I/O thread, in microseconds, never behind a render */
+        struct handler_response rs;
+        handler_handle(&env, &hrq, &rs);
+        body_free(&r->body);
+        uncharge(s, r);
+        return respond(s, c, r, &rs, false);
+    }
+    /* The compute slot is taken now that the whole body is here: a slow
+     * upload holds a socket and its bytes, never a slot */
+    if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
+        atomic_fetch_sub(&s->heavy, 1);
+        body_free(&r->body);
+        uncharge(s, r);
+        return refuse(s, c, r, 503, "the server is busy; retry later", false);
+    }
+    r->heavy = true;
     /* another render or intensities request is in flight: the cores are
      * already shared, and a second thread per request would only add its
      * start-up and the contention (the throughput with 4 connections is in
      * bench/RESULTS.md, `make bench`) */
     if (atomic_load(&s->heavy) > 1) env.threads = 1;
-    struct handler_request hrq = {
-        method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
-        r->body.data, r->body.len, r->query,
-        MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_IF_NONE_MATCH)};
-    /* A render or intensities request is watched while it is worked on: the
-     * watchdog sets its flag at the deadline (counted from the headers) or
-     * when the client closes the connection, and the core stops. */
-    bool watched = false;
-    env.deadline = s->cfg.deadline;
-    if (r->heavy) {
-        double deadline = s->cfg.deadline ? r->t0 + s->cfg.deadline : 0;
-        if (deadline > 0 && now() >= deadline) {
-            env.cancel = &expired;
-        } else {
-            const union MHD_ConnectionInfo *ci =
-                MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
-            watchdog_add(s->wd, &r->wde, ci ? ci->connect_fd : -1, deadline);
-            env.cancel = &r->wde.flag;
-            watched = true;
+    /* The watchdog sets the flag at the deadline (counted from the request's
+     * arrival, so time in the queue counts) or when the client closes */
+    double deadline = s->cfg.deadline ? r->t0 + s->cfg.deadline : 0;
+    if (deadline > 0 && now() >= deadline) {
+        env.cancel = &expired;
+    } else {
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+        watchdog_add(s->wd, &r->wde, ci ? ci->connect_fd : -1, deadline);
+        env.cancel = &r->wde.flag;
+        r->watched = true;
+    }
+    if (r->cs) netguard_phase(s->guard, &r->cs->g, NETGUARD_WORK);
+    r->jenv = env;
+    r->jrq = hrq;
+    r->c = c;
+    r->job.run = compute;
+    r->job.arg = r;
+    MHD_suspend_connection(c);
+    jobs_submit(s->jobs, &r->job);
+    return MHD_YES;
+}
+
+/* Appends src[0..n) to out as text no reader can take for more than it is:
+ * printable ASCII as is (json: with " and \ escaped; text: space, " and \
+ * as \xHH), whole UTF-8 sequences as is, every other byte (control bytes,
+ * DEL, bytes that are not UTF-8) as \xHH (json: \u00HH for the controls). */
+static size_t log_escape(char *out, size_t cap, const char *src, size_t n, bool json)
+{
+    size_t o = 0;
+    const unsigned char *p = (const unsigned char *)src;
+    for (size_t i = 0; i < n && o + 8 < cap;) {
+        unsigned char ch = p[i];
+        size_t len = 0;
+        if (ch >= 0x21 && ch < 0x7f && ch != '"' && ch != '\\') len = 1;
+        else if (ch == ' ' && json) len = 1;
+        else if (ch >= 0xc2 && ch <= 0xf4) {
+            /* a whole, shortest-form sequence (RFC 3629), no surrogates */
+            size_t need = ch >= 0xf0 ? 4 : ch >= 0xe0 ? 3 : 2;
+            bool okseq = i + need <= n;
+            for (size_t k = 1; okseq && k < need; k++) okseq = (p[i + k] & 0xc0) == 0x80;
+            if (okseq && ch == 0xe0) okseq = p[i + 1] >= 0xa0;
+            if (okseq && ch == 0xed) okseq = p[i + 1] < 0xa0;
+            if (okseq && ch == 0xf0) okseq = p[i + 1] >= 0x90;
+            if (okseq && ch == 0xf4) okseq = p[i + 1] < 0x90;
+            if (okseq) len = need;
         }
+        if (len) {
+            if (o + len + 1 >= cap) break;
+            memcpy(out + o, p + i, len);
+            o += len;
+            i += len;
+            continue;
+        }
+        if (json && (ch == '"' || ch == '\\')) {
+            out[o++] = '\\';
+            out[o++] = (char)ch;
+        } else if (json && ch < 0x20) {
+            o += (size_t)snprintf(out + o, cap - o, "\\u%04x", ch);
+        } else if (json) {
+            o += (size_t)snprintf(out + o, cap - o, "\\\\x%02x", ch);
+        } else {
+            o += (size_t)snprintf(out + o, cap - o, "\\x%02x", ch);
+        }
+        i++;
     }
-    struct handler_response rs;
-    handler_handle(&env, &hrq, &rs);
-    int why = watched ? watchdog_remove(s->wd, &r->wde) : env.cancel ? WATCHDOG_DEADLINE : 0;
-    body_free(&r->body);
-    if (rs.cancelled && why == WATCHDOG_GONE) {
-        /* nobody to answer: close, and log it as nginx does (499) */
-        metrics_client_gone();
-        handler_response_free(&rs);
-        r->answered = true;
-        r->status = 499;
-        r->ep = rs.endpoint;
-        return MHD_NO;
-    }
-    if (rs.cancelled) metrics_deadline_exceeded();
-    return respond(s, c, r, &rs, false);
+    out[o] = '\0';
+    return o;
 }
 
 static void access_log(const struct http_server *s, const struct req *r, double dt)
 {
     if (s->cfg.quiet) return;
-    char line[512];
+    char line[1600], m[80], p[1100];
     char st[8];
-    if (r->status) snprintf(st, sizeof st, "%d", r->status);
-    else snprintf(st, sizeof st, "-");
-    int n = snprintf(line, sizeof line, "phongd: %s %s %s %zu %.3fms\n", r->method, r->path, st,
+    log_escape(m, sizeof m, r->method, strlen(r->method), s->cfg.log_json);
+    log_escape(p, sizeof p, r->path, strlen(r->path), s->cfg.log_json);
+    int n;
+    if (s->cfg.log_json) {
+        struct timespec ts;
+        clock_gettime(CLOCK_REALTIME, &ts);
+        struct tm tm;
+        gmtime_r(&ts.tv_sec, &tm);
+        char when[40];
+        strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%S", &tm);
+        n = snprintf(line, sizeof line,
+                     "{\"time\":\"%s.%03ldZ\",\"client\":\"%s\",\"method\":\"%s\",\"path\":\"%s\","
+                     "\"status\":%d,\"bytes\":%zu,\"ms\":%.3f}\n",
+                     when, ts.tv_nsec / 1000000L, r->client, m, p, r->status ? r->status : 0,
                      r->bytes, dt * 1e3);
+    } else {
+        if (r->status) snprintf(st, sizeof st, "%d", r->status);
+        else snprintf(st, sizeof st, "-");
+        n = snprintf(line, sizeof line, "phongd: %s %s %s %zu %.3fms\n", m, p, st, r->bytes,
+                     dt * 1e3);
+    }
     if (n > 0) {
-        if ((size_t)n >= sizeof line) n = (int)sizeof line - 1;
+        if ((size_t)n >= sizeof line) {
+            n = (int)sizeof line - 1;
+            line[n - 1] = '\n';
+        }
         /* one write(2) per line so that lines from several threads never interleave */
         ssize_t w = write(STDERR_FILENO, line, (size_t)n);
         (void)w;
@@ -507,6 +780,8 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
     if (!r) return;
     *con_cls = NULL;
     if (r == &oom_req) return;
+    /* the connection waits for its next request line: --timeout from now */
+    if (r->cs) netguard_phase(s->guard, &r->cs->g, NETGUARD_IDLE);
     if (!r->started) {
         /* on_uri made it, then MHD itself ended the request (headers too
          * large, a client gone): nothing was counted, nothing to log */
@@ -525,7 +800,9 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
         atomic_fetch_sub(&s->inflight, 1);
         metrics_inflight_add(-1);
     }
+    handler_response_free(&r->jrs);
     body_free(&r->body);
+    uncharge(s, r);
     mem_free(r->query);
     mem_free(r);
 }
@@ -533,17 +810,29 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
 static void on_connection(void *cls, struct MHD_Connection *c, void **socket_context,
                           enum MHD_ConnectionNotificationCode toe)
 {
-    (void)c;
     struct http_server *s = cls;
     if (toe == MHD_CONNECTION_NOTIFY_STARTED) {
-        atomic_fetch_add(&s->connections, 1);
+        int n = atomic_fetch_add(&s->connections, 1) + 1;
         struct conn *cs = mem_calloc(1, sizeof *cs);
-        if (cs) atomic_fetch_add(&s->fresh, 1);
+        if (cs) {
+            atomic_fetch_add(&s->fresh, 1);
+            const union MHD_ConnectionInfo *ci =
+                MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+            cs->g.fd = -1;
+            if (ci) netguard_add(s->guard, &cs->g, ci->connect_fd, s->tls_cert != NULL);
+        }
         *socket_context = cs;
+        /* over the limit: the oldest connection that has been reading its
+         * headers for a second makes room (a slow-header flood cannot keep
+         * the requests that arrive whole out) */
+        if (n > (int)s->cfg.max_connections) netguard_evict(s->guard, 1.0);
     } else if (toe == MHD_CONNECTION_NOTIFY_CLOSED) {
         atomic_fetch_sub(&s->connections, 1);
         struct conn *cs = *socket_context;
-        if (cs && !cs->used) atomic_fetch_sub(&s->fresh, 1);
+        if (cs) {
+            if (!cs->used) atomic_fetch_sub(&s->fresh, 1);
+            netguard_remove(s->guard, &cs->g);
+        }
         mem_free(cs);
         *socket_context = NULL;
     }
@@ -553,13 +842,18 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
 {
     const struct http_server *s = cls;
     if (s->cfg.quiet) return;
-    char line[512];
+    char line[512], esc[1200];
     int n = vsnprintf(line, sizeof line, fmt, ap);
     if (n <= 0) return;
     /* answer_and_close() closes that way on purpose */
     if (!strncmp(line, "Application reported internal error", 35)) return;
+    size_t len = (size_t)n < sizeof line ? (size_t)n : sizeof line - 1;
+    while (len && line[len - 1] == '\n') len--;
+    /* MHD's messages may quote what a client sent */
+    size_t e = log_escape(esc, sizeof esc - 1, line, len, false);
+    esc[e++] = '\n';
     ssize_t w = write(STDERR_FILENO, "phongd: mhd: ", 13);
-    w = write(STDERR_FILENO, line, (size_t)n < sizeof line ? (size_t)n : sizeof line - 1);
+    w = write(STDERR_FILENO, esc, e);
     (void)w;
 }
 
@@ -602,6 +896,25 @@ static int tls_load(struct http_server *s, const struct config *cfg, char *err, 
         snprintf(err, errlen, "--tls-cert: this libmicrohttpd is built without TLS");
         return -1;
     }
+    /* a private key others may read is no longer private: refuse to serve with it */
+    struct stat st;
+    if (stat(cfg->tls_key, &st) == 0 && (st.st_mode & (S_IRWXG | S_IRWXO))) {
+        snprintf(err, errlen,
+                 "--tls-key %s: the file is readable or writable by group or others (mode %04o); "
+                 "chmod 600 it",
+                 cfg->tls_key, (unsigned)(st.st_mode & 07777));
+        return -1;
+    }
+    const char *prio = cfg->tls_priorities ? cfg->tls_priorities : HTTP_TLS_PRIORITIES;
+    gnutls_priority_t pc;
+    const char *where = NULL;
+    int prc = gnutls_priority_init(&pc, prio, &where);
+    if (prc < 0) {
+        snprintf(err, errlen, "--tls-priorities: not a GnuTLS priority string (%s) at '%.40s'",
+                 gnutls_strerror(prc), where ? where : prio);
+        return -1;
+    }
+    gnutls_priority_deinit(pc);
     size_t clen = 0;
     s->tls_cert = read_pem("--tls-cert", cfg->tls_cert, &clen, err, errlen);
     if (!s->tls_cert) return -1;
@@ -715,11 +1028,16 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     atomic_init(&s->heavy, 0);
     atomic_init(&s->connections, 0);
     atomic_init(&s->fresh, 0);
+    atomic_init(&s->body_bytes, 0);
+    s->body_limit = cfg->max_body_memory ? cfg->max_body_memory
+                                         : (size_t)cfg->max_inflight * cfg->limits.max_body;
+    s->limiter = s->auth ? auth_limiter_create(cfg->auth_fail_limit) : NULL;
 
     struct sockaddr_in sin;
     struct sockaddr_in6 sin6;
     struct sockaddr *sa;
-    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ITC;
+    /* one I/O thread (epoll) for every socket; the work goes to s->jobs */
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_ALLOW_SUSPEND_RESUME;
     if (!cfg->quiet) flags |= MHD_USE_ERROR_LOG;
     memset(&sin, 0, sizeof sin);
     memset(&sin6, 0, sizeof sin6);
@@ -746,20 +1064,37 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     /* MHD's own hard limit sits above ours, so that the connections between
      * the two get a fast 503 from on_request() instead of a reset or a hang */
     unsigned slack = cfg->max_connections / 4 > 16 ? cfg->max_connections / 4 : 16;
-    unsigned hard = fit_fd_limit(cfg->max_connections + slack);
-    unsigned threads = cfg->threads ? cfg->threads : 1;
+    unsigned linger = slack;
+    unsigned hard = fit_fd_limit(cfg->max_connections + slack + linger);
+    if (hard > cfg->max_connections + slack) hard = cfg->max_connections + slack;
+    struct netguard_config gc = {(double)cfg->header_timeout, (double)cfg->timeout,
+                                 (uint64_t)cfg->min_rate, (double)cfg->min_rate_window, linger};
+    s->guard = netguard_start(&gc, err, errlen);
+    s->jobs = s->guard ? jobs_start(cfg->threads ? cfg->threads : 1, err, errlen) : NULL;
+    if (!s->jobs) {
+        netguard_stop(s->guard);
+        pool_destroy(s->pool);
+        cache_destroy(s->cache);
+        watchdog_stop(s->wd);
+        tls_free(s);
+        auth_free(s->auth);
+        mem_free(s);
+        return NULL;
+    }
     /* HTTPS through MHD's own GnuTLS: the options only when asked for */
-    struct MHD_OptionItem tls_opts[3] = {{MHD_OPTION_END, 0, NULL}};
+    struct MHD_OptionItem tls_opts[4] = {{MHD_OPTION_END, 0, NULL}};
     if (s->tls_cert) {
         flags |= MHD_USE_TLS;
         tls_opts[0] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_KEY, 0, s->tls_key};
         tls_opts[1] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_CERT, 0, s->tls_cert};
-        tls_opts[2] = (struct MHD_OptionItem){MHD_OPTION_END, 0, NULL};
+        tls_opts[2] = (struct MHD_OptionItem){
+            MHD_OPTION_HTTPS_PRIORITIES, 0,
+            (void *)(uintptr_t)(cfg->tls_priorities ? cfg->tls_priorities : HTTP_TLS_PRIORITIES)};
+        tls_opts[3] = (struct MHD_OptionItem){MHD_OPTION_END, 0, NULL};
     }
     s->d = MHD_start_daemon(
         flags, (uint16_t)cfg->port, NULL, NULL, &on_request, s, MHD_OPTION_EXTERNAL_LOGGER,
         &mhd_log, s, MHD_OPTION_SOCK_ADDR, sa,
-        MHD_OPTION_THREAD_POOL_SIZE, (unsigned int)(threads > 1 ? threads : 0),
         MHD_OPTION_CONNECTION_LIMIT, (unsigned int)hard, MHD_OPTION_CONNECTION_TIMEOUT,
         (unsigned int)cfg->timeout, MHD_OPTION_NOTIFY_COMPLETED, &on_completed, s,
         MHD_OPTION_NOTIFY_CONNECTION, &on_connection, s, MHD_OPTION_LISTEN_BACKLOG_SIZE, (unsigned int)1024,
@@ -769,6 +1104,9 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
+        jobs_stop(s->jobs);
+        netguard_stop(s->guard);
+        auth_limiter_free(s->limiter);
         pool_destroy(s->pool);
         cache_destroy(s->cache);
         watchdog_stop(s->wd);
@@ -819,13 +1157,10 @@ void http_drain(struct http_server *s, unsigned max_seconds)
      * the whole drain stays bounded by max_seconds. */
     double window = max_seconds / 2.0 < DRAIN_BACKLOG_SECONDS ? max_seconds / 2.0
                                                                : DRAIN_BACKLOG_SECONDS;
-    int server_threads = s->cfg.threads > 1 ? (int)s->cfg.threads : 1;
-    double backlog_end = start + window, last = start;
+    double backlog_end = start + window;
     int quiet = 0;
     while (quiet < 3 && now() < end - 0.5) {
         double t = now();
-        if (atomic_load(&s->inflight) >= server_threads) backlog_end += t - last; /* no one can accept */
-        last = t;
         if (t >= backlog_end) break;
         quiet = backlog_pending(s) ? 0 : quiet + 1;
         nap(10);
@@ -841,7 +1176,7 @@ void http_drain(struct http_server *s, unsigned max_seconds)
     }
     /* 3. finish what is in flight. Connections accepted but still waiting
      * behind a busy thread for their headers to be read ("fresh") become in
-     * flight as soon as that thread is free; one that sends nothing is given
+     * flight as soon as their headers are in; one that sends nothing is given
      * up on 1 s after the last request finished. */
     double idle_since = -1;
     while (now() < end) {
@@ -862,7 +1197,12 @@ void http_drain(struct http_server *s, unsigned max_seconds)
 void http_stop(struct http_server *s)
 {
     if (!s) return;
+    /* every compute thread finishes and resumes its connection, then MHD
+     * closes them all */
+    jobs_stop(s->jobs);
     if (s->d) MHD_stop_daemon(s->d);
+    netguard_stop(s->guard);
+    auth_limiter_free(s->limiter);
     pool_destroy(s->pool);
     if (s->quiesced && s->quiesced_fd != MHD_INVALID_SOCKET) close(s->quiesced_fd);
     cache_destroy(s->cache);

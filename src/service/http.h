@@ -6,12 +6,48 @@
  *   http_drain(s, 30);   // /readyz 503, stop accepting, finish in-flight
  *   http_stop(s);        // frees everything
  *
- * MHD runs its own threads (an epoll thread pool of cfg->threads). The
- * access handler follows MHD's three-phase idiom: decide what the headers
- * allow (404/405/415, 413 from Content-Length, 503 over --max-inflight or
- * --max-connections), accumulate the body in a bounded struct body (413 the
- * moment it passes --max-body, the rest unread), then answer through
- * handler_handle(); the request's state is freed in NOTIFY_COMPLETED.
+ * THREADS: I/O and compute never share a thread or a slot.
+ *
+ *   - One I/O thread (libmicrohttpd's internal polling thread, epoll) owns
+ *     every socket: it accepts, reads request lines, headers and bodies,
+ *     writes answers, and answers on the spot everything that costs
+ *     microseconds: /healthz, /readyz, /metrics, the document, the
+ *     playground, CORS preflights, and every refusal (401, 404, 405, 413,
+ *     414, 415, 429, 503). So a probe never waits behind a render.
+ *   - --threads compute threads (jobs.h) take render and intensities
+ *     requests whose body is complete: the I/O thread suspends the
+ *     connection (MHD_suspend_connection), queues the request, and the
+ *     compute thread resumes it (MHD_resume_connection) with the answer,
+ *     which the I/O thread then sends.
+ *   - The connection guard's thread (netguard.h) closes connections that
+ *     hold a socket without moving bytes (--header-timeout with 408,
+ *     --timeout, --min-rate over --min-rate-window) and drains refused
+ *     bodies (a lingering close), so a refusal costs no thread at all.
+ *   - The watchdog (watchdog.h) cancels the work of a request at its
+ *     deadline or when its client leaves.
+ *
+ * SLOTS: a request takes a compute slot (--max-inflight) once its whole body
+ * has arrived, and gives it back when the answer is made, before it is sent:
+ * a slow upload or a slow reader costs its socket and its bytes, never a
+ * slot. The bytes of the bodies held at once (arriving, queued, worked on)
+ * are bounded by --max-body-memory: a Content-Length is charged in full when
+ * the headers arrive, a chunked body as it grows; past the bound, 503. The
+ * deadline (--deadline) counts from the request line's arrival, so the time
+ * a request waits in the queue counts.
+ *
+ * BODIES: only a POST to /v1/render or /v1/intensities reads a body; any
+ * other request that announces one gets 413 before a byte of it is read
+ * (and the connection closes after a lingering drain). 413 for a declared
+ * length over --max-body the same way; a chunked body past it as it arrives.
+ *
+ * TOKENS: with --auth-token-file, every answer says Vary: Authorization, and
+ * the cacheable GET answers Cache-Control: private (api/CHOICES.md). OPTIONS
+ * is open (a browser sends no token with a preflight). After
+ * --auth-fail-limit 401s in a minute from one address, its requests get 429
+ * for the rest of that minute (auth.h).
+ *
+ * TLS: GnuTLS through MHD, with HTTP_TLS_PRIORITIES unless --tls-priorities;
+ * a key file readable by group or others is refused at start.
  */
 #ifndef PHONGD_HTTP_H
 #define PHONGD_HTTP_H
@@ -21,6 +57,14 @@
 #include "service/config.h"
 
 struct http_server;
+
+/* Mozilla's "intermediate" profile as a GnuTLS priority string: TLS 1.2 and
+ * 1.3 only; in 1.2 only ECDHE and DHE key exchange (forward secrecy) with
+ * AES-GCM or ChaCha20-Poly1305 (AEAD); the server's order wins. */
+#define HTTP_TLS_PRIORITIES                                                                  \
+    "SECURE128:-VERS-ALL:+VERS-TLS1.3:+VERS-TLS1.2:-KX-ALL:+ECDHE-ECDSA:+ECDHE-RSA:+DHE-RSA:" \
+    "-CIPHER-ALL:+AES-128-GCM:+AES-256-GCM:+CHACHA20-POLY1305:-MAC-ALL:+AEAD:"               \
+    "%SERVER_PRECEDENCE"
 
 /* Starts serving; cfg is copied. Returns NULL with a message in err if the
  * address cannot be parsed or bound, or a file it names (tokens,

@@ -21,6 +21,7 @@ static atomic_uint_fast64_t hist[NEP][NBUCKET + 1]; /* + the +Inf bucket */
 static atomic_uint_fast64_t hist_sum_us[NEP];       /* microseconds */
 static atomic_uint_fast64_t pixels;
 static atomic_uint_fast64_t deadline_exceeded, client_gone;
+static atomic_uint_fast64_t slow_upload, slow_download, header_timeouts, auth_throttled;
 static atomic_int_fast64_t inflight;
 static atomic_uint_fast64_t cache_hits, cache_misses, cache_bytes;
 
@@ -47,6 +48,18 @@ void metrics_deadline_exceeded(void)
 }
 
 void metrics_client_gone(void) { atomic_fetch_add_explicit(&client_gone, 1, memory_order_relaxed); }
+void metrics_slow_client(int upload)
+{
+    atomic_fetch_add_explicit(upload ? &slow_upload : &slow_download, 1, memory_order_relaxed);
+}
+void metrics_header_timeout(void)
+{
+    atomic_fetch_add_explicit(&header_timeouts, 1, memory_order_relaxed);
+}
+void metrics_auth_throttled(void)
+{
+    atomic_fetch_add_explicit(&auth_throttled, 1, memory_order_relaxed);
+}
 
 void metrics_pixels(uint64_t n) { atomic_fetch_add_explicit(&pixels, n, memory_order_relaxed); }
 
@@ -75,6 +88,10 @@ void metrics_reset(void)
     atomic_store(&pixels, 0);
     atomic_store(&deadline_exceeded, 0);
     atomic_store(&client_gone, 0);
+    atomic_store(&slow_upload, 0);
+    atomic_store(&slow_download, 0);
+    atomic_store(&header_timeouts, 0);
+    atomic_store(&auth_throttled, 0);
     atomic_store(&inflight, 0);
     atomic_store(&cache_hits, 0);
     atomic_store(&cache_misses, 0);
@@ -151,6 +168,23 @@ char *metrics_render(const char *version, const char *const *ep_names, int nep, 
                  "# TYPE phongd_client_gone_total counter\n"
                  "phongd_client_gone_total %llu\n",
              (unsigned long long)atomic_load(&client_gone));
+    r |= put(&b, "# HELP phongd_slow_clients_total Connections closed for moving fewer than "
+                 "--min-rate bytes a second.\n"
+                 "# TYPE phongd_slow_clients_total counter\n"
+                 "phongd_slow_clients_total{direction=\"upload\"} %llu\n"
+                 "phongd_slow_clients_total{direction=\"download\"} %llu\n",
+             (unsigned long long)atomic_load(&slow_upload),
+             (unsigned long long)atomic_load(&slow_download));
+    r |= put(&b, "# HELP phongd_header_timeouts_total Connections answered 408 and closed: "
+                 "headers past --header-timeout, or evicted over --max-connections.\n"
+                 "# TYPE phongd_header_timeouts_total counter\n"
+                 "phongd_header_timeouts_total %llu\n",
+             (unsigned long long)atomic_load(&header_timeouts));
+    r |= put(&b, "# HELP phongd_auth_throttled_total Requests refused (429) after too many "
+                 "401s from their address.\n"
+                 "# TYPE phongd_auth_throttled_total counter\n"
+                 "phongd_auth_throttled_total %llu\n",
+             (unsigned long long)atomic_load(&auth_throttled));
     r |= put(&b, "# HELP phongd_inflight_requests Requests being handled now.\n"
                  "# TYPE phongd_inflight_requests gauge\n"
                  "phongd_inflight_requests %lld\n",

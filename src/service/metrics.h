@@ -6,6 +6,9 @@
  *   phongd_pixels_shaded_total                    counter
  *   phongd_deadline_exceeded_total                counter
  *   phongd_client_gone_total                      counter
+ *   phongd_slow_clients_total{direction}          counter (--min-rate; upload, download)
+ *   phongd_header_timeouts_total                  counter (408: --header-timeout, evictions)
+ *   phongd_auth_throttled_total                   counter (429 after repeated 401s)
  *   phongd_inflight_requests                      gauge
  *   phongd_cache_hits_total                       counter (response cache)
  *   phongd_cache_misses_total                     counter
@@ -31,6 +34,12 @@ void metrics_pixels(uint64_t n);
 /* A request abandoned at its deadline; one whose client closed the connection. */
 void metrics_deadline_exceeded(void);
 void metrics_client_gone(void);
+/* A connection closed below --min-rate (upload != 0: while its body arrived). */
+void metrics_slow_client(int upload);
+/* A connection answered 408 (headers too slow, or evicted). */
+void metrics_header_timeout(void);
+/* A request refused with 429 after repeated 401s from its address. */
+void metrics_auth_throttled(void);
 void metrics_inflight_add(int delta);
 int64_t metrics_inflight(void);
 /* A response-cache lookup (hit or miss), and the cache's size after a put. */
