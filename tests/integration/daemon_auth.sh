@@ -7,8 +7,8 @@
 # in any log line, an unreadable file is exit 2 at start-up.
 . tests/lib.sh
 J='Content-Type: application/json'
-T1=tok-$$-alpha-$(date +%s%N)
-T2=tok-$$-beta-7f3a9c
+T1=tok-$$-alpha-$(date +%s%N)-0123456789abcdef
+T2=tok-$$-beta-7f3a9c-0123456789abcdef0123
 printf '# the tokens of the test\n%s\n\n  %s  \r\n' "$T1" "$T2" >"$TMP/tokens"
 
 # code ARGS...: the status (headers in $TMP/a.hdr, body in $TMP/a.body)
@@ -19,7 +19,8 @@ is401() {
         "$PY" -c 'import json,sys; p=json.load(open(sys.argv[1])); assert p["status"]==401 and p["type"]=="urn:phongd:problem:unauthorized", p' "$TMP/a.body"
 }
 
-start_daemon --auth-token-file "$TMP/tokens" || { fail "daemon starts"; finish; exit 1; }
+# (the failure limit is raised: this part counts 401s; the limit has its part below)
+start_daemon --auth-token-file "$TMP/tokens" --auth-fail-limit 1000 || { fail "daemon starts"; finish; exit 1; }
 c=$(code -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$c" = 401 ] && is401 && ! grep -qi 'error=' "$TMP/a.hdr" && ok "render without a token: 401 problem, WWW-Authenticate: Bearer realm=\"phongd\"" || fail "no token: $c $(cat "$TMP/a.hdr")"
 c=$(code -H "$J" -H "Authorization: Bearer wrong" --data-binary '{"sphere": {}}' "$URL/v1/render")
@@ -50,7 +51,7 @@ curl -s -v --max-time 10 -o /dev/null "$URL/metrics" -o /dev/null -H "Authorizat
 grep -q 'Re-using existing connection' "$TMP/ka.err" && ok "a 401 keeps the connection" || fail "401 closed the connection"
 
 # SIGHUP: a new file
-T3=tok-$$-gamma
+T3=tok-$$-gamma-0123456789abcdef0123456789
 printf '%s\n' "$T3" >"$TMP/tokens"
 kill -HUP "$PID"; sleep 0.3
 c=$(code -H "Authorization: Bearer $T1" "$URL/metrics"); [ "$c" = 401 ] && ok "after SIGHUP a removed token is refused" || fail "old token after SIGHUP: $c"
@@ -71,6 +72,73 @@ printf '%s\n' "$T1" >"$TMP/tokens"
 start_daemon --auth-token-file "$TMP/tokens" --metrics-public || { fail "daemon starts"; finish; exit 1; }
 c=$(code "$URL/metrics"); [ "$c" = 200 ] && ok "--metrics-public: /metrics without a token" || fail "metrics-public: $c"
 c=$(code -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render"); [ "$c" = 401 ] && ok "--metrics-public leaves renders closed" || fail "render with metrics-public: $c"
+stop_daemon
+
+
+# -- issue 22. Each of these failed before it: the answers said
+# Cache-Control: public with tokens on, a preflight needed a token, a NUL cut a
+# token short, any length was a token, and guesses were never slowed.
+printf '%s\n' "$T1" >"$TMP/tokens"
+start_daemon --auth-token-file "$TMP/tokens" --auth-fail-limit 3 --cors-origin https://app.example \
+    || { fail "daemon starts"; finish; exit 1; }
+Q=$("$PY" -c 'import base64,sys; print(base64.urlsafe_b64encode(b"{\"sphere\": {}, \"image\": {\"width\": 8, \"height\": 8}}").decode().rstrip("="))')
+c=$(code -H "Authorization: Bearer $T1" "$URL/v1/render?scene=$Q")
+cc=$(tr -d '\r' <"$TMP/a.hdr" | sed -n 's/^[Cc]ache-[Cc]ontrol: //p')
+vary=$(tr -d '\r' <"$TMP/a.hdr" | sed -n 's/^[Vv]ary: //p')
+[ "$c" = 200 ] && case "$cc" in private*) true ;; *) false ;; esac && ok "a GET with tokens on: Cache-Control: $cc" || fail "GET with tokens: $c, Cache-Control '$cc'"
+echo "$vary" | grep -q Authorization && ok "... and Vary: $vary" || fail "no Vary: Authorization ('$vary')"
+c=$(code "$URL/healthz"); tr -d '\r' <"$TMP/a.hdr" | grep -qi '^Vary:.*Authorization' && ok "every answer varies on Authorization (a probe too)" || fail "probe without Vary"
+# the preflight is open, what follows is not
+c=$(code -X OPTIONS -H 'Origin: https://app.example' -H 'Access-Control-Request-Method: POST' \
+    -H 'Access-Control-Request-Headers: authorization, content-type' "$URL/v1/render")
+[ "$c" = 204 ] && grep -qi '^Access-Control-Allow-Origin: https://app.example' "$TMP/a.hdr" && grep -qi '^Access-Control-Allow-Headers:.*Authorization' "$TMP/a.hdr" \
+    && ok "a CORS preflight without a token: 204 with the CORS headers" || fail "preflight with tokens on: $c $(cat "$TMP/a.hdr")"
+c=$(code -H 'Origin: https://app.example' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
+[ "$c" = 401 ] && ok "the POST after the preflight still needs its token" || fail "POST after preflight: $c"
+# repeated failures: after 3 in a minute, 429 for the rest of it (the valid token too: the
+# limit must not tell a guesser which guess was right)
+c=$(code -H "Authorization: Bearer guess-1-0123456789abcdef0123456789" "$URL/metrics")
+c2=$(code -H "Authorization: Bearer guess-2-0123456789abcdef0123456789" "$URL/metrics")
+c3=$(code -H "Authorization: Bearer $T1" "$URL/metrics")
+[ "$c" = 401 ] && [ "$c2" = 401 ] && [ "$c3" = 429 ] && grep -qi '^Retry-After: [1-9]' "$TMP/a.hdr" \
+    && ok "the 4th request after 3 failures (the POST above was one) in a minute: 429 with Retry-After" || fail "throttle: $c $c2 $c3"
+c=$(code "$URL/healthz"); [ "$c" = 200 ] && ok "the probes are not throttled" || fail "probe throttled: $c"
+stop_daemon
+start_daemon --auth-token-file "$TMP/tokens" --auth-fail-limit 3 --metrics-public || { fail "daemon starts"; finish; exit 1; }
+for i in 1 2 3 4 5; do code -H "Authorization: Bearer guess-$i-0123456789abcdef0123456789" -H "$J" --data-binary '{}' "$URL/v1/render" >/dev/null; done
+code "$URL/metrics" >/dev/null
+grep -q '^phongd_auth_throttled_total 2$' "$TMP/a.body" && ok "the 429s are counted: phongd_auth_throttled_total 2" || fail "throttle metric: $(grep throttled "$TMP/a.body")"
+stop_daemon
+start_daemon --auth-token-file "$TMP/tokens" || { fail "daemon starts"; finish; exit 1; }
+c=$(code -H "Authorization: Bearer $T1" "$URL/v1/render?scene=$Q")
+stop_daemon
+start_daemon || { fail "daemon starts"; finish; exit 1; }
+c=$(code "$URL/v1/render?scene=$Q")
+tr -d '\r' <"$TMP/a.hdr" | grep -qi '^Cache-Control: public' && ! tr -d '\r' <"$TMP/a.hdr" | grep -qi '^Vary:.*Authorization' \
+    && ok "without tokens a GET stays public and does not vary on Authorization" || fail "no tokens: $(grep -i 'cache-control\|vary' "$TMP/a.hdr")"
+stop_daemon
+
+# token files refused at start-up (one line, exit 2) and on SIGHUP (the old tokens stay)
+refused() { # NAME: the daemon refuses $TMP/badtok
+    "$PHONGD" --port 0 --auth-token-file "$TMP/badtok" >/dev/null 2>"$TMP/e"; rc=$?
+    [ $rc = 2 ] && [ "$(wc -l <"$TMP/e")" = 1 ] && ok "$1: one line, exit 2 ($(cat "$TMP/e"))" || fail "$1: exit $rc: $(cat "$TMP/e")"
+}
+printf 'abc\000defghij0123456789abcdef0123456789\n' >"$TMP/badtok"; refused "a NUL byte in a token"
+grep -q 'NUL' "$TMP/e" && ok "... the line names the NUL" || fail "NUL line: $(cat "$TMP/e")"
+"$PY" -c 'print("x" * 300)' >"$TMP/badtok"; refused "a line of 300 bytes"
+printf 'short-token-of-31-chars-0123456\n' >"$TMP/badtok"; refused "a token of 31 characters"
+printf '%s\n' "$T1" >"$TMP/tokens"
+start_daemon --auth-token-file "$TMP/tokens" || { fail "daemon starts"; finish; exit 1; }
+for bad in nul short; do
+    if [ $bad = nul ]; then printf 'abc\000defghij0123456789abcdef0123456789\n' >"$TMP/tokens"
+    else printf 'short\n' >"$TMP/tokens"; fi
+    : >"$LOG.mark"; n0=$(wc -l <"$LOG")
+    kill -HUP "$PID"; sleep 0.3
+    c=$(code -H "Authorization: Bearer $T1" "$URL/metrics")
+    [ "$c" = 200 ] && tail -n +$((n0 + 1)) "$LOG" | grep -q 'SIGHUP:.*the old tokens stay' \
+        && ok "SIGHUP with a $bad token: refused, logged, the old token still works" || fail "SIGHUP $bad: $c $(tail -n 2 "$LOG")"
+done
+c=$(code -H "Authorization: Bearer abc" "$URL/metrics"); [ "$c" = 401 ] && ok "the prefix before the NUL is no token" || fail "abc accepted: $c"
 stop_daemon
 
 "$PHONGD" --port 0 --auth-token-file "$TMP/none" >/dev/null 2>"$TMP/e"; rc=$?

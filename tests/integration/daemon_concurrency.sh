@@ -91,7 +91,7 @@ time.sleep(0.2)
 t = time.time()
 s = socket.create_connection(("127.0.0.1", port))
 s.settimeout(3)
-s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+s.sendall(b"GET /v1/openapi.yaml HTTP/1.1\r\nHost: x\r\n\r\n")
 data = b""
 try:
     while b"\r\n\r\n" not in data:
@@ -102,6 +102,15 @@ except socket.timeout:
     pass
 dt = time.time() - t
 print("over-limit:", data.split(b"\r\n")[0].decode(errors="replace"), "retry-after" in data.decode().lower(), "%.3f" % dt)
+# a probe over the limit still passes: the connections above --max-connections are the probes'
+p = socket.create_connection(("127.0.0.1", port))
+p.settimeout(3)
+p.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+try:
+    print("probe over-limit:", p.recv(4096).split(b"\r\n")[0].decode(errors="replace"))
+except socket.timeout:
+    print("probe over-limit: timeout")
+p.close()
 for c in idle: c.close()
 time.sleep(0.3)
 s2 = socket.create_connection(("127.0.0.1", port))
@@ -122,6 +131,7 @@ cat "$TMP/conn.out" | sed 's/^/# /'
 # once the idle ones time out (--timeout 2), and then a 200; before the
 # client's 3 s. How fast is printed, not judged.
 grep -q '^over-limit: HTTP/1.1 503 .* True [0-9.]*$' "$TMP/conn.out" && ok "past --max-connections: 503 with Retry-After, not a queued 200" || fail "max-connections: $(grep over-limit "$TMP/conn.out")"
+grep -q '^probe over-limit: HTTP/1.1 200' "$TMP/conn.out" && ok "past --max-connections, /healthz still 200" || fail "probe past the limit: $(grep 'probe over' "$TMP/conn.out")"
 grep -q '^after: HTTP/1.1 200' "$TMP/conn.out" && ok "below the limit again: 200" || fail "after closing: $(grep after "$TMP/conn.out")"
 grep -q '^idle closed: True [1-4]\.' "$TMP/conn.out" && ok "an idle connection is closed after --timeout 2" || fail "idle timeout: $(grep idle "$TMP/conn.out")"
 stop_daemon && ok "exit 0" || fail "exit status"

@@ -13,7 +13,7 @@ mkcert() { # DIR: a self-signed certificate for 127.0.0.1 and localhost
         -subj /CN=localhost -addext 'subjectAltName=DNS:localhost,IP:127.0.0.1' \
         -keyout "$1/key.pem" -out "$1/cert.pem" >/dev/null 2>&1
 }
-mkcert "$TMP/a" && mkcert "$TMP/b" && ok "openssl makes two self-signed certificates" || { fail "openssl req"; finish; exit 1; }
+mkcert "$TMP/a" && mkcert "$TMP/b" && chmod 600 "$TMP/a/key.pem" "$TMP/b/key.pem" && ok "openssl makes two self-signed certificates" || { fail "openssl req"; finish; exit 1; }
 SCENE='{"sphere": {}, "image": {"width": 64, "height": 48}}'
 
 start_daemon --quiet || { fail "plain daemon starts"; finish; exit 1; }
@@ -42,7 +42,43 @@ curl -s --max-time 10 --cacert "$TMP/b/cert.pem" -o /dev/null "$S/healthz"; rc=$
 [ $rc = 60 ] || [ $rc = 35 ] && ok "another CA does not verify (curl exit $rc)" || fail "wrong CA: curl exit $rc"
 res=$(curl -s --max-time 5 -o /dev/null -w '%{http_code}' "http://127.0.0.1:$PORT/healthz")
 [ "$res" != 200 ] && ok "plain HTTP on the TLS port is not served ($res)" || fail "plain HTTP answered 200 on the TLS port"
+# Mozilla's intermediate profile (issue 22): TLS 1.2 and 1.3 only, forward
+# secret AEAD suites only. Failed before it, when GnuTLS's NORMAL took TLS 1.0,
+# 1.1 and AES128-SHA with RSA key exchange.
+hs() { # openssl s_client ARGS: "ok" if the handshake completes
+    echo | timeout 10 openssl s_client -connect "127.0.0.1:$PORT" -servername localhost "$@" \
+        >"$TMP/s.out" 2>&1
+    grep -q 'Cipher is [A-Z0-9_-]*$' "$TMP/s.out" && echo ok || echo refused
+}
+TLSFIG=""
+for v in tls1 tls1_1; do
+    r=$(hs -$v -cipher 'ALL:@SECLEVEL=0')
+    TLSFIG="$TLSFIG $v=$r"
+    [ "$r" = refused ] && ok "openssl s_client -$v: refused" || fail "-$v handshake completed: $(grep -i 'protocol\|cipher' "$TMP/s.out" | head -n 3)"
+done
+r=$(hs -tls1_2 -cipher AES128-SHA); TLSFIG="$TLSFIG tls1_2/AES128-SHA=$r"
+[ "$r" = refused ] && ok "TLS 1.2 with AES128-SHA (RSA key exchange, no AEAD): refused" || fail "AES128-SHA accepted"
+r=$(hs -tls1_2 -cipher AES256-GCM-SHA384); TLSFIG="$TLSFIG tls1_2/AES256-GCM-SHA384=$r"
+[ "$r" = refused ] && ok "TLS 1.2 with AES256-GCM-SHA384 (RSA key exchange): refused" || fail "RSA key exchange accepted"
+r=$(hs -tls1_2 -cipher ECDHE-ECDSA-AES128-GCM-SHA256); TLSFIG="$TLSFIG tls1_2/ECDHE-ECDSA-AES128-GCM-SHA256=$r"
+[ "$r" = ok ] && ok "TLS 1.2 with ECDHE-ECDSA-AES128-GCM-SHA256: accepted" || fail "ECDHE-ECDSA AES-GCM refused: $(tail -n 5 "$TMP/s.out")"
+r=$(hs -tls1_2 -cipher ECDHE-ECDSA-CHACHA20-POLY1305); TLSFIG="$TLSFIG tls1_2/ECDHE-ECDSA-CHACHA20-POLY1305=$r"
+[ "$r" = ok ] && ok "TLS 1.2 with ECDHE-ECDSA-CHACHA20-POLY1305: accepted" || fail "ChaCha20 refused"
+r=$(hs -tls1_3); TLSFIG="$TLSFIG tls1_3=$r"
+[ "$r" = ok ] && ok "TLS 1.3: accepted" || fail "TLS 1.3 refused: $(tail -n 5 "$TMP/s.out")"
 stop_daemon || fail "the TLS daemon stops cleanly"
+mkdir -p "${B:-build}/reliability"
+{
+    echo "suite daemon_tls.sh"
+    echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+    echo "handshakes (openssl s_client against the default priorities):$TLSFIG"
+} >"${B:-build}/reliability/tls.txt"
+
+# --tls-priorities: another profile on request
+start_daemon --quiet --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/a/key.pem" --tls-priorities 'NORMAL:-VERS-ALL:+VERS-TLS1.2' || fail "--tls-priorities daemon starts"
+r=$(hs -tls1_3); [ "$r" = refused ] && ok "--tls-priorities without TLS 1.3: a 1.3 handshake is refused" || fail "--tls-priorities ignored"
+r=$(hs -tls1_2); [ "$r" = ok ] && ok "--tls-priorities: TLS 1.2 accepted" || fail "--tls-priorities: 1.2 refused"
+stop_daemon
 
 # start-up errors: one line, exit 2
 bad() { # NAME ARGS...
@@ -62,5 +98,16 @@ bad "a certificate that is not PEM" --tls-cert "$TMP/junk.pem" --tls-key "$TMP/a
 bad "a key that is not PEM" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/junk.pem"
 bad "the key of another certificate" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/b/key.pem"
 : >"$TMP/empty.pem"
+chmod 600 "$TMP/junk.pem" "$TMP/empty.pem"
 bad "an empty key file" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/empty.pem"
+# a key others may read (issue 22; failed before: a world-writable key was accepted)
+cp "$TMP/a/key.pem" "$TMP/open.pem"; chmod 644 "$TMP/open.pem"
+bad "a key file others can read (0644)" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/open.pem"
+grep -q 'chmod 600' "$TMP/e" && ok "... and the line says what to do" || fail "key mode line: $(cat "$TMP/e")"
+chmod 640 "$TMP/open.pem"
+bad "a key file its group can read (0640)" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/open.pem"
+chmod 666 "$TMP/open.pem"
+bad "a world-writable key file" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/open.pem"
+bad "a --tls-priorities GnuTLS does not know" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/a/key.pem" --tls-priorities 'NORMAL:+NO-SUCH-THING'
+
 finish
