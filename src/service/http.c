@@ -825,7 +825,7 @@ static void on_connection(void *cls, struct MHD_Connection *c, void **socket_con
         /* over the limit: the oldest connection that has been reading its
          * headers for a second makes room (a slow-header flood cannot keep
          * the requests that arrive whole out) */
-        if (n > (int)s->cfg.max_connections) netguard_evict(s->guard, 1.0);
+        if (n > (int)s->cfg.max_connections) netguard_evict(s->guard, 0.5);
     } else if (toe == MHD_CONNECTION_NOTIFY_CLOSED) {
         atomic_fetch_sub(&s->connections, 1);
         struct conn *cs = *socket_context;
@@ -1068,7 +1068,8 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     unsigned hard = fit_fd_limit(cfg->max_connections + slack + linger);
     if (hard > cfg->max_connections + slack) hard = cfg->max_connections + slack;
     struct netguard_config gc = {(double)cfg->header_timeout, (double)cfg->timeout,
-                                 (uint64_t)cfg->min_rate, (double)cfg->min_rate_window, linger};
+                                 (uint64_t)cfg->min_rate, (double)cfg->min_rate_window, linger,
+                                 cfg->max_connections};
     s->guard = netguard_start(&gc, err, errlen);
     s->jobs = s->guard ? jobs_start(cfg->threads ? cfg->threads : 1, err, errlen) : NULL;
     if (!s->jobs) {

@@ -39,6 +39,7 @@ struct netguard {
     struct netguard_config cfg;
     pthread_mutex_t mu;
     struct netguard_conn *head, *tail; /* in the order of their start */
+    unsigned nconn;
     struct lingering *lg;                 /* max_linger slots, fd -1 = free */
     unsigned nlg;
     int wake;                          /* eventfd: a new linger, or stop */
@@ -69,6 +70,17 @@ static void sweep(struct netguard *g, double t)
 {
     const struct netguard_config *cf = &g->cfg;
     pthread_mutex_lock(&g->mu);
+    /* over --max-connections, the oldest slow headers make room (the list is
+     * in the order the connections came) */
+    long over = cf->max_conns ? (long)g->nconn - (long)cf->max_conns : 0;
+    for (struct netguard_conn *c = g->head; c && over > 0; c = c->next) {
+        int p = atomic_load(&c->phase);
+        if (p != NETGUARD_HEADERS || t - c->since < 0.5) continue;
+        if (!atomic_compare_exchange_strong(&c->phase, &p, NETGUARD_CLOSED)) continue;
+        metrics_header_timeout();
+        close_conn(c, true);
+        over--;
+    }
     for (struct netguard_conn *c = g->head; c; c = c->next) {
         int p = atomic_load(&c->phase);
         if (p == NETGUARD_HEADERS || p == NETGUARD_IDLE) {
@@ -85,6 +97,10 @@ static void sweep(struct netguard *g, double t)
             if ((double)moved >= need) continue;
             if (!atomic_compare_exchange_strong(&c->phase, &p, NETGUARD_CLOSED)) continue;
             metrics_slow_client(p == NETGUARD_BODY);
+            /* what the kernel still holds for a client this slow is thrown
+             * away at the close (a reset), not kept until it is read */
+            struct linger lg = {1, 0};
+            setsockopt(c->fd, SOL_SOCKET, SO_LINGER, &lg, sizeof lg);
             close_conn(c, false);
         }
     }
@@ -232,6 +248,7 @@ void netguard_add(struct netguard *g, struct netguard_conn *c, int fd, bool tls)
     if (g->tail) g->tail->next = c;
     else g->head = c;
     g->tail = c;
+    g->nconn++;
     pthread_mutex_unlock(&g->mu);
 }
 
@@ -243,6 +260,7 @@ void netguard_remove(struct netguard *g, struct netguard_conn *c)
     else g->head = c->next;
     if (c->next) c->next->prev = c->prev;
     else g->tail = c->prev;
+    g->nconn--;
     pthread_mutex_unlock(&g->mu);
     c->fd = -1;
 }

@@ -25,7 +25,9 @@
  *     the refusal in the client's receive buffer. At most max_linger sockets
  *     linger at once; past that a refusal closes at once.
  *   - evict: when the connections are over --max-connections, the oldest
- *     one still reading its headers is answered 408 and closed, so that a
+ *     ones that have been reading their headers for half a second or more are
+ *     answered 408 and closed (on each new connection, netguard_evict, and
+ *     on each round of the guard, until the count is back), so that a
  *     flood of slow headers (slowloris) leaves room for the requests that
  *     arrive whole, probes among them.
  *
@@ -71,6 +73,7 @@ struct netguard_config {
     uint64_t min_rate;     /* bytes a second, 0 = none */
     double window;         /* seconds over which min_rate is measured (> 0) */
     unsigned max_linger;   /* sockets draining at once */
+    unsigned max_conns;    /* --max-connections: above it the oldest slow headers go */
 };
 
 /* One connection; embedded in the caller's state, which outlives it in the

@@ -1,0 +1,493 @@
+#!/usr/bin/env python3
+"""hostile.py -- the clients of tests/reliability/hostile.sh (issue 22).
+
+Each command talks to a phongd on 127.0.0.1:PORT and prints
+  PASS sentence / FAIL sentence     checks (hostile.sh counts them)
+  FIG key value                     figures for tests/RELIABILITY.md
+Every wait is bounded; every thread stops by itself.
+
+  probes PORT         /healthz latency while every core renders and requests queue
+  refusals PORT TOKEN bodies announced to a daemon with tokens: 401 at once, unread
+  openbody PORT PID   a body sent to /healthz: 413 at once; 40 of them cost no memory
+  slowup PORT         two uploads at 2 bytes a second: other renders unaffected, then closed
+  slowdown PORT       a client that does not read its answer: the slot is free, then closed
+  slowloris PORT      headers trickled over many connections: 408, probes still pass
+  deadline PORT       a request queued behind another: its deadline counts from its arrival
+  memory PORT PID     a big answer and a refused big body: RSS stays within the bound
+"""
+import http.client
+import json
+import multiprocessing
+import queue
+import socket
+import sys
+import threading
+import time
+
+HEAVY = {"sphere": {}, "image": {"width": 2048, "height": 2048, "samples": 3}}
+SMALL = {"sphere": {}, "image": {"width": 32, "height": 32}}
+
+
+def say(ok, sentence):
+    print(("PASS " if ok else "FAIL ") + sentence, flush=True)
+
+
+def fig(key, value):
+    print("FIG %s %s" % (key, value), flush=True)
+
+
+def post(port, path, body, timeout=120.0, headers=None):
+    """One request on its own connection: (status, seconds, body bytes)."""
+    t = time.monotonic()
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=timeout)
+    h = {"Content-Type": "application/json"}
+    h.update(headers or {})
+    try:
+        c.request("POST", path, body=json.dumps(body).encode() if not isinstance(body, bytes) else body, headers=h)
+        r = c.getresponse()
+        data = r.read()
+        return r.status, time.monotonic() - t, data
+    except (OSError, http.client.HTTPException) as e:
+        return "error:%s" % type(e).__name__, time.monotonic() - t, b""
+    finally:
+        c.close()
+
+
+def get(port, path, timeout=10.0):
+    t = time.monotonic()
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=timeout)
+    try:
+        c.request("GET", path)
+        r = c.getresponse()
+        data = r.read()
+        return r.status, time.monotonic() - t, data
+    except (OSError, http.client.HTTPException) as e:
+        return "error:%s" % type(e).__name__, time.monotonic() - t, b""
+    finally:
+        c.close()
+
+
+def metric(port, name):
+    st, _, data = get(port, "/metrics")
+    for line in data.decode(errors="replace").splitlines():
+        if line.startswith(name + " ") or line.startswith(name + "{"):
+            if line.split(" ")[0] == name or name.endswith("}"):
+                return float(line.split()[-1])
+    return None
+
+
+def pct(xs, p):
+    xs = sorted(xs)
+    if not xs:
+        return float("nan")
+    k = min(len(xs) - 1, int(round(p / 100.0 * (len(xs) - 1))))
+    return xs[k]
+
+
+def recv_head(s, until):
+    """Reads until the end of a response's headers (or EOF / until): the bytes."""
+    data = b""
+    while b"\r\n\r\n" not in data and time.monotonic() < until:
+        s.settimeout(max(0.05, until - time.monotonic()))
+        try:
+            chunk = s.recv(65536)
+        except socket.timeout:
+            break
+        except OSError:
+            break
+        if not chunk:
+            break
+        data += chunk
+    return data
+
+
+# --- probes never wait ---------------------------------------------------------
+
+def cmd_probes(a):
+    port, loaders, secs = int(a[0]), int(a[1]), float(a[2])
+    # the loaders are processes of their own: threads of this one would make the
+    # probes wait for the interpreter's lock, not for the daemon
+    stop = multiprocessing.Event()
+    results = multiprocessing.Queue()
+
+    def loader():
+        while not stop.is_set():
+            st, dt, _ = post(port, "/v1/render", HEAVY)
+            results.put((st, dt))
+            if st != 200:
+                time.sleep(0.05)
+
+    ts = [multiprocessing.Process(target=loader, daemon=True) for _ in range(loaders)]
+    for t in ts:
+        t.start()
+    # wait until the compute threads are busy and requests queue behind them
+    until = time.monotonic() + 30
+    while time.monotonic() < until:
+        v = metric(port, "phongd_inflight_requests")
+        if v is not None and v >= loaders:
+            break
+        time.sleep(0.02)
+    inflight_seen = []
+    lat = []
+    fresh = []
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+    end = time.monotonic() + secs
+    bad = 0
+    while time.monotonic() < end:
+        t = time.monotonic()
+        try:
+            c.request("GET", "/healthz")
+            r = c.getresponse()
+            r.read()
+            ok = r.status == 200
+        except (OSError, http.client.HTTPException):
+            ok = False
+            c.close()
+            c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        lat.append(time.monotonic() - t)
+        bad += 0 if ok else 1
+        if len(lat) % 10 == 0:
+            st, dt, _ = get(port, "/healthz", timeout=30)
+            fresh.append(dt)
+            v = metric(port, "phongd_inflight_requests")
+            inflight_seen.append(v if v is not None else -1)
+        time.sleep(0.01)
+    c.close()
+    stop.set()
+    renders = []  # (status, seconds)
+    deadline = time.monotonic() + 120
+    while any(t.is_alive() for t in ts) and time.monotonic() < deadline:
+        try:
+            renders.append(results.get(timeout=0.1))
+        except queue.Empty:
+            pass
+    while True:
+        try:
+            renders.append(results.get(timeout=0.2))
+        except queue.Empty:
+            break
+    for t in ts:
+        t.join(timeout=1)
+        if t.is_alive():
+            t.terminate()
+    ok_renders = [dt for st, dt in renders if st == 200]
+    r50 = pct(ok_renders, 50)
+    p50, p99, mx = pct(lat, 50), pct(lat, 99), max(lat) if lat else float("nan")
+    fig("probes", len(lat))
+    fig("probe_failed", bad)
+    fig("healthz_p50_ms", "%.2f" % (p50 * 1e3))
+    fig("healthz_p99_ms", "%.2f" % (p99 * 1e3))
+    fig("healthz_max_ms", "%.2f" % (mx * 1e3))
+    fig("healthz_new_connection_p99_ms", "%.2f" % (pct(fresh, 99) * 1e3))
+    fig("renders_200", len(ok_renders))
+    fig("renders_503", sum(1 for st, _ in renders if st == 503))
+    fig("render_p50_ms", "%.1f" % (r50 * 1e3))
+    fig("inflight_while_probing_min", min(inflight_seen) if inflight_seen else "?")
+    say(bad == 0 and len(lat) >= 20, "%d /healthz probes under load, every one 200" % len(lat))
+    say(bool(inflight_seen) and min(inflight_seen) >= 2,
+        "requests were in flight throughout the probes (at least %s)" % (min(inflight_seen) if inflight_seen else "?"))
+    # relative, not a wall-clock bound: a probe that waited for a render would take as long as one
+    say(len(ok_renders) >= 2 and p99 * 10 < r50,
+        "/healthz p99 %.2f ms is under a tenth of a render's p50 %.1f ms (it waits for none)" % (p99 * 1e3, r50 * 1e3))
+
+
+# --- refusals cost no thread ---------------------------------------------------
+
+def cmd_refusals(a):
+    port, n, hold = int(a[0]), int(a[1]), float(a[2])
+    socks, got = [], []
+    t0 = time.monotonic()
+    for i in range(n):
+        s = socket.create_connection(("127.0.0.1", port), timeout=5)
+        s.sendall(b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                  b"Content-Length: 4000000\r\n\r\n" + b" " * 65536)
+        socks.append(s)
+    # the refused clients keep sending a little and keep their sockets open for `hold` s;
+    # a probe must not wait for them
+    lat = []
+    end = t0 + hold
+    k = 0
+    while time.monotonic() < end:
+        for s in socks:
+            try:
+                s.setblocking(False)
+                s.send(b" " * 1024)
+            except OSError:
+                pass
+        st, dt, _ = get(port, "/healthz", timeout=hold)
+        lat.append((st, dt))
+        k += 1
+        time.sleep(0.05)
+    for s in socks:
+        s.setblocking(True)
+        got.append(recv_head(s, time.monotonic() + 2).split(b"\r\n")[0])
+        s.close()
+    n401 = sum(1 for g in got if g.startswith(b"HTTP/1.1 401"))
+    fig("refused_clients", n)
+    fig("refused_got_401", n401)
+    fig("probes_during_refusals", len(lat))
+    fig("probe_max_ms_during_refusals", "%.1f" % (max(dt for _, dt in lat) * 1e3 if lat else -1))
+    say(n401 == n, "%d of %d clients announcing a body without a token read their 401 (no reset)" % (n401, n))
+    say(len(lat) >= 5 and all(st == 200 for st, _ in lat) and all(dt < hold for _, dt in lat),
+        "%d /healthz probes while %d refused clients held their sockets open: all 200 before they let go"
+        % (len(lat), n))
+
+
+# --- open endpoints read no body ----------------------------------------------
+
+def rss_kb(pid):
+    with open("/proc/%d/status" % pid) as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return -1
+
+
+def cmd_openbody(a):
+    port, pid = int(a[0]), int(a[1])
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    t = time.monotonic()
+    s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nContent-Length: 8000000\r\n\r\n")
+    head = recv_head(s, t + 5)
+    dt = time.monotonic() - t
+    s.close()
+    say(head.startswith(b"HTTP/1.1 413") and b"problem+json" in head,
+        "GET /healthz announcing an 8 MB body and sending none: 413 problem+json at once (%.1f ms)" % (dt * 1e3))
+    before = rss_kb(pid)
+    conns = []
+    chunk = b"x" * (1 << 20)
+    for i in range(40):
+        c = socket.create_connection(("127.0.0.1", port), timeout=5)
+        c.sendall(b"POST /healthz HTTP/1.1\r\nHost: x\r\nContent-Length: 8000000\r\n\r\n")
+        conns.append(c)
+    for _ in range(4):
+        for c in conns:
+            try:
+                c.setblocking(False)
+                c.send(chunk)
+            except OSError:
+                pass
+        time.sleep(0.05)
+    time.sleep(0.3)
+    during = rss_kb(pid)
+    for c in conns:
+        c.close()
+    grow = (during - before) / 1024.0
+    fig("open_endpoint_bodies", "40 connections x up to 4 MiB sent to /healthz")
+    fig("open_endpoint_rss_growth_mb", "%.1f" % grow)
+    say(grow < 32, "40 bodies sent to /healthz: RSS grew %.1f MB (the bodies are not kept)" % grow)
+
+
+def tcp_established(lport, rport):
+    """Is there an ESTABLISHED socket 127.0.0.1:lport -> 127.0.0.1:rport?"""
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = open(name).read().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            f = line.split()
+            l, r, st = f[1], f[2], f[3]
+            if int(l.split(":")[1], 16) == lport and int(r.split(":")[1], 16) == rport and st == "01":
+                return True
+    return False
+
+
+# --- slow clients --------------------------------------------------------------
+
+def cmd_slowup(a):
+    port, secs = int(a[0]), float(a[1])
+    tricklers = []
+    for i in range(2):
+        s = socket.create_connection(("127.0.0.1", port), timeout=5)
+        s.sendall(b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                  b"Content-Length: 10000\r\n\r\n{")
+        tricklers.append(s)
+    stop = threading.Event()
+    closed_at = {}
+
+    def trickle(i, s):
+        t0 = time.monotonic()
+        while not stop.is_set():
+            try:
+                s.send(b" ")
+            except OSError:
+                closed_at[i] = time.monotonic() - t0
+                return
+            s.settimeout(0.5)
+            try:
+                if s.recv(4096) == b"":
+                    closed_at[i] = time.monotonic() - t0
+                    return
+            except socket.timeout:
+                pass
+            except OSError:
+                closed_at[i] = time.monotonic() - t0
+                return
+
+    ts = [threading.Thread(target=trickle, args=(i, s), daemon=True) for i, s in enumerate(tricklers)]
+    for t in ts:
+        t.start()
+    time.sleep(0.3)
+    res = []
+    end = time.monotonic() + secs
+    while time.monotonic() < end and len(res) < 10:
+        st, dt, _ = post(port, "/v1/render", SMALL, timeout=30)
+        res.append((st, dt))
+    n200 = sum(1 for st, _ in res if st == 200)
+    fig("slow_upload_other_renders", "%d of %d answered 200" % (n200, len(res)))
+    say(len(res) >= 3 and n200 == len(res),
+        "two uploads trickling against --max-inflight 2: %d of %d other renders 200" % (n200, len(res)))
+    for t in ts:
+        t.join(timeout=20)
+    stop.set()
+    fig("slow_upload_closed_after_s", " ".join("%.1f" % closed_at[k] for k in sorted(closed_at)))
+    say(len(closed_at) == 2, "both trickling uploads were closed by --min-rate (after %s s)"
+        % ", ".join("%.1f" % v for v in closed_at.values()))
+    v = metric(port, 'phongd_slow_clients_total{direction="upload"}')
+    say(v is not None and v >= 2, "phongd_slow_clients_total{direction=\"upload\"} %s" % v)
+
+
+def cmd_slowdown(a):
+    port, points = int(a[0]), int(a[1])
+    body = json.dumps({"sphere": {}, "points": [[0.0, 0.0, 1.0]] * points, "terms": True}).encode()
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    head = recv_head(s, time.monotonic() + 60)
+    clen = 0
+    for line in head.split(b"\r\n"):
+        if line.lower().startswith(b"content-length:"):
+            clen = int(line.split(b":")[1])
+    say(head.startswith(b"HTTP/1.1 200") and clen > 1 << 20,
+        "an intensities answer of %.1f MB begins, and its client stops reading" % (clen / 1e6))
+    # the slot is free while the answer waits for the client: others render (--max-inflight 1)
+    res = [post(port, "/v1/render", SMALL, timeout=30)[0] for _ in range(5)]
+    say(res == [200] * 5, "with --max-inflight 1 and that client not reading, 5 renders: %s" % res)
+    # the reader is closed by --min-rate: the daemon's side of its connection is gone
+    # (/proc/net/tcp: no ESTABLISHED socket from the daemon's port to the client's)
+    cport = s.getsockname()[1]
+    t = time.monotonic()
+    open_ = True
+    while time.monotonic() - t < 30 and open_:
+        time.sleep(0.5)
+        open_ = tcp_established(port, cport)
+    s.close()
+    fig("slow_download_answer_bytes", clen)
+    fig("slow_download_closed_after_s", "%.1f" % (time.monotonic() - t))
+    say(not open_, "the client that did not read was closed by the daemon (%.1f s after it stopped)"
+        % (time.monotonic() - t))
+    v = metric(port, 'phongd_slow_clients_total{direction="download"}')
+    say(v is not None and v >= 1, "phongd_slow_clients_total{direction=\"download\"} %s" % v)
+
+
+def cmd_slowloris(a):
+    port, n, secs = int(a[0]), int(a[1]), float(a[2])
+    conns = []
+    for i in range(n):
+        try:
+            c = socket.create_connection(("127.0.0.1", port), timeout=5)
+            c.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")
+            conns.append(c)
+        except OSError:
+            break
+    fig("slowloris_connections", len(conns))
+    got408 = 0
+    probes = []
+    end = time.monotonic() + secs
+    while time.monotonic() < end:
+        for c in list(conns):
+            try:
+                c.setblocking(False)
+                c.send(b"X-Slow: 1\r\n")
+            except OSError:
+                pass
+        st, dt, _ = get(port, "/healthz", timeout=secs)
+        probes.append((st, dt))
+        time.sleep(0.2)
+    for c in conns:
+        c.setblocking(True)
+        c.settimeout(0.2)
+        try:
+            if c.recv(64).startswith(b"HTTP/1.1 408"):
+                got408 += 1
+        except OSError:
+            pass
+        c.close()
+    fig("slowloris_probes", len(probes))
+    fig("slowloris_probe_failed", sum(1 for st, _ in probes if st != 200))
+    fig("slowloris_probe_max_ms", "%.1f" % (max(dt for _, dt in probes) * 1e3))
+    fig("slowloris_got_408", got408)
+    say(probes and all(st == 200 for st, _ in probes),
+        "%d /healthz probes while %d connections trickled headers past --max-connections: all 200"
+        % (len(probes), len(conns)))
+    say(got408 >= len(conns) // 2, "%d of %d trickling connections got 408 and were closed" % (got408, len(conns)))
+    v = metric(port, "phongd_header_timeouts_total")
+    say(v is not None and v >= got408 > 0, "phongd_header_timeouts_total %s" % v)
+
+
+def cmd_deadline(a):
+    port = int(a[0])
+    # work far past the deadline on any machine: it is cancelled at 1 s
+    long = {"sphere": {}, "image": {"width": 4096, "height": 4096, "samples": 8},
+            "lights": [{"type": "point"}, {"type": "point", "position": [-5, 5, 5]}]}
+    out = {}
+
+    def one(k):
+        out[k] = post(port, "/v1/render", long, timeout=60)
+
+    ta = threading.Thread(target=one, args=("a",))
+    ta.start()
+    time.sleep(0.1)
+    tb = threading.Thread(target=one, args=("b",))
+    tb.start()
+    ta.join(60)
+    tb.join(60)
+    (sa, da, _), (sb, db, bb) = out["a"], out["b"]
+    fig("deadline_1s_first_ms", "%.0f %s" % (da * 1e3, sa))
+    fig("deadline_1s_queued_behind_it_ms", "%.0f %s" % (db * 1e3, sb))
+    say(sa == 503 and sb == 503 and b"deadline" in bb, "both requests past --deadline 1: 503 deadline")
+    # from its arrival: the queued one is answered about when the first is, not a deadline later
+    say(db < 1.5, "the request queued behind the first was answered %.0f ms after it arrived (its "
+        "deadline counts from its arrival, not from the start of its work)" % (db * 1e3))
+
+
+def cmd_memory(a):
+    port, pid, limit_mb = int(a[0]), int(a[1]), float(a[2])
+    base = rss_kb(pid)
+    peak = [base]
+    stop = threading.Event()
+
+    def watch():
+        while not stop.is_set():
+            peak[0] = max(peak[0], rss_kb(pid))
+            time.sleep(0.005)
+
+    w = threading.Thread(target=watch, daemon=True)
+    w.start()
+    # a 422 for an unknown key in an 8 MB body
+    pts = ",".join(["[0.5,0.5,1]"] * 600000)
+    bad = ('{"sphere": {}, "points": [%s], "nosuchkey": 1}' % pts).encode()
+    st, _, _ = post(port, "/v1/intensities", bad, timeout=120)
+    say(st == 422, "an unknown key in a %.1f MB body: %s" % (len(bad) / 1e6, st))
+    time.sleep(2.5)  # --release-idle 1
+    after = rss_kb(pid)
+    stop.set()
+    w.join(2)
+    fig("refused_body_mb", "%.1f" % (len(bad) / 1e6))
+    fig("rss_before_mb", "%.1f" % (base / 1024.0))
+    fig("rss_peak_mb", "%.1f" % (peak[0] / 1024.0))
+    fig("rss_after_release_mb", "%.1f" % (after / 1024.0))
+    say(after - base < 16 * 1024, "after the refused body, RSS is back to %.1f MB (from %.1f, peak %.1f)"
+        % (after / 1024.0, base / 1024.0, peak[0] / 1024.0))
+    say(peak[0] / 1024.0 < limit_mb, "peak RSS %.1f MB under the bound %.0f MB" % (peak[0] / 1024.0, limit_mb))
+
+
+def main():
+    cmd = sys.argv[1]
+    globals()["cmd_" + cmd](sys.argv[2:])
+
+
+if __name__ == "__main__":
+    main()
