@@ -430,8 +430,9 @@ def cmd_slowloris(a):
 def cmd_deadline(a):
     port = int(a[0])
     # work far past the deadline on any machine: it is cancelled at 1 s
-    long = {"sphere": {}, "image": {"width": 4096, "height": 4096, "samples": 8},
-            "lights": [{"type": "point"}, {"type": "point", "position": [-5, 5, 5]}]}
+    # (4096^2 pixels, 16x16 samples, 32 lights: half a minute on a 2-core machine of 2026)
+    long = {"sphere": {"radius": 3}, "image": {"width": 4096, "height": 4096, "samples": 16},
+            "lights": [{"type": "point", "position": [i - 16, 5, 5]} for i in range(32)]}
     out = {}
 
     def one(k):

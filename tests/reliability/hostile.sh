@@ -23,42 +23,47 @@
 H="$PY $HERE_REL/hostile.py"
 figures hostile
 run() { # CASE ARGS...: the helper's PASS/FAIL lines counted, its FIG lines kept
+    # shellcheck disable=SC2086
     $H "$@" >"$TMP/h.out" 2>"$TMP/h.err" || echo "FAIL hostile.py $1 exited $?: $(tail -n 3 "$TMP/h.err")" >>"$TMP/h.out"
     grep '^FIG ' "$TMP/h.out" | while read -r _ k v; do fig "$1_$k" "$v"; done
     grep -v '^FIG ' "$TMP/h.out" >"$TMP/h.checks"
     count "$TMP/h.checks" "hostile.py $1"
 }
 Q=--quiet
+# part CASE [phongd options] -- [case arguments; PORT and PID are known by then]:
+# starts a daemon for one case, runs it, stops it. Options this phongd does not
+# know (--help) are left out, so that an older daemon is tested on the rest
+# (that is how each part was seen failing against main).
+HELP=$("$PHONGD" --help 2>&1)
+part() {
+    name=$1; shift
+    opts=""
+    while [ $# -gt 0 ] && [ "$1" != -- ]; do
+        case "$1" in
+            --*) if echo "$HELP" | grep -q -- "$1 "; then opts="$opts $1"; keep=1; else keep=0; echo "# $name: this phongd has no $1"; fi ;;
+            *) [ "$keep" = 1 ] && opts="$opts $1" ;;
+        esac
+        shift
+    done
+    [ "${1:-}" = -- ] && shift
+    # shellcheck disable=SC2086
+    if ! start_daemon $Q $opts; then fail "$name: the daemon starts"; return; fi
+    args=""
+    for a in "$@"; do case "$a" in @PORT) args="$args $PORT" ;; @PID) args="$args $PID" ;; *) args="$args $a" ;; esac; done
+    # shellcheck disable=SC2086
+    run "$name" $args
+    stop_daemon || fail "$name: exit status"
+}
 
-start_daemon $Q --threads 2 --max-inflight 4 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
-run probes "$PORT" 8 4
-stop_daemon || fail "exit status after probes"
-
-start_daemon $Q --threads 1 --deadline 1 --max-work 8G --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
-run deadline "$PORT"
-stop_daemon || fail "exit status after deadline"
-
+part probes --threads 2 --max-inflight 4 --cache-bytes 0 -- @PORT 8 4
+part deadline --threads 1 --deadline 1 --max-work 256G --cache-bytes 0 -- @PORT
 printf 'tok-hostile-0123456789abcdef0123456789\n' >"$TMP/tokens"
-start_daemon $Q --threads 1 --auth-token-file "$TMP/tokens" --auth-fail-limit 0 || { fail "daemon starts"; finish; exit 1; }
-run refusals "$PORT" 8 3
-stop_daemon || fail "exit status after refusals"
-
-start_daemon $Q --threads 2 --max-inflight 2 --min-rate 100 --min-rate-window 2 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
-run slowup "$PORT" 3
-stop_daemon || fail "exit status after slowup"
-
-start_daemon $Q --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
-run slowdown "$PORT" 100000
-stop_daemon || fail "exit status after slowdown"
-
-start_daemon $Q --threads 2 --release-idle 1 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
-run memory "$PORT" "$PID" 400
-run openbody "$PORT" "$PID"
-stop_daemon || fail "exit status after openbody"
-
-start_daemon $Q --threads 2 --header-timeout 2 --max-connections 40 || { fail "daemon starts"; finish; exit 1; }
-run slowloris "$PORT" 80 4
-stop_daemon || fail "exit status after slowloris"
+part refusals --threads 1 --auth-token-file "$TMP/tokens" --auth-fail-limit 0 -- @PORT 8 3
+part slowup --threads 2 --max-inflight 2 --min-rate 100 --min-rate-window 2 --cache-bytes 0 -- @PORT 3
+part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --cache-bytes 0 -- @PORT 100000
+part memory --threads 2 --release-idle 1 --cache-bytes 0 -- @PORT @PID 400
+part openbody --threads 2 -- @PORT @PID
+part slowloris --threads 2 --header-timeout 2 --max-connections 40 -- @PORT 80 4
 
 # the access log cannot be forged
 start_daemon --threads 1 || { fail "daemon starts"; finish; exit 1; }
