@@ -326,7 +326,8 @@ def cmd_maxconn(a):
     outcome, status = "hang", None
     try:
         s = connect(a.port, timeout=3)
-        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+        # not a probe: the probes are let through past --max-connections (issue 22)
+        s.sendall(b"GET /v1/openapi.yaml HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
         status, _, _, n, _ = read_response(s, t0 + 3.0)
         if status is not None:
             outcome = "status"

@@ -72,7 +72,10 @@ outcome=$(jget "$TMP/mc.json" outcome); st=$(jget "$TMP/mc.json" status)
 secs=$(jget "$TMP/mc.json" seconds); after=$(jget "$TMP/mc.json" status_after)
 fig maxconn "held 8, the 9th: $outcome ${st} in $secs s; after: $after"
 case "$outcome" in
-    status) [ "$st" = 503 ] && ok "the 9th connection gets 503 in $secs s" || fail "the 9th connection got $st" ;;
+    # 503, or 200 when the guard made room by answering 408 to the oldest held
+    # connection that had sent no request for half a second (issue 22: slow
+    # headers must not keep whole requests out)
+    status) case "$st" in 503|200) ok "the 9th connection gets $st in $secs s" ;; *) fail "the 9th connection got $st" ;; esac ;;
     closed) ok "the 9th connection is closed at once ($secs s), no 503 sent"
             echo "# maxconn: over the limit the daemon closes the connection without a 503" ;;
     *) fail "the 9th connection: $outcome after $secs s (a hang?)" ;;
