@@ -81,7 +81,10 @@ info:
     `If-None-Match` holds that tag (weak comparison; a list, or `*`) gets
     304 with no body, and nothing is shaded; POST too, since a render is a
     safe computation. A GET's 200 and 304 carry
-    `Cache-Control: public, max-age=86400`. The server also keeps recent
+    `Cache-Control: public, max-age=86400`, or `private, max-age=86400` on a
+    server with access tokens (`--auth-token-file`), whose every answer also
+    says `Vary: Authorization`: a shared cache must not give one token
+    holder's answer to another client. The server also keeps recent
     answers (`--cache-bytes`, 64 MiB by default): `Server-Timing` then says
     `cache;desc="hit"` or `"miss"`.
 
@@ -92,6 +95,24 @@ info:
     `Access-Control-Allow-Origin` (the request's `Origin` if listed, or
     `*`), `Access-Control-Expose-Headers: ETag, Server-Timing` and
     `Vary: Origin`. An origin not in the list gets no CORS header.
+
+    **Slow and hostile clients.** Connections, uploads and sending run on
+    one I/O thread; shading on compute threads fed only with complete
+    requests, so `/healthz`, `/readyz` and `/metrics` never wait behind a
+    render. Only a POST to `/v1/render` or `/v1/intensities` reads a body:
+    any other request that announces one is 413 before a byte of it is read,
+    and the connection is closed. A request line and headers not complete
+    within `--header-timeout` seconds (10) of the connection's start (or of
+    the previous answer on a kept-alive connection) get 408 and the
+    connection is closed; so do the oldest such connections when the server
+    is over `--max-connections` (the probes are still let in). An upload or
+    a download that moves fewer than `--min-rate` bytes a second (1024) over
+    a window of `--min-rate-window` seconds (10) is closed. The deadline
+    counts from the request's arrival. With tokens, `OPTIONS` (a CORS
+    preflight, which a browser sends without a token) is open, and after
+    `--auth-fail-limit` 401s in a minute (10) from one address its requests
+    are 429 with `Retry-After` for the rest of that minute, whatever token
+    they carry.
 
     **Numbers.** Every number must be finite (`1e999` parses to infinity
     and is rejected); a number is an integer when its value is integral
@@ -157,6 +178,8 @@ paths:
       responses:
         '401':
           $ref: '#/components/responses/Unauthorized'
+        '429':
+          $ref: '#/components/responses/TooManyFailures'
         '200':
           description: 'The image: PNG, or OpenEXR with `"format": "exr"`.'
           headers:
@@ -181,6 +204,8 @@ paths:
           $ref: '#/components/responses/InvalidJson'
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -307,6 +332,8 @@ paths:
       responses:
         '401':
           $ref: '#/components/responses/Unauthorized'
+        '429':
+          $ref: '#/components/responses/TooManyFailures'
         '200':
           description: The intensities.
           headers:
@@ -326,6 +353,8 @@ paths:
           $ref: '#/components/responses/InvalidJson'
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -424,14 +453,17 @@ paths:
       description: |
         200 `ok` whenever the process serves HTTP at all, draining included.
         Always open: no access token is asked for, even on a server that has
-        tokens. A request that announces a body larger than the body limit
-        is 413, as on every path (a smaller body is read and ignored).
+        tokens. Answered on the server's I/O thread, never behind a render.
+        A request that announces a body, of any size, is 413 before the
+        body is read, and the connection is closed.
       security: []
       responses:
         '200':
           $ref: '#/components/responses/Ok'
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
     head:
       tags: [operations]
       operationId: healthzHead
@@ -443,6 +475,8 @@ paths:
           description: As GET, without the body.
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
   /readyz:
     get:
       tags: [operations]
@@ -465,6 +499,8 @@ paths:
                 pattern: '^ready\n?$'
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
         '503':
           $ref: '#/components/responses/Overloaded'
     head:
@@ -478,6 +514,8 @@ paths:
           description: As GET, without the body.
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
         '503':
           description: As GET, without the body.
   /metrics:
@@ -501,6 +539,8 @@ paths:
       responses:
         '401':
           $ref: '#/components/responses/Unauthorized'
+        '429':
+          $ref: '#/components/responses/TooManyFailures'
         '200':
           description: The metrics.
           content:
@@ -509,6 +549,8 @@ paths:
                 type: string
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
     head:
       tags: [operations]
       operationId: metricsHead
@@ -522,6 +564,8 @@ paths:
           description: As GET, without the body.
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
   /v1/openapi.yaml:
     get:
       tags: [operations]
@@ -532,6 +576,8 @@ paths:
       responses:
         '401':
           $ref: '#/components/responses/Unauthorized'
+        '429':
+          $ref: '#/components/responses/TooManyFailures'
         '200':
           description: The OpenAPI document.
           content:
@@ -540,6 +586,8 @@ paths:
                 type: string
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
     head:
       tags: [operations]
       operationId: openapiHead
@@ -553,6 +601,8 @@ paths:
           description: As GET, without the body.
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
   /:
     get:
       tags: [playground]
@@ -579,6 +629,8 @@ paths:
                 type: string
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
     head:
       tags: [playground]
       operationId: playgroundHead
@@ -590,6 +642,8 @@ paths:
           description: As GET, without the body.
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
   /ui/{file}:
     get:
       tags: [playground]
@@ -627,6 +681,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
     head:
       tags: [playground]
       operationId: playgroundFileHead
@@ -648,6 +704,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '413':
           $ref: '#/components/responses/BodyTooLarge'
+        '408':
+          $ref: '#/components/responses/RequestTimeout'
 components:
   securitySchemes:
     bearerAuth:
@@ -710,15 +768,21 @@ components:
       description: |
         `public, max-age=86400` on a GET's (or HEAD's) 200 and 304: the answer
         for a URL changes only with the server's version, which the ETag
-        includes, so a day's freshness and then a cheap revalidation.
+        includes, so a day's freshness and then a cheap revalidation. On a
+        server with access tokens it is `private, max-age=86400`: the
+        client's own cache may keep it, a shared cache (a proxy, a CDN) must
+        not (RFC 9111 §5.2.2.7).
       schema:
         type: string
-        const: public, max-age=86400
+        enum: ['public, max-age=86400', 'private, max-age=86400']
     Vary:
-      description: '`Origin` on every answer while CORS is on (`--cors-origin`).'
+      description: |
+        `Origin` on every answer while CORS is on (`--cors-origin`);
+        `Authorization` on every answer of a server with access tokens;
+        `Origin, Authorization` with both.
       schema:
         type: string
-        const: Origin
+        enum: [Origin, Authorization, 'Origin, Authorization']
     Access-Control-Allow-Origin:
       description: The request's `Origin` when the server allows it, or `*` when it allows any.
       schema:
@@ -873,6 +937,29 @@ components:
               - properties:
                   type: {const: 'urn:phongd:problem:body-too-large'}
                   status: {const: 413}
+    RequestTimeout:
+      description: The request line and headers did not all arrive within `--header-timeout` seconds (10 by default) of the connection's start or of the previous answer on it, or the server was over `--max-connections` and this was among the oldest connections still sending headers. The connection is closed after it (over TLS it is closed without an answer).
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:request-timeout'}
+                  status: {const: 408}
+    TooManyFailures:
+      description: This client address had `--auth-fail-limit` 401s (10 by default) within a minute; until that minute ends its requests are refused without their token being looked at. `Retry-After` says when the minute ends.
+      headers:
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - properties:
+                  type: {const: 'urn:phongd:problem:too-many-failures'}
+                  status: {const: 429}
     UnsupportedMediaType:
       description: The Content-Type is not `application/json` (parameters such as `; charset=utf-8` are allowed), or is missing.
       content:
@@ -936,7 +1023,7 @@ components:
                   type: {const: 'urn:phongd:problem:overloaded'}
                   status: {const: 503}
     OverloadedOrDeadline:
-      description: Either the server is saturated or draining (`urn:phongd:problem:overloaded`; nothing was computed), or the request was still being worked on at the server's deadline (`--deadline`, 30 s by default, counted from the request's headers) and was abandoned (`urn:phongd:problem:deadline`; nothing partial is sent; `Retry-After` is the deadline in seconds).
+      description: Either the server is saturated or draining (`urn:phongd:problem:overloaded`; nothing was computed), or the request was still being worked on at the server's deadline (`--deadline`, 30 s by default, counted from the request's arrival) and was abandoned (`urn:phongd:problem:deadline`; nothing partial is sent; `Retry-After` is the deadline in seconds).
       headers:
         Retry-After:
           $ref: '#/components/headers/Retry-After'

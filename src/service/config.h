@@ -31,7 +31,7 @@
 struct config {
     char bind[64];            /* --bind: an IPv4 or IPv6 address literal */
     unsigned port;            /* --port: 0 = any free port */
-    unsigned threads;         /* --threads: MHD pool threads and core threads per render */
+    unsigned threads;         /* --threads: compute threads, and core threads per render */
     struct limits limits;     /* --max-body, --max-pixels, --max-points, --max-lights, --max-work */
     unsigned max_inflight;    /* --max-inflight: more requests at once get 503 */
     unsigned timeout;         /* --timeout: idle seconds before a connection is closed */

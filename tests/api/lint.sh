@@ -121,6 +121,6 @@ plant redocly error security-defined "an operation without security" \
     "      security: []\n      responses:\n        '200':\n          \$ref: '#/components/responses/Ok'\n" \
     "      responses:\n        '200':\n          \$ref: '#/components/responses/Ok'\n"
 plant redocly warning operation-4xx-response "an operation with no 4XX response" \
-    "      description: The status and headers of \`GET /healthz\`, without the body.\n      security: []\n      responses:\n        '200':\n          description: As GET, without the body.\n        '413':\n          \$ref: '#/components/responses/BodyTooLarge'\n" \
+    "      description: The status and headers of \`GET /healthz\`, without the body.\n      security: []\n      responses:\n        '200':\n          description: As GET, without the body.\n        '413':\n          \$ref: '#/components/responses/BodyTooLarge'\n        '408':\n          \$ref: '#/components/responses/RequestTimeout'\n" \
     "      description: The status and headers of \`GET /healthz\`, without the body.\n      security: []\n      responses:\n        '200':\n          description: As GET, without the body.\n"
 finish
