@@ -21,6 +21,21 @@
 # terminationGracePeriodSeconds = 5 (preStop) + 30 (drain) + 10 (slack) = 45;
 # a render that needs longer than the drain is cut, and the ingress retries
 # it on another replica (proxy-next-upstream, as in nginx.conf).
+#
+# Probes: /healthz and /readyz are answered on phongd's I/O thread, never
+# behind a render (api/CHOICES.md 51; tests/RELIABILITY.md has their p99
+# under full load), so a 1 s timeout is a wide margin and a replica busy
+# rendering is never restarted for it.
+#
+# Memory (api/CHOICES.md 52): the limit covers base + connections x (max-url
+# + 32 KiB) + --max-body-memory + --threads x one request's working set +
+# the answers made and not yet sent + --cache-bytes. The flags below keep
+# each term small: 2 compute threads, 32 MiB of bodies at once, a 16 MiB
+# response cache, and 250000 points per intensities request (which bounds
+# that answer); slow readers are closed at --min-rate.
+#
+# A PodDisruptionBudget keeps two of the three replicas up through a node
+# drain (kubectl drain evicts one pod at a time and waits for it).
 ---
 apiVersion: apps/v1
 kind: Deployment
@@ -72,6 +87,16 @@ spec:
             - 8M
             - --max-inflight
             - "8"
+            - --max-body-memory
+            - 32M
+            - --max-points
+            - "250000"
+            - --cache-bytes
+            - 16M
+            - --header-timeout
+            - "10"
+            - --min-rate
+            - 1K
           ports:
             - name: http
               containerPort: 8080
@@ -81,14 +106,14 @@ spec:
               path: /healthz
               port: http
             periodSeconds: 10
-            timeoutSeconds: 3
+            timeoutSeconds: 1
             failureThreshold: 3
           readinessProbe:
             httpGet:
               path: /readyz
               port: http
             periodSeconds: 2
-            timeoutSeconds: 2
+            timeoutSeconds: 1
             failureThreshold: 1
             successThreshold: 1
           lifecycle:
@@ -107,6 +132,18 @@ spec:
             readOnlyRootFilesystem: true
             capabilities:
               drop: ["ALL"]
+---
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: phongd
+  labels:
+    app.kubernetes.io/name: phongd
+spec:
+  minAvailable: 2
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: phongd
 ---
 apiVersion: v1
 kind: Service

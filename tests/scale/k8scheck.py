@@ -115,7 +115,13 @@ INGRESS = obj({
                 "backend": BACKEND}, ["pathType", "backend"])}}, ["paths"])})},
     }),
 }, ["apiVersion", "kind", "metadata", "spec"])
-SCHEMAS = {"Deployment": DEPLOYMENT, "Service": SERVICE, "Ingress": INGRESS}
+PDB = obj({
+    "apiVersion": {"const": "policy/v1"}, "kind": {"const": "PodDisruptionBudget"}, "metadata": METADATA,
+    "spec": obj({"minAvailable": INT_OR_STR, "maxUnavailable": INT_OR_STR, "selector": SELECTOR,
+                 "unhealthyPodEvictionPolicy": {"enum": ["IfHealthyBudget", "AlwaysAllow"]}},
+                ["selector"]),
+}, ["apiVersion", "kind", "metadata", "spec"])
+SCHEMAS = {"Deployment": DEPLOYMENT, "Service": SERVICE, "Ingress": INGRESS, "PodDisruptionBudget": PDB}
 
 
 # ---- helpers --------------------------------------------------------------
@@ -219,6 +225,16 @@ def check(kpath, ktext, ntext):
     if not dep or not svc:
         say(False, "the manifest needs a Deployment and a Service")
         return 0
+
+    pdb = kinds.get("PodDisruptionBudget")
+    if say(pdb is not None, "a PodDisruptionBudget"):
+        sel = pdb["spec"].get("selector", {}).get("matchLabels", {})
+        labels = dep["spec"]["template"]["metadata"]["labels"]
+        say(sel and all(labels.get(k) == v for k, v in sel.items()),
+            "the PodDisruptionBudget selects the Deployment's pods")
+        ma = pdb["spec"].get("minAvailable")
+        say(isinstance(ma, int) and 0 < ma < dep["spec"].get("replicas", 1),
+            "minAvailable %s leaves room for one eviction among %s replicas" % (ma, dep["spec"].get("replicas")))
 
     ps = dep["spec"]["template"]["spec"]
     c = ps["containers"][0]
