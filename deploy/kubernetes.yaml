@@ -30,9 +30,11 @@
 # Memory (api/CHOICES.md 52): the limit covers base + connections x (max-url
 # + 32 KiB) + --max-body-memory + --threads x one request's working set +
 # the answers made and not yet sent + --cache-bytes. The flags below keep
-# each term small: 2 compute threads, 32 MiB of bodies at once, a 16 MiB
-# response cache, and 250000 points per intensities request (which bounds
-# that answer); slow readers are closed at --min-rate.
+# each term small: 2 compute threads, 32 MiB of bodies at once, 128 MiB of
+# answers waiting for their clients, a 16 MiB response cache, and 250000
+# points per intensities request (which bounds that answer); slow readers are
+# closed at --min-rate. tests/reliability/hostile.sh (k8smem) runs these flags
+# under finding 5's load and holds the peak under half the limit.
 #
 # A PodDisruptionBudget keeps two of the three replicas up through a node
 # drain (kubectl drain evicts one pod at a time and waits for it).
@@ -93,6 +95,8 @@ spec:
             - "250000"
             - --cache-bytes
             - 16M
+            - --max-answer-memory
+            - 128M
             - --header-timeout
             - "10"
             - --min-rate

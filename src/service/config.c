@@ -43,6 +43,7 @@ static const struct opt opts[] = {
     {"min-rate", OPT_SIZE, OFF(min_rate), 0, (unsigned long long)1 << 40},
     {"min-rate-window", OPT_UINT, OFF(min_rate_window), 1, 3600},
     {"max-body-memory", OPT_SIZE, OFF(max_body_memory), 0, (unsigned long long)1 << 44},
+    {"max-answer-memory", OPT_SIZE, OFF(max_answer_memory), 0, (unsigned long long)1 << 44},
     {"auth-fail-limit", OPT_UINT, OFF(auth_fail_limit), 0, 1u << 20},
     {"tls-priorities", OPT_TEXT, OFF(tls_priorities), 0, 0},
     {"log-format", OPT_LOGFMT, OFF(log_json), 0, 0},
@@ -93,6 +94,9 @@ const char *config_usage(void)
            "  --min-rate-window SECONDS  the window --min-rate is measured over (10)\n"
            "  --max-body-memory BYTES  request bodies held at once (arriving, queued, worked\n"
            "                         on); more get 503; 0 = max-inflight x max-body (0)\n"
+           "  --max-answer-memory BYTES  answers made and still being sent, held at once;\n"
+           "                         past it new renders and intensities get 503, 0 = no\n"
+           "                         bound (256M)\n"
            "  --auth-fail-limit N    after N 401s in a minute from one address, its requests\n"
            "                         get 429 for the rest of that minute, 0 = no limit (10)\n"
            "  --tls-priorities STR   GnuTLS priority string (Mozilla intermediate: TLS 1.2\n"
@@ -122,6 +126,7 @@ static void set_defaults(struct config *c)
     c->min_rate = PHONGD_DEFAULT_MIN_RATE;
     c->min_rate_window = PHONGD_DEFAULT_MIN_RATE_WINDOW;
     c->auth_fail_limit = PHONGD_DEFAULT_AUTH_FAIL_LIMIT;
+    c->max_answer_memory = PHONGD_DEFAULT_MAX_ANSWER_MEMORY;
 }
 
 /* One origin of --cors-origin: "*", or http(s)://host[:port] with nothing after. */

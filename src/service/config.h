@@ -25,7 +25,8 @@
 #define PHONGD_DEFAULT_HEADER_TIMEOUT  10u   /* seconds for a request line and headers; more is 408 */
 #define PHONGD_DEFAULT_MIN_RATE        1024u /* bytes a second an upload or a download keeps up */
 #define PHONGD_DEFAULT_MIN_RATE_WINDOW 10u   /* seconds over which --min-rate is measured */
-#define PHONGD_DEFAULT_AUTH_FAIL_LIMIT 10u   /* 401s a minute from one address before 429 */
+#define PHONGD_DEFAULT_AUTH_FAIL_LIMIT 10u
+#define PHONGD_DEFAULT_MAX_ANSWER_MEMORY ((size_t)256 << 20) /* answers waiting for their clients */   /* 401s a minute from one address before 429 */
 #define PHONGD_CONFIG_MAX_ARGS 8
 
 struct config {
@@ -55,6 +56,8 @@ struct config {
     unsigned min_rate_window; /* --min-rate-window: the seconds it is measured over */
     size_t max_body_memory;   /* --max-body-memory: bytes of request bodies held at once
                                  (arriving, queued, worked on); 0 = max_inflight * max_body */
+    size_t max_answer_memory; /* --max-answer-memory: bytes of answers made and not yet sent;
+                                 past it new work gets 503 */
     unsigned auth_fail_limit; /* --auth-fail-limit: 401s a minute from one address, then
                                  429 for the rest of the minute; 0 = no limit */
     const char *tls_priorities; /* --tls-priorities: a GnuTLS priority string, NULL = the

@@ -43,6 +43,7 @@ struct http_server {
     atomic_int fresh;         /* connections that have not yet sent a request */
     atomic_size_t body_bytes; /* request bodies held (charged), bounded by body_limit */
     size_t body_limit;        /* --max-body-memory */
+    atomic_size_t answer_bytes; /* answers sent by blocks, made and not yet freed */
     struct pool *pool;        /* render and PNG workers one request may split over (or NULL) */
     struct jobs *jobs;        /* the compute threads: complete heavy requests run there */
     struct netguard *guard;   /* header timeouts, --min-rate, lingering closes */
@@ -137,6 +138,7 @@ struct sendbuf {
     char *data;
     size_t len;
     struct netguard_conn *g; /* NULL: not counted */
+    atomic_size_t *held;     /* the server's answer_bytes, which holds len */
 };
 
 static ssize_t send_block(void *cls, uint64_t pos, char *buf, size_t max)
@@ -152,6 +154,7 @@ static ssize_t send_block(void *cls, uint64_t pos, char *buf, size_t max)
 static void send_free(void *cls)
 {
     struct sendbuf *sb = cls;
+    atomic_fetch_sub(sb->held, sb->len);
     mem_free(sb->data);
     mem_free(sb);
 }
@@ -185,9 +188,14 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
             sb->data = rs->body;
             sb->len = rs->body_len;
             sb->g = r->cs && r->cs->g.fd >= 0 ? &r->cs->g : NULL;
+            sb->held = &s->answer_bytes;
+            atomic_fetch_add(&s->answer_bytes, rs->body_len);
             resp = MHD_create_response_from_callback(rs->body_len, HTTP_SEND_BLOCK, &send_block,
                                                      sb, &send_free);
-            if (!resp) mem_free(sb);
+            if (!resp) {
+                atomic_fetch_sub(&s->answer_bytes, rs->body_len);
+                mem_free(sb);
+            }
         }
         blocks = resp != NULL;
     } else {
@@ -649,6 +657,14 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         uncharge(s, r);
         return respond(s, c, r, &rs, false);
     }
+    /* Answers wait in memory for clients that read them slowly (at
+     * --min-rate at least): past --max-answer-memory no new one is made */
+    if (s->cfg.max_answer_memory && atomic_load(&s->answer_bytes) > s->cfg.max_answer_memory) {
+        body_free(&r->body);
+        uncharge(s, r);
+        return refuse(s, c, r, 503, "too many answers waiting for their clients; retry later",
+                      false);
+    }
     /* The compute slot is taken now that the whole body is here: a slow
      * upload holds a socket and its bytes, never a slot */
     if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
@@ -1029,6 +1045,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     atomic_init(&s->connections, 0);
     atomic_init(&s->fresh, 0);
     atomic_init(&s->body_bytes, 0);
+    atomic_init(&s->answer_bytes, 0);
     s->body_limit = cfg->max_body_memory ? cfg->max_body_memory
                                          : (size_t)cfg->max_inflight * cfg->limits.max_body;
     s->limiter = s->auth ? auth_limiter_create(cfg->auth_fail_limit) : NULL;

@@ -31,7 +31,10 @@
  * a slow upload or a slow reader costs its socket and its bytes, never a
  * slot. The bytes of the bodies held at once (arriving, queued, worked on)
  * are bounded by --max-body-memory: a Content-Length is charged in full when
- * the headers arrive, a chunked body as it grows; past the bound, 503. The
+ * the headers arrive, a chunked body as it grows; past the bound, 503.
+ * Answers over HTTP_SEND_BLOCK go out a block at a time (each block counts
+ * for --min-rate); the bytes of those not yet sent are bounded by
+ * --max-answer-memory, past which new work is 503. The
  * deadline (--deadline) counts from the request line's arrival, so the time
  * a request waits in the queue counts.
  *

@@ -485,6 +485,47 @@ def cmd_memory(a):
     say(peak[0] / 1024.0 < limit_mb, "peak RSS %.1f MB under the bound %.0f MB" % (peak[0] / 1024.0, limit_mb))
 
 
+def cmd_k8smem(a):
+    """Finding 5's combination with the manifest's flags: big intensities
+    answers, 32-bit EXR renders and 422s of 7 MB bodies at once."""
+    port, pid, limit_mb = int(a[0]), int(a[1]), float(a[2])
+    peak = [rss_kb(pid)]
+    stop = threading.Event()
+
+    def watch():
+        while not stop.is_set():
+            peak[0] = max(peak[0], rss_kb(pid))
+            time.sleep(0.005)
+
+    threading.Thread(target=watch, daemon=True).start()
+    pts = json.dumps({"sphere": {}, "points": [[0.5, 0.5, 1.0]] * 250000, "terms": True}).encode()
+    exr = json.dumps({"sphere": {}, "image": {"width": 4096, "height": 4096, "format": "exr",
+                                               "bit_depth": 32}}).encode()
+    bad = ('{"sphere": {}, "points": [%s], "nosuchkey": 1}' % ",".join(["[0.5,0.5,1]"] * 600000)).encode()
+    res = []
+    lock = threading.Lock()
+
+    def one(path, body):
+        st, _, data = post(port, path, body, timeout=300)
+        with lock:
+            res.append((path, st, len(data)))
+
+    jobs = [("/v1/intensities", pts)] * 3 + [("/v1/render", exr)] * 3 + [("/v1/intensities", bad)] * 2
+    ts = [threading.Thread(target=one, args=j) for j in jobs]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join(300)
+    stop.set()
+    fig("requests", " ".join("%s:%s" % (p.split("/")[-1], st) for p, st, _ in sorted(res)))
+    fig("peak_rss_mb", "%.0f" % (peak[0] / 1024.0))
+    fig("half_the_manifest_limit_mb", "%.0f" % (limit_mb / 2))
+    say(all(st in (200, 422, 503) for _, st, _ in res) and len(res) == len(jobs),
+        "8 requests at once with the manifest's flags: %s" % sorted(st for _, st, _ in res))
+    say(peak[0] / 1024.0 < limit_mb / 2, "peak RSS %.0f MB is under half the manifest's memory limit (%.0f MB)"
+        % (peak[0] / 1024.0, limit_mb / 2))
+
+
 def main():
     cmd = sys.argv[1]
     globals()["cmd_" + cmd](sys.argv[2:])

@@ -13,6 +13,8 @@
 #   slowdown   a client that stops reading a large answer holds no slot; it is
 #              closed by --min-rate, counted (finding 4)
 #   memory     a refused 8 MB body gives its memory back (finding 5)
+#   k8smem     big answers, EXR and refused bodies at once with the manifest's
+#              flags: peak RSS under half its memory limit (finding 5)
 #   openbody   a body sent to /healthz: 413 at once, unread, no memory (finding 6)
 #   slowloris  trickled headers over --max-connections: 408, probes 200 (finding 7)
 #   log        forged lines and escape codes in the access log (finding 8),
@@ -64,6 +66,15 @@ part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2
 part memory --threads 2 --release-idle 1 --cache-bytes 0 -- @PORT @PID 400
 part openbody --threads 2 -- @PORT @PID
 part slowloris --threads 2 --header-timeout 2 --max-connections 40 -- @PORT 80 4
+
+# finding 5's combination with deploy/kubernetes.yaml's flags (bind and port made local)
+K8ARGS=$($PY tests/scale/k8scheck.py --daemon-args deploy/kubernetes.yaml | tr '\n' ' ' | sed 's/--bind [^ ]*//; s/--port [^ ]*//')
+K8MEM=$($PY -c 'import yaml,sys
+d=[x for x in yaml.safe_load_all(open("deploy/kubernetes.yaml")) if x and x["kind"]=="Deployment"][0]
+m=d["spec"]["template"]["spec"]["containers"][0]["resources"]["limits"]["memory"]
+u={"Mi":1,"Gi":1024}; print(int(m[:-2])*u[m[-2:]])')
+# shellcheck disable=SC2086
+part k8smem $K8ARGS -- @PORT @PID "$K8MEM"
 
 # the access log cannot be forged
 start_daemon --threads 1 || { fail "daemon starts"; finish; exit 1; }
