@@ -365,6 +365,10 @@ def cmd_slowdown(a):
     # the slot is free while the answer waits for the client: others render (--max-inflight 1)
     res = [post(port, "/v1/render", SMALL, timeout=30)[0] for _ in range(5)]
     say(res == [200] * 5, "with --max-inflight 1 and that client not reading, 5 renders: %s" % res)
+    # its answer holds --max-answer-memory: no second big answer is made meanwhile
+    small_pts = {"sphere": {}, "points": [[0.0, 0.0, 1.0]] * 10}
+    st_busy = post(port, "/v1/intensities", small_pts, timeout=30)[0]
+    say(st_busy == 503, "past --max-answer-memory, new work gets 503 while the answer waits: %s" % st_busy)
     # the reader is closed by --min-rate: the daemon's side of its connection is gone
     # (/proc/net/tcp: no ESTABLISHED socket from the daemon's port to the client's)
     cport = s.getsockname()[1]
@@ -378,6 +382,9 @@ def cmd_slowdown(a):
     fig("slow_download_closed_after_s", "%.1f" % (time.monotonic() - t))
     say(not open_, "the client that did not read was closed by the daemon (%.1f s after it stopped)"
         % (time.monotonic() - t))
+    time.sleep(0.3)
+    st_after = post(port, "/v1/intensities", small_pts, timeout=30)[0]
+    say(st_after == 200, "once it is closed its answer's memory is given back: intensities %s" % st_after)
     v = metric(port, 'phongd_slow_clients_total{direction="download"}')
     say(v is not None and v >= 1, "phongd_slow_clients_total{direction=\"download\"} %s" % v)
 
