@@ -2,11 +2,11 @@
 #include "service/netguard.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <poll.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <string.h>
-#include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
@@ -42,7 +42,7 @@ struct netguard {
     unsigned nconn;
     struct lingering *lg;                 /* max_linger slots, fd -1 = free */
     unsigned nlg;
-    int wake;                          /* eventfd: a new linger, or stop */
+    int wake[2];                       /* a pipe: a new linger, or stop */
     bool stopping;
     pthread_t thread;
 };
@@ -155,7 +155,7 @@ static void *guard_main(void *arg)
         bool stop = g->stopping;
         unsigned n = 0;
         if (pf && map) {
-            pf[n] = (struct pollfd){g->wake, POLLIN, 0};
+            pf[n] = (struct pollfd){g->wake[0], POLLIN, 0};
             map[n++] = 0;
             for (unsigned i = 0; i < g->cfg.max_linger; i++) {
                 struct lingering *l = &g->lg[i];
@@ -173,8 +173,8 @@ static void *guard_main(void *arg)
         if (pf && map) {
             int pr = poll(pf, n, wait_ms);
             if (pr > 0 && (pf[0].revents & POLLIN)) {
-                uint64_t v;
-                ssize_t r = read(g->wake, &v, sizeof v);
+                char v[64];
+                ssize_t r = read(g->wake[0], v, sizeof v);
                 (void)r;
             }
         } else {
@@ -209,18 +209,22 @@ struct netguard *netguard_start(const struct netguard_config *cfg, char *err, si
     g->lg = mem_calloc(g->cfg.max_linger ? g->cfg.max_linger : 1, sizeof *g->lg);
     if (!g->lg) goto nomem;
     for (unsigned i = 0; i < g->cfg.max_linger; i++) g->lg[i].fd = -1;
-    g->wake = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
-    if (g->wake < 0) {
-        snprintf(err, errlen, "eventfd: %s", strerror(errno));
+    if (pipe(g->wake) != 0) {
+        snprintf(err, errlen, "pipe: %s", strerror(errno));
         mem_free(g->lg);
         mem_free(g);
         return NULL;
+    }
+    for (int i = 0; i < 2; i++) {
+        fcntl(g->wake[i], F_SETFL, O_NONBLOCK);
+        fcntl(g->wake[i], F_SETFD, FD_CLOEXEC);
     }
     pthread_mutex_init(&g->mu, NULL);
     int rc = pthread_create(&g->thread, NULL, guard_main, g);
     if (rc) {
         snprintf(err, errlen, "cannot start the connection guard: %s", strerror(rc));
-        close(g->wake);
+        close(g->wake[0]);
+        close(g->wake[1]);
         pthread_mutex_destroy(&g->mu);
         mem_free(g->lg);
         mem_free(g);
@@ -324,8 +328,8 @@ void netguard_linger(struct netguard *g, int fd, const char *pending, size_t n)
         close(fd);
         return;
     }
-    uint64_t one = 1;
-    ssize_t w = write(g->wake, &one, sizeof one);
+    /* a full pipe already wakes the guard */
+    ssize_t w = write(g->wake[1], "", 1);
     (void)w;
 }
 
@@ -335,13 +339,13 @@ void netguard_stop(struct netguard *g)
     pthread_mutex_lock(&g->mu);
     g->stopping = true;
     pthread_mutex_unlock(&g->mu);
-    uint64_t one = 1;
-    ssize_t w = write(g->wake, &one, sizeof one);
+    ssize_t w = write(g->wake[1], "", 1);
     (void)w;
     pthread_join(g->thread, NULL);
     for (unsigned i = 0; i < g->cfg.max_linger; i++)
         if (g->lg[i].fd >= 0) close(g->lg[i].fd);
-    close(g->wake);
+    close(g->wake[0]);
+    close(g->wake[1]);
     pthread_mutex_destroy(&g->mu);
     mem_free(g->lg);
     mem_free(g);
