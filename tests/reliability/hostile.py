@@ -243,6 +243,24 @@ def rss_kb(pid):
     return -1
 
 
+def instrumented(pid):
+    """Is the daemon under ASan or valgrind (whose heaps never shrink and hold
+    shadow memory): RSS figures are then recorded, not judged."""
+    try:
+        maps = open("/proc/%d/maps" % pid).read()
+    except OSError:
+        return False
+    return "libasan" in maps or "vgpreload" in maps or "valgrind" in maps
+
+
+def judge_rss(pid, ok, sentence):
+    if instrumented(pid):
+        print("# (under ASan or valgrind, not judged) " + sentence, flush=True)
+        fig("rss_not_judged", "instrumented build")
+    else:
+        say(ok, sentence)
+
+
 def cmd_openbody(a):
     port, pid = int(a[0]), int(a[1])
     s = socket.create_connection(("127.0.0.1", port), timeout=5)
@@ -275,7 +293,7 @@ def cmd_openbody(a):
     grow = (during - before) / 1024.0
     fig("open_endpoint_bodies", "40 connections x up to 4 MiB sent to /healthz")
     fig("open_endpoint_rss_growth_mb", "%.1f" % grow)
-    say(grow < 32, "40 bodies sent to /healthz: RSS grew %.1f MB (the bodies are not kept)" % grow)
+    judge_rss(pid, grow < 32, "40 bodies sent to /healthz: RSS grew %.1f MB (the bodies are not kept)" % grow)
 
 
 def tcp_established(lport, rport):
@@ -348,45 +366,56 @@ def cmd_slowup(a):
     say(v is not None and v >= 2, "phongd_slow_clients_total{direction=\"upload\"} %s" % v)
 
 
-def cmd_slowdown(a):
-    port, points = int(a[0]), int(a[1])
-    body = json.dumps({"sphere": {}, "points": [[0.0, 0.0, 1.0]] * points, "terms": True}).encode()
+def slow_reader(port, body):
+    """A client that sends an intensities request and reads only the head of
+    its answer: (socket, Content-Length, head bytes)."""
     s = socket.create_connection(("127.0.0.1", port), timeout=5)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
               b"Content-Length: %d\r\n\r\n" % len(body) + body)
-    head = recv_head(s, time.monotonic() + 60)
+    head = recv_head(s, time.monotonic() + 120)
     clen = 0
     for line in head.split(b"\r\n"):
         if line.lower().startswith(b"content-length:"):
             clen = int(line.split(b":")[1])
+    return s, clen, head
+
+
+def cmd_slowdown(a):
+    port, points = int(a[0]), int(a[1])
+    body = json.dumps({"sphere": {}, "points": [[0.0, 0.0, 1.0]] * points, "terms": True}).encode()
+    s, clen, head = slow_reader(port, body)
     say(head.startswith(b"HTTP/1.1 200") and clen > 1 << 20,
         "an intensities answer of %.1f MB begins, and its client stops reading" % (clen / 1e6))
     # the slot is free while the answer waits for the client: others render (--max-inflight 1)
-    res = [post(port, "/v1/render", SMALL, timeout=30)[0] for _ in range(5)]
+    res = [post(port, "/v1/render", SMALL, timeout=60)[0] for _ in range(5)]
     say(res == [200] * 5, "with --max-inflight 1 and that client not reading, 5 renders: %s" % res)
-    # its answer holds --max-answer-memory: no second big answer is made meanwhile
+    # a second one like it: the answers waiting now pass --max-answer-memory, and
+    # no new work is taken until they are sent or closed
+    s2, clen2, head2 = slow_reader(port, body)
     small_pts = {"sphere": {}, "points": [[0.0, 0.0, 1.0]] * 10}
-    st_busy = post(port, "/v1/intensities", small_pts, timeout=30)[0]
-    say(st_busy == 503, "past --max-answer-memory, new work gets 503 while the answer waits: %s" % st_busy)
-    # the reader is closed by --min-rate: the daemon's side of its connection is gone
+    st_busy = post(port, "/v1/intensities", small_pts, timeout=60)[0]
+    say(head2.startswith(b"HTTP/1.1 200") and st_busy == 503,
+        "two answers waiting past --max-answer-memory: new work gets 503 (%s)" % st_busy)
+    # the readers are closed by --min-rate: the daemon's side of each connection is gone
     # (/proc/net/tcp: no ESTABLISHED socket from the daemon's port to the client's)
-    cport = s.getsockname()[1]
+    ports = [s.getsockname()[1], s2.getsockname()[1]]
     t = time.monotonic()
     open_ = True
-    while time.monotonic() - t < 30 and open_:
+    while time.monotonic() - t < 40 and open_:
         time.sleep(0.5)
-        open_ = tcp_established(port, cport)
+        open_ = any(tcp_established(port, p) for p in ports)
     s.close()
+    s2.close()
     fig("slow_download_answer_bytes", clen)
     fig("slow_download_closed_after_s", "%.1f" % (time.monotonic() - t))
-    say(not open_, "the client that did not read was closed by the daemon (%.1f s after it stopped)"
+    say(not open_, "the clients that did not read were closed by the daemon (%.1f s after they stopped)"
         % (time.monotonic() - t))
     time.sleep(0.3)
-    st_after = post(port, "/v1/intensities", small_pts, timeout=30)[0]
-    say(st_after == 200, "once it is closed its answer's memory is given back: intensities %s" % st_after)
+    st_after = post(port, "/v1/intensities", small_pts, timeout=60)[0]
+    say(st_after == 200, "once they are closed their answers' memory is given back: intensities %s" % st_after)
     v = metric(port, 'phongd_slow_clients_total{direction="download"}')
-    say(v is not None and v >= 1, "phongd_slow_clients_total{direction=\"download\"} %s" % v)
+    say(v is not None and v >= 2, "phongd_slow_clients_total{direction=\"download\"} %s" % v)
 
 
 def cmd_slowloris(a):
@@ -487,9 +516,9 @@ def cmd_memory(a):
     fig("rss_before_mb", "%.1f" % (base / 1024.0))
     fig("rss_peak_mb", "%.1f" % (peak[0] / 1024.0))
     fig("rss_after_release_mb", "%.1f" % (after / 1024.0))
-    say(after - base < 16 * 1024, "after the refused body, RSS is back to %.1f MB (from %.1f, peak %.1f)"
-        % (after / 1024.0, base / 1024.0, peak[0] / 1024.0))
-    say(peak[0] / 1024.0 < limit_mb, "peak RSS %.1f MB under the bound %.0f MB" % (peak[0] / 1024.0, limit_mb))
+    judge_rss(pid, after - base < 16 * 1024, "after the refused body, RSS is back to %.1f MB (from %.1f, peak %.1f)"
+              % (after / 1024.0, base / 1024.0, peak[0] / 1024.0))
+    judge_rss(pid, peak[0] / 1024.0 < limit_mb, "peak RSS %.1f MB under the bound %.0f MB" % (peak[0] / 1024.0, limit_mb))
 
 
 def cmd_k8smem(a):
@@ -529,8 +558,8 @@ def cmd_k8smem(a):
     fig("half_the_manifest_limit_mb", "%.0f" % (limit_mb / 2))
     say(all(st in (200, 422, 503) for _, st, _ in res) and len(res) == len(jobs),
         "8 requests at once with the manifest's flags: %s" % sorted(st for _, st, _ in res))
-    say(peak[0] / 1024.0 < limit_mb / 2, "peak RSS %.0f MB is under half the manifest's memory limit (%.0f MB)"
-        % (peak[0] / 1024.0, limit_mb / 2))
+    judge_rss(pid, peak[0] / 1024.0 < limit_mb / 2,
+              "peak RSS %.0f MB is under half the manifest's memory limit (%.0f MB)" % (peak[0] / 1024.0, limit_mb / 2))
 
 
 def main():

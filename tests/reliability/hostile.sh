@@ -62,7 +62,7 @@ part deadline --threads 1 --deadline 1 --max-work 256G --cache-bytes 0 -- @PORT
 printf 'tok-hostile-0123456789abcdef0123456789\n' >"$TMP/tokens"
 part refusals --threads 1 --auth-token-file "$TMP/tokens" --auth-fail-limit 0 -- @PORT 8 3
 part slowup --threads 2 --max-inflight 2 --min-rate 100 --min-rate-window 2 --cache-bytes 0 -- @PORT 3
-part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --max-answer-memory 4M --cache-bytes 0 -- @PORT 100000
+part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --max-answer-memory 20M --cache-bytes 0 -- @PORT 100000
 part memory --threads 2 --release-idle 1 --cache-bytes 0 -- @PORT @PID 400
 part openbody --threads 2 -- @PORT @PID
 part slowloris --threads 2 --header-timeout 2 --max-connections 40 -- @PORT 80 4
