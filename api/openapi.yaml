@@ -112,7 +112,10 @@ info:
     preflight, which a browser sends without a token) is open, and after
     `--auth-fail-limit` 401s in a minute (10) from one address its requests
     are 429 with `Retry-After` for the rest of that minute, whatever token
-    they carry.
+    they carry. TLS (`--tls-cert`, `--tls-key`) is TLS 1.2 and 1.3 with
+    forward-secret AEAD suites only (`--tls-priorities` for another GnuTLS
+    priority string). `--log-format json` makes the access log one JSON
+    object a line.
 
     **Numbers.** Every number must be finite (`1e999` parses to infinity
     and is rejected); a number is an integer when its value is integral
@@ -1010,7 +1013,7 @@ components:
                   type: {const: 'urn:phongd:problem:method-not-allowed'}
                   status: {const: 405}
     Overloaded:
-      description: The server is saturated (requests in flight at `--max-inflight`, or connections at `--max-connections`) or draining after SIGTERM; nothing was computed. Try again after `Retry-After` seconds.
+      description: The server is saturated (compute slots all taken, `--max-inflight`; connections at `--max-connections`; request bodies in memory at `--max-body-memory`; answers waiting for slow clients at `--max-answer-memory`) or draining after SIGTERM; nothing was computed. Try again after `Retry-After` seconds.
       headers:
         Retry-After:
           $ref: '#/components/headers/Retry-After'
