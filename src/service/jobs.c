@@ -1,7 +1,9 @@
 /* jobs.c -- a FIFO and the compute threads that empty it (see jobs.h). */
 #include "service/jobs.h"
 
+#include <errno.h>
 #include <pthread.h>
+#include <sys/resource.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <string.h>
@@ -21,6 +23,10 @@ struct jobs {
 static void *worker(void *arg)
 {
     struct jobs *j = arg;
+    /* On Linux the nice value is a thread's own: this one only (jobs.h) */
+    errno = 0;
+    int cur = getpriority(PRIO_PROCESS, 0);
+    if (errno == 0) (void)setpriority(PRIO_PROCESS, 0, cur + JOBS_NICE);
     pthread_mutex_lock(&j->mu);
     for (;;) {
         while (!j->head && !j->stopping) pthread_cond_wait(&j->cv, &j->mu);

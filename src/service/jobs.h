@@ -11,6 +11,13 @@
  * connection when the answer is made. The queue is unbounded in itself:
  * the HTTP layer bounds it by --max-inflight before it submits.
  *
+ * Priority: each compute thread lowers its own scheduling priority by
+ * JOBS_NICE (Linux keeps a nice value per thread), so that when the cores
+ * are all rendering, the I/O thread, which needs microseconds at a time,
+ * still runs as soon as a socket is ready: a probe is not made to wait for
+ * a time slice of a render. Inside a container the nice value weighs the
+ * process's own threads against each other only.
+ *
  * Ownership: an item is the caller's; it must stay valid until its run()
  * has returned (run may free it). Threads: jobs_submit may be called from
  * any thread; jobs_stop from one, once.
@@ -19,6 +26,8 @@
 #define PHONGD_JOBS_H
 
 #include <stddef.h>
+
+#define JOBS_NICE 5
 
 struct jobs_item {
     void (*run)(void *arg);
