@@ -122,5 +122,33 @@ int main(void)
     const char *a5[] = {"phongd", "--help", "--version", NULL};
     check(parse(a5, NULL, &c, err) == 0 && c.help && c.version, "--help and --version are flags");
     check(strstr(config_usage(), "--max-connections") != NULL, "the usage text lists the options");
+
+    /* issue 22's options */
+    check(parse(a0, NULL, &c, err) == 0 && c.header_timeout == 10 && c.min_rate == 1024 &&
+              c.min_rate_window == 10 && c.max_body_memory == 0 && c.auth_fail_limit == 10 &&
+              c.max_answer_memory == (size_t)256 << 20 && !c.tls_priorities && !c.log_json,
+          "defaults: --header-timeout 10, --min-rate 1K over 10 s, --auth-fail-limit 10, text log");
+    const char *n1[] = {"phongd", "--header-timeout", "0", "--min-rate", "2K", "--min-rate-window=3",
+                        "--max-body-memory", "64M", "--max-answer-memory", "0", "--auth-fail-limit", "0",
+                        "--tls-priorities", "NORMAL", "--log-format", "json", NULL};
+    check(parse(n1, NULL, &c, err) == 0 && c.header_timeout == 0 && c.min_rate == 2048 &&
+              c.min_rate_window == 3 && c.max_body_memory == (size_t)64 << 20 &&
+              c.max_answer_memory == 0 && c.auth_fail_limit == 0 && c.tls_priorities &&
+              !strcmp(c.tls_priorities, "NORMAL") && c.log_json,
+          "every new option parses");
+    const char *envn[] = {"PHONGD_LOG_FORMAT=json", "PHONGD_MIN_RATE=5", NULL};
+    check(parse(a0, envn, &c, err) == 0 && c.log_json && c.min_rate == 5,
+          "PHONGD_LOG_FORMAT and PHONGD_MIN_RATE from the environment");
+    const char *nb1[] = {"phongd", "--log-format", "xml", NULL};
+    check(parse(nb1, NULL, &c, err) == -1 && strstr(err, "text or json"), "--log-format xml: refused");
+    const char *nb2[] = {"phongd", "--min-rate-window", "0", NULL};
+    check(parse(nb2, NULL, &c, err) == -1 && strstr(err, "min-rate-window"), "--min-rate-window 0: refused");
+    const char *nb3[] = {"phongd", "--tls-priorities", "", NULL};
+    check(parse(nb3, NULL, &c, err) == -1, "an empty --tls-priorities: refused");
+    const char *newopts[] = {"--header-timeout", "--min-rate ", "--min-rate-window", "--max-body-memory",
+                             "--max-answer-memory", "--auth-fail-limit", "--tls-priorities",
+                             "--log-format"};
+    for (size_t i = 0; i < sizeof newopts / sizeof newopts[0]; i++)
+        checkf(strstr(config_usage(), newopts[i]) != NULL, "--help lists %s", newopts[i]);
     return test_report("test_config");
 }
