@@ -12,7 +12,7 @@
 # The handler and what it reaches, without a socket: what `phong`, the unit
 # tests, the allocation sweep and the handler fuzzer link.
 HANDLER_OBJS = $(filter-out $(B)/src/service/http.o $(B)/src/service/main.o \
-                   $(B)/src/service/phong_main.o,$(SERVICE_OBJS)) \
+                   $(B)/src/service/notify.o $(B)/src/service/phong_main.o,$(SERVICE_OBJS)) \
                $(B)/gen/openapi.o $(B)/gen/ui.o \
                $(OUTPUT_OBJS) $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
 # xxHash for the ETags and the cache's table, Nettle for base64url (GET ?scene=)
@@ -21,7 +21,8 @@ SERVICE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/service/*.c))
 SERVICE_LIBS := -lmicrohttpd -lgnutls
 
 PROGRAMS += $(B)/phongd $(B)/phong
-$(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(HANDLER_OBJS) | $(DEPS_STAMP)
+$(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(B)/src/service/notify.o \
+             $(HANDLER_OBJS) | $(DEPS_STAMP)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
 # phong starts once per image, so what the dynamic loader does counts: the
 # small libraries that have a static archive in Debian (libxxhash-dev,

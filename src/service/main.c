@@ -13,6 +13,7 @@
 #include "service/config.h"
 #include "service/handler.h"
 #include "service/http.h"
+#include "service/notify.h"
 #include "service/oneshot.h"
 #include "util/alloc.h"
 
@@ -59,18 +60,25 @@ static int serve(int argc, char **argv)
     printf("phongd %s listening on %s://%s%s%s:%u\n", PHONGD_VERSION,
            cfg.tls_cert ? "https" : "http", v6 ? "[" : "", cfg.bind, v6 ? "]" : "", http_port(s));
     fflush(stdout);
+    /* under systemd (Type=notify): the socket is bound and served from now on */
+    if (notify_send("READY=1") < 0)
+        fprintf(stderr, "phongd: NOTIFY_SOCKET: %s (the service manager is not told)\n",
+                strerror(errno));
 
     int sig = 0;
     for (;;) {
         if (sigwait(&sigs, &sig) != 0) continue;
         if (sig != SIGHUP) break;
         /* SIGHUP: the tokens again; never a token in the log */
+        notify_send("RELOADING=1");
         int n = http_reload(s, err, sizeof err);
+        notify_send("READY=1");
         if (n < 0) fprintf(stderr, "phongd: SIGHUP: %s (the old tokens stay)\n", err);
         else if (cfg.auth_token_file && !cfg.quiet)
             fprintf(stderr, "phongd: SIGHUP: %d token%s from %s\n", n, n == 1 ? "" : "s",
                     cfg.auth_token_file);
     }
+    notify_send("STOPPING=1");
     if (!cfg.quiet) fprintf(stderr, "phongd: signal %d: draining\n", sig);
     http_drain(s, 30);
     http_stop(s);
