@@ -7,7 +7,12 @@
 #   make test T=test_scene      run only the suites whose name contains T
 #                               (with its folder: T=browser, T=integration)
 #   make sanitize   the whole test suite under -fsanitize=address,undefined
-#   make install    PREFIX=/usr/local DESTDIR= honoured
+#   make install    the programs, man pages, unit and configuration file to FHS
+#                   places: PREFIX=/usr/local DESTDIR= BINDIR MANDIR SYSCONFDIR
+#                   UNITDIR DOCDIR honoured (mk/package.mk)
+#   make deb        build/phongd_<version>-1_<arch>.deb with dpkg-buildpackage
+#   make test-package  build the package, lintian, its contents, the unpacked
+#                   daemon against the README, install/upgrade/purge (minutes)
 #   make format     clang-format every C source in place
 #   make clean
 #
@@ -46,16 +51,30 @@ WARN        += -Werror
 endif
 SAN         ?=
 # Never -ffast-math: the contract's exact rounding rules depend on IEEE semantics.
-FINAL_CFLAGS = $(STD) $(WARN) $(OPTIMIZATION) $(DEBUG) $(SAN) -Iinclude -Isrc -MMD -MP $(CFLAGS)
+# CPPFLAGS and CFLAGS come last: dpkg-buildflags' hardening (_FORTIFY_SOURCE,
+# -fstack-protector-strong) in the package build.
+FINAL_CFLAGS = $(STD) $(WARN) $(OPTIMIZATION) $(DEBUG) $(SAN) -Iinclude -Isrc -MMD -MP $(CPPFLAGS) $(CFLAGS)
 FINAL_LDFLAGS = $(SAN) $(LDFLAGS)
 # The layers' objects and libraries are named by their fragments (mk/*.mk):
 # UTIL_OBJS, CORE_OBJS, SCENE_OBJS, OUTPUT_OBJS, SERVICE_OBJS, ... and
 # CORE_LIBS, SCENE_LIBS, OUTPUT_LIBS, ... Every object, for `make format`'s
 # list and the dependency files:
 SRCS         = $(wildcard src/*/*.c tools/*/*.c)
-DEPS_STAMP  := build/.deps-$(subst /,_,$(B))
-# The deps.txt stages `make` installs; the Dockerfile's build stage sets `build` only.
-DEPS_STAGES ?= build test
+# The deps.txt stages a goal installs: `make` and `make run` the build stage
+# only, `make install` and `make deb` the package stage too (scdoc, debhelper,
+# lintian), every other goal (make test, sanitize, test-package ...) the test
+# stage as well. The Dockerfile's build stage sets DEPS_STAGES=build, and
+# debian/rules DEPS_STAGES= (nothing: dpkg-buildpackage checks Build-Depends).
+GOALS        := $(or $(MAKECMDGOALS),all)
+BUILD_GOALS  := all run deps clean format check-layers
+PKG_GOALS    := install man deb test-package
+DEPS_STAGES  ?= build$(if $(filter $(PKG_GOALS),$(GOALS)), package)$(if \
+                $(filter-out $(BUILD_GOALS) install man deb,$(GOALS)), test)
+# One stamp per build directory and set of stages, so that `make test` after
+# `make run` installs the test stage.
+empty       :=
+space       := $(empty) $(empty)
+DEPS_STAMP  := build/.deps-$(subst /,_,$(B))-$(subst $(space),-,$(strip $(DEPS_STAGES)))
 
 # Test programs, one per tests/unit/test_*.c; mk/*.mk add their prerequisites.
 TEST_SRCS   := $(wildcard tests/unit/test_*.c)
@@ -73,9 +92,9 @@ TEST_LIBS    = -lmpfr -lgmp $(PNG_READ_LIBS) $(OUTPUT_LIBS) $(SCENE_LIBS) $(CORE
 # The fragments come before the rules so that what they add to PROGRAMS,
 # TEST_EXTRA ... is seen by the prerequisites below. The order is the layers'.
 include mk/util.mk mk/core.mk mk/scene.mk mk/output.mk mk/service.mk mk/tiles.mk \
-        mk/deploy.mk mk/api.mk mk/reliability.mk mk/bench.mk mk/layers.mk
+        mk/deploy.mk mk/api.mk mk/reliability.mk mk/bench.mk mk/layers.mk mk/package.mk
 
-.PHONY: all deps run test sanitize clean install format
+.PHONY: all deps run test sanitize clean format
 all: $(PROGRAMS)
 
 deps: $(DEPS_STAMP)
@@ -96,19 +115,15 @@ $(B)/tests/unit/test_%: $(B)/tests/unit/test_%.o
 # Objects made by the pattern chains are kept, so a second `make test` relinks nothing.
 .SECONDARY:
 
-run: $(B)/phongd
+run: $(B)/phongd | $(DEPS_STAMP)
 	@tools/run-example.sh $(B)/phongd
 
-test: $(PROGRAMS) $(TEST_BINS) $(TEST_EXTRA)
+test: $(PROGRAMS) $(TEST_BINS) $(TEST_EXTRA) | $(DEPS_STAMP)
 	@B=$(B) PHONGD=$(B)/phongd PHONG=$(B)/phong T="$(T)" tests/run.sh
 
 sanitize:
 	$(MAKE) test B=build/san OPTIMIZATION=-O1 \
 	    SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
-
-install: $(PROGRAMS)
-	install -d $(DESTDIR)$(BINDIR)
-	install -m 0755 $(PROGRAMS) $(DESTDIR)$(BINDIR)/
 
 format:
 	clang-format -i $(SRCS) $(wildcard src/*/*.h tools/*/*.h) include/*.h tests/*.h tests/unit/*.c

@@ -28,9 +28,13 @@ $(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(B)/src/service/no
 # small libraries that have a static archive in Debian (libxxhash-dev,
 # nettle-dev, zlib1g-dev) are linked into it, fewer objects to map and
 # relocate (OpenEXRCore, which needs the shared zlib, is loaded only for an
-# EXR: src/output/exr.c).
-PHONG_LIBS = -Wl,-Bstatic -lxxhash -lnettle -lz -Wl,-Bdynamic \
-             $(filter-out -lxxhash -lnettle -lz,$(HANDLER_LIBS))
+# EXR: src/output/exr.c). The Debian package sets PHONG_STATIC= (debian/rules):
+# Debian wants no embedded copy of a library (Policy 4.13), so that a
+# security update of zlib reaches phong too.
+PHONG_STATIC ?= -lxxhash -lnettle -lz
+comma := ,
+PHONG_LIBS = $(if $(strip $(PHONG_STATIC)),-Wl$(comma)-Bstatic $(PHONG_STATIC) -Wl$(comma)-Bdynamic) \
+             $(filter-out $(PHONG_STATIC),$(HANDLER_LIBS))
 $(B)/phong: $(B)/src/service/phong_main.o $(HANDLER_OBJS) | $(DEPS_STAMP)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(PHONG_LIBS)
 
