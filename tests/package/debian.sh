@@ -58,6 +58,22 @@ for g in "run:build" ":build" "test:build test" "install:build package" "deb:bui
     [ "$got" = " $want" ] && ok "make $goal installs the stages: $want" || fail "make $goal installs '$want': got '$got'"
 done
 
+# make install with its defaults (PREFIX=/usr/local) into a DESTDIR: the
+# FHS places, and a unit that runs the installed phongd with its settings.
+# DEPS_STAGES= : this test installs no Debian package.
+env -u MAKEFLAGS -u MFLAGS -u MAKELEVEL -u MAKEOVERRIDES make install DEPS_STAGES= B="${B:-build}" \
+    DESTDIR="$TMP/dest" >"$TMP/install.log" 2>&1 && ok "make install DESTDIR=... works" \
+    || fail "make install DESTDIR=...: $(tail -n 5 "$TMP/install.log")"
+for f in bin/phongd bin/phong bin/phongd-tiles share/man/man8/phongd.8 share/man/man1/phong.1 \
+         share/man/man1/phongd-tiles.1 etc/phongd/phongd.conf lib/systemd/system/phongd.service \
+         share/doc/phongd/scene-v1.1.md; do
+    [ -s "$TMP/dest/usr/local/$f" ] && ok "make install puts /usr/local/$f" || fail "make install puts /usr/local/$f"
+done
+u=$TMP/dest/usr/local/lib/systemd/system/phongd.service
+grep -qx 'ExecStart=/usr/local/bin/phongd' "$u" && grep -qx 'EnvironmentFile=-/usr/local/etc/phongd/phongd.conf' "$u" \
+    && ok "the installed unit runs /usr/local/bin/phongd with /usr/local/etc/phongd/phongd.conf" \
+    || fail "the installed unit's paths: $(grep -e ^ExecStart -e ^EnvironmentFile "$u")"
+
 # lintian overrides: each one has a comment above it
 for f in debian/*.lintian-overrides; do
     [ -f "$f" ] || continue
