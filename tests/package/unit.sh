@@ -59,14 +59,20 @@ if [ -n "$mm" ] && [ -n "$kl" ] && [ "$(bytes "$mm")" = "$(bytes "$kl")" ]; then
 else
     fail "MemoryMax=${mm:-unset} is the Kubernetes manifest's memory limit (${kl:-none})"
 fi
-# the manifest's memory-bounding flags, and the configuration file's values
-for o in max-body max-inflight; do
-    kv=$(awk -v o="--$o" '$0 ~ "- " o "$" { getline; gsub(/[ "-]/, ""); print; exit }' "$K")
-    var=PHONGD_$(echo "$o" | tr 'a-z-' 'A-Z_')
+# MemoryMax= stands for the manifest's limits: the configuration file sets
+# every option the manifest's daemon runs with (but where it listens) to the
+# manifest's value, so that the same memory bound holds.
+awk '/^ *args:/ { a = 1; next } a && /^ *- / { sub(/^ *- /, ""); gsub(/"/, ""); print; next } a { exit }' "$K" >"$TMP/kargs"
+[ -s "$TMP/kargs" ] && ok "the manifest's daemon has $(grep -c '^--' "$TMP/kargs") options" || fail "the manifest's args"
+awk '/^--/ { if (o) print o, "1"; o = $0; next } o { print o, $0; o = "" } END { if (o) print o, "1" }' "$TMP/kargs" |
+while read -r o kv; do
+    case "$o" in --bind|--port) continue ;; esac
+    var=PHONGD_$(echo "${o#--}" | tr 'a-z-' 'A-Z_')
     cv=$(sed -n "s/^$var=//p" "$C")
-    [ -n "$kv" ] && [ "$(bytes "$kv")" = "$(bytes "$cv")" ] && ok "$C sets $var=$cv, the manifest's --$o $kv" \
-        || fail "$C sets $var to the manifest's --$o: '$cv' vs '$kv'"
-done
+    if [ -n "$cv" ] && [ "$(bytes "$kv")" = "$(bytes "$cv")" ]; then echo "PASS $C sets $var=$cv, the manifest's $o $kv"
+    else echo "FAIL $C sets $var to the manifest's $o $kv (MemoryMax= is the manifest's limit for its options): got '$cv'"; fi
+done >"$TMP/kcheck"
+count "$TMP/kcheck" "the manifest's options in $C"
 
 # Every option of --help is in the configuration file, set or commented out.
 help=$("$PHONGD" --help 2>&1)
@@ -76,7 +82,12 @@ for o in $opts; do
     var=PHONGD_$(echo "${o#--}" | tr 'a-z-' 'A-Z_')
     grep -q "^#\{0,1\}$var=" "$C" && ok "$C has $var" || fail "$C has $var (the option $o)"
 done
-# Every assignment in it, commented out or not, is one the daemon takes: the
+# Every variable it names is an option of --help ...
+for v in $(sed -n 's/^#\{0,1\}\(PHONGD_[A-Z_]*\)=.*/\1/p' "$C" | sort -u); do
+    o=--$(echo "${v#PHONGD_}" | tr 'A-Z_' 'a-z-')
+    echo "$opts" | grep -qx -- "$o" && ok "$v in $C is the option $o" || fail "$v in $C is no option of --help"
+done
+# ... and every assignment in it, commented out or not, is one the daemon takes: the
 # whole file as the environment, with each commented line uncommented.
 sed -n 's/^#\{0,1\}\(PHONGD_[A-Z_]*=.*\)$/\1/p' "$C" >"$TMP/all.env"
 n=$(wc -l <"$TMP/all.env")
