@@ -10,6 +10,7 @@
 #   make install    the programs, man pages, unit and configuration file to FHS
 #                   places: PREFIX=/usr/local DESTDIR= BINDIR MANDIR SYSCONFDIR
 #                   UNITDIR DOCDIR honoured (mk/package.mk)
+#   make man        build/man/phongd.8, phong.1, phongd-tiles.1 (scdoc)
 #   make deb        build/phongd_<version>-1_<arch>.deb with dpkg-buildpackage
 #   make test-package  build the package, lintian, its contents, the unpacked
 #                   daemon against the README, install/upgrade/purge (minutes)
