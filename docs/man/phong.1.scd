@@ -56,8 +56,9 @@ The limits are *phongd*'s, from the command line or from the environment as
 	The most work of the request (K/M/G suffixes). Default: *2G* (2^31).
 
 *--deadline* _SECONDS_, *PHONGD_DEADLINE*
-	Abandon the request after this long with a 503 problem. Default: none
-	for *phong* (*phongd*'s *30* applies only when it is given).
+	Abandon the request after this long with a 503 problem. Default: none:
+	*phong* sets a deadline only when one is given (*phongd*'s default is
+	*30*).
 
 *--threads* _N_, *PHONGD_THREADS*
 	The render threads of a large image. Default: the number of cores.

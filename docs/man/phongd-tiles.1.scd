@@ -17,9 +17,10 @@ default) as square regions of *--tile* pixels, each one a *POST /v1/render*
 to _URL_ with the scene's *image.region* set to the tile, *--parallel* at a
 time, and stitches them into one PNG. A *phongd*(8) answer is a pure function
 of the scene, so the stitched image equals the single render pixel for pixel,
-and a tile can be sent to any replica behind a load balancer. A failed tile
-(a connection error, a timeout, 5xx) is tried again, after the server's
-*Retry-After* when it sends one.
+and a tile can be sent to any replica behind a load balancer. A tile that
+fails with a connection error, a timeout, a 5xx or 429 answer or a damaged
+PNG is tried again with an exponential backoff, after the server's
+*Retry-After* when it sends one; any other 4xx answer stops the run at once.
 
 The scene is checked as the daemon would check it before any request is
 sent; the pixel and light limits are the servers' to enforce.
