@@ -132,4 +132,5 @@ format:
 clean:
 	rm -rf build
 
--include $(shell find build -name '*.d' 2>/dev/null)
+# (not build/deb: the package's build copy has a tree of its own)
+-include $(shell find build -path build/deb -prune -o -name '*.d' -print 2>/dev/null)
