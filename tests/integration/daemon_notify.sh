@@ -43,8 +43,8 @@ wait_bound() {
     while ! grep -q bound "$1" 2>/dev/null && [ $i -lt 200 ]; do sleep 0.05; i=$((i + 1)); done
 }
 
-T1=tok-$$-notify-one
-T2=tok-$$-notify-two
+T1=tok-$$-notify-one-0123456789abcdefghijklmnop
+T2=tok-$$-notify-two-0123456789abcdefghijklmnop
 printf '%s\n' "$T1" >"$TMP/tokens"
 
 # 1. a socket path

@@ -24,7 +24,7 @@ if nm "$bin" 2>/dev/null | grep -q __asan_init; then
     [ -x "$bin" ] || { fail "build/phongd (the plain build) exists: make first"; finish; exit 1; }
     echo "# $PHONGD is built with ASan: the plain $bin is traced instead"
 fi
-printf 'tok-%s-one\n' $$ >"$TMP/tokens"
+printf 'tok-%s-one-0123456789abcdefghijklmnopq\n' $$ >"$TMP/tokens"
 openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -days 2 \
     -subj /CN=localhost -keyout "$TMP/key.pem" -out "$TMP/cert.pem" >/dev/null 2>&1
 chmod 600 "$TMP/key.pem"
@@ -63,13 +63,13 @@ requests() {
     curl -s -k --max-time 20 -o /dev/null -H "$AUTH" "$1/metrics"
     curl -s -k --max-time 20 -o /dev/null "$1/healthz"
 }
-AUTH="Authorization: Bearer tok-$$-one"
+AUTH="Authorization: Bearer tok-$$-one-0123456789abcdefghijklmnopq"
 trace --auth-token-file "$TMP/tokens" --threads 2 --release-idle 1
 if [ -n "$PORT" ]; then
     requests "http://127.0.0.1:$PORT" "HTTP"
-    printf 'tok-%s-two\n' $$ >"$TMP/tokens"
+    printf 'tok-%s-two-0123456789abcdefghijklmnopq\n' $$ >"$TMP/tokens"
     kill -HUP "$DPID" 2>/dev/null; sleep 0.3
-    AUTH="Authorization: Bearer tok-$$-two"
+    AUTH="Authorization: Bearer tok-$$-two-0123456789abcdefghijklmnopq"
     c=$(curl -s --max-time 20 -o /dev/null -w '%{http_code}' -H "$AUTH" "http://127.0.0.1:$PORT/metrics")
     [ "$c" = 200 ] && ok "HTTP: the token reloaded on SIGHUP works" || fail "HTTP: token after SIGHUP: $c"
     sleep 1.2 # past --release-idle: the memory goes back to the kernel
