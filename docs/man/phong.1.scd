@@ -105,6 +105,30 @@ both, and have no effect on one request; their defaults are *phongd*'s:
 *--cors-origin* _ORIGIN_, *PHONGD_CORS_ORIGIN*
 	The daemon's CORS origins (off).
 
+*--header-timeout* _SECONDS_, *PHONGD_HEADER_TIMEOUT*
+	The daemon's time for a request's headers (10).
+
+*--min-rate* _BYTES_, *PHONGD_MIN_RATE*
+	The daemon's slowest upload or download (1K).
+
+*--min-rate-window* _SECONDS_, *PHONGD_MIN_RATE_WINDOW*
+	The window the daemon measures it over (10).
+
+*--max-body-memory* _BYTES_, *PHONGD_MAX_BODY_MEMORY*
+	The daemon's request bodies in memory at once (0).
+
+*--max-answer-memory* _BYTES_, *PHONGD_MAX_ANSWER_MEMORY*
+	The daemon's answers waiting for their clients (256M).
+
+*--auth-fail-limit* _N_, *PHONGD_AUTH_FAIL_LIMIT*
+	The daemon's 401s a minute from one address (10).
+
+*--tls-priorities* _STR_, *PHONGD_TLS_PRIORITIES*
+	The daemon's GnuTLS priority string (Mozilla intermediate).
+
+*--log-format* _text_|_json_, *PHONGD_LOG_FORMAT*
+	The daemon's access-log format (text).
+
 *--quiet*, *PHONGD_QUIET*
 	The daemon's access log (off: logged).
 

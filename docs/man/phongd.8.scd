@@ -47,8 +47,9 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 	listening on http://ADDR:PORT" on standard output. Default: *8080*.
 
 *--threads* _N_, *PHONGD_THREADS*
-	Server threads, and the render threads one image may use (1 to 1024).
-	Default: the number of cores.
+	Compute threads (renders and intensities), and the render threads one
+	image may use (1 to 1024); one more thread does all the network I/O and
+	answers the probes. Default: the number of cores.
 
 *--max-body* _BYTES_, *PHONGD_MAX_BODY*
 	The largest request body; more is 413, refused as soon as it is known.
@@ -84,8 +85,11 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 *--auth-token-file* _FILE_, *PHONGD_AUTH_TOKEN_FILE*
 	Require *Authorization: Bearer* _TOKEN_ with one of the tokens of
 	_FILE_, one a line, *#* starting a comment; else 401. The file is read
-	again on SIGHUP. */healthz* and */readyz* stay open. Default: none (no
-	token needed).
+	again on SIGHUP. */healthz* and */readyz* stay open. A token has 32 to
+	256 visible ASCII characters; a shorter one, a longer line or a NUL byte
+	refuses the file (exit status 2 at start-up; on SIGHUP the old tokens
+	stay). With tokens, answers say *Cache-Control: private* and *Vary:
+	Authorization*. Default: none (no token needed).
 
 *--metrics-public*, *PHONGD_METRICS_PUBLIC*
 	*/metrics* needs no token even with *--auth-token-file*. Default: off.
@@ -96,8 +100,14 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 
 *--tls-key* _FILE_, *PHONGD_TLS_KEY*
 	The certificate's PEM private key: both or neither of *--tls-cert* and
-	*--tls-key*. A missing or bad pair is one line at start-up and exit
-	status 2. Default: none.
+	*--tls-key*. A missing or bad pair, or a key file its group or others
+	may read (chmod 600 it), is one line at start-up and exit status 2.
+	Default: none.
+
+*--tls-priorities* _STR_, *PHONGD_TLS_PRIORITIES*
+	The GnuTLS priority string of HTTPS. The default is TLS 1.2 and 1.3
+	with forward-secret AEAD suites only (Mozilla intermediate); one GnuTLS
+	cannot parse is exit status 2.
 
 *--max-inflight* _N_, *PHONGD_MAX_INFLIGHT*
 	Requests worked on at once; more get 503 with *Retry-After*. Default:
@@ -121,6 +131,41 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 	Let pages of this origin (*https://host[:port]*, or *\** for any) call
 	the API from a browser; repeatable, or a comma-separated list in the
 	environment. Default: off (no CORS header is sent).
+
+*--header-timeout* _SECONDS_, *PHONGD_HEADER_TIMEOUT*
+	A request line and headers not all in this long after the connection's
+	start (or the previous answer on it) get 408 and the connection is
+	closed; trickling bytes do not restart the clock. *0* = none. Default:
+	*10*.
+
+*--min-rate* _BYTES_, *PHONGD_MIN_RATE*
+	An upload or a download moving fewer bytes a second than this over a
+	window of *--min-rate-window* is closed, and counted in
+	*phongd_slow_clients_total*. *0* = none. Default: *1K*.
+
+*--min-rate-window* _SECONDS_, *PHONGD_MIN_RATE_WINDOW*
+	The window *--min-rate* is measured over (1 to 3600). Default: *10*.
+
+*--max-body-memory* _BYTES_, *PHONGD_MAX_BODY_MEMORY*
+	Request bodies held in memory at once (arriving, queued, worked on); a
+	body that does not fit gets 503. *0* = *--max-inflight* times
+	*--max-body*. Default: *0*.
+
+*--max-answer-memory* _BYTES_, *PHONGD_MAX_ANSWER_MEMORY*
+	Answers made and still being sent to their clients, held at once; past
+	it, new renders and intensities get 503. *0* = no bound. Default:
+	*256M*.
+
+*--auth-fail-limit* _N_, *PHONGD_AUTH_FAIL_LIMIT*
+	After _N_ 401s in a minute from one client address, its requests get
+	429 with *Retry-After* for the rest of that minute, whatever token they
+	carry; counted in *phongd_auth_throttled_total*. Behind a proxy every
+	client has the proxy's address. *0* = no limit. Default: *10*.
+
+*--log-format* _text_|_json_, *PHONGD_LOG_FORMAT*
+	The access log's lines: text, or one JSON object a line (time, client,
+	method, path, status, bytes, ms). Control bytes and bytes that are not
+	UTF-8 are escaped either way. Default: *text*.
 
 *--quiet*, *PHONGD_QUIET*
 	No access-log line per request on standard error. Default: off.
