@@ -73,13 +73,17 @@
  * connection, no terminating chunk), never let it pass as complete.
  * PIPELINE_CANCELLED: *job.cancel was set; every task has stopped when it
  * returns (the core looks at the flag per chunk of work, within well under
- * 10 ms on every path). Nothing here starts a thread of its own: with
- * job.pool NULL the work runs on the calling thread alone (see job.threads).
+ * 10 ms on every path).
  *
  * THREADS. job.threads is the request's budget, the caller's thread
  * included: rows, points, PNG parts, EXR chunks and JSON printing all use at
  * most that many of the pool's threads at once. Small work stays on the
- * calling thread, where waking a worker costs more than it saves.
+ * calling thread, where waking a worker costs more than it saves. With
+ * job.pool NULL and job.threads > 1 (a process that keeps no pool: the
+ * one-shot `phong render`), pipeline_open makes a pool of its own for this
+ * answer when the work is large enough to pay for starting threads, and
+ * pipeline_close joins it; otherwise everything runs on the calling thread.
+ * Threads are only ever started by util/pool.c.
  *
  * This header is the stable interface for the streaming HTTP layer (issue
  * 22); a change to it is noted here: (none yet).
@@ -177,6 +181,21 @@ void pipeline_stats(const struct pipeline *p, struct pipeline_stats *st);
 /* Frees the pipeline, whether or not it was drained (the blocks already
  * handed out stay the caller's). NULL is a no-op. */
 void pipeline_close(struct pipeline *p);
+
+/* The pixels a PNG or EXR answer is encoded from, without the encoding: the
+ * rows [row0, row0 + nrows) of the region (row0 counted from the region's
+ * top), row r at out + (r - row0) * stride (0: the rows packed), written as
+ * the core writes them (phong.h, phong_render_rows): for PIPELINE_PNG the
+ * bit_depth codes, for PIPELINE_EXR the linear doubles. Split over
+ * job->pool (never a pool of its own: NULL runs on the calling thread) as
+ * the answer would be; the bytes do not depend on the split. For the
+ * encoders' row sources, tests and benchmarks. Returns PIPELINE_DONE,
+ * PIPELINE_CANCELLED, or PIPELINE_BAD_JOB (intensities; rows outside the
+ * region; a stride short of a row or not a multiple of the sample size;
+ * nothing written). info may be NULL. */
+enum pipeline_result pipeline_render_rows(const struct pipeline_job *job, uint32_t row0,
+                                          uint32_t nrows, void *out, size_t stride,
+                                          struct phong_render_info *info);
 
 /* The whole answer: pipeline_open, pipeline_next until done, joined into one
  * mem_alloc'd buffer in *body (*len bytes; the caller frees it). Returns
