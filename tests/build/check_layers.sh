@@ -29,6 +29,8 @@ plant "the scene layer includes the service" src/scene/scene.c '#include "servic
 plant "the scene layer includes the output layer" src/scene/scene.c '#include "output/pngout.h"' 'output layer'
 plant "the output layer includes libmicrohttpd" src/output/pngout.c '#include <microhttpd.h>' 'output layer may use'
 plant "the output layer includes the service" src/output/intensities.c '#include "service/metrics.h"' 'service layer'
+plant "the core starts a thread" src/core/phong.c 'static void *f(void *a) { pthread_t t; pthread_create(&t, NULL, f, a); return a; }' 'pthread_create in the core layer'
+plant "the core asks for the CPU count" src/core/phong_points.c 'static long ncpu(void) { return sysconf(_SC_NPROCESSORS_ONLN); }' 'sysconf in the core layer'
 plant "a tool includes an internal header" tools/tiles/tiles.c '#include "util/alloc.h"' 'public headers'
 plant "an include that names no layer" src/service/http.c '#include "pngout.h"' 'does not name its layer'
 plant "a folder in no layer" src/misc/x.c '#include <stdio.h>' 'in no layer'
