@@ -10,11 +10,18 @@
  *
  *   struct phong_scene s = ...;            // validated, see scene.h
  *   // intensities at points (radially projected onto the sphere):
- *   phong_shade_points(&s, pts, n, rgb, NULL);
+ *   phong_shade_points(&s, pts, n, rgb, NULL, NULL);
  *   // an image (or the region s.image.region of it):
  *   void *px = malloc(phong_image_bytes(&s));
  *   struct phong_render_info info;
- *   phong_render(&s, PHONG_PATH_AUTO, 4, px, &info);
+ *   phong_render(&s, PHONG_PATH_AUTO, px, &info);
+ *   // rows 0..15 of it as linear doubles, stopping when *flag is set:
+ *   struct phong_rows rows = {PHONG_OUTPUT_LINEAR, PHONG_PATH_AUTO, 0, 16, 0, &flag};
+ *   phong_render_rows(&s, &rows, lin, &info);
+ *
+ * Three entry points: phong_shade_points, phong_render_rows and
+ * phong_render (the last a convenience of the second); the rest are
+ * questions about a scene. Each works on the calling thread only.
  *
  * UNITS. Angles (fov, cutoff) in degrees; positions and lengths in world units;
  * colours and intensities linear, unbounded above (clamped to [0, 1] only for
@@ -106,7 +113,7 @@ struct phong_image {
     uint32_t width, height;  /* >= 1 */
     double background[3];    /* clamped to [0, 1] when written */
     uint32_t samples;        /* k in [1, 16]: k x k samples per pixel */
-    uint32_t bit_depth;      /* 8 or 16 (phong_render); "exr" also 32 (phong_render_linear ignores it) */
+    uint32_t bit_depth;      /* 8 or 16 (codes); "exr" also 32 (linear output ignores it) */
     enum phong_encoding encoding;
     bool alpha;              /* RGBA, alpha = fraction of samples that hit */
     uint32_t region[4];      /* x, y, w, h inside the image (the whole image by default) */
@@ -133,37 +140,46 @@ struct phong_terms {
     double (*specular)[3];
 };
 
-/* Intensities at n points: rgb[i] = min(1, max(0, I)) at P = C + r norm(p[i] - C),
- * seen from the camera as the contract defines (two-sided, local or infinite
- * viewer; for the inside/outside rule O is E, or for an orthographic camera
- * the foot of P on the eye's plane). Evaluated in long double (64-bit
- * significand on x86-64) with the stable forms, rounded to double, so that
- * the rounding of the result itself dominates the error (tested against the
- * MPFR reference; the figures are bench/RESULTS.md's). No point may equal
- * the centre (scene.c rejects it). terms and any of its members may be
- * NULL. An eye exactly at the point (E = P, local viewer: no direction to
- * it) gives no specular term there for any light (contract 1.1). No
- * allocation; never fails; never NaN or inf (a term beyond the double range is DBL_MAX,
- * its rgb channel 1). From 65536 points on, the points are split over the
- * online CPUs (at most 8 threads; the same bits as one thread; a thread that
- * cannot start leaves its share to the caller). */
-void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
-                        double (*rgb)[3], const struct phong_terms *terms);
+/* What a call of the core answers. */
+enum phong_result {
+    PHONG_OK = 0,
+    PHONG_CANCELLED = 1, /* the caller's flag was set: the output is unspecified (never
+                            to be sent); the call has stopped when it returns */
+    PHONG_BAD_ROWS = 2   /* phong_render_rows: rows outside the region, or a stride short
+                            of a row or misaligned for the samples (nothing written) */
+};
 
-/* CANCELLATION. The _cancellable variants take a flag the caller owns and
- * may set from any thread (a deadline, a client gone): the core only reads
- * it, between points, rows and chunks of a row small enough that a set flag
- * is seen within well under 10 ms on any path and any image size. They then
- * return PHONG_CANCELLED and the output is unspecified (never to be sent).
- * With the flag NULL, or never set, they are exactly the plain functions:
- * the same bytes, the same bits. */
-#define PHONG_CANCELLED 1
+/* CANCELLATION. Every entry point below takes a flag the caller owns and may
+ * set from any thread (a deadline, a client gone), or NULL. The core only
+ * reads it: between points, rows and chunks of a row, each chunk small enough
+ * (a fixed number of samples x lights) that a set flag is seen within well
+ * under 10 ms on every path, output and image size. With the flag NULL, or
+ * never set, the answer is the same bytes, the same bits.
+ *
+ * THREADS. The core starts none and knows of none: each call works on its
+ * caller's thread, on the range it is given, and nothing it writes depends on
+ * how a caller cuts an image into row ranges or a point set into point
+ * ranges. Splitting over threads is the caller's (src/output/pipeline.c over
+ * util/pool.c), as in pbrt-v4's ParallelFor over kernels that know nothing
+ * of threads. No allocation anywhere. */
 
-/* phong_shade_points(), stopping early when *cancel becomes non-zero.
- * Returns 0, or PHONG_CANCELLED (rgb and terms then unspecified). */
-int phong_shade_points_cancellable(const struct phong_scene *s, const double (*points)[3],
-                                   size_t n, double (*rgb)[3], const struct phong_terms *terms,
-                                   const atomic_int *cancel);
+/* Intensities at the n points (a range of the caller's; any cut of a set
+ * into ranges gives the same bits): rgb[i] = min(1, max(0, I)) at
+ * P = C + r norm(p[i] - C), seen from the camera as the contract defines
+ * (two-sided, local or infinite viewer; for the inside/outside rule O is E,
+ * or for an orthographic camera the foot of P on the eye's plane). Evaluated
+ * in long double (64-bit significand on x86-64) with the stable forms,
+ * rounded to double, so that the rounding of the result itself dominates the
+ * error (tested against the MPFR reference; the figures are
+ * bench/RESULTS.md's). No point may equal the centre (scene.c rejects it).
+ * terms and any of its members may be NULL. An eye exactly at the point
+ * (E = P, local viewer: no direction to it) gives no specular term there for
+ * any light (contract 1.1). Never NaN or inf (a term beyond the double range
+ * is DBL_MAX, its rgb channel 1). Returns PHONG_OK, or PHONG_CANCELLED when
+ * *cancel was set (rgb and terms then unspecified). */
+enum phong_result phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
+                                     double (*rgb)[3], const struct phong_terms *terms,
+                                     const atomic_int *cancel);
 
 /* Which arithmetic renders an image. AUTO lets phong_choose_path() decide. */
 enum phong_path {
@@ -193,114 +209,77 @@ const char *phong_path_name(enum phong_path p);
  * returns PHONG_PATH_AUTO. */
 enum phong_path phong_choose_path(const struct phong_scene *s);
 
-/* Bytes of the region's pixels: w * h * channels (3, or 4 with alpha) *
- * (bit_depth / 8). The caller checks the pixel limit before calling. */
+/* What a render writes for each pixel. */
+enum phong_output {
+    /* image.bit_depth (8 or 16) codes: uint8_t, or uint16_t in host byte
+     * order; R, G, B (, A); each channel clamped to [0, 1], sRGB-encoded when
+     * image.encoding asks, quantised as round(value * (2^bits - 1)) of the
+     * exact product, half up. A pixel is the mean of its k x k clamped
+     * samples (a missing sample counts as the clamped background); with
+     * alpha, alpha = hits / k^2 and the colour is the mean of the hitting
+     * samples only (the background, alpha 0, when none hits). */
+    PHONG_OUTPUT_CODES,
+    /* doubles for an HDR file (image.format "exr", contract 1.1): R, G, B
+     * (, A), unclamped and unencoded (image.bit_depth and image.encoding are
+     * not looked at). A pixel is the mean of its k x k samples' I (a miss
+     * counts as the background, unclamped); with alpha, A = hits / k^2 and
+     * R, G, B are premultiplied: the hitting samples' I summed over k^2, so
+     * a pixel no sample hits is 0, 0, 0, 0. Values are >= 0, never NaN, +inf
+     * where I overflows the double range. Always the DOUBLE path's
+     * arithmetic: the same trace as the codes' before their clamp. */
+    PHONG_OUTPUT_LINEAR
+};
+
+/* Bytes of one row of the region in this output: w * channels (3, or 4 with
+ * alpha) * (bit_depth / 8 for codes, 8 for linear); phong_image_bytes is
+ * that times the region's height (codes). The caller checks the pixel limit
+ * before calling. */
+size_t phong_row_bytes(const struct phong_scene *s, enum phong_output output);
 size_t phong_image_bytes(const struct phong_scene *s);
+
+/* The work of nrows rows of the region, in samples x non-ambient lights
+ * (at least one light counted): what a caller compares with what waking
+ * another thread costs before it splits a render. */
+uint64_t phong_render_work(const struct phong_scene *s, uint32_t nrows);
 
 struct phong_render_info {
     enum phong_path path;    /* the path actually used */
     uint64_t pixels_shaded;  /* pixels whose rays were traced (the rest were background fill) */
 };
 
-/* Renders s->image.region of the image into out: rows top to bottom, pixels
- * left to right, channels R, G, B (, A), each a uint8_t (8 bit) or a uint16_t in
- * host byte order (16 bit), already sRGB-encoded when asked and quantised as
- * round(value * (2^bits - 1)) of the exact product, half up. A pixel is the
- * mean of its k x k clamped samples (a missing sample counts as the clamped
- * background); with alpha, alpha = hits / k^2 and the colour is the mean of
- * the hitting samples only (the background, alpha 0, when none hits). A
- * region's pixels equal the same pixels of the full image bit for bit (and
- * do not depend on nthreads). Pixels outside the sphere's conservative
- * per-row span are a background fill. path AUTO means phong_choose_path(s);
- * FLOAT on a scene outside the float range renders with DOUBLE (info->path
- * says which). Uses up to nthreads threads (capped at 64; 1 = the calling
- * thread only; a render of fewer than 2^20 samples x non-ambient lights stays
- * on one). No allocation.
- * Returns 0, or -1 if a worker thread could not be started (out is then
- * unspecified). info may be NULL. Both paths are tested against the MPFR
- * reference (tests/unit/test_phong.c). */
-int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
-                 void *out, struct phong_render_info *info);
-
-/* A parallel for that the caller lends the core, so that a render uses the
- * caller's threads instead of starting its own: it runs task(arg, i) once for
- * every i in [0, n), on the calling thread and at most width - 1 others at a
- * time, and returns when every task has returned. (src/util/pool.h's
- * pool_for has this shape.) */
-typedef void phong_parallel_for(void *pool, unsigned n, unsigned width,
-                                void (*task)(void *arg, unsigned i), void *arg);
-
-/* How a render is run: on how many threads, and whose. */
-struct phong_exec {
-    unsigned threads;                 /* at most this many at once, the caller's included (0 = 1) */
-    phong_parallel_for *parallel_for; /* NULL: the core starts and joins threads of its own */
-    void *pool;                       /* handed to parallel_for */
-    const atomic_int *cancel;         /* may be NULL: when it becomes non-zero the render
-                                         stops early (PHONG_CANCELLED, as below) */
+/* A range of rows to render, and how. */
+struct phong_rows {
+    enum phong_output output;
+    enum phong_path path;     /* codes: AUTO (phong_choose_path, decided again on every call,
+                                 with the same answer: a caller cutting an image into many
+                                 calls passes the path it chose once), DOUBLE or FLOAT (a scene
+                                 outside the float range renders with DOUBLE; info says which).
+                                 Linear output ignores it: DOUBLE */
+    uint32_t row0, nrows;     /* the region's rows [row0, row0 + nrows), row0 counted from the
+                                 region's top row */
+    size_t stride;            /* bytes from one output row to the next (0: phong_row_bytes);
+                                 the bytes between rows are left alone */
+    const atomic_int *cancel; /* NULL, or the caller's flag (CANCELLATION) */
 };
 
-/* phong_render, run as ex says (NULL: on the calling thread alone). With a
- * lent parallel for, a render of 256^2 samples (one light) and more is split
- * over ex->threads; with threads of its own, only from 2^20 samples x lights,
- * since starting a thread costs more. The bytes are phong_render's whatever
- * the split. Returns 0, -1 if a thread of its own could not be started
- * (never with a lent parallel for), or PHONG_CANCELLED when ex->cancel was
- * set (out unspecified; every task has stopped when it returns). */
-int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
-                      void *out, struct phong_render_info *info);
+/* Renders the rows r of s->image.region that rows asks for, row r at out +
+ * (r - row0) * stride, pixels left to right, on the calling thread. A
+ * region's pixels equal the same pixels of the full image bit for bit, and
+ * rows equal phong_render's rows however the region is cut into calls.
+ * Pixels outside the sphere's conservative per-row span are a background
+ * fill. out and stride must be multiples of the sample size (2 for 16-bit
+ * codes, 8 for linear). info (may be NULL) gets the path and the pixels
+ * traced. Both paths and both outputs are tested against the MPFR reference
+ * (tests/unit/test_phong.c, test_exr.c). Returns PHONG_OK, PHONG_CANCELLED
+ * or PHONG_BAD_ROWS. */
+enum phong_result phong_render_rows(const struct phong_scene *s, const struct phong_rows *rows,
+                                    void *out, struct phong_render_info *info);
 
-/* How many threads phong_render_exec would render s on, as ex allows (NULL:
- * one): 1 for a render too small for a split to pay for waking a lent
- * pool's workers or, without one, for starting threads of its own. A caller
- * that would have to start a pool for one render asks this first. */
-unsigned phong_render_threads(const struct phong_scene *s, const struct phong_exec *ex);
-
-/* A render in pieces, for a caller that encodes rows as they are made
- * instead of holding the whole image: phong_render_exec for the rows
- * [row0, row0 + nrows) of s->image.region only (row0 counted from the
- * region's top row), row r written at out + (r - row0) * stride (stride at
- * least the region's row bytes; the bytes between rows are left alone; out
- * and stride a multiple of 2 at 16 bit, where samples are uint16_t). The
- * rows are those rows of phong_render's image bit for bit, however the
- * region is cut into calls. Pass the path phong_choose_path() gave (AUTO
- * decides again on every call, with the same answer). Returns as
- * phong_render_exec does, or -1 for rows outside the region, a short stride
- * or a misaligned one (nothing written). */
-int phong_render_rows(const struct phong_scene *s, enum phong_path path, uint32_t row0,
-                      uint32_t nrows, size_t stride, const struct phong_exec *ex, void *out,
-                      struct phong_render_info *info);
-
-/* Linear pixels for an HDR file (image.format "exr", contract 1.1): renders
- * the rows [row0, row0 + nrows) of s->image.region (row0 counted from the
- * region's top row, row0 + nrows <= region height) into out, caller-owned:
- * nrows * w * ch doubles, w the region's width, ch 3 (R, G, B) or 4 with
- * alpha (R, G, B, A), rows top to bottom, pixels left to right. A pixel is
- * the mean of its k x k samples' I, unclamped and unencoded (a sample that
- * misses counts as the background, unclamped); with alpha, A = hits / k^2
- * and R, G, B are premultiplied: the hitting samples' I summed over k^2 (a
- * miss counts 0), so a pixel no sample hits is 0, 0, 0, 0. Values are >= 0,
- * never NaN, +inf where I overflows the double range. image.bit_depth and
- * image.encoding are not looked at. The DOUBLE path's arithmetic (its
- * scalar per-sample trace); a region's pixels equal the full image's, and
- * the bytes do not depend on nthreads or on how the rows are split into
- * calls. Uses up to nthreads threads as phong_render does; no allocation.
- * Returns 0, or -1 if a worker thread could not be started (out is then
- * unspecified). info (may be NULL) gets PHONG_PATH_DOUBLE and the pixels
- * traced. */
-int phong_render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, unsigned nthreads,
-                        double *out, struct phong_render_info *info);
-
-/* phong_render_linear, run as ex says (NULL: on the calling thread alone),
- * as phong_render_exec runs phong_render; the same values whatever the
- * split. Returns -1 only if a thread of its own could not be started. */
-int phong_render_linear_exec(const struct phong_scene *s, uint32_t row0, uint32_t nrows,
-                             const struct phong_exec *ex, double *out, struct phong_render_info *info);
-
-/* phong_render(), stopping early when *cancel (may be NULL) becomes
- * non-zero: returns 0, -1 (a thread could not start), or PHONG_CANCELLED
- * (out unspecified; every thread has stopped when it returns). */
-int phong_render_cancellable(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
-                             void *out, struct phong_render_info *info, const atomic_int *cancel);
+/* phong_render_rows of the whole region in codes (phong_image_bytes(s) at
+ * out, rows packed), by path, without a flag: the image as the contract
+ * defines it, for tests and tools. Returns PHONG_OK. */
+enum phong_result phong_render(const struct phong_scene *s, enum phong_path path, void *out,
+                               struct phong_render_info *info);
 
 /* The contract's output transfer: sRGB (IEC 61966-2-1: 12.92 v up to
  * 0.0031308, else 1.055 v^(1/2.4) - 0.055) of a linear value, clamped to

@@ -35,9 +35,6 @@ $(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
 $(B)/tests/unit/test_phong: LDFLAGS += -Wl,--wrap=phong__render_row_dbatch
 
 # The core's own timing harness (not part of make test): make B=... $(B)/tests/perf/core_perf
-$(B)/tests/perf/core_perf: $(B)/tests/perf/core_perf.o $(CORE_OBJS)
+$(B)/tests/perf/core_perf: $(B)/tests/perf/core_perf.o $(CORE_OBJS) $(UTIL_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(CORE_LIBS)
 
-# phong_render_exec on a lent pool (util/pool.c lends it in the tests as in the daemon)
-$(B)/tests/unit/test_render_exec: $(CORE_OBJS) $(UTIL_OBJS)
-$(B)/tests/unit/test_render_exec: TEST_LIBS = $(CORE_LIBS)

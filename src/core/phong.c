@@ -1,5 +1,6 @@
-/* phong.c -- the dispatcher: phong_render (the path, the threads, each
- * row's span) and phong_choose_path.
+/* phong.c -- the dispatcher: phong_render_rows (the path, the output, each
+ * row's span, the cancellation chunks) and phong_choose_path. It starts no
+ * thread: a caller splits an image into row ranges (src/output/pipeline.c).
  *
  * A render is split here and computed by the kernels: per row, the pixels
  * outside the sphere's span (phong__row_span) are a background fill and the
@@ -13,9 +14,10 @@
  * DOUBLE path's whatever is chosen (tested).
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_dispatch.h"
+#include "core/phong_float.h"
+#include "core/phong_kernels.h"
 
-#include <pthread.h>
 #include <string.h>
 
 const char *phong_path_name(enum phong_path p)
@@ -28,16 +30,30 @@ const char *phong_path_name(enum phong_path p)
     return "auto";
 }
 
-/* Bytes of one row of the region. */
-static size_t region_row_bytes(const struct phong_scene *s)
+/* Bytes of one sample in this output. */
+static size_t sample_bytes(const struct phong_scene *s, enum phong_output output)
+{
+    return output == PHONG_OUTPUT_LINEAR ? sizeof(double) : s->image.bit_depth / 8;
+}
+
+size_t phong_row_bytes(const struct phong_scene *s, enum phong_output output)
 {
     size_t ch = s->image.alpha ? 4 : 3;
-    return (size_t)s->image.region[2] * ch * (s->image.bit_depth / 8);
+    return (size_t)s->image.region[2] * ch * sample_bytes(s, output);
 }
 
 size_t phong_image_bytes(const struct phong_scene *s)
 {
-    return region_row_bytes(s) * s->image.region[3];
+    return phong_row_bytes(s, PHONG_OUTPUT_CODES) * s->image.region[3];
+}
+
+uint64_t phong_render_work(const struct phong_scene *s, uint32_t nrows)
+{
+    struct phong__ctx x;
+    phong__ctx_init(s, &x);
+    const struct phong_image *im = &s->image;
+    uint64_t lights = x.nfast > 1 ? (uint64_t)x.nfast : 1;
+    return (uint64_t)im->region[2] * nrows * im->samples * im->samples * lights;
 }
 
 /* The cheapest path that holds the bound: FLOAT wherever the float kernel
@@ -55,9 +71,8 @@ enum phong_path phong_choose_path(const struct phong_scene *s)
 static void fill_bg(const struct phong__out *o, void *row, uint32_t c0, uint32_t c1)
 {
     if (c0 >= c1) return;
-    uint32_t q[4] = {o->bgq[0], o->bgq[1], o->bgq[2], 0};
-    phong__put(o, row, c0, q);
-    size_t px = (size_t)o->ch * (o->bits / 8);
+    phong__put_background(o, row, c0);
+    size_t px = phong__pixel_bytes(o);
     char *p = (char *)row + (size_t)c0 * px;
     size_t have = px, total = (size_t)(c1 - c0) * px;
     while (have < total) {
@@ -67,19 +82,16 @@ static void fill_bg(const struct phong__out *o, void *row, uint32_t c0, uint32_t
     }
 }
 
+/* One call's rows: the scene's constants and the choices made for them. */
 struct job {
     const struct phong__ctx *x;
     const struct phong__out *o;
     bool use_float;  /* rows by the FLOAT kernel (fctx), its fallbacks by a DOUBLE one */
     bool use_dbatch; /* DOUBLE pixels by the batched kernel, else by the scalar loop */
     const struct phong__fctx *fctx;
-    void *out;
-    uint32_t row0, nrows; /* the region's rows [row0, row0 + nrows) */
-    size_t stride;        /* bytes from one row of out to the next */
-    unsigned tid, nthreads;
-    uint64_t shaded;
     const atomic_int *cancel; /* NULL, or looked at before every row and chunk */
     uint32_t chunk;           /* columns per chunk of a span (UINT32_MAX without a flag) */
+    uint64_t shaded;
 };
 
 static bool cancelled(const struct job *jb)
@@ -114,82 +126,68 @@ static uint64_t float_row(const struct job *jb, uint32_t j, uint32_t c0, uint32_
     return c1 - c0;
 }
 
-static void *worker(void *arg)
+/* Image row j into row: the background outside the span, the span by the
+ * kernel in chunks, the flag looked at between them. Returns false when the
+ * flag was seen set. */
+static bool render_row(struct job *jb, uint32_t j, void *row)
 {
-    struct job *jb = arg;
-    const struct phong__ctx *x = jb->x;
-    const struct phong_image *im = &x->s->image;
-    uint32_t rx = im->region[0], ry = im->region[1], rw = im->region[2];
-    /* Rows interleaved over the threads: the sphere's rows are spread evenly. */
-    for (uint32_t jj = jb->tid; jj < jb->nrows; jj += jb->nthreads) {
-        if (cancelled(jb)) return NULL;
-        uint32_t j = ry + jb->row0 + jj;
-        void *row = (char *)jb->out + jb->stride * jj;
-        uint32_t i0, i1;
-        phong__row_span(x, j, &i0, &i1);
-        if (i0 < rx) i0 = rx;
-        if (i1 > rx + rw) i1 = rx + rw;
-        if (i0 >= i1) {
-            fill_bg(jb->o, row, 0, rw);
-            continue;
-        }
-        fill_bg(jb->o, row, 0, i0 - rx);
-        fill_bg(jb->o, row, i1 - rx, rw);
-        /* under a flag, the span in chunks, so that a set flag is seen soon */
-        for (uint32_t c0 = i0; c0 < i1;) {
-            uint32_t c1 = i1 - c0 > jb->chunk ? c0 + jb->chunk : i1;
-            if (c0 > i0 && cancelled(jb)) return NULL;
-            if (jb->use_float) jb->shaded += float_row(jb, j, c0, c1, row);
-            else jb->shaded += double_row(jb, j, c0, c1, row);
-            c0 = c1;
-        }
+    const struct phong_image *im = &jb->x->s->image;
+    uint32_t rx = im->region[0], rw = im->region[2];
+    uint32_t i0, i1;
+    phong__row_span(jb->x, j, &i0, &i1);
+    if (i0 < rx) i0 = rx;
+    if (i1 > rx + rw) i1 = rx + rw;
+    if (i0 >= i1) {
+        fill_bg(jb->o, row, 0, rw);
+        return true;
     }
-    return NULL;
+    fill_bg(jb->o, row, 0, i0 - rx);
+    fill_bg(jb->o, row, i1 - rx, rw);
+    /* under a flag, the span in chunks, so that a set flag is seen soon */
+    for (uint32_t c0 = i0; c0 < i1;) {
+        uint32_t c1 = i1 - c0 > jb->chunk ? c0 + jb->chunk : i1;
+        if (c0 > i0 && cancelled(jb)) return false;
+        if (jb->use_float) jb->shaded += float_row(jb, j, c0, c1, row);
+        else jb->shaded += double_row(jb, j, c0, c1, row);
+        c0 = c1;
+    }
+    return true;
 }
 
-/* A task of a lent parallel for: the job of its index. */
-static void job_task(void *arg, unsigned i) { worker((struct job *)arg + i); }
-
-/* How many threads a render of nrows of the region takes, as ex allows.
- * Small jobs stay on the calling thread: splitting costs a wake-up (a lent
- * pool) or a thread's start and join (threads of our own), and below these
- * amounts of work that costs more than it saves (bench/RESULTS.md has the
- * single- and multi-thread rows behind them). Work counts the samples times
- * the lights that are not ambient. */
-static unsigned split_threads(const struct phong__ctx *x, uint32_t nrows, const struct phong_exec *ex)
+/* Columns per chunk of a span under a flag: about chunk_work samples x (1 +
+ * lights), a multiple of 8 (whole batches of the float kernel from 2 x 2
+ * samples up, 8 lanes of the double one); UINT32_MAX without a flag. */
+static uint32_t chunk_columns(const struct phong__ctx *x, const atomic_int *cancel, unsigned chunk_work)
 {
+    if (!cancel) return UINT32_MAX;
     const struct phong_image *im = &x->s->image;
-    uint64_t work = (uint64_t)im->region[2] * nrows * im->samples * im->samples;
-    unsigned T = ex->threads < 1 ? 1 : ex->threads;
-    if (T > PHONG__MAXT) T = PHONG__MAXT;
-    uint64_t lights = x->nfast > 1 ? (uint64_t)x->nfast : 1;
-    if (work * lights < (ex->parallel_for ? PHONG__POOL_MIN_WORK : PHONG__THREAD_MIN_WORK)) T = 1;
-    if (T > nrows) T = nrows ? nrows : 1;
-    return T;
+    uint64_t per = (uint64_t)im->samples * im->samples * (1u + (unsigned)x->n_active);
+    uint64_t c = (chunk_work ? chunk_work : PHONG__CANCEL_CHUNK_WORK) / per;
+    return c < 8 ? 8 : c > UINT32_MAX ? UINT32_MAX / 8 * 8 : (uint32_t)(c / 8 * 8);
 }
 
-unsigned phong_render_threads(const struct phong_scene *s, const struct phong_exec *ex)
-{
-    static const struct phong_exec alone = {1, NULL, NULL, NULL};
-    struct phong__ctx x;
-    phong__ctx_init(s, &x);
-    return split_threads(&x, s->image.region[3], ex ? ex : &alone);
-}
-
-/* The render itself: the region's rows [row0, row0 + nrows), row r at out +
- * (r - row0) * stride, with the tests' switches. */
-static int render(const struct phong_scene *s, enum phong_path path, uint32_t row0, uint32_t nrows,
-                  size_t stride, const struct phong_exec *ex, void *out, struct phong_render_info *info,
-                  const struct phong__render_opts *opts)
+enum phong_result phong__render_rows_with(const struct phong_scene *s, const struct phong_rows *rows,
+                                          void *out, struct phong_render_info *info,
+                                          const struct phong__render_opts *opts)
 {
     static const struct phong__render_opts none;
     if (!opts) opts = &none;
+    const struct phong_image *im = &s->image;
+    enum phong_output output = rows->output;
+    size_t stride = rows->stride ? rows->stride : phong_row_bytes(s, output);
+    size_t sample = sample_bytes(s, output);
+    uint32_t rh = im->region[3];
+    if (rows->row0 > rh || rows->nrows > rh - rows->row0 || stride < phong_row_bytes(s, output) ||
+        stride % sample || (uintptr_t)out % sample)
+        return PHONG_BAD_ROWS;
     struct phong__ctx x;
     phong__ctx_init(s, &x);
     phong__span_init(&x);
     if (opts->no_cull) x.cull = false;
     struct phong__out o;
-    phong__out_init(s, &o);
+    phong__out_init(s, output, &o);
+    /* linear output is the DOUBLE path's: the float kernel writes codes */
+    enum phong_path path = output == PHONG_OUTPUT_LINEAR ? PHONG_PATH_DOUBLE : rows->path;
     if (path == PHONG_PATH_AUTO) path = phong_choose_path(s);
     struct phong__fctx fx;
     bool use_float = path == PHONG_PATH_FLOAT && phong__fctx_init(&x, &fx);
@@ -197,95 +195,31 @@ static int render(const struct phong_scene *s, enum phong_path path, uint32_t ro
     /* the DOUBLE path (rows, or the float kernel's fallbacks) in batches
      * wherever that is faster (the same bytes) */
     bool use_dbatch = !opts->scalar_double && phong__dbatch_ok(&x);
-    const struct phong_image *im = &s->image;
-    bool lent = ex->parallel_for != NULL;
-    unsigned T = split_threads(&x, nrows, ex);
-    /* A lent pool gets more tasks than threads, so that a worker that joins
-     * late (busy with another request) still finds a share; our own threads
-     * get one lane each. The rows are interleaved over the tasks either way,
-     * and the bytes do not depend on the split. */
-    unsigned ntasks = T;
-    if (lent && T > 1) {
-        ntasks = 4 * T;
-        if (ntasks > PHONG__MAXT) ntasks = PHONG__MAXT;
-        if (ntasks > nrows) ntasks = nrows;
-    }
-    const atomic_int *cancel = opts->cancel ? opts->cancel : ex->cancel;
-    /* the columns of a chunk are a multiple of 8 (whole batches of the float
-     * kernel from 2 x 2 samples up, 8 lanes of the double one) */
-    uint32_t chunk = UINT32_MAX;
-    if (cancel) {
-        uint64_t per = (uint64_t)im->samples * im->samples * (1u + (unsigned)x.n_active);
-        uint64_t c = (opts->chunk_work ? opts->chunk_work : PHONG__CANCEL_CHUNK_WORK) / per;
-        chunk = c < 8 ? 8 : c > UINT32_MAX ? UINT32_MAX / 8 * 8 : (uint32_t)(c / 8 * 8);
-    }
-    struct job jobs[PHONG__MAXT];
-    for (unsigned t = 0; t < ntasks; t++)
-        jobs[t] = (struct job){&x,     &o,     use_float, use_dbatch, &fx,   out,
-                               row0,   nrows,  stride,    t,          ntasks, 0,
-                               cancel, chunk};
-    int rc = 0;
-    if (lent && T > 1) {
-        ex->parallel_for(ex->pool, ntasks, T, job_task, jobs);
-    } else {
-        pthread_t th[PHONG__MAXT];
-        unsigned started = 0;
-        for (unsigned t = 1; t < T; t++) {
-            if (pthread_create(&th[t], NULL, worker, &jobs[t]) != 0) {
-                rc = -1;
-                break;
-            }
-            started = t;
+    struct job jb = {&x, &o, use_float, use_dbatch, &fx, rows->cancel,
+                     chunk_columns(&x, rows->cancel, opts->chunk_work), 0};
+    enum phong_result rc = PHONG_OK;
+    for (uint32_t r = 0; r < rows->nrows; r++) {
+        if (cancelled(&jb) || !render_row(&jb, im->region[1] + rows->row0 + r, (char *)out + stride * r)) {
+            rc = PHONG_CANCELLED;
+            break;
         }
-        worker(&jobs[0]);
-        for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
     }
     if (info) {
         info->path = path;
-        info->pixels_shaded = 0;
-        for (unsigned t = 0; t < ntasks; t++) info->pixels_shaded += jobs[t].shaded;
+        info->pixels_shaded = jb.shaded;
     }
-    if (rc == 0 && cancel && atomic_load(cancel)) rc = PHONG_CANCELLED;
     return rc;
 }
 
-int phong__render_with(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
-                       struct phong_render_info *info, const struct phong__render_opts *opts)
+enum phong_result phong_render_rows(const struct phong_scene *s, const struct phong_rows *rows,
+                                    void *out, struct phong_render_info *info)
 {
-    struct phong_exec ex = {nthreads, NULL, NULL, NULL};
-    return render(s, path, 0, s->image.region[3], region_row_bytes(s), &ex, out, info, opts);
+    return phong__render_rows_with(s, rows, out, info, NULL);
 }
 
-int phong_render_exec(const struct phong_scene *s, enum phong_path path, const struct phong_exec *ex,
-                      void *out, struct phong_render_info *info)
+enum phong_result phong_render(const struct phong_scene *s, enum phong_path path, void *out,
+                               struct phong_render_info *info)
 {
-    static const struct phong_exec alone = {1, NULL, NULL, NULL};
-    return render(s, path, 0, s->image.region[3], region_row_bytes(s), ex ? ex : &alone, out, info,
-                  NULL);
-}
-
-int phong_render_rows(const struct phong_scene *s, enum phong_path path, uint32_t row0,
-                      uint32_t nrows, size_t stride, const struct phong_exec *ex, void *out,
-                      struct phong_render_info *info)
-{
-    static const struct phong_exec alone = {1, NULL, NULL, NULL};
-    uint32_t rh = s->image.region[3];
-    size_t sample = s->image.bit_depth / 8;
-    if (row0 > rh || nrows > rh - row0 || stride < region_row_bytes(s) || stride % sample ||
-        (uintptr_t)out % sample)
-        return -1;
-    return render(s, path, row0, nrows, stride, ex ? ex : &alone, out, info, NULL);
-}
-
-int phong_render(const struct phong_scene *s, enum phong_path path, unsigned nthreads, void *out,
-                 struct phong_render_info *info)
-{
-    return phong__render_with(s, path, nthreads, out, info, NULL);
-}
-
-int phong_render_cancellable(const struct phong_scene *s, enum phong_path path, unsigned nthreads,
-                             void *out, struct phong_render_info *info, const atomic_int *cancel)
-{
-    struct phong__render_opts opts = {false, false, cancel, 0};
-    return phong__render_with(s, path, nthreads, out, info, &opts);
+    struct phong_rows rows = {PHONG_OUTPUT_CODES, path, 0, s->image.region[3], 0, NULL};
+    return phong__render_rows_with(s, &rows, out, info, NULL);
 }

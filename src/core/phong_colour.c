@@ -5,7 +5,7 @@
  * kernel; calls nothing else in the core.
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_colour.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -41,21 +41,31 @@ uint32_t phong_quantize(double v, unsigned bits)
 
 /* ---- the image ---- */
 
-void phong__out_init(const struct phong_scene *s, struct phong__out *o)
+void phong__out_init(const struct phong_scene *s, enum phong_output output, struct phong__out *o)
 {
     const struct phong_image *im = &s->image;
-    o->bits = im->bit_depth;
+    o->linear = output == PHONG_OUTPUT_LINEAR;
+    /* linear output's codes are never written: its tables are not built */
+    o->bits = o->linear ? 8 : im->bit_depth;
     o->srgb = im->encoding == PHONG_ENCODING_SRGB;
     o->alpha = im->alpha;
     o->ch = im->alpha ? 4 : 3;
     o->kk = im->samples * im->samples;
+    o->t8 = o->lin8 = NULL;
+    for (int c = 0; c < 3; c++) {
+        o->bgl[c] = im->background[c];
+        o->bgc[c] = fmin(1, fmax(0, im->background[c]));
+        o->bgq[c] = 0;
+    }
+    if (o->linear) return;
     o->t8 = o->bits == 8 ? phong__enc8_table(o->srgb) : NULL;
     o->lin8 = phong__enc8_table(false);
-    for (int c = 0; c < 3; c++) {
-        double b = fmin(1, fmax(0, im->background[c]));
-        o->bgc[c] = b;
-        o->bgq[c] = phong__encode(o, b);
-    }
+    for (int c = 0; c < 3; c++) o->bgq[c] = phong__encode(o, o->bgc[c]);
+}
+
+size_t phong__pixel_bytes(const struct phong__out *o)
+{
+    return (size_t)o->ch * (o->linear ? sizeof(double) : o->bits / 8);
 }
 
 uint32_t phong__encode(const struct phong__out *o, double v)
@@ -195,11 +205,47 @@ void phong__put(const struct phong__out *o, void *row, uint32_t col, const uint3
     }
 }
 
-/* Writes the pixel whose hit samples sum to sum[] (clamped colours) with
- * nhit of kk samples hitting. */
+void phong__put_background(const struct phong__out *o, void *row, uint32_t col)
+{
+    if (o->linear) {
+        /* the background as given; with alpha nothing at all (premultiplied) */
+        double *p = (double *)row + (size_t)col * o->ch;
+        for (int c = 0; c < 3; c++) p[c] = o->alpha ? 0 : o->bgl[c];
+        if (o->alpha) p[3] = 0;
+        return;
+    }
+    uint32_t q[4] = {o->bgq[0], o->bgq[1], o->bgq[2], 0};
+    phong__put(o, row, col, q);
+}
+
+/* A linear pixel: the mean of its k x k samples' I, a miss counting as the
+ * background, or (alpha) premultiplied, a miss counting 0. Sums of values
+ * >= 0, so no cancellation; kk - nhit is exact. */
+static void finish_linear(const struct phong__out *o, void *row, uint32_t col, const double sum[3],
+                          unsigned nhit)
+{
+    if (nhit == 0) {
+        phong__put_background(o, row, col);
+        return;
+    }
+    double *p = (double *)row + (size_t)col * o->ch;
+    double kk = (double)o->kk;
+    for (int c = 0; c < 3; c++) {
+        double miss = o->alpha ? 0 : (kk - nhit) * o->bgl[c];
+        p[c] = (sum[c] + miss) / kk;
+    }
+    if (o->alpha) p[3] = nhit / kk;
+}
+
+/* Writes the pixel whose hit samples sum to sum[] (clamped colours, or I
+ * for linear output) with nhit of kk samples hitting. */
 void phong__finish_pixel(const struct phong__out *o, void *row, uint32_t col, const double sum[3],
                          unsigned nhit)
 {
+    if (o->linear) {
+        finish_linear(o, row, col, sum, nhit);
+        return;
+    }
     uint32_t q[4];
     if (nhit == 0) {
         q[0] = o->bgq[0];

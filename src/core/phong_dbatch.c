@@ -41,7 +41,7 @@
  * so the widest vectors (AVX-512's eight lanes) pay where the CPU has them.
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_kernels.h"
 
 #include <float.h>
 #include <math.h>
@@ -412,12 +412,20 @@ static void d_light(const struct phong__ctx *x, const struct phong__light *l, st
     d_spec_add(l, b, M);
 }
 
-/* I = base + ambient + diffuse + specular, clamped to [0, 1]; 0 for a miss */
+/* I = base + ambient + diffuse + specular, clamped to [0, 1] (or not:
+ * phong__trace_double's clamp choice); 0 for a miss */
 PHONG__DCLONES
-static void d_clamp(const struct phong__ctx *x, struct dbatch *b, int M)
+static void d_clamp(const struct phong__ctx *x, struct dbatch *b, int M, enum phong__clamp clamp)
 {
     for (int c = 0; c < 3; c++) {
         const double base = x->base[c];
+        if (clamp == PHONG__UNCLAMPED) {
+            for (int m = 0; m < M; m++) {
+                double I = base + b->A[c][m] + b->A[3 + c][m] + b->A[6 + c][m];
+                b->C[c][m] = b->hit[m] != 0 ? I : 0.0;
+            }
+            continue;
+        }
         for (int m = 0; m < M; m++) {
             double I = base + b->A[c][m] + b->A[3 + c][m] + b->A[6 + c][m];
             double v = I > 0 ? I : 0.0;
@@ -429,15 +437,16 @@ static void d_clamp(const struct phong__ctx *x, struct dbatch *b, int M)
 
 /* The whole batch: geometry, lights, clamp, and the scalar trace where a
  * lane takes one of the scalar code's rare branches. */
-static void d_trace(const struct phong__ctx *x, struct dbatch *b, int M, double Y)
+static void d_trace(const struct phong__ctx *x, struct dbatch *b, int M, double Y,
+                    enum phong__clamp clamp)
 {
     d_geometry(x, b, M, Y);
     for (int i = 0; i < x->nfast; i++) d_light(x, &x->lc[i], b, M);
-    d_clamp(x, b, M);
+    d_clamp(x, b, M, clamp);
     for (int m = 0; m < M; m++) {
         if (b->redo[m] == 0) continue;
         double c[3];
-        int h = phong__trace_double(x, b->X[m], Y, c);
+        int h = phong__trace_double(x, b->X[m], Y, c, clamp);
         b->hit[m] = h ? 1.0 : 0.0;
         for (int k = 0; k < 3; k++) b->C[k][m] = h ? c[k] : 0.0;
     }
@@ -592,7 +601,9 @@ static void render_batches(const struct phong__ctx *x, const struct phong__out *
     uint32_t rc[DBATCH]; /* the row-relative columns of a gathered batch */
     double sxp[16], W = (double)im->width, sxs = x->sx;
     for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k; /* phong__X's sx */
-    const bool batch_out = o->bits == 8 || !o->srgb; /* 16-bit sRGB: phong__finish_pixel (pow) */
+    /* 16-bit sRGB (a pow per channel) and linear doubles: phong__finish_pixel */
+    const bool batch_out = !o->linear && (o->bits == 8 || !o->srgb);
+    const enum phong__clamp clamp = o->linear ? PHONG__UNCLAMPED : PHONG__CLAMPED;
     for (uint32_t ia = 0; ia < n; ia += chp) {
         uint32_t np = n - ia < chp ? n - ia : chp;
         int M = (int)(np * k);
@@ -611,14 +622,14 @@ static void render_batches(const struct phong__ctx *x, const struct phong__out *
         const double *nhit = NH;
         if (k == 1) {
             /* the pixel is its sample: the scalar sum +0 + c is c (c >= +0) */
-            d_trace(x, &b, M, phong__Y(x, j, 0));
+            d_trace(x, &b, M, phong__Y(x, j, 0), clamp);
             sums = (const double(*)[DBATCH])b.C;
             nhit = b.hit;
         } else {
             for (int c = 0; c < 3; c++) memset(S[c], 0, sizeof(double) * np);
             memset(NH, 0, sizeof(double) * np);
             for (uint32_t q = 0; q < k; q++) {
-                d_trace(x, &b, M, phong__Y(x, j, q));
+                d_trace(x, &b, M, phong__Y(x, j, q), clamp);
                 d_accumulate(&b, S, NH, np, k);
             }
         }

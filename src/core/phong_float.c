@@ -38,7 +38,7 @@
  * rendered by the DOUBLE path.
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_float.h"
 
 #include <math.h>
 #include <string.h>

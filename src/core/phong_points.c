@@ -12,21 +12,13 @@
  * path only: an image needs ~1e-9, which double meets with the stable forms.
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_shade.h"
 
 #include <float.h>
 #include <math.h>
-#include <pthread.h>
 #include <string.h>
-#include <unistd.h>
 
 typedef long double real;
-
-/* Large requests are split over the online CPUs (at most 8 threads, at least
- * 32768 points each): a share must be long enough to repay the thread's
- * start-up many times over (bench/RESULTS.md's points section times them). */
-#define PHONG__POINT_THREADS 8
-#define PHONG__POINTS_PER_THREAD 32768
 
 /* long double with at least twice double's exponent range (x86-64's 80-bit
  * format): products of a few doubles never overflow */
@@ -310,21 +302,12 @@ static void shade_range(const struct pjob *J)
     }
 }
 
-static void *shade_thread(void *arg)
-{
-    shade_range(arg);
-    return NULL;
-}
-
-void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
-                        double (*rgb)[3], const struct phong_terms *terms)
-{
-    (void)phong_shade_points_cancellable(s, points, n, rgb, terms, NULL);
-}
-
-int phong_shade_points_cancellable(const struct phong_scene *s, const double (*points)[3],
-                                   size_t n, double (*rgb)[3], const struct phong_terms *terms,
-                                   const atomic_int *cancel)
+/* The points [0, n) on the calling thread: a caller splits a large set
+ * over threads (src/output/pipeline.c), as each point depends on nothing
+ * but the scene. */
+enum phong_result phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
+                                     double (*rgb)[3], const struct phong_terms *terms,
+                                     const atomic_int *cancel)
 {
     struct lctx x;
     memset(&x, 0, sizeof x);
@@ -353,25 +336,7 @@ int phong_shade_points_cancellable(const struct phong_scene *s, const double (*p
         if (L->type != PHONG_LIGHT_AMBIENT) continue;
         for (int c = 0; c < 3; c++) ambsum[c] += (real)s->material.ambient[c] * (real)L->color[c];
     }
-    struct pjob jobs[PHONG__POINT_THREADS];
-    unsigned T = 1;
-    if (n >= 2 * PHONG__POINTS_PER_THREAD) {
-        long np = sysconf(_SC_NPROCESSORS_ONLN);
-        T = np < 1 ? 1 : np > PHONG__POINT_THREADS ? PHONG__POINT_THREADS : (unsigned)np;
-        if (T > n / PHONG__POINTS_PER_THREAD) T = (unsigned)(n / PHONG__POINTS_PER_THREAD);
-    }
-    pthread_t th[PHONG__POINT_THREADS];
-    bool started[PHONG__POINT_THREADS] = {false};
-    for (unsigned t = 0; t < T; t++) {
-        jobs[t] = (struct pjob){s, &x, lt, ambsum, points, rgb, terms, n * t / T, n * (t + 1) / T,
-                                cancel};
-        /* a thread that cannot start leaves its share to the caller */
-        if (t > 0) started[t] = pthread_create(&th[t], NULL, shade_thread, &jobs[t]) == 0;
-    }
-    shade_range(&jobs[0]);
-    for (unsigned t = 1; t < T; t++) {
-        if (started[t]) pthread_join(th[t], NULL);
-        else shade_range(&jobs[t]);
-    }
-    return cancel && atomic_load(cancel) ? PHONG_CANCELLED : 0;
+    struct pjob job = {s, &x, lt, ambsum, points, rgb, terms, 0, n, cancel};
+    shade_range(&job);
+    return cancel && atomic_load(cancel) ? PHONG_CANCELLED : PHONG_OK;
 }

@@ -5,7 +5,7 @@
  * table, absurd radii).
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_kernels.h"
 
 /* The scalar DOUBLE loop: one phong__trace_double per sample. */
 uint64_t phong__render_row_scalar(const struct phong__ctx *x, const struct phong__out *o, uint32_t j,
@@ -14,6 +14,7 @@ uint64_t phong__render_row_scalar(const struct phong__ctx *x, const struct phong
     const struct phong_image *im = &x->s->image;
     uint32_t rx = im->region[0], k = im->samples;
     uint64_t shaded = 0;
+    enum phong__clamp clamp = o->linear ? PHONG__UNCLAMPED : PHONG__CLAMPED;
     for (uint32_t i = c0; i < c1; i++) {
         double sum[3] = {0, 0, 0};
         unsigned nhit = 0;
@@ -21,7 +22,7 @@ uint64_t phong__render_row_scalar(const struct phong__ctx *x, const struct phong
             double Y = phong__Y(x, j, q);
             for (uint32_t p = 0; p < k; p++) {
                 double c[3];
-                if (phong__trace_double(x, phong__X(x, i, p), Y, c)) {
+                if (phong__trace_double(x, phong__X(x, i, p), Y, c, clamp)) {
                     nhit++;
                     sum[0] += c[0];
                     sum[1] += c[1];

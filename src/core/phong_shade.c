@@ -29,7 +29,7 @@
  * - Products that may overflow are ordered so that inf never meets 0 (no NaN).
  */
 #include "phong.h"
-#include "core/phong_impl.h"
+#include "core/phong_shade.h"
 
 #include <float.h>
 #include <math.h>
@@ -311,8 +311,11 @@ void phong__shade_all(const struct phong__ctx *x, const double P[3], const doubl
 /* ---- one pixel ray in double ---- */
 
 /* Traces the ray of screen offsets (X, Y) = (x a t, y t) (perspective) or
- * (x a h, y h) (orthographic). Returns 1 and the clamped colour on a hit. */
-int phong__trace_double(const struct phong__ctx *x, double X, double Y, double out[3])
+ * (x a h, y h) (orthographic). Returns 1 and the colour on a hit: I clamped
+ * to [0, 1] for the codes, I itself for linear output (the one trace of
+ * both: HDR output is this function without its last step). */
+int phong__trace_double(const struct phong__ctx *x, double X, double Y, double out[3],
+                        enum phong__clamp clamp)
 {
     double D[3], f[3], tau0;
     bool inside;
@@ -365,7 +368,7 @@ int phong__trace_double(const struct phong__ctx *x, double X, double Y, double o
     phong__shade_all(x, P, N, V, acc);
     for (int c = 0; c < 3; c++) {
         double I = x->base[c] + acc[0][c] + acc[1][c] + acc[2][c];
-        out[c] = fmin(1, fmax(0, I));
+        out[c] = clamp == PHONG__CLAMPED ? fmin(1, fmax(0, I)) : I;
     }
     return 1;
 }

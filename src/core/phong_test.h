@@ -4,12 +4,14 @@
  * includes the kernels' sources (phong_float.c, phong_dbatch.c) to reach
  * their static batch functions, and which test_phong links instead of the
  * kernels' own objects (mk/core.mk; the same flags). The render switches the
- * tests need (no culling, the scalar DOUBLE loop) are arguments of
- * phong__render_with (phong_impl.h), not flags. */
+ * tests need (no culling, the scalar DOUBLE loop, the smallest chunks) are
+ * arguments of phong__render_rows_with (phong_dispatch.h), not flags. */
 #ifndef PHONGD_PHONG_TEST_H
 #define PHONGD_PHONG_TEST_H
 
-#include "core/phong_impl.h"
+#include "core/phong_dispatch.h"
+#include "core/phong_float.h"
+#include "core/phong_kernels.h"
 
 /* (1 - omx)^n as the float kernel computes it: by binary powering (integer n
  * in [1, 2^20]) or by the polynomial log and exp (any n >= 1). */

@@ -84,10 +84,11 @@ static void time_render(enum phong_path path, uint32_t n, unsigned th, int reps,
     void *img = mem_alloc(phong_image_bytes(&s));
     double wall[64], cpu[64];
     struct phong_render_info info = {0};
-    phong_render(&s, path, th, img, &info); /* warm */
+    (void)th; /* the core renders on this thread; splitting is the pipeline's */
+    phong_render(&s, path, img, &info); /* warm */
     for (int r = 0; r < reps; r++) {
         double t0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_PROCESS_CPUTIME_ID);
-        phong_render(&s, path, th, img, &info);
+        phong_render(&s, path, img, &info);
         wall[r] = now(CLOCK_MONOTONIC) - t0;
         cpu[r] = now(CLOCK_PROCESS_CPUTIME_ID) - c0;
     }
@@ -110,7 +111,7 @@ static void time_points(size_t n, int reps)
     double wall[64], cpu[64];
     for (int r = 0; r < reps; r++) {
         double t0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_PROCESS_CPUTIME_ID);
-        phong_shade_points(&s, (const double(*)[3])p, n, rgb, NULL);
+        phong_shade_points(&s, (const double(*)[3])p, n, rgb, NULL, NULL);
         wall[r] = now(CLOCK_MONOTONIC) - t0;
         cpu[r] = now(CLOCK_PROCESS_CPUTIME_ID) - c0;
     }

@@ -52,7 +52,7 @@ int main(int argc, char **argv)
     double(*v)[3] = calloc(n * sets + 1, sizeof *v);
     if (!v) return 1;
     struct phong_terms terms = {v + n, v + 2 * n, v + 3 * n, v + 4 * n};
-    phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, v, sc.terms ? &terms : NULL);
+    phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, v, sc.terms ? &terms : NULL, NULL);
     for (size_t i = 0; i < n * sets; i++)
         for (int c = 0; c < 3; c++) printf("%a\n", v[i][c]);
     free(v);

@@ -81,7 +81,7 @@ static void *render(size_t sc, int size, struct scene *s, struct pngout_image *i
     size_t nb = phong_image_bytes(&s->core);
     void *px = mem_alloc(nb);
     double t0 = now();
-    phong_render(&s->core, PHONG_PATH_AUTO, 1, px, NULL);
+    phong_render(&s->core, PHONG_PATH_AUTO, px, NULL);
     *shade = now() - t0;
     struct pngout_image i = {px, s->core.image.width, s->core.image.height, s->core.image.bit_depth,
                              s->core.image.alpha, s->core.image.encoding == PHONG_ENCODING_SRGB};

@@ -51,7 +51,7 @@ int main(int argc, char **argv)
         for (int p = 0; p < 2; p++) {
             struct phong_render_info info;
             double c0 = clk(CLOCK_PROCESS_CPUTIME_ID), w0 = clk(CLOCK_MONOTONIC);
-            phong_render(&sc.core, paths[p], 1, px, &info);
+            phong_render(&sc.core, paths[p], px, &info);
             double c1 = clk(CLOCK_PROCESS_CPUTIME_ID), w1 = clk(CLOCK_MONOTONIC);
             printf("%s: work %llu path %s (used %s) cpu_s %.2f wall_s %.2f\n", argv[a],
                    (unsigned long long)work, phong_path_name(paths[p]), phong_path_name(info.path),

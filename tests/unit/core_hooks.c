@@ -36,7 +36,7 @@ void phong__test_dbatch_trace(const struct phong__ctx *x, const double *X, int n
     struct dbatch b;
     if (n > DBATCH) n = DBATCH;
     memcpy(b.X, X, sizeof(double) * (size_t)n);
-    d_trace(x, &b, n, Y);
+    d_trace(x, &b, n, Y, PHONG__CLAMPED);
     for (int m = 0; m < n; m++) {
         hit[m] = b.hit[m] != 0;
         for (int c = 0; c < 3; c++) rgb[m][c] = b.C[c][m];

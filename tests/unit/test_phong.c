@@ -21,6 +21,52 @@
 #include "core/phong_test.h" /* the core's private pieces and test entry points, tested directly */
 #include "scene.h"            /* scene_term_material: how a render gets image.term */
 
+/* What a caller that splits an image over threads does (src/output/pipeline.c):
+ * the region cut into `pieces` row ranges, here rendered one after the other,
+ * with the dispatcher's test switches (opts, may be NULL) and a flag (may be
+ * NULL). The core's bytes must not depend on the cut. Returns the first
+ * answer that is not PHONG_OK. */
+static int render_cut(const struct phong_scene *s, enum phong_path path, unsigned pieces, void *out,
+                      struct phong_render_info *info, const struct phong__render_opts *opts,
+                      const atomic_int *cancel)
+{
+    uint32_t h = s->image.region[3];
+    size_t rb = phong_row_bytes(s, PHONG_OUTPUT_CODES);
+    if (pieces < 1) pieces = 1;
+    if (info) *info = (struct phong_render_info){PHONG_PATH_AUTO, 0};
+    for (unsigned i = 0; i < pieces; i++) {
+        uint32_t a = (uint32_t)((uint64_t)h * i / pieces), b = (uint32_t)((uint64_t)h * (i + 1) / pieces);
+        struct phong_rows rows = {PHONG_OUTPUT_CODES, path, a, b - a, 0, cancel};
+        struct phong_render_info pi = {PHONG_PATH_AUTO, 0};
+        int rc = phong__render_rows_with(s, &rows, (char *)out + rb * a, &pi, opts);
+        if (info) {
+            info->path = pi.path;
+            info->pixels_shaded += pi.pixels_shaded;
+        }
+        if (rc != PHONG_OK) return rc;
+    }
+    if (h == 0 && info) info->path = phong_choose_path(s);
+    return PHONG_OK;
+}
+
+static int render_n(const struct phong_scene *s, enum phong_path path, unsigned pieces, void *out,
+                    struct phong_render_info *info)
+{
+    return render_cut(s, path, pieces, out, info, NULL, NULL);
+}
+
+static int render_opts(const struct phong_scene *s, enum phong_path path, unsigned pieces, void *out,
+                       struct phong_render_info *info, const struct phong__render_opts *opts)
+{
+    return render_cut(s, path, pieces, out, info, opts, NULL);
+}
+
+static int render_flag(const struct phong_scene *s, enum phong_path path, unsigned pieces, void *out,
+                       struct phong_render_info *info, const atomic_int *cancel)
+{
+    return render_cut(s, path, pieces, out, info, NULL, cancel);
+}
+
 
 /* ---------- scenes ---------- */
 
@@ -107,7 +153,7 @@ static int check_points(const struct phong_scene *s, const double (*p)[3], size_
     double(*td)[3] = mem_alloc(sizeof(double[3]) * n);
     double(*ts)[3] = mem_alloc(sizeof(double[3]) * n);
     struct phong_terms terms = {te, ta, td, ts};
-    phong_shade_points(s, p, n, rgb, &terms);
+    phong_shade_points(s, p, n, rgb, &terms, NULL);
     double nn = largest_exponent(s);
     double sc = fmax(1, sqrt(nn / 1e6));
     int bad = 0;
@@ -177,12 +223,12 @@ static int check_image_path(const struct phong_scene *s, enum phong_path path, c
     size_t bytes = phong_image_bytes(s);
     void *img = mem_alloc(bytes);
     struct phong_render_info info;
-    int rc = phong_render(s, path, 2, img, &info);
+    int rc = render_n(s, path, 2, img, &info);
     *used = info.path;
     {
         /* the span culling never changes a pixel */
         void *nc = mem_alloc(bytes);
-        phong__render_with(s, path, 1, nc, NULL, &(struct phong__render_opts){.no_cull = true});
+        render_opts(s, path, 1, nc, NULL, &(struct phong__render_opts){.no_cull = true});
         checkf(memcmp(nc, img, bytes) == 0, "%s [%s]: culling changes no pixel", what, phong_path_name(info.path));
         mem_free(nc);
     }
@@ -307,7 +353,7 @@ static void test_hand_values(void)
     set3(t.s.material.diffuse, 1, 1, 1);
     struct phong_light *l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
     set3(l->direction, -sqrt(3) / 2, 0, -0.5);
-    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL, NULL);
     checkf(fabs(rgb[0][0] - 0.5) < 1e-15, "Lambert at 60 degrees is 1/2 (got %.17g)", rgb[0][0]);
 
     /* head-on: N = L = V, so R . V = 1 and s^n = 1 for any n */
@@ -318,11 +364,11 @@ static void test_hand_values(void)
     t.s.material.shininess = 1e9;
     l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
     set3(l->direction, 0, 0, -1);
-    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms, NULL);
     checkf(d[0][0] == 0.25 && sp[0][0] == 0.5 && rgb[0][0] == 0.75,
            "head-on light N = L = V: diffuse 0.25, specular 0.5 at shininess 1e9 (got %.17g %.17g)", d[0][0], sp[0][0]);
     t.s.specular_model = PHONG_MODEL_BLINN_PHONG;
-    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms, NULL);
     checkf(sp[0][0] == 0.5, "head-on light, Blinn-Phong: N . H = 1 (got %.17g)", sp[0][0]);
 
     /* attenuation 1 / (1 + d): a point light at distance 2 */
@@ -332,7 +378,7 @@ static void test_hand_values(void)
     l = add_light(&t, PHONG_LIGHT_POINT);
     set3(l->position, 0, 0, 3);
     set3(l->attenuation, 1, 1, 0);
-    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL, NULL);
     checkf(fabs(rgb[0][0] - 1.0 / 3) < 1e-16, "attenuation 1/(1 + d) at d = 2 is 1/3 (got %.17g)", rgb[0][0]);
 
     /* spot cone edge: c = cos(theta) for a spot axis tilted theta from -L */
@@ -346,7 +392,7 @@ static void test_hand_values(void)
         set3(l->direction, 0, sin(th), -cos(th));
         l->cutoff = 30;
         l->exponent = k == 2 ? 2 : 0;
-        phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+        phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL, NULL);
         double want = k == 0 ? 1 : k == 1 ? 0 : cos(th) * cos(th);
         checkf(fabs(rgb[0][0] - want) < 1e-15, "spot cone 30 deg, axis at %.1f deg, exponent %g: %.17g (want %.17g)",
                th * 180 / M_PI, l->exponent, rgb[0][0], want);
@@ -367,10 +413,10 @@ static void test_hand_values(void)
     t.s.material.shininess = 0;
     l = add_light(&t, PHONG_LIGHT_DIRECTIONAL);
     set3(l->direction, 0, -1, -0.01); /* nearly grazing: R points away from V */
-    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms, NULL);
     checkf(sp[0][0] == 0.5, "0^0 = 1: shininess 0 with R . V < 0 gives ks Ls (got %.17g)", sp[0][0]);
     set3(l->direction, 0, 1, 0.01); /* behind: ndl < 0, no specular leak */
-    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+    phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms, NULL);
     checkf(sp[0][0] == 0 && d[0][0] == 0, "a light behind the surface: no diffuse, no specular leak (got %g)", sp[0][0]);
 
     /* quantisation of backgrounds whose double products with 255 are ties */
@@ -389,7 +435,7 @@ static void test_hand_values(void)
             for (int enc = 0; enc < 2; enc++) {
                 t.s.image.encoding = enc ? PHONG_ENCODING_SRGB : PHONG_ENCODING_LINEAR;
                 uint16_t got[4] = {0}, ref[4] = {0};
-                phong_render(&t.s, PHONG_PATH_AUTO, 1, got, NULL);
+                render_n(&t.s, PHONG_PATH_AUTO, 1, got, NULL);
                 ref_render(&t.s, ref);
                 checkf(memcmp(got, ref, phong_image_bytes(&t.s)) == 0,
                        "background %.1f, %d bit, %s: the exactly rounded value", bgs[k], bits, enc ? "srgb" : "linear");
@@ -554,7 +600,7 @@ static void test_hard_cases(void)
     {
         double p[4][3] = {{0, 0, 1}, {1e-15, 0, 1}, {-1e-15, 0, 1}, {-1, 0, 0}}, rgb[4][3], e[4][3], a[4][3], d[4][3], s[4][3];
         struct phong_terms tr = {e, a, d, s};
-        phong_shade_points(&t.s, (const double(*)[3])p, 4, rgb, &tr);
+        phong_shade_points(&t.s, (const double(*)[3])p, 4, rgb, &tr, NULL);
         int fin = 1;
         for (int k = 0; k < 4; k++)
             for (int c = 0; c < 3; c++) fin &= isfinite(rgb[k][c]) && isfinite(s[k][c]);
@@ -628,7 +674,7 @@ static void test_hard_cases(void)
         struct tscene u;
         lit_scene(&u, 24, 24);
         void *img1 = mem_alloc(phong_image_bytes(&u.s)), *img2 = mem_alloc(phong_image_bytes(&u.s));
-        phong_render(&u.s, PHONG_PATH_DOUBLE, 1, img1, NULL);
+        render_n(&u.s, PHONG_PATH_DOUBLE, 1, img1, NULL);
         double sc[2] = {1e-30, 1e30};
         for (int k = 0; k < 2; k++) {
             lit_scene(&t, 24, 24);
@@ -642,7 +688,7 @@ static void test_hard_cases(void)
             t.l[2].attenuation[2] /= sc[k] * sc[k];
             snprintf(name, sizeof name, "radius %g, the scene scaled to match", sc[k]);
             hard_case(&t, z, 1, name, 1);
-            phong_render(&t.s, PHONG_PATH_DOUBLE, 1, img2, NULL);
+            render_n(&t.s, PHONG_PATH_DOUBLE, 1, img2, NULL);
             size_t n = phong_image_bytes(&u.s), same = 0;
             for (size_t i = 0; i < n; i++) same += ((uint8_t *)img1)[i] == ((uint8_t *)img2)[i];
             checkf(same >= n - n / 1000, "radius %g: the image equals the radius-1 image (%zu of %zu bytes)", sc[k], same, n);
@@ -657,7 +703,7 @@ static void test_hard_cases(void)
     hard_case(&t, NULL, 0, "a point light on the surface", 1);
     {
         double p[1][3] = {{0, 0.6, 0.8}}, rgb[1][3];
-        phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL);
+        phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, NULL, NULL);
         checkf(isfinite(rgb[0][0]), "a point exactly at the light: finite (the light contributes nothing)");
     }
     set3(t.l[2].position, 0.1, 0.3, 0.2);
@@ -723,8 +769,8 @@ static void test_hard_cases(void)
         set3(t.s.camera.eye, 0, 0, 1e100);
         uint8_t img[16 * 16 * 3];
         double p[2][3] = {{0, 0, 1e100}, {0, 1e100, 0}}, rgb[2][3];
-        int rc = phong_render(&t.s, PHONG_PATH_AUTO, 1, img, NULL);
-        phong_shade_points(&t.s, (const double(*)[3])p, 2, rgb, NULL);
+        int rc = render_n(&t.s, PHONG_PATH_AUTO, 1, img, NULL);
+        phong_shade_points(&t.s, (const double(*)[3])p, 2, rgb, NULL, NULL);
         checkf(rc == 0 && isfinite(rgb[0][0] + rgb[1][0]), "the eye exactly on the surface: renders, finite points");
     }
     lit_scene(&t, 16, 16);
@@ -889,7 +935,7 @@ static void test_eye_at_point(void)
             double p[3][3] = {{0, 0, 1}, {0, 0, 7}, {0, 1e-3, 1}};
             double rgb[3][3], te[3][3], ta[3][3], td[3][3], ts[3][3];
             struct phong_terms terms = {te, ta, td, ts};
-            phong_shade_points(&t.s, (const double(*)[3])p, 3, rgb, &terms);
+            phong_shade_points(&t.s, (const double(*)[3])p, 3, rgb, &terms, NULL);
             char what[128];
             snprintf(what, sizeof what, "the eye at the point (%s, shininess %g)", model ? "Blinn-Phong" : "Phong",
                      shins[k]);
@@ -900,7 +946,7 @@ static void test_eye_at_point(void)
             checkf(td[0][0] > 0 && ta[0][0] > 0, "%s: ambient and diffuse stay at E = P", what);
             checkf(check_points(&t.s, (const double(*)[3])p, 3, what) == 0, "%s: the reference agrees", what);
             t.s.local_viewer = false;
-            phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms);
+            phong_shade_points(&t.s, (const double(*)[3])p, 1, rgb, &terms, NULL);
             checkf(ts[0][0] > 0, "%s, infinite viewer: V = -w, the specular term stays", what);
         }
 }
@@ -930,8 +976,8 @@ static void check_term_images(const struct phong_scene *s, const char *what)
         snprintf(name, sizeof name, "%s, term %s", what, names[t]);
         enum phong_path used;
         check_image_path(&z, PHONG_PATH_DOUBLE, ref, name, &used);
-        phong_render(&z, PHONG_PATH_DOUBLE, 1, a, NULL);
-        phong__render_with(&z, PHONG_PATH_DOUBLE, 1, b, NULL, &(struct phong__render_opts){.scalar_double = true});
+        render_n(&z, PHONG_PATH_DOUBLE, 1, a, NULL);
+        render_opts(&z, PHONG_PATH_DOUBLE, 1, b, NULL, &(struct phong__render_opts){.scalar_double = true});
         checkf(memcmp(a, b, bytes) == 0, "%s: the batched and the scalar DOUBLE loop give the same bytes", name);
         term_images++;
         if (phong_choose_path(&z) == PHONG_PATH_FLOAT) {
@@ -1000,7 +1046,7 @@ static void test_properties(void)
             struct phong_scene full = t.s;
             size_t fb = phong_image_bytes(&full);
             uint8_t *img = mem_alloc(fb), *tile = mem_alloc(fb);
-            phong_render(&full, (enum phong_path)path, 2, img, NULL);
+            render_n(&full, (enum phong_path)path, 2, img, NULL);
             unsigned ch = full.image.alpha ? 4 : 3, bpp = ch * full.image.bit_depth / 8;
             int same = 1;
             for (int k = 0; k < 12; k++) {
@@ -1010,7 +1056,7 @@ static void test_properties(void)
                 sub.image.region[1] = y0;
                 sub.image.region[2] = 1 + rand() % (67 - x0);
                 sub.image.region[3] = 1 + rand() % (53 - y0);
-                phong_render(&sub, (enum phong_path)path, 1 + k % 3, tile, NULL);
+                render_n(&sub, (enum phong_path)path, 1 + k % 3, tile, NULL);
                 for (uint32_t j = 0; j < sub.image.region[3]; j++)
                     same &= memcmp(tile + (size_t)j * sub.image.region[2] * bpp,
                                    img + ((size_t)(y0 + j) * 67 + x0) * bpp, (size_t)sub.image.region[2] * bpp) == 0;
@@ -1018,7 +1064,7 @@ static void test_properties(void)
             checkf(same, "12 random regions stitch bit for bit into the full image (%s path, variant %d)",
                    phong_path_name((enum phong_path)path), v);
             /* the span culling changes no pixel */
-            phong__render_with(&full, (enum phong_path)path, 1, tile, NULL,
+            render_opts(&full, (enum phong_path)path, 1, tile, NULL,
                                &(struct phong__render_opts){.no_cull = true});
             checkf(memcmp(img, tile, fb) == 0, "culling outside the sphere's span changes no pixel (%s path, variant %d)",
                    phong_path_name((enum phong_path)path), v);
@@ -1033,8 +1079,8 @@ static void test_properties(void)
         size_t fb = phong_image_bytes(&t.s);
         uint8_t *a = mem_alloc(fb), *b = mem_alloc(fb);
         for (int path = 1; path <= 2; path++) {
-            phong_render(&t.s, (enum phong_path)path, 1, a, NULL);
-            phong_render(&t.s, (enum phong_path)path, 4, b, NULL);
+            render_n(&t.s, (enum phong_path)path, 1, a, NULL);
+            render_n(&t.s, (enum phong_path)path, 4, b, NULL);
             checkf(memcmp(a, b, fb) == 0, "4 threads render the same bytes as 1 (%s)", phong_path_name((enum phong_path)path));
         }
         mem_free(a);
@@ -1052,11 +1098,11 @@ static void test_properties(void)
         double(*sb)[3] = mem_alloc(sizeof(double[3]) * n);
         make_points(&t.s, p, n, NULL, 0);
         struct phong_terms ta = {NULL, NULL, NULL, sa};
-        phong_shade_points(&t.s, (const double(*)[3])p, n, a, &ta);
+        phong_shade_points(&t.s, (const double(*)[3])p, n, a, &ta, NULL);
         for (size_t k = 0; k < n; k += 1000) {
             size_t m = n - k < 1000 ? n - k : 1000;
             struct phong_terms tk = {NULL, NULL, NULL, sb + k};
-            phong_shade_points(&t.s, (const double(*)[3])(p + k), m, b + k, &tk);
+            phong_shade_points(&t.s, (const double(*)[3])(p + k), m, b + k, &tk, NULL);
         }
         checkf(memcmp(a, b, sizeof(double[3]) * n) == 0 && memcmp(sa, sb, sizeof(double[3]) * n) == 0,
                "70000 points at once (threads) equal the same points 1000 at a time");
@@ -1078,8 +1124,8 @@ static void test_properties(void)
         }
         size_t fb = phong_image_bytes(&t.s);
         uint8_t *a = mem_alloc(fb), *b = mem_alloc(fb);
-        phong_render(&t.s, (enum phong_path)path, 1, a, NULL);
-        phong_render(&m.s, (enum phong_path)path, 1, b, NULL);
+        render_n(&t.s, (enum phong_path)path, 1, a, NULL);
+        render_n(&m.s, (enum phong_path)path, 1, b, NULL);
         size_t n = 0, same = 0, far = 0;
         for (uint32_t j = 0; j < 30; j++)
             for (uint32_t i = 0; i < 40; i++)
@@ -1122,7 +1168,7 @@ static void test_largest(void)
     size_t fb = phong_image_bytes(&t.s);
     uint8_t *img = mem_alloc(fb);
     struct phong_render_info info;
-    int rc = phong_render(&t.s, PHONG_PATH_AUTO, 2, img, &info);
+    int rc = render_n(&t.s, PHONG_PATH_AUTO, 2, img, &info);
     int ok = rc == 0, bad = 0;
     for (int k = 0; k < 40; k++) {
         uint32_t i = 1024 + rand() % 2048, j = 1024 + rand() % 2048;
@@ -1158,21 +1204,23 @@ static void timing(void)
     set3(l->position, 3, 3, 3);
     size_t fb = phong_image_bytes(&t.s);
     void *img = mem_alloc(fb);
+    /* on the calling thread: the core starts none (the pipeline's split is
+     * timed by make bench) */
     for (int path = 1; path <= 2; path++)
-        for (unsigned th = 1; th <= 2; th++) {
+        for (unsigned th = 1; th <= 1; th++) {
             struct phong_render_info info;
             double best = HUGE_VAL, cpu = 0;
             for (int rep = 0; rep < 3; rep++) {
                 double t0 = now(CLOCK_MONOTONIC), c0 = now(CLOCK_PROCESS_CPUTIME_ID);
-                phong_render(&t.s, (enum phong_path)path, th, img, &info);
+                render_n(&t.s, (enum phong_path)path, th, img, &info);
                 double dt = now(CLOCK_MONOTONIC) - t0;
                 if (dt < best) {
                     best = dt;
                     cpu = now(CLOCK_PROCESS_CPUTIME_ID) - c0;
                 }
             }
-            printf("# time 1024x1024 (3 lights, 1 sample) %s path, %u thread%s: %.1f ms wall, %.1f ms cpu (best of 3; %llu pixels shaded)\n",
-                   phong_path_name(info.path), th, th > 1 ? "s" : "", best * 1e3, cpu * 1e3,
+            printf("# time 1024x1024 (3 lights, 1 sample) %s path, one thread: %.1f ms wall, %.1f ms cpu (best of 3; %llu pixels shaded)\n",
+                   phong_path_name(info.path), best * 1e3, cpu * 1e3,
                    (unsigned long long)info.pixels_shaded);
         }
     mem_free(img);
@@ -1215,11 +1263,11 @@ static int dbatch_same(const struct phong_scene *s, unsigned threads, const void
     size_t bytes = phong_image_bytes(s);
     void *a = mem_alloc(bytes), *b = mem_alloc(bytes);
     unsigned long rows0 = db_rows_called;
-    int rc = phong__render_with(s, PHONG_PATH_DOUBLE, threads, a, NULL,
+    int rc = render_opts(s, PHONG_PATH_DOUBLE, threads, a, NULL,
                                 &(struct phong__render_opts){.scalar_double = true});
     unsigned long rows1 = db_rows_called;
     struct phong_render_info info = {0};
-    rc |= phong_render(s, PHONG_PATH_DOUBLE, threads, b, &info);
+    rc |= render_n(s, PHONG_PATH_DOUBLE, threads, b, &info);
     if (info.pixels_shaded > 0) {
         db_shaded++;
         db_ran += rows1 == rows0 && db_rows_called > rows1;
@@ -1313,7 +1361,7 @@ static int dbatch_samples(const struct phong_scene *s, int n)
         }
         for (int m = 0; m < 64; m++) {
             double c[3] = {0, 0, 0};
-            int h = phong__trace_double(&x, X[m], Y, c);
+            int h = phong__trace_double(&x, X[m], Y, c, PHONG__CLAMPED);
             db_samples++;
             db_hits += h != 0;
             bad += (h != 0) != (hit[m] != 0) || (h && memcmp(c, rgb[m], sizeof c) != 0);
@@ -1445,8 +1493,8 @@ static void test_dbatch(unsigned seed)
     {
         size_t fb = phong_image_bytes(&t.s);
         void *a = mem_alloc(fb), *b = mem_alloc(fb);
-        phong_render(&t.s, PHONG_PATH_DOUBLE, 1, a, NULL);
-        phong_render(&t.s, PHONG_PATH_DOUBLE, 4, b, NULL);
+        render_n(&t.s, PHONG_PATH_DOUBLE, 1, a, NULL);
+        render_n(&t.s, PHONG_PATH_DOUBLE, 4, b, NULL);
         checkf(memcmp(a, b, fb) == 0, "the batched DOUBLE kernel: 4 threads render the same bytes as 1 (16 bit sRGB)");
         mem_free(a);
         mem_free(b);
@@ -1485,8 +1533,8 @@ static int float_matches_double(const struct phong_scene *s, unsigned long *npx,
     size_t bytes = phong_image_bytes(s);
     uint8_t *a = mem_alloc(bytes), *b = mem_alloc(bytes);
     struct phong_render_info ia, ib;
-    phong_render(s, PHONG_PATH_FLOAT, 2, a, &ia);
-    phong_render(s, PHONG_PATH_DOUBLE, 1, b, &ib);
+    render_n(s, PHONG_PATH_FLOAT, 2, a, &ia);
+    render_n(s, PHONG_PATH_DOUBLE, 1, b, &ib);
     unsigned ch = s->image.alpha ? 4 : 3;
     size_t n = (size_t)s->image.region[2] * s->image.region[3];
     unsigned long d = 0;
@@ -1583,13 +1631,13 @@ static int cols_same(const struct phong_scene *s, int scalar)
 {
     size_t bytes = phong_image_bytes(s);
     uint8_t *ref = mem_alloc(bytes), *img = mem_alloc(bytes);
-    phong_render(s, PHONG_PATH_DOUBLE, 1, ref, NULL);
+    render_n(s, PHONG_PATH_DOUBLE, 1, ref, NULL);
     memcpy(img, ref, bytes);
     struct phong__ctx x;
     phong__ctx_init(s, &x);
     phong__span_init(&x);
     struct phong__out o;
-    phong__out_init(s, &o);
+    phong__out_init(s, PHONG_OUTPUT_CODES, &o);
     const struct phong_image *im = &s->image;
     size_t rowbytes = (size_t)im->region[2] * o.ch * (o.bits / 8), pxb = (size_t)o.ch * (o.bits / 8);
     uint32_t cols[600];
@@ -1677,12 +1725,12 @@ static void test_cancel_same(unsigned seed)
         for (int pi = 0; pi < 2; pi++) {
             enum phong_path path = pi ? PHONG_PATH_DOUBLE : PHONG_PATH_AUTO;
             struct phong_render_info ia, ib;
-            phong_render(&t.s, path, 1, a, &ia);
+            render_n(&t.s, path, 1, a, &ia);
             /* chunk_work 1: every chunk is 8 columns, the smallest */
-            int rc = phong__render_with(&t.s, path, 1 + (unsigned)(k % 3), b, &ib,
-                                        &(struct phong__render_opts){.cancel = &flag, .chunk_work = 1});
+            int rc = render_cut(&t.s, path, 1 + (unsigned)(k % 3), b, &ib,
+                                        &(struct phong__render_opts){.chunk_work = 1}, &flag);
             if (rc == 0 && k % 4 == 0) /* the public entry point too, with its own chunks */
-                rc = phong_render_cancellable(&t.s, path, 2, b, &ib, &flag);
+                rc = render_flag(&t.s, path, 2, b, &ib, &flag);
             n++;
             if (rc != 0 || memcmp(a, b, nb) || ia.path != ib.path) {
                 bad++;
@@ -1759,10 +1807,10 @@ static double cancel_latency(enum phong_path path, unsigned threads, int points,
         pts = mem_alloc(n * sizeof *pts);
         rgb = mem_alloc(n * sizeof *rgb);
         for (size_t i = 0; i < n; i++) set3(pts[i], 1 + (double)i / n, 0.5, 0.25);
-        rc = phong_shade_points_cancellable(s, (const double(*)[3])pts, n, rgb, NULL, &flag);
+        rc = phong_shade_points(s, (const double(*)[3])pts, n, rgb, NULL, &flag);
     } else {
         px = mem_alloc(phong_image_bytes(s));
-        rc = phong_render_cancellable(s, path, threads, px, NULL, &flag);
+        rc = render_flag(s, path, threads, px, NULL, &flag);
     }
     double end = now(CLOCK_MONOTONIC), cend = now(CLOCK_THREAD_CPUTIME_ID);
     pthread_join(th, NULL);
@@ -1784,7 +1832,7 @@ static void test_cancel_latency(void)
     atomic_init(&flag, 1);
     void *px = mem_alloc(phong_image_bytes(&t.s));
     double t0 = now(CLOCK_MONOTONIC);
-    int rc = phong_render_cancellable(&t.s, PHONG_PATH_AUTO, 2, px, NULL, &flag);
+    int rc = render_flag(&t.s, PHONG_PATH_AUTO, 2, px, NULL, &flag);
     double dt = now(CLOCK_MONOTONIC) - t0;
     mem_free(px);
     checkf(rc == PHONG_CANCELLED && dt < 0.01, "a flag set before the render: cancelled at once (%.3f ms)", dt * 1e3);
@@ -1793,7 +1841,7 @@ static void test_cancel_latency(void)
     struct { enum phong_path path; unsigned threads; int points; const char *name; } cases[] = {
         {PHONG_PATH_FLOAT, 1, 0, "float path, 1 thread"},
         {PHONG_PATH_DOUBLE, 1, 0, "double path, 1 thread"},
-        {PHONG_PATH_DOUBLE, 2, 0, "double path, 2 threads"},
+        {PHONG_PATH_DOUBLE, 2, 0, "double path, 2 row ranges"},
         {PHONG_PATH_AUTO, 1, 1, "1e6 points"},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
