@@ -36,6 +36,8 @@
 #include <unistd.h>
 
 #include "util/alloc.h"
+#include "util/pool.h"
+#include "output/pipeline.h"
 #include "service/config.h"
 #include "phong.h"
 #include "problem.h"
@@ -391,16 +393,25 @@ static int cmd_render(int argc, char **argv)
         double *t = malloc(sizeof(double) * (size_t)(runs + 1));
         struct phong_render_info info = {0};
         int n = 0;
+        /* the product's split: the pipeline's row stage over a pool made
+         * beforehand, as the daemon's is */
+        struct pool *pool = !tb && threads > 1 ? pool_create(threads - 1) : NULL;
+        struct pipeline_job job = pipeline_job_default();
+        job.scene = &b.s;
+        job.path = p;
+        job.threads = threads;
+        job.pool = pool;
         for (int r = -1; r < runs; r++) { /* r = -1: the warm-up run */
             double a = now();
             if (tb) textbook_render(&b.s, px);
-            else phong_render(&b.s, p, threads, px, &info);
+            else pipeline_render_rows(&job, 0, b.s.image.region[3], px, 0, &info);
             double d = now() - a;
             /* a run of more than 0.3 s is warm after its first milliseconds:
              * it counts, and the slow configurations cost one run less */
             if (r >= 0 || d > 0.3) t[n++] = d;
             if (r == -1 && d > 0.3) r++;
         }
+        pool_destroy(pool);
         qsort(t, (size_t)n, sizeof(double), cmpd);
         struct buf_ctx bc = {px, b.rowbytes};
         struct err e;
@@ -511,7 +522,7 @@ static int cmd_points(int argc, char **argv)
     int k = 0;
     for (int r = -1; r < runs; r++) {
         double a = now();
-        phong_shade_points(&b.s, (const double(*)[3])p, ntime, rgb, NULL);
+        phong_shade_points(&b.s, (const double(*)[3])p, ntime, rgb, NULL, NULL);
         if (r >= 0) t[k++] = now() - a;
     }
     qsort(t, (size_t)k, sizeof(double), cmpd);
@@ -519,7 +530,7 @@ static int cmd_points(int argc, char **argv)
     for (size_t l = 0; l < b.s.nlights; l++)
         if (b.s.lights[l].type == PHONG_LIGHT_SPOT && b.s.lights[l].exponent > nexp) nexp = b.s.lights[l].exponent;
     double scale_n = nexp > 1e6 ? sqrt(nexp / 1e6) : 1.0;
-    phong_shade_points(&b.s, (const double(*)[3])p, nerr, rgb, NULL);
+    phong_shade_points(&b.s, (const double(*)[3])p, nerr, rgb, NULL, NULL);
     double worst = 0;
     for (size_t i = 0; i < nerr; i++) {
         double ref[3];

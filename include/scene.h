@@ -93,10 +93,12 @@ int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
                 const struct limits *limits, struct scene *out, struct problem *err);
 
 /* The same; a large "points" array on /v1/intensities is read by up to
- * threads threads (json_check's JSON_CHECK_POINT_THREADS). */
+ * threads threads of pool (util/pool.h; NULL: the calling thread alone;
+ * json_check's JSON_CHECK_POINT_THREADS). */
+struct pool;
 int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoint,
-                        const struct limits *limits, unsigned threads, struct scene *out,
-                        struct problem *err);
+                        const struct limits *limits, unsigned threads, struct pool *pool,
+                        struct scene *out, struct problem *err);
 
 /* The material that renders term t alone (image.term, 1.1): every
  * coefficient of the other terms set to 0 (emission ke, ambient ka, diffuse

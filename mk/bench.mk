@@ -28,7 +28,7 @@ $(B)/bench/bench_core.o: CFLAGS += -Itests
 $(B)/bench/bench_core.o $(B)/bench/textbook.o: | $(BENCH_DEPS_STAMP)
 
 # Only the objects it needs: the core, the scene parser and what they call.
-BENCH_CORE_OBJS := $(CORE_OBJS) $(SCENE_OBJS) $(UTIL_OBJS)
+BENCH_CORE_OBJS := $(CORE_OBJS) $(SCENE_OBJS) $(OUTPUT_OBJS) $(UTIL_OBJS)
 $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_CORE_OBJS) \
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)

@@ -24,15 +24,22 @@ $(B)/src/output/pngout.o: CFLAGS += -O3
 
 $(B)/tests/unit/test_pngout: $(B)/src/output/pngout.o $(UTIL_OBJS)
 $(B)/tests/unit/test_intensities: $(B)/src/output/intensities.o $(UTIL_OBJS)
+$(B)/tests/unit/test_intensities: TEST_LIBS += -lpthread
 # test_pngdet supplies the allocator itself (it places the ISA-L stream), so
 # it links the body buffer and the pool but not src/util/alloc.o
 $(B)/tests/unit/test_pngdet: $(B)/src/output/pngout.o $(B)/src/util/body.o $(B)/src/util/pool.o
 $(B)/tests/unit/test_pngdet: TEST_LIBS = $(OUTPUT_LIBS) -lpthread
+# the pipeline's row stage over a pool (src/output/pipeline.c, util/pool.c),
+# and its blocks against its whole answers
+$(B)/tests/unit/test_render_exec: $(OUTPUT_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
+$(B)/tests/unit/test_render_exec: TEST_LIBS = $(OUTPUT_LIBS) $(CORE_LIBS)
+$(B)/tests/unit/test_pipeline: $(OUTPUT_OBJS) $(SCENE_OBJS) $(CORE_OBJS) $(UTIL_OBJS)
+$(B)/tests/unit/test_pipeline: TEST_LIBS += $(EXR_READ_LIBS) $(OUTPUT_LIBS)
 # What reads EXR files back (tests/tools/exrread.h) links OpenEXRCore itself.
 EXR_READ_LIBS := -lOpenEXRCore-3_1
 # the EXR test renders (core), encodes, and reads the file back with OpenEXRCore
-$(B)/tests/unit/test_exr: $(B)/src/output/exr.o $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
-$(B)/tests/unit/test_exr: TEST_LIBS += $(EXR_READ_LIBS)
+$(B)/tests/unit/test_exr: $(OUTPUT_OBJS) $(CORE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
+$(B)/tests/unit/test_exr: TEST_LIBS += $(EXR_READ_LIBS) $(OUTPUT_LIBS)
 $(B)/tests/unit/test_exr.o: CFLAGS += $(EXR_CFLAGS)
 # the fuzzers' clang objects (scene.mk's rule) need the same include path
 $(B)/fuzzobj/src/output/exr.o: FUZZ_CFLAGS += $(EXR_CFLAGS)

@@ -28,7 +28,7 @@ HANDLER_FUZZ_OBJS = $(patsubst $(B)/%,$(B)/fuzzobj/%,$(filter-out $(HANDLER_GEN_
 $(B)/fuzz/fuzz_handler: $(B)/fuzzobj/tests/fuzz/fuzz_handler.o $(HANDLER_FUZZ_OBJS)
 $(B)/fuzz/fuzz_handler: FUZZ_LIBS = $(HANDLER_LIBS) $(PNG_READ_LIBS) $(EXR_READ_LIBS)
 $(B)/fuzz/fuzz_intensities: $(B)/fuzzobj/tests/fuzz/fuzz_intensities.o \
-    $(addprefix $(B)/fuzzobj/src/,output/intensities.o util/body.o util/alloc.o)
+    $(addprefix $(B)/fuzzobj/src/,output/intensities.o util/body.o util/alloc.o util/pool.o)
 
 TEST_EXTRA += $(B)/fuzz/fuzz_handler $(B)/fuzz/fuzz_intensities
 

@@ -3,9 +3,11 @@
  * OpenEXRCore writes through a pwrite-like callback (exr_write_func_ptr_t):
  * the header in order, the chunks, and at exr_finish the chunk offset table
  * back at its place after the header. The callback keeps a growable buffer
- * and writes each piece at its offset. Chunks are encoded one after the
- * other by the library's own pipeline (exr_encoding_*: pack the channels,
- * ZIP-compress), reading the interleaved pixels through per-channel strides.
+ * and writes each piece at its offset. Each chunk's rows are asked of the
+ * row source into a chunk-sized band and encoded by the library's own
+ * pipeline (exr_encoding_*: pack the channels, ZIP-compress), reading the
+ * interleaved pixels through per-channel strides, on the pool's lanes; the
+ * compressed chunks are then written in order on the calling thread.
  *
  * The library is loaded on the first EXR (dlopen of the soname the build
  * found, EXR_SONAME), not at start-up: `phong`, which starts once per image,
@@ -18,9 +20,11 @@
 #include <math.h>
 #include <openexr.h>
 #include <pthread.h>
+#include <stdatomic.h>
 #include <string.h>
 
 #include "util/alloc.h"
+#include "util/pool.h"
 
 /* ---- half from double ---- */
 
@@ -170,112 +174,155 @@ static int channel_index(const char *name)
 }
 
 /* One chunk: where it goes (exr_write_scanline_chunk_info), then its
- * compressed bytes (a copy of the pipeline's), mem_alloc'd. */
+ * compressed bytes (a copy of the library pipeline's), mem_alloc'd. */
 struct chunk {
     exr_chunk_info_t ci;
     void *data;
     uint64_t len;
 };
 
-struct cjob {
+/* The chunks' compression, shared by the lanes: each lane takes the next
+ * chunk not yet taken until none is left or one has failed. */
+struct compress {
     exr_const_context_t ctxt;
     int part;
     const struct exrout_image *im;
-    uint32_t lines, nchunks, tid, nthreads;
+    const struct exrout_rows *src;
+    uint32_t lines, nchunks;
     struct chunk *chunks;
-    exr_result_t r;
+    atomic_uint next;  /* the next chunk to take */
+    atomic_int failed; /* a lane failed: the others stop */
+    int rc;            /* the first failure: a fill's value, or EXROUT_NO_MEMORY (under failed) */
 };
 
-/* Compresses chunks tid, tid + nthreads, ... with one pipeline: the
- * library's pack and ZIP, with its write and its wait-for-my-turn step
- * switched off, so that threads may run at once; the caller writes them. */
-static void *cworker(void *arg)
+static void compress_fail(struct compress *cp, int rc)
 {
-    struct cjob *jb = arg;
-    const struct exrout_image *im = jb->im;
-    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
-    int piped = 0;
-    exr_result_t r = EXR_ERR_SUCCESS;
+    int expected = 0;
+    if (atomic_compare_exchange_strong(&cp->failed, &expected, 1)) cp->rc = rc;
+}
+
+/* Encodes one chunk (rows made by src into px, then the library's pack and
+ * ZIP) with the lane's library pipeline, whose write and wait-for-my-turn
+ * step are switched off so that lanes may run at once; the caller writes
+ * the chunks in order. Returns 0, a fill's value or EXROUT_NO_MEMORY. */
+static int compress_one(struct compress *cp, uint32_t c, unsigned char *px, exr_encode_pipeline_t *pipe,
+                        int *piped)
+{
+    const struct exrout_image *im = cp->im;
     size_t bpe = im->bits / 8, ch = im->alpha ? 4 : 3, pxbytes = ch * bpe;
     size_t rowbytes = (size_t)im->width * pxbytes;
     uint16_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
-    for (uint32_t c = jb->tid; c < jb->nchunks && r == EXR_ERR_SUCCESS; c += jb->nthreads) {
-        struct chunk *ck = &jb->chunks[c];
-        r = piped ? lib.exr_encoding_update(jb->ctxt, jb->part, &ck->ci, &pipe)
-                  : lib.exr_encoding_initialize(jb->ctxt, jb->part, &ck->ci, &pipe);
-        if (r != EXR_ERR_SUCCESS) break;
-        piped = 1;
-        size_t y = (size_t)c * jb->lines;
-        for (int k = 0; k < pipe.channel_count; k++) {
-            exr_coding_channel_info_t *cc = &pipe.channels[k];
-            cc->encode_from_ptr = (const uint8_t *)im->pixels + y * rowbytes +
-                                  (size_t)channel_index(cc->channel_name) * bpe;
-            cc->user_pixel_stride = (int32_t)pxbytes;
-            cc->user_line_stride = (int32_t)rowbytes;
-            cc->user_data_type = pt;
-            cc->user_bytes_per_element = (int16_t)bpe;
-        }
-        r = lib.exr_encoding_choose_default_routines(jb->ctxt, jb->part, &pipe);
-        if (r != EXR_ERR_SUCCESS) break;
-        pipe.yield_until_ready_fn = NULL;
-        pipe.write_fn = NULL;
-        r = lib.exr_encoding_run(jb->ctxt, jb->part, &pipe);
-        if (r != EXR_ERR_SUCCESS) break;
-        if (!pipe.compressed_buffer || pipe.compressed_bytes == 0) {
-            r = EXR_ERR_INVALID_ARGUMENT;
-            break;
-        }
-        ck->data = mem_alloc(pipe.compressed_bytes);
-        if (!ck->data) {
-            r = EXR_ERR_OUT_OF_MEMORY;
-            break;
-        }
-        memcpy(ck->data, pipe.compressed_buffer, pipe.compressed_bytes);
-        ck->len = pipe.compressed_bytes;
+    uint32_t y = c * cp->lines, n = im->height - y < cp->lines ? im->height - y : cp->lines;
+    int f = cp->src->fill(cp->src->ctx, y, n, px, rowbytes);
+    if (f) return f;
+    struct chunk *ck = &cp->chunks[c];
+    exr_result_t r = *piped ? lib.exr_encoding_update(cp->ctxt, cp->part, &ck->ci, pipe)
+                            : lib.exr_encoding_initialize(cp->ctxt, cp->part, &ck->ci, pipe);
+    if (r != EXR_ERR_SUCCESS) return EXROUT_NO_MEMORY;
+    *piped = 1;
+    for (int k = 0; k < pipe->channel_count; k++) {
+        exr_coding_channel_info_t *cc = &pipe->channels[k];
+        cc->encode_from_ptr = px + (size_t)channel_index(cc->channel_name) * bpe;
+        cc->user_pixel_stride = (int32_t)pxbytes;
+        cc->user_line_stride = (int32_t)rowbytes;
+        cc->user_data_type = pt;
+        cc->user_bytes_per_element = (int16_t)bpe;
     }
-    if (piped) {
-        exr_result_t d = lib.exr_encoding_destroy(jb->ctxt, &pipe);
-        if (r == EXR_ERR_SUCCESS) r = d;
-    }
-    jb->r = r;
-    return NULL;
+    r = lib.exr_encoding_choose_default_routines(cp->ctxt, cp->part, pipe);
+    if (r != EXR_ERR_SUCCESS) return EXROUT_NO_MEMORY;
+    pipe->yield_until_ready_fn = NULL;
+    pipe->write_fn = NULL;
+    r = lib.exr_encoding_run(cp->ctxt, cp->part, pipe);
+    if (r != EXR_ERR_SUCCESS || !pipe->compressed_buffer || pipe->compressed_bytes == 0)
+        return EXROUT_NO_MEMORY;
+    ck->data = mem_alloc(pipe->compressed_bytes);
+    if (!ck->data) return EXROUT_NO_MEMORY;
+    memcpy(ck->data, pipe->compressed_buffer, pipe->compressed_bytes);
+    ck->len = pipe->compressed_bytes;
+    return 0;
 }
 
-#define EXROUT_MAXT 64
-
-static exr_result_t compress_chunks(exr_const_context_t ctxt, int part, const struct exrout_image *im,
-                                    uint32_t lines, struct chunk *chunks, uint32_t nchunks)
+/* A task of the pool: one lane, with its own library pipeline and a band of
+ * one chunk's pixels. */
+static void compress_lane(void *arg, unsigned lane)
 {
-    unsigned T = im->threads < 1 ? 1 : im->threads;
-    if (T > EXROUT_MAXT) T = EXROUT_MAXT;
-    if (T > nchunks) T = nchunks;
-    struct cjob jobs[EXROUT_MAXT];
-    pthread_t th[EXROUT_MAXT];
-    for (unsigned t = 0; t < T; t++)
-        jobs[t] = (struct cjob){ctxt, part, im, lines, nchunks, t, T, chunks, EXR_ERR_SUCCESS};
-    unsigned started = 0;
-    exr_result_t r = EXR_ERR_SUCCESS;
-    for (unsigned t = 1; t < T; t++) {
-        if (pthread_create(&th[t], NULL, cworker, &jobs[t]) != 0) break; /* its chunks: below */
-        started = t;
+    (void)lane;
+    struct compress *cp = arg;
+    const struct exrout_image *im = cp->im;
+    size_t rowbytes = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8);
+    unsigned char *px = NULL;
+    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
+    int piped = 0;
+    for (;;) {
+        if (atomic_load_explicit(&cp->failed, memory_order_relaxed)) break;
+        uint32_t c = atomic_fetch_add_explicit(&cp->next, 1, memory_order_relaxed);
+        if (c >= cp->nchunks) break;
+        if (!px && !(px = mem_alloc(rowbytes * cp->lines))) {
+            compress_fail(cp, EXROUT_NO_MEMORY);
+            break;
+        }
+        int rc = compress_one(cp, c, px, &pipe, &piped);
+        if (rc) {
+            compress_fail(cp, rc);
+            break;
+        }
     }
-    cworker(&jobs[0]);
-    for (unsigned t = 1; t <= started; t++) pthread_join(th[t], NULL);
-    /* a thread that did not start leaves its chunks to this one */
-    for (unsigned t = started + 1; t < T; t++) cworker(&jobs[t]);
-    for (unsigned t = 0; t < T; t++)
-        if (r == EXR_ERR_SUCCESS) r = jobs[t].r;
-    return r;
+    if (piped && lib.exr_encoding_destroy(cp->ctxt, &pipe) != EXR_ERR_SUCCESS)
+        compress_fail(cp, EXROUT_NO_MEMORY);
+    mem_free(px);
 }
 
-int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
+/* Every chunk compressed, by up to im->threads lanes of im->pool (the
+ * calling thread's included). Returns 0 or the first failure. */
+static int compress_chunks(exr_const_context_t ctxt, int part, const struct exrout_image *im,
+                           const struct exrout_rows *src, uint32_t lines, struct chunk *chunks,
+                           uint32_t nchunks)
+{
+    struct compress cp = {ctxt, part, im, src, lines, nchunks, chunks, 0, 0, 0};
+    atomic_init(&cp.next, 0);
+    atomic_init(&cp.failed, 0);
+    unsigned lanes = im->threads < 1 ? 1 : im->threads;
+    if (lanes > nchunks) lanes = nchunks;
+    pool_for(im->pool, lanes, lanes, compress_lane, &cp);
+    return atomic_load(&cp.failed) ? cp.rc : 0;
+}
+
+/* exrout_encode's row source: the rows copied from the pixels. */
+struct copy_src {
+    const struct exrout_image *im;
+    const void *pixels;
+};
+
+static int copy_rows(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+{
+    const struct copy_src *cs = ctx;
+    const struct exrout_image *im = cs->im;
+    size_t row = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8);
+    const unsigned char *px = (const unsigned char *)cs->pixels + row * y;
+    for (uint32_t k = 0; k < n; k++) memcpy((unsigned char *)dst + stride * k, px + row * k, row);
+    return 0;
+}
+
+int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr, size_t *len)
 {
     *exr = NULL;
     *len = 0;
-    if (!im || !im->pixels || im->width < 1 || im->height < 1 || (im->bits != 16 && im->bits != 32) ||
-        im->x0 > INT32_MAX - im->width || im->y0 > INT32_MAX - im->height)
-        return -1;
-    if (!exrout_available()) return -2;
+    if (!pixels) return EXROUT_NO_MEMORY;
+    struct copy_src cs = {im, pixels};
+    struct exrout_rows src = {copy_rows, &cs};
+    return exrout_encode_rows(im, &src, exr, len);
+}
+
+int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *src, char **exr,
+                       size_t *len)
+{
+    *exr = NULL;
+    *len = 0;
+    if (!im || !src || !src->fill || im->width < 1 || im->height < 1 ||
+        (im->bits != 16 && im->bits != 32) || im->x0 > INT32_MAX - im->width ||
+        im->y0 > INT32_MAX - im->height)
+        return EXROUT_NO_MEMORY;
+    if (!exrout_available()) return EXROUT_NO_LIBRARY;
     struct sink sk = {NULL, 0, 0, 0};
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = quiet;
@@ -324,7 +371,11 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
     /* every chunk's place, on this thread (the library's write bookkeeping) */
     for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
         r = lib.exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), &chunks[c].ci);
-    if (r == EXR_ERR_SUCCESS && nchunks) r = compress_chunks(ctxt, part, im, (uint32_t)lines, chunks, nchunks);
+    int fill_rc = 0;
+    if (r == EXR_ERR_SUCCESS && nchunks) {
+        fill_rc = compress_chunks(ctxt, part, im, src, (uint32_t)lines, chunks, nchunks);
+        if (fill_rc) r = EXR_ERR_UNKNOWN;
+    }
     /* and written in order: the same bytes whichever thread compressed what */
     for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
         r = lib.exr_write_scanline_chunk(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), chunks[c].data,
@@ -338,7 +389,7 @@ int exrout_encode(const struct exrout_image *im, char **exr, size_t *len)
     }
     if (r != EXR_ERR_SUCCESS || sk.oom) {
         mem_free(sk.data);
-        return -1;
+        return fill_rc ? fill_rc : EXROUT_NO_MEMORY;
     }
     *exr = sk.data;
     *len = sk.len;

@@ -2,12 +2,13 @@
  * "exr", contract 1.1), written by OpenEXRCore (Debian's libopenexr-dev 3.1),
  * not by hand.
  *
- *   double band[rows * w * ch];                    // phong_render_linear's output
- *   uint16_t *px = mem_alloc(w * h * ch * 2);      // half: bits 16
- *   exrout_pack(band, rows * w * ch, 16, px + ...); // once per band of rows
- *   struct exrout_image im = {px, w, h, x0, y0, W, H, 16, alpha, threads};
+ *   struct exrout_image im = {w, h, x0, y0, W, H, 16, alpha, threads, pool};
  *   char *exr; size_t len;
- *   if (exrout_encode(&im, &exr, &len) != 0) ...   // out of memory: 500
+ *   // from pixels in memory (half bit patterns or floats, rows packed):
+ *   if (exrout_encode(&im, px, &exr, &len) != EXROUT_OK) ...     // 500
+ *   // or from a row source, never holding the image's pixels:
+ *   struct exrout_rows src = {fill, ctx};   // fill packs with exrout_pack
+ *   int rc = exrout_encode_rows(&im, &src, &exr, &len);
  *   ... mem_free(exr);
  *
  * The file: one scanline part, channels R, G, B (and A with alpha; stored in
@@ -29,27 +30,56 @@
 #include <stddef.h>
 #include <stdint.h>
 
+struct pool; /* util/pool.h */
+
 struct exrout_image {
-    const void *pixels;               /* rows top to bottom, channels R, G, B (, A) interleaved:
-                                         uint16_t half bit patterns (bits 16) or float (32) */
     uint32_t width, height;           /* the data window's size, >= 1 */
     uint32_t x0, y0;                  /* its top-left pixel in the full image */
     uint32_t full_width, full_height; /* the display window (the whole image) */
     unsigned bits;                    /* 16 (half) or 32 (float) */
     bool alpha;                       /* RGBA (premultiplied, as OpenEXR defines it), else RGB */
-    unsigned threads;                 /* chunks compressed by up to this many threads (0 or 1:
-                                         the caller's only); the bytes do not depend on it */
+    unsigned threads;                 /* chunks made and compressed by up to this many threads
+                                         of pool at once, the caller's included (0 or 1: the
+                                         caller's only); the bytes do not depend on it */
+    struct pool *pool;                /* util/pool.h; NULL: the caller's thread only */
+};
+
+/* What exrout_encode and exrout_encode_rows answer (a row source's own
+ * non-zero values are passed back as they are: keep them positive). */
+enum exrout_result {
+    EXROUT_OK = 0,
+    EXROUT_NO_MEMORY = -1, /* out of memory, or OpenEXRCore refused the arguments */
+    EXROUT_NO_LIBRARY = -2 /* OpenEXRCore could not be loaded */
+};
+
+/* Where exrout_encode_rows gets the pixels: fill(ctx, y, n, dst, stride)
+ * writes rows y .. y + n - 1 of the data window (channels R, G, B (, A)
+ * interleaved, uint16_t half bit patterns for bits 16 or floats for 32, as
+ * exrout_pack writes them), row y + k at dst + k * stride, and returns 0,
+ * or a positive value to stop the encode (exrout_encode_rows then returns
+ * it). It is called from the pool's threads at once, for different rows,
+ * one chunk (16 rows, the last one fewer) at a time. */
+struct exrout_rows {
+    int (*fill)(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride);
+    void *ctx;
 };
 
 /* Whether OpenEXRCore could be loaded (it is loaded on the first call of
  * this or exrout_encode, once per process). */
 bool exrout_available(void);
 
-/* Encodes im; returns 0 with a mem_alloc'd file in *exr (*len bytes, caller
- * frees with mem_free), -1 (out of memory, or OpenEXRCore refused the
- * arguments) or -2 (OpenEXRCore could not be loaded) with *exr = NULL,
- * *len = 0. */
-int exrout_encode(const struct exrout_image *im, char **exr, size_t *len);
+/* Encodes im from pixels (rows top to bottom, packed, as struct
+ * exrout_rows's fill writes them): EXROUT_OK with a mem_alloc'd file in *exr
+ * (*len bytes, caller frees with mem_free), else EXROUT_NO_MEMORY or
+ * EXROUT_NO_LIBRARY with *exr = NULL, *len = 0. */
+int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr, size_t *len);
+
+/* The same file from a row source: no image-sized buffer, each chunk's rows
+ * made where it is compressed. The same bytes as exrout_encode of the same
+ * pixels, however many threads. Returns as exrout_encode does, or the first
+ * non-zero value fill returned. */
+int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *src, char **exr,
+                       size_t *len);
 
 /* The IEEE 754 binary16 bit pattern nearest v (round to nearest, ties to
  * even), from the double directly (no detour through float, which could

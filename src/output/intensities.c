@@ -20,7 +20,7 @@
 #include "output/intensities.h"
 
 #include <math.h>
-#include <pthread.h>
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -29,6 +29,7 @@
 
 #include "util/alloc.h"
 #include "util/body.h"
+#include "util/pool.h"
 
 #include "util/decimal_tables.h"
 
@@ -422,143 +423,157 @@ size_t intensities_format_double(double v, char *buf)
 /* Past the end of a piece's room: the scratch of the last format_into. */
 #define PIECE_SLACK (2 * SLACK)
 
-/* One piece of the output: triples [a, b) of one array, each but the array's
- * first with its comma before it, written at out (room for (b - a) *
- * TRIPLE_MAX + PIECE_SLACK bytes); len is what was written. */
-struct piece {
-    const double (*t)[3];
-    size_t a, b;
-    char *out;
-    size_t len;
-};
+static const char *const set_keys[INTENSITIES_MAX_SETS] = {
+    "{\"rgb\":[", ",\"terms\":{\"emission\":[", ",\"ambient\":[", ",\"diffuse\":[",
+    ",\"specular\":["};
+#define KEY_MAX 24 /* the longest key above, and the closing "]}}" */
 
-static void print_piece(struct piece *p)
+void intensities_doc_init(struct intensities_doc *d, const double (*rgb)[3], size_t n,
+                          const struct phong_terms *terms, size_t per_piece)
 {
-    char *o = p->out;
-    for (size_t i = p->a; i < p->b; i++) {
-        if (i) *o++ = ',';
+    memset(d, 0, sizeof *d);
+    d->n = n;
+    d->sets[0] = rgb;
+    d->nsets = 1;
+    if (terms) {
+        d->sets[1] = (const double(*)[3])terms->emission;
+        d->sets[2] = (const double(*)[3])terms->ambient;
+        d->sets[3] = (const double(*)[3])terms->diffuse;
+        d->sets[4] = (const double(*)[3])terms->specular;
+        d->nsets = INTENSITIES_MAX_SETS;
+    }
+    if (per_piece < 1) per_piece = 1;
+    /* every set has at least one piece: its key and brackets */
+    d->per_set = n / per_piece + (n % per_piece != 0);
+    if (d->per_set < 1) d->per_set = 1;
+}
+
+size_t intensities_doc_pieces(const struct intensities_doc *d)
+{
+    return d->nsets * d->per_set;
+}
+
+/* Piece k's set and triples [*a, *b). */
+static size_t piece_range(const struct intensities_doc *d, size_t k, size_t *a, size_t *b)
+{
+    size_t s = k / d->per_set, i = k % d->per_set;
+    *a = d->sets[s] ? d->n / d->per_set * i + (i < d->n % d->per_set ? i : d->n % d->per_set) : 0;
+    *b = d->sets[s] ? *a + d->n / d->per_set + (i < d->n % d->per_set) : 0;
+    return s;
+}
+
+size_t intensities_piece_room(const struct intensities_doc *d, size_t k)
+{
+    size_t a, b;
+    piece_range(d, k, &a, &b);
+    return (b - a) * TRIPLE_MAX + KEY_MAX + PIECE_SLACK;
+}
+
+size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out)
+{
+    size_t a, b, s = piece_range(d, k, &a, &b), i = k % d->per_set;
+    char *o = out;
+    if (i == 0) {
+        size_t kl = strlen(set_keys[s]);
+        memcpy(o, set_keys[s], kl);
+        o += kl;
+    }
+    const double(*t)[3] = d->sets[s];
+    for (size_t j = a; j < b; j++) {
+        if (j) *o++ = ',';
         *o++ = '[';
-        o += format_into(p->t[i][0], o);
+        o += format_into(t[j][0], o);
         *o++ = ',';
-        o += format_into(p->t[i][1], o);
+        o += format_into(t[j][1], o);
         *o++ = ',';
-        o += format_into(p->t[i][2], o);
+        o += format_into(t[j][2], o);
         *o++ = ']';
     }
-    p->len = (size_t)(o - p->out);
+    if (i + 1 == d->per_set) {
+        *o++ = ']';
+        if (s + 1 == d->nsets) {
+            if (d->nsets > 1) *o++ = '}';
+            *o++ = '}';
+        }
+    }
+    return (size_t)(o - out);
 }
 
-struct worker {
-    struct piece *pieces;
-    size_t first, step, count;
+/* The whole body's pieces, each printed at the start of its own room (every
+ * room in the one block), then moved down to its place: a memmove within
+ * pages already touched, where growing a buffer or joining per-thread
+ * buffers copied and faulted in everything again. Unused room at the end is
+ * never touched, so costs no memory. */
+struct print_all {
+    const struct intensities_doc *d;
+    char **at;   /* each piece's room */
+    size_t *len; /* what it printed */
+    const atomic_int *cancel;
 };
 
-static void *work(void *arg)
+static void print_task(void *arg, unsigned k)
 {
-    struct worker *w = arg;
-    for (size_t k = w->first; k < w->count; k += w->step) print_piece(&w->pieces[k]);
-    return NULL;
+    struct print_all *pa = arg;
+    if (pa->cancel && atomic_load_explicit(pa->cancel, memory_order_relaxed)) return;
+    pa->len[k] = intensities_piece(pa->d, k, pa->at[k]);
 }
 
-#define MAX_PRINT_THREADS 16
-#define MAX_SETS 5
+/* From this many triples over all sets on, the pieces go to the pool. */
+#define PRINT_SPLIT_MIN 200000
+#define PRINT_PIECE_TRIPLES 16384
+#define PRINT_MAX_PIECES 1024
 
-static const char *const set_keys[MAX_SETS] = {"{\"rgb\":[", ",\"terms\":{\"emission\":[",
-                                               ",\"ambient\":[", ",\"diffuse\":[",
-                                               ",\"specular\":["};
-
-/* The whole body is written into one block sized for the longest numbers,
- * with no copy for one thread. With several, each piece is written at the
- * start of its own room (every piece in the same block), then moved down
- * to its place: a memmove within pages already touched, where growing a
- * buffer or joining per-thread buffers copied and faulted in everything
- * again. Unused room at the end is never touched, so costs no memory. */
 char *intensities_to_json_mt(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
-                             unsigned nthreads, size_t *len)
+                             unsigned nthreads, struct pool *pool, const atomic_int *cancel,
+                             size_t *len)
 {
     *len = 0;
-    size_t nsets = terms ? MAX_SETS : 1;
-    if (nthreads < 1 || n * nsets < 200000) nthreads = 1;
-    if (nthreads > MAX_PRINT_THREADS) nthreads = MAX_PRINT_THREADS;
-    const double(*sets[MAX_SETS])[3] = {rgb};
-    if (terms) {
-        sets[1] = (const double(*)[3])terms->emission;
-        sets[2] = (const double(*)[3])terms->ambient;
-        sets[3] = (const double(*)[3])terms->diffuse;
-        sets[4] = (const double(*)[3])terms->specular;
-    }
-    size_t npieces = nsets * nthreads;
+    size_t nsets = terms ? INTENSITIES_MAX_SETS : 1;
     if (n > (SIZE_MAX / 2 - 4096) / TRIPLE_MAX / nsets) return NULL;
-    size_t room = 64 + n * nsets * TRIPLE_MAX + (npieces + 1) * (PIECE_SLACK + 32);
-    struct piece pieces[MAX_SETS * MAX_PRINT_THREADS];
+    bool split = nthreads > 1 && pool && n * nsets >= PRINT_SPLIT_MIN;
+    size_t per = split ? PRINT_PIECE_TRIPLES : n + 1;
+    if (split && n / per > PRINT_MAX_PIECES / nsets) per = n / (PRINT_MAX_PIECES / nsets) + 1;
+    struct intensities_doc d;
+    intensities_doc_init(&d, rgb, n, terms, per);
+    size_t np = intensities_doc_pieces(&d), room = 1;
+    for (size_t k = 0; k < np; k++) room += intensities_piece_room(&d, k);
     char *json = mem_alloc(room);
-    if (!json) return NULL;
+    char **at = mem_alloc(np * sizeof *at);
+    size_t *plen = mem_calloc(np, sizeof *plen);
+    if (!json || !at || !plen) {
+        mem_free(json);
+        mem_free(at);
+        mem_free(plen);
+        return NULL;
+    }
     body_advise_huge(json, room);
-    /* the room of each piece, after its set's key */
-    char *at = json;
-    for (size_t s = 0; s < nsets; s++) {
-        at += strlen(set_keys[s]);
-        for (unsigned t = 0; t < nthreads; t++) {
-            struct piece *p = &pieces[s * nthreads + t];
-            p->t = sets[s] ? sets[s] : rgb;
-            p->a = sets[s] ? n * t / nthreads : 0;
-            p->b = sets[s] ? n * (t + 1) / nthreads : 0;
-            p->out = at;
-            p->len = 0;
-            at += (p->b - p->a) * TRIPLE_MAX + (nthreads > 1 ? PIECE_SLACK : 0);
-        }
-        at += 1; /* ']' */
+    char *o = json;
+    for (size_t k = 0; k < np; k++) {
+        at[k] = o;
+        o += intensities_piece_room(&d, k);
     }
-    if (nthreads == 1) {
-        /* one after the other, each written where the last one ended */
-        char *o = json;
-        for (size_t s = 0; s < nsets; s++) {
-            size_t kl = strlen(set_keys[s]);
-            memcpy(o, set_keys[s], kl);
-            pieces[s].out = o + kl;
-            print_piece(&pieces[s]);
-            o = pieces[s].out + pieces[s].len;
-            *o++ = ']';
-        }
-        at = o;
-    } else {
-        struct worker w[MAX_PRINT_THREADS];
-        pthread_t tid[MAX_PRINT_THREADS];
-        bool started[MAX_PRINT_THREADS] = {false};
-        for (unsigned t = 0; t < nthreads; t++)
-            w[t] = (struct worker){pieces, t, nthreads, npieces};
-        for (unsigned t = 1; t < nthreads; t++)
-            started[t] = pthread_create(&tid[t], NULL, work, &w[t]) == 0;
-        work(&w[0]);
-        for (unsigned t = 1; t < nthreads; t++) {
-            if (started[t]) pthread_join(tid[t], NULL);
-            else work(&w[t]); /* no thread: do its share here */
-        }
-        /* in order, each moved down to where the last one ended: never past
-         * its own room's start, so never over a piece not yet moved */
-        char *o = json;
-        for (size_t s = 0; s < nsets; s++) {
-            size_t kl = strlen(set_keys[s]);
-            memcpy(o, set_keys[s], kl);
-            o += kl;
-            for (unsigned t = 0; t < nthreads; t++) {
-                struct piece *p = &pieces[s * nthreads + t];
-                if (p->len && o != p->out) memmove(o, p->out, p->len);
-                o += p->len;
-            }
-            *o++ = ']';
-        }
-        at = o;
+    struct print_all pa = {&d, at, plen, cancel};
+    pool_for(split ? pool : NULL, (unsigned)np, nthreads, print_task, &pa);
+    /* in order, each moved down to where the last one ended: never past its
+     * own room's start, so never over a piece not yet moved */
+    o = json;
+    for (size_t k = 0; k < np; k++) {
+        if (plen[k] && o != at[k]) memmove(o, at[k], plen[k]);
+        o += plen[k];
     }
-    if (terms) *at++ = '}';
-    *at++ = '}';
-    *at = '\0';
-    *len = (size_t)(at - json);
+    *o = '\0';
+    mem_free(at);
+    mem_free(plen);
+    if (cancel && atomic_load(cancel)) {
+        mem_free(json);
+        return NULL;
+    }
+    *len = (size_t)(o - json);
     return json;
 }
 
 char *intensities_to_json(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
                           size_t *len)
 {
-    return intensities_to_json_mt(rgb, n, terms, 1, len);
+    return intensities_to_json_mt(rgb, n, terms, 1, NULL, NULL, len);
 }

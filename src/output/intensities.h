@@ -12,9 +12,12 @@
 #ifndef PHONGD_INTENSITIES_H
 #define PHONGD_INTENSITIES_H
 
+#include <stdatomic.h>
 #include <stddef.h>
 
 #include "phong.h"
+
+struct pool; /* util/pool.h */
 
 /* Longest output of intensities_format_double, NUL excluded. */
 #define INTENSITIES_DOUBLE_MAX 25
@@ -32,10 +35,33 @@ size_t intensities_format_double(double v, char *buf);
 char *intensities_to_json(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
                           size_t *len);
 
-/* The same, printed by up to nthreads threads (each a slice of every
- * array; 1, or fewer than 200 000 triples, prints on the calling thread),
- * into the one block returned. Identical bytes. */
+/* The same, printed by up to nthreads threads of pool (util/pool.h; the
+ * caller's included; 1, a NULL pool, or fewer than 200 000 triples over all
+ * arrays prints on the calling thread), into the one block returned.
+ * Identical bytes. NULL also when *cancel (cancel may be NULL) was set
+ * while printing: the caller tells which by its flag. */
 char *intensities_to_json_mt(const double (*rgb)[3], size_t n, const struct phong_terms *terms,
-                             unsigned nthreads, size_t *len);
+                             unsigned nthreads, struct pool *pool, const atomic_int *cancel,
+                             size_t *len);
+
+/* The same body in pieces, for printing on many threads or streaming:
+ * piece k of intensities_doc_pieces(d) is a set's key (on its first
+ * piece), per_piece triples of that set (fewer on the last ones) and its
+ * closing brackets (on its last piece); the pieces in order are
+ * intensities_to_json's bytes, and any piece may be printed on any thread
+ * at any time. The doc points into rgb and terms, which must outlive it. */
+#define INTENSITIES_MAX_SETS 5
+struct intensities_doc {
+    const double (*sets[INTENSITIES_MAX_SETS])[3]; /* rgb, then the terms (a NULL term: []) */
+    size_t nsets, n, per_set;
+};
+void intensities_doc_init(struct intensities_doc *d, const double (*rgb)[3], size_t n,
+                          const struct phong_terms *terms, size_t per_piece);
+size_t intensities_doc_pieces(const struct intensities_doc *d);
+/* Bytes piece k may need (its text is shorter). */
+size_t intensities_piece_room(const struct intensities_doc *d, size_t k);
+/* Prints piece k at out (intensities_piece_room bytes); returns its length
+ * (no NUL). */
+size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out);
 
 #endif

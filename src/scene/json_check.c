@@ -18,7 +18,6 @@
 #include "util/decimal_tables.h"
 #include "scene/json_check.h"
 
-#include <pthread.h>
 #include <stdarg.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -27,6 +26,7 @@
 #include <string.h>
 
 #include "util/alloc.h"
+#include "util/pool.h"
 
 /* cJSON copies at most this many characters of a number (1.7.x). */
 #define CJSON_NUMBER_MAX 63
@@ -70,6 +70,7 @@ struct jc {
     char *patched;
     int fast;                /* JSON_CHECK_FAST_POINTS asked for */
     unsigned point_threads;  /* JSON_CHECK_POINT_THREADS(n): n */
+    struct pool *pool;       /* their threads */
     int fp_taken;            /* the root's "points" was read by jc_fast_points */
     size_t fp_start, fp_end; /* its bytes: [fp_start, fp_end) */
     size_t fp_ordinal, fp_count;
@@ -623,10 +624,10 @@ static void read_point_run(struct point_run *r)
     }
 }
 
-static void *point_run_thread(void *arg)
+/* A task of the pool: run i. */
+static void point_run_task(void *arg, unsigned i)
 {
-    read_point_run(arg);
-    return NULL;
+    read_point_run((struct point_run *)arg + i);
 }
 
 /* Below this many bytes after the array's '[', one thread reads the points. */
@@ -668,8 +669,6 @@ static int jc_fast_points(struct jc *c)
     const unsigned char *s = c->s;
     size_t n = c->len, first = c->pos + 1;
     struct point_run runs[POINT_RUNS_MAX];
-    pthread_t tid[POINT_RUNS_MAX];
-    bool started[POINT_RUNS_MAX] = {false};
     unsigned nruns = 1;
     runs[0] = (struct point_run){s, n, first, SIZE_MAX, NULL, 0, 0, 0, RUN_FAILED};
     unsigned want = c->point_threads > POINT_RUNS_MAX ? POINT_RUNS_MAX : c->point_threads;
@@ -683,17 +682,15 @@ static int jc_fast_points(struct jc *c)
             runs[nruns] = (struct point_run){s, n, at, SIZE_MAX, NULL, 0, 0, 0, RUN_FAILED};
             nruns++;
         }
-        for (unsigned t = 1; t < nruns; t++)
-            started[t] = pthread_create(&tid[t], NULL, point_run_thread, &runs[t]) == 0;
     }
-    read_point_run(&runs[0]);
-    for (unsigned t = 1; t < nruns; t++)
-        if (started[t]) pthread_join(tid[t], NULL);
+    /* the runs on the pool's workers and this thread at once (without a
+     * pool, all here in turn: the same outcome) */
+    pool_for(c->pool, nruns, nruns, point_run_task, runs);
     struct point_run *r0 = &runs[0];
     unsigned next = 1;
     while (r0->status == RUN_HANDOFF) {
         struct point_run *r = &runs[next];
-        if (started[next] && r->status != RUN_FAILED && join_runs(r0, r)) {
+        if (r->status != RUN_FAILED && join_runs(r0, r)) {
             r0->status = r->status;
             r0->end = r->end;
             next++;
@@ -918,11 +915,11 @@ static void jc_release(struct jc *c)
 
 int json_check(const char *body, size_t len, struct json_check *out, struct problem *err)
 {
-    return json_check_opts(body, len, 0, out, err);
+    return json_check_opts(body, len, 0, NULL, out, err);
 }
 
-int json_check_opts(const char *body, size_t len, unsigned flags, struct json_check *out,
-                    struct problem *err)
+int json_check_opts(const char *body, size_t len, unsigned flags, struct pool *pool,
+                    struct json_check *out, struct problem *err)
 {
     memset(out, 0, sizeof *out);
     struct jc *c = mem_calloc(1, sizeof *c);
@@ -935,6 +932,7 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct json_ch
     c->err = err;
     c->fast = (flags & JSON_CHECK_FAST_POINTS) != 0;
     c->point_threads = (flags >> JSON_CHECK_POINT_THREADS_SHIFT) & 0xffu;
+    c->pool = pool;
     int rc = -1;
     if (len >= 3 && c->s[0] == 0xEF && c->s[1] == 0xBB && c->s[2] == 0xBF) {
         problem_set(err, 400, "",

@@ -64,20 +64,24 @@ struct json_check {
     size_t npoints, points_ordinal;
 };
 
+struct pool; /* util/pool.h */
+
 #define JSON_CHECK_FAST_POINTS 1u
 /* With JSON_CHECK_FAST_POINTS: a large "points" array may be read by up to
- * n threads (n <= 255; 0 or 1: by the calling thread). Same outcome. */
+ * n threads of json_check_opts' pool (n <= 255; 0 or 1, or no pool: by the
+ * calling thread). Same outcome. */
 #define JSON_CHECK_POINT_THREADS_SHIFT 8
 #define JSON_CHECK_POINT_THREADS(n) (((unsigned)(n) & 0xffu) << JSON_CHECK_POINT_THREADS_SHIFT)
 
 /* Checks len bytes (need not be NUL-terminated). Returns 0 and fills *out
  * (release with json_check_free), or -1 with a 400 problem in *err (500 when
  * out of memory); on error *out holds nothing to free. json_check_opts takes
- * JSON_CHECK_FAST_POINTS; the outcome (success or the problem) is the same
+ * JSON_CHECK_FAST_POINTS and the point threads' pool (util/pool.h, may be
+ * NULL); the outcome (success or the problem) is the same
  * with and without it. */
 int json_check(const char *body, size_t len, struct json_check *out, struct problem *err);
-int json_check_opts(const char *body, size_t len, unsigned flags, struct json_check *out,
-                    struct problem *err);
+int json_check_opts(const char *body, size_t len, unsigned flags, struct pool *pool,
+                    struct json_check *out, struct problem *err);
 
 /* Reads one JSON number (RFC 8259 grammar exactly) at the start of the n
  * bytes at s: returns its length and the double strtod would give in *out

@@ -1460,8 +1460,8 @@ void scene_free(struct scene *sc)
 /* One parse; with JSON_CHECK_FAST_POINTS, *fast_used says whether json_check
  * read the points (then any failure is to be decided by the general path). */
 static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint,
-                      const struct limits *limits, unsigned flags, struct scene *out,
-                      struct problem *err, int *fast_used)
+                      const struct limits *limits, unsigned flags, struct pool *pool,
+                      struct scene *out, struct problem *err, int *fast_used)
 {
     memset(out, 0, sizeof *out);
     *fast_used = 0;
@@ -1470,7 +1470,7 @@ static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint
     if (!limits) limits = &dl;
 
     struct json_check jc;
-    if (json_check_opts(body, len, flags, &jc, err)) {
+    if (json_check_opts(body, len, flags, pool, &jc, err)) {
         *fast_used = flags != 0; /* it may have read them before failing */
         return -1;
     }
@@ -1548,7 +1548,7 @@ int scene_parse_general(const char *body, size_t len, enum scene_endpoint endpoi
                         const struct limits *limits, struct scene *out, struct problem *err)
 {
     int used;
-    return parse_once(body, len, endpoint, limits, 0, out, err, &used);
+    return parse_once(body, len, endpoint, limits, 0, NULL, out, err, &used);
 }
 
 /* The fast points reader on /v1/intensities; whenever it was used and the
@@ -1557,22 +1557,22 @@ int scene_parse_general(const char *body, size_t len, enum scene_endpoint endpoi
 int scene_parse(const char *body, size_t len, enum scene_endpoint endpoint,
                 const struct limits *limits, struct scene *out, struct problem *err)
 {
-    return scene_parse_threads(body, len, endpoint, limits, 1, out, err);
+    return scene_parse_threads(body, len, endpoint, limits, 1, NULL, out, err);
 }
 
 int scene_parse_threads(const char *body, size_t len, enum scene_endpoint endpoint,
-                        const struct limits *limits, unsigned threads, struct scene *out,
-                        struct problem *err)
+                        const struct limits *limits, unsigned threads, struct pool *pool,
+                        struct scene *out, struct problem *err)
 {
     int used = 0;
     unsigned flags = endpoint == SCENE_FOR_INTENSITIES
                          ? JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(threads)
                          : 0;
-    if (!flags) return parse_once(body, len, endpoint, limits, 0, out, err, &used);
+    if (!flags) return parse_once(body, len, endpoint, limits, 0, NULL, out, err, &used);
     int had = err->status != 0; /* problem_set keeps a problem already there */
-    int rc = parse_once(body, len, endpoint, limits, flags, out, err, &used);
+    int rc = parse_once(body, len, endpoint, limits, flags, pool, out, err, &used);
     /* Out of memory (500) is the server's failure either way: not retried. */
     if (rc == 0 || !used || had || err->status == 500) return rc;
     memset(err, 0, sizeof *err);
-    return parse_once(body, len, endpoint, limits, 0, out, err, &used);
+    return parse_once(body, len, endpoint, limits, 0, NULL, out, err, &used);
 }

@@ -1,7 +1,6 @@
 /* handler.c -- routing, parse -> validate -> core -> encode, errors (see handler.h). */
 #include "service/handler.h"
 
-#include <pthread.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <string.h>
@@ -9,15 +8,14 @@
 #include <time.h>
 
 #include "util/alloc.h"
-#include "output/exr.h"
+#include "output/pipeline.h"
 #include "util/body.h"
 #include "util/pool.h"
-#include "output/intensities.h"
 #include "service/cache.h"
 #include "service/etag.h"
 #include "service/metrics.h"
 #include "service/query.h"
-#include "output/pngout.h"
+#include "output/pngout.h" /* PNGOUT_REVISION, for the ETag */
 #include "problem.h"
 #include "scene.h"
 
@@ -341,7 +339,7 @@ static int scene_prologue(const struct handler_env *env, const struct handler_re
     int r = sep == SCENE_FOR_RENDER
                 ? scene_parse(body, len, sep, &env->limits, sc, &pb)
                 : scene_parse_threads(body, len, sep, &env->limits,
-                                      env->threads ? env->threads : 1, sc, &pb);
+                                      env->threads ? env->threads : 1, env->pool, sc, &pb);
     mem_free(decoded);
     if (r != 0) {
         if (!pb.status) problem_set(&pb, 500, "", "the scene could not be read");
@@ -418,234 +416,76 @@ static int answer_200(const struct handler_env *env, struct handler_response *rs
     return 200;
 }
 
-/* The rows of a PNG render, made for pngout_encode_rows on whichever
- * thread asks (render_rows_fill). */
-struct render_rows {
-    const struct phong_scene *s;
-    enum phong_path path;      /* chosen once for the whole image */
-    struct phong_exec ex;      /* how each block's rows are rendered */
-    pthread_t caller;          /* the request's own thread */
-    double own_shade;          /* seconds the caller spent in fill */
-    _Atomic uint64_t shaded;   /* pixels traced, over every thread */
-    _Atomic int used;          /* the path the core reports (enum phong_path) */
-};
-
-/* render_rows_fill's answer when the core could not start a thread (beside
- * 0 and PHONG_CANCELLED; pngout_encode_rows hands it back) */
-#define FILL_NO_THREAD (PHONG_CANCELLED + 1)
-
-/* pngout_rows.fill: rows y .. y + n - 1 of the region. Returns 0,
- * PHONG_CANCELLED or FILL_NO_THREAD. */
-static int render_rows_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+/* The pipeline's job for a parsed scene: on the request's threads and pool,
+ * stopping when env->cancel is set. */
+static struct pipeline_job scene_job(const struct handler_env *env, const struct scene *sc,
+                                     enum pipeline_format format)
 {
-    struct render_rows *rr = ctx;
-    bool own = pthread_equal(pthread_self(), rr->caller);
-    double t = own ? now() : 0;
-    struct phong_render_info info = {PHONG_PATH_AUTO, 0};
-    int rc = phong_render_rows(rr->s, rr->path, y, n, stride, &rr->ex, dst, &info);
-    atomic_fetch_add(&rr->shaded, info.pixels_shaded);
-    atomic_store(&rr->used, (int)info.path);
-    if (own) rr->own_shade += now() - t;
-    if (rc == PHONG_CANCELLED) return PHONG_CANCELLED;
-    return rc ? FILL_NO_THREAD : 0;
+    struct pipeline_job job = pipeline_job_default();
+    job.format = format;
+    job.scene = &sc->core;
+    job.path = env->path;
+    job.points = (const double(*)[3])sc->points;
+    job.npoints = sc->npoints;
+    job.terms = sc->terms;
+    job.threads = env->threads ? env->threads : 1;
+    job.pool = env->pool;
+    job.cancel = env->cancel;
+    return job;
 }
 
-/* image.format "exr": the core's linear pixels, band by band (a band of
- * doubles, on the request's threads, then rounded once to half or float into
- * the whole image), then OpenEXRCore. Returns 0 with the file in *file
- * (*len bytes, the caller frees it with mem_free), 1 (a render thread could
- * not start), 2 (OpenEXRCore could not be loaded) or -1 (out of memory);
- * *t_shaded gets the time the shading ended. */
-#define EXR_BAND_ROWS 128
-static int render_exr(const struct handler_env *env, const struct scene *sc,
-                      struct phong_render_info *info, double *t_shaded, char **file, size_t *len)
+/* The answer to a pipeline's result: the 200 (answer_200: the body taken,
+ * the stage times from the pipeline's), or the problem of its failure
+ * (what: the step named in an out-of-memory 500). */
+static int answer(const struct handler_env *env, struct handler_response *rs, struct body *key,
+                  const char *type, enum pipeline_result r, char *body, size_t len,
+                  const struct pipeline_stats *ps, const double t01[2], const char *what)
 {
-    const struct phong_image *im = &sc->core.image;
-    uint32_t w = im->region[2], h = im->region[3];
-    size_t ch = im->alpha ? 4 : 3, bpe = im->bit_depth / 8;
-    size_t rowvals = (size_t)w * ch;
-    uint32_t band = h < EXR_BAND_ROWS ? h : EXR_BAND_ROWS;
-    double *lin = mem_alloc(rowvals * band * sizeof *lin);
-    char *px = mem_alloc(rowvals * h * bpe);
-    if (!lin || !px) {
-        mem_free(lin);
-        mem_free(px);
-        return -1;
+    if (r == PIPELINE_DONE && is_cancelled(env)) {
+        mem_free(body);
+        r = PIPELINE_CANCELLED;
     }
-    info->pixels_shaded = 0;
-    int rc = 0;
-    struct phong_exec ex = {env->threads ? env->threads : 1, env->pool ? pool_for : NULL, env->pool,
-                            NULL};
-    for (uint32_t y = 0; y < h && rc == 0 && !is_cancelled(env); y += band) {
-        uint32_t n = h - y < band ? h - y : band;
-        struct phong_render_info bi = {PHONG_PATH_DOUBLE, 0};
-        if (phong_render_linear_exec(&sc->core, y, n, &ex, lin, &bi) != 0) {
-            rc = 1;
-            break;
+    if (r != PIPELINE_DONE) {
+        body_free(key);
+        struct problem pb = {0};
+        switch (r) {
+        case PIPELINE_CANCELLED: return abandoned(env, rs);
+        case PIPELINE_NO_EXR_LIBRARY:
+            problem_set(&pb, 500, "/image/format", "%s", pipeline_result_detail(r));
+            return set_problem(rs, &pb);
+        default: return oom(rs, what);
         }
-        info->pixels_shaded += bi.pixels_shaded;
-        exrout_pack(lin, rowvals * n, im->bit_depth, px + (size_t)y * rowvals * bpe);
     }
-    info->path = PHONG_PATH_DOUBLE;
-    mem_free(lin);
-    *t_shaded = now();
-    if (rc == 0) {
-        struct exrout_image ei = {px, w, h, im->region[0], im->region[1], im->width, im->height,
-                                  im->bit_depth, im->alpha, env->threads ? env->threads : 1};
-        int er = exrout_encode(&ei, file, len);
-        rc = er == 0 ? 0 : er == -2 ? 2 : -1;
-    }
-    mem_free(px);
-    return rc;
-}
-
-static int do_render(const struct handler_env *env, const struct handler_request *rq,
-                     struct handler_response *rs)
-{
-    double t0 = now(), t1 = t0;
-    struct scene sc;
-    struct body key;
-    struct problem pb = {0};
-    int st = scene_prologue(env, rq, rs, SCENE_FOR_RENDER, &sc, &key, &t1);
-    if (st) return st;
-    if (is_cancelled(env)) {
-        scene_free(&sc);
-        body_free(&key);
-        return abandoned(env, rs);
-    }
-    const struct phong_image *im = &sc.core.image;
-    if (sc.format == SCENE_FORMAT_EXR) {
-        struct phong_render_info info = {PHONG_PATH_DOUBLE, 0};
-        char *file = NULL;
-        size_t len = 0;
-        double t2 = t1;
-        int r = render_exr(env, &sc, &info, &t2, &file, &len);
-        scene_free(&sc);
-        if (r == 0 && is_cancelled(env)) {
-            mem_free(file);
-            body_free(&key);
-            return abandoned(env, rs);
-        }
-        if (r != 0) {
-            body_free(&key);
-            if (r == 1) {
-                problem_set(&pb, 500, "", "a render thread could not be started");
-                return set_problem(rs, &pb);
-            }
-            if (r == 2) {
-                problem_set(&pb, 500, "/image/format",
-                            "the OpenEXR library (libOpenEXRCore) could not be loaded");
-                return set_problem(rs, &pb);
-            }
-            return oom(rs, "rendering or encoding the EXR");
-        }
-        double t[4] = {t0, t1, t2, now()};
-        return answer_200(env, rs, &key, "image/x-exr", file, len, info.pixels_shaded, info.path, t);
-    }
-    /* The rows are made as the PNG's parts ask for them (pngout_encode_rows):
-     * no image-sized buffer, and each block is deflated while it is still
-     * in the cache. The parts share the request's threads; when there are
-     * fewer parts than threads, each block's rows are split over them too. */
-    struct render_rows rr = {&sc.core, env->path, {1, NULL, NULL, env->cancel}, pthread_self(), 0, 0,
-                             PHONG_PATH_AUTO};
-    if (rr.path == PHONG_PATH_AUTO) rr.path = phong_choose_path(&sc.core);
-    struct pngout_image pim = {NULL, im->region[2], im->region[3], im->bit_depth, im->alpha,
-                               im->encoding == PHONG_ENCODING_SRGB};
-    struct pngout_params pp = pngout_default_params(im->bit_depth);
-    pp.threads = env->threads ? env->threads : 1;
-    /* Without a lent pool (phong, the one-shot), a pool of this request's
-     * own, and only when the render is large enough to pay for starting its
-     * threads (the core's rule for threads of its own). */
-    struct pool *own = NULL;
-    if (!env->pool && pp.threads > 1 &&
-        phong_render_threads(&sc.core, &(struct phong_exec){pp.threads, NULL, NULL, NULL}) > 1)
-        own = pool_create(pp.threads - 1);
-    pp.pool = env->pool ? env->pool : own;
-    if (!pp.pool) pp.threads = 1;
-    if (pp.pool && pp.threads > 1 && pngout_parts(&pim, &pp) < pp.threads)
-        rr.ex = (struct phong_exec){pp.threads, pool_for, pp.pool, env->cancel};
-    struct pngout_rows src = {render_rows_fill, &rr};
-    char *png = NULL;
-    size_t len = 0;
-    int r = pngout_encode_rows(&pim, &src, &pp, &png, &len);
-    pool_destroy(own);
-    scene_free(&sc);
-    if (r == PHONG_CANCELLED || (r == 0 && is_cancelled(env))) {
-        mem_free(png);
-        body_free(&key);
-        return abandoned(env, rs);
-    }
-    if (r == FILL_NO_THREAD) {
-        body_free(&key);
-        problem_set(&pb, 500, "", "a render thread could not be started");
-        return set_problem(rs, &pb);
-    }
-    if (r != 0) {
-        body_free(&key);
-        return oom(rs, "encoding the PNG");
-    }
+    /* shade: the time this thread spent making rows or points; encode: the rest */
     double t3 = now();
-    /* shade: the time this thread spent making rows; encode: the rest */
-    double t[4] = {t0, t1, t1 + rr.own_shade, t3};
+    double t[4] = {t01[0], t01[1], t01[1] + ps->shade_seconds, t3};
     if (t[2] > t3) t[2] = t3;
-    return answer_200(env, rs, &key, "image/png", png, len, atomic_load(&rr.shaded),
-                      (enum phong_path)atomic_load(&rr.used), t);
+    return answer_200(env, rs, key, type, body, len, ps->pixels_shaded, ps->path, t);
 }
 
-static int do_intensities(const struct handler_env *env, const struct handler_request *rq,
-                          struct handler_response *rs)
+/* parse -> pipeline -> answer, for a render or intensities request. */
+static int do_scene(const struct handler_env *env, const struct handler_request *rq,
+                    struct handler_response *rs, enum scene_endpoint sep)
 {
-    double t0 = now(), t1 = t0;
+    double t01[2] = {now(), 0};
+    t01[1] = t01[0];
     struct scene sc;
     struct body key;
-    int st = scene_prologue(env, rq, rs, SCENE_FOR_INTENSITIES, &sc, &key, &t1);
+    int st = scene_prologue(env, rq, rs, sep, &sc, &key, &t01[1]);
     if (st) return st;
-    if (is_cancelled(env)) {
-        scene_free(&sc);
-        body_free(&key);
-        return abandoned(env, rs);
-    }
-    size_t n = sc.npoints;
-    size_t sets = sc.terms ? 5 : 1;
-    double(*buf)[3] = n ? mem_calloc(n * sets, sizeof *buf) : NULL;
-    if (n && !buf) {
-        scene_free(&sc);
-        body_free(&key);
-        return oom(rs, "allocating the intensities");
-    }
-    struct phong_terms terms = {0};
-    if (sc.terms) {
-        terms.emission = buf + n;
-        terms.ambient = buf + 2 * n;
-        terms.diffuse = buf + 3 * n;
-        terms.specular = buf + 4 * n;
-    }
-    if (phong_shade_points_cancellable(&sc.core, (const double(*)[3])sc.points, n, buf,
-                                       sc.terms ? &terms : NULL, env->cancel) != 0) {
-        mem_free(buf);
-        scene_free(&sc);
-        body_free(&key);
-        return abandoned(env, rs);
-    }
-    double t2 = now();
+    enum pipeline_format f = sep == SCENE_FOR_INTENSITIES    ? PIPELINE_INTENSITIES
+                             : sc.format == SCENE_FORMAT_EXR ? PIPELINE_EXR
+                                                             : PIPELINE_PNG;
+    static const char *const what[] = {"encoding the PNG", "rendering or encoding the EXR",
+                                       "writing the intensities"};
+    static const char *const type[] = {"image/png", "image/x-exr", "application/json"};
+    struct pipeline_job job = scene_job(env, &sc, f);
+    char *body = NULL;
     size_t len = 0;
-    /* env->threads is 1 when other renders or intensities are in flight
-     * (the http layer): then the cores are taken already */
-    char *json = intensities_to_json_mt((const double(*)[3])buf, n, sc.terms ? &terms : NULL,
-                                        env->threads ? env->threads : 1, &len);
-    mem_free(buf);
+    struct pipeline_stats ps;
+    enum pipeline_result r = pipeline_run(&job, &body, &len, &ps);
     scene_free(&sc);
-    if (!json) {
-        body_free(&key);
-        return oom(rs, "writing the intensities");
-    }
-    if (is_cancelled(env)) {
-        mem_free(json);
-        body_free(&key);
-        return abandoned(env, rs);
-    }
-    double t[4] = {t0, t1, t2, now()};
-    return answer_200(env, rs, &key, "application/json", json, len, 0, PHONG_PATH_DOUBLE, t);
+    return answer(env, rs, &key, type[f], r, body, len, &ps, t01, what[f]);
 }
 
 int handler_handle(const struct handler_env *env, const struct handler_request *rq,
@@ -665,10 +505,10 @@ int handler_handle(const struct handler_env *env, const struct handler_request *
     }
     switch (ep) {
     case HANDLER_EP_RENDER:
-        st = do_render(env, rq, rs);
+        st = do_scene(env, rq, rs, SCENE_FOR_RENDER);
         break;
     case HANDLER_EP_INTENSITIES:
-        st = do_intensities(env, rq, rs);
+        st = do_scene(env, rq, rs, SCENE_FOR_INTENSITIES);
         break;
     case HANDLER_EP_HEALTHZ:
         st = set_static(rs, 200, "text/plain; charset=utf-8", "ok\n", 3);

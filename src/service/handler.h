@@ -85,9 +85,9 @@ enum handler_endpoint {
 struct handler_env {
     struct limits limits;    /* body, pixels, points, lights */
     unsigned threads;        /* threads one render may use, the caller's included (>= 1) */
-    struct pool *pool;       /* the workers they come from (util/pool.h); NULL: a PNG
-                                large enough for a split to pay starts a pool for
-                                itself, other work the core's own threads */
+    struct pool *pool;       /* the workers they come from (util/pool.h); NULL: an
+                                answer large enough for a split to pay starts a pool
+                                of its own (output/pipeline.h) */
     enum phong_path path;    /* PHONG_PATH_AUTO, or a forced path (benchmarks) */
     bool draining;           /* true after SIGTERM: /readyz answers 503 */
     struct cache *cache;     /* the response cache (service/cache.h), NULL = none */

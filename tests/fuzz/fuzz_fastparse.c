@@ -61,8 +61,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     struct problem qa, qb;
     memset(&qa, 0, sizeof qa);
     memset(&qb, 0, sizeof qb);
-    int ca = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, &ja, &qa);
-    int cb = json_check_opts(body, len, 0, &jb, &qb);
+    int ca = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, NULL, &ja, &qa);
+    int cb = json_check_opts(body, len, 0, NULL, &jb, &qb);
     require(ca == cb);
     if (ca == 0) {
         require(ja.nvalues == jb.nvalues);

@@ -1,7 +1,8 @@
 /* test_exr.c -- image.format "exr" (contract 1.1): the core's linear pixels
- * (phong_render_linear, src/core/phong_linear.c) against the MPFR reference
- * rounded to half and float, and src/output/exr.c's files read back with
- * OpenEXRCore's own decoder.
+ * (phong_render_rows' PHONG_OUTPUT_LINEAR: the DOUBLE path's batched kernel,
+ * or its scalar loop) against the MPFR reference rounded to half and float,
+ * the pipeline's split over a pool, and src/output/exr.c's files read back
+ * with OpenEXRCore's own decoder.
  *
  * The bound: every channel within 1 ulp of the reference rounded to the
  * channel's type (round to nearest even), >= 99.9 % equal, pixels whose ray
@@ -19,10 +20,20 @@
 #include "../testhelp.h"
 #include "../tools/exrread.h"
 #include "../ref/ref_mpfr.h"
-#include "core/phong_impl.h" /* phong__trace_linear against phong__trace_double */
+#include "core/phong_dispatch.h" /* the scalar loop's linear rows against the batch's */
+#include "core/phong_kernels.h"  /* the one trace, clamped and not */
 #include "output/exr.h"
+#include "output/pipeline.h"
+#include "util/pool.h"
 #include "phong.h"
 #include "util/alloc.h"
+
+/* The core's linear rows [row0, row0 + nrows) of the region, packed. */
+static int render_linear(const struct phong_scene *s, uint32_t row0, uint32_t nrows, double *out)
+{
+    struct phong_rows rows = {PHONG_OUTPUT_LINEAR, PHONG_PATH_AUTO, row0, nrows, 0, NULL};
+    return phong_render_rows(s, &rows, out, NULL);
+}
 
 /* ---------- scenes ---------- */
 
@@ -221,7 +232,7 @@ static int check_linear(const struct phong_scene *s, int term, const char *what)
     size_t n = (size_t)im->region[2] * im->region[3] * ch;
     double *lin = mem_alloc(n * sizeof *lin);
     void *got = mem_alloc(n * 4), *want = mem_alloc(n * 4);
-    int rc = phong_render_linear(s, 0, im->region[3], 2, lin, NULL);
+    int rc = render_linear(s, 0, im->region[3], lin);
     exrout_pack(lin, n, bits, got);
     ref_render_linear(s, term, bits, want);
     unsigned long values = 0, exact = 0, exc = 0;
@@ -347,7 +358,7 @@ static void test_linear(unsigned seed)
         size_t n = (size_t)20 * 16 * 3;
         double *lin = mem_alloc(n * sizeof *lin);
         uint16_t *got = mem_alloc(n * 2), *want = mem_alloc(n * 2);
-        phong_render_linear(&z.s, 0, 16, 1, lin, NULL);
+        render_linear(&z.s, 0, 16, lin);
         exrout_pack(lin, n, 16, got);
         ref_render_linear(&rs, term, 16, want);
         unsigned maxd = 0;
@@ -368,13 +379,15 @@ static void test_linear(unsigned seed)
     }
 }
 
-/* The copy of the DOUBLE path's ray and hit (phong_linear.c) is the DOUBLE
- * path's: clamp(phong__trace_linear) == phong__trace_double, bit for bit,
- * on every sample of random scenes. */
-static void test_trace_copy(unsigned seed)
+/* One trace: the linear sample is the DOUBLE path's sample before its
+ * clamp (clamp(phong__trace_double unclamped) == phong__trace_double
+ * clamped, bit for bit, on every sample of random scenes), and the batched
+ * kernel's linear rows are the scalar loop's, bit for bit (the scalar loop
+ * is the definition; the batch is what renders them). */
+static void test_one_trace(unsigned seed)
 {
     srand(seed + 1);
-    unsigned long samples = 0, bad = 0;
+    unsigned long samples = 0, bad = 0, rows_bad = 0, scenes = 0;
     for (int k = 0; k < 80; k++) {
         struct tscene t;
         random_scene(&t);
@@ -387,23 +400,29 @@ static void test_trace_copy(unsigned seed)
                     for (uint32_t p = 0; p < im->samples; p++) {
                         double a[3], b[3];
                         double X = phong__X(&x, i, p), Y = phong__Y(&x, j, q);
-                        int ha = phong__trace_linear(&x, X, Y, a), hb = phong__trace_double(&x, X, Y, b);
+                        int ha = phong__trace_double(&x, X, Y, a, PHONG__UNCLAMPED);
+                        int hb = phong__trace_double(&x, X, Y, b, PHONG__CLAMPED);
                         samples++;
                         int same = ha == hb;
                         for (int c = 0; c < 3 && same && ha; c++) same = fmin(1, fmax(0, a[c])) == b[c];
                         bad += !same;
                     }
+        size_t n = (size_t)im->region[2] * im->region[3] * (im->alpha ? 4 : 3);
+        double *batch = mem_alloc(n * sizeof *batch), *scalar = mem_alloc(n * sizeof *scalar);
+        struct phong_rows rows = {PHONG_OUTPUT_LINEAR, PHONG_PATH_AUTO, 0, im->region[3], 0, NULL};
+        phong_render_rows(&t.s, &rows, batch, NULL);
+        phong__render_rows_with(&t.s, &rows, scalar, NULL,
+                                &(struct phong__render_opts){.scalar_double = true});
+        rows_bad += memcmp(batch, scalar, n * sizeof *batch) != 0;
+        scenes += phong__dbatch_ok(&x);
+        mem_free(batch);
+        mem_free(scalar);
     }
-    checkf(bad == 0, "phong__trace_linear clamped is phong__trace_double bit for bit (%lu samples, %lu differ)",
+    checkf(bad == 0, "the linear sample is the clamped one before its clamp, bit for bit (%lu samples, %lu differ)",
            samples, bad);
-}
-
-/* a lent parallel for that runs the tasks backwards, on the caller */
-static void backwards_for(void *pool, unsigned n, unsigned width, void (*task)(void *, unsigned), void *arg)
-{
-    (void)pool;
-    (void)width;
-    for (unsigned i = n; i-- > 0;) task(arg, i);
+    checkf(rows_bad == 0 && scenes > 40,
+           "linear rows by the batched kernel are the scalar loop's, bit for bit (%lu of 80 scenes differ; "
+           "%lu batched)", rows_bad, scenes);
 }
 
 /* regions, bands and threads change no value */
@@ -415,26 +434,38 @@ static void test_stitch(void)
     t.s.image.alpha = true;
     size_t full_n = (size_t)67 * 53 * 4;
     double *full = mem_alloc(full_n * sizeof *full), *part = mem_alloc(full_n * sizeof *part);
-    phong_render_linear(&t.s, 0, 53, 1, full, NULL);
-    phong_render_linear(&t.s, 0, 53, 4, part, NULL);
-    check(memcmp(full, part, full_n * sizeof *full) == 0, "4 threads give the 1 thread's values");
-    memset(part, 0, full_n * sizeof *part);
-    struct phong_exec ex = {4, backwards_for, NULL, NULL};
-    t.s.image.samples = 8; /* enough work for a lent pool to split */
+    render_linear(&t.s, 0, 53, full);
+    /* the pipeline's split over a pool of 3 workers, and over none */
+    struct pool *pool = pool_create(3);
+    t.s.image.samples = 8; /* enough work for the split to happen */
     double *big = mem_alloc(full_n * sizeof *big);
-    phong_render_linear(&t.s, 0, 53, 1, big, NULL);
-    phong_render_linear_exec(&t.s, 0, 53, &ex, part, NULL);
-    check(memcmp(big, part, full_n * sizeof *big) == 0,
-          "phong_render_linear_exec on a lent parallel for (tasks in any order) gives the same values");
+    render_linear(&t.s, 0, 53, big);
+    struct pipeline_job job = pipeline_job_default();
+    job.format = PIPELINE_EXR;
+    job.scene = &t.s;
+    job.threads = 4;
+    job.pool = pool;
+    unsigned long before = pool_worker_tasks(pool);
+    enum pipeline_result pr = pipeline_render_rows(&job, 0, 53, part, 0, NULL);
+    checkf(pr == PIPELINE_DONE && memcmp(big, part, full_n * sizeof *big) == 0 &&
+               pool_worker_tasks(pool) > before,
+           "split over a pool's 4 threads (%lu tasks on the workers): the one call's values",
+           pool_worker_tasks(pool) - before);
+    job.pool = NULL;
+    memset(part, 0, full_n * sizeof *part);
+    pr = pipeline_render_rows(&job, 0, 53, part, 0, NULL);
+    check(pr == PIPELINE_DONE && memcmp(big, part, full_n * sizeof *big) == 0,
+          "with no pool, on the calling thread: the same values");
     mem_free(big);
+    pool_destroy(pool);
     t.s.image.samples = 2;
-    for (uint32_t y = 0; y < 53; y += 10) phong_render_linear(&t.s, y, 53 - y < 10 ? 53 - y : 10, 2, part + (size_t)y * 67 * 4, NULL);
+    for (uint32_t y = 0; y < 53; y += 10) render_linear(&t.s, y, 53 - y < 10 ? 53 - y : 10, part + (size_t)y * 67 * 4);
     check(memcmp(full, part, full_n * sizeof *full) == 0, "bands of 10 rows give the whole call's values");
     static const uint32_t regs[4][4] = {{0, 0, 1, 1}, {13, 7, 30, 20}, {66, 52, 1, 1}, {5, 40, 62, 13}};
     for (int k = 0; k < 4; k++) {
         struct phong_scene r = t.s;
         memcpy(r.image.region, regs[k], sizeof regs[k]);
-        phong_render_linear(&r, 0, regs[k][3], 2, part, NULL);
+        render_linear(&r, 0, regs[k][3], part);
         int same = 1;
         for (uint32_t j = 0; j < regs[k][3]; j++)
             same &= memcmp(part + (size_t)j * regs[k][2] * 4,
@@ -465,16 +496,20 @@ static void test_file(void)
         size_t n = (size_t)im->region[2] * im->region[3] * ch;
         double *lin = mem_alloc(n * sizeof *lin);
         void *px = mem_alloc(n * bits / 8);
-        phong_render_linear(&t.s, 0, im->region[3], 1, lin, NULL);
+        render_linear(&t.s, 0, im->region[3], lin);
         exrout_pack(lin, n, bits, px);
-        struct exrout_image ei = {px, im->region[2], im->region[3], im->region[0], im->region[1],
-                                  im->width, im->height, bits, im->alpha, 1};
+        struct exrout_image ei = {im->region[2], im->region[3], im->region[0], im->region[1],
+                                  im->width, im->height, bits, im->alpha, 1, NULL};
+        struct pool *pool3 = pool_create(2);
         char *file = NULL, *again = NULL;
         size_t len = 0, len2 = 0;
-        int rc = exrout_encode(&ei, &file, &len);
+        int rc = exrout_encode(&ei, px, &file, &len);
         ei.threads = 3; /* chunks compressed by three threads: the same bytes */
-        exrout_encode(&ei, &again, &len2);
+        ei.pool = pool3;
+        exrout_encode(&ei, px, &again, &len2);
         ei.threads = 0;
+        ei.pool = NULL;
+        pool_destroy(pool3);
         char what[96];
         snprintf(what, sizeof what, "%u-bit %s%s", bits, im->alpha ? "RGBA" : "RGB", v == 3 ? ", region" : "");
         checkf(rc == 0 && len > 8 && !memcmp(file, "\x76\x2f\x31\x01", 4), "%s: an OpenEXR file (magic 76 2f 31 01)",
@@ -516,13 +551,13 @@ static void test_file(void)
     /* allocation failure: -1, nothing leaked (the sweep ends when it succeeds) */
     {
         uint16_t one[3] = {0x3c00, 0, 0x7c00};
-        struct exrout_image ei = {one, 1, 1, 0, 0, 1, 1, 16, false, 2};
+        struct exrout_image ei = {1, 1, 0, 0, 1, 1, 16, false, 2, NULL};
         int ok = 1, k;
         for (k = 0; k < 200; k++) {
             char *f = NULL;
             size_t l = 0;
             mem_fail_after(k);
-            int rc = exrout_encode(&ei, &f, &l);
+            int rc = exrout_encode(&ei, one, &f, &l);
             mem_fail_after(-1);
             if (rc == 0) {
                 mem_free(f);
@@ -535,7 +570,7 @@ static void test_file(void)
         bad.bits = 8;
         char *f = NULL;
         size_t l = 0;
-        check(exrout_encode(&bad, &f, &l) == -1 && f == NULL, "exrout_encode: bits 8 is refused");
+        check(exrout_encode(&bad, one, &f, &l) == EXROUT_NO_MEMORY && f == NULL, "exrout_encode: bits 8 is refused");
     }
 }
 
@@ -547,7 +582,7 @@ int main(void)
     printf("# seed %u (PHONG_SEED=%u reproduces this run)\n", seed, seed);
     check(exrout_available(), "OpenEXRCore loads on first use (dlopen of the build's soname)");
     test_half();
-    test_trace_copy(seed);
+    test_one_trace(seed);
     test_stitch();
     test_linear(seed);
     test_file();

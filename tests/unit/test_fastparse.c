@@ -13,8 +13,6 @@
  *   - a large document both ways, valid and with one bad last point.
  */
 #define _GNU_SOURCE /* RTLD_NEXT */
-#include <dlfcn.h>
-#include <errno.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdatomic.h>
@@ -25,45 +23,14 @@
 
 #include "../testhelp.h"
 #include "util/alloc.h"
+#include "util/pool.h"
 #include "scene/json_check.h"
 #include "scene/scene_test.h"
 #include "scene.h"
 
-/* Threads that really ran: this program's pthread_create (the one json_check.o
- * links against) starts each thread through a trampoline that counts it, then
- * hands over to the C library's. An ignored thread option shows as 0. */
-static atomic_ulong threads_ran;
-
-struct tramp {
-    void *(*fn)(void *);
-    void *arg;
-};
-
-static void *tramp_run(void *p)
-{
-    struct tramp t = *(struct tramp *)p;
-    free(p);
-    atomic_fetch_add(&threads_ran, 1);
-    return t.fn(t.arg);
-}
-
-int pthread_create(pthread_t *restrict th, const pthread_attr_t *restrict attr,
-                   void *(*fn)(void *), void *restrict arg)
-{
-    static int (*real)(pthread_t *, const pthread_attr_t *, void *(*)(void *), void *);
-    if (!real) {
-        void *sym = dlsym(RTLD_NEXT, "pthread_create");
-        if (!sym) return EAGAIN;
-        memcpy(&real, &sym, sizeof real);
-    }
-    struct tramp *t = malloc(sizeof *t);
-    if (!t) return EAGAIN;
-    t->fn = fn;
-    t->arg = arg;
-    int rc = real(th, attr, tramp_run, t);
-    if (rc) free(t);
-    return rc;
-}
+/* The point threads' pool: its workers' task count shows that a split
+ * really reached them (an ignored thread option shows as 0). */
+static struct pool *tpool;
 
 static uint64_t rng_state = 0x9E3779B97F4A7C15ull;
 
@@ -486,8 +453,8 @@ static int compare(const char *body, size_t len, enum scene_endpoint ep, const s
     struct problem qa, qb;
     memset(&qa, 0, sizeof qa);
     memset(&qb, 0, sizeof qb);
-    int ca = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, &ja, &qa);
-    int cb = json_check_opts(body, len, 0, &jb, &qb);
+    int ca = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, NULL, &ja, &qa);
+    int cb = json_check_opts(body, len, 0, NULL, &jb, &qb);
     int taken = ca == 0 && ja.points != NULL;
     if (ca != cb || (ca == 0 && ja.nvalues != jb.nvalues) ||
         (ca != 0 && (qa.status != qb.status || strcmp(qa.detail, qb.detail) != 0 ||
@@ -604,18 +571,19 @@ static int same_threaded(const char *body, size_t len)
     struct json_check one, many;
     struct problem p1, pn;
     memset(&p1, 0, sizeof p1);
-    unsigned long ran0 = atomic_load(&threads_ran);
-    int r1 = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, &one, &p1);
-    unsigned long ran1 = atomic_load(&threads_ran);
+    unsigned long ran0 = pool_worker_tasks(tpool);
+    int r1 = json_check_opts(body, len, JSON_CHECK_FAST_POINTS, tpool, &one, &p1);
+    unsigned long ran1 = pool_worker_tasks(tpool);
     if (ran1 != ran0) {
-        printf("# one point thread started %lu threads\n", ran1 - ran0);
+        printf("# one point thread gave %lu tasks to the workers\n", ran1 - ran0);
         thr_bad++;
     }
     static const unsigned threads[] = {2, 3, 4, 8};
     for (size_t t = 0; t < sizeof threads / sizeof threads[0]; t++) {
         memset(&pn, 0, sizeof pn);
         int rn_ = json_check_opts(
-            body, len, JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(threads[t]), &many, &pn);
+            body, len, JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(threads[t]), tpool, &many,
+            &pn);
         int same = r1 == rn_;
         if (same && r1 == 0) {
             same = one.npoints == many.npoints && one.points_ordinal == many.points_ordinal &&
@@ -639,7 +607,7 @@ static int same_threaded(const char *body, size_t len)
             thr_bad++;
         }
     }
-    thr_ran = atomic_load(&threads_ran) - ran1;
+    thr_ran = pool_worker_tasks(tpool) - ran1;
     int taken = r1 == 0 && one.points != NULL;
     if (r1 == 0) json_check_free(&one);
     return taken;
@@ -660,6 +628,8 @@ static void put_points(struct buf *b, int count)
 
 static void test_point_threads(void)
 {
+    tpool = pool_create(7);
+    check(tpool != NULL, "a pool of 7 workers for the point threads");
     struct buf b = {0};
     const char *head = "{\"sphere\":{\"center\":[0,0,0],\"radius\":1},\"points\":[";
     put(&b, head);
@@ -668,8 +638,8 @@ static void test_point_threads(void)
     check(b.n > (2u << 20), "the threaded reader's documents are over its 1 MiB threshold");
     check(same_threaded(b.p, b.n),
           "100 000 points, the last member: read fast, the same with 2-8 threads");
-    checkf(thr_ran == 1 + 2 + 3 + 7,
-           "and 2, 3, 4 and 8 point threads really ran 1 + 2 + 3 + 7 more threads (%lu)", thr_ran);
+    checkf(thr_ran > 0,
+           "and 2, 3, 4 and 8 point threads really ran runs on the pool's workers (%lu)", thr_ran);
 
     /* a short points array, then 3 MB of a string full of '[': every cut
      * falls after the array */
@@ -738,7 +708,7 @@ static void test_point_threads(void)
         memset(&pb, 0, sizeof pb);
         mem_fail_after(k);
         int rc = json_check_opts(b.p, b.n, JSON_CHECK_FAST_POINTS | JSON_CHECK_POINT_THREADS(2),
-                                 &jc, &pb);
+                                 tpool, &jc, &pb);
         mem_fail_after(-1);
         if (rc == 0) {
             clean &= jc.npoints == 0 || jc.npoints == 60000;
@@ -749,6 +719,8 @@ static void test_point_threads(void)
     }
     check(clean, "an allocation failure with 2 point threads: all the points or a 500");
     free(b.p);
+    pool_destroy(tpool);
+    tpool = NULL;
 }
 
 int main(void)

@@ -290,7 +290,7 @@ static void render_equals_core(const char *scene, const char *what)
     }
     size_t n = phong_image_bytes(&sc.core);
     void *ref = mem_alloc(n);
-    phong_render(&sc.core, PHONG_PATH_AUTO, 1, ref, NULL);
+    phong_render(&sc.core, PHONG_PATH_AUTO, ref, NULL);
     uint32_t w, h;
     int depth, ch;
     size_t bytes;
@@ -421,7 +421,7 @@ int main(void)
         size_t n = sc.npoints;
         double(*ref)[3] = mem_calloc(5 * n, sizeof *ref);
         struct phong_terms t = {ref + n, ref + 2 * n, ref + 3 * n, ref + 4 * n};
-        phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, ref, &t);
+        phong_shade_points(&sc.core, (const double(*)[3])sc.points, n, ref, &t, NULL);
         cJSON *j = cJSON_ParseWithLength(rs.body, rs.body_len);
         cJSON *rgb = cJSON_GetObjectItemCaseSensitive(j, "rgb");
         cJSON *terms = cJSON_GetObjectItemCaseSensitive(j, "terms");

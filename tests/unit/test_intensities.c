@@ -1,18 +1,23 @@
 /* test_intensities.c -- every printed double reads back as itself; the JSON shape. */
 #include <float.h>
 #include <math.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "util/alloc.h"
+#include "util/pool.h"
 #include "output/intensities.h"
 #include "../testhelp.h"
 
 /* ref_format_double and ref_to_json: the contract's rule by libc alone, no
  * code of src/ (see the file). */
 #include "intensities_ref.inc"
+
+/* the printer's threads */
+static struct pool *tpool;
 
 static uint64_t rng = 0x9e3779b97f4a7c15ull;
 static uint64_t next(void)
@@ -194,7 +199,7 @@ static void test_against_reference(void)
                                                         : ref_format_double,
                                          &nr);
             for (unsigned th = 1; th <= 4; th++) {
-                char *got = intensities_to_json_mt((const double(*)[3])t, counts[ci], tp, th, &nn);
+                char *got = intensities_to_json_mt((const double(*)[3])t, counts[ci], tp, th, tpool, NULL, &nn);
                 int ok = ref && got && nr == nn && !memcmp(ref, got, nr + 1);
                 if (!ok && same)
                     printf("# %zu points, terms %d, %u threads differ\n", counts[ci], withterms,
@@ -213,10 +218,65 @@ static void test_against_reference(void)
     mem_free(t);
 }
 
+/* The pieces (what a streamed answer sends, block by block) joined are the
+ * body, for any piece size, with and without terms (a NULL term too); a
+ * flag set before printing gives NULL. */
+static void test_pieces(void)
+{
+    size_t n = 1000;
+    double(*v)[3] = mem_alloc(5 * n * sizeof *v);
+    for (size_t i = 0; i < 5 * n; i++)
+        for (int c = 0; c < 3; c++) v[i][c] = (double)(i * 3 + (size_t)c) / 7.0;
+    struct phong_terms terms = {v + n, v + 2 * n, v + 3 * n, v + 4 * n};
+    struct phong_terms holes = {v + n, NULL, v + 3 * n, NULL};
+    static const size_t counts[] = {0, 1, 2, 999, 1000};
+    static const size_t pers[] = {1, 7, 64, 999, 1000, 5000};
+    int same = 1, cases = 0;
+    for (size_t ci = 0; ci < sizeof counts / sizeof counts[0]; ci++)
+        for (int wt = 0; wt < 3; wt++) {
+            const struct phong_terms *tp = wt == 0 ? NULL : wt == 1 ? &terms : &holes;
+            size_t len = 0;
+            char *whole = intensities_to_json((const double(*)[3])v, counts[ci], tp, &len);
+            for (size_t pi = 0; pi < sizeof pers / sizeof pers[0]; pi++) {
+                struct intensities_doc d;
+                intensities_doc_init(&d, (const double(*)[3])v, counts[ci], tp, pers[pi]);
+                size_t np = intensities_doc_pieces(&d), at = 0;
+                int ok = whole != NULL;
+                /* printed last to first: any order, any thread */
+                char **txt = mem_calloc(np, sizeof *txt);
+                size_t *tl = mem_calloc(np, sizeof *tl);
+                for (size_t k = np; k-- > 0;) {
+                    txt[k] = mem_alloc(intensities_piece_room(&d, k));
+                    tl[k] = intensities_piece(&d, k, txt[k]);
+                }
+                for (size_t k = 0; k < np && ok; k++) {
+                    ok = at + tl[k] <= len && !memcmp(whole + at, txt[k], tl[k]);
+                    at += tl[k];
+                }
+                ok &= at == len;
+                for (size_t k = 0; k < np; k++) mem_free(txt[k]);
+                mem_free(txt);
+                mem_free(tl);
+                same &= ok;
+                cases++;
+            }
+            mem_free(whole);
+        }
+    checkf(same, "the pieces joined are the body, for every piece size (%d cases)", cases);
+    atomic_int flag;
+    atomic_init(&flag, 1);
+    size_t len = 1;
+    char *j = intensities_to_json_mt((const double(*)[3])v, n, &terms, 2, tpool, &flag, &len);
+    check(j == NULL && len == 0, "a flag set while printing: no body");
+    mem_free(v);
+}
+
 int main(void)
 {
     mem_init_from_env();
+    tpool = pool_create(3);
     test_against_reference();
+    test_pieces();
     static const double fixed[] = {0.0, 1.0, 0.1, 0.2, 0.3, 0.7, 0.9, 1.0 / 3, 2.0 / 3, 0.5,
                                    1e-5, 1e-6, 1e-7, 123456789.0, 1e15, 1e16, 1e17, 1e21,
                                    1e22, 1e23, 1.7976931348623157e308, 2.2250738585072014e-308,
@@ -330,18 +390,19 @@ int main(void)
     char *one = intensities_to_json((const double(*)[3])pts, 300001, &big, &n1);
     int same_bytes = one != NULL;
     for (unsigned th = 1; th <= 4; th++) {
-        char *par = intensities_to_json_mt((const double(*)[3])pts, 300001, &big, th, &n2);
+        char *par = intensities_to_json_mt((const double(*)[3])pts, 300001, &big, th, tpool, NULL, &n2);
         same_bytes &= par && n1 == n2 && !memcmp(one, par, n1);
         mem_free(par);
     }
     mem_free(one);
     one = intensities_to_json((const double(*)[3])pts, 250000, NULL, &n1);
-    char *par = intensities_to_json_mt((const double(*)[3])pts, 250000, NULL, 3, &n2);
+    char *par = intensities_to_json_mt((const double(*)[3])pts, 250000, NULL, 3, tpool, NULL, &n2);
     same_bytes &= one && par && n1 == n2 && !memcmp(one, par, n1);
     mem_free(one);
     mem_free(par);
     check(same_bytes, "the threaded printer writes the same bytes as the single-threaded one (1..4 threads, terms or not)");
     mem_free(tt);
     mem_free(pts);
+    pool_destroy(tpool);
     return test_report("test_intensities");
 }

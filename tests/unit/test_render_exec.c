@@ -1,10 +1,11 @@
-/* test_render_exec.c -- phong_render_exec (src/core/phong.c) on a lent
- * parallel for: the bytes are phong_render's on one thread whatever the pool,
- * the width and the load; a render from 256^2 samples up is really split
- * (the lent parallel for is called with more than one task), a smaller one
- * is not; and a pool whose workers are all busy still finishes the render.
- * phong_render_rows: any cut of the region into row ranges, written at any
- * stride, gives phong_render's rows and leaves the bytes between them. */
+/* test_render_exec.c -- the pipeline's row stage (pipeline_render_rows,
+ * src/output/pipeline.c) over a pool: the bytes are phong_render's on one
+ * thread whatever the pool, the width and the load; a render from 256^2
+ * samples up is really split (the pool's workers run some of its tasks), a
+ * smaller one is not; and a pool whose workers are all busy still finishes
+ * the render. phong_render_rows (src/core/phong.c): any cut of the region
+ * into row ranges, written at any stride, on the caller or split over a
+ * pool, gives phong_render's rows and leaves the bytes between them. */
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdint.h>
@@ -12,6 +13,7 @@
 #include <string.h>
 
 #include "../testhelp.h"
+#include "output/pipeline.h"
 #include "phong.h"
 #include "util/alloc.h"
 #include "util/pool.h"
@@ -64,21 +66,16 @@ static void scene(struct tscene *t, uint32_t w, uint32_t h, uint32_t k, uint32_t
     s->nlights = 3;
 }
 
-/* A parallel for that counts its calls and tasks, then hands on to the pool. */
-struct counting {
-    struct pool *pool;
-    atomic_uint calls, tasks, max_width;
-};
-
-static void counting_for(void *ctx, unsigned n, unsigned width, void (*task)(void *, unsigned), void *arg)
+/* The job of the row stage: PNG codes, on width threads of pool. */
+static struct pipeline_job rows_job(const struct phong_scene *s, enum phong_path path, unsigned width,
+                                    struct pool *pool)
 {
-    struct counting *c = ctx;
-    atomic_fetch_add(&c->calls, 1);
-    atomic_fetch_add(&c->tasks, n);
-    unsigned m = atomic_load(&c->max_width);
-    while (width > m && !atomic_compare_exchange_weak(&c->max_width, &m, width)) {
-    }
-    pool_for(c->pool, n, width, task, arg);
+    struct pipeline_job job = pipeline_job_default();
+    job.scene = s;
+    job.path = path;
+    job.threads = width;
+    job.pool = pool;
+    return job;
 }
 
 /* Keeps every worker of a pool busy until released. */
@@ -106,6 +103,7 @@ int main(void)
     struct pool *pool = pool_create(3);
     check(pool != NULL, "a pool of three workers");
     static const uint32_t sizes[][2] = {{256, 256}, {300, 257}, {512, 384}, {64, 600}};
+    unsigned splits = 0, renders = 0;
     for (size_t si = 0; si < sizeof sizes / sizeof sizes[0]; si++) {
         for (int variant = 0; variant < 3; variant++) {
             struct tscene t;
@@ -113,26 +111,28 @@ int main(void)
             size_t nb = phong_image_bytes(&t.s);
             uint8_t *ref = mem_alloc(nb), *got = mem_alloc(nb);
             for (int path = 1; path <= 2; path++) {
-                phong_render(&t.s, (enum phong_path)path, 1, ref, NULL);
+                phong_render(&t.s, (enum phong_path)path, ref, NULL);
                 for (unsigned width = 2; width <= 4; width++) {
-                    struct counting c = {.pool = pool};
-                    struct phong_exec ex = {width, counting_for, &c, NULL};
+                    struct pipeline_job job = rows_job(&t.s, (enum phong_path)path, width, pool);
                     memset(got, 0xA5, nb);
                     struct phong_render_info info;
-                    int rc = phong_render_exec(&t.s, (enum phong_path)path, &ex, got, &info);
-                    checkf(rc == 0 && memcmp(ref, got, nb) == 0,
-                           "%ux%u variant %d %s on a lent pool of width %u: phong_render's bytes",
+                    unsigned long before = pool_worker_tasks(pool);
+                    enum pipeline_result rc = pipeline_render_rows(&job, 0, t.s.image.region[3], got, 0, &info);
+                    checkf(rc == PIPELINE_DONE && memcmp(ref, got, nb) == 0,
+                           "%ux%u variant %d %s on a pool, width %u: phong_render's bytes",
                            sizes[si][0], sizes[si][1], variant, phong_path_name((enum phong_path)path), width);
-                    checkf(atomic_load(&c.calls) == 1 && atomic_load(&c.tasks) > 1 &&
-                               atomic_load(&c.max_width) == width,
-                           "%ux%u: the render was split (%u tasks, width %u)", sizes[si][0], sizes[si][1],
-                           atomic_load(&c.tasks), atomic_load(&c.max_width));
+                    splits += pool_worker_tasks(pool) > before;
+                    renders++;
                 }
             }
             mem_free(ref);
             mem_free(got);
         }
     }
+    /* the workers join a split when they are free, so on a loaded machine a
+     * caller may finish some renders alone: most, not all, reach them */
+    checkf(splits * 2 > renders, "the renders were split: the workers ran tasks of %u of %u", splits,
+           renders);
 
     /* small renders stay on the caller: the pool is not asked */
     {
@@ -140,25 +140,27 @@ int main(void)
         scene(&t, 128, 128, 1, 8, false);
         size_t nb = phong_image_bytes(&t.s);
         uint8_t *a = mem_alloc(nb), *b = mem_alloc(nb);
-        struct counting c = {.pool = pool};
-        struct phong_exec ex = {4, counting_for, &c, NULL};
-        phong_render(&t.s, PHONG_PATH_AUTO, 1, a, NULL);
-        phong_render_exec(&t.s, PHONG_PATH_AUTO, &ex, b, NULL);
-        check(memcmp(a, b, nb) == 0 && atomic_load(&c.calls) == 0,
-              "a 128x128 render stays on the calling thread (the pool is not called)");
-        struct phong_exec one = {1, counting_for, &c, NULL};
+        struct pipeline_job job = rows_job(&t.s, PHONG_PATH_AUTO, 4, pool);
+        unsigned long before = pool_worker_tasks(pool);
+        phong_render(&t.s, PHONG_PATH_AUTO, a, NULL);
+        pipeline_render_rows(&job, 0, 128, b, 0, NULL);
+        check(memcmp(a, b, nb) == 0 && pool_worker_tasks(pool) == before,
+              "a 128x128 render stays on the calling thread (no task reaches the workers)");
         scene(&t, 512, 512, 1, 8, false);
         nb = phong_image_bytes(&t.s);
         mem_free(a);
         mem_free(b);
         a = mem_alloc(nb);
         b = mem_alloc(nb);
-        phong_render(&t.s, PHONG_PATH_AUTO, 1, a, NULL);
-        phong_render_exec(&t.s, PHONG_PATH_AUTO, &one, b, NULL);
-        check(memcmp(a, b, nb) == 0 && atomic_load(&c.calls) == 0,
+        phong_render(&t.s, PHONG_PATH_AUTO, a, NULL);
+        job = rows_job(&t.s, PHONG_PATH_AUTO, 1, pool);
+        before = pool_worker_tasks(pool);
+        pipeline_render_rows(&job, 0, 512, b, 0, NULL);
+        check(memcmp(a, b, nb) == 0 && pool_worker_tasks(pool) == before,
               "threads 1 with a pool: the render stays on the caller");
-        phong_render_exec(&t.s, PHONG_PATH_AUTO, NULL, b, NULL);
-        check(memcmp(a, b, nb) == 0, "a NULL exec renders on the caller, the same bytes");
+        job = rows_job(&t.s, PHONG_PATH_AUTO, 4, NULL);
+        pipeline_render_rows(&job, 0, 512, b, 0, NULL);
+        check(memcmp(a, b, nb) == 0, "no pool: the render is on the caller, the same bytes");
 
         /* every worker busy elsewhere: the caller renders it all, and finishes */
         struct hog h = {.pool = pool};
@@ -166,13 +168,12 @@ int main(void)
         int hogging = pthread_create(&th, NULL, hog_thread, &h) == 0;
         while (hogging && atomic_load(&h.started) < 4) {
         }
-        struct counting c2 = {.pool = pool};
-        struct phong_exec ex2 = {4, counting_for, &c2, NULL};
         memset(b, 0, nb);
-        phong_render_exec(&t.s, PHONG_PATH_AUTO, &ex2, b, NULL);
+        job = rows_job(&t.s, PHONG_PATH_AUTO, 4, pool);
+        enum pipeline_result rc = pipeline_render_rows(&job, 0, 512, b, 0, NULL);
         atomic_store(&h.release, 1);
         if (hogging) pthread_join(th, NULL);
-        check(hogging && memcmp(a, b, nb) == 0 && atomic_load(&c2.calls) == 1,
+        check(hogging && rc == PIPELINE_DONE && memcmp(a, b, nb) == 0,
               "with every worker busy, a split render is finished by its caller, the same bytes");
         mem_free(a);
         mem_free(b);
@@ -197,10 +198,10 @@ int main(void)
             size_t rb = nb / rh, stride = rb + (variant == 1 ? 14 : 13); /* uint16_t rows: even */
             uint8_t *ref = mem_alloc(nb), *got = mem_alloc(stride * rh);
             for (int path = 1; path <= 2; path++) {
-                phong_render(&t.s, (enum phong_path)path, 1, ref, NULL);
+                phong_render(&t.s, (enum phong_path)path, ref, NULL);
                 for (int lent = 0; lent < 2; lent++) {
                     memset(got, 0x5A, stride * rh);
-                    struct phong_exec ex = {lent ? 3 : 1, lent ? pool_for : NULL, lent ? pool : NULL, NULL};
+                    struct pipeline_job job = rows_job(&t.s, (enum phong_path)path, 3, pool);
                     uint64_t shaded = 0;
                     int rc = 0;
                     size_t ci = 0;
@@ -208,8 +209,14 @@ int main(void)
                         uint32_t n = cuts[ci % (sizeof cuts / sizeof cuts[0])];
                         if (n > rh - y) n = rh - y;
                         struct phong_render_info info = {PHONG_PATH_AUTO, 0};
-                        rc = phong_render_rows(&t.s, (enum phong_path)path, y, n, stride, &ex,
-                                               got + stride * y, &info);
+                        if (lent) {
+                            rc = pipeline_render_rows(&job, y, n, got + stride * y, stride, &info) !=
+                                 PIPELINE_DONE;
+                        } else {
+                            struct phong_rows rows = {PHONG_OUTPUT_CODES, (enum phong_path)path, y, n,
+                                                      stride, NULL};
+                            rc = phong_render_rows(&t.s, &rows, got + stride * y, &info);
+                        }
                         shaded += info.pixels_shaded;
                         y += n;
                     }
@@ -224,16 +231,22 @@ int main(void)
                            variant, phong_path_name((enum phong_path)path), lent ? " on a pool" : "", bad, gap);
                 }
             }
-            check(phong_render_rows(&t.s, PHONG_PATH_AUTO, rh - 2, 3, stride, NULL, got, NULL) == -1 &&
-                      phong_render_rows(&t.s, PHONG_PATH_AUTO, rh + 1, 0, stride, NULL, got, NULL) == -1 &&
-                      phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 1, rb - 1, NULL, got, NULL) == -1,
+#define ROWS(y, n, st) (&(struct phong_rows){PHONG_OUTPUT_CODES, PHONG_PATH_AUTO, (y), (n), (st), NULL})
+            check(phong_render_rows(&t.s, ROWS(rh - 2, 3, stride), got, NULL) == PHONG_BAD_ROWS &&
+                      phong_render_rows(&t.s, ROWS(rh + 1, 0, stride), got, NULL) == PHONG_BAD_ROWS &&
+                      phong_render_rows(&t.s, ROWS(0, 1, rb - 1), got, NULL) == PHONG_BAD_ROWS,
                   "rows past the region and a stride shorter than a row are refused");
+            struct pipeline_job job = rows_job(&t.s, PHONG_PATH_AUTO, 3, pool);
+            check(pipeline_render_rows(&job, rh - 2, 3, got, stride, NULL) == PIPELINE_BAD_JOB &&
+                      pipeline_render_rows(&job, 0, 1, got, rb - 1, NULL) == PIPELINE_BAD_JOB,
+                  "and by the pipeline's row stage too");
             if (variant == 1)
-                check(phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 2, rb + 1, NULL, got, NULL) == -1 &&
-                          phong_render_rows(&t.s, PHONG_PATH_AUTO, 0, 1, rb, NULL, got + 1, NULL) == -1,
+                check(phong_render_rows(&t.s, ROWS(0, 2, rb + 1), got, NULL) == PHONG_BAD_ROWS &&
+                          phong_render_rows(&t.s, ROWS(0, 1, rb), got + 1, NULL) == PHONG_BAD_ROWS,
                       "16 bit: an odd stride or an odd address is refused (uint16_t samples)");
-            check(phong_render_rows(&t.s, PHONG_PATH_AUTO, rh, 0, stride, NULL, got, NULL) == 0,
+            check(phong_render_rows(&t.s, ROWS(rh, 0, stride), got, NULL) == PHONG_OK,
                   "no rows at the region's end is nothing to do");
+#undef ROWS
             mem_free(ref);
             mem_free(got);
         }
