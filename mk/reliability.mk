@@ -37,6 +37,16 @@ TEST_EXTRA += $(B)/tests/reliability/failalloc
 $(B)/tests/reliability/failalloc: $(B)/tests/reliability/failalloc.o $(HANDLER_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(HANDLER_LIBS)
 
+# --- per-output cancellation figures (test_pipeline) ----------------------------
+# make cancel-report: the CPU time every output spends after its flag is set,
+# into tests/RELIABILITY.md's kept section "cancel-outputs"
+.PHONY: cancel-report
+cancel-report: $(B)/tests/unit/test_pipeline
+	@mkdir -p $(B)/reliability
+	CANCEL_FIGURES=$(B)/reliability/cancel-outputs.txt $(B)/tests/unit/test_pipeline
+	python3 tests/reliability/section.py tests/RELIABILITY.md cancel-outputs \
+	    "Cancellation per output: CPU spent after the flag" <$(B)/reliability/cancel-outputs.txt
+
 # --- the long runs and the report ---------------------------------------------
 .PHONY: loadtest reliability-full memcheck reliability-report
 loadtest: $(B)/phongd $(filter %/pngdiff,$(TEST_EXTRA))

@@ -11,7 +11,9 @@
  * CPU time the whole process spends from then until the answer returns is
  * measured (CLOCK_PROCESS_CPUTIME_ID: every thread's, and not inflated by
  * waiting for a core on a loaded machine). The bound is 10 ms per thread
- * the answer may use. The figures are printed (tests/RELIABILITY.md). */
+ * the answer may use. The figures are printed, and with CANCEL_FIGURES=FILE
+ * written there as "key value" lines (make cancel-report puts them into
+ * tests/RELIABILITY.md). */
 #include <math.h>
 #include <pthread.h>
 #include <stdatomic.h>
@@ -268,6 +270,18 @@ static void test_bad_jobs(void)
 
 /* ---- cancellation ---- */
 
+static FILE *figures; /* CANCEL_FIGURES, or NULL */
+
+static void figure(const char *key, double cpu)
+{
+    if (!figures) return;
+    char k[96];
+    size_t n = 0;
+    for (const char *c = key; *c && n + 1 < sizeof k; c++) k[n++] = (*c == ' ' || *c == '-') ? '_' : *c;
+    k[n] = '\0';
+    fprintf(figures, "cancel_%s %.3f ms CPU after the flag\n", k, cpu * 1e3);
+}
+
 struct canceller {
     atomic_int *flag;
     double after;  /* seconds */
@@ -338,6 +352,9 @@ static void test_cancel(struct pool *pool)
                    "%s, term %s, one band on %u threads: cancelled, %.3f ms CPU after the flag "
                    "(bound %u x 10 ms)", outs[o].name, terms[term], threads, cpu * 1e3, threads);
             if (cpu > worst) worst = cpu;
+            char key[64];
+            snprintf(key, sizeof key, "%s term %s", outs[o].name, terms[term]);
+            figure(key, cpu);
         }
     s->material = all;
     size_t np = 1000000;
@@ -354,19 +371,34 @@ static void test_cancel(struct pool *pool)
                "1e6 intensities%s on %u threads: cancelled, %.3f ms CPU after the flag (bound %u x 10 ms)",
                tm ? " with terms" : "", threads, cpu * 1e3, threads);
         if (cpu > worst) worst = cpu;
+        figure(tm ? "1e6 intensities with terms" : "1e6 intensities", cpu);
     }
     mem_free(pts);
     printf("# cancel: worst %.3f ms CPU after the flag, over every output\n", worst * 1e3);
+    figure("worst", worst);
+    if (figures)
+        fprintf(figures, "how the process's CPU time (every thread) from the flag to the answer's return, "
+                         "through the pipeline on %u threads of a pool: one band of 8192 x 128, the sphere "
+                         "filling the frame (orthographic), 16^2 samples, 64 point lights; 1e6 points x 64 "
+                         "lights; the flag set 20 ms in (test_pipeline.c); the 2 cores shared with other work\n", threads);
 }
 
 int main(void)
 {
     mem_init_from_env();
+    const char *fig = getenv("CANCEL_FIGURES");
+    if (fig && (figures = fopen(fig, "w"))) {
+        time_t tt = time(NULL);
+        char date[32];
+        strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", gmtime(&tt));
+        fprintf(figures, "date %s\nsuite test_pipeline.c (make cancel-report)\n", date);
+    }
     struct pool *pool = pool_create(2);
     check(pool != NULL, "a pool of two workers");
     test_bad_jobs();
     test_blocks(pool);
     test_cancel(pool);
     pool_destroy(pool);
+    if (figures) fclose(figures);
     return test_report("test_pipeline");
 }
