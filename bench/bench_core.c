@@ -570,12 +570,75 @@ static int cmd_refppm(int argc, char **argv)
     return fclose(f) == 0 ? 0 : 1;
 }
 
+/* bench_core answer SCENE --formats png16,exr16,exr32 --threads T --runs R:
+ * the whole answer in process (pipeline_run: render and encode, on T
+ * threads of a pool made beforehand, as the daemon's), per format, for the
+ * EXR-against-16-bit-PNG row: one JSON line per format, median of R runs
+ * after a warm-up, the shade and encode split from the pipeline's stats. */
+static int cmd_answer(int argc, char **argv)
+{
+    struct bench b;
+    if (argc < 3 || bench_load(&b, argv[2]) != 0) return 2;
+    int runs = atoi(opt(argc, argv, "--runs", "5"));
+    unsigned threads = (unsigned)atoi(opt(argc, argv, "--threads", "2"));
+    char list[256];
+    snprintf(list, sizeof list, "%s", opt(argc, argv, "--formats", "png16,exr16,exr32"));
+    struct pool *pool = threads > 1 ? pool_create(threads - 1) : NULL;
+    if (runs < 1) runs = 1;
+    for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
+        bool exr = !strncmp(tok, "exr", 3);
+        unsigned bits = (unsigned)atoi(tok + 3);
+        if ((exr && bits != 16 && bits != 32) || (!exr && (strncmp(tok, "png", 3) || (bits != 8 && bits != 16))))
+            continue;
+        struct phong_scene s = b.s;
+        s.image.bit_depth = bits;
+        struct pipeline_job job = pipeline_job_default();
+        job.format = exr ? PIPELINE_EXR : PIPELINE_PNG;
+        job.scene = &s;
+        job.threads = threads;
+        job.pool = pool;
+        double *t = malloc(sizeof(double) * (size_t)runs), *sh = malloc(sizeof(double) * (size_t)runs);
+        size_t bytes = 0;
+        int n = 0;
+        for (int r = -1; r < runs; r++) {
+            char *body = NULL;
+            size_t len = 0;
+            struct pipeline_stats st;
+            double a = now();
+            enum pipeline_result pr = pipeline_run(&job, &body, &len, &st);
+            double d = now() - a;
+            free(body);
+            if (pr != PIPELINE_DONE) {
+                fprintf(stderr, "bench_core answer %s %s: %s\n", b.name, tok, pipeline_result_detail(pr));
+                return 1;
+            }
+            bytes = len;
+            if (r >= 0) {
+                sh[n] = st.shade_seconds;
+                t[n++] = d;
+            }
+        }
+        qsort(t, (size_t)n, sizeof(double), cmpd);
+        qsort(sh, (size_t)n, sizeof(double), cmpd);
+        printf("{\"kind\": \"answer\", \"scene\": \"%s\", \"size\": %u, \"format\": \"%s\", "
+               "\"threads\": %u, \"runs\": %d, \"median_ms\": %.4f, \"min_ms\": %.4f, "
+               "\"shade_median_ms\": %.4f, \"bytes\": %zu}\n",
+               b.name, b.W, tok, threads, n, t[n / 2] * 1e3, t[0] * 1e3, sh[n / 2] * 1e3, bytes);
+        fflush(stdout);
+        free(t);
+        free(sh);
+    }
+    pool_destroy(pool);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     if (argc >= 4 && !strcmp(argv[1], "refppm")) return cmd_refppm(argc, argv);
     if (argc >= 3 && !strcmp(argv[1], "render")) return cmd_render(argc, argv);
     if (argc >= 4 && !strcmp(argv[1], "compare")) return cmd_compare(argc, argv);
     if (argc >= 3 && !strcmp(argv[1], "points")) return cmd_points(argc, argv);
-    fprintf(stderr, "usage: bench_core render|compare|points SCENE.json [IMAGE.png] [options]\n");
+    if (argc >= 3 && !strcmp(argv[1], "answer")) return cmd_answer(argc, argv);
+    fprintf(stderr, "usage: bench_core render|compare|points|answer SCENE.json [IMAGE.png] [options]\n");
     return 2;
 }

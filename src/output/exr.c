@@ -205,15 +205,15 @@ static void compress_fail(struct compress *cp, int rc)
  * ZIP) with the lane's library pipeline, whose write and wait-for-my-turn
  * step are switched off so that lanes may run at once; the caller writes
  * the chunks in order. Returns 0, a fill's value or EXROUT_NO_MEMORY. */
-static int compress_one(struct compress *cp, uint32_t c, unsigned char *px, exr_encode_pipeline_t *pipe,
-                        int *piped)
+static int compress_one(struct compress *cp, uint32_t c, unsigned char *px, void *scratch,
+                        exr_encode_pipeline_t *pipe, int *piped)
 {
     const struct exrout_image *im = cp->im;
     size_t bpe = im->bits / 8, ch = im->alpha ? 4 : 3, pxbytes = ch * bpe;
     size_t rowbytes = (size_t)im->width * pxbytes;
     uint16_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
     uint32_t y = c * cp->lines, n = im->height - y < cp->lines ? im->height - y : cp->lines;
-    int f = cp->src->fill(cp->src->ctx, y, n, px, rowbytes);
+    int f = cp->src->fill(cp->src->ctx, y, n, px, rowbytes, scratch);
     if (f) return f;
     struct chunk *ck = &cp->chunks[c];
     exr_result_t r = *piped ? lib.exr_encoding_update(cp->ctxt, cp->part, &ck->ci, pipe)
@@ -251,17 +251,20 @@ static void compress_lane(void *arg, unsigned lane)
     const struct exrout_image *im = cp->im;
     size_t rowbytes = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8);
     unsigned char *px = NULL;
+    void *scratch = NULL;
+    size_t sb = cp->src->scratch_bytes;
     exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
     int piped = 0;
     for (;;) {
         if (atomic_load_explicit(&cp->failed, memory_order_relaxed)) break;
         uint32_t c = atomic_fetch_add_explicit(&cp->next, 1, memory_order_relaxed);
         if (c >= cp->nchunks) break;
-        if (!px && !(px = mem_alloc(rowbytes * cp->lines))) {
+        if ((!px && !(px = mem_alloc(rowbytes * cp->lines))) ||
+            (sb && !scratch && !(scratch = mem_alloc(sb * cp->lines)))) {
             compress_fail(cp, EXROUT_NO_MEMORY);
             break;
         }
-        int rc = compress_one(cp, c, px, &pipe, &piped);
+        int rc = compress_one(cp, c, px, scratch, &pipe, &piped);
         if (rc) {
             compress_fail(cp, rc);
             break;
@@ -270,6 +273,7 @@ static void compress_lane(void *arg, unsigned lane)
     if (piped && lib.exr_encoding_destroy(cp->ctxt, &pipe) != EXR_ERR_SUCCESS)
         compress_fail(cp, EXROUT_NO_MEMORY);
     mem_free(px);
+    mem_free(scratch);
 }
 
 /* Every chunk compressed, by up to im->threads lanes of im->pool (the
@@ -293,8 +297,9 @@ struct copy_src {
     const void *pixels;
 };
 
-static int copy_rows(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+static int copy_rows(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride, void *scratch)
 {
+    (void)scratch;
     const struct copy_src *cs = ctx;
     const struct exrout_image *im = cs->im;
     size_t row = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8);
@@ -309,7 +314,7 @@ int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr,
     *len = 0;
     if (!pixels) return EXROUT_NO_MEMORY;
     struct copy_src cs = {im, pixels};
-    struct exrout_rows src = {copy_rows, &cs};
+    struct exrout_rows src = {copy_rows, &cs, 0};
     return exrout_encode_rows(im, &src, exr, len);
 }
 

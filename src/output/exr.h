@@ -52,16 +52,21 @@ enum exrout_result {
     EXROUT_NO_LIBRARY = -2 /* OpenEXRCore could not be loaded */
 };
 
-/* Where exrout_encode_rows gets the pixels: fill(ctx, y, n, dst, stride)
- * writes rows y .. y + n - 1 of the data window (channels R, G, B (, A)
- * interleaved, uint16_t half bit patterns for bits 16 or floats for 32, as
- * exrout_pack writes them), row y + k at dst + k * stride, and returns 0,
- * or a positive value to stop the encode (exrout_encode_rows then returns
- * it). It is called from the pool's threads at once, for different rows,
- * one chunk (16 rows, the last one fewer) at a time. */
+/* Where exrout_encode_rows gets the pixels: fill(ctx, y, n, dst, stride,
+ * scratch) writes rows y .. y + n - 1 of the data window (channels R, G, B
+ * (, A) interleaved, uint16_t half bit patterns for bits 16 or floats for
+ * 32, as exrout_pack writes them), row y + k at dst + k * stride, and
+ * returns 0, or a positive value to stop the encode (exrout_encode_rows then
+ * returns it). It is called from the pool's threads at once, for different
+ * rows, one chunk (16 rows, the last one fewer) at a time. scratch is
+ * scratch_bytes x n of the caller's (16-byte aligned; NULL when
+ * scratch_bytes is 0), kept by each lane from chunk to chunk: room for the
+ * source's own rows before they are packed (the core's doubles), without an
+ * allocation per chunk. */
 struct exrout_rows {
-    int (*fill)(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride);
+    int (*fill)(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride, void *scratch);
     void *ctx;
+    size_t scratch_bytes; /* per row */
 };
 
 /* Whether OpenEXRCore could be loaded (it is loaded on the first call of

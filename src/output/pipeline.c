@@ -41,7 +41,7 @@
 #define MAX_WINDOW 16u /* JSON pieces printed at once when streaming */
 
 /* What a row source hands back to the encoder to stop it. */
-enum fill_stop { FILL_GO = 0, FILL_CANCELLED = 1, FILL_NO_MEMORY = 2 };
+enum fill_stop { FILL_GO = 0, FILL_CANCELLED = 1 };
 
 static double now(void)
 {
@@ -211,22 +211,22 @@ static int png_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
     return fill_band(ctx, PHONG_OUTPUT_CODES, y, n, dst, stride);
 }
 
-/* EXR's rows: the core's doubles, rounded once to half or float. */
-static int exr_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride)
+/* EXR's rows: the core's doubles (in the lane's scratch), rounded once to
+ * half or float. */
+static int exr_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride, void *scratch)
 {
     struct source *src = ctx;
     const struct phong_image *im = &src->p->job.scene->image;
     size_t vals = (size_t)im->region[2] * (im->alpha ? 4 : 3);
-    double *lin = mem_alloc(vals * n * sizeof *lin);
-    if (!lin) return FILL_NO_MEMORY;
+    double *lin = scratch;
     int r = fill_band(src, PHONG_OUTPUT_LINEAR, y, n, lin, 0);
     if (r == FILL_GO)
         for (uint32_t k = 0; k < n; k++)
             exrout_pack(lin + vals * k, vals, im->bit_depth, (char *)dst + stride * k);
-    mem_free(lin);
     return r;
 }
 
+/* An encoder's answer other than success: the fill's stop, or no memory. */
 static enum pipeline_result fill_result(int r)
 {
     return r == FILL_CANCELLED ? PIPELINE_CANCELLED : PIPELINE_NO_MEMORY;
@@ -257,7 +257,7 @@ static enum pipeline_result make_exr(struct pipeline *p)
                               im->height, im->bit_depth, im->alpha, p->threads, p->pool};
     uint32_t chunks = (im->region[3] + EXR_CHUNK_ROWS - 1) / EXR_CHUNK_ROWS;
     struct source src = {p, p->threads > 1 && chunks < p->threads};
-    struct exrout_rows rows = {exr_fill, &src};
+    struct exrout_rows rows = {exr_fill, &src, phong_row_bytes(p->job.scene, PHONG_OUTPUT_LINEAR)};
     int r = exrout_encode_rows(&ei, &rows, &p->file, &p->len);
     if (r == EXROUT_OK && is_set(p->job.cancel)) r = FILL_CANCELLED;
     if (r == EXROUT_OK) return PIPELINE_DONE;
