@@ -42,18 +42,18 @@ uint16_t exrout_half(double v)
          * is the smallest normal, whose bits are exactly 0x0400 */
         return sign | (uint16_t)rint(a * 0x1p24);
     }
-    int e;
-    double m = frexp(a, &e); /* a = m 2^e, m in [0.5, 1) */
-    /* 11 significant bits: m 2^11 in [1024, 2048), rounded to an integer */
-    double q = rint(ldexp(m, 11));
-    if (q == 2048) {
-        q = 1024;
-        e++;
-    }
-    /* a = q 2^(e - 11), q in [1024, 2048): biased exponent e - 1 + 15 */
-    uint32_t bexp = (uint32_t)(e - 1 + 15);
-    if (bexp >= 31) return sign | 0x7c00;
-    return sign | (uint16_t)(bexp << 10 | ((uint32_t)q - 1024));
+    /* normal: the double's 52 fraction bits cut to the half's 10, rounded
+     * to nearest even on the 42 dropped; a carry out of the fraction is the
+     * next binade's exponent, as the encoding is ordered (a < 65520 keeps it
+     * finite) */
+    uint64_t u;
+    memcpy(&u, &a, sizeof u);
+    uint32_t e = (uint32_t)(u >> 52) - 1023 + 15; /* in [1, 30] */
+    uint64_t frac = u & ((UINT64_C(1) << 52) - 1);
+    uint32_t h = e << 10 | (uint32_t)(frac >> 42);
+    uint64_t rest = frac & ((UINT64_C(1) << 42) - 1), half = UINT64_C(1) << 41;
+    h += rest > half || (rest == half && (h & 1));
+    return sign | (uint16_t)h;
 }
 
 void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
