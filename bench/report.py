@@ -122,6 +122,12 @@ def targets(res):
             not slower)
         row("no peer more accurate on any scene (interior max LSB, then exact fraction)",
             "none" if not better else "more accurate: " + ", ".join(better), not better)
+    fm = [r for r in res.get("formats", []) if "inproc" in r]
+    if fm:
+        worst = max(fm, key=lambda r: r["inproc"]["exr16"]["median_ms"] / r["inproc"]["png16"]["median_ms"])
+        ratio = worst["inproc"]["exr16"]["median_ms"] / worst["inproc"]["png16"]["median_ms"]
+        row("EXR (half) at most 1.5× the 16-bit PNG of the same scene, in process, same threads",
+            "worst %.2f× (%s, %d²)" % (ratio, worst["scene"], worst["size"]), ratio <= 1.5)
     if not rows:
         return []
     return ["## Against the targets\n", "Every target is a ratio of two figures measured one after the "
@@ -222,6 +228,8 @@ def write_results(res, out, plot_name):
         L.append("- " + b)
     L.append("")
     L.extend(targets(res))
+    import scaling as _scaling
+    L.extend(_scaling.formats_tables(res))
     L.append("![speed against error](%s)\n" % plot_name)
     L.append("The plot: one panel per scene at %s², x = the largest error in LSB over the interior "
              "pixels (exact images are drawn at 0.1 so that they show on a log axis), y = the time "

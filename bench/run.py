@@ -44,7 +44,8 @@ MODES = {
                   runs=5, budget=1e6, pts_time=100000, pts_err=200, peer_sizes=[256],
                   peer_runs=1, slices=[8, 32, 128], wrk_s=1, renders=[512], points=[1000],
                   conns=[1, 4], oneshot_sizes=[512], oneshot_runs=5, oneshot_pov_runs=1,
-                  scaling_sizes=[512], scaling_s=1, print_n=200000),
+                  scaling_sizes=[512], scaling_s=1, print_n=200000, formats_size=512,
+                  startup_runs=7),
 }
 PY = sys.executable
 
@@ -372,7 +373,9 @@ def main():
     ap.add_argument("--mode", choices=MODES, default="quick")
     ap.add_argument("--build", default="build")
     ap.add_argument("--report", default=None)
-    ap.add_argument("--skip", default="", help="comma list of core,print,peers,e2e,oneshot,scaling to skip")
+    ap.add_argument("--skip", default="",
+                    help="comma list of core,print,peers,e2e,oneshot,scaling,formats,startup to skip")
+    ap.add_argument("--only", default="", help="comma list of the steps to run (the others are skipped)")
     a = ap.parse_args()
     cfg = MODES[a.mode]
     B = a.build
@@ -382,6 +385,7 @@ def main():
     report = a.report or work
     os.makedirs(report, exist_ok=True)
     skip = set(filter(None, a.skip.split(",")))
+    only = set(filter(None, a.only.split(",")))
     t0 = time.time()
     res = {"mode": a.mode, "config": cfg, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
            "machine": machine(), "core": [], "ref": [], "points": [], "print": [], "peers": [], "e2e": [],
@@ -392,8 +396,10 @@ def main():
                      ("e2e", lambda: bench_e2e(cfg, B, work, res)),
                      ("oneshot", lambda: scaling.bench_oneshot(cfg, B, work, res, run, log, pov_peer,
                                                                scenejson)),
-                     ("scaling", lambda: scaling.bench_scaling(cfg, B, work, res, run, log, json_lines))):
-        if step in skip:
+                     ("scaling", lambda: scaling.bench_scaling(cfg, B, work, res, run, log, json_lines)),
+                     ("formats", lambda: scaling.bench_formats(cfg, B, work, res, run, log, json_lines)),
+                     ("startup", lambda: scaling.bench_startup(cfg, B, work, res, run, log, json_lines))):
+        if step in skip or (only and step not in only):
             continue
         t = time.time()
         fn()

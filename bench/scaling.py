@@ -285,3 +285,174 @@ http {
         p.terminate()
         p.wait(timeout=10)
         shutil.rmtree(d, ignore_errors=True)
+
+
+# ---------------------------------------------------------------- formats
+
+def _server_timing(url, body, reps):
+    """The Server-Timing stages of `reps` warm requests (the first, cold, is
+    dropped): the median of each stage's duration, as a dict."""
+    stages = {}
+    for i in range(reps + 1):
+        out = subprocess.run(["curl", "-s", "-D", "-", "-o", "/dev/null", "-H", "Content-Type: application/json",
+                              "--max-time", "60", "--data-binary", "@" + body, url],
+                             capture_output=True, text=True, timeout=90).stdout
+        if i == 0:
+            continue
+        for line in out.splitlines():
+            if line.lower().startswith("server-timing:"):
+                for part in line.split(":", 1)[1].split(","):
+                    name, _, rest = part.strip().partition(";")
+                    if rest.startswith("dur="):
+                        stages.setdefault(name, []).append(float(rest[4:]))
+    return {k: statistics.median(v) for k, v in stages.items()}
+
+
+def bench_formats(cfg, B, work, res, run, log, json_lines):
+    """EXR (half and float) against the 16-bit PNG of the same scene: whole
+    answers in process on the same threads (bench_core answer: pipeline_run
+    over a pool made beforehand), and the daemon's Server-Timing stages."""
+    size = cfg.get("formats_size", 1024)
+    threads = os.cpu_count() or 1
+    tool = os.path.join(B, "bench", "bench_core")
+    out = res.setdefault("formats", [])
+    bodies = {}
+    for name in cfg["scenes"]:
+        with open(os.path.join(HERE, "scenes", name + ".json")) as f:
+            d = json.load(f)
+        im = d.setdefault("image", {})
+        im.update({"width": size, "height": size})
+        for fmt in ("png16", "exr16", "exr32"):
+            e = json.loads(json.dumps(d))
+            e["image"]["bit_depth"] = int(fmt[3:])
+            e["image"].pop("encoding", None) if fmt.startswith("exr") else None
+            if fmt.startswith("exr"):
+                e["image"]["format"] = "exr"
+            path = os.path.join(work, "formats", "%s-%d-%s.json" % (name, size, fmt))
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            with open(path, "w") as f:
+                json.dump(e, f, sort_keys=True)
+            bodies[(name, fmt)] = path
+        rc, o, err = run([tool, "answer", bodies[(name, "png16")], "--threads", str(threads), "--runs",
+                          str(cfg["runs"])], timeout=240)
+        recs = {r["format"]: r for r in json_lines(o) if r.get("kind") == "answer"}
+        if rc != 0 or len(recs) < 3:
+            res["failures"].append("formats %s: bench_core answer rc %d %s" % (name, rc, err.strip()[:200]))
+            continue
+        out.append({"scene": name, "size": size, "threads": threads, "inproc": recs})
+    p, url = _daemon(B)
+    if not p:
+        res["failures"].append("formats: phongd did not start")
+        return
+    try:
+        for rec in out:
+            rec["daemon"] = {fmt: _server_timing(url + "/v1/render", bodies[(rec["scene"], fmt)], 5)
+                             for fmt in ("png16", "exr16", "exr32")}
+    finally:
+        _stop(p)
+    for rec in out:
+        ip = rec["inproc"]
+        log("formats %-16s %d²: in process png16 %.2f ms, exr16 %.2f ms (%.2f×), exr32 %.2f ms (%.2f×)" % (
+            rec["scene"], size, ip["png16"]["median_ms"], ip["exr16"]["median_ms"],
+            ip["exr16"]["median_ms"] / ip["png16"]["median_ms"], ip["exr32"]["median_ms"],
+            ip["exr32"]["median_ms"] / ip["png16"]["median_ms"]))
+
+
+# ---------------------------------------------------------------- start-up
+
+def bench_startup(cfg, B, work, res, run, log, json_lines):
+    """Where a one-shot's time goes: the process floor (/bin/true spawned and
+    waited for as `phong render` is), `phong render` of the default scene at
+    512², and the same render as a warm daemon request (its Server-Timing
+    stages, and curl's whole request), runs interleaved."""
+    size = cfg.get("startup_size", 512)
+    n = cfg.get("startup_runs", 21)
+    sf = os.path.abspath(_scene(work, size))
+    odir = os.path.abspath(os.path.join(work, "startup"))
+    os.makedirs(odir, exist_ok=True)
+    phong = os.path.abspath(os.path.join(B, "phong"))
+    true = shutil.which("true") or "/bin/true"
+    out_png = os.path.join(odir, "out.png")
+    floor, ours = [], []
+    for _ in range(n):
+        dt, rc = _timed_process([true], odir, os.path.join(odir, "true.out"), 10)
+        floor.append(dt)
+        dt, rc = _timed_process([phong, "render", sf, "-o", out_png], odir, out_png, 60)
+        if rc:
+            res["failures"].append("startup: phong render exit %d (%s)" % (rc, _tail(odir)))
+            return
+        ours.append(dt)
+    p, url = _daemon(B)
+    if not p:
+        res["failures"].append("startup: phongd did not start")
+        return
+    try:
+        st = _server_timing(url + "/v1/render", sf, 9)
+        fmt = "%{time_total}\\n"
+        tot = []
+        for _ in range(n):
+            o = subprocess.run(["curl", "-s", "-o", "/dev/null", "-w", fmt, "-H", "Content-Type: application/json",
+                                "--data-binary", "@" + sf, url + "/v1/render"],
+                               capture_output=True, text=True, timeout=60).stdout
+            try:
+                tot.append(float(o.strip()) * 1e3)
+            except ValueError:
+                pass
+    finally:
+        _stop(p)
+    rec = {"size": size, "runs": n, "floor_ms": statistics.median(floor) * 1e3,
+           "oneshot_ms": statistics.median(ours) * 1e3,
+           "warm_server_ms": sum(st.get(k, 0) for k in ("parse", "shade", "encode")),
+           "warm_stages": st, "warm_curl_ms": statistics.median(tot) if tot else None}
+    rec["oneshot_over_floor_ms"] = rec["oneshot_ms"] - rec["floor_ms"]
+    res["startup"] = rec
+    log("startup %d²: /bin/true %.2f ms, phong render %.2f ms, warm daemon %.2f ms (server), %s ms (curl)" % (
+        size, rec["floor_ms"], rec["oneshot_ms"], rec["warm_server_ms"],
+        "%.2f" % rec["warm_curl_ms"] if rec["warm_curl_ms"] else "?"))
+
+
+def formats_tables(res):
+    """The EXR row and the start-up breakdown, for RESULTS.md."""
+    L = []
+    fm = [r for r in res.get("formats", []) if "inproc" in r]
+    if fm:
+        L += ["## EXR against the 16-bit PNG of the same scene\n",
+              "Whole answers at %d², in process on %d threads of a pool made beforehand "
+              "(`bench_core answer`: `pipeline_run`, render and encode), and on the daemon "
+              "(`Server-Timing`, median of warm requests). Both formats shade with the DOUBLE "
+              "path's batched kernel; the EXR's encode is OpenEXRCore's ZIP (zlib level 1), "
+              "which the bytes depend on.\n" % (fm[0]["size"], fm[0]["threads"]),
+              "| scene | PNG 16 | EXR half | ratio | EXR float | ratio | shade PNG 16 / EXR half (in process) "
+              "| daemon shade PNG 16 / EXR half / EXR float | daemon encode PNG 16 / EXR half / EXR float |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+        for r in fm:
+            ip = r["inproc"]
+            d = r.get("daemon", {})
+
+            def st(fmt, k):
+                v = d.get(fmt, {}).get(k)
+                return "%.2f" % v if v is not None else "?"
+            L.append("| %s | %.2f ms | %.2f ms | %.2f× | %.2f ms | %.2f× | %.2f / %.2f ms | %s / %s / %s ms | "
+                     "%s / %s / %s ms |" % (
+                         r["scene"], ip["png16"]["median_ms"], ip["exr16"]["median_ms"],
+                         ip["exr16"]["median_ms"] / ip["png16"]["median_ms"], ip["exr32"]["median_ms"],
+                         ip["exr32"]["median_ms"] / ip["png16"]["median_ms"], ip["png16"]["shade_median_ms"],
+                         ip["exr16"]["shade_median_ms"], st("png16", "shade"), st("exr16", "shade"),
+                         st("exr32", "shade"), st("png16", "encode"), st("exr16", "encode"),
+                         st("exr32", "encode")))
+        L.append("")
+    s = res.get("startup")
+    if s:
+        L += ["## Start-up: the process floor, the one-shot and the warm request\n",
+              "The default scene at %d², %d runs of each, interleaved: `/bin/true` spawned and waited "
+              "for as `phong render` is (the floor any process pays), `phong render` as a whole "
+              "process, and the same render as a request to a warm daemon.\n" % (s["size"], s["runs"]),
+              "| | median |", "| --- | ---: |",
+              "| process floor (`/bin/true`) | %.2f ms |" % s["floor_ms"],
+              "| `phong render` (one-shot) | %.2f ms |" % s["oneshot_ms"],
+              "| one-shot above the floor | %.2f ms |" % s["oneshot_over_floor_ms"],
+              "| warm daemon, Server-Timing parse + shade + encode | %.2f ms |" % s["warm_server_ms"]]
+        if s.get("warm_curl_ms"):
+            L.append("| warm daemon, curl's whole request over loopback | %.2f ms |" % s["warm_curl_ms"])
+        L.append("")
+    return L
