@@ -15,7 +15,7 @@ struct phong__render_opts {
      * 8-column chunks) */
     unsigned chunk_work;
 };
-#define PHONG__CANCEL_CHUNK_WORK 262144u
+#define PHONG__CANCEL_CHUNK_WORK 65536u
 
 /* phong_render_rows with opts (NULL: none set). */
 enum phong_result phong__render_rows_with(const struct phong_scene *s, const struct phong_rows *rows,

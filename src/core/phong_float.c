@@ -81,12 +81,13 @@ static int in_range(double v, double lo, double hi)
     return v == 0 || (v >= lo && v <= hi);
 }
 
-bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
+/* The camera and the material's gate: true where float's ranges hold the
+ * bound for the view (look_at near the sphere, the eye off its surface, the
+ * distances and the shininess within float's reach). */
+static bool fctx_view_ok(const struct phong__ctx *x)
 {
     const struct phong_scene *s = x->s;
-    const struct phong_material *m = &s->material;
     double r = x->r;
-    memset(f, 0, sizeof *f);
     if (s->image.bit_depth != 8 || x->overflow || s->image.samples > 16) return false;
     double la = sqrt(x->LAp[0] * x->LAp[0] + x->LAp[1] * x->LAp[1] + x->LAp[2] * x->LAp[2]);
     if (!(la <= 4 * r)) return false;
@@ -99,7 +100,69 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
     }
     bool spec = false;
     for (int i = 0; i < x->nfast; i++) spec = spec || x->lc[i].has_s;
-    if (spec && !(m->shininess == 0 || (m->shininess >= 1 && m->shininess <= 1e5))) return false;
+    double n = s->material.shininess;
+    return !spec || n == 0 || (n >= 1 && n <= 1e5);
+}
+
+/* One light's float constants, in units of r; false where the light is
+ * outside the float range (a weight, distance, attenuation, cone or
+ * exponent float cannot hold to the bound). */
+static bool fctx_light(const struct phong__ctx *x, const struct phong__light *l, struct phong__flight *o)
+{
+    const struct phong_material *m = &x->s->material;
+    const struct phong_light *L = l->src;
+    double r = x->r;
+    o->type = l->type;
+    o->has_s = l->has_s;
+    for (int c = 0; c < 3; c++) {
+        double wa = m->ambient[c] * L->ambient[c];
+        double wd = m->diffuse[c] * L->diffuse[c];
+        double ws = m->specular[c] * L->specular[c];
+        if (!in_range(wa, 1e-8, 1e20) || !in_range(wd, 1e-8, 1e20) || !in_range(ws, 1e-8, 1e20))
+            return false;
+        o->wa[c] = (float)wa;
+        o->wd[c] = (float)wd;
+        o->ws[c] = (float)ws;
+        o->L[c] = (float)l->L[c];
+        o->pos[c] = (float)(l->pos[c] / r);
+        o->S[c] = (float)l->S[c];
+    }
+    if (o->type != PHONG_LIGHT_DIRECTIONAL) {
+        double pl = sqrt(l->pos[0] * l->pos[0] + l->pos[1] * l->pos[1] + l->pos[2] * l->pos[2]);
+        if (!(pl <= 1e6 * r)) return false;
+        double kl = l->kl * r, kq = l->kq * r * r;
+        if (!in_range(l->kc, 1e-12, 1e12) || !in_range(kl, 1e-12, 1e12) || !in_range(kq, 1e-12, 1e12))
+            return false;
+        o->kc = (float)l->kc;
+        o->kl = (float)kl;
+        o->kq = (float)kq;
+    }
+    if (o->type == PHONG_LIGHT_SPOT) {
+        o->cone = l->cone;
+        /* the cone test compares 1 - c = |L + S|^2 / 2 (float, absolute
+         * error ~1e-7 from the rounding of L) with 1 - cos(cutoff), formed
+         * exactly as 2 sin^2(cutoff / 2): float cannot hold cos(cutoff) of
+         * a narrow cone (cos(0.02 deg) = 1 - 6e-8 is half an ulp below 1).
+         * Narrow cones, where that error is a visible part of the cone,
+         * stay on the double path. */
+        if (l->cone) {
+            double hs = sin(L->cutoff * (M_PI / 360));
+            double omc = L->cutoff == 90 ? 1 : 2 * hs * hs;
+            if (!(omc >= 1e-3)) return false; /* cutoff >= ~2.6 degrees */
+            o->cosc = (float)omc;
+        }
+        if (!(l->expo == 0 || (l->expo >= 1 && l->expo <= 1e5))) return false;
+        o->expo = (float)l->expo;
+    }
+    return true;
+}
+
+bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
+{
+    const struct phong_material *m = &x->s->material;
+    double r = x->r;
+    memset(f, 0, sizeof *f);
+    if (!fctx_view_ok(x)) return false;
     for (int c = 0; c < 3; c++) {
         if (!(x->base[c] <= 1e20)) return false;
         f->base[c] = (float)x->base[c];
@@ -120,53 +183,8 @@ bool phong__fctx_init(const struct phong__ctx *x, struct phong__fctx *f)
     f->inside = x->eye_inside;
     f->blinn = x->blinn;
     f->nl = x->nfast;
-    for (int i = 0; i < x->nfast; i++) {
-        const struct phong__light *l = &x->lc[i];
-        const struct phong_light *L = l->src;
-        struct phong__flight *o = &f->l[i];
-        o->type = l->type;
-        o->has_s = l->has_s;
-        for (int c = 0; c < 3; c++) {
-            double wa = m->ambient[c] * L->ambient[c];
-            double wd = m->diffuse[c] * L->diffuse[c];
-            double ws = m->specular[c] * L->specular[c];
-            if (!in_range(wa, 1e-8, 1e20) || !in_range(wd, 1e-8, 1e20) || !in_range(ws, 1e-8, 1e20))
-                return false;
-            o->wa[c] = (float)wa;
-            o->wd[c] = (float)wd;
-            o->ws[c] = (float)ws;
-            o->L[c] = (float)l->L[c];
-            o->pos[c] = (float)(l->pos[c] / r);
-            o->S[c] = (float)l->S[c];
-        }
-        if (o->type != PHONG_LIGHT_DIRECTIONAL) {
-            double pl = sqrt(l->pos[0] * l->pos[0] + l->pos[1] * l->pos[1] + l->pos[2] * l->pos[2]);
-            if (!(pl <= 1e6 * r)) return false;
-            double kl = l->kl * r, kq = l->kq * r * r;
-            if (!in_range(l->kc, 1e-12, 1e12) || !in_range(kl, 1e-12, 1e12) || !in_range(kq, 1e-12, 1e12))
-                return false;
-            o->kc = (float)l->kc;
-            o->kl = (float)kl;
-            o->kq = (float)kq;
-        }
-        if (o->type == PHONG_LIGHT_SPOT) {
-            o->cone = l->cone;
-            /* the cone test compares 1 - c = |L + S|^2 / 2 (float, absolute
-             * error ~1e-7 from the rounding of L) with 1 - cos(cutoff), formed
-             * exactly as 2 sin^2(cutoff / 2): float cannot hold cos(cutoff) of
-             * a narrow cone (cos(0.02 deg) = 1 - 6e-8 is half an ulp below 1).
-             * Narrow cones, where that error is a visible part of the cone,
-             * stay on the double path. */
-            if (l->cone) {
-                double hs = sin(L->cutoff * (M_PI / 360));
-                double omc = L->cutoff == 90 ? 1 : 2 * hs * hs;
-                if (!(omc >= 1e-3)) return false; /* cutoff >= ~2.6 degrees */
-                o->cosc = (float)omc;
-            }
-            if (!(l->expo == 0 || (l->expo >= 1 && l->expo <= 1e5))) return false;
-            o->expo = (float)l->expo;
-        }
-    }
+    for (int i = 0; i < x->nfast; i++)
+        if (!fctx_light(x, &x->lc[i], &f->l[i])) return false;
     return true;
 }
 
@@ -828,6 +846,61 @@ static void f_means(const struct phong__out *o, const struct fsums *a, struct fb
     }
 }
 
+/* One sample a pixel: the batch's codes are the pixels (alpha 255 on a
+ * hit, 0 on a miss, whose codes are the background's). */
+static void put_samples(const struct fbatch *b, int M, unsigned ch, uint8_t *p)
+{
+    if (ch == 3) {
+        for (int m = 0; m < M; m++, p += 3) {
+            p[0] = b->Q[0][m];
+            p[1] = b->Q[1][m];
+            p[2] = b->Q[2][m];
+        }
+        return;
+    }
+    for (int m = 0; m < M; m++, p += 4) {
+        p[0] = b->Q[0][m];
+        p[1] = b->Q[1][m];
+        p[2] = b->Q[2][m];
+        p[3] = b->hit[m] > 0.0f ? 255 : 0;
+    }
+}
+
+/* The few pixels of the batch too close to call, listed for the DOUBLE
+ * path (eight flags at a time: they are rare). */
+static void list_fallbacks(const struct fbatch *b, int M, uint32_t ia, struct phong__fallback *fb)
+{
+    for (int m = 0; m < M;) {
+        uint64_t w8;
+        if (!(m & 7)) {
+            memcpy(&w8, b->FB + m, sizeof w8);
+            if (!w8) {
+                m += 8;
+                continue;
+            }
+        }
+        if (b->FB[m]) fb->col[fb->n++] = ia + (uint32_t)m;
+        m++;
+    }
+}
+
+/* k x k samples a pixel: the np pixels' mean codes (the background where
+ * none hits), their alpha codes, and the uncertified ones listed. */
+static void put_means(const struct phong__out *o, const struct fbatch *b, const struct fsums *sums,
+                      const uint8_t *acode, uint32_t np, uint32_t ia, uint8_t *p, struct phong__fallback *fb)
+{
+    const unsigned ch = o->ch;
+    for (uint32_t pp = 0; pp < np; pp++, p += ch) {
+        unsigned n = (unsigned)sums->NH[pp];
+        int hit = n != 0;
+        p[0] = hit ? b->Q[0][pp] : (uint8_t)o->bgq[0];
+        p[1] = hit ? b->Q[1][pp] : (uint8_t)o->bgq[1];
+        p[2] = hit ? b->Q[2][pp] : (uint8_t)o->bgq[2];
+        if (ch == 4) p[3] = acode[n];
+        if (b->FB[pp]) fb->col[fb->n++] = ia + pp;
+    }
+}
+
 uint32_t phong__render_row_float(const struct phong__fctx *F, const struct phong__ctx *x,
                                  const struct phong__out *o, uint32_t j, uint32_t c0, uint32_t c1,
                                  void *row, struct phong__fallback *fb)
@@ -875,34 +948,8 @@ uint32_t phong__render_row_float(const struct phong__fctx *F, const struct phong
             }
             for (int l = 0; l < F->nl; l++) f_light(F, &F->l[l], &b, M, lerr[l]);
             f_codes(o, &b, M, delta, e0, px);
-            uint8_t *p = row8 + (size_t)(ia - rx) * ch;
-            if (ch == 3) {
-                for (int m = 0; m < M; m++, p += 3) {
-                    p[0] = b.Q[0][m];
-                    p[1] = b.Q[1][m];
-                    p[2] = b.Q[2][m];
-                }
-            } else {
-                for (int m = 0; m < M; m++, p += 4) {
-                    p[0] = b.Q[0][m];
-                    p[1] = b.Q[1][m];
-                    p[2] = b.Q[2][m];
-                    p[3] = b.hit[m] > 0.0f ? 255 : 0;
-                }
-            }
-            /* the few pixels too close to call, for the DOUBLE path */
-            for (int m = 0; m < M;) {
-                uint64_t w8; /* eight flags at a time: they are rare */
-                if (!(m & 7)) {
-                    memcpy(&w8, b.FB + m, sizeof w8);
-                    if (!w8) {
-                        m += 8;
-                        continue;
-                    }
-                }
-                if (b.FB[m]) fb->col[fb->n++] = ia + (uint32_t)m;
-                m++;
-            }
+            put_samples(&b, M, ch, row8 + (size_t)(ia - rx) * ch);
+            list_fallbacks(&b, M, ia, fb);
             continue;
         }
         for (int c = 0; c < 3; c++) memset(sums.S[c], 0, sizeof(double) * np);
@@ -920,16 +967,7 @@ uint32_t phong__render_row_float(const struct phong__fctx *F, const struct phong
             f_clamp_acc(&b, &sums, np, k, e0, px);
         }
         f_means(o, &sums, &b, np, (double)delta);
-        uint8_t *p = row8 + (size_t)(ia - rx) * ch;
-        for (uint32_t pp = 0; pp < np; pp++, p += ch) {
-            unsigned n = (unsigned)sums.NH[pp];
-            int hit = n != 0;
-            p[0] = hit ? b.Q[0][pp] : (uint8_t)o->bgq[0];
-            p[1] = hit ? b.Q[1][pp] : (uint8_t)o->bgq[1];
-            p[2] = hit ? b.Q[2][pp] : (uint8_t)o->bgq[2];
-            if (ch == 4) p[3] = acode[n];
-            if (b.FB[pp]) fb->col[fb->n++] = ia + pp;
-        }
+        put_means(o, &b, &sums, acode, np, ia, row8 + (size_t)(ia - rx) * ch, fb);
     }
     return ia < c1 ? ia : c1;
 }

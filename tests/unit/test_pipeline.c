@@ -11,7 +11,8 @@
  * CPU time the whole process spends from then until the answer returns is
  * measured (CLOCK_PROCESS_CPUTIME_ID: every thread's, and not inflated by
  * waiting for a core on a loaded machine). The bound is 10 ms per thread
- * the answer may use. The figures are printed, and with CANCEL_FIGURES=FILE
+ * the answer may use (SLOWDOWN times that in a sanitizer build, whose every
+ * instruction costs several). The figures are printed, and with CANCEL_FIGURES=FILE
  * written there as "key value" lines (make cancel-report puts them into
  * tests/RELIABILITY.md). */
 #include <math.h>
@@ -270,6 +271,13 @@ static void test_bad_jobs(void)
 
 /* ---- cancellation ---- */
 
+/* how many times slower than the product build this build runs */
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define SLOWDOWN 4.0
+#else
+#define SLOWDOWN 1.0
+#endif
+
 static FILE *figures; /* CANCEL_FIGURES, or NULL */
 
 static void figure(const char *key, double cpu)
@@ -348,9 +356,10 @@ static void test_cancel(struct pool *pool)
             double cpu = cancelled_cpu(&job);
             printf("# cancel %s, term %s (%s path): %.3f ms CPU after the flag\n", outs[o].name, terms[term],
                    outs[o].f == PIPELINE_PNG ? phong_path_name(phong_choose_path(s)) : "double", cpu * 1e3);
-            checkf(cpu >= 0 && cpu < 0.010 * threads,
+            checkf(cpu >= 0 && cpu < 0.010 * threads * SLOWDOWN,
                    "%s, term %s, one band on %u threads: cancelled, %.3f ms CPU after the flag "
-                   "(bound %u x 10 ms)", outs[o].name, terms[term], threads, cpu * 1e3, threads);
+                   "(bound %u x 10 ms x %g)", outs[o].name, terms[term], threads, cpu * 1e3, threads,
+                   SLOWDOWN);
             if (cpu > worst) worst = cpu;
             char key[64];
             snprintf(key, sizeof key, "%s term %s", outs[o].name, terms[term]);
@@ -367,9 +376,9 @@ static void test_cancel(struct pool *pool)
         job.terms = tm;
         double cpu = cancelled_cpu(&job);
         printf("# cancel 1e6 intensities%s: %.3f ms CPU after the flag\n", tm ? " with terms" : "", cpu * 1e3);
-        checkf(cpu >= 0 && cpu < 0.010 * threads,
-               "1e6 intensities%s on %u threads: cancelled, %.3f ms CPU after the flag (bound %u x 10 ms)",
-               tm ? " with terms" : "", threads, cpu * 1e3, threads);
+        checkf(cpu >= 0 && cpu < 0.010 * threads * SLOWDOWN,
+               "1e6 intensities%s on %u threads: cancelled, %.3f ms CPU after the flag (bound %u x 10 ms x %g)",
+               tm ? " with terms" : "", threads, cpu * 1e3, threads, SLOWDOWN);
         if (cpu > worst) worst = cpu;
         figure(tm ? "1e6 intensities with terms" : "1e6 intensities", cpu);
     }
