@@ -318,6 +318,38 @@ int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr,
     return exrout_encode_rows(im, &src, exr, len);
 }
 
+/* The file's one part and its header: the windows, ZIP at zlib level 1,
+ * the channels. */
+static exr_result_t write_header(exr_context_t ctxt, const struct exrout_image *im, int *part)
+{
+    exr_result_t r = lib.exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, part);
+    if (r != EXR_ERR_SUCCESS) return r;
+    exr_attr_box2i_t disp, data;
+    memset(&disp, 0, sizeof disp);
+    memset(&data, 0, sizeof data);
+    disp.max.x = (int32_t)im->full_width - 1;
+    disp.max.y = (int32_t)im->full_height - 1;
+    data.min.x = (int32_t)im->x0;
+    data.min.y = (int32_t)im->y0;
+    data.max.x = (int32_t)(im->x0 + im->width - 1);
+    data.max.y = (int32_t)(im->y0 + im->height - 1);
+    exr_attr_v2f_t swc;
+    memset(&swc, 0, sizeof swc);
+    r = lib.exr_initialize_required_attr(ctxt, *part, &disp, &data, 1.f, &swc, 1.f,
+                                         EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
+    /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
+     * before size (the library's default level is slower for smaller
+     * files; api/CHOICES.md 41) */
+    if (r == EXR_ERR_SUCCESS) r = lib.exr_set_zip_compression_level(ctxt, *part, 1);
+    static const char *const names[4] = {"R", "G", "B", "A"};
+    unsigned ch = im->alpha ? 4 : 3;
+    for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
+        r = lib.exr_add_channel(ctxt, *part, names[c], im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
+                                EXR_PERCEPTUALLY_LINEAR, 1, 1);
+    if (r == EXR_ERR_SUCCESS) r = lib.exr_write_header(ctxt);
+    return r;
+}
+
 int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *src, char **exr,
                        size_t *len)
 {
@@ -338,32 +370,7 @@ int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *
     exr_context_t ctxt = NULL;
     int part = 0;
     exr_result_t r = lib.exr_start_write(&ctxt, "phongd.exr", EXR_WRITE_FILE_DIRECTLY, &init);
-    if (r == EXR_ERR_SUCCESS) r = lib.exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, &part);
-    if (r == EXR_ERR_SUCCESS) {
-        exr_attr_box2i_t disp, data;
-        memset(&disp, 0, sizeof disp);
-        memset(&data, 0, sizeof data);
-        disp.max.x = (int32_t)im->full_width - 1;
-        disp.max.y = (int32_t)im->full_height - 1;
-        data.min.x = (int32_t)im->x0;
-        data.min.y = (int32_t)im->y0;
-        data.max.x = (int32_t)(im->x0 + im->width - 1);
-        data.max.y = (int32_t)(im->y0 + im->height - 1);
-        exr_attr_v2f_t swc;
-        memset(&swc, 0, sizeof swc);
-        r = lib.exr_initialize_required_attr(ctxt, part, &disp, &data, 1.f, &swc, 1.f,
-                                         EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
-        /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
-         * before size (the library's default level is slower for smaller
-         * files; api/CHOICES.md 41) */
-        if (r == EXR_ERR_SUCCESS) r = lib.exr_set_zip_compression_level(ctxt, part, 1);
-    }
-    static const char *const names[4] = {"R", "G", "B", "A"};
-    unsigned ch = im->alpha ? 4 : 3;
-    for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
-        r = lib.exr_add_channel(ctxt, part, names[c], im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
-                            EXR_PERCEPTUALLY_LINEAR, 1, 1);
-    if (r == EXR_ERR_SUCCESS) r = lib.exr_write_header(ctxt);
+    if (r == EXR_ERR_SUCCESS) r = write_header(ctxt, im, &part);
     int32_t lines = 16; /* ZIP's scanlines per chunk */
     if (r == EXR_ERR_SUCCESS) r = lib.exr_get_scanlines_per_chunk(ctxt, part, &lines);
     if (r == EXR_ERR_SUCCESS && lines < 1) r = EXR_ERR_INVALID_ARGUMENT;

@@ -918,6 +918,64 @@ int json_check(const char *body, size_t len, struct json_check *out, struct prob
     return json_check_opts(body, len, 0, NULL, out, err);
 }
 
+/* The body is UTF-8 without a byte-order mark: 0, or -1 with the 400. */
+static int check_utf8(struct jc *c)
+{
+    size_t len = c->len;
+    if (len >= 3 && c->s[0] == 0xEF && c->s[1] == 0xBB && c->s[2] == 0xBF) {
+        problem_set(c->err, 400, "",
+                    "the body starts with a byte-order mark (U+FEFF): expected UTF-8 JSON "
+                    "without one");
+        return -1;
+    }
+    for (size_t i = 0; i < len;) {
+        if (c->s[i] < 0x80) { /* ASCII: eight bytes at a time */
+            uint64_t w;
+            while (i + 8 <= len && (memcpy(&w, c->s + i, 8), (w & 0x8080808080808080ull) == 0))
+                i += 8;
+            while (i < len && c->s[i] < 0x80)
+                i++;
+            continue;
+        }
+        size_t n = utf8_len(c->s + i, len - i);
+        if (n == 0) {
+            problem_set(c->err, 400, "",
+                        "the body is not valid UTF-8: byte 0x%02X at byte %zu does not start a "
+                        "valid UTF-8 sequence (overlong, surrogate, truncated or out of range)",
+                        c->s[i], i);
+            return -1;
+        }
+        i += n;
+    }
+    return 0;
+}
+
+/* The fast reader took the points: cJSON gets the text with the points
+ * array replaced by "[]", and out the points. 0, or -1 out of memory (the
+ * 500 set). */
+static int patch_points(struct jc *c, const char *body, struct json_check *out)
+{
+    const char *src = c->patched ? c->patched : body;
+    size_t tail = c->len - c->fp_end, nl = c->fp_start + 2 + tail;
+    char *t = mem_alloc(nl);
+    if (!t) {
+        jc_oom(c);
+        return -1;
+    }
+    memcpy(t, src, c->fp_start);
+    t[c->fp_start] = '[';
+    t[c->fp_start + 1] = ']';
+    memcpy(t + c->fp_start + 2, src + c->fp_end, tail);
+    mem_free(c->patched);
+    c->patched = t;
+    out->patched_len = nl;
+    out->points = c->fp;
+    out->npoints = c->fp_count;
+    out->points_ordinal = c->fp_ordinal;
+    c->fp = NULL;
+    return 0;
+}
+
 int json_check_opts(const char *body, size_t len, unsigned flags, struct pool *pool,
                     struct json_check *out, struct problem *err)
 {
@@ -934,31 +992,7 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct pool *p
     c->point_threads = (flags >> JSON_CHECK_POINT_THREADS_SHIFT) & 0xffu;
     c->pool = pool;
     int rc = -1;
-    if (len >= 3 && c->s[0] == 0xEF && c->s[1] == 0xBB && c->s[2] == 0xBF) {
-        problem_set(err, 400, "",
-                    "the body starts with a byte-order mark (U+FEFF): expected UTF-8 JSON "
-                    "without one");
-        goto done;
-    }
-    for (size_t i = 0; i < len;) {
-        if (c->s[i] < 0x80) { /* ASCII: eight bytes at a time */
-            uint64_t w;
-            while (i + 8 <= len && (memcpy(&w, c->s + i, 8), (w & 0x8080808080808080ull) == 0))
-                i += 8;
-            while (i < len && c->s[i] < 0x80)
-                i++;
-            continue;
-        }
-        size_t n = utf8_len(c->s + i, len - i);
-        if (n == 0) {
-            problem_set(err, 400, "",
-                        "the body is not valid UTF-8: byte 0x%02X at byte %zu does not start a "
-                        "valid UTF-8 sequence (overlong, surrogate, truncated or out of range)",
-                        c->s[i], i);
-            goto done;
-        }
-        i += n;
-    }
+    if (check_utf8(c)) goto done;
     jc_ws(c);
     if (c->pos >= len) {
         problem_set(err, 400, "", "the body is empty: expected a JSON object (a scene)");
@@ -974,25 +1008,7 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct pool *p
         goto done;
     }
     if (c->fp_taken) {
-        /* cJSON gets the text with the points array replaced by "[]". */
-        const char *src = c->patched ? c->patched : body;
-        size_t tail = len - c->fp_end, nl = c->fp_start + 2 + tail;
-        char *t = mem_alloc(nl);
-        if (!t) {
-            jc_oom(c);
-            goto done;
-        }
-        memcpy(t, src, c->fp_start);
-        t[c->fp_start] = '[';
-        t[c->fp_start + 1] = ']';
-        memcpy(t + c->fp_start + 2, src + c->fp_end, tail);
-        mem_free(c->patched);
-        c->patched = t;
-        out->patched_len = nl;
-        out->points = c->fp;
-        out->npoints = c->fp_count;
-        out->points_ordinal = c->fp_ordinal;
-        c->fp = NULL;
+        if (patch_points(c, body, out)) goto done;
     } else {
         out->patched_len = len;
     }

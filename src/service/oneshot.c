@@ -15,28 +15,36 @@
 
 extern char **environ;
 
-/* Reads a whole file ("-" = stdin), at most limit bytes. Returns 0, -1
- * (cannot read: errno), -2 (over the limit) or -3 (out of memory). */
-static int read_all(const char *path, size_t limit, char **data, size_t *len)
+/* What read_all answers. */
+enum read_result {
+    READ_OK,
+    READ_FAILED,    /* cannot read: errno says why */
+    READ_TOO_LARGE, /* over the limit */
+    READ_NO_MEMORY
+};
+
+/* Reads a whole file ("-" = stdin), at most limit bytes, into *data (*len
+ * bytes, NUL-terminated; the caller frees it with mem_free). */
+static enum read_result read_all(const char *path, size_t limit, char **data, size_t *len)
 {
     FILE *f = strcmp(path, "-") ? fopen(path, "rb") : stdin;
-    if (!f) return -1;
+    if (!f) return READ_FAILED;
     struct body b;
     body_init(&b, limit);
-    int rc = 0;
+    enum read_result rc = READ_OK;
     char chunk[65536];
     size_t n;
     while ((n = fread(chunk, 1, sizeof chunk, f)) > 0) {
         enum body_result r = body_append(&b, chunk, n);
         if (r != BODY_OK) {
-            rc = r == BODY_TOO_LARGE ? -2 : -3;
+            rc = r == BODY_TOO_LARGE ? READ_TOO_LARGE : READ_NO_MEMORY;
             break;
         }
     }
-    if (!rc && ferror(f)) rc = -1;
+    if (rc == READ_OK && ferror(f)) rc = READ_FAILED;
     int saved = errno;
     if (f != stdin) fclose(f);
-    if (rc) {
+    if (rc != READ_OK) {
         body_free(&b);
         errno = saved;
         return rc;
@@ -44,10 +52,10 @@ static int read_all(const char *path, size_t limit, char **data, size_t *len)
     *data = body_take(&b, len);
     if (!*data) {
         *data = mem_alloc(1);
-        if (!*data) return -3;
+        if (!*data) return READ_NO_MEMORY;
         (*data)[0] = '\0';
     }
-    return 0;
+    return READ_OK;
 }
 
 /* The problem as ONE line of JSON on stderr (the same body HTTP would send). */
@@ -91,24 +99,24 @@ int oneshot_main(const char *prog, int argc, char **argv, bool render)
     }
     char *scene = NULL;
     size_t len = 0;
-    int r = read_all(cfg.args[0], cfg.limits.max_body, &scene, &len);
-    if (r == -1) {
+    enum read_result r = read_all(cfg.args[0], cfg.limits.max_body, &scene, &len);
+    if (r == READ_FAILED) {
         fprintf(stderr, "%s %s: cannot read %s: %s\n", prog, argv[0], cfg.args[0], strerror(errno));
         return 2;
     }
-    if (r == -2) {
+    if (r == READ_TOO_LARGE) {
         char detail[128];
         snprintf(detail, sizeof detail, "the body is larger than the limit of %zu bytes",
                  cfg.limits.max_body);
         return print_problem(413, detail);
     }
-    if (r == -3) return print_problem(500, "out of memory while reading the body");
+    if (r == READ_NO_MEMORY) return print_problem(500, "out of memory while reading the body");
 
     struct handler_env env = handler_env_default();
     env.limits = cfg.limits;
     env.threads = cfg.threads;
-    /* No pool is lent (env.pool stays NULL): the handler starts one for
-     * this request only when the render is large enough for the threads to
+    /* No pool is lent (env.pool stays NULL): the pipeline starts one for
+     * this request only when the work is large enough for the threads to
      * pay for their start (a process that renders once pays it every time). */
     struct handler_request rq = {"POST", render ? "/v1/render" : "/v1/intensities",
                                  "application/json", scene, len, NULL, NULL};
