@@ -93,13 +93,11 @@ static int put(struct body *b, const char *fmt, ...)
     return body_append(b, line, (size_t)n) == BODY_OK ? 0 : -1;
 }
 
-char *metrics_render(const char *version, const char *const *ep_names, int nep, size_t *len)
+/* phongd_requests_total: the answers by endpoint and status code. */
+static int put_requests(struct body *b, const char *const *ep_names, int nep)
 {
-    if (nep > NEP) nep = NEP;
-    struct body b;
-    body_init(&b, (size_t)1 << 20);
     int r = 0;
-    r |= put(&b, "# HELP phongd_requests_total Requests answered, by endpoint and status code.\n"
+    r |= put(b, "# HELP phongd_requests_total Requests answered, by endpoint and status code.\n"
                  "# TYPE phongd_requests_total counter\n");
     for (int e = 0; e < nep; e++) {
         for (size_t c = 0; c < NCODE; c++) {
@@ -107,16 +105,23 @@ char *metrics_render(const char *version, const char *const *ep_names, int nep, 
             if (c < NCODE - 1) {
                 /* always show the common successes so the series exist from the start */
                 if (v == 0 && codes[c] != 200) continue;
-                r |= put(&b, "phongd_requests_total{endpoint=\"%s\",code=\"%d\"} %llu\n",
+                r |= put(b, "phongd_requests_total{endpoint=\"%s\",code=\"%d\"} %llu\n",
                          ep_names[e], codes[c], (unsigned long long)v);
             } else if (v) {
-                r |= put(&b, "phongd_requests_total{endpoint=\"%s\",code=\"%llu\"} %llu\n",
+                r |= put(b, "phongd_requests_total{endpoint=\"%s\",code=\"%llu\"} %llu\n",
                          ep_names[e], (unsigned long long)atomic_load(&other_code_seen[e]),
                          (unsigned long long)v);
             }
         }
     }
-    r |= put(&b, "# HELP phongd_request_duration_seconds Time from the request's headers to "
+    return r;
+}
+
+/* phongd_request_duration_seconds: the histogram by endpoint. */
+static int put_durations(struct body *b, const char *const *ep_names, int nep)
+{
+    int r = 0;
+    r |= put(b, "# HELP phongd_request_duration_seconds Time from the request's headers to "
                  "its response, by endpoint.\n"
                  "# TYPE phongd_request_duration_seconds histogram\n");
     for (int e = 0; e < nep; e++) {
@@ -124,20 +129,30 @@ char *metrics_render(const char *version, const char *const *ep_names, int nep, 
         for (size_t k = 0; k <= NBUCKET; k++) {
             cum += atomic_load(&hist[e][k]);
             if (k < NBUCKET)
-                r |= put(&b,
+                r |= put(b,
                          "phongd_request_duration_seconds_bucket{endpoint=\"%s\",le=\"%g\"} %llu\n",
                          ep_names[e], buckets[k], (unsigned long long)cum);
             else
-                r |= put(&b,
+                r |= put(b,
                          "phongd_request_duration_seconds_bucket{endpoint=\"%s\",le=\"+Inf\"} "
                          "%llu\n",
                          ep_names[e], (unsigned long long)cum);
         }
-        r |= put(&b, "phongd_request_duration_seconds_sum{endpoint=\"%s\"} %.6f\n", ep_names[e],
+        r |= put(b, "phongd_request_duration_seconds_sum{endpoint=\"%s\"} %.6f\n", ep_names[e],
                  (double)atomic_load(&hist_sum_us[e]) / 1e6);
-        r |= put(&b, "phongd_request_duration_seconds_count{endpoint=\"%s\"} %llu\n",
+        r |= put(b, "phongd_request_duration_seconds_count{endpoint=\"%s\"} %llu\n",
                  ep_names[e], (unsigned long long)cum);
     }
+    return r;
+}
+
+char *metrics_render(const char *version, const char *const *ep_names, int nep, size_t *len)
+{
+    if (nep > NEP) nep = NEP;
+    struct body b;
+    body_init(&b, (size_t)1 << 20);
+    int r = put_requests(&b, ep_names, nep);
+    r |= put_durations(&b, ep_names, nep);
     r |= put(&b, "# HELP phongd_pixels_shaded_total Pixels whose rays were traced.\n"
                  "# TYPE phongd_pixels_shaded_total counter\n"
                  "phongd_pixels_shaded_total %llu\n",

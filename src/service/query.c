@@ -111,11 +111,10 @@ static void clip(const char *s, size_t n, char *out, size_t size)
     out[k] = '\0';
 }
 
-static int read_scene(const char *query, size_t max_body, char **json, size_t *len,
-                      struct problem *pb)
+/* The value of the one query parameter `scene` (still percent-encoded):
+ * 0 with *val, *vlen, or -1 with the 400 (no scene, two, another name). */
+static int find_scene_param(const char *query, const char **valp, size_t *vlenp, struct problem *pb)
 {
-    *json = NULL;
-    *len = 0;
     const char *q = query ? query : "";
     const char *val = NULL;
     size_t vlen = 0;
@@ -154,6 +153,17 @@ static int read_scene(const char *query, size_t max_body, char **json, size_t *l
                     *q ? "none named scene" : "no query");
         return -1;
     }
+    *valp = val;
+    *vlenp = vlen;
+    return 0;
+}
+
+/* The scene parameter's value unescaped and base64url-decoded into *json
+ * (*len bytes, NUL-terminated): 0, or -1 with the problem (400, 414 over
+ * max_body, 500 out of memory). */
+static int decode_scene(const char *val, size_t vlen, size_t max_body, char **json, size_t *len,
+                        struct problem *pb)
+{
     char *raw = mem_alloc(vlen + 1);
     if (!raw) {
         problem_set(pb, 500, "", "out of memory while reading the scene parameter");
@@ -205,6 +215,17 @@ static int read_scene(const char *query, size_t max_body, char **json, size_t *l
     *json = (char *)out;
     *len = olen;
     return 0;
+}
+
+static int read_scene(const char *query, size_t max_body, char **json, size_t *len,
+                      struct problem *pb)
+{
+    *json = NULL;
+    *len = 0;
+    const char *val = NULL;
+    size_t vlen = 0;
+    if (find_scene_param(query, &val, &vlen, pb) != 0) return -1;
+    return decode_scene(val, vlen, max_body, json, len, pb);
 }
 
 int query_scene(const char *query, size_t max_body, char **json, size_t *len, struct problem *pb)
