@@ -7,10 +7,14 @@
 # phongd_client_gone_total counts it, the access log says 499.
 . tests/lib.sh
 J='Content-Type: application/json'
-# about a minute of one core: 4096^2 pixels, 4^2 samples, 8 lights (work 2.4e9)
-L=$("$PY" -c 'print(",".join(["{\"type\": \"point\", \"position\": [%d, 2, 5]}" % i for i in range(8)]))')
-HEAVY="{\"sphere\": {}, \"camera\": {\"eye\": [0, 0, 1.5]}, \"image\": {\"width\": 4096, \"height\": 4096, \"samples\": 4}, \"lights\": [$L]}"
+# far more than a second of two cores on any machine: 4096^2 pixels, 16^2
+# samples, 16 lights (work 6.9e10; the fast kernels render the 4^2-sample,
+# 8-light scene this was in about a second on 2 cores, so it raced the deadline)
+L=$("$PY" -c 'print(",".join(["{\"type\": \"point\", \"position\": [%d, 2, 5]}" % i for i in range(16)]))')
+HEAVY="{\"sphere\": {}, \"camera\": {\"eye\": [0, 0, 1.5]}, \"image\": {\"width\": 4096, \"height\": 4096, \"samples\": 16}, \"lights\": [$L]}"
 echo "$HEAVY" >"$TMP/heavy.json"
+# the same as an EXR (half): the linear rows stop at the flag as the PNG's do
+echo "$HEAVY" | sed 's/"samples": 16}/"samples": 16, "format": "exr", "bit_depth": 16}/' >"$TMP/heavy_exr.json"
 # 1e6 points, 64 lights: several seconds of intensities
 "$PY" - "$TMP/points.json" <<'PY'
 import json, sys
@@ -32,19 +36,23 @@ PY
 ms() { "$PY" -c 'import time; print(int(time.monotonic() * 1000))'; }
 
 start_daemon --threads 2 --deadline 1 --max-work 100G --max-body 64M || { fail "daemon starts"; finish; exit 1; }
-for ep in render intensities; do
-    [ $ep = render ] && f=$TMP/heavy.json || f=$TMP/points.json
+for what in render exr intensities; do
+    case $what in
+    render) ep=render f=$TMP/heavy.json ;;
+    exr) ep=render f=$TMP/heavy_exr.json ;;
+    *) ep=intensities f=$TMP/points.json ;;
+    esac
     t0=$(ms)
     res=$(curl -s --max-time 30 -D "$TMP/d.hdr" -o "$TMP/d.body" -w '%{http_code} %{content_type}' -H "$J" --data-binary @"$f" "$URL/v1/$ep")
     t1=$(ms)
     dt=$((t1 - t0))
-    echo "# $ep past a 1 s deadline answered after $dt ms"
-    eval "client_ms_$ep=$dt"
+    echo "# $what past a 1 s deadline answered after $dt ms"
+    eval "client_ms_$what=$dt"
     if [ "$res" = "503 application/problem+json" ] && is_deadline "$TMP/d.body" && grep -qi '^Retry-After: [1-9]' "$TMP/d.hdr"; then
-        ok "$ep past the deadline: 503 deadline problem with Retry-After"
-    else fail "$ep past the deadline: got '$res' $(head -c 300 "$TMP/d.body")"; fi
+        ok "$what past the deadline: 503 deadline problem with Retry-After"
+    else fail "$what past the deadline: got '$res' $(head -c 300 "$TMP/d.body")"; fi
     # the deadline counts from the headers; the upload of 30 MB is part of it
-    [ $dt -ge 1000 ] && [ $dt -lt 2500 ] && ok "$ep abandoned soon after its deadline ($dt ms)" || fail "$ep answered after $dt ms, deadline 1 s"
+    [ $dt -ge 1000 ] && [ $dt -lt 2500 ] && ok "$what abandoned soon after its deadline ($dt ms)" || fail "$what answered after $dt ms, deadline 1 s"
 done
 # the daemon's own measure, headers to response queued (the access log)
 for ep in render intensities; do
@@ -52,8 +60,8 @@ for ep in render intensities; do
     echo "# $ep, 1 s deadline: the access log says ${v}ms"
     eval "log_ms_$ep=$v"
 done
-[ "$(metric phongd_deadline_exceeded_total)" = 2 ] && ok "phongd_deadline_exceeded_total counts both" \
-    || fail "phongd_deadline_exceeded_total is '$(metric phongd_deadline_exceeded_total)', want 2"
+[ "$(metric phongd_deadline_exceeded_total)" = 3 ] && ok "phongd_deadline_exceeded_total counts all three" \
+    || fail "phongd_deadline_exceeded_total is '$(metric phongd_deadline_exceeded_total)', want 3"
 # a small request is not affected
 res=$(curl -s --max-time 10 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$res" = 200 ] && ok "a small render under the deadline: 200" || fail "small render: $res"
@@ -114,6 +122,7 @@ mkdir -p "${B:-build}/reliability"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
     echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?})"
     echo "intensities_deadline_1s_answered_ms ${log_ms_intensities:-?} (curl saw ${client_ms_intensities:-?}; 1e6 points, 30 MB body)"
+    echo "exr_deadline_1s_answered_ms (curl saw ${client_ms_exr:-?}; the render scene as a half EXR)"
     echo "render_client_gone_after_1s_closed_ms ${gone_ms:-?} (curl --max-time 1; access log)"
     echo "cpu_ticks_in_1s_after_client_left ${gone_ticks:-?} of $hz"
     echo "result $PASSED passed, $FAILED failed"
