@@ -3,8 +3,8 @@
  * libmicrohttpd runs the request handler in its own thread and cannot tell
  * it, while it renders, that the deadline has passed or that the client has
  * gone. The watchdog can: every request being worked on is an entry with its
- * socket, its deadline and a cancellation flag that the core reads
- * (phong_render_cancellable); the watchdog thread polls the sockets for a
+ * socket, its deadline and a cancellation flag that the core reads (the
+ * pipeline's job.cancel, output/pipeline.h); the watchdog thread polls the sockets for a
  * hang-up (POLLRDHUP: the peer closed its side) every WATCHDOG_PERIOD_MS and
  * sets the flag of an entry whose client has gone or whose deadline has
  * passed. The core then stops within a few milliseconds.
