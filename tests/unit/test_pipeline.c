@@ -97,8 +97,10 @@ static struct pipeline_job job_of(const struct phong_scene *s, enum pipeline_for
     return j;
 }
 
-/* The blocks of job joined; 0 on success with the bytes in *out, *len, and
- * whether the length was known where pipeline.h says in *length_ok. */
+/* The blocks of job joined (in a buffer of the C library's: free it with
+ * free; the allocation failures injected into mem_alloc are the
+ * pipeline's), with whether the length was known where pipeline.h says in
+ * *length_ok. */
 static enum pipeline_result stream(const struct pipeline_job *job, char **out, size_t *len, int *length_ok)
 {
     *out = NULL;
@@ -117,7 +119,9 @@ static enum pipeline_result stream(const struct pipeline_job *job, char **out, s
         *length_ok &= b.len > 0 && b.len <= (job->block_bytes ? job->block_bytes : PIPELINE_BLOCK_BYTES) + 64 * 1024;
         if (*len + b.len > cap) {
             cap = (*len + b.len) * 2;
-            *out = mem_realloc(*out, cap);
+            char *np = realloc(*out, cap);
+            if (!np) abort();
+            *out = np;
         }
         memcpy(*out + *len, b.data, b.len);
         *len += b.len;
@@ -184,7 +188,7 @@ static void test_blocks(struct pool *pool)
                 lens &= lok;
                 n++;
                 mem_free(whole);
-                mem_free(streamed);
+                free(streamed);
             }
         mem_free(want);
     }
@@ -227,7 +231,7 @@ static void test_blocks(struct pool *pool)
                 lens &= lok;
                 n++;
                 mem_free(whole);
-                mem_free(streamed);
+                free(streamed);
             }
         mem_free(want);
         mem_free(rgb);
@@ -267,6 +271,61 @@ static void test_bad_jobs(void)
     check(strcmp(pipeline_result_detail(PIPELINE_NO_EXR_LIBRARY),
                  "the OpenEXR library (libOpenEXRCore) could not be loaded") == 0,
           "the EXR library's failure has its detail");
+}
+
+/* Every allocation failing in turn, whole and streamed, for each format on
+ * a pool: PIPELINE_DONE with the right bytes or PIPELINE_NO_MEMORY, never
+ * anything else (leaks: the sanitizer build). */
+static void test_no_memory(struct pool *pool)
+{
+    struct tscene t;
+    scene(&t, 70, 50, 2, 2);
+    double pts[40][3];
+    for (int i = 0; i < 40; i++) set3(pts[i], 1, 0.1 * i, 0.5);
+    static const enum pipeline_format fs[] = {PIPELINE_PNG, PIPELINE_EXR, PIPELINE_INTENSITIES};
+    int clean = 1, sweeps = 0;
+    for (size_t fi = 0; fi < 3; fi++) {
+        struct pipeline_job job = job_of(&t.s, fs[fi], 2, pool);
+        job.points = (const double(*)[3])pts;
+        job.npoints = 40;
+        job.terms = true;
+        job.block_bytes = 500;
+        t.s.image.bit_depth = fs[fi] == PIPELINE_EXR ? 16 : 8;
+        char *want;
+        size_t wlen;
+        if (pipeline_run(&job, &want, &wlen, NULL) != PIPELINE_DONE) {
+            clean = 0;
+            continue;
+        }
+        for (int streamed = 0; streamed < 2; streamed++) {
+            int k;
+            for (k = 0; k < 400; k++) {
+                char *got = NULL;
+                size_t glen = 0;
+                int lok;
+                mem_fail_after(k);
+                enum pipeline_result r = streamed ? stream(&job, &got, &glen, &lok)
+                                                  : pipeline_run(&job, &got, &glen, NULL);
+                mem_fail_after(-1);
+                if (r == PIPELINE_DONE) {
+                    clean &= glen == wlen && !memcmp(got, want, wlen);
+                    if (streamed) free(got);
+                    else mem_free(got);
+                    break;
+                }
+                clean &= r == PIPELINE_NO_MEMORY;
+                if (!clean) printf("# %s sweep %d: allocation %d failing gave %s\n", streamed ? "streamed" : "whole",
+                                   (int)fi, k, pipeline_result_detail(r));
+                if (streamed) free(got);
+                else mem_free(got);
+            }
+            clean &= k < 400;
+            sweeps++;
+        }
+        mem_free(want);
+    }
+    checkf(clean && sweeps == 6, "PNG, EXR and intensities, whole and streamed, every allocation failing in "
+                                 "turn: the answer or PIPELINE_NO_MEMORY (%d sweeps)", sweeps);
 }
 
 /* ---- cancellation ---- */
@@ -406,6 +465,7 @@ int main(void)
     check(pool != NULL, "a pool of two workers");
     test_bad_jobs();
     test_blocks(pool);
+    test_no_memory(pool);
     test_cancel(pool);
     pool_destroy(pool);
     if (figures) fclose(figures);
