@@ -19,8 +19,9 @@ EXR_SONAME   = $(or $(shell objdump -p "$$($(CC) -print-file-name=libOpenEXRCore
 EXR_CFLAGS   = -I/usr/include/OpenEXR -DEXR_SONAME='"$(EXR_SONAME)"'
 $(B)/src/output/exr.o: CFLAGS += $(EXR_CFLAGS)
 
-# the row filters and the byte swap vectorise only at -O3
-$(B)/src/output/pngout.o: CFLAGS += -O3
+# the row filters and the byte swap vectorise only at -O3, and so does the
+# EXR's half conversion
+$(B)/src/output/pngout.o $(B)/src/output/exr.o: CFLAGS += -O3
 
 $(B)/tests/unit/test_pngout: $(B)/src/output/pngout.o $(UTIL_OBJS)
 $(B)/tests/unit/test_intensities: $(B)/src/output/intensities.o $(UTIL_OBJS)

@@ -28,39 +28,61 @@
 
 /* ---- half from double ---- */
 
-uint16_t exrout_half(double v)
+/* The binary16 pattern nearest v, without a branch (a select per case), so
+ * that exrout_pack's loop runs without mispredictions at the sphere's edge
+ * (a background of 0 beside the surface's values) and can vectorise:
+ * - normal (2^-14 <= |v| < 65520): the double's 52 fraction bits cut to the
+ *   half's 10, rounded to nearest even on the 42 dropped; a carry out of the
+ *   fraction is the next binade's exponent, as the encoding is ordered;
+ * - subnormal or 0 (|v| < 2^-14): a multiple of 2^-24, |v| 2^24 (exact)
+ *   rounded to an integer by adding and subtracting 2^52, which rounds to
+ *   nearest even in the default rounding mode (the contraction of the two
+ *   is not allowed under -std=c11); 1024, the smallest normal, comes out as
+ *   its own bits 0x0400;
+ * - 65520 and above (the midpoint past 65504, which rounds to even) is
+ *   infinity; a NaN the quiet NaN 0x7e00. */
+static inline uint16_t half_of(double v)
 {
-    if (isnan(v)) return 0x7e00;
-    uint16_t sign = signbit(v) ? 0x8000 : 0;
-    double a = fabs(v);
-    /* 65504 is the largest half; the midpoint to the next binade (65520)
-     * rounds to even, which is infinity */
-    if (a >= 65520.0) return sign | 0x7c00;
-    if (a < 0x1p-14) {
-        /* subnormal (or 0): a multiple of 2^-24; rint rounds to nearest even
-         * (the default rounding mode), the scaling by 2^24 is exact; 1024
-         * is the smallest normal, whose bits are exactly 0x0400 */
-        return sign | (uint16_t)rint(a * 0x1p24);
-    }
-    /* normal: the double's 52 fraction bits cut to the half's 10, rounded
-     * to nearest even on the 42 dropped; a carry out of the fraction is the
-     * next binade's exponent, as the encoding is ordered (a < 65520 keeps it
-     * finite) */
     uint64_t u;
-    memcpy(&u, &a, sizeof u);
-    uint32_t e = (uint32_t)(u >> 52) - 1023 + 15; /* in [1, 30] */
-    uint64_t frac = u & ((UINT64_C(1) << 52) - 1);
+    memcpy(&u, &v, sizeof u);
+    uint32_t sign = (uint32_t)(u >> 48) & 0x8000;
+    uint64_t mag = u & ~(UINT64_C(1) << 63); /* the bits of |v|, ordered as the values */
+    uint32_t e = (uint32_t)(mag >> 52) - 1023 + 15;
+    uint64_t frac = mag & ((UINT64_C(1) << 52) - 1);
     uint32_t h = e << 10 | (uint32_t)(frac >> 42);
     uint64_t rest = frac & ((UINT64_C(1) << 42) - 1), half = UINT64_C(1) << 41;
-    h += rest > half || (rest == half && (h & 1));
-    return sign | (uint16_t)h;
+    h += (uint32_t)(rest > half) | ((uint32_t)(rest == half) & h & 1);
+    uint64_t tiny = mag < UINT64_C(0x3f10000000000000); /* |v| < 2^-14 */
+    uint64_t as_bits = mag & (0 - tiny);                 /* |v| there, else 0 */
+    double as;
+    memcpy(&as, &as_bits, sizeof as);
+    uint32_t sub = (uint32_t)((as * 0x1p24 + 0x1p52) - 0x1p52);
+    uint32_t r = tiny ? sub : h;
+    r = mag >= UINT64_C(0x40effe0000000000) ? 0x7c00 : r; /* |v| >= 65520, inf */
+    r |= sign;
+    return (uint16_t)(mag > UINT64_C(0x7ff0000000000000) ? 0x7e00 : r);
+}
+
+uint16_t exrout_half(double v)
+{
+    return half_of(v);
+}
+
+/* The half loop, compiled for AVX-512, AVX2 and baseline x86-64 (the same
+ * integer and comparison operations, so the same bits, on each): a select
+ * per case vectorises where a branch per value would not. */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+__attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+static void pack_half(const double *v, size_t n, uint16_t *h)
+{
+    for (size_t i = 0; i < n; i++) h[i] = half_of(v[i]);
 }
 
 void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
 {
     if (bits == 16) {
-        uint16_t *h = dst;
-        for (size_t i = 0; i < n; i++) h[i] = exrout_half(v[i]);
+        pack_half(v, n, dst);
     } else {
         float *f = dst;
         for (size_t i = 0; i < n; i++) f[i] = (float)v[i];
