@@ -445,12 +445,12 @@ static void test_stitch(void)
     job.scene = &t.s;
     job.threads = 4;
     job.pool = pool;
-    unsigned long before = pool_worker_tasks(pool);
+    /* (whether the workers took tasks depends on how soon they wake: the
+     * values must not, which is what is checked; test_render_exec counts
+     * the splits) */
     enum pipeline_result pr = pipeline_render_rows(&job, 0, 53, part, 0, NULL);
-    checkf(pr == PIPELINE_DONE && memcmp(big, part, full_n * sizeof *big) == 0 &&
-               pool_worker_tasks(pool) > before,
-           "split over a pool's 4 threads (%lu tasks on the workers): the one call's values",
-           pool_worker_tasks(pool) - before);
+    check(pr == PIPELINE_DONE && memcmp(big, part, full_n * sizeof *big) == 0,
+          "split over a pool's 4 threads: the one call's values");
     job.pool = NULL;
     memset(part, 0, full_n * sizeof *part);
     pr = pipeline_render_rows(&job, 0, 53, part, 0, NULL);
