@@ -86,7 +86,9 @@
  * Threads are only ever started by util/pool.c.
  *
  * This header is the stable interface for the streaming HTTP layer (issue
- * 22); a change to it is noted here: (none yet).
+ * 22); a change to it is noted here: (none yet). The handler can hand a
+ * render's or intensities' pipeline to that layer instead of running it:
+ * service/handler.h, handler_env.stream and handler_response.stream.
  */
 #ifndef PHONGD_PIPELINE_H
 #define PHONGD_PIPELINE_H

@@ -137,6 +137,13 @@ void handler_response_free(struct handler_response *rs)
     rs->body = NULL;
     rs->body_len = 0;
     rs->body_static = false;
+    pipeline_close(rs->stream);
+    rs->stream = NULL;
+    if (rs->stream_scene) {
+        scene_free(rs->stream_scene);
+        mem_free(rs->stream_scene);
+        rs->stream_scene = NULL;
+    }
 }
 
 static int set_static(struct handler_response *rs, int status, const char *type, const char *body,
@@ -463,6 +470,33 @@ static int answer(const struct handler_env *env, struct handler_response *rs, st
     return answer_200(env, rs, key, type, body, len, ps->pixels_shaded, ps->path, t);
 }
 
+/* env->stream: the 200 with its pipeline opened on the scene (moved into
+ * the response), the body left to the caller (handler.h, STREAMING). */
+static int open_stream(const struct handler_env *env, struct handler_response *rs, struct scene *sc,
+                       struct body *key, enum pipeline_format f, const double t01[2])
+{
+    body_free(key); /* a streamed answer is not cached */
+    struct scene *kept = mem_alloc(sizeof *kept);
+    if (!kept) {
+        scene_free(sc);
+        return oom(rs, "keeping the scene for its stream");
+    }
+    *kept = *sc;
+    struct pipeline_job job = scene_job(env, kept, f);
+    struct pipeline *p = NULL;
+    if (pipeline_open(&job, &p) != PIPELINE_DONE) {
+        scene_free(kept);
+        mem_free(kept);
+        return oom(rs, "opening the answer's pipeline");
+    }
+    rs->status = 200;
+    rs->content_type = pipeline_content_type(p);
+    rs->stream = p;
+    rs->stream_scene = kept;
+    snprintf(rs->server_timing, sizeof rs->server_timing, "parse;dur=%.3f", (t01[1] - t01[0]) * 1e3);
+    return 200;
+}
+
 /* parse -> pipeline -> answer, for a render or intensities request. */
 static int do_scene(const struct handler_env *env, const struct handler_request *rq,
                     struct handler_response *rs, enum scene_endpoint sep)
@@ -479,6 +513,7 @@ static int do_scene(const struct handler_env *env, const struct handler_request 
     static const char *const what[] = {"encoding the PNG", "rendering or encoding the EXR",
                                        "writing the intensities"};
     static const char *const type[] = {"image/png", "image/x-exr", "application/json"};
+    if (env->stream) return open_stream(env, rs, &sc, &key, f, t01);
     struct pipeline_job job = scene_job(env, &sc, f);
     char *body = NULL;
     size_t len = 0;

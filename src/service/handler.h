@@ -46,6 +46,8 @@
 #include "util/pool.h"
 
 struct cache;
+struct pipeline; /* output/pipeline.h */
+struct scene;    /* scene.h */
 
 /* The version /metrics, --version and the ready line report. */
 #ifndef PHONGD_VERSION
@@ -95,6 +97,9 @@ struct handler_env {
     const atomic_int *cancel; /* NULL, or a flag another thread sets to abandon the
                                  request (the deadline, a client gone): see below */
     unsigned deadline;       /* seconds, for the detail of the deadline's 503 */
+    bool stream;             /* a render or intensities 200 that is not a cache hit may be
+                                left to the caller to produce block by block: resp->stream
+                                (see STREAMING below) instead of resp->body */
 };
 
 /* One request. Nothing is owned; the strings are NUL-terminated, body need
@@ -132,6 +137,19 @@ struct handler_response {
     bool cors_vary;            /* send Vary: Origin (CORS is on) */
     bool cancelled;            /* env->cancel was set: the 503 deadline problem, nothing else */
     char www_authenticate[64]; /* the WWW-Authenticate header (401s) */
+    /* STREAMING (env->stream): a 200 whose body is still to be made.
+     * stream is a pipeline (output/pipeline.h) opened on the parsed scene,
+     * which this response keeps alive: the caller pulls the body with
+     * pipeline_next (on a compute thread: that is where the work is done),
+     * sends each block, and then frees the response, which closes the
+     * pipeline. body is NULL and body_len 0; content_type is the
+     * pipeline's; server_timing has the parse stage only; pixels_shaded
+     * and the other stages are pipeline_stats' once the body is done. A
+     * failure of pipeline_next (the flag set, no memory) after blocks were
+     * sent means the response is truncated and must be aborted. Such an
+     * answer is not put into the cache. NULL for every other response. */
+    struct pipeline *stream;
+    struct scene *stream_scene; /* what stream reads; freed with the response */
 };
 
 /* What a CORS answer carries besides Access-Control-Allow-Origin: a preflight
@@ -197,8 +215,8 @@ void handler_cors(const struct handler_env *env, const char *origin,
  * valid), with its WWW-Authenticate challenge. Returns 401. */
 int handler_unauthorized(struct handler_response *resp, bool presented);
 
-/* Frees the body (unless static) and resets resp; safe on a zeroed struct
- * and twice. */
+/* Frees the body (unless static), closes a stream and frees its scene,
+ * and resets them; safe on a zeroed struct and twice. */
 void handler_response_free(struct handler_response *resp);
 
 #endif

@@ -12,6 +12,7 @@
 #include "util/alloc.h"
 #include "service/cache.h"
 #include "service/handler.h"
+#include "output/pipeline.h"
 #include "scene.h"
 
 static struct handler_env env;
@@ -577,6 +578,52 @@ int main(void)
         handler_handle(&e2, &rq, &rs);
         check(rs.status == 200 && !rs.cancelled, "an unset flag: 200");
         handler_response_free(&rs);
+    }
+
+    /* env.stream: the 200 comes as a pipeline on the parsed scene, whose
+     * blocks are the whole answer's bytes; errors stay whole problems */
+    {
+        struct handler_env es = env;
+        es.stream = true;
+        es.threads = 2;
+        const char *cases[4][2] = {
+            {"/v1/render", "{\"sphere\": {}, \"image\": {\"width\": 97, \"height\": 61}}"},
+            {"/v1/render", "{\"sphere\": {}, \"image\": {\"width\": 40, \"height\": 33, \"format\": \"exr\", "
+                           "\"bit_depth\": 32, \"alpha\": true}}"},
+            {"/v1/intensities", "{\"sphere\": {}, \"points\": [[0, 0, 1], [1, 2, 3]], \"terms\": true}"},
+            {"/v1/render", "{\"sphere\": {\"radius\": 0}}"}};
+        for (int c = 0; c < 4; c++) {
+            struct handler_request rq = {"POST", cases[c][0], "application/json", cases[c][1],
+                                         strlen(cases[c][1]), NULL, NULL};
+            struct handler_response whole, streamed;
+            handler_handle(&env, &rq, &whole);
+            handler_handle(&es, &rq, &streamed);
+            if (c == 3) {
+                check(streamed.stream == NULL && streamed.status == 422 && whole.status == 422 &&
+                          streamed.body_len == whole.body_len && !memcmp(streamed.body, whole.body, whole.body_len),
+                      "streaming: a bad scene is the same whole 422 problem");
+            } else {
+                char *joined = NULL;
+                size_t len = 0;
+                struct pipeline_block b;
+                enum pipeline_result r = PIPELINE_DONE;
+                while (streamed.stream && (r = pipeline_next(streamed.stream, &b)) == PIPELINE_BLOCK) {
+                    joined = realloc(joined, len + b.len);
+                    memcpy(joined + len, b.data, b.len);
+                    len += b.len;
+                    mem_free(b.data);
+                }
+                checkf(streamed.status == 200 && streamed.stream && !streamed.body && r == PIPELINE_DONE &&
+                           len == whole.body_len && !memcmp(joined, whole.body, len) &&
+                           !strcmp(streamed.content_type, whole.content_type) &&
+                           !strcmp(streamed.etag, whole.etag),
+                       "streaming %s: a 200 whose blocks are the whole answer, its type and ETag", cases[c][0]);
+                free(joined);
+            }
+            handler_response_free(&whole);
+            handler_response_free(&streamed);
+            handler_response_free(&streamed); /* twice is safe */
+        }
     }
     return test_report("test_handler");
 }
