@@ -28,7 +28,7 @@ HANDLER_FUZZ_OBJS = $(patsubst $(B)/%,$(B)/fuzzobj/%,$(filter-out $(HANDLER_GEN_
 $(B)/fuzz/fuzz_handler: $(B)/fuzzobj/tests/fuzz/fuzz_handler.o $(HANDLER_FUZZ_OBJS)
 $(B)/fuzz/fuzz_handler: FUZZ_LIBS = $(HANDLER_LIBS) $(PNG_READ_LIBS) $(EXR_READ_LIBS)
 $(B)/fuzz/fuzz_intensities: $(B)/fuzzobj/tests/fuzz/fuzz_intensities.o \
-    $(addprefix $(B)/fuzzobj/src/,output/intensities.o util/body.o util/alloc.o)
+    $(addprefix $(B)/fuzzobj/src/,output/intensities.o util/body.o util/alloc.o util/pool.o)
 
 TEST_EXTRA += $(B)/fuzz/fuzz_handler $(B)/fuzz/fuzz_intensities
 
@@ -36,6 +36,16 @@ TEST_EXTRA += $(B)/fuzz/fuzz_handler $(B)/fuzz/fuzz_intensities
 TEST_EXTRA += $(B)/tests/reliability/failalloc
 $(B)/tests/reliability/failalloc: $(B)/tests/reliability/failalloc.o $(HANDLER_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(HANDLER_LIBS)
+
+# --- per-output cancellation figures (test_pipeline) ----------------------------
+# make cancel-report: the CPU time every output spends after its flag is set,
+# into tests/RELIABILITY.md's kept section "cancel-outputs"
+.PHONY: cancel-report
+cancel-report: $(B)/tests/unit/test_pipeline
+	@mkdir -p $(B)/reliability
+	CANCEL_FIGURES=$(B)/reliability/cancel-outputs.txt $(B)/tests/unit/test_pipeline
+	python3 tests/reliability/section.py tests/RELIABILITY.md cancel-outputs \
+	    "Cancellation per output: CPU spent after the flag" <$(B)/reliability/cancel-outputs.txt
 
 # --- the long runs and the report ---------------------------------------------
 .PHONY: loadtest reliability-full memcheck reliability-report
