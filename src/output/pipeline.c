@@ -485,6 +485,18 @@ size_t pipeline_length(const struct pipeline *p)
     return p->stage == STAGE_SLICES || p->stage == STAGE_DONE ? p->len : PIPELINE_LENGTH_UNKNOWN;
 }
 
+size_t pipeline_memory(const struct pipeline *p)
+{
+    size_t n = sizeof *p + p->len;
+    if (p->job.format == PIPELINE_INTENSITIES) {
+        n += p->job.npoints * sizeof *p->job.points;
+        if (p->buf) n += p->job.npoints * (p->job.terms ? 5 : 1) * sizeof *p->buf;
+        for (unsigned i = p->wpos; i < p->wlen; i++)
+            n += p->window[i].data ? intensities_piece_room(&p->doc, p->piece - p->wlen + i) : 0;
+    }
+    return n;
+}
+
 const char *pipeline_content_type(const struct pipeline *p)
 {
     switch (p->job.format) {

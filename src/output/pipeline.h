@@ -86,9 +86,10 @@
  * Threads are only ever started by util/pool.c.
  *
  * This header is the stable interface for the streaming HTTP layer (issue
- * 22); a change to it is noted here: (none yet). The handler can hand a
- * render's or intensities' pipeline to that layer instead of running it:
- * service/handler.h, handler_env.stream and handler_response.stream.
+ * 22); a change to it is noted here: pipeline_memory() added (the
+ * streaming layer charges a stream's memory to --max-answer-memory). The
+ * handler can hand a render's or intensities' pipeline to that layer
+ * instead of running it: service/handler.h, handler_env.stream and handler_response.stream.
  */
 #ifndef PHONGD_PIPELINE_H
 #define PHONGD_PIPELINE_H
@@ -173,6 +174,13 @@ enum pipeline_result pipeline_next(struct pipeline *p, struct pipeline_block *bl
 
 /* The answer's total bytes, or PIPELINE_LENGTH_UNKNOWN (see LENGTH). */
 size_t pipeline_length(const struct pipeline *p);
+
+/* The bytes the pipeline holds now, with the points it reads (the job's,
+ * which the caller keeps): the file (PNG, EXR), or the numbers and the
+ * window of printed pieces (intensities); not the blocks handed out. For a
+ * streaming caller's memory bound: after the first block it changes only
+ * by the window. */
+size_t pipeline_memory(const struct pipeline *p);
 
 /* The content type of the answer: "image/png", "image/x-exr",
  * "application/json" (static storage). */

@@ -470,6 +470,22 @@ static int answer(const struct handler_env *env, struct handler_response *rs, st
     return answer_200(env, rs, key, type, body, len, ps->pixels_shaded, ps->path, t);
 }
 
+int handler_stream_failed(const struct handler_env *env, struct handler_response *rs,
+                          enum pipeline_result r)
+{
+    static const char *const what[] = {"encoding the PNG", "rendering or encoding the EXR",
+                                       "writing the intensities"};
+    const char *type = rs->content_type ? rs->content_type : "";
+    int f = !strcmp(type, "image/png") ? 0 : !strcmp(type, "image/x-exr") ? 1 : 2;
+    struct body none;
+    body_init(&none, 0);
+    struct pipeline_stats ps = {PHONG_PATH_DOUBLE, 0, 0, 0};
+    double t01[2] = {0, 0};
+    if (r == PIPELINE_DONE || r == PIPELINE_BLOCK) r = PIPELINE_CANCELLED;
+    handler_response_free(rs);
+    return answer(env, rs, &none, "", r, NULL, 0, &ps, t01, what[f]);
+}
+
 /* env->stream: the 200 with its pipeline opened on the scene (moved into
  * the response), the body left to the caller (handler.h, STREAMING). */
 static int open_stream(const struct handler_env *env, struct handler_response *rs, struct scene *sc,

@@ -42,6 +42,7 @@
 #include <stdint.h>
 
 #include "service/config.h"
+#include "output/pipeline.h"
 #include "phong.h"
 #include "util/pool.h"
 
@@ -214,6 +215,15 @@ void handler_cors(const struct handler_env *env, const char *origin,
  * `Authorization: Bearer` token (presented: one was sent, but it is not
  * valid), with its WWW-Authenticate challenge. Returns 401. */
 int handler_unauthorized(struct handler_response *resp, bool presented);
+
+/* A stream (resp->stream) whose pipeline_next failed with r before any of
+ * its bytes were sent (a deadline that passed while its first blocks were
+ * made, no memory): closes it and fills resp with the problem the whole
+ * answer would have had (the deadline's 503 when cancelled, 500 otherwise).
+ * r PIPELINE_DONE or PIPELINE_BLOCK counts as cancelled (the caller saw
+ * env->cancel set). Returns the status. */
+int handler_stream_failed(const struct handler_env *env, struct handler_response *resp,
+                          enum pipeline_result r);
 
 /* Frees the body (unless static), closes a stream and frees its scene,
  * and resets them; safe on a zeroed struct and twice. */

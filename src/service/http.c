@@ -9,6 +9,7 @@
 #include <microhttpd.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pthread.h>
 #include <stdatomic.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -23,6 +24,7 @@
 #include "util/alloc.h"
 #include "util/body.h"
 #include "util/pool.h"
+#include "output/pipeline.h"
 #include "service/cache.h"
 #include "service/handler.h"
 #include "service/metrics.h"
@@ -43,7 +45,10 @@ struct http_server {
     atomic_int fresh;         /* connections that have not yet sent a request */
     atomic_size_t body_bytes; /* request bodies held (charged), bounded by body_limit */
     size_t body_limit;        /* --max-body-memory */
-    atomic_size_t answer_bytes; /* answers sent by blocks, made and not yet freed */
+    atomic_size_t answer_bytes; /* answers sent by blocks, made and not yet freed, and
+                                   the streams' memory (pipeline and queue) */
+    pthread_mutex_t stop_mu;  /* stopping and the submission of a stream's next blocks */
+    bool stopping;            /* http_stop has begun: a stream takes no more compute */
     struct pool *pool;        /* render and PNG workers one request may split over (or NULL) */
     struct jobs *jobs;        /* the compute threads: complete heavy requests run there */
     struct netguard *guard;   /* header timeouts, --min-rate, lingering closes */
@@ -64,6 +69,8 @@ struct conn {
 };
 
 /* The state of one request, MHD's *con_cls. */
+struct stream;
+
 struct req {
     struct body body;
     double t0;      /* the request line was read: the deadline counts from here */
@@ -93,6 +100,7 @@ struct req {
     bool watched;
     int why;                   /* the watchdog's verdict */
     atomic_bool done;          /* jrs is the answer: the connection was resumed for it */
+    struct stream *st;         /* a streamed answer's state, until the response owns it */
 };
 
 /* watchdog_on_idle's callback: the daemon has been idle a while. */
@@ -159,6 +167,211 @@ static void send_free(void *cls)
     mem_free(sb);
 }
 
+/* ---- streamed answers ------------------------------------------------------
+ *
+ * A large intensities answer (a POST body of HTTP_STREAM_MIN_BODY and more,
+ * HTTP/1.1) is not made whole: the compute thread that shades it pulls its
+ * first HTTP_STREAM_QUEUE blocks from the pipeline (output/pipeline.h) into
+ * the stream's queue, gives its compute slot back and resumes the
+ * connection; the I/O thread sends the headers (chunked) and then the
+ * blocks, from stream_read, MHD's content reader. When the queue is down to
+ * half, the next blocks are asked for as a job on a compute thread
+ * (stream_fill), which fills the queue and returns: no thread waits for a
+ * slow client, and a client slower than the producer leaves the producer
+ * idle with a full queue. When the queue is empty the connection is
+ * suspended until the producer resumes it (the guard counts that time as
+ * the server's, NETGUARD_WORK, not the client's). The compute slot is held
+ * only for the first blocks (the shading); the later blocks are printing
+ * paced by the client, on the compute threads but outside --max-inflight,
+ * and a client too slow for --min-rate is closed by the guard, which frees
+ * the stream (its producer, if printing, stops at its next piece).
+ *
+ * Ownership: the request (r->st) until the response is queued, then the
+ * MHD response (stream_gone when MHD destroys it); a fill job in flight
+ * (producing) keeps it alive after that, and the last of the two frees it.
+ */
+#define HTTP_STREAM_QUEUE 4u
+#define HTTP_STREAM_MIN_BODY ((size_t)256 * 1024)
+
+struct stream {
+    pthread_mutex_t mu;
+    struct http_server *s;
+    struct MHD_Connection *c;
+    struct netguard_conn *g;   /* NULL: not counted */
+    struct req *r;             /* its bytes for the log: valid while MHD reads the stream */
+    struct watchdog_entry wde; /* the deadline while the first blocks are made; later the
+                                  flag that stops a producer whose client is gone */
+    struct handler_response rs; /* the 200 with its pipeline (rs.stream) */
+    struct pipeline_block q[HTTP_STREAM_QUEUE];
+    unsigned head, count;
+    size_t off;                /* bytes of q[head] already handed to MHD */
+    bool producing;            /* a fill is queued or running (it alone calls pipeline_next) */
+    bool ended;                /* the pipeline has said DONE or failed: end */
+    enum pipeline_result end;
+    bool waiting;              /* the reader found the queue empty and suspended c */
+    bool gone;                 /* MHD destroyed the response */
+    bool paused;               /* the guard was told NETGUARD_WORK while c waits */
+    size_t held;               /* charged to s->answer_bytes */
+    struct jobs_item job;
+};
+
+static struct stream *stream_new(struct http_server *s, struct MHD_Connection *c, struct req *r)
+{
+    struct stream *st = mem_calloc(1, sizeof *st);
+    if (!st) return NULL;
+    if (pthread_mutex_init(&st->mu, NULL) != 0) {
+        mem_free(st);
+        return NULL;
+    }
+    st->s = s;
+    st->c = c;
+    st->r = r;
+    st->g = r->cs && r->cs->g.fd >= 0 ? &r->cs->g : NULL;
+    atomic_init(&st->wde.flag, 0);
+    return st;
+}
+
+static void stream_destroy(struct stream *st)
+{
+    if (!st) return;
+    for (unsigned i = 0; i < st->count; i++)
+        mem_free(st->q[(st->head + i) % HTTP_STREAM_QUEUE].data);
+    handler_response_free(&st->rs);
+    if (st->held) atomic_fetch_sub(&st->s->answer_bytes, st->held);
+    pthread_mutex_destroy(&st->mu);
+    mem_free(st);
+}
+
+/* Pulls blocks until the queue is full, the answer ends or the client is
+ * gone; the caller has set producing. Resumes a connection that waits for
+ * a block as soon as one is there. Frees st if its response went meanwhile. */
+static void stream_fill(struct stream *st)
+{
+    for (;;) {
+        pthread_mutex_lock(&st->mu);
+        if (st->gone || st->ended || st->count >= HTTP_STREAM_QUEUE) break;
+        pthread_mutex_unlock(&st->mu);
+        struct pipeline_block b;
+        enum pipeline_result pr = pipeline_next(st->rs.stream, &b);
+        pthread_mutex_lock(&st->mu);
+        if (pr == PIPELINE_BLOCK && !st->gone) {
+            st->q[(st->head + st->count) % HTTP_STREAM_QUEUE] = b;
+            st->count++;
+        } else if (pr == PIPELINE_BLOCK) {
+            mem_free(b.data);
+        } else {
+            st->ended = true;
+            st->end = pr;
+        }
+        bool wake = st->waiting;
+        st->waiting = false;
+        pthread_mutex_unlock(&st->mu);
+        /* waiting is set only while c is suspended, and c cannot close then */
+        if (wake) MHD_resume_connection(st->c);
+    }
+    st->producing = false;
+    bool last = st->gone;
+    pthread_mutex_unlock(&st->mu);
+    if (last) stream_destroy(st);
+}
+
+static void stream_job(void *arg) { stream_fill(arg); }
+
+/* Asks a compute thread for the next blocks (st->producing already set);
+ * false once the server is stopping. */
+static bool stream_submit(struct stream *st)
+{
+    struct http_server *s = st->s;
+    pthread_mutex_lock(&s->stop_mu);
+    bool ok = !s->stopping;
+    if (ok) {
+        st->job.run = stream_job;
+        st->job.arg = st;
+        jobs_submit(s->jobs, &st->job);
+    }
+    pthread_mutex_unlock(&s->stop_mu);
+    return ok;
+}
+
+/* MHD's content reader, on the I/O thread: the next bytes of the queue. */
+static ssize_t stream_read(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    (void)pos;
+    struct stream *st = cls;
+    pthread_mutex_lock(&st->mu);
+    if (st->count == 0) {
+        if (st->ended) {
+            /* a failure after the first byte: no final chunk, the client sees
+             * the transfer cut (never a partial answer passed off as whole) */
+            ssize_t e = st->end == PIPELINE_DONE ? MHD_CONTENT_READER_END_OF_STREAM
+                                                 : MHD_CONTENT_READER_END_WITH_ERROR;
+            pthread_mutex_unlock(&st->mu);
+            return e;
+        }
+        if (!st->producing) {
+            st->producing = true;
+            if (!stream_submit(st)) {
+                st->producing = false;
+                st->ended = true;
+                st->end = PIPELINE_CANCELLED;
+                pthread_mutex_unlock(&st->mu);
+                return MHD_CONTENT_READER_END_WITH_ERROR;
+            }
+        }
+        /* the producer resumes c with the next block: suspended under the
+         * lock, so that the resume cannot come first */
+        st->waiting = true;
+        bool pause = st->g && !st->paused;
+        st->paused = st->paused || pause;
+        MHD_suspend_connection(st->c);
+        pthread_mutex_unlock(&st->mu);
+        if (pause) netguard_phase(st->s->guard, st->g, NETGUARD_WORK);
+        return 0;
+    }
+    struct pipeline_block *b = &st->q[st->head];
+    size_t n = b->len - st->off < max ? b->len - st->off : max;
+    memcpy(buf, b->data + st->off, n);
+    st->off += n;
+    if (st->off == b->len) {
+        mem_free(b->data);
+        *b = (struct pipeline_block){NULL, 0};
+        st->head = (st->head + 1) % HTTP_STREAM_QUEUE;
+        st->count--;
+        st->off = 0;
+    }
+    bool more = !st->producing && !st->ended && st->count <= HTTP_STREAM_QUEUE / 2;
+    if (more) st->producing = true;
+    bool resumed = st->paused;
+    st->paused = false;
+    pthread_mutex_unlock(&st->mu);
+    if (more && !stream_submit(st)) {
+        pthread_mutex_lock(&st->mu);
+        st->producing = false;
+        st->ended = true;
+        st->end = PIPELINE_CANCELLED;
+        pthread_mutex_unlock(&st->mu);
+    }
+    /* back from waiting for the producer: the client's rate counts again */
+    if (resumed && !netguard_phase(st->s->guard, st->g, NETGUARD_SEND))
+        return MHD_CONTENT_READER_END_WITH_ERROR;
+    if (st->g) netguard_bytes(st->g, n);
+    st->r->bytes += n;
+    return (ssize_t)n;
+}
+
+/* MHD destroyed the response (sent, or the connection closed): a producer
+ * still printing is told to stop, and the last owner frees the stream. */
+static void stream_gone(void *cls)
+{
+    struct stream *st = cls;
+    pthread_mutex_lock(&st->mu);
+    st->gone = true;
+    atomic_store(&st->wde.flag, WATCHDOG_GONE);
+    bool last = !st->producing;
+    pthread_mutex_unlock(&st->mu);
+    if (last) stream_destroy(st);
+}
+
 /* Cache-Control of an answer when tokens are on: a shared cache must not
  * keep what one token holder was given for the next client (RFC 9111
  * 5.2.2.7); the holder's own browser may (api/CHOICES.md). */
@@ -178,6 +391,13 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
          * size, whose body MHD never sends (HTTP/1.1 clients see
          * Transfer-Encoding: chunked, which RFC 9112 §6.1 allows on a 304) */
         resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 64, &no_content, NULL, NULL);
+    } else if (rs->stream && r->st && &r->st->rs == rs) {
+        /* chunked: the length is known only at the end */
+        resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, HTTP_SEND_BLOCK, &stream_read,
+                                                 r->st, &stream_gone);
+        if (!resp) return MHD_NO; /* on_completed frees r->st */
+        r->st = NULL;             /* the response's now */
+        blocks = true;
     } else if (rs->body_static || rs->body_len == 0) {
         resp = MHD_create_response_from_buffer(
             rs->body_len, rs->body ? rs->body : (char *)(uintptr_t)"", MHD_RESPMEM_PERSISTENT);
@@ -206,7 +426,7 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
         handler_response_free(rs);
         return MHD_NO;
     }
-    if (!rs->body_static && rs->body_len == 0) handler_response_free(rs);
+    if (!rs->stream && !rs->body_static && rs->body_len == 0) handler_response_free(rs);
     /* the response owns the body now (freed by MHD through mem_free) */
     rs->body = NULL;
     rs->body_static = false;
@@ -438,8 +658,42 @@ static void compute(void *arg)
 {
     struct req *r = arg;
     struct http_server *s = r->srv;
-    handler_handle(&r->jenv, &r->jrq, &r->jrs);
-    r->why = r->watched ? watchdog_remove(s->wd, &r->wde) : r->jenv.cancel ? WATCHDOG_DEADLINE : 0;
+    struct stream *st = r->st;
+    handler_handle(&r->jenv, &r->jrq, st ? &st->rs : &r->jrs);
+    if (st && st->rs.stream) {
+        /* the first blocks (the shading, then the first pieces), under the
+         * deadline and holding the slot, before any header is sent */
+        st->producing = true;
+        stream_fill(st); /* cannot free st: no response owns it yet */
+    }
+    struct watchdog_entry *we = st ? &st->wde : &r->wde;
+    r->why = r->watched ? watchdog_remove(s->wd, we) : r->jenv.cancel ? WATCHDOG_DEADLINE : 0;
+    if (st && !st->rs.stream) {
+        /* not streamed after all (a problem, a 304, a cache hit) */
+        r->jrs = st->rs;
+        memset(&st->rs, 0, sizeof st->rs);
+    } else if (st) {
+        /* failed or cancelled before a byte went out: the whole answer's problem */
+        bool failed = st->count == 0 && st->ended && st->end != PIPELINE_DONE;
+        if (failed || r->why || (r->jenv.cancel && atomic_load(r->jenv.cancel))) {
+            handler_stream_failed(&r->jenv, &st->rs, failed ? st->end : PIPELINE_CANCELLED);
+            r->jrs = st->rs;
+            memset(&st->rs, 0, sizeof st->rs);
+        } else {
+            /* what the stream holds while its client reads: --max-answer-memory */
+            st->held = pipeline_memory(st->rs.stream) +
+                       (size_t)HTTP_STREAM_QUEUE * (PIPELINE_BLOCK_BYTES + 4096);
+            atomic_fetch_add(&s->answer_bytes, st->held);
+            if (st->rs.server_timing[0]) {
+                struct pipeline_stats ps;
+                pipeline_stats(st->rs.stream, &ps);
+                size_t n = strlen(st->rs.server_timing);
+                snprintf(st->rs.server_timing + n, sizeof st->rs.server_timing - n,
+                         ", shade;dur=%.3f, path;desc=\"%s\"", ps.shade_seconds * 1e3,
+                         phong_path_name(ps.path));
+            }
+        }
+    }
     body_free(&r->body);
     uncharge(s, r);
     atomic_fetch_sub(&s->heavy, 1);
@@ -464,6 +718,7 @@ static enum MHD_Result finish(struct http_server *s, struct MHD_Connection *c, s
         return MHD_NO;
     }
     if (rs->cancelled) metrics_deadline_exceeded();
+    if (r->st && r->st->rs.stream) return respond(s, c, r, &r->st->rs, false);
     return respond(s, c, r, rs, false);
 }
 
@@ -472,7 +727,6 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
                                   const char *upload_data, size_t *upload_data_size,
                                   void **con_cls)
 {
-    (void)version;
     struct http_server *s = cls;
     struct req *r = *con_cls;
     if (!r || !r->started) {
@@ -674,6 +928,13 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         return refuse(s, c, r, 503, "the server is busy; retry later", false);
     }
     r->heavy = true;
+    /* A large intensities answer is streamed as it is printed (see "streamed
+     * answers" above); HTTP/1.0 has no chunks to tell a cut answer by */
+    if (r->ep == HANDLER_EP_INTENSITIES && !strcmp(method, "POST") && r->body.len >= HTTP_STREAM_MIN_BODY &&
+        version && !strcmp(version, MHD_HTTP_VERSION_1_1)) {
+        r->st = stream_new(s, c, r);
+        env.stream = r->st != NULL;
+    }
     /* another render or intensities request is in flight: the cores are
      * already shared, and a second thread per request would only add its
      * start-up and the contention (the throughput with 4 connections is in
@@ -687,8 +948,9 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     } else {
         const union MHD_ConnectionInfo *ci =
             MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
-        watchdog_add(s->wd, &r->wde, ci ? ci->connect_fd : -1, deadline);
-        env.cancel = &r->wde.flag;
+        struct watchdog_entry *we = r->st ? &r->st->wde : &r->wde;
+        watchdog_add(s->wd, we, ci ? ci->connect_fd : -1, deadline);
+        env.cancel = &we->flag;
         r->watched = true;
     }
     if (r->cs) netguard_phase(s->guard, &r->cs->g, NETGUARD_WORK);
@@ -817,6 +1079,7 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
         metrics_inflight_add(-1);
     }
     handler_response_free(&r->jrs);
+    stream_destroy(r->st); /* one never handed to a response */
     body_free(&r->body);
     uncharge(s, r);
     mem_free(r->query);
@@ -1046,6 +1309,16 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     atomic_init(&s->fresh, 0);
     atomic_init(&s->body_bytes, 0);
     atomic_init(&s->answer_bytes, 0);
+    if (pthread_mutex_init(&s->stop_mu, NULL) != 0) {
+        snprintf(err, errlen, "cannot make a mutex");
+        pool_destroy(s->pool);
+        cache_destroy(s->cache);
+        watchdog_stop(s->wd);
+        tls_free(s);
+        auth_free(s->auth);
+        mem_free(s);
+        return NULL;
+    }
     s->body_limit = cfg->max_body_memory ? cfg->max_body_memory
                                          : (size_t)cfg->max_inflight * cfg->limits.max_body;
     s->limiter = s->auth ? auth_limiter_create(cfg->auth_fail_limit) : NULL;
@@ -1216,7 +1489,11 @@ void http_stop(struct http_server *s)
 {
     if (!s) return;
     /* every compute thread finishes and resumes its connection, then MHD
-     * closes them all */
+     * closes them all; a stream asks for no more blocks from here on (its
+     * client sees the transfer cut) */
+    pthread_mutex_lock(&s->stop_mu);
+    s->stopping = true;
+    pthread_mutex_unlock(&s->stop_mu);
     jobs_stop(s->jobs);
     if (s->d) MHD_stop_daemon(s->d);
     netguard_stop(s->guard);
@@ -1227,6 +1504,7 @@ void http_stop(struct http_server *s)
     watchdog_stop(s->wd);
     tls_free(s);
     auth_free(s->auth);
+    pthread_mutex_destroy(&s->stop_mu);
     mem_free(s);
 }
 

@@ -368,7 +368,7 @@ def cmd_slowup(a):
 
 def slow_reader(port, body):
     """A client that sends an intensities request and reads only the head of
-    its answer: (socket, Content-Length, head bytes)."""
+    its answer: (socket, Content-Length or -1 when chunked, head bytes)."""
     s = socket.create_connection(("127.0.0.1", port), timeout=5)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
@@ -378,6 +378,8 @@ def slow_reader(port, body):
     for line in head.split(b"\r\n"):
         if line.lower().startswith(b"content-length:"):
             clen = int(line.split(b":")[1])
+        if line.lower().replace(b" ", b"") == b"transfer-encoding:chunked":
+            clen = -1
     return s, clen, head
 
 
@@ -385,8 +387,9 @@ def cmd_slowdown(a):
     port, points = int(a[0]), int(a[1])
     body = json.dumps({"sphere": {}, "points": [[0.0, 0.0, 1.0]] * points, "terms": True}).encode()
     s, clen, head = slow_reader(port, body)
-    say(head.startswith(b"HTTP/1.1 200") and clen > 1 << 20,
-        "an intensities answer of %.1f MB begins, and its client stops reading" % (clen / 1e6))
+    say(head.startswith(b"HTTP/1.1 200") and (clen > 1 << 20 or clen == -1),
+        "an intensities answer (%s) begins, and its client stops reading"
+        % ("streamed, chunked" if clen == -1 else "%.1f MB" % (clen / 1e6)))
     # the slot is free while the answer waits for the client: others render (--max-inflight 1)
     res = [post(port, "/v1/render", SMALL, timeout=60)[0] for _ in range(5)]
     say(res == [200] * 5, "with --max-inflight 1 and that client not reading, 5 renders: %s" % res)
@@ -407,7 +410,7 @@ def cmd_slowdown(a):
         open_ = any(tcp_established(port, p) for p in ports)
     s.close()
     s2.close()
-    fig("slow_download_answer_bytes", clen)
+    fig("slow_download_answer_bytes", clen if clen >= 0 else "streamed")
     fig("slow_download_closed_after_s", "%.1f" % (time.monotonic() - t))
     say(not open_, "the clients that did not read were closed by the daemon (%.1f s after they stopped)"
         % (time.monotonic() - t))
@@ -519,6 +522,90 @@ def cmd_memory(a):
     judge_rss(pid, after - base < 16 * 1024, "after the refused body, RSS is back to %.1f MB (from %.1f, peak %.1f)"
               % (after / 1024.0, base / 1024.0, peak[0] / 1024.0))
     judge_rss(pid, peak[0] / 1024.0 < limit_mb, "peak RSS %.1f MB under the bound %.0f MB" % (peak[0] / 1024.0, limit_mb))
+
+
+def dechunk(buf):
+    """The body of a chunked transfer, and whether its last (zero) chunk came."""
+    out, i = bytearray(), 0
+    while True:
+        j = buf.find(b"\r\n", i)
+        if j < 0:
+            return bytes(out), False
+        size = int(buf[i:j].split(b";")[0], 16)
+        if size == 0:
+            return bytes(out), True
+        if j + 2 + size > len(buf):
+            return bytes(out), False
+        out += buf[j + 2:j + 2 + size]
+        i = j + 2 + size + 2
+
+
+def cmd_slowbig(a):
+    """Intensities with terms for a large request, read slowly: while the
+    client reads, the daemon holds the request's numbers and a few blocks,
+    never the answer (api/CHOICES.md 52). Then the rest is read at full
+    speed: the answer is whole and ends as JSON does."""
+    port, pid, points = int(a[0]), int(a[1]), int(a[2])
+    base = rss_kb(pid)
+    body = json.dumps({"sphere": {}, "points": [[0.5, 0.5, 1.0]] * points, "terms": True}).encode()
+    s = socket.create_connection(("127.0.0.1", port), timeout=120)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 65536)
+    s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    data = recv_head(s, time.monotonic() + 120)
+    head, _, rest = data.partition(b"\r\n\r\n")
+    chunked = b"transfer-encoding: chunked" in head.lower()
+    say(head.startswith(b"HTTP/1.1 200"), "a %d-point intensities request with terms (%.1f MB): %s"
+        % (points, len(body) / 1e6, head.split(b"\r\n")[0].decode(errors="replace")))
+    # slowly: 64 KiB every 50 ms for 4 s (some 5 MB of the answer), RSS sampled
+    buf = bytearray(rest)
+    slow_peak = rss_kb(pid)
+    t_end = time.monotonic() + 4
+    while time.monotonic() < t_end:
+        try:
+            buf += s.recv(65536)
+        except OSError:
+            break
+        slow_peak = max(slow_peak, rss_kb(pid))
+        time.sleep(0.05)
+    slow_read = len(buf)
+    # then the rest at full speed
+    s.settimeout(120)
+    t_end = time.monotonic() + 120
+    while time.monotonic() < t_end:
+        try:
+            d = s.recv(1 << 20)
+        except OSError:
+            break
+        if not d:
+            break
+        buf += d
+        if chunked and buf.endswith(b"\r\n0\r\n\r\n"):
+            break
+        if not chunked and head and b"content-length: %d" % len(buf) in head.lower():
+            break
+    s.close()
+    if chunked:
+        answer, whole = dechunk(bytes(buf))
+    else:
+        answer, whole = bytes(buf), True
+    whole = whole and answer.startswith(b'{"rgb":[[') and answer.endswith(b"]]}}") \
+        and answer.count(b"[") == 5 * points + 5
+    say(whole, "the answer is whole: %.1f MB of JSON with %d triples in each of its 5 sets"
+        % (len(answer) / 1e6, points))
+    grow = (slow_peak - base) / 1024.0
+    # the request's numbers: its points and five triples a point (8-byte
+    # doubles), its body (freed, kept for the next request), a few blocks
+    numbers_mb = points * (3 + 15) * 8 / 1e6
+    bound_mb = numbers_mb + len(body) / 1e6 + 16
+    fig("answer_mb", "%.1f" % (len(answer) / 1e6))
+    fig("rss_growth_while_read_slowly_mb", "%.1f" % grow)
+    fig("bound_mb", "%.1f" % bound_mb)
+    fig("slow_phase_read_mb", "%.1f" % (slow_read / 1e6))
+    judge_rss(pid, grow < bound_mb and grow < len(answer) / 1e6 * 0.8,
+              "RSS grew by %.1f MB while a %.1f MB answer was read slowly (bound: the request's "
+              "numbers %.1f MB + its body %.1f MB + 16 MB, below the answer)"
+              % (grow, len(answer) / 1e6, numbers_mb, len(body) / 1e6))
 
 
 def cmd_k8smem(a):

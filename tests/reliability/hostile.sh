@@ -12,6 +12,9 @@
 #              200; --min-rate closes the trickles, counted (finding 4)
 #   slowdown   a client that stops reading a large answer holds no slot; it is
 #              closed by --min-rate, counted (finding 4)
+#   slowbig    intensities with terms for 10^6 points, read slowly: RSS grows by
+#              the request's numbers and a few blocks, not by the answer
+#              (finding 5: the answer is streamed as it is printed)
 #   memory     a refused 8 MB body gives its memory back (finding 5)
 #   k8smem     big answers, EXR and refused bodies at once with the manifest's
 #              flags: peak RSS under half its memory limit (finding 5)
@@ -63,6 +66,7 @@ printf 'tok-hostile-0123456789abcdef0123456789\n' >"$TMP/tokens"
 part refusals --threads 1 --auth-token-file "$TMP/tokens" --auth-fail-limit 0 -- @PORT 8 3
 part slowup --threads 2 --max-inflight 2 --min-rate 100 --min-rate-window 2 --cache-bytes 0 -- @PORT 3
 part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --max-answer-memory 20M --cache-bytes 0 -- @PORT 100000
+part slowbig --threads 2 --max-body 32M --max-body-memory 64M --max-points 1000000 --max-work 64G --cache-bytes 0 -- @PORT @PID 1000000
 part memory --threads 2 --release-idle 1 --cache-bytes 0 -- @PORT @PID 400
 part openbody --threads 2 -- @PORT @PID
 part slowloris --threads 2 --header-timeout 2 --max-connections 40 -- @PORT 80 4
