@@ -117,6 +117,17 @@ info:
     priority string). `--log-format json` makes the access log one JSON
     object a line.
 
+    **Streamed answers.** A `/v1/intensities` answer to a POST body of
+    256 KiB or more over HTTP/1.1 is sent as it is printed, with
+    `Transfer-Encoding: chunked` instead of `Content-Length`: the same
+    bytes and `ETag`, but not kept in the server's response cache, and its
+    `Server-Timing` has `parse;dur=…`, `first;dur=…` (the time to its first
+    blocks) and `path;desc=…`, with no `encode` (the headers go before the
+    rest is made). Should the server fail after the first byte (it is
+    stopping, or out of memory), the connection is closed without the
+    final chunk: the client sees an incomplete transfer, never a short
+    answer passed off as whole.
+
     **Numbers.** Every number must be finite (`1e999` parses to infinity
     and is rejected); a number is an integer when its value is integral
     (`512`, `512.0` and `5.12e2` are the same), as in JSON Schema 2020-12.
@@ -754,6 +765,9 @@ components:
         intensities); with the response cache on (`--cache-bytes`),
         `cache;desc="miss"` after a computation, or only `parse;dur=…` and
         `cache;desc="hit"` for an answer from the cache (nothing shaded).
+        A streamed intensities answer (see the description's "Streamed
+        answers") has `parse;dur=…`, `first;dur=…` (until its first blocks
+        were ready) and `path;desc=…` only.
       schema:
         type: string
       example: parse;dur=0.041, shade;dur=0.512, encode;dur=0.388, path;desc=float

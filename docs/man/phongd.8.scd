@@ -152,9 +152,10 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 	*--max-body*. Default: *0*.
 
 *--max-answer-memory* _BYTES_, *PHONGD_MAX_ANSWER_MEMORY*
-	Answers made and still being sent to their clients, held at once; past
-	it, new renders and intensities get 503. *0* = no bound. Default:
-	*256M*.
+	Answers made and still being sent to their clients, held at once (a
+	large intensities answer is streamed: it counts its points and the few
+	blocks it queues, not the answer); past it, new renders and
+	intensities get 503. *0* = no bound. Default: *256M*.
 
 *--auth-fail-limit* _N_, *PHONGD_AUTH_FAIL_LIMIT*
 	After _N_ 401s in a minute from one client address, its requests get

@@ -469,7 +469,13 @@ size_t intensities_piece_room(const struct intensities_doc *d, size_t k)
     return (b - a) * TRIPLE_MAX + KEY_MAX + PIECE_SLACK;
 }
 
-size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out)
+size_t intensities_piece_span(const struct intensities_doc *d, size_t k, size_t *a, size_t *b)
+{
+    return piece_range(d, k, a, b);
+}
+
+/* Piece k, triple j of its set at t[j - a] (t the piece's own triples). */
+static size_t print_piece(const struct intensities_doc *d, size_t k, const double (*t)[3], char *out)
 {
     size_t a, b, s = piece_range(d, k, &a, &b), i = k % d->per_set;
     char *o = out;
@@ -478,15 +484,14 @@ size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out)
         memcpy(o, set_keys[s], kl);
         o += kl;
     }
-    const double(*t)[3] = d->sets[s];
     for (size_t j = a; j < b; j++) {
         if (j) *o++ = ',';
         *o++ = '[';
-        o += format_into(t[j][0], o);
+        o += format_into(t[j - a][0], o);
         *o++ = ',';
-        o += format_into(t[j][1], o);
+        o += format_into(t[j - a][1], o);
         *o++ = ',';
-        o += format_into(t[j][2], o);
+        o += format_into(t[j - a][2], o);
         *o++ = ']';
     }
     if (i + 1 == d->per_set) {
@@ -497,6 +502,18 @@ size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out)
         }
     }
     return (size_t)(o - out);
+}
+
+size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out)
+{
+    size_t a, b, s = piece_range(d, k, &a, &b);
+    return print_piece(d, k, d->sets[s] ? d->sets[s] + a : NULL, out);
+}
+
+size_t intensities_piece_from(const struct intensities_doc *d, size_t k, const double (*vals)[3],
+                              char *out)
+{
+    return print_piece(d, k, vals, out);
 }
 
 /* The whole body's pieces, each printed at the start of its own room (every

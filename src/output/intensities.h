@@ -63,5 +63,15 @@ size_t intensities_piece_room(const struct intensities_doc *d, size_t k);
 /* Prints piece k at out (intensities_piece_room bytes); returns its length
  * (no NUL). */
 size_t intensities_piece(const struct intensities_doc *d, size_t k, char *out);
+/* Piece k's set (0 rgb, then emission, ambient, diffuse, specular) and its
+ * triples [*a, *b) of that set (a == b: none). */
+size_t intensities_piece_span(const struct intensities_doc *d, size_t k, size_t *a, size_t *b);
+/* Piece k printed from vals, the piece's own triples (vals[0] is triple *a
+ * of intensities_piece_span; NULL when it has none): for a caller that
+ * makes a piece's numbers only when it prints them, so that the doc's sets
+ * need not exist (any non-NULL pointer marks a set that is not empty).
+ * The same bytes as intensities_piece with those numbers. */
+size_t intensities_piece_from(const struct intensities_doc *d, size_t k, const double (*vals)[3],
+                              char *out);
 
 #endif

@@ -177,6 +177,7 @@ struct pipeline {
     double (*buf)[3];
     struct phong_terms terms;
     struct intensities_doc doc;
+    bool per_piece; /* streamed: each piece's points shaded when it is printed */
     size_t piece, npieces;
     struct pipeline_block window[MAX_WINDOW];
     unsigned wpos, wlen;
@@ -402,8 +403,33 @@ static void piece_task(void *arg, unsigned i)
         atomic_store(&wc->oom, 1);
         return;
     }
+    if (!p->per_piece) {
+        p->window[i].data = buf;
+        p->window[i].len = intensities_piece(&p->doc, k, buf);
+        return;
+    }
+    /* the piece's points, shaded now (rgb and every term: the same
+     * numbers as one call over all the points), only its set printed */
+    size_t a, b, set = intensities_piece_span(&p->doc, k, &a, &b), m = b - a;
+    double(*num)[3] = NULL;
+    if (m) {
+        size_t sets = p->job.terms ? 5 : 1;
+        num = mem_alloc(m * sets * sizeof *num);
+        if (!num) {
+            mem_free(buf);
+            atomic_store(&wc->oom, 1);
+            return;
+        }
+        struct phong_terms t = {num + m, num + 2 * m, num + 3 * m, num + 4 * m};
+        bool own = pthread_equal(pthread_self(), p->caller);
+        double t0 = own ? now() : 0;
+        (void)phong_shade_points(p->job.scene, p->job.points + a, m, num,
+                                 p->job.terms ? &t : NULL, p->job.cancel);
+        if (own) p->own_shade += now() - t0;
+    }
     p->window[i].data = buf;
-    p->window[i].len = intensities_piece(&p->doc, k, buf);
+    p->window[i].len = intensities_piece_from(&p->doc, k, num ? (const double(*)[3])(num + set * m) : NULL, buf);
+    mem_free(num);
 }
 
 /* The next JSON piece: printed a window at a time, on the pool. */
@@ -444,18 +470,26 @@ static enum pipeline_result next_block(struct pipeline *p, struct pipeline_block
 {
     switch (p->stage) {
     case STAGE_START: {
-        enum pipeline_result r = produce(p);
-        if (r != PIPELINE_DONE) return fail(p, r);
         if (p->job.format == PIPELINE_INTENSITIES) {
-            /* pieces of about block_bytes: a triple prints to at most
+            /* Streamed: no array of the numbers is made; each piece
+             * shades its own points when it is printed (the text is set
+             * by set, so a point's terms are shaded once per set: the
+             * price of holding blocks, not the answer's numbers).
+             * Pieces of about block_bytes: a triple prints to at most
              * 3 * 25 + 5 bytes, usually some 60 */
+            if (is_set(p->job.cancel)) return fail(p, PIPELINE_CANCELLED);
+            static double no_numbers[1][3]; /* marks the sets as not empty */
+            struct phong_terms marks = {no_numbers, no_numbers, no_numbers, no_numbers};
             size_t per = p->job.block_bytes / 60;
-            intensities_doc_init(&p->doc, (const double(*)[3])p->buf, p->job.npoints,
-                                 p->job.terms ? &p->terms : NULL, per ? per : 1);
+            p->per_piece = true;
+            intensities_doc_init(&p->doc, (const double(*)[3])no_numbers, p->job.npoints,
+                                 p->job.terms ? &marks : NULL, per ? per : 1);
             p->npieces = intensities_doc_pieces(&p->doc);
             p->stage = STAGE_PIECES;
             return next_piece(p, b);
         }
+        enum pipeline_result r = produce(p);
+        if (r != PIPELINE_DONE) return fail(p, r);
         p->stage = STAGE_SLICES;
         return next_slice(p, b);
     }

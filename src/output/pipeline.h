@@ -57,9 +57,12 @@
  * can only start once every part is compressed: the first pipeline_next()
  * renders and compresses the whole image (holding the compressed bytes, not
  * the pixels), and the blocks after it are cut from that. Intensities stream
- * for real: the points are shaded once (the rgb and terms arrays are the
- * request's size already), and the JSON text is printed a window of blocks
- * at a time, on the pool.
+ * for real, with no array of the numbers: the text is set by set (rgb, then
+ * each term over every point), so each block's points are shaded when it is
+ * printed, a window of blocks at a time on the pool, and with terms a point
+ * is shaded once per set (five times). The memory is the job's points and
+ * the window. pipeline_run shades once and prints the whole (the same
+ * bytes: a point's numbers do not depend on what it is shaded with).
  *
  * LENGTH. pipeline_length() gives the answer's total size once it is known:
  * for PNG and EXR from the first block on (PIPELINE_LENGTH_UNKNOWN before),

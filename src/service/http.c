@@ -688,9 +688,11 @@ static void compute(void *arg)
                 struct pipeline_stats ps;
                 pipeline_stats(st->rs.stream, &ps);
                 size_t n = strlen(st->rs.server_timing);
+                /* the headers go before the rest is made: the time to the
+                 * first blocks, not the shading and encoding of the whole */
                 snprintf(st->rs.server_timing + n, sizeof st->rs.server_timing - n,
-                         ", shade;dur=%.3f, path;desc=\"%s\"", ps.shade_seconds * 1e3,
-                         phong_path_name(ps.path));
+                         ", first;dur=%.3f, path;desc=\"%s\"",
+                         (ps.shade_seconds + ps.encode_seconds) * 1e3, phong_path_name(ps.path));
             }
         }
     }

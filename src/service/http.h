@@ -34,7 +34,25 @@
  * the headers arrive, a chunked body as it grows; past the bound, 503.
  * Answers over HTTP_SEND_BLOCK go out a block at a time (each block counts
  * for --min-rate); the bytes of those not yet sent are bounded by
- * --max-answer-memory, past which new work is 503. The
+ * --max-answer-memory, past which new work is 503.
+ *
+ * STREAMS: a large intensities answer (a POST body of HTTP_STREAM_MIN_BODY
+ * or more, HTTP/1.1) is never whole in memory. The compute thread makes its
+ * first HTTP_STREAM_QUEUE blocks (output/pipeline.h) holding the slot and
+ * under the deadline, then gives the slot back; the I/O thread sends them
+ * chunked (the length is known only at the end), and when the queue is half
+ * empty a job on a compute thread prints the next blocks into it and
+ * returns. Printing after the first blocks takes no slot (it is paced by
+ * the client, a few blocks at a time, and --min-rate closes a client too
+ * slow for it); no thread ever waits for a client. While the queue is empty
+ * the connection is suspended and the guard counts the wait as the
+ * server's. What a stream holds (its points, the pipeline, the queue)
+ * counts in --max-answer-memory until the response is freed. A failure
+ * after the first byte (stopping, out of memory) closes the connection
+ * without the final chunk; before it, the answer is the whole answer's
+ * problem. A streamed answer is not put in the response cache, and its
+ * Server-Timing says the time to the first blocks (first;dur) instead of
+ * the shading and encoding of the whole. The
  * deadline (--deadline) counts from the request line's arrival, so the time
  * a request waits in the queue counts.
  *

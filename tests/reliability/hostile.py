@@ -18,7 +18,9 @@ Every wait is bounded; every thread stops by itself.
 import http.client
 import json
 import multiprocessing
+import os
 import queue
+import signal
 import socket
 import sys
 import threading
@@ -594,18 +596,55 @@ def cmd_slowbig(a):
     say(whole, "the answer is whole: %.1f MB of JSON with %d triples in each of its 5 sets"
         % (len(answer) / 1e6, points))
     grow = (slow_peak - base) / 1024.0
-    # the request's numbers: its points and five triples a point (8-byte
-    # doubles), its body (freed, kept for the next request), a few blocks
-    numbers_mb = points * (3 + 15) * 8 / 1e6
+    # the request's points (three 8-byte doubles each), its body (freed,
+    # kept for the next request) and a few blocks: not the answer, nor the
+    # five triples a point that it prints (CHOICES 52)
+    numbers_mb = points * 3 * 8 / 1e6
     bound_mb = numbers_mb + len(body) / 1e6 + 16
     fig("answer_mb", "%.1f" % (len(answer) / 1e6))
     fig("rss_growth_while_read_slowly_mb", "%.1f" % grow)
     fig("bound_mb", "%.1f" % bound_mb)
     fig("slow_phase_read_mb", "%.1f" % (slow_read / 1e6))
-    judge_rss(pid, grow < bound_mb and grow < len(answer) / 1e6 * 0.8,
+    judge_rss(pid, grow < bound_mb and grow < len(answer) / 1e6 / 3,
               "RSS grew by %.1f MB while a %.1f MB answer was read slowly (bound: the request's "
-              "numbers %.1f MB + its body %.1f MB + 16 MB, below the answer)"
+              "points %.1f MB + its body %.1f MB + 16 MB, under a third of the answer)"
               % (grow, len(answer) / 1e6, numbers_mb, len(body) / 1e6))
+
+
+def cmd_cut(a):
+    """A stream the server cannot finish: SIGTERM while its client reads
+    slowly; the drain waits for it (30 s), then the daemon stops and the
+    transfer is cut without its final chunk (the client can tell)."""
+    port, pid = int(a[0]), int(a[1])
+    body = json.dumps({"sphere": {}, "points": [[0.5, 0.5, 1.0]] * 300000, "terms": True}).encode()
+    s = socket.create_connection(("127.0.0.1", port), timeout=120)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 65536)
+    s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    data = recv_head(s, time.monotonic() + 120)
+    head, _, rest = data.partition(b"\r\n\r\n")
+    say(head.startswith(b"HTTP/1.1 200") and b"transfer-encoding: chunked" in head.lower(),
+        "a streamed intensities answer begins (%s)" % head.split(b"\r\n")[0].decode(errors="replace"))
+    os.kill(pid, signal.SIGTERM)
+    t0 = time.monotonic()
+    tail, n, err = rest[-16:], len(rest), None
+    while time.monotonic() - t0 < 90:
+        try:
+            d = s.recv(16384)
+        except OSError as e:
+            err = e
+            break
+        if not d:
+            break
+        n += len(d)
+        tail = (tail + d)[-16:]
+        time.sleep(0.02)
+    s.close()
+    fig("cut_after_s", "%.1f" % (time.monotonic() - t0))
+    fig("cut_bytes_read", n)
+    say(not tail.endswith(b"\r\n0\r\n\r\n") and time.monotonic() - t0 < 90,
+        "stopped %.1f s after SIGTERM with the answer unfinished: the transfer ends without its "
+        "final chunk (%d bytes read, %s)" % (time.monotonic() - t0, n, err or "closed"))
 
 
 def cmd_k8smem(a):
@@ -628,10 +667,14 @@ def cmd_k8smem(a):
     res = []
     lock = threading.Lock()
 
+    whole = []
+
     def one(path, body):
         st, _, data = post(port, path, body, timeout=300)
         with lock:
             res.append((path, st, len(data)))
+            if path == "/v1/intensities" and st == 200:
+                whole.append(data.endswith(b"]]}}") and data.count(b"[") == 5 * 250000 + 5)
 
     jobs = [("/v1/intensities", pts)] * 3 + [("/v1/render", exr)] * 3 + [("/v1/intensities", bad)] * 2
     ts = [threading.Thread(target=one, args=j) for j in jobs]
@@ -645,6 +688,9 @@ def cmd_k8smem(a):
     fig("half_the_manifest_limit_mb", "%.0f" % (limit_mb / 2))
     say(all(st in (200, 422, 503) for _, st, _ in res) and len(res) == len(jobs),
         "8 requests at once with the manifest's flags: %s" % sorted(st for _, st, _ in res))
+    # the intensities answers (bodies over 256 KiB) are streamed: each must arrive whole
+    say(len(whole) >= 1 and all(whole), "%d streamed intensities answers of 250000 points with "
+        "terms, each whole" % len(whole))
     judge_rss(pid, peak[0] / 1024.0 < limit_mb / 2,
               "peak RSS %.0f MB is under half the manifest's memory limit (%.0f MB)" % (peak[0] / 1024.0, limit_mb / 2))
 

@@ -15,6 +15,8 @@
 #   slowbig    intensities with terms for 10^6 points, read slowly: RSS grows by
 #              the request's numbers and a few blocks, not by the answer
 #              (finding 5: the answer is streamed as it is printed)
+#   cut        a stream the server cannot finish (SIGTERM, a slow reader) ends
+#              without its final chunk: never a short answer passed as whole
 #   memory     a refused 8 MB body gives its memory back (finding 5)
 #   k8smem     big answers, EXR and refused bodies at once with the manifest's
 #              flags: peak RSS under half its memory limit (finding 5)
@@ -65,7 +67,7 @@ part deadline --threads 1 --deadline 1 --max-work 256G --cache-bytes 0 -- @PORT
 printf 'tok-hostile-0123456789abcdef0123456789\n' >"$TMP/tokens"
 part refusals --threads 1 --auth-token-file "$TMP/tokens" --auth-fail-limit 0 -- @PORT 8 3
 part slowup --threads 2 --max-inflight 2 --min-rate 100 --min-rate-window 2 --cache-bytes 0 -- @PORT 3
-part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --max-answer-memory 20M --cache-bytes 0 -- @PORT 100000
+part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --max-answer-memory 4M --cache-bytes 0 -- @PORT 100000
 part slowbig --threads 2 --max-body 32M --max-body-memory 64M --max-points 1000000 --max-work 64G --cache-bytes 0 -- @PORT @PID 1000000
 part memory --threads 2 --release-idle 1 --cache-bytes 0 -- @PORT @PID 400
 part openbody --threads 2 -- @PORT @PID
@@ -79,6 +81,16 @@ m=d["spec"]["template"]["spec"]["containers"][0]["resources"]["limits"]["memory"
 u={"Mi":1,"Gi":1024}; print(int(m[:-2])*u[m[-2:]])')
 # shellcheck disable=SC2086
 part k8smem $K8ARGS -- @PORT @PID "$K8MEM"
+
+# a stream the server cannot finish: cut without its final chunk, exit 0
+if start_daemon $Q --threads 2 --cache-bytes 0 --min-rate 1; then
+    run cut "$PORT" "$PID"
+    wait "$PID"; rc=$?
+    PID=""
+    [ "$rc" = 0 ] && ok "cut: the daemon exits 0 after the cut stream" || fail "cut: exit status $rc"
+else
+    fail "cut: the daemon starts"
+fi
 
 # the access log cannot be forged
 start_daemon --threads 1 || { fail "daemon starts"; finish; exit 1; }
