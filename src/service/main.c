@@ -41,6 +41,7 @@ static int serve(int argc, char **argv)
         return 2;
     }
     mem_keep_freed();
+    if (cfg.release_idle) mem_one_heap();
     /* SIGTERM and SIGINT are taken by sigwait() below, in this thread only:
      * block them before MHD starts its threads, which inherit the mask */
     sigset_t sigs;

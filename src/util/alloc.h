@@ -37,4 +37,13 @@ void mem_keep_freed(void);
  * long enough that no next request is expected soon. */
 void mem_release_idle(void);
 
+/* Makes every thread allocate from one heap, so that mem_release_idle() can
+ * give all of it back: glibc's malloc_trim returns the free space at the top
+ * of the main heap only, and the top of a per-thread heap goes back solely on
+ * a free in that heap past the trim threshold, which mem_keep_freed() raises.
+ * Without this a large request handled on a worker thread leaves its pages
+ * resident after the release. Called at start-up, before any thread, by a
+ * program that releases when idle (a no-op off glibc). */
+void mem_one_heap(void);
+
 #endif

@@ -508,8 +508,14 @@ def cmd_memory(a):
     bad = ('{"sphere": {}, "points": [%s], "nosuchkey": 1}' % pts).encode()
     st, _, _ = post(port, "/v1/intensities", bad, timeout=120)
     say(st == 422, "an unknown key in a %.1f MB body: %s" % (len(bad) / 1e6, st))
-    time.sleep(2.5)  # --release-idle 1
+    # --release-idle 1: the memory goes back after an idle second. How soon
+    # that second ends depends on the machine, so wait for it (bounded)
+    # rather than for a fixed time.
+    give_up = time.monotonic() + 30
     after = rss_kb(pid)
+    while after - base >= 16 * 1024 and time.monotonic() < give_up:
+        time.sleep(0.25)
+        after = rss_kb(pid)
     stop.set()
     w.join(2)
     fig("refused_body_mb", "%.1f" % (len(bad) / 1e6))
