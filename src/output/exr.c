@@ -4,10 +4,11 @@
  * the header in order, the chunks, and at exr_finish the chunk offset table
  * back at its place after the header. The callback keeps a growable buffer
  * and writes each piece at its offset. Each chunk's rows are asked of the
- * row source into a chunk-sized band and encoded by the library's own
- * pipeline (exr_encoding_*: pack the channels, ZIP-compress), reading the
- * interleaved pixels through per-channel strides, on the pool's lanes; the
- * compressed chunks are then written in order on the calling thread.
+ * row source into a chunk-sized band, packed and ZIP-compressed here (the
+ * predictor and deflate of OpenEXR's ZIP, with ISA-L: see "one ZIP chunk"),
+ * on the pool's lanes; the chunks are then handed to the library in order
+ * on the calling thread (exr_write_scanline_chunk), which writes them and
+ * the offset table.
  *
  * The library is loaded on the first EXR (dlopen of the soname the build
  * found, EXR_SONAME), not at start-up: `phong`, which starts once per image,
@@ -17,6 +18,7 @@
 #include "output/exr.h"
 
 #include <dlfcn.h>
+#include <isa-l/igzip_lib.h>
 #include <math.h>
 #include <openexr.h>
 #include <pthread.h>
@@ -94,15 +96,9 @@ void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
 #define EXR_FUNCTIONS(X) \
     X(exr_add_channel) \
     X(exr_add_part) \
-    X(exr_encoding_choose_default_routines) \
-    X(exr_encoding_destroy) \
-    X(exr_encoding_initialize) \
-    X(exr_encoding_run) \
-    X(exr_encoding_update) \
     X(exr_finish) \
     X(exr_get_scanlines_per_chunk) \
     X(exr_initialize_required_attr) \
-    X(exr_set_zip_compression_level) \
     X(exr_start_write) \
     X(exr_write_header) \
     X(exr_write_scanline_chunk) \
@@ -185,20 +181,128 @@ static void quiet(exr_const_context_t ctxt, exr_result_t code, const char *msg)
     (void)msg;
 }
 
-static int channel_index(const char *name)
+/* ---- one ZIP chunk ---- */
+
+/* OpenEXR's ZIP (and ZIPS) chunk, as OpenEXRCore's internal_zip.c writes it
+ * (apply_zip_impl, 3.1) and every OpenEXR reader undoes it: the chunk's
+ * packed bytes (per scanline, per channel in the header's alphabetical
+ * order, the values little-endian), split into the bytes at even offsets
+ * followed by those at odd offsets, each byte but the first replaced by its
+ * difference to the one before plus 128 (mod 256), the whole a zlib stream;
+ * a stream not shorter than the packed bytes is not used and the packed
+ * bytes are stored instead (a reader takes a chunk whose size is the
+ * unpacked size as uncompressed). The zlib stream is ISA-L's level 1
+ * deflate, as the PNG's (api/CHOICES.md 41): any zlib stream of those bytes
+ * is the same chunk to a reader, and ISA-L's is made in a fraction of
+ * zlib's level 1 time (bench/RESULTS.md, the EXR row). */
+
+/* The packed bytes of n rows of interleaved values (R, G, B (, A), row k at
+ * px + k * stride): the channels from the last to the first, which is the
+ * alphabetical order A, B, G, R (or B, G, R). split: the even-offset bytes
+ * at out, the odd-offset ones at out + half (every value has an even size,
+ * so a half value's low byte, a float's bytes 0 and 2, go first); else the
+ * packed bytes themselves. */
+static void pack_rows(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch,
+                      unsigned bits, bool split, unsigned char *out, size_t half)
 {
-    switch (name[0]) {
-    case 'R': return 0;
-    case 'G': return 1;
-    case 'B': return 2;
-    default: return 3;
+    unsigned char *lo = out, *hi = out + half;
+    for (uint32_t k = 0; k < n; k++) {
+        const unsigned char *row = px + stride * k;
+        for (unsigned c = ch; c-- > 0;) {
+            if (bits == 16) {
+                const uint16_t *v = (const uint16_t *)(const void *)row + c;
+                if (split) {
+                    for (uint32_t x = 0; x < w; x++) {
+                        uint16_t h = v[(size_t)x * ch];
+                        *lo++ = (unsigned char)h;
+                        *hi++ = (unsigned char)(h >> 8);
+                    }
+                } else {
+                    for (uint32_t x = 0; x < w; x++) {
+                        uint16_t h = v[(size_t)x * ch];
+                        *lo++ = (unsigned char)h;
+                        *lo++ = (unsigned char)(h >> 8);
+                    }
+                }
+            } else {
+                const float *v = (const float *)(const void *)row + c;
+                for (uint32_t x = 0; x < w; x++) {
+                    uint32_t u;
+                    memcpy(&u, &v[(size_t)x * ch], sizeof u);
+                    if (split) {
+                        lo[0] = (unsigned char)u, lo[1] = (unsigned char)(u >> 16);
+                        hi[0] = (unsigned char)(u >> 8), hi[1] = (unsigned char)(u >> 24);
+                        lo += 2, hi += 2;
+                    } else {
+                        lo[0] = (unsigned char)u, lo[1] = (unsigned char)(u >> 8);
+                        lo[2] = (unsigned char)(u >> 16), lo[3] = (unsigned char)(u >> 24);
+                        lo += 4;
+                    }
+                }
+            }
+        }
     }
 }
 
-/* One chunk: where it goes (exr_write_scanline_chunk_info), then its
- * compressed bytes (a copy of the library pipeline's), mem_alloc'd. */
+/* ZIP's predictor, from in to out (n >= 1): out[0] = in[0], then each byte's
+ * difference to the one before it, plus 128 (unsigned char arithmetic is
+ * mod 256). */
+static void predict(const unsigned char *in, size_t n, unsigned char *out)
+{
+    out[0] = in[0];
+    for (size_t i = 1; i < n; i++) out[i] = (unsigned char)(in[i] - in[i - 1] + 128);
+}
+
+/* The same stream start as the PNG's: ISA-L's level 1 body, entered without
+ * history, hashes a heap address into its table, so that its match choice
+ * (the bytes, never their meaning) would depend on where the stream was
+ * allocated; the first PRIME bytes are deflated and flushed on their own so
+ * that the body never starts without history (pngout.c, PRIME, says how
+ * this was found; test_pngdet and test_exr check the bytes at many stream
+ * addresses). */
+#define PRIME 8
+
+/* One lane's ISA-L stream and its level buffer, kept from chunk to chunk. */
+struct zip_lane {
+    struct isal_zstream z;
+    unsigned char *level_buf;
+};
+
+/* in[0..n) as a zlib stream at out, if it takes at most cap bytes: 0 with
+ * its size in *len, 1 when it does not fit (or ISA-L refused). */
+static int zip_deflate(struct zip_lane *zl, const unsigned char *in, size_t n, unsigned char *out,
+                       size_t cap, size_t *len)
+{
+    struct isal_zstream *z = &zl->z;
+    isal_deflate_init(z);
+    z->level = 1;
+    z->level_buf = zl->level_buf;
+    z->level_buf_size = ISAL_DEF_LVL1_DEFAULT;
+    z->gzip_flag = IGZIP_ZLIB;
+    z->next_out = out;
+    z->avail_out = (uint32_t)cap;
+    if (n > PRIME) {
+        z->next_in = (uint8_t *)(uintptr_t)in;
+        z->avail_in = PRIME;
+        z->flush = SYNC_FLUSH;
+        z->end_of_stream = 0;
+        if (isal_deflate(z) != COMP_OK || z->avail_in != 0 ||
+            z->internal_state.state != ZSTATE_NEW_HDR)
+            return 1; /* the flush did not fit */
+        in += PRIME;
+        n -= PRIME;
+    }
+    z->next_in = (uint8_t *)(uintptr_t)in;
+    z->avail_in = (uint32_t)n;
+    z->flush = NO_FLUSH;
+    z->end_of_stream = 1;
+    if (isal_deflate(z) != COMP_OK || z->internal_state.state != ZSTATE_END) return 1;
+    *len = cap - z->avail_out;
+    return 0;
+}
+
+/* One chunk's bytes as they go into the file, mem_alloc'd. */
 struct chunk {
-    exr_chunk_info_t ci;
     void *data;
     uint64_t len;
 };
@@ -206,8 +310,6 @@ struct chunk {
 /* The chunks' compression, shared by the lanes: each lane takes the next
  * chunk not yet taken until none is left or one has failed. */
 struct compress {
-    exr_const_context_t ctxt;
-    int part;
     const struct exrout_image *im;
     const struct exrout_rows *src;
     uint32_t lines, nchunks;
@@ -223,88 +325,84 @@ static void compress_fail(struct compress *cp, int rc)
     if (atomic_compare_exchange_strong(&cp->failed, &expected, 1)) cp->rc = rc;
 }
 
-/* Encodes one chunk (rows made by src into px, then the library's pack and
- * ZIP) with the lane's library pipeline, whose write and wait-for-my-turn
- * step are switched off so that lanes may run at once; the caller writes
- * the chunks in order. Returns 0, a fill's value or EXROUT_NO_MEMORY. */
-static int compress_one(struct compress *cp, uint32_t c, unsigned char *px, void *scratch,
-                        exr_encode_pipeline_t *pipe, int *piped)
+/* A lane's buffers, each of one chunk: the rows as fill makes them, the
+ * split bytes (then the deflate stream), the predicted bytes. */
+struct lane_bufs {
+    unsigned char *px, *split, *pred;
+    void *scratch;
+    struct zip_lane zl;
+};
+
+/* Encodes chunk c: its rows made by src into px, packed, predicted and
+ * deflated, or packed and stored. Returns 0, a fill's value or
+ * EXROUT_NO_MEMORY. */
+static int compress_one(struct compress *cp, uint32_t c, struct lane_bufs *lb)
 {
     const struct exrout_image *im = cp->im;
-    size_t bpe = im->bits / 8, ch = im->alpha ? 4 : 3, pxbytes = ch * bpe;
-    size_t rowbytes = (size_t)im->width * pxbytes;
-    uint16_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
+    unsigned ch = im->alpha ? 4 : 3;
+    size_t rowbytes = (size_t)im->width * ch * (im->bits / 8);
     uint32_t y = c * cp->lines, n = im->height - y < cp->lines ? im->height - y : cp->lines;
-    int f = cp->src->fill(cp->src->ctx, y, n, px, rowbytes, scratch);
+    int f = cp->src->fill(cp->src->ctx, y, n, lb->px, rowbytes, lb->scratch);
     if (f) return f;
+    size_t bytes = rowbytes * n;
+    pack_rows(lb->px, rowbytes, im->width, n, ch, im->bits, true, lb->split, bytes / 2);
+    predict(lb->split, bytes, lb->pred);
+    size_t len = 0;
     struct chunk *ck = &cp->chunks[c];
-    exr_result_t r = *piped ? lib.exr_encoding_update(cp->ctxt, cp->part, &ck->ci, pipe)
-                            : lib.exr_encoding_initialize(cp->ctxt, cp->part, &ck->ci, pipe);
-    if (r != EXR_ERR_SUCCESS) return EXROUT_NO_MEMORY;
-    *piped = 1;
-    for (int k = 0; k < pipe->channel_count; k++) {
-        exr_coding_channel_info_t *cc = &pipe->channels[k];
-        cc->encode_from_ptr = px + (size_t)channel_index(cc->channel_name) * bpe;
-        cc->user_pixel_stride = (int32_t)pxbytes;
-        cc->user_line_stride = (int32_t)rowbytes;
-        cc->user_data_type = pt;
-        cc->user_bytes_per_element = (int16_t)bpe;
+    if (zip_deflate(&lb->zl, lb->pred, bytes, lb->split, bytes - 1, &len) == 0) {
+        if (!(ck->data = mem_alloc(len))) return EXROUT_NO_MEMORY;
+        memcpy(ck->data, lb->split, len);
+    } else {
+        /* stored: the stream would not be shorter (noise, tiny chunks) */
+        if (!(ck->data = mem_alloc(bytes))) return EXROUT_NO_MEMORY;
+        pack_rows(lb->px, rowbytes, im->width, n, ch, im->bits, false, ck->data, 0);
+        len = bytes;
     }
-    r = lib.exr_encoding_choose_default_routines(cp->ctxt, cp->part, pipe);
-    if (r != EXR_ERR_SUCCESS) return EXROUT_NO_MEMORY;
-    pipe->yield_until_ready_fn = NULL;
-    pipe->write_fn = NULL;
-    r = lib.exr_encoding_run(cp->ctxt, cp->part, pipe);
-    if (r != EXR_ERR_SUCCESS || !pipe->compressed_buffer || pipe->compressed_bytes == 0)
-        return EXROUT_NO_MEMORY;
-    ck->data = mem_alloc(pipe->compressed_bytes);
-    if (!ck->data) return EXROUT_NO_MEMORY;
-    memcpy(ck->data, pipe->compressed_buffer, pipe->compressed_bytes);
-    ck->len = pipe->compressed_bytes;
+    ck->len = len;
     return 0;
 }
 
-/* A task of the pool: one lane, with its own library pipeline and a band of
- * one chunk's pixels. */
+/* A task of the pool: one lane, with its own ISA-L stream and a chunk's
+ * buffers. */
 static void compress_lane(void *arg, unsigned lane)
 {
     (void)lane;
     struct compress *cp = arg;
     const struct exrout_image *im = cp->im;
-    size_t rowbytes = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8);
-    unsigned char *px = NULL;
-    void *scratch = NULL;
+    size_t band = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8) * cp->lines;
     size_t sb = cp->src->scratch_bytes;
-    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
-    int piped = 0;
+    struct lane_bufs lb;
+    memset(&lb, 0, sizeof lb);
     for (;;) {
         if (atomic_load_explicit(&cp->failed, memory_order_relaxed)) break;
         uint32_t c = atomic_fetch_add_explicit(&cp->next, 1, memory_order_relaxed);
         if (c >= cp->nchunks) break;
-        if ((!px && !(px = mem_alloc(rowbytes * cp->lines))) ||
-            (sb && !scratch && !(scratch = mem_alloc(sb * cp->lines)))) {
+        if (!lb.px && (!(lb.px = mem_alloc(band)) || !(lb.split = mem_alloc(band)) ||
+                       !(lb.pred = mem_alloc(band)) ||
+                       !(lb.zl.level_buf = mem_alloc(ISAL_DEF_LVL1_DEFAULT)) ||
+                       (sb && !(lb.scratch = mem_alloc(sb * cp->lines))))) {
             compress_fail(cp, EXROUT_NO_MEMORY);
             break;
         }
-        int rc = compress_one(cp, c, px, scratch, &pipe, &piped);
+        int rc = compress_one(cp, c, &lb);
         if (rc) {
             compress_fail(cp, rc);
             break;
         }
     }
-    if (piped && lib.exr_encoding_destroy(cp->ctxt, &pipe) != EXR_ERR_SUCCESS)
-        compress_fail(cp, EXROUT_NO_MEMORY);
-    mem_free(px);
-    mem_free(scratch);
+    mem_free(lb.px);
+    mem_free(lb.split);
+    mem_free(lb.pred);
+    mem_free(lb.zl.level_buf);
+    mem_free(lb.scratch);
 }
 
 /* Every chunk compressed, by up to im->threads lanes of im->pool (the
  * calling thread's included). Returns 0 or the first failure. */
-static int compress_chunks(exr_const_context_t ctxt, int part, const struct exrout_image *im,
-                           const struct exrout_rows *src, uint32_t lines, struct chunk *chunks,
-                           uint32_t nchunks)
+static int compress_chunks(const struct exrout_image *im, const struct exrout_rows *src,
+                           uint32_t lines, struct chunk *chunks, uint32_t nchunks)
 {
-    struct compress cp = {ctxt, part, im, src, lines, nchunks, chunks, 0, 0, 0};
+    struct compress cp = {im, src, lines, nchunks, chunks, 0, 0, 0};
     atomic_init(&cp.next, 0);
     atomic_init(&cp.failed, 0);
     unsigned lanes = im->threads < 1 ? 1 : im->threads;
@@ -340,8 +438,7 @@ int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr,
     return exrout_encode_rows(im, &src, exr, len);
 }
 
-/* The file's one part and its header: the windows, ZIP at zlib level 1,
- * the channels. */
+/* The file's one part and its header: the windows, ZIP, the channels. */
 static exr_result_t write_header(exr_context_t ctxt, const struct exrout_image *im, int *part)
 {
     exr_result_t r = lib.exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, part);
@@ -359,10 +456,6 @@ static exr_result_t write_header(exr_context_t ctxt, const struct exrout_image *
     memset(&swc, 0, sizeof swc);
     r = lib.exr_initialize_required_attr(ctxt, *part, &disp, &data, 1.f, &swc, 1.f,
                                          EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
-    /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
-     * before size (the library's default level is slower for smaller
-     * files; api/CHOICES.md 41) */
-    if (r == EXR_ERR_SUCCESS) r = lib.exr_set_zip_compression_level(ctxt, *part, 1);
     static const char *const names[4] = {"R", "G", "B", "A"};
     unsigned ch = im->alpha ? 4 : 3;
     for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
@@ -402,12 +495,9 @@ int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *
         r = EXR_ERR_OUT_OF_MEMORY;
         nchunks = 0;
     }
-    /* every chunk's place, on this thread (the library's write bookkeeping) */
-    for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
-        r = lib.exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), &chunks[c].ci);
     int fill_rc = 0;
     if (r == EXR_ERR_SUCCESS && nchunks) {
-        fill_rc = compress_chunks(ctxt, part, im, src, (uint32_t)lines, chunks, nchunks);
+        fill_rc = compress_chunks(im, src, (uint32_t)lines, chunks, nchunks);
         if (fill_rc) r = EXR_ERR_UNKNOWN;
     }
     /* and written in order: the same bytes whichever thread compressed what */

@@ -13,8 +13,9 @@
  *
  * The file: one scanline part, channels R, G, B (and A with alpha; stored in
  * OpenEXR's alphabetical order A, B, G, R) of type HALF (bits 16) or FLOAT
- * (bits 32), ZIP compression (zlib level 1, 16 scanlines a chunk: lossless), line
- * order increasing y; the data window is the rendered region (x0, y0) ..
+ * (bits 32), ZIP compression (16 scanlines a chunk, lossless: OpenEXR's
+ * predictor, then ISA-L's level 1 deflate; a chunk it would not shrink is
+ * stored), line order increasing y; the data window is the rendered region (x0, y0) ..
  * (x0 + w - 1, y0 + h - 1) and the display window the full image, so tiles
  * of one render are the same image's pieces to any EXR tool; no other
  * attribute (no chromaticities: the values are the scene's linear colours,
@@ -31,6 +32,13 @@
 #include <stdint.h>
 
 struct pool; /* util/pool.h */
+
+/* Which bytes these pixels encode to: raised whenever a change here (the
+ * chunks' deflate, the header) makes the same pixels give other bytes, so
+ * that a strong ETag computed by an older build is never given to them (the
+ * service hashes it into an EXR's tag). "2": the chunks deflated by ISA-L,
+ * not zlib. */
+#define EXROUT_REVISION "2"
 
 struct exrout_image {
     uint32_t width, height;           /* the data window's size, >= 1 */

@@ -15,6 +15,7 @@
 #include "service/etag.h"
 #include "service/metrics.h"
 #include "service/query.h"
+#include "output/exr.h"    /* EXROUT_REVISION, for the ETag */
 #include "output/pngout.h" /* PNGOUT_REVISION, for the ETag */
 #include "problem.h"
 #include "scene.h"
@@ -354,9 +355,12 @@ static int scene_prologue(const struct handler_env *env, const struct handler_re
     }
     *t1 = now();
     /* the encoder's revision too: the same scene and version from a build
-     * whose PNG bytes differ must not share an ETag */
-    bool keyed = etag_scene(sc, sep, PHONGD_VERSION "+png" PNGOUT_REVISION, rs->etag,
-                            env->cache ? key : NULL);
+     * whose PNG or EXR bytes differ must not share an ETag (an EXR's own
+     * revision only in an EXR's tag, so that a PNG's stays what it was) */
+    const char *rev = sep == SCENE_FOR_RENDER && sc->format == SCENE_FORMAT_EXR
+                          ? PHONGD_VERSION "+png" PNGOUT_REVISION "+exr" EXROUT_REVISION
+                          : PHONGD_VERSION "+png" PNGOUT_REVISION;
+    bool keyed = etag_scene(sc, sep, rev, rs->etag, env->cache ? key : NULL);
     if (get) rs->cache_control = HANDLER_CACHE_CONTROL_GET;
     if (etag_none_match(rq->if_none_match, rs->etag)) {
         scene_free(sc);

@@ -12,9 +12,11 @@
  */
 #include <math.h>
 #include <openexr.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 #include "../testhelp.h"
@@ -574,6 +576,305 @@ static void test_file(void)
     }
 }
 
+/* ---------- the chunks' deflate against OpenEXRCore's own ZIP ---------- */
+
+/* A file in memory, written by pwrite-like calls. */
+struct msink {
+    char *p;
+    size_t n, cap;
+};
+
+static int64_t msink_write(exr_const_context_t ctxt, void *ud, const void *buf, uint64_t sz, uint64_t off,
+                           exr_stream_error_func_ptr_t err)
+{
+    (void)ctxt;
+    (void)err;
+    struct msink *m = ud;
+    size_t end = (size_t)(off + sz);
+    if (end > m->cap) {
+        size_t cap = m->cap ? m->cap : 4096;
+        while (cap < end) cap *= 2;
+        char *q = realloc(m->p, cap);
+        if (!q) return -1;
+        m->p = q;
+        m->cap = cap;
+    }
+    if (off > m->n) memset(m->p + m->n, 0, (size_t)off - m->n);
+    memcpy(m->p + off, buf, (size_t)sz);
+    if (end > m->n) m->n = end;
+    return (int64_t)sz;
+}
+
+/* The file OpenEXRCore itself writes for these pixels: its own pack and its
+ * own ZIP (zlib's compress2 at level 1, as exr.c had it before ISA-L), the
+ * same header as exrout's. 0, or -1 (*out freed). */
+static int zlib_file(const struct exrout_image *im, const void *px, char **out, size_t *len)
+{
+    struct msink m = {NULL, 0, 0};
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.user_data = &m;
+    init.write_fn = msink_write;
+    init.error_handler_fn = exrread_quiet;
+    exr_context_t c = NULL;
+    int part = 0;
+    exr_result_t r = exr_start_write(&c, "ref.exr", EXR_WRITE_FILE_DIRECTLY, &init);
+    if (r == EXR_ERR_SUCCESS) r = exr_add_part(c, NULL, EXR_STORAGE_SCANLINE, &part);
+    exr_attr_box2i_t disp, data;
+    exr_attr_v2f_t swc;
+    memset(&disp, 0, sizeof disp);
+    memset(&swc, 0, sizeof swc);
+    disp.max.x = (int32_t)im->full_width - 1;
+    disp.max.y = (int32_t)im->full_height - 1;
+    data.min.x = (int32_t)im->x0;
+    data.min.y = (int32_t)im->y0;
+    data.max.x = (int32_t)(im->x0 + im->width - 1);
+    data.max.y = (int32_t)(im->y0 + im->height - 1);
+    if (r == EXR_ERR_SUCCESS)
+        r = exr_initialize_required_attr(c, part, &disp, &data, 1.f, &swc, 1.f, EXR_LINEORDER_INCREASING_Y,
+                                         EXR_COMPRESSION_ZIP);
+    if (r == EXR_ERR_SUCCESS) r = exr_set_zip_compression_level(c, part, 1);
+    static const char *const names[4] = {"R", "G", "B", "A"};
+    int ch = im->alpha ? 4 : 3, bpe = (int)im->bits / 8;
+    exr_pixel_type_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
+    for (int k = 0; k < ch && r == EXR_ERR_SUCCESS; k++)
+        r = exr_add_channel(c, part, names[k], pt, EXR_PERCEPTUALLY_LINEAR, 1, 1);
+    if (r == EXR_ERR_SUCCESS) r = exr_write_header(c);
+    int32_t lines = 1;
+    if (r == EXR_ERR_SUCCESS) r = exr_get_scanlines_per_chunk(c, part, &lines);
+    exr_encode_pipeline_t enc = EXR_ENCODE_PIPELINE_INITIALIZER;
+    int inited = 0;
+    size_t row = (size_t)im->width * ch * bpe;
+    for (uint32_t y = 0; y < im->height && r == EXR_ERR_SUCCESS; y += (uint32_t)lines) {
+        exr_chunk_info_t ci;
+        r = exr_write_scanline_chunk_info(c, part, (int)(im->y0 + y), &ci);
+        if (r == EXR_ERR_SUCCESS)
+            r = inited ? exr_encoding_update(c, part, &ci, &enc) : exr_encoding_initialize(c, part, &ci, &enc);
+        if (r != EXR_ERR_SUCCESS) break;
+        inited = 1;
+        for (int k = 0; k < enc.channel_count; k++) {
+            exr_coding_channel_info_t *cc = &enc.channels[k];
+            char nm = cc->channel_name[0];
+            int idx = nm == 'R' ? 0 : nm == 'G' ? 1 : nm == 'B' ? 2 : 3;
+            cc->encode_from_ptr = (const uint8_t *)px + row * y + (size_t)idx * bpe;
+            cc->user_pixel_stride = ch * bpe;
+            cc->user_line_stride = (int32_t)row;
+            cc->user_data_type = (uint16_t)pt;
+            cc->user_bytes_per_element = (int16_t)bpe;
+        }
+        r = exr_encoding_choose_default_routines(c, part, &enc);
+        if (r == EXR_ERR_SUCCESS) r = exr_encoding_run(c, part, &enc);
+    }
+    if (inited) exr_encoding_destroy(c, &enc);
+    if (c) {
+        exr_result_t f = exr_finish(&c);
+        if (r == EXR_ERR_SUCCESS) r = f;
+    }
+    if (r != EXR_ERR_SUCCESS) {
+        free(m.p);
+        return -1;
+    }
+    *out = m.p;
+    *len = m.n;
+    return 0;
+}
+
+/* How many of a file's chunks are stored (packed size = unpacked size:
+ * what a reader takes as uncompressed), into *stored, of *total. */
+static int stored_chunks(const char *file, size_t len, int *stored, int *total)
+{
+    struct src sr = {file, len};
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.user_data = &sr;
+    init.read_fn = src_read;
+    init.size_fn = src_size;
+    init.error_handler_fn = exrread_quiet;
+    exr_context_t c = NULL;
+    *stored = *total = 0;
+    if (exr_start_read(&c, "memory.exr", &init) != EXR_ERR_SUCCESS) return -1;
+    exr_attr_box2i_t dw;
+    int32_t lines = 1;
+    exr_result_t r = exr_get_data_window(c, 0, &dw);
+    if (r == EXR_ERR_SUCCESS) r = exr_get_scanlines_per_chunk(c, 0, &lines);
+    for (int y = dw.min.y; y <= dw.max.y && r == EXR_ERR_SUCCESS; y += lines) {
+        exr_chunk_info_t ci;
+        r = exr_read_scanline_chunk_info(c, 0, y, &ci);
+        if (r != EXR_ERR_SUCCESS) break;
+        ++*total;
+        *stored += ci.packed_size == ci.unpacked_size;
+    }
+    exr_finish(&c);
+    return r == EXR_ERR_SUCCESS ? 0 : -1;
+}
+
+/* One image both ways: exrout's file (ISA-L) and OpenEXRCore's (zlib) decode
+ * to the same values, which are the pixels given. Returns whether they do;
+ * the files' stored chunks in *stored (exrout's) and *zstored (zlib's). */
+static int same_decode(const struct exrout_image *ei, const void *px, size_t bytes, const char *what, int *stored,
+                       int *zstored, int *total, int *same_file)
+{
+    char *mine = NULL, *ref = NULL;
+    size_t ml = 0, rl = 0;
+    struct exrread a, b;
+    memset(&a, 0, sizeof a);
+    memset(&b, 0, sizeof b);
+    int ok = exrout_encode(ei, px, &mine, &ml) == 0 && zlib_file(ei, px, &ref, &rl) == 0;
+    ok = ok && exrread(mine, ml, &a) == 0 && exrread(ref, rl, &b) == 0;
+    ok = ok && a.nch == b.nch && a.bits == b.bits && a.compression == EXR_COMPRESSION_ZIP &&
+         a.compression == b.compression && a.x0 == b.x0 && a.y0 == b.y0 && a.x1 == b.x1 && a.y1 == b.y1 &&
+         a.dx1 == b.dx1 && a.dy1 == b.dy1 && !memcmp(a.names, b.names, sizeof a.names);
+    ok = ok && !memcmp(a.px, b.px, bytes) && !memcmp(a.px, px, bytes);
+    int zt = 0;
+    ok = ok && stored_chunks(mine, ml, stored, total) == 0 && stored_chunks(ref, rl, zstored, &zt) == 0;
+    *same_file = ok && ml == rl && !memcmp(mine, ref, ml);
+    if (!ok) printf("# %s: exrout's and OpenEXRCore's files decode differently\n", what);
+    free(a.px);
+    free(b.px);
+    mem_free(mine);
+    free(ref);
+    return ok;
+}
+
+static void test_zip_against_zlib(unsigned seed)
+{
+    srand(seed + 7);
+    struct tscene t;
+    int ok = 1, scenes = 0, compressed = 0, differ = 0;
+    for (int i = 0; i < 60; i++) {
+        random_scene(&t);
+        struct phong_image *im = &t.s.image;
+        im->width = im->region[2] = 16 + (uint32_t)(rand() % 200);
+        im->height = im->region[3] = 1 + (uint32_t)(rand() % 70);
+        unsigned ch = im->alpha ? 4 : 3, bits = im->bit_depth;
+        size_t n = (size_t)im->width * im->height * ch;
+        double *lin = mem_alloc(n * sizeof *lin);
+        void *px = mem_alloc(n * bits / 8);
+        render_linear(&t.s, 0, im->height, lin);
+        exrout_pack(lin, n, bits, px);
+        struct exrout_image ei = {im->width, im->height, 0, 0, im->width, im->height, bits, im->alpha, 1, NULL};
+        char what[64];
+        snprintf(what, sizeof what, "random scene %d (%ux%u, %u-bit)", i, im->width, im->height, bits);
+        int st = 0, zst = 0, tot = 0, same = 0;
+        ok &= same_decode(&ei, px, n * bits / 8, what, &st, &zst, &tot, &same);
+        compressed += tot - st;
+        differ += !same;
+        scenes++;
+        mem_free(lin);
+        mem_free(px);
+    }
+    checkf(ok, "%d random scenes: exrout's ZIP (ISA-L) and OpenEXRCore's (zlib) decode to the same values, "
+               "the pixels given", scenes);
+    checkf(compressed > 0 && differ > 0, "and they are other bytes (%d files differ; %d chunks deflated)", differ,
+           compressed);
+
+    /* noise does not shrink: every chunk stored, as OpenEXRCore stores it,
+     * so the files are the same bytes; a half-noise image stores only the
+     * noise's chunks; a 1-pixel chunk (6 bytes) is stored too */
+    for (int v = 0; v < 6; v++) {
+        unsigned bits = v & 1 ? 32 : 16;
+        bool alpha = v & 2;
+        uint32_t w = v < 4 ? 97 : 1 + (uint32_t)v - 4, h = v < 4 ? 40 : 3;
+        unsigned ch = alpha ? 4 : 3;
+        size_t bytes = (size_t)w * h * ch * bits / 8;
+        unsigned char *px = mem_alloc(bytes);
+        for (size_t k = 0; k < bytes; k++) px[k] = (unsigned char)(rand() >> 7);
+        struct exrout_image ei = {w, h, 0, 0, w, h, bits, alpha, 2, NULL};
+        struct pool *pool = pool_create(1);
+        ei.pool = pool;
+        char what[64];
+        snprintf(what, sizeof what, "noise %ux%u %u-bit%s", w, h, bits, alpha ? " RGBA" : "");
+        int st = 0, zst = 0, tot = 0, same = 0;
+        int dec = same_decode(&ei, px, bytes, what, &st, &zst, &tot, &same);
+        checkf(dec && tot > 0 && st == tot && zst == tot && same,
+               "%s: decodes to the pixels; all %d chunks stored (%d), as OpenEXRCore stores them (%d): the same file",
+               what, tot, st, zst);
+        if (v < 4) {
+            /* the first 16-row chunk zeros (compressible), the rest noise */
+            memset(px, 0, (size_t)w * 16 * ch * bits / 8);
+            dec = same_decode(&ei, px, bytes, what, &st, &zst, &tot, &same);
+            checkf(dec && tot == 3 && st == 2 && zst == 2,
+                   "%s, its first chunk zeros: decodes to the pixels; 2 of %d chunks stored (%d), the zeros deflated",
+                   what, tot, st);
+        }
+        pool_destroy(pool);
+        mem_free(px);
+    }
+}
+
+/* An encode on a thread whose stack is placed by the test: the caller's
+ * lane keeps its ISA-L stream on its stack. */
+struct deep {
+    const struct exrout_image *ei;
+    const void *px;
+    char *f;
+    size_t l;
+    int rc;
+};
+
+static void *encode_on(void *arg)
+{
+    struct deep *dp = arg;
+    dp->rc = exrout_encode(dp->ei, dp->px, &dp->f, &dp->l);
+    return NULL;
+}
+
+#define STACK_WINDOW (64u * 1024)
+#define STACK_WINDOWS 1024u
+#define STACK_SIZE (512u * 1024)
+
+/* exrout_encode with the stack of a thread ending at window k of arena. */
+static int encode_at(unsigned char *arena, unsigned k, struct deep *dp)
+{
+    pthread_attr_t at;
+    pthread_t th;
+    if (pthread_attr_init(&at)) return -1;
+    int r = pthread_attr_setstack(&at, arena + (size_t)k * STACK_WINDOW + (k % 7) * 4096, STACK_SIZE);
+    if (!r) r = pthread_create(&th, &at, encode_on, dp);
+    pthread_attr_destroy(&at);
+    if (!r) r = pthread_join(th, NULL);
+    return r ? -1 : dp->rc;
+}
+
+/* ISA-L's level 1 body, started without history, hashes the stream's
+ * address (pngout.c, PRIME): the same pixels must give the same bytes
+ * wherever the stream is. */
+static void test_zip_address(void)
+{
+    struct tscene t;
+    int ok = 1, files = 0;
+    size_t alen = (size_t)STACK_WINDOWS * STACK_WINDOW + STACK_SIZE + 8 * 4096;
+    unsigned char *arena = mmap(NULL, alen, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (arena == MAP_FAILED) arena = NULL;
+    check(arena != NULL, "a mapping for the threads' stacks");
+    for (int v = 0; v < 4; v++) {
+        lit_scene(&t, v < 2 ? 37 : 5, v < 2 ? 29 : 3);
+        t.s.image.bit_depth = v & 1 ? 32 : 16;
+        const struct phong_image *im = &t.s.image;
+        size_t n = (size_t)im->width * im->height * 3;
+        double *lin = mem_alloc(n * sizeof *lin);
+        void *px = mem_alloc(n * im->bit_depth / 8);
+        render_linear(&t.s, 0, im->height, lin);
+        exrout_pack(lin, n, im->bit_depth, px);
+        struct exrout_image ei = {im->width, im->height, 0, 0, im->width, im->height, im->bit_depth, false, 1, NULL};
+        char *first = NULL;
+        size_t fl = 0;
+        ok &= exrout_encode(&ei, px, &first, &fl) == 0;
+        for (unsigned k = 0; k < STACK_WINDOWS && arena; k++) {
+            struct deep dp = {&ei, px, NULL, 0, -1};
+            int rc = encode_at(arena, k, &dp);
+            files++;
+            ok &= rc == 0 && dp.l == fl && !memcmp(dp.f, first, fl);
+            mem_free(dp.f);
+        }
+        mem_free(first);
+        mem_free(lin);
+        mem_free(px);
+    }
+    if (arena) munmap(arena, alen);
+    checkf(ok && files == 4 * STACK_WINDOWS,
+           "%d files of 4 images, each encoded on a thread whose stack (and ISA-L stream) is in another 64 KiB "
+           "window: the same bytes", files);
+}
+
 int main(void)
 {
     unsigned seed = (unsigned)time(NULL);
@@ -586,6 +887,8 @@ int main(void)
     test_stitch();
     test_linear(seed);
     test_file();
+    test_zip_against_zlib(seed);
+    test_zip_address();
     printf("# exr half: max %u ulp, %.4f %% equal over %lu channel values (%lu pixels excepted)\n", st_half.maxulp,
            st_half.values ? 100.0 * st_half.exact / st_half.values : 100.0, st_half.values, st_half.excepted);
     printf("# exr float: max %u ulp, %.4f %% equal over %lu channel values (%lu pixels excepted)\n", st_float.maxulp,

@@ -11,7 +11,10 @@
 #include "../testhelp.h"
 #include "util/alloc.h"
 #include "service/cache.h"
+#include "service/etag.h"
 #include "service/handler.h"
+#include "output/exr.h"
+#include "output/pngout.h"
 #include "output/pipeline.h"
 #include "scene.h"
 
@@ -307,12 +310,46 @@ static void render_equals_core(const char *scene, const char *what)
     handler_response_free(&rs);
 }
 
+/* The ETag keys the encoder's revision: an EXR's tag has EXROUT_REVISION in
+ * it (raised when its chunks' deflate moved from zlib to ISA-L), a PNG's
+ * only PNGOUT_REVISION, as before. */
+static void tag_revisions(void)
+{
+    static const char *const scenes[2] = {
+        "{\"sphere\":{},\"image\":{\"width\":8,\"height\":6,\"format\":\"exr\"}}",
+        "{\"sphere\":{},\"image\":{\"width\":8,\"height\":6,\"bit_depth\":16}}"};
+    for (int k = 0; k < 2; k++) {
+        struct handler_response rs;
+        req("POST", "/v1/render", "application/json", scenes[k], &rs);
+        struct scene sc;
+        struct problem pb = {0};
+        struct limits lim = limits_default();
+        char png_tag[ETAG_SIZE] = "", exr_tag[ETAG_SIZE] = "";
+        int parsed = scene_parse(scenes[k], strlen(scenes[k]), SCENE_FOR_RENDER, &lim, &sc, &pb) == 0;
+        if (parsed) {
+            etag_scene(&sc, SCENE_FOR_RENDER, PHONGD_VERSION "+png" PNGOUT_REVISION, png_tag, NULL);
+            etag_scene(&sc, SCENE_FOR_RENDER, PHONGD_VERSION "+png" PNGOUT_REVISION "+exr" EXROUT_REVISION,
+                       exr_tag, NULL);
+            scene_free(&sc);
+        }
+        if (k == 0)
+            check(parsed && rs.status == 200 && !strcmp(rs.etag, exr_tag) && strcmp(rs.etag, png_tag),
+                  "an EXR's ETag keys the EXR encoder's revision (" EXROUT_REVISION
+                  "): not the tag an earlier build's zlib chunks had");
+        else
+            check(parsed && rs.status == 200 && !strcmp(rs.etag, png_tag),
+                  "a PNG's ETag keys only the PNG encoder's revision: the same tag as before");
+        handler_response_free(&rs);
+    }
+}
+
 int main(void)
 {
     mem_init_from_env();
     env = handler_env_default();
     env.limits.max_points = 100;
     struct handler_response rs;
+    tag_revisions();
 
     /* routing */
     check(handler_route("/v1/render") == HANDLER_EP_RENDER &&
