@@ -81,9 +81,58 @@ static void pack_half(const double *v, size_t n, uint16_t *h)
     for (size_t i = 0; i < n; i++) h[i] = half_of(v[i]);
 }
 
+#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
+#define HAVE_F16C_PATH 1
+#include <immintrin.h>
+
+/* The same patterns four at a time with the CPU's own conversions, where it
+ * has F16C (and AVX2): |v| is rounded to float toward zero (the nearest
+ * float, stepped down one where it came out above |v|), its last bit set
+ * where that was inexact (round to odd), and the float rounded to half to
+ * nearest even by VCVTPS2PH. Rounding to odd first and to nearest after is
+ * a single correct rounding when the first format has at least two more
+ * bits than the second (float's 24 against half's 11, subnormal halves
+ * included), so the double's nearest half comes out, as half_of gives it;
+ * the sign is put back and a NaN is 0x7e00, as there. The tail of fewer
+ * than four goes through half_of. */
+__attribute__((target("avx2,f16c"))) static void pack_half_f16c(const double *v, size_t n, uint16_t *h)
+{
+    const __m256i abs_mask = _mm256_set1_epi64x(INT64_MAX);
+    const __m256i low_dwords = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+    const __m128i one = _mm_set1_epi32(1), sign_bit = _mm_set1_epi32(0x8000), qnan = _mm_set1_epi32(0x7e00);
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        __m256i x = _mm256_loadu_si256((const __m256i *)(const void *)(v + i));
+        __m256d a = _mm256_castsi256_pd(_mm256_and_si256(x, abs_mask));
+        __m128i f = _mm_castps_si128(_mm256_cvtpd_ps(a));
+        /* 64-bit lane masks and fields narrowed to the four 32-bit lanes */
+        __m256i up = _mm256_castpd_si256(_mm256_cmp_pd(_mm256_cvtps_pd(_mm_castsi128_ps(f)), a, _CMP_GT_OQ));
+        f = _mm_add_epi32(f, _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(up, low_dwords)));
+        __m256i inexact =
+            _mm256_castpd_si256(_mm256_cmp_pd(_mm256_cvtps_pd(_mm_castsi128_ps(f)), a, _CMP_NEQ_UQ));
+        f = _mm_or_si128(f, _mm_and_si128(_mm256_castsi256_si128(_mm256_permutevar8x32_epi32(inexact, low_dwords)),
+                                          one));
+        __m128i r = _mm_cvtepu16_epi32(_mm_cvtps_ph(_mm_castsi128_ps(f), _MM_FROUND_TO_NEAREST_INT));
+        __m256i hi = _mm256_srli_epi64(x, 48);
+        r = _mm_or_si128(r, _mm_and_si128(_mm256_castsi256_si128(_mm256_permutevar8x32_epi32(hi, low_dwords)),
+                                          sign_bit));
+        __m256i nan = _mm256_castpd_si256(_mm256_cmp_pd(a, a, _CMP_UNORD_Q));
+        r = _mm_blendv_epi8(r, qnan, _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(nan, low_dwords)));
+        _mm_storel_epi64((__m128i *)(void *)(h + i), _mm_packus_epi32(r, r));
+    }
+    for (; i < n; i++) h[i] = half_of(v[i]);
+}
+#endif
+
 void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
 {
     if (bits == 16) {
+#ifdef HAVE_F16C_PATH
+        if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("f16c")) {
+            pack_half_f16c(v, n, dst);
+            return;
+        }
+#endif
         pack_half(v, n, dst);
     } else {
         float *f = dst;
@@ -196,6 +245,55 @@ static void quiet(exr_const_context_t ctxt, exr_result_t code, const char *msg)
  * is the same chunk to a reader, and ISA-L's is made in a fraction of
  * zlib's level 1 time (bench/RESULTS.md, the EXR row). */
 
+/* Channel c of one row of w values (ch interleaved) as pack_rows puts it:
+ * at lo, or split between lo and hi. */
+static inline void pack_channel(const unsigned char *row, uint32_t w, unsigned ch, unsigned c, unsigned bits,
+                                bool split, unsigned char *lo, unsigned char *hi)
+{
+    if (bits == 16) {
+        const uint16_t *v = (const uint16_t *)(const void *)row + c;
+        for (uint32_t x = 0; x < w; x++) {
+            uint16_t h = v[(size_t)x * ch];
+            if (split) {
+                lo[x] = (unsigned char)h;
+                hi[x] = (unsigned char)(h >> 8);
+            } else {
+                lo[2 * (size_t)x] = (unsigned char)h;
+                lo[2 * (size_t)x + 1] = (unsigned char)(h >> 8);
+            }
+        }
+    } else {
+        const float *v = (const float *)(const void *)row + c;
+        for (uint32_t x = 0; x < w; x++) {
+            uint32_t u;
+            memcpy(&u, &v[(size_t)x * ch], sizeof u);
+            if (split) {
+                lo[2 * (size_t)x] = (unsigned char)u;
+                lo[2 * (size_t)x + 1] = (unsigned char)(u >> 16);
+                hi[2 * (size_t)x] = (unsigned char)(u >> 8);
+                hi[2 * (size_t)x + 1] = (unsigned char)(u >> 24);
+            } else {
+                for (int b = 0; b < 4; b++) lo[4 * (size_t)x + b] = (unsigned char)(u >> 8 * b);
+            }
+        }
+    }
+}
+
+/* pack_rows for a channel count known where it is compiled (ch 3 and 4
+ * inline their own copies, whose strided loads vectorise) */
+static inline void pack_rows_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch,
+                                unsigned bits, bool split, unsigned char *out, size_t half)
+{
+    size_t bpe = bits / 8, run = (size_t)w * (split ? bpe / 2 : bpe);
+    unsigned char *lo = out, *hi = out + half;
+    for (uint32_t k = 0; k < n; k++)
+        for (unsigned c = ch; c-- > 0;) {
+            pack_channel(px + stride * k, w, ch, c, bits, split, lo, hi);
+            lo += run;
+            hi += run;
+        }
+}
+
 /* The packed bytes of n rows of interleaved values (R, G, B (, A), row k at
  * px + k * stride): the channels from the last to the first, which is the
  * alphabetical order A, B, G, R (or B, G, R). split: the even-offset bytes
@@ -205,43 +303,8 @@ static void quiet(exr_const_context_t ctxt, exr_result_t code, const char *msg)
 static void pack_rows(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch,
                       unsigned bits, bool split, unsigned char *out, size_t half)
 {
-    unsigned char *lo = out, *hi = out + half;
-    for (uint32_t k = 0; k < n; k++) {
-        const unsigned char *row = px + stride * k;
-        for (unsigned c = ch; c-- > 0;) {
-            if (bits == 16) {
-                const uint16_t *v = (const uint16_t *)(const void *)row + c;
-                if (split) {
-                    for (uint32_t x = 0; x < w; x++) {
-                        uint16_t h = v[(size_t)x * ch];
-                        *lo++ = (unsigned char)h;
-                        *hi++ = (unsigned char)(h >> 8);
-                    }
-                } else {
-                    for (uint32_t x = 0; x < w; x++) {
-                        uint16_t h = v[(size_t)x * ch];
-                        *lo++ = (unsigned char)h;
-                        *lo++ = (unsigned char)(h >> 8);
-                    }
-                }
-            } else {
-                const float *v = (const float *)(const void *)row + c;
-                for (uint32_t x = 0; x < w; x++) {
-                    uint32_t u;
-                    memcpy(&u, &v[(size_t)x * ch], sizeof u);
-                    if (split) {
-                        lo[0] = (unsigned char)u, lo[1] = (unsigned char)(u >> 16);
-                        hi[0] = (unsigned char)(u >> 8), hi[1] = (unsigned char)(u >> 24);
-                        lo += 2, hi += 2;
-                    } else {
-                        lo[0] = (unsigned char)u, lo[1] = (unsigned char)(u >> 8);
-                        lo[2] = (unsigned char)(u >> 16), lo[3] = (unsigned char)(u >> 24);
-                        lo += 4;
-                    }
-                }
-            }
-        }
-    }
+    if (ch == 3) pack_rows_ch(px, stride, w, n, 3, bits, split, out, half);
+    else pack_rows_ch(px, stride, w, n, 4, bits, split, out, half);
 }
 
 /* ZIP's predictor, from in to out (n >= 1): out[0] = in[0], then each byte's

@@ -200,6 +200,42 @@ static void test_half(void)
           "exrout_half: 2^-25 ties to 0, just above it is the least subnormal; -0 and NaN");
     check(exrout_half(1) == 0x3c00 && exrout_half(0.1) == 0x2e66 && exrout_half(-2) == 0xc000,
           "exrout_half: 1, 0.1 and -2 as IEEE binary16");
+
+    /* exrout_pack (four at a time where the CPU converts, the rest one by
+     * one) gives exrout_half's patterns: every probe above, at each of the
+     * four positions of a group, the specials, and random doubles of every
+     * binade a half reaches and beyond, either sign */
+    size_t cap = 5u * 0x7c00 + 64 + 400000;
+    double *in = mem_alloc(cap * sizeof *in);
+    uint16_t *out = mem_alloc(cap * sizeof *out);
+    size_t m = 0;
+    for (uint32_t h = 0; h < 0x7c00; h++) {
+        double v = half_value((uint16_t)h), next = half_value((uint16_t)(h + 1)), mid = (v + next) / 2;
+        in[m++] = v, in[m++] = mid, in[m++] = nextafter(mid, 0), in[m++] = nextafter(mid, INFINITY);
+        in[m++] = nextafter(v, INFINITY);
+    }
+    const double specials[] = {0, -0.0, 65504, 65519.99, 65520, nextafter(65520, 0), 1e300, INFINITY,
+                                      -INFINITY, NAN, -NAN, 0x1p-25, nextafter(0x1p-25, 1), 0x1p-24, 0x1p-14,
+                                      nextafter(0x1p-14, 0), 0x1p-126, 0x1p-149, 0x1p-150, 1e-300, 4.9e-324,
+                                      3.4028235677973366e38, 3.5e38, -2, -1e-6, 0.1, 1};
+    for (size_t k = 0; k < sizeof specials / sizeof *specials; k++) in[m++] = specials[k];
+    for (int k = 0; k < 400000; k++) {
+        /* a random fraction, an exponent of 2^-40 .. 2^20 */
+        uint64_t u = ((uint64_t)rand() << 31 ^ (uint64_t)rand()) & ((UINT64_C(1) << 52) - 1);
+        u |= (uint64_t)(1023 - 40 + rand() % 61) << 52 | (uint64_t)(rand() & 1) << 63;
+        memcpy(&in[m++], &u, sizeof u);
+    }
+    unsigned long diff = 0;
+    for (size_t off = 0; off < 4; off++) {
+        exrout_pack(in + off, m - off, 16, out);
+        for (size_t k = 0; k < m - off; k++)
+            if (out[k] != exrout_half(in[off + k]) && diff++ < 5)
+                printf("# pack(%.17g): 0x%04x, half 0x%04x\n", in[off + k], out[k], exrout_half(in[off + k]));
+    }
+    checkf(diff == 0, "exrout_pack: %zu values at four alignments (every probe, the specials, random doubles "
+                      "of 61 binades, either sign) equal exrout_half's patterns (%lu differ)", m, diff);
+    mem_free(in);
+    mem_free(out);
 }
 
 /* ---------- the linear pixels against the reference ---------- */
