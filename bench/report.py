@@ -124,10 +124,24 @@ def targets(res):
             "none" if not better else "more accurate: " + ", ".join(better), not better)
     fm = [r for r in res.get("formats", []) if "inproc" in r]
     if fm:
-        worst = max(fm, key=lambda r: r["inproc"]["exr16"]["median_ms"] / r["inproc"]["png16"]["median_ms"])
-        ratio = worst["inproc"]["exr16"]["median_ms"] / worst["inproc"]["png16"]["median_ms"]
-        row("EXR (half) at most 1.5× the 16-bit PNG of the same scene, in process, same threads",
-            "worst %.2f× (%s, %d²)" % (ratio, worst["scene"], worst["size"]), ratio <= 1.5)
+        for fmt, what in (("exr16", "half"), ("exr32", "float")):
+            worst = max(fm, key=lambda r: r["inproc"][fmt]["median_ms"] / r["inproc"]["png16"]["median_ms"])
+            ratio = worst["inproc"][fmt]["median_ms"] / worst["inproc"]["png16"]["median_ms"]
+            row("EXR (%s) at most 1.5× the 16-bit PNG of the same scene, in process, same threads" % what,
+                "worst %.2f× (%s, %d²)" % (ratio, worst["scene"], worst["size"]), ratio <= 1.5)
+
+        def daemon_ms(r, f):  # the daemon's shade + encode (Server-Timing) of one format
+            d = r.get("daemon", {}).get(f, {})
+            return d["shade"] + d["encode"] if "shade" in d and "encode" in d else None
+        dm = [r for r in fm if all(daemon_ms(r, f) for f in ("png16", "exr16", "exr32"))]
+        for fmt, what in (("exr16", "half"), ("exr32", "float")):
+            if not dm:
+                break
+            worst = max(dm, key=lambda r: daemon_ms(r, fmt) / daemon_ms(r, "png16"))
+            ratio = daemon_ms(worst, fmt) / daemon_ms(worst, "png16")
+            row("EXR (%s) at most 1.5× the 16-bit PNG of the same scene, daemon's Server-Timing "
+                "(shade + encode)" % what, "worst %.2f× (%s, %d²)" % (ratio, worst["scene"], worst["size"]),
+                ratio <= 1.5)
     if not rows:
         return []
     return ["## Against the targets\n", "Every target is a ratio of two figures measured one after the "

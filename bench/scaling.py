@@ -420,8 +420,8 @@ def formats_tables(res):
               "Whole answers at %d², in process on %d threads of a pool made beforehand "
               "(`bench_core answer`: `pipeline_run`, render and encode), and on the daemon "
               "(`Server-Timing`, median of warm requests). Both formats shade with the DOUBLE "
-              "path's batched kernel; the EXR's encode is OpenEXRCore's ZIP (zlib level 1), "
-              "which the bytes depend on.\n" % (fm[0]["size"], fm[0]["threads"]),
+              "path's batched kernel; the EXR's chunks are OpenEXR's ZIP, their deflate ISA-L's "
+              "level 1 as the PNG's (api/CHOICES.md 41), which the bytes depend on.\n" % (fm[0]["size"], fm[0]["threads"]),
               "| scene | PNG 16 | EXR half | ratio | EXR float | ratio | shade PNG 16 / EXR half (in process) "
               "| daemon shade PNG 16 / EXR half / EXR float | daemon encode PNG 16 / EXR half / EXR float |",
               "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
