@@ -268,19 +268,10 @@ static inline void pack_channel(const unsigned char *row, uint32_t w, unsigned c
             uint32_t u;
             memcpy(&u, &v[(size_t)x * ch], sizeof u);
             if (split) {
-                /* bytes 0 and 2, 1 and 3, as two 16-bit stores (in the
-                 * bytes' order on a little-endian machine; else one by one) */
-#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
-                uint16_t l2 = (uint16_t)((u & 0xff) | (u >> 8 & 0xff00));
-                uint16_t h2 = (uint16_t)((u >> 8 & 0xff) | (u >> 16 & 0xff00));
-                memcpy(lo + 2 * (size_t)x, &l2, 2);
-                memcpy(hi + 2 * (size_t)x, &h2, 2);
-#else
                 lo[2 * (size_t)x] = (unsigned char)u;
                 lo[2 * (size_t)x + 1] = (unsigned char)(u >> 16);
                 hi[2 * (size_t)x] = (unsigned char)(u >> 8);
                 hi[2 * (size_t)x + 1] = (unsigned char)(u >> 24);
-#endif
             } else {
                 for (int b = 0; b < 4; b++) lo[4 * (size_t)x + b] = (unsigned char)(u >> 8 * b);
             }
