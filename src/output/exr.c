@@ -81,7 +81,9 @@ static void pack_half(const double *v, size_t n, uint16_t *h)
     for (size_t i = 0; i < n; i++) h[i] = half_of(v[i]);
 }
 
-#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
+/* GCC only: clang 14's __builtin_cpu_supports does not know "f16c" (its
+ * builds, the fuzzers', take the loop above) */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 #define HAVE_F16C_PATH 1
 #include <immintrin.h>
 
