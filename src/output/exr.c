@@ -84,7 +84,7 @@ static void pack_half(const double *v, size_t n, uint16_t *h)
 /* GCC only: clang 14's __builtin_cpu_supports does not know "f16c" (its
  * builds, the fuzzers', take the loop above) */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
-#define HAVE_F16C_PATH 1
+#define HAVE_X86_PATHS 1
 #include <immintrin.h>
 
 /* The same patterns four at a time with the CPU's own conversions, where it
@@ -129,7 +129,7 @@ __attribute__((target("avx2,f16c"))) static void pack_half_f16c(const double *v,
 void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
 {
     if (bits == 16) {
-#ifdef HAVE_F16C_PATH
+#ifdef HAVE_X86_PATHS
         if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("f16c")) {
             pack_half_f16c(v, n, dst);
             return;
@@ -302,9 +302,74 @@ static inline void pack_rows_ch(const unsigned char *px, size_t stride, uint32_t
  * at out, the odd-offset ones at out + half (every value has an even size,
  * so a half value's low byte, a float's bytes 0 and 2, go first); else the
  * packed bytes themselves. */
+#ifdef HAVE_X86_PATHS
+/* The float split four pixels at a time with SSSE3's byte shuffle: the ch
+ * vectors of four pixels' values, each shuffled into every channel's eight
+ * even-offset and eight odd-offset bytes (the same bytes as pack_channel's,
+ * whose loop does the last w % 4 pixels). */
+__attribute__((target("ssse3"), always_inline)) static inline void
+split_float_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch, unsigned char *out,
+               size_t half)
+{
+    __m128i m[4][4];
+    for (unsigned c = 0; c < ch; c++)
+        for (unsigned v = 0; v < ch; v++) {
+            unsigned char mb[16];
+            memset(mb, 0x80, sizeof mb); /* 0x80: a zero byte */
+            for (unsigned k = 0; k < 4; k++) {
+                unsigned i = k * ch + c; /* pixel k's channel c among the 4 ch values */
+                if (i / 4 != v) continue;
+                unsigned char b = (unsigned char)(i % 4 * 4);
+                mb[2 * k] = b, mb[2 * k + 1] = (unsigned char)(b + 2);
+                mb[8 + 2 * k] = (unsigned char)(b + 1), mb[8 + 2 * k + 1] = (unsigned char)(b + 3);
+            }
+            memcpy(&m[c][v], mb, sizeof mb);
+        }
+    size_t plane = (size_t)w * 2; /* a channel's bytes in each half, per row */
+    uint32_t w4 = w & ~UINT32_C(3);
+    for (uint32_t k = 0; k < n; k++) {
+        const unsigned char *row = px + stride * k;
+        unsigned char *lo = out + plane * ch * k, *hi = out + half + plane * ch * k;
+        for (uint32_t x = 0; x < w4; x += 4) {
+            __m128i src[4];
+            for (unsigned v = 0; v < ch; v++)
+                src[v] = _mm_loadu_si128((const __m128i *)(const void *)(row + ((size_t)x * ch + 4 * v) * 4));
+            for (unsigned c = 0; c < ch; c++) {
+                __m128i r = _mm_shuffle_epi8(src[0], m[c][0]);
+                for (unsigned v = 1; v < ch; v++) r = _mm_or_si128(r, _mm_shuffle_epi8(src[v], m[c][v]));
+                size_t at = plane * (ch - 1 - c) + 2 * (size_t)x;
+                _mm_storel_epi64((__m128i *)(void *)(lo + at), r);
+                _mm_storel_epi64((__m128i *)(void *)(hi + at), _mm_unpackhi_epi64(r, r));
+            }
+        }
+        if (w4 < w)
+            for (unsigned c = 0; c < ch; c++) {
+                size_t at = plane * (ch - 1 - c) + 2 * (size_t)w4;
+                pack_channel(row + (size_t)w4 * ch * 4, w - w4, ch, c, 32, true, lo + at, hi + at);
+            }
+    }
+}
+
+/* split_float_ch with ch a constant, so that its loops over the vectors
+ * and channels unroll */
+__attribute__((target("ssse3"))) static void split_float_ssse3(const unsigned char *px, size_t stride, uint32_t w,
+                                                               uint32_t n, unsigned ch, unsigned char *out,
+                                                               size_t half)
+{
+    if (ch == 3) split_float_ch(px, stride, w, n, 3, out, half);
+    else split_float_ch(px, stride, w, n, 4, out, half);
+}
+#endif
+
 static void pack_rows(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch,
                       unsigned bits, bool split, unsigned char *out, size_t half)
 {
+#ifdef HAVE_X86_PATHS
+    if (bits == 32 && split && __builtin_cpu_supports("ssse3")) {
+        split_float_ssse3(px, stride, w, n, ch, out, half);
+        return;
+    }
+#endif
     if (ch == 3) pack_rows_ch(px, stride, w, n, 3, bits, split, out, half);
     else pack_rows_ch(px, stride, w, n, 4, bits, split, out, half);
 }
