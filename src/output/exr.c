@@ -4,10 +4,11 @@
  * the header in order, the chunks, and at exr_finish the chunk offset table
  * back at its place after the header. The callback keeps a growable buffer
  * and writes each piece at its offset. Each chunk's rows are asked of the
- * row source into a chunk-sized band and encoded by the library's own
- * pipeline (exr_encoding_*: pack the channels, ZIP-compress), reading the
- * interleaved pixels through per-channel strides, on the pool's lanes; the
- * compressed chunks are then written in order on the calling thread.
+ * row source into a chunk-sized band, packed and ZIP-compressed here (the
+ * predictor and deflate of OpenEXR's ZIP, with ISA-L: see "one ZIP chunk"),
+ * on the pool's lanes; the chunks are then handed to the library in order
+ * on the calling thread (exr_write_scanline_chunk), which writes them and
+ * the offset table.
  *
  * The library is loaded on the first EXR (dlopen of the soname the build
  * found, EXR_SONAME), not at start-up: `phong`, which starts once per image,
@@ -17,6 +18,7 @@
 #include "output/exr.h"
 
 #include <dlfcn.h>
+#include <isa-l/igzip_lib.h>
 #include <math.h>
 #include <openexr.h>
 #include <pthread.h>
@@ -79,9 +81,60 @@ static void pack_half(const double *v, size_t n, uint16_t *h)
     for (size_t i = 0; i < n; i++) h[i] = half_of(v[i]);
 }
 
+/* GCC only: clang 14's __builtin_cpu_supports does not know "f16c" (its
+ * builds, the fuzzers', take the loop above) */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define HAVE_X86_PATHS 1
+#include <immintrin.h>
+
+/* The same patterns four at a time with the CPU's own conversions, where it
+ * has F16C (and AVX2): |v| is rounded to float toward zero (the nearest
+ * float, stepped down one where it came out above |v|), its last bit set
+ * where that was inexact (round to odd), and the float rounded to half to
+ * nearest even by VCVTPS2PH. Rounding to odd first and to nearest after is
+ * a single correct rounding when the first format has at least two more
+ * bits than the second (float's 24 against half's 11, subnormal halves
+ * included), so the double's nearest half comes out, as half_of gives it;
+ * the sign is put back and a NaN is 0x7e00, as there. The tail of fewer
+ * than four goes through half_of. */
+__attribute__((target("avx2,f16c"))) static void pack_half_f16c(const double *v, size_t n, uint16_t *h)
+{
+    const __m256i abs_mask = _mm256_set1_epi64x(INT64_MAX);
+    const __m256i low_dwords = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
+    const __m128i one = _mm_set1_epi32(1), sign_bit = _mm_set1_epi32(0x8000), qnan = _mm_set1_epi32(0x7e00);
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        __m256i x = _mm256_loadu_si256((const __m256i *)(const void *)(v + i));
+        __m256d a = _mm256_castsi256_pd(_mm256_and_si256(x, abs_mask));
+        __m128i f = _mm_castps_si128(_mm256_cvtpd_ps(a));
+        /* 64-bit lane masks and fields narrowed to the four 32-bit lanes */
+        __m256i up = _mm256_castpd_si256(_mm256_cmp_pd(_mm256_cvtps_pd(_mm_castsi128_ps(f)), a, _CMP_GT_OQ));
+        f = _mm_add_epi32(f, _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(up, low_dwords)));
+        __m256i inexact =
+            _mm256_castpd_si256(_mm256_cmp_pd(_mm256_cvtps_pd(_mm_castsi128_ps(f)), a, _CMP_NEQ_UQ));
+        f = _mm_or_si128(f, _mm_and_si128(_mm256_castsi256_si128(_mm256_permutevar8x32_epi32(inexact, low_dwords)),
+                                          one));
+        __m128i r = _mm_cvtepu16_epi32(_mm_cvtps_ph(_mm_castsi128_ps(f), _MM_FROUND_TO_NEAREST_INT));
+        __m256i hi = _mm256_srli_epi64(x, 48);
+        r = _mm_or_si128(r, _mm_and_si128(_mm256_castsi256_si128(_mm256_permutevar8x32_epi32(hi, low_dwords)),
+                                          sign_bit));
+        __m256i nan = _mm256_castpd_si256(_mm256_cmp_pd(a, a, _CMP_UNORD_Q));
+        r = _mm_blendv_epi8(r, qnan, _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(nan, low_dwords)));
+        _mm_storel_epi64((__m128i *)(void *)(h + i), _mm_packus_epi32(r, r));
+    }
+    for (; i < n; i++) h[i] = half_of(v[i]);
+}
+#endif
+
 void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
 {
     if (bits == 16) {
+#ifdef HAVE_X86_PATHS
+        if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("f16c")) {
+            pack_half_f16c(v, n, dst);
+            return;
+        }
+#endif
         pack_half(v, n, dst);
     } else {
         float *f = dst;
@@ -94,15 +147,9 @@ void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
 #define EXR_FUNCTIONS(X) \
     X(exr_add_channel) \
     X(exr_add_part) \
-    X(exr_encoding_choose_default_routines) \
-    X(exr_encoding_destroy) \
-    X(exr_encoding_initialize) \
-    X(exr_encoding_run) \
-    X(exr_encoding_update) \
     X(exr_finish) \
     X(exr_get_scanlines_per_chunk) \
     X(exr_initialize_required_attr) \
-    X(exr_set_zip_compression_level) \
     X(exr_start_write) \
     X(exr_write_header) \
     X(exr_write_scanline_chunk) \
@@ -185,20 +232,207 @@ static void quiet(exr_const_context_t ctxt, exr_result_t code, const char *msg)
     (void)msg;
 }
 
-static int channel_index(const char *name)
+/* ---- one ZIP chunk ---- */
+
+/* OpenEXR's ZIP (and ZIPS) chunk, as OpenEXRCore's internal_zip.c writes it
+ * (apply_zip_impl, 3.1) and every OpenEXR reader undoes it: the chunk's
+ * packed bytes (per scanline, per channel in the header's alphabetical
+ * order, the values little-endian), split into the bytes at even offsets
+ * followed by those at odd offsets, each byte but the first replaced by its
+ * difference to the one before plus 128 (mod 256), the whole a zlib stream;
+ * a stream not shorter than the packed bytes is not used and the packed
+ * bytes are stored instead (a reader takes a chunk whose size is the
+ * unpacked size as uncompressed). The zlib stream is ISA-L's level 1
+ * deflate, as the PNG's (api/CHOICES.md 41): any zlib stream of those bytes
+ * is the same chunk to a reader, and ISA-L's is made in a fraction of
+ * zlib's level 1 time (bench/RESULTS.md, the EXR row). */
+
+/* Channel c of one row of w values (ch interleaved) as pack_rows puts it:
+ * at lo, or split between lo and hi. */
+static inline void pack_channel(const unsigned char *row, uint32_t w, unsigned ch, unsigned c, unsigned bits,
+                                bool split, unsigned char *lo, unsigned char *hi)
 {
-    switch (name[0]) {
-    case 'R': return 0;
-    case 'G': return 1;
-    case 'B': return 2;
-    default: return 3;
+    if (bits == 16) {
+        const uint16_t *v = (const uint16_t *)(const void *)row + c;
+        for (uint32_t x = 0; x < w; x++) {
+            uint16_t h = v[(size_t)x * ch];
+            if (split) {
+                lo[x] = (unsigned char)h;
+                hi[x] = (unsigned char)(h >> 8);
+            } else {
+                lo[2 * (size_t)x] = (unsigned char)h;
+                lo[2 * (size_t)x + 1] = (unsigned char)(h >> 8);
+            }
+        }
+    } else {
+        const float *v = (const float *)(const void *)row + c;
+        for (uint32_t x = 0; x < w; x++) {
+            uint32_t u;
+            memcpy(&u, &v[(size_t)x * ch], sizeof u);
+            if (split) {
+                lo[2 * (size_t)x] = (unsigned char)u;
+                lo[2 * (size_t)x + 1] = (unsigned char)(u >> 16);
+                hi[2 * (size_t)x] = (unsigned char)(u >> 8);
+                hi[2 * (size_t)x + 1] = (unsigned char)(u >> 24);
+            } else {
+                for (int b = 0; b < 4; b++) lo[4 * (size_t)x + b] = (unsigned char)(u >> 8 * b);
+            }
+        }
     }
 }
 
-/* One chunk: where it goes (exr_write_scanline_chunk_info), then its
- * compressed bytes (a copy of the library pipeline's), mem_alloc'd. */
+/* pack_rows for a channel count known where it is compiled (ch 3 and 4
+ * inline their own copies, whose strided loads vectorise) */
+static inline void pack_rows_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch,
+                                unsigned bits, bool split, unsigned char *out, size_t half)
+{
+    size_t bpe = bits / 8, run = (size_t)w * (split ? bpe / 2 : bpe);
+    unsigned char *lo = out, *hi = out + half;
+    for (uint32_t k = 0; k < n; k++)
+        for (unsigned c = ch; c-- > 0;) {
+            pack_channel(px + stride * k, w, ch, c, bits, split, lo, hi);
+            lo += run;
+            hi += run;
+        }
+}
+
+/* The packed bytes of n rows of interleaved values (R, G, B (, A), row k at
+ * px + k * stride): the channels from the last to the first, which is the
+ * alphabetical order A, B, G, R (or B, G, R). split: the even-offset bytes
+ * at out, the odd-offset ones at out + half (every value has an even size,
+ * so a half value's low byte, a float's bytes 0 and 2, go first); else the
+ * packed bytes themselves. */
+#ifdef HAVE_X86_PATHS
+/* The float split four pixels at a time with SSSE3's byte shuffle: the ch
+ * vectors of four pixels' values, each shuffled into every channel's eight
+ * even-offset and eight odd-offset bytes (the same bytes as pack_channel's,
+ * whose loop does the last w % 4 pixels). */
+__attribute__((target("ssse3"), always_inline)) static inline void
+split_float_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch, unsigned char *out,
+               size_t half)
+{
+    __m128i m[4][4];
+    for (unsigned c = 0; c < ch; c++)
+        for (unsigned v = 0; v < ch; v++) {
+            unsigned char mb[16];
+            memset(mb, 0x80, sizeof mb); /* 0x80: a zero byte */
+            for (unsigned k = 0; k < 4; k++) {
+                unsigned i = k * ch + c; /* pixel k's channel c among the 4 ch values */
+                if (i / 4 != v) continue;
+                unsigned char b = (unsigned char)(i % 4 * 4);
+                mb[2 * k] = b, mb[2 * k + 1] = (unsigned char)(b + 2);
+                mb[8 + 2 * k] = (unsigned char)(b + 1), mb[8 + 2 * k + 1] = (unsigned char)(b + 3);
+            }
+            memcpy(&m[c][v], mb, sizeof mb);
+        }
+    size_t plane = (size_t)w * 2; /* a channel's bytes in each half, per row */
+    uint32_t w4 = w & ~UINT32_C(3);
+    for (uint32_t k = 0; k < n; k++) {
+        const unsigned char *row = px + stride * k;
+        unsigned char *lo = out + plane * ch * k, *hi = out + half + plane * ch * k;
+        for (uint32_t x = 0; x < w4; x += 4) {
+            __m128i src[4];
+            for (unsigned v = 0; v < ch; v++)
+                src[v] = _mm_loadu_si128((const __m128i *)(const void *)(row + ((size_t)x * ch + 4 * v) * 4));
+            for (unsigned c = 0; c < ch; c++) {
+                __m128i r = _mm_shuffle_epi8(src[0], m[c][0]);
+                for (unsigned v = 1; v < ch; v++) r = _mm_or_si128(r, _mm_shuffle_epi8(src[v], m[c][v]));
+                size_t at = plane * (ch - 1 - c) + 2 * (size_t)x;
+                _mm_storel_epi64((__m128i *)(void *)(lo + at), r);
+                _mm_storel_epi64((__m128i *)(void *)(hi + at), _mm_unpackhi_epi64(r, r));
+            }
+        }
+        if (w4 < w)
+            for (unsigned c = 0; c < ch; c++) {
+                size_t at = plane * (ch - 1 - c) + 2 * (size_t)w4;
+                pack_channel(row + (size_t)w4 * ch * 4, w - w4, ch, c, 32, true, lo + at, hi + at);
+            }
+    }
+}
+
+/* split_float_ch with ch a constant, so that its loops over the vectors
+ * and channels unroll */
+__attribute__((target("ssse3"))) static void split_float_ssse3(const unsigned char *px, size_t stride, uint32_t w,
+                                                               uint32_t n, unsigned ch, unsigned char *out,
+                                                               size_t half)
+{
+    if (ch == 3) split_float_ch(px, stride, w, n, 3, out, half);
+    else split_float_ch(px, stride, w, n, 4, out, half);
+}
+#endif
+
+static void pack_rows(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch,
+                      unsigned bits, bool split, unsigned char *out, size_t half)
+{
+#ifdef HAVE_X86_PATHS
+    if (bits == 32 && split && __builtin_cpu_supports("ssse3")) {
+        split_float_ssse3(px, stride, w, n, ch, out, half);
+        return;
+    }
+#endif
+    if (ch == 3) pack_rows_ch(px, stride, w, n, 3, bits, split, out, half);
+    else pack_rows_ch(px, stride, w, n, 4, bits, split, out, half);
+}
+
+/* ZIP's predictor, from in to out (n >= 1): out[0] = in[0], then each byte's
+ * difference to the one before it, plus 128 (unsigned char arithmetic is
+ * mod 256). */
+static void predict(const unsigned char *in, size_t n, unsigned char *out)
+{
+    out[0] = in[0];
+    for (size_t i = 1; i < n; i++) out[i] = (unsigned char)(in[i] - in[i - 1] + 128);
+}
+
+/* The same stream start as the PNG's: ISA-L's level 1 body, entered without
+ * history, hashes a heap address into its table, so that its match choice
+ * (the bytes, never their meaning) would depend on where the stream was
+ * allocated; the first PRIME bytes are deflated and flushed on their own so
+ * that the body never starts without history (pngout.c, PRIME, says how
+ * this was found; test_pngdet and test_exr check the bytes at many stream
+ * addresses). */
+#define PRIME 8
+
+/* One lane's ISA-L stream and its level buffer, kept from chunk to chunk. */
+struct zip_lane {
+    struct isal_zstream z;
+    unsigned char *level_buf;
+};
+
+/* in[0..n) as a zlib stream at out, if it takes at most cap bytes: 0 with
+ * its size in *len, 1 when it does not fit (or ISA-L refused). */
+static int zip_deflate(struct zip_lane *zl, const unsigned char *in, size_t n, unsigned char *out,
+                       size_t cap, size_t *len)
+{
+    struct isal_zstream *z = &zl->z;
+    isal_deflate_init(z);
+    z->level = 1;
+    z->level_buf = zl->level_buf;
+    z->level_buf_size = ISAL_DEF_LVL1_DEFAULT;
+    z->gzip_flag = IGZIP_ZLIB;
+    z->next_out = out;
+    z->avail_out = (uint32_t)cap;
+    if (n > PRIME) {
+        z->next_in = (uint8_t *)(uintptr_t)in;
+        z->avail_in = PRIME;
+        z->flush = SYNC_FLUSH;
+        z->end_of_stream = 0;
+        if (isal_deflate(z) != COMP_OK || z->avail_in != 0 ||
+            z->internal_state.state != ZSTATE_NEW_HDR)
+            return 1; /* the flush did not fit */
+        in += PRIME;
+        n -= PRIME;
+    }
+    z->next_in = (uint8_t *)(uintptr_t)in;
+    z->avail_in = (uint32_t)n;
+    z->flush = NO_FLUSH;
+    z->end_of_stream = 1;
+    if (isal_deflate(z) != COMP_OK || z->internal_state.state != ZSTATE_END) return 1;
+    *len = cap - z->avail_out;
+    return 0;
+}
+
+/* One chunk's bytes as they go into the file, mem_alloc'd. */
 struct chunk {
-    exr_chunk_info_t ci;
     void *data;
     uint64_t len;
 };
@@ -206,8 +440,6 @@ struct chunk {
 /* The chunks' compression, shared by the lanes: each lane takes the next
  * chunk not yet taken until none is left or one has failed. */
 struct compress {
-    exr_const_context_t ctxt;
-    int part;
     const struct exrout_image *im;
     const struct exrout_rows *src;
     uint32_t lines, nchunks;
@@ -223,88 +455,84 @@ static void compress_fail(struct compress *cp, int rc)
     if (atomic_compare_exchange_strong(&cp->failed, &expected, 1)) cp->rc = rc;
 }
 
-/* Encodes one chunk (rows made by src into px, then the library's pack and
- * ZIP) with the lane's library pipeline, whose write and wait-for-my-turn
- * step are switched off so that lanes may run at once; the caller writes
- * the chunks in order. Returns 0, a fill's value or EXROUT_NO_MEMORY. */
-static int compress_one(struct compress *cp, uint32_t c, unsigned char *px, void *scratch,
-                        exr_encode_pipeline_t *pipe, int *piped)
+/* A lane's buffers, each of one chunk: the rows as fill makes them, the
+ * split bytes (then the deflate stream), the predicted bytes. */
+struct lane_bufs {
+    unsigned char *px, *split, *pred;
+    void *scratch;
+    struct zip_lane zl;
+};
+
+/* Encodes chunk c: its rows made by src into px, packed, predicted and
+ * deflated, or packed and stored. Returns 0, a fill's value or
+ * EXROUT_NO_MEMORY. */
+static int compress_one(struct compress *cp, uint32_t c, struct lane_bufs *lb)
 {
     const struct exrout_image *im = cp->im;
-    size_t bpe = im->bits / 8, ch = im->alpha ? 4 : 3, pxbytes = ch * bpe;
-    size_t rowbytes = (size_t)im->width * pxbytes;
-    uint16_t pt = im->bits == 16 ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT;
+    unsigned ch = im->alpha ? 4 : 3;
+    size_t rowbytes = (size_t)im->width * ch * (im->bits / 8);
     uint32_t y = c * cp->lines, n = im->height - y < cp->lines ? im->height - y : cp->lines;
-    int f = cp->src->fill(cp->src->ctx, y, n, px, rowbytes, scratch);
+    int f = cp->src->fill(cp->src->ctx, y, n, lb->px, rowbytes, lb->scratch);
     if (f) return f;
+    size_t bytes = rowbytes * n;
+    pack_rows(lb->px, rowbytes, im->width, n, ch, im->bits, true, lb->split, bytes / 2);
+    predict(lb->split, bytes, lb->pred);
+    size_t len = 0;
     struct chunk *ck = &cp->chunks[c];
-    exr_result_t r = *piped ? lib.exr_encoding_update(cp->ctxt, cp->part, &ck->ci, pipe)
-                            : lib.exr_encoding_initialize(cp->ctxt, cp->part, &ck->ci, pipe);
-    if (r != EXR_ERR_SUCCESS) return EXROUT_NO_MEMORY;
-    *piped = 1;
-    for (int k = 0; k < pipe->channel_count; k++) {
-        exr_coding_channel_info_t *cc = &pipe->channels[k];
-        cc->encode_from_ptr = px + (size_t)channel_index(cc->channel_name) * bpe;
-        cc->user_pixel_stride = (int32_t)pxbytes;
-        cc->user_line_stride = (int32_t)rowbytes;
-        cc->user_data_type = pt;
-        cc->user_bytes_per_element = (int16_t)bpe;
+    if (zip_deflate(&lb->zl, lb->pred, bytes, lb->split, bytes - 1, &len) == 0) {
+        if (!(ck->data = mem_alloc(len))) return EXROUT_NO_MEMORY;
+        memcpy(ck->data, lb->split, len);
+    } else {
+        /* stored: the stream would not be shorter (noise, tiny chunks) */
+        if (!(ck->data = mem_alloc(bytes))) return EXROUT_NO_MEMORY;
+        pack_rows(lb->px, rowbytes, im->width, n, ch, im->bits, false, ck->data, 0);
+        len = bytes;
     }
-    r = lib.exr_encoding_choose_default_routines(cp->ctxt, cp->part, pipe);
-    if (r != EXR_ERR_SUCCESS) return EXROUT_NO_MEMORY;
-    pipe->yield_until_ready_fn = NULL;
-    pipe->write_fn = NULL;
-    r = lib.exr_encoding_run(cp->ctxt, cp->part, pipe);
-    if (r != EXR_ERR_SUCCESS || !pipe->compressed_buffer || pipe->compressed_bytes == 0)
-        return EXROUT_NO_MEMORY;
-    ck->data = mem_alloc(pipe->compressed_bytes);
-    if (!ck->data) return EXROUT_NO_MEMORY;
-    memcpy(ck->data, pipe->compressed_buffer, pipe->compressed_bytes);
-    ck->len = pipe->compressed_bytes;
+    ck->len = len;
     return 0;
 }
 
-/* A task of the pool: one lane, with its own library pipeline and a band of
- * one chunk's pixels. */
+/* A task of the pool: one lane, with its own ISA-L stream and a chunk's
+ * buffers. */
 static void compress_lane(void *arg, unsigned lane)
 {
     (void)lane;
     struct compress *cp = arg;
     const struct exrout_image *im = cp->im;
-    size_t rowbytes = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8);
-    unsigned char *px = NULL;
-    void *scratch = NULL;
+    size_t band = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8) * cp->lines;
     size_t sb = cp->src->scratch_bytes;
-    exr_encode_pipeline_t pipe = EXR_ENCODE_PIPELINE_INITIALIZER;
-    int piped = 0;
+    struct lane_bufs lb;
+    memset(&lb, 0, sizeof lb);
     for (;;) {
         if (atomic_load_explicit(&cp->failed, memory_order_relaxed)) break;
         uint32_t c = atomic_fetch_add_explicit(&cp->next, 1, memory_order_relaxed);
         if (c >= cp->nchunks) break;
-        if ((!px && !(px = mem_alloc(rowbytes * cp->lines))) ||
-            (sb && !scratch && !(scratch = mem_alloc(sb * cp->lines)))) {
+        if (!lb.px && (!(lb.px = mem_alloc(band)) || !(lb.split = mem_alloc(band)) ||
+                       !(lb.pred = mem_alloc(band)) ||
+                       !(lb.zl.level_buf = mem_alloc(ISAL_DEF_LVL1_DEFAULT)) ||
+                       (sb && !(lb.scratch = mem_alloc(sb * cp->lines))))) {
             compress_fail(cp, EXROUT_NO_MEMORY);
             break;
         }
-        int rc = compress_one(cp, c, px, scratch, &pipe, &piped);
+        int rc = compress_one(cp, c, &lb);
         if (rc) {
             compress_fail(cp, rc);
             break;
         }
     }
-    if (piped && lib.exr_encoding_destroy(cp->ctxt, &pipe) != EXR_ERR_SUCCESS)
-        compress_fail(cp, EXROUT_NO_MEMORY);
-    mem_free(px);
-    mem_free(scratch);
+    mem_free(lb.px);
+    mem_free(lb.split);
+    mem_free(lb.pred);
+    mem_free(lb.zl.level_buf);
+    mem_free(lb.scratch);
 }
 
 /* Every chunk compressed, by up to im->threads lanes of im->pool (the
  * calling thread's included). Returns 0 or the first failure. */
-static int compress_chunks(exr_const_context_t ctxt, int part, const struct exrout_image *im,
-                           const struct exrout_rows *src, uint32_t lines, struct chunk *chunks,
-                           uint32_t nchunks)
+static int compress_chunks(const struct exrout_image *im, const struct exrout_rows *src,
+                           uint32_t lines, struct chunk *chunks, uint32_t nchunks)
 {
-    struct compress cp = {ctxt, part, im, src, lines, nchunks, chunks, 0, 0, 0};
+    struct compress cp = {im, src, lines, nchunks, chunks, 0, 0, 0};
     atomic_init(&cp.next, 0);
     atomic_init(&cp.failed, 0);
     unsigned lanes = im->threads < 1 ? 1 : im->threads;
@@ -340,8 +568,7 @@ int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr,
     return exrout_encode_rows(im, &src, exr, len);
 }
 
-/* The file's one part and its header: the windows, ZIP at zlib level 1,
- * the channels. */
+/* The file's one part and its header: the windows, ZIP, the channels. */
 static exr_result_t write_header(exr_context_t ctxt, const struct exrout_image *im, int *part)
 {
     exr_result_t r = lib.exr_add_part(ctxt, NULL, EXR_STORAGE_SCANLINE, part);
@@ -359,10 +586,6 @@ static exr_result_t write_header(exr_context_t ctxt, const struct exrout_image *
     memset(&swc, 0, sizeof swc);
     r = lib.exr_initialize_required_attr(ctxt, *part, &disp, &data, 1.f, &swc, 1.f,
                                          EXR_LINEORDER_INCREASING_Y, EXR_COMPRESSION_ZIP);
-    /* zlib level 1, as the PNG's deflate is ISA-L's level 1: latency
-     * before size (the library's default level is slower for smaller
-     * files; api/CHOICES.md 41) */
-    if (r == EXR_ERR_SUCCESS) r = lib.exr_set_zip_compression_level(ctxt, *part, 1);
     static const char *const names[4] = {"R", "G", "B", "A"};
     unsigned ch = im->alpha ? 4 : 3;
     for (unsigned c = 0; c < ch && r == EXR_ERR_SUCCESS; c++)
@@ -402,12 +625,9 @@ int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *
         r = EXR_ERR_OUT_OF_MEMORY;
         nchunks = 0;
     }
-    /* every chunk's place, on this thread (the library's write bookkeeping) */
-    for (uint32_t c = 0; c < nchunks && r == EXR_ERR_SUCCESS; c++)
-        r = lib.exr_write_scanline_chunk_info(ctxt, part, (int)(im->y0 + c * (uint32_t)lines), &chunks[c].ci);
     int fill_rc = 0;
     if (r == EXR_ERR_SUCCESS && nchunks) {
-        fill_rc = compress_chunks(ctxt, part, im, src, (uint32_t)lines, chunks, nchunks);
+        fill_rc = compress_chunks(im, src, (uint32_t)lines, chunks, nchunks);
         if (fill_rc) r = EXR_ERR_UNKNOWN;
     }
     /* and written in order: the same bytes whichever thread compressed what */
