@@ -271,7 +271,12 @@ static enum pipeline_result make_exr(struct pipeline *p)
 struct points_call {
     struct pipeline *p;
     size_t per_task;
+    bool check;      /* shade into a scratch and keep nothing (check_points) */
+    atomic_int oom;
 };
+
+/* A check's points at a time: the scratch of one task. */
+#define CHECK_POINTS 2048u
 
 static double (*offset(double (*a)[3], size_t k))[3]
 {
@@ -284,6 +289,22 @@ static void points_task(void *arg, unsigned i)
     struct pipeline *p = pc->p;
     size_t n = p->job.npoints, a = pc->per_task * i, b = a + pc->per_task < n ? a + pc->per_task : n;
     if (a >= b || is_set(p->job.cancel)) return;
+    if (pc->check) {
+        size_t sets = p->job.terms ? 5 : 1, m = CHECK_POINTS;
+        double(*num)[3] = mem_alloc(m * sets * sizeof *num);
+        if (!num) {
+            atomic_store(&pc->oom, 1);
+            return;
+        }
+        struct phong_terms t = {num + m, num + 2 * m, num + 3 * m, num + 4 * m};
+        for (size_t j = a; j < b && !is_set(p->job.cancel); j += m) {
+            size_t k = b - j < m ? b - j : m;
+            (void)phong_shade_points(p->job.scene, p->job.points + j, k, num,
+                                     p->job.terms ? &t : NULL, p->job.cancel);
+        }
+        mem_free(num);
+        return;
+    }
     struct phong_terms t = {offset(p->terms.emission, a), offset(p->terms.ambient, a),
                             offset(p->terms.diffuse, a), offset(p->terms.specular, a)};
     (void)phong_shade_points(p->job.scene, p->job.points + a, b - a, p->buf + a,
@@ -310,10 +331,34 @@ static enum pipeline_result shade_points(struct pipeline *p)
     size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
     if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
     unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
-    struct points_call pc = {p, per};
+    struct points_call pc = {p, per, false, 0};
+    atomic_init(&pc.oom, 0);
     pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
     p->own_shade += now() - t;
     return is_set(p->job.cancel) ? PIPELINE_CANCELLED : PIPELINE_DONE;
+}
+
+/* Every point shaded once, as shade_points splits them, and nothing kept:
+ * a streamed answer's work done before its first byte, under the job's
+ * flag (its deadline), so that a request too large for it fails while it
+ * can still be answered with a problem. The pieces shade their points
+ * again when they are printed. */
+static enum pipeline_result check_points(struct pipeline *p)
+{
+    size_t n = p->job.npoints;
+    double t = now();
+    unsigned T = p->threads;
+    if (n < 2 * (size_t)POINTS_PER_THREAD) T = 1;
+    else if (T > n / POINTS_PER_THREAD) T = (unsigned)(n / POINTS_PER_THREAD);
+    size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
+    if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
+    unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
+    struct points_call pc = {p, per, true, 0};
+    atomic_init(&pc.oom, 0);
+    pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
+    p->own_shade += now() - t;
+    if (is_set(p->job.cancel)) return PIPELINE_CANCELLED;
+    return atomic_load(&pc.oom) ? PIPELINE_NO_MEMORY : PIPELINE_DONE;
 }
 
 /* ---- open, next, close ---- */
@@ -471,13 +516,16 @@ static enum pipeline_result next_block(struct pipeline *p, struct pipeline_block
     switch (p->stage) {
     case STAGE_START: {
         if (p->job.format == PIPELINE_INTENSITIES) {
-            /* Streamed: no array of the numbers is made; each piece
-             * shades its own points when it is printed (the text is set
-             * by set, so a point's terms are shaded once per set: the
-             * price of holding blocks, not the answer's numbers).
+            /* Streamed: no array of the numbers is made; every point is
+             * shaded once first (the work, under the flag: a deadline
+             * fails here, before any byte), then each piece shades its
+             * own points when it is printed (the text is set by set, so
+             * once per set: the price of holding blocks, not the
+             * answer's numbers).
              * Pieces of about block_bytes: a triple prints to at most
              * 3 * 25 + 5 bytes, usually some 60 */
-            if (is_set(p->job.cancel)) return fail(p, PIPELINE_CANCELLED);
+            enum pipeline_result c = check_points(p);
+            if (c != PIPELINE_DONE) return fail(p, c);
             static double no_numbers[1][3]; /* marks the sets as not empty */
             struct phong_terms marks = {no_numbers, no_numbers, no_numbers, no_numbers};
             size_t per = p->job.block_bytes / 60;

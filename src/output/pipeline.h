@@ -59,9 +59,11 @@
  * the pixels), and the blocks after it are cut from that. Intensities stream
  * for real, with no array of the numbers: the text is set by set (rgb, then
  * each term over every point), so each block's points are shaded when it is
- * printed, a window of blocks at a time on the pool, and with terms a point
- * is shaded once per set (five times). The memory is the job's points and
- * the window. pipeline_run shades once and prints the whole (the same
+ * printed, a window of blocks at a time on the pool. Before the first
+ * block every point is shaded once with nothing kept (the work under the
+ * job's flag, so that a deadline fails the answer while it can still be a
+ * problem), then once for each set it is printed in: twice without terms,
+ * six times with. The memory is the job's points and the window. pipeline_run shades once and prints the whole (the same
  * bytes: a point's numbers do not depend on what it is shaded with).
  *
  * LENGTH. pipeline_length() gives the answer's total size once it is known:

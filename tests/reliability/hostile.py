@@ -606,14 +606,14 @@ def cmd_slowbig(a):
     # kept for the next request) and a few blocks: not the answer, nor the
     # five triples a point that it prints (CHOICES 52)
     numbers_mb = points * 3 * 8 / 1e6
-    bound_mb = numbers_mb + len(body) / 1e6 + 16
+    bound_mb = numbers_mb + len(body) / 1e6 + 24
     fig("answer_mb", "%.1f" % (len(answer) / 1e6))
     fig("rss_growth_while_read_slowly_mb", "%.1f" % grow)
     fig("bound_mb", "%.1f" % bound_mb)
     fig("slow_phase_read_mb", "%.1f" % (slow_read / 1e6))
     judge_rss(pid, grow < bound_mb and grow < len(answer) / 1e6 / 3,
               "RSS grew by %.1f MB while a %.1f MB answer was read slowly (bound: the request's "
-              "points %.1f MB + its body %.1f MB + 16 MB, under a third of the answer)"
+              "points %.1f MB + its body %.1f MB + 24 MB, under a third of the answer)"
               % (grow, len(answer) / 1e6, numbers_mb, len(body) / 1e6))
 
 
