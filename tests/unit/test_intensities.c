@@ -254,6 +254,30 @@ static void test_pieces(void)
                     at += tl[k];
                 }
                 ok &= at == len;
+                /* the same pieces from their own triples only (a copy), on a
+                 * doc whose sets are marks, not numbers (a streamed answer) */
+                static double mark[1][3];
+                struct phong_terms mt = {tp && tp->emission ? mark : NULL, tp && tp->ambient ? mark : NULL,
+                                         tp && tp->diffuse ? mark : NULL, tp && tp->specular ? mark : NULL};
+                struct intensities_doc dm;
+                intensities_doc_init(&dm, (const double(*)[3])mark, counts[ci], tp ? &mt : NULL, pers[pi]);
+                const double(*src[5])[3] = {(const double(*)[3])v, NULL, NULL, NULL, NULL};
+                if (tp) {
+                    src[1] = (const double(*)[3])tp->emission;
+                    src[2] = (const double(*)[3])tp->ambient;
+                    src[3] = (const double(*)[3])tp->diffuse;
+                    src[4] = (const double(*)[3])tp->specular;
+                }
+                for (size_t k = 0; k < np && ok; k++) {
+                    size_t a, b, set = intensities_piece_span(&dm, k, &a, &b);
+                    double(*own)[3] = b > a ? mem_alloc((b - a) * sizeof *own) : NULL;
+                    if (b > a) memcpy(own, src[set] + a, (b - a) * sizeof *own);
+                    char *o = mem_alloc(intensities_piece_room(&dm, k));
+                    size_t ol = intensities_piece_from(&dm, k, (const double(*)[3])own, o);
+                    ok = ol == tl[k] && !memcmp(o, txt[k], ol);
+                    mem_free(o);
+                    mem_free(own);
+                }
                 for (size_t k = 0; k < np; k++) mem_free(txt[k]);
                 mem_free(txt);
                 mem_free(tl);
@@ -262,7 +286,8 @@ static void test_pieces(void)
             }
             mem_free(whole);
         }
-    checkf(same, "the pieces joined are the body, for every piece size (%d cases)", cases);
+    checkf(same, "the pieces joined are the body, for every piece size, and each piece printed "
+                 "from a copy of its own triples is the same (%d cases)", cases);
     atomic_int flag;
     atomic_init(&flag, 1);
     size_t len = 1;

@@ -240,6 +240,34 @@ static void test_blocks(struct pool *pool)
     checkf(bad == 0, "intensities: the blocks joined are the whole answer, which is the one-thread "
                      "body of phong_shade_points' numbers (%d of %d differ)", bad, n);
     check(lens, "intensities: the length is known at the end, the blocks' total");
+
+    /* a streamed answer holds its points and a window of pieces, never an
+     * array of the numbers (terms: five triples a point) nor the text */
+    scene(&t, 1, 1, 1, 3);
+    np = 400000;
+    pts = mem_alloc(np * sizeof *pts);
+    for (size_t i = 0; i < np; i++) set3(pts[i], cos((double)i), sin((double)i), 0.5);
+    struct pipeline_job job = job_of(&t.s, PIPELINE_INTENSITIES, 3, pool);
+    job.points = (const double(*)[3])pts;
+    job.npoints = np;
+    job.terms = true;
+    struct pipeline *p = NULL;
+    size_t most = 0, total = 0;
+    enum pipeline_result r = pipeline_open(&job, &p);
+    struct pipeline_block b;
+    while (p && (r = pipeline_next(p, &b)) == PIPELINE_BLOCK) {
+        size_t m = pipeline_memory(p);
+        most = m > most ? m : most;
+        total += b.len;
+        mem_free(b.data);
+    }
+    size_t pts_bytes = np * sizeof *pts;
+    checkf(r == PIPELINE_DONE && most >= pts_bytes && most < pts_bytes + ((size_t)4 << 20) &&
+               most < total / 5,
+           "a streamed intensities answer of %zu bytes holds at most %zu (its points %zu + a window)",
+           total, most, pts_bytes);
+    pipeline_close(p);
+    mem_free(pts);
 }
 
 static void test_bad_jobs(void)
