@@ -33,6 +33,18 @@ $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_COR
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
 
+# The correctly rounded points path against the one it replaced (issue 24):
+# b017fca's long double kernel, kept in bench/baseline/ and built here with
+# its entry points renamed, so that both run side by side in one process.
+BENCH_TOOLS += $(B)/bench/bench_exact
+$(B)/bench/base_points.o: bench/baseline/phong_points_b017fca.c | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) -O3 -Dphong_shade_points=base_shade_points \
+	    -Dphong_shade_points_cancellable=base_shade_points_cancellable -c -o $@ $<
+$(B)/bench/bench_exact: $(B)/bench/bench_exact.o $(B)/bench/base_points.o $(CORE_OBJS) $(SCENE_OBJS) \
+    $(UTIL_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SCENE_LIBS) $(CORE_LIBS)
+
 # The intensities printer against snprintf + strtod (the ratio test_intensities
 # no longer asserts: a timing is a figure for the report, not a test).
 $(B)/bench/bench_print: $(B)/bench/bench_print.o $(B)/src/output/intensities.o $(UTIL_OBJS)

@@ -2,7 +2,7 @@
 # its tests. libm and pthread only: no I/O, no allocation, no other layer.
 
 CORE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/core/*.c))
-CORE_LIBS := -lm -lpthread
+CORE_LIBS := -lmpfr -lgmp -lm -lpthread
 
 # The kernels' loops (phong_float.c, phong_dbatch.c) vectorise only at -O3,
 # and only when sqrt need not set errno and a masked-off lane may trap.
@@ -18,7 +18,7 @@ $(B)/tests/unit/core_hooks.o: CFLAGS += $(CORE_KERNEL_CFLAGS)
 # loop, the output transfer and the dispatcher gain from -O3's inlining;
 # -O3 alone changes no result (no reassociation, no contraction under
 # -std=c11). The figures are bench/RESULTS.md's.
-$(B)/src/core/phong_points.o: CFLAGS += -O3
+$(B)/src/core/phong_points.o $(B)/src/core/phong_exact.o: CFLAGS += -O3
 $(B)/src/core/phong.o $(B)/src/core/phong_shade.o $(B)/src/core/phong_colour.o \
     $(B)/src/core/phong_scalar.o: CFLAGS += -O3
 

@@ -24,6 +24,10 @@ $(B)/tests/unit/test_fastparse: $(SCENE_OBJS) $(UTIL_OBJS)
 $(B)/tests/unit/test_problem: $(B)/src/scene/problem.o $(UTIL_OBJS)
 # the core's test renders image.term as a render gets it (scene_term_material)
 $(B)/tests/unit/test_phong: $(SCENE_OBJS)
+# the correctly rounded intensities (issue 24) against the MPFI reference,
+# on random, hard and constructed scenes and on every scene of the tree
+$(B)/tests/unit/test_exact: $(CORE_OBJS) $(SCENE_OBJS) $(UTIL_OBJS) $(B)/tests/ref/ref_cr.o
+$(B)/tests/unit/test_exact: TEST_LIBS = -lmpfi $(SCENE_LIBS) $(CORE_LIBS)
 
 FUZZ_SECONDS ?= 15
 export FUZZ_SECONDS

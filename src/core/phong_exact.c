@@ -1,0 +1,567 @@
+/* phong_exact.c -- see phong_exact.h: the correctly rounded intensities of
+ * one point, by Ziv's strategy over a running error analysis.
+ *
+ * THE ANALYSIS. Every quantity is a pair (v, e): a computed value v and a
+ * bound e with |exact - v| <= e, where exact is the value of the same formula
+ * on exact reals. Each operation propagates the operands' bounds by the
+ * first-order-exact rules below and adds its own rounding:
+ *
+ *   a + b   e = ea + eb + rnd
+ *   a * b   e = |a| eb + |b| ea + ea eb + rnd
+ *   a / b   e = (ea + |a / b| eb) / (|b| - eb) + rnd    (needs |b| > eb)
+ *   sqrt a  e = ea / sqrt(a) + rnd                      (a > ea; else
+ *                                                        sqrt(max(a, 0) + ea))
+ *   x ^ n   e = x^n (D + D^2) + rnd, D = n ex / (x - ex) (|log x| moves by
+ *           at most ex / (x - ex), and e^D - 1 <= D + D^2 for D <= 1)
+ *   cos a   e = ea + rnd                                (cos is 1-Lipschitz)
+ *
+ * where rnd is the operation's own rounding: u |v| for a result rounded to
+ * nearest with unit roundoff u (2^-64 in x87's long double, 2^-p in MPFR at
+ * p bits), 0 when MPFR reports the result exact. The bounds are themselves
+ * computed in long double, rounded to nearest: each is multiplied by INFL =
+ * 1 + 2^-56 after every step, which covers the few roundings (2^-64 each) of
+ * its own formula, and gets ETA (a few of long double's smallest subnormals)
+ * for underflow. Negation, halving and copying are exact; max(0, x) and
+ * min(1, x) keep the bound (both are 1-Lipschitz, and the exact N.L is at
+ * most 1).
+ *
+ * The long double powers x^n for n other than 1 use glibc's log1pl and expl;
+ * their bound trusts each to 2^-58 relative (LD_LIBM: 64 units of the last
+ * place, many times the few units glibc documents). Every other step,
+ * including the cosine of a cutoff (computed once per scene by MPFR), is
+ * bounded by the rules above alone. MPFR's functions are correctly rounded
+ * (its documented guarantee), so its bounds use the rules alone.
+ *
+ * ROUNDING. A value is done when v - e and v + e (widened by 2^-62 |v| for
+ * the rounding of the subtraction itself, clamped to [0, 1] for rgb and at 0
+ * below for every term, as the exact values are never negative) round to the
+ * same double: rounding is monotone, so the exact value rounds to it too.
+ */
+#include "core/phong_exact.h"
+
+#include <float.h>
+#include <math.h>
+#include <mpfr.h>
+#include <string.h>
+
+#define INFL (1 + 0x1p-56L)
+#define ETA (4 * LDBL_TRUE_MIN)
+#define LD_U (LDBL_EPSILON / 2)
+#define LD_LIBM 0x1p-58L
+
+/* ---- the long double arithmetic ---- */
+
+typedef struct phong__xn ldn;
+struct ld_ctx {
+    int undec, cap;
+};
+
+static inline long double ld_r(long double v)
+{
+    return fabsl(v) * LD_U + ETA;
+}
+
+static inline void ld_set_d(struct ld_ctx *C, ldn *o, double d)
+{
+    (void)C;
+    o->v = d;
+    o->e = 0;
+}
+static inline void ld_set(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    *o = *a;
+}
+static inline void ld_add(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double v = a->v + b->v;
+    o->e = (a->e + b->e + ld_r(v)) * INFL;
+    o->v = v;
+}
+static inline void ld_sub(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double v = a->v - b->v;
+    o->e = (a->e + b->e + ld_r(v)) * INFL;
+    o->v = v;
+}
+static inline void ld_mul(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double v = a->v * b->v;
+    o->e = (fabsl(a->v) * b->e + fabsl(b->v) * a->e + a->e * b->e + ld_r(v)) * INFL;
+    o->v = v;
+}
+static inline void ld_div(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    if (!(fabsl(b->v) > b->e)) {
+        o->v = 0;
+        o->e = INFINITY;
+        return;
+    }
+    long double q = a->v / b->v;
+    o->e = ((a->e + fabsl(q) * b->e) / (fabsl(b->v) - b->e) * INFL + ld_r(q)) * INFL;
+    o->v = q;
+}
+static inline void ld_sqrt(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    if (a->v > a->e) {
+        long double s = sqrtl(a->v);
+        o->e = (a->e / s * INFL + ld_r(s)) * INFL;
+        o->v = s;
+    } else {
+        long double m = fmaxl(a->v, 0);
+        long double e = a->e == 0 ? 0 : sqrtl(m + a->e) * INFL + ETA;
+        o->v = sqrtl(m);
+        o->e = e;
+    }
+}
+static inline void ld_neg(ldn *o, const ldn *a)
+{
+    o->v = -a->v;
+    o->e = a->e;
+}
+static inline void ld_half(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    o->v = a->v * 0.5L;
+    o->e = a->e * 0.5L + (o->v != 0 ? ETA : 0);
+}
+static inline void ld_max0(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    if (a->v >= a->e) {
+        *o = *a;
+    } else if (-a->v >= a->e) {
+        o->v = o->e = 0;
+    } else {
+        long double hi = (a->v + a->e) * INFL;
+        o->v = hi * 0.5L;
+        o->e = hi * 0.5L * INFL;
+    }
+}
+static inline void ld_min1(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    o->e = a->e;
+    o->v = a->v > 1 ? 1 : a->v;
+}
+static inline int ld_sign(const ldn *a)
+{
+    return a->v > a->e ? 1 : -a->v > a->e ? -1 : 0;
+}
+static inline int ld_zero(const ldn *a)
+{
+    return a->v == 0 && a->e == 0;
+}
+
+/* (1 - omx)^n for omx >= 0 (exactly), with x^0 = 1 and max(0, 1 - omx) */
+static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
+{
+    if (n == 0) {
+        ld_set_d(C, o, 1);
+        return;
+    }
+    if (omx->v - omx->e >= 1) { /* certainly s = 0 (the subtraction rounds down at most to 1) */
+        o->v = o->e = 0;
+        return;
+    }
+    if (omx->v + omx->e >= 1) {
+        /* s in [0, s_hi], s_hi = 1 - (omx - e) <= 2 e: the power in [0, s_hi^n] */
+        long double sh = (1 - omx->v + omx->e) * INFL;
+        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        o->v = b * 0.5L;
+        o->e = b * 0.5L * INFL;
+        return;
+    }
+    if (n == 1) {
+        ldn one = {1, 0};
+        ld_sub(C, o, &one, omx);
+        return;
+    }
+    /* exp(n log1p(-omx)): log1p(-x) moves by at most e / (1 - (omx + e)) */
+    long double hi = (omx->v + omx->e) * INFL;
+    long double t = log1pl(-omx->v);
+    long double dt = (omx->e / (1 - hi) * INFL + LD_LIBM * fabsl(t)) * INFL;
+    long double y = (long double)n * t;
+    long double dy = ((long double)n * dt * INFL + ld_r(y)) * INFL;
+    if (!(dy <= 0.5L)) {
+        o->v = 0;
+        o->e = INFINITY;
+        return;
+    }
+    long double f = expl(y);
+    o->v = f;
+    o->e = (f * (dy + dy * dy + LD_LIBM) / (1 - LD_LIBM) * INFL + LDBL_MIN) * INFL;
+}
+
+/* cos(deg degrees), by MPFR at 128 bits: the argument deg pi / 180 (at most
+ * pi) is off by at most 3 2^-128 of itself, the cosine adds 2^-128; then the
+ * rounding to long double */
+static void ld_cosdeg(struct ld_ctx *C, ldn *o, double deg)
+{
+    (void)C;
+    mpfr_t a, pi;
+    mpfr_inits2(128, a, pi, (mpfr_ptr)0);
+    mpfr_const_pi(pi, MPFR_RNDN);
+    mpfr_mul_d(a, pi, deg, MPFR_RNDN);
+    mpfr_div_ui(a, a, 180, MPFR_RNDN);
+    mpfr_cos(a, a, MPFR_RNDN);
+    o->v = mpfr_get_ld(a, MPFR_RNDN);
+    o->e = (ld_r(o->v) + 0x1p-120L) * INFL;
+    mpfr_clears(a, pi, (mpfr_ptr)0);
+}
+
+#define NUM ldn
+#define CTX struct ld_ctx
+#define LIGHT struct phong__xlight
+#define SCENE struct phong__exact
+#define G(name) ld_##name
+#define INIT(C, x) ((void)0)
+#define CLEAR(x) ((void)0)
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+
+/* ---- the MPFR arithmetic: the same analysis at p bits ---- */
+
+typedef struct {
+    mpfr_t v;
+    long double e;
+} mpn;
+struct mp_ctx {
+    int undec, cap;
+    mpfr_prec_t p;
+    long double u; /* 2^-p */
+};
+struct mp_light {
+    const struct phong_light *src;
+    mpn L[3], pos[3], S[3], cosc, kc, kl, kq;
+    mpn kla[3], kld[3], kls[3];
+    bool spec, has_a, has_d, active;
+};
+struct mp_scene {
+    mpn r, Ep[3], w[3], Vinf[3], ambsum[3];
+    int eye_inside;
+    bool persp, localv, blinn;
+    double shin;
+};
+
+/* |v| rounded up, and down, to long double */
+static inline long double mp_up(const mpfr_t v)
+{
+    return fabsl(mpfr_get_ld(v, MPFR_RNDA));
+}
+static inline long double mp_dn(const mpfr_t v)
+{
+    return fabsl(mpfr_get_ld(v, MPFR_RNDZ));
+}
+/* the rounding of a result whose ternary value is t */
+static inline long double mp_r(const struct mp_ctx *C, const mpfr_t v, int t)
+{
+    return t ? mp_up(v) * C->u + ETA : 0;
+}
+
+static void mp_set_d(struct mp_ctx *C, mpn *o, double d)
+{
+    (void)C;
+    mpfr_set_d(o->v, d, MPFR_RNDN); /* exact: p >= 53 */
+    o->e = 0;
+}
+static void mp_set(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    (void)C;
+    mpfr_set(o->v, a->v, MPFR_RNDN); /* same precision: exact */
+    o->e = a->e;
+}
+static void mp_add(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double e = a->e + b->e;
+    int t = mpfr_add(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = (e + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_sub(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double e = a->e + b->e;
+    int t = mpfr_sub(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = (e + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_mul(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double e = mp_up(a->v) * b->e + mp_up(b->v) * a->e + a->e * b->e;
+    int t = mpfr_mul(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = (e + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_div(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double bd = mp_dn(b->v), ea = a->e, eb = b->e;
+    if (!(bd > eb)) {
+        mpfr_set_zero(o->v, 1);
+        o->e = INFINITY;
+        return;
+    }
+    int t = mpfr_div(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = ((ea + mp_up(o->v) * eb) / (bd - eb) * INFL + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_sqrt(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    long double ea = a->e;
+    if (mpfr_sgn(a->v) > 0 && mp_dn(a->v) > ea) {
+        int t = mpfr_sqrt(o->v, a->v, MPFR_RNDN);
+        o->e = (ea / mp_dn(o->v) * INFL + mp_r(C, o->v, t)) * INFL;
+    } else {
+        long double m = mpfr_sgn(a->v) > 0 ? mp_up(a->v) : 0;
+        if (mpfr_sgn(a->v) < 0) mpfr_set_zero(o->v, 1);
+        else mpfr_sqrt(o->v, a->v, MPFR_RNDN);
+        o->e = ea == 0 && m == 0 ? 0 : sqrtl(m + ea) * INFL + ETA;
+    }
+}
+static void mp_neg(mpn *o, const mpn *a)
+{
+    mpfr_neg(o->v, a->v, MPFR_RNDN);
+    o->e = a->e;
+}
+static void mp_half(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    (void)C;
+    mpfr_div_2ui(o->v, a->v, 1, MPFR_RNDN);
+    o->e = a->e * 0.5L;
+}
+static int mp_sign(const mpn *a)
+{
+    int s = mpfr_sgn(a->v);
+    if (s == 0 || !(mp_dn(a->v) > a->e)) return 0;
+    return s;
+}
+static int mp_zero(const mpn *a)
+{
+    return mpfr_zero_p(a->v) && a->e == 0;
+}
+static void mp_max0(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    (void)C;
+    int s = mpfr_sgn(a->v);
+    long double d = mp_dn(a->v);
+    if (s > 0 && d >= a->e) { /* certainly >= 0 */
+        mp_set(C, o, a);
+    } else if (s <= 0 && d >= a->e) { /* certainly <= 0 (or exactly 0) */
+        mpfr_set_zero(o->v, 1);
+        o->e = 0;
+    } else {
+        long double hi = ((s > 0 ? mp_up(a->v) : 0) + a->e) * INFL;
+        mpfr_set_ld(o->v, hi * 0.5L, MPFR_RNDN);
+        o->e = hi * 0.5L * INFL;
+    }
+}
+static void mp_min1(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    mp_set(C, o, a);
+    if (mpfr_cmp_ui(o->v, 1) > 0) mpfr_set_ui(o->v, 1, MPFR_RNDN);
+}
+static void mp_pow1m(struct mp_ctx *C, mpn *o, const mpn *omx, double n)
+{
+    if (n == 0) {
+        mp_set_d(C, o, 1);
+        return;
+    }
+    mpn x;
+    mpfr_init2(x.v, C->p);
+    x.e = 0;
+    {
+        int t = mpfr_ui_sub(x.v, 1, omx->v, MPFR_RNDN); /* x = 1 - omx */
+        x.e = (omx->e + mp_r(C, x.v, t)) * INFL;
+    }
+    int s = mpfr_sgn(x.v);
+    long double xd = mp_dn(x.v);
+    if (s <= 0 && xd >= x.e) { /* certainly s <= 0: max(0, s)^n = 0 */
+        mpfr_set_zero(o->v, 1);
+        o->e = 0;
+    } else if (!(s > 0 && xd > x.e)) {
+        /* s in [0, s_hi]: the power in [0, s_hi^n] */
+        long double sh = ((s > 0 ? mp_up(x.v) : 0) + x.e) * INFL;
+        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        mpfr_set_ld(o->v, b * 0.5L, MPFR_RNDN);
+        o->e = b * 0.5L * INFL;
+    } else {
+        long double D = (long double)n * x.e / (xd - x.e) * INFL * INFL;
+        if (!(D <= 0.5L)) {
+            mpfr_set_zero(o->v, 1);
+            o->e = INFINITY;
+        } else {
+            int t;
+            if (n == floor(n) && n <= 4294967295.0) {
+                t = mpfr_pow_ui(o->v, x.v, (unsigned long)n, MPFR_RNDN);
+            } else {
+                mpfr_t nn;
+                mpfr_init2(nn, 64);
+                mpfr_set_d(nn, n, MPFR_RNDN);
+                t = mpfr_pow(o->v, x.v, nn, MPFR_RNDN);
+                mpfr_clear(nn);
+            }
+            o->e = (mp_up(o->v) * (1 + 2 * C->u) * (D + D * D) * INFL + mp_r(C, o->v, t)) * INFL;
+        }
+    }
+    mpfr_clear(x.v);
+}
+static void mp_cosdeg(struct mp_ctx *C, mpn *o, double deg)
+{
+    mpn a, b;
+    mpfr_init2(a.v, C->p);
+    mpfr_init2(b.v, C->p);
+    int t = mpfr_const_pi(a.v, MPFR_RNDN);
+    a.e = mp_r(C, a.v, t);
+    mp_set_d(C, &b, deg);
+    mp_mul(C, &a, &a, &b);
+    mp_set_d(C, &b, 180);
+    mp_div(C, &a, &a, &b);
+    t = mpfr_cos(o->v, a.v, MPFR_RNDN);
+    o->e = (a.e + mp_r(C, o->v, t)) * INFL;
+    mpfr_clear(a.v);
+    mpfr_clear(b.v);
+}
+
+#define NUM mpn
+#define CTX struct mp_ctx
+#define LIGHT struct mp_light
+#define SCENE struct mp_scene
+#define G(name) mp_##name
+#define INIT(C, x) (mpfr_init2((x).v, (C)->p), (x).e = 0)
+#define CLEAR(x) mpfr_clear((x).v)
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+
+/* ---- rounding and the Ziv loop ---- */
+
+/* a double beyond the range is written as DBL_MAX (JSON has no infinity) */
+static inline double finite_or_max(double d)
+{
+    return d > DBL_MAX ? DBL_MAX : d;
+}
+
+/* 1 and *d when a's interval rounds to one double (clamped to [0, 1] if
+ * clamp; every exact value here is >= 0) */
+static int ld_round(const ldn *a, int clamp, double *d)
+{
+    if (!(a->e < INFINITY) || !isfinite(a->v)) return 0;
+    long double e = (a->e + fabsl(a->v) * 0x1p-62L + ETA) * INFL;
+    long double lo = fmaxl(a->v - e, 0), hi = fmaxl(a->v + e, 0);
+    if (clamp) {
+        lo = fminl(lo, 1);
+        hi = fminl(hi, 1);
+    }
+    double dl = finite_or_max((double)lo), dh = finite_or_max((double)hi);
+    if (dl != dh) return 0;
+    *d = dl;
+    return 1;
+}
+
+/* the same for MPFR; center: round v alone (the last precision) */
+static int mp_round(const struct mp_ctx *C, const mpn *a, int clamp, int center, double *d)
+{
+    if (!(a->e < INFINITY) && !center) return 0;
+    mpfr_t lo, hi;
+    mpfr_inits2(C->p + 64, lo, hi, (mpfr_ptr)0);
+    if (center || !(a->e < INFINITY)) {
+        mpfr_set(lo, a->v, MPFR_RNDN);
+        mpfr_set(hi, a->v, MPFR_RNDN);
+    } else {
+        mpfr_set_ld(hi, a->e, MPFR_RNDU);
+        mpfr_sub(lo, a->v, hi, MPFR_RNDD);
+        mpfr_add(hi, a->v, hi, MPFR_RNDU);
+    }
+    if (mpfr_sgn(lo) < 0) mpfr_set_zero(lo, 1);
+    if (mpfr_sgn(hi) < 0) mpfr_set_zero(hi, 1);
+    if (clamp) {
+        if (mpfr_cmp_ui(lo, 1) > 0) mpfr_set_ui(lo, 1, MPFR_RNDN);
+        if (mpfr_cmp_ui(hi, 1) > 0) mpfr_set_ui(hi, 1, MPFR_RNDN);
+    }
+    double dl = finite_or_max(mpfr_get_d(lo, MPFR_RNDN)), dh = finite_or_max(mpfr_get_d(hi, MPFR_RNDN));
+    mpfr_clears(lo, hi, (mpfr_ptr)0);
+    if (dl != dh) return 0;
+    *d = dl + 0.0;
+    return 1;
+}
+
+void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
+{
+    struct ld_ctx C = {0, 0};
+    memset(x, 0, sizeof *x);
+    x->s = s;
+    ld_scene_prep(&C, s, x);
+    x->nl = s->nlights < PHONG__MAXL ? s->nlights : PHONG__MAXL;
+    for (size_t i = 0; i < x->nl; i++)
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT) ld_light_prep(&C, s, &s->lights[i], &x->lt[i]);
+}
+
+/* value k of 15: rgb channel k (k < 3), else term (k - 3) / 3, channel (k - 3) % 3 */
+#define VAL(out, k) ((k) < 3 ? &(out)[4][k] : &(out)[((k)-3) / 3][((k)-3) % 3])
+#define DST(rgb, t, k) ((k) < 3 ? &(rgb)[k] : &(t)[((k)-3) / 3][((k)-3) % 3])
+
+unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
+                            double t[4][3])
+{
+    const struct phong_scene *s = x->s;
+    const int nv = t ? 15 : 3;
+    bool done[15] = {false};
+    int left = nv;
+    {
+        struct ld_ctx C = {0, 0};
+        ldn out[5][3];
+        ld_point(&C, s, x, x->lt, x->nl, p, out);
+        if (!C.undec)
+            for (int k = 0; k < nv; k++)
+                if (ld_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
+                    done[k] = true;
+                    left--;
+                }
+    }
+    if (!left) return 0;
+    mpfr_prec_t prec;
+    for (prec = 128;; prec *= 2) {
+        struct mp_ctx C = {0, prec >= PHONG__EXACT_PREC_MAX, prec, ldexpl(1, -(int)prec)};
+        struct mp_scene X;
+        mpfr_init2(X.r.v, prec);
+        for (int c = 0; c < 3; c++) {
+            mpfr_init2(X.Ep[c].v, prec);
+            mpfr_init2(X.w[c].v, prec);
+            mpfr_init2(X.Vinf[c].v, prec);
+            mpfr_init2(X.ambsum[c].v, prec);
+        }
+        mpn out[5][3];
+        for (int k = 0; k < 5; k++)
+            for (int c = 0; c < 3; c++) mpfr_init2(out[k][c].v, prec);
+        mp_scene_prep(&C, s, &X);
+        mp_point(&C, s, &X, NULL, 0, p, out);
+        if (!C.undec)
+            for (int k = 0; k < nv; k++)
+                if (!done[k] && mp_round(&C, VAL(out, k), k < 3, C.cap, DST(rgb, t, k))) {
+                    done[k] = true;
+                    left--;
+                }
+        for (int k = 0; k < 5; k++)
+            for (int c = 0; c < 3; c++) mpfr_clear(out[k][c].v);
+        mpfr_clear(X.r.v);
+        for (int c = 0; c < 3; c++) {
+            mpfr_clear(X.Ep[c].v);
+            mpfr_clear(X.w[c].v);
+            mpfr_clear(X.Vinf[c].v);
+            mpfr_clear(X.ambsum[c].v);
+        }
+        if (!left || C.cap) break;
+    }
+    return (unsigned)prec;
+}

@@ -1,0 +1,65 @@
+/* phong_exact.h -- private to src/core/: the correctly rounded intensities
+ * of one point (phong_exact.c). Not part of the API.
+ *
+ *   struct phong__exact *x = ...;        // caller's storage (large: lights)
+ *   phong__exact_init(x, &scene);        // once per scene
+ *   phong__exact_point(x, p, rgb, t);    // any number of points, any thread
+ *
+ * Every number written is the exact value of the contract's formulas (on the
+ * scene's and the point's doubles) rounded once to the nearest double, ties
+ * to even: rgb clamped to [0, 1], the terms unclamped, a term beyond
+ * DBL_MAX written as DBL_MAX. Where a decision of the formulas (ndl > 0 for a
+ * light with specular, the spot cone, Blinn-Phong's L + V = 0, the inside
+ * test, E = P, d = 0) cannot be told from the threshold at the largest
+ * precision (PHONG__EXACT_PREC_MAX bits), the point is taken as lying on the
+ * threshold: the contract lets such a point take either side, and the values
+ * are the correctly rounded ones of that side.
+ *
+ * How (Ziv's strategy): one evaluation in long double that carries, beside
+ * every value, a proven bound on its distance to the exact value (a running
+ * error analysis, phong_exact.c); a value whose whole interval rounds to one
+ * double is done. The point's other values are evaluated again with MPFR at
+ * 128, 256, ... bits, with the same analysis, until each rounds to one double.
+ * An exact value (emission, a product of doubles, a sum of such) comes out
+ * of MPFR with a bound of 0, so exact midpoints end with ties to even. */
+#ifndef PHONGD_PHONG_EXACT_H
+#define PHONGD_PHONG_EXACT_H
+
+#include "phong.h"
+#include "core/phong_impl.h"
+
+/* The Ziv loop's precisions: 128 bits, doubled up to this. */
+#define PHONG__EXACT_PREC_MAX 8192
+
+/* the long double evaluation's per-light constants: a value and its bound */
+struct phong__xn {
+    long double v, e;
+};
+struct phong__xlight {
+    const struct phong_light *src;
+    struct phong__xn L[3], pos[3], S[3], cosc, kc, kl, kq;
+    struct phong__xn kla[3], kld[3], kls[3];
+    bool spec, has_a, has_d, active;
+};
+
+struct phong__exact {
+    const struct phong_scene *s;
+    struct phong__xn r, Ep[3], w[3], Vinf[3], ambsum[3];
+    int eye_inside; /* +1 inside, -1 outside, 0 undecided (perspective only) */
+    bool persp, localv, blinn;
+    double shin;
+    size_t nl; /* lights prepared in lt (the first PHONG__MAXL) */
+    struct phong__xlight lt[PHONG__MAXL];
+};
+
+/* Prepares x for the points of s (s must outlive x). */
+void phong__exact_init(struct phong__exact *x, const struct phong_scene *s);
+
+/* The point p's rgb and, if t is not NULL, its terms t[0..3][c] (emission,
+ * ambient, diffuse, specular). Returns the highest MPFR precision used, 0
+ * when the long double evaluation decided every value. Thread-safe (MPFR's
+ * caches are per thread). */
+unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
+                            double t[4][3]);
+
+#endif
