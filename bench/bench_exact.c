@@ -110,16 +110,19 @@ int main(int argc, char **argv)
     qsort(tn, (size_t)runs, sizeof(double), cmpd);
     static struct phong__exact ex;
     phong__exact_init(&ex, s);
-    size_t slow = 0, ns = n < 200000 ? n : 200000;
+    size_t slow = 0, mp = 0, ns = n < 200000 ? n : 200000;
     for (size_t i = 0; i < ns; i++) {
         double r3[3], t[4][3];
-        if (phong__exact_point(&ex, p[i], r3, withterms ? t : NULL)) slow++;
+        unsigned w = phong__exact_point(&ex, p[i], r3, withterms ? t : NULL);
+        slow += w > 0;
+        mp += w > 1;
     }
     printf("{\"kind\": \"exact_points\", \"scene\": \"%s\", \"n\": %zu, \"terms\": %d, \"hard\": %d, "
            "\"runs\": %d, \"base_ms\": %.3f, \"exact_ms\": %.3f, \"ratio\": %.3f, "
-           "\"slow_points\": %zu, \"of\": %zu, \"slow_fraction\": %.6f}\n",
+           "\"slow_points\": %zu, \"of\": %zu, \"slow_fraction\": %.6f, \"mpfr_points\": %zu, "
+           "\"mpfr_fraction\": %.6f}\n",
            argv[1], n, withterms, hard, runs, tb[runs / 2] * 1e3, tn[runs / 2] * 1e3, tn[runs / 2] / tb[runs / 2],
-           slow, ns, (double)slow / (double)ns);
+           slow, ns, (double)slow / (double)ns, mp, (double)mp / (double)ns);
     scene_free(&sc);
     return 0;
 }

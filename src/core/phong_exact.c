@@ -26,8 +26,9 @@
  * most 1).
  *
  * The long double powers x^n for n other than 1 use glibc's log1pl and expl;
- * their bound trusts each to 2^-58 relative (LD_LIBM: 64 units of the last
- * place, many times the few units glibc documents). Every other step,
+ * their bound trusts each to 2^-61 relative (LD_LIBM: 8 units of the last
+ * place; glibc's own tables of measured errors, libm-test-ulps, give at
+ * most 2 or 3 for x86-64's long double exp and log1p). Every other step,
  * including the cosine of a cutoff (computed once per scene by MPFR), is
  * bounded by the rules above alone. MPFR's functions are correctly rounded
  * (its documented guarantee), so its bounds use the rules alone.
@@ -42,12 +43,19 @@
 #include <float.h>
 #include <math.h>
 #include <mpfr.h>
+#include <stdint.h>
 #include <string.h>
 
 #define INFL (1 + 0x1p-56L)
 #define ETA (4 * LDBL_TRUE_MIN)
 #define LD_U (LDBL_EPSILON / 2)
-#define LD_LIBM 0x1p-58L
+#define LD_LIBM 0x1p-61L
+
+/* a double beyond the range is written as DBL_MAX (JSON has no infinity) */
+static inline double finite_or_max(double d)
+{
+    return d > DBL_MAX ? DBL_MAX : d;
+}
 
 /* ---- the long double arithmetic ---- */
 
@@ -58,7 +66,7 @@ struct ld_ctx {
 
 static inline long double ld_r(long double v)
 {
-    return fabsl(v) * LD_U + ETA;
+    return fabsl(v) * LD_U;
 }
 
 static inline void ld_set_d(struct ld_ctx *C, ldn *o, double d)
@@ -76,45 +84,47 @@ static inline void ld_add(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v + b->v;
-    o->e = (a->e + b->e + ld_r(v)) * INFL;
+    o->e = a->e + b->e + ld_r(v);
     o->v = v;
 }
 static inline void ld_sub(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v - b->v;
-    o->e = (a->e + b->e + ld_r(v)) * INFL;
+    o->e = a->e + b->e + ld_r(v);
     o->v = v;
 }
 static inline void ld_mul(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v * b->v;
-    o->e = (fabsl(a->v) * b->e + fabsl(b->v) * a->e + a->e * b->e + ld_r(v)) * INFL;
+    o->e = fabsl(a->v) * b->e + fabsl(b->v) * a->e + a->e * b->e + ld_r(v);
     o->v = v;
 }
+/* needs |b| > 2 eb, so that the bound's own roundings stay relative */
 static inline void ld_div(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
-    if (!(fabsl(b->v) > b->e)) {
+    long double bv = fabsl(b->v);
+    if (!(bv > 2 * b->e)) {
         o->v = 0;
         o->e = INFINITY;
         return;
     }
     long double q = a->v / b->v;
-    o->e = ((a->e + fabsl(q) * b->e) / (fabsl(b->v) - b->e) * INFL + ld_r(q)) * INFL;
+    o->e = (a->e + fabsl(q) * b->e) / (bv - b->e) + ld_r(q);
     o->v = q;
 }
 static inline void ld_sqrt(struct ld_ctx *C, ldn *o, const ldn *a)
 {
     (void)C;
-    if (a->v > a->e) {
+    if (a->v > 2 * a->e) {
         long double s = sqrtl(a->v);
-        o->e = (a->e / s * INFL + ld_r(s)) * INFL;
+        o->e = a->e / s + ld_r(s);
         o->v = s;
     } else {
-        long double m = fmaxl(a->v, 0);
-        long double e = a->e == 0 ? 0 : sqrtl(m + a->e) * INFL + ETA;
+        long double m = a->v > 0 ? a->v : 0;
+        long double e = a->e == 0 ? 0 : sqrtl(m + a->e);
         o->v = sqrtl(m);
         o->e = e;
     }
@@ -128,7 +138,7 @@ static inline void ld_half(struct ld_ctx *C, ldn *o, const ldn *a)
 {
     (void)C;
     o->v = a->v * 0.5L;
-    o->e = a->e * 0.5L + (o->v != 0 ? ETA : 0);
+    o->e = a->e * 0.5L;
 }
 static inline void ld_max0(struct ld_ctx *C, ldn *o, const ldn *a)
 {
@@ -138,9 +148,9 @@ static inline void ld_max0(struct ld_ctx *C, ldn *o, const ldn *a)
     } else if (-a->v >= a->e) {
         o->v = o->e = 0;
     } else {
-        long double hi = (a->v + a->e) * INFL;
+        long double hi = a->v + a->e;
         o->v = hi * 0.5L;
-        o->e = hi * 0.5L * INFL;
+        o->e = hi * 0.5L;
     }
 }
 static inline void ld_min1(struct ld_ctx *C, ldn *o, const ldn *a)
@@ -156,6 +166,32 @@ static inline int ld_sign(const ldn *a)
 static inline int ld_zero(const ldn *a)
 {
     return a->v == 0 && a->e == 0;
+}
+/* a . b: |fl(dot) - dot| <= 3 u sum |a_i b_i| (gamma_3) for the rounding */
+static inline void ld_dot(struct ld_ctx *C, ldn *o, const ldn a[3], const ldn b[3])
+{
+    (void)C;
+    long double p0 = a[0].v * b[0].v, p1 = a[1].v * b[1].v, p2 = a[2].v * b[2].v;
+    long double e = fabsl(a[0].v) * b[0].e + fabsl(b[0].v) * a[0].e + a[0].e * b[0].e +
+                    fabsl(a[1].v) * b[1].e + fabsl(b[1].v) * a[1].e + a[1].e * b[1].e +
+                    fabsl(a[2].v) * b[2].e + fabsl(b[2].v) * a[2].e + a[2].e * b[2].e +
+                    3 * LD_U * (fabsl(p0) + fabsl(p1) + fabsl(p2));
+    o->v = p0 + p1 + p2;
+    o->e = e;
+}
+/* out = x / |x| as x * (1 / |x|), len = |x|; the same contract as G(norm) */
+static inline int ld_norm(struct ld_ctx *C, ldn out[3], ldn *len, const ldn x[3])
+{
+    ld_dot(C, len, x, x);
+    ld_sqrt(C, len, len);
+    if (ld_zero(len)) {
+        for (int c = 0; c < 3; c++) out[c].v = out[c].e = 0;
+        return 0;
+    }
+    ldn one = {1, 0}, il;
+    ld_div(C, &il, &one, len);
+    for (int c = 0; c < 3; c++) ld_mul(C, &out[c], &x[c], &il);
+    return ld_sign(len) > 0 ? 1 : -1;
 }
 
 /* (1 - omx)^n for omx >= 0 (exactly), with x^0 = 1 and max(0, 1 - omx) */
@@ -222,6 +258,7 @@ static void ld_cosdeg(struct ld_ctx *C, ldn *o, double deg)
 #define G(name) ld_##name
 #define INIT(C, x) ((void)0)
 #define CLEAR(x) ((void)0)
+#define OWN_VEC 1
 #include "core/phong_exact_eval.inc"
 #undef NUM
 #undef CTX
@@ -230,6 +267,369 @@ static void ld_cosdeg(struct ld_ctx *C, ldn *o, double deg)
 #undef G
 #undef INIT
 #undef CLEAR
+#undef OWN_VEC
+
+/* ---- the long double pairs: h + l, about 128 bits, the same analysis ----
+ *
+ * The second try, before MPFR: a value is an unevaluated sum h + l of two
+ * long doubles (|l| <= half an ulp of h), built from the error-free
+ * transformations TwoSum, Fast2Sum and Dekker's TwoProduct (split by
+ * 2^32 + 1 for 64-bit significands), which hold for any binary format
+ * rounding to nearest without overflow or underflow (long double's range
+ * has room for every value here). The algorithms are those of Joldes,
+ * Muller and Popescu, "Tight and rigorous error bounds for basic building
+ * blocks of double-word arithmetic" (ACM TOMS 2017): AccurateDWPlusDW
+ * (3u^2 + 13u^3), DWTimesDW1 (7u^2), DWDivDW2 (15u^2 + 56u^3), and the
+ * square root SQRTDWtoDW (25/8 u^2), u = 2^-64; each is charged XX_U =
+ * 64 u^2 of its result. */
+
+typedef struct phong__xxn xxn;
+struct xx_ctx {
+    int undec, cap;
+};
+#define XX_U 0x1p-122L
+#define XX_SPLIT 4294967297.0L
+
+static inline void two_sum(long double a, long double b, long double *s, long double *t)
+{
+    long double x = a + b, bb = x - a;
+    *t = (a - (x - bb)) + (b - bb);
+    *s = x;
+}
+static inline void fast_two_sum(long double a, long double b, long double *s, long double *t)
+{
+    long double x = a + b;
+    *t = b - (x - a);
+    *s = x;
+}
+static inline void two_prod(long double a, long double b, long double *p, long double *t)
+{
+    long double x = a * b;
+    long double ca = XX_SPLIT * a, ah = ca - (ca - a), al = a - ah;
+    long double cb = XX_SPLIT * b, bh = cb - (cb - b), bl = b - bh;
+    *t = ((ah * bh - x) + ah * bl + al * bh) + al * bl;
+    *p = x;
+}
+/* |x| of a pair, for the bounds (the final inflation covers l) */
+static inline long double xx_abs(const xxn *a)
+{
+    return fabsl(a->h);
+}
+static inline long double xx_r(long double h)
+{
+    return fabsl(h) * XX_U;
+}
+
+static inline void xx_set_d(struct xx_ctx *C, xxn *o, double d)
+{
+    (void)C;
+    o->h = d;
+    o->l = 0;
+    o->e = 0;
+}
+static inline void xx_set(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    *o = *a;
+}
+static inline void xx_addv(long double xh, long double xl, long double yh, long double yl, long double *zh,
+                           long double *zl)
+{
+    long double sh, sl, th, tl;
+    two_sum(xh, yh, &sh, &sl);
+    two_sum(xl, yl, &th, &tl);
+    sl += th;
+    fast_two_sum(sh, sl, &sh, &sl);
+    sl += tl;
+    fast_two_sum(sh, sl, zh, zl);
+}
+static inline void xx_add(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double e = a->e + b->e;
+    xx_addv(a->h, a->l, b->h, b->l, &o->h, &o->l);
+    o->e = e + xx_r(o->h);
+}
+static inline void xx_sub(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double e = a->e + b->e;
+    xx_addv(a->h, a->l, -b->h, -b->l, &o->h, &o->l);
+    o->e = e + xx_r(o->h);
+}
+static inline void xx_mulv(long double xh, long double xl, long double yh, long double yl, long double *zh,
+                           long double *zl)
+{
+    long double ch, cl1;
+    two_prod(xh, yh, &ch, &cl1);
+    long double tl = xh * yl + xl * yh;
+    long double cl = cl1 + tl;
+    fast_two_sum(ch, cl, zh, zl);
+}
+static inline void xx_mul(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double e = xx_abs(a) * b->e + xx_abs(b) * a->e + a->e * b->e;
+    xx_mulv(a->h, a->l, b->h, b->l, &o->h, &o->l);
+    o->e = e + xx_r(o->h);
+}
+static inline void xx_div(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double bv = xx_abs(b);
+    if (!(bv > 2 * b->e) || b->h == 0) {
+        o->h = o->l = 0;
+        o->e = INFINITY;
+        return;
+    }
+    long double ea = a->e, eb = b->e;
+    /* DWDivDW2 */
+    long double th = a->h / b->h;
+    long double ch, cl1, cl2, cl3, cl4, rh, rl;
+    two_prod(b->h, th, &ch, &cl1);
+    cl2 = b->l * th;
+    fast_two_sum(ch, cl2, &ch, &cl3);
+    cl4 = cl1 + cl3;
+    fast_two_sum(ch, cl4, &rh, &rl);
+    long double ph, pl;
+    two_sum(a->h, -rh, &ph, &pl);
+    long double dh = pl - rl, dl = dh + a->l, d = ph + dl;
+    long double tl = d / b->h;
+    fast_two_sum(th, tl, &o->h, &o->l);
+    o->e = (ea + xx_abs(o) * eb) / (bv - eb) + xx_r(o->h);
+}
+static inline void xx_sqrt(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    long double ea = a->e;
+    if (a->h > 2 * ea && a->h > 0) {
+        long double s = sqrtl(a->h), p, pe;
+        two_prod(s, s, &p, &pe);
+        long double r = ((a->h - p) - pe + a->l) / (2 * s);
+        fast_two_sum(s, r, &o->h, &o->l);
+        o->e = ea / fabsl(o->h) + xx_r(o->h);
+    } else {
+        long double m = a->h > 0 ? a->h + fabsl(a->l) : 0;
+        o->h = sqrtl(m);
+        o->l = 0;
+        /* both the exact root and o->h lie in [0, sqrt(m + ea)] */
+        o->e = ea == 0 && a->l == 0 ? 0 : sqrtl(m + ea) * INFL;
+    }
+}
+static inline void xx_neg(xxn *o, const xxn *a)
+{
+    o->h = -a->h;
+    o->l = -a->l;
+    o->e = a->e;
+}
+static inline void xx_half(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    o->h = a->h * 0.5L;
+    o->l = a->l * 0.5L;
+    o->e = a->e * 0.5L;
+}
+/* +1 / -1 when the exact value's sign is certain (|l| is below 2^-63 |h|) */
+static inline int xx_sign(const xxn *a)
+{
+    long double m = a->e + 2 * fabsl(a->l);
+    return a->h > m ? 1 : -a->h > m ? -1 : 0;
+}
+static inline int xx_zero(const xxn *a)
+{
+    return a->h == 0 && a->l == 0 && a->e == 0;
+}
+static inline void xx_max0(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    int s = xx_sign(a);
+    if (s > 0 || xx_zero(a)) {
+        *o = *a;
+    } else if (s < 0) {
+        o->h = o->l = o->e = 0;
+    } else {
+        long double hi = (a->h + fabsl(a->l) * 2 + a->e) * INFL;
+        hi = hi > 0 ? hi : 0;
+        o->h = hi * 0.5L;
+        o->l = 0;
+        o->e = hi * 0.5L * INFL;
+    }
+}
+static inline void xx_min1(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    *o = *a;
+    if (a->h > 1 || (a->h == 1 && a->l > 0)) {
+        o->h = 1;
+        o->l = 0;
+    }
+}
+static void xx_pow1m(struct xx_ctx *C, xxn *o, const xxn *omx, double n)
+{
+    if (n == 0) {
+        xx_set_d(C, o, 1);
+        return;
+    }
+    xxn one = {1, 0, 0}, x;
+    xx_sub(C, &x, &one, omx);
+    int s = xx_sign(&x);
+    if (s < 0 || xx_zero(&x)) { /* certainly max(0, 1 - omx) = 0 */
+        o->h = o->l = o->e = 0;
+        return;
+    }
+    if (s == 0) {
+        /* s in [0, s_hi]: the power in [0, s_hi^n] */
+        long double sh = (x.h + 2 * fabsl(x.l) + x.e) * INFL;
+        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        o->h = b * 0.5L;
+        o->l = 0;
+        o->e = b * 0.5L * INFL;
+        return;
+    }
+    if (!(n == floor(n) && n <= 4294967295.0)) { /* no pair log and exp: MPFR's */
+        o->h = o->l = 0;
+        o->e = INFINITY;
+        return;
+    }
+    /* binary powering, each product by the rules; below 2^-16000 the power
+     * is flushed to 0 with its value added to the bound (the remaining
+     * factors are at most 1 + e: the bound is doubled for them) */
+    uint32_t k = (uint32_t)n;
+    int top = 31;
+    while (!(k >> top & 1u)) top--;
+    xxn a = x;
+    for (int bit = top - 1; bit >= 0; bit--) {
+        xx_mul(C, &a, &a, &a);
+        if (k >> bit & 1u) xx_mul(C, &a, &a, &x);
+        if (a.h < 0x1p-16000L) {
+            o->h = o->l = 0;
+            o->e = 2 * (fabsl(a.h) + fabsl(a.l) + a.e) * INFL;
+            return;
+        }
+    }
+    *o = a;
+}
+/* cos(deg degrees) by MPFR at 192 bits (off by far less than 2^-180), as a
+ * pair */
+static void xx_cosdeg(struct xx_ctx *C, xxn *o, double deg)
+{
+    (void)C;
+    mpfr_t a, pi;
+    mpfr_inits2(192, a, pi, (mpfr_ptr)0);
+    mpfr_const_pi(pi, MPFR_RNDN);
+    mpfr_mul_d(a, pi, deg, MPFR_RNDN);
+    mpfr_div_ui(a, a, 180, MPFR_RNDN);
+    mpfr_cos(a, a, MPFR_RNDN);
+    o->h = mpfr_get_ld(a, MPFR_RNDN);
+    mpfr_sub_d(a, a, 0, MPFR_RNDN);
+    {
+        mpfr_t h;
+        mpfr_init2(h, 192);
+        mpfr_set_ld(h, o->h, MPFR_RNDN);
+        mpfr_sub(a, a, h, MPFR_RNDN);
+        mpfr_clear(h);
+    }
+    o->l = mpfr_get_ld(a, MPFR_RNDN);
+    o->e = fabsl(o->l) * 0x1p-60L + 0x1p-180L;
+    mpfr_clears(a, pi, (mpfr_ptr)0);
+}
+
+#define NUM xxn
+#define CTX struct xx_ctx
+#define LIGHT struct phong__xxlight
+#define SCENE struct phong__xxscene
+#define G(name) xx_##name
+#define INIT(C, x) ((void)0)
+#define CLEAR(x) ((void)0)
+#define OWN_VEC 0
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+#undef OWN_VEC
+
+/* 1 and *d when every real within e of h + l (clamped to [0, 1] if clamp;
+ * the exact values here are never negative) rounds to the double d: d is
+ * h rounded, and the exact value must lie strictly between the midpoints
+ * of d and its neighbours (each exact in long double: two neighbouring
+ * doubles have 54 significant bits together). h - m and m - h are exact
+ * (Sterbenz: m is within a factor 2 of h); the sums with l and the
+ * comparisons get 2^-62 of their size as margin, and e is inflated by
+ * 2^-48 for its own roundings (2^-64 a step, a few thousand steps at
+ * most). */
+/* the neighbours of a finite double d >= 0 (the one below 0 is not asked for) */
+static inline double next_up(double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    b++;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+static inline double next_down(double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    b--;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+
+static int round_pair(long double h, long double l, long double e, int clamp, double *out)
+{
+    if (!(e < INFINITY) || !isfinite(h) || !isfinite(l)) return 0;
+    e = e * (1 + 0x1p-48L) + ETA;
+    long double m = e + (fabsl(h) + fabsl(l)) * 0x1p-62L;
+    /* the quick test: both ends of a wider interval round alike */
+    {
+        long double lo = h - m, hi = h + m;
+        lo = lo > 0 ? lo : 0;
+        hi = hi > 0 ? hi : 0;
+        if (clamp) {
+            lo = lo < 1 ? lo : 1;
+            hi = hi < 1 ? hi : 1;
+        }
+        double dl = finite_or_max((double)lo), dh = finite_or_max((double)hi);
+        if (dl == dh) {
+            *out = dl;
+            return 1;
+        }
+    }
+    if (clamp && h - 1 + l > m) { /* certainly above 1 */
+        *out = 1;
+        return 1;
+    }
+    if (h + l < -m) { /* certainly below 0 (a clamped value: 0) */
+        if (!clamp) return 0;
+        *out = 0;
+        return 1;
+    }
+    double d = (double)h;
+    if (clamp && d > 1) d = 1;
+    if (d < 0) d = 0;
+    d = finite_or_max(d);
+    if (d != 0) {
+        long double mlo = ((long double)d + next_down(d)) / 2;
+        long double below = (h - mlo) + l;
+        if (!(below > m + fabsl(below) * 0x1p-62L)) return 0;
+    }
+    if (!(clamp && d == 1) && d != DBL_MAX) {
+        long double mhi = ((long double)d + next_up(d)) / 2;
+        long double above = (mhi - h) - l;
+        if (!(above > m + fabsl(above) * 0x1p-62L)) return 0;
+    }
+    *out = d;
+    return 1;
+}
+
+static int xx_round(const xxn *a, int clamp, double *d)
+{
+    return round_pair(a->h, a->l, a->e, clamp, d);
+}
 
 /* ---- the MPFR arithmetic: the same analysis at p bits ---- */
 
@@ -255,14 +655,16 @@ struct mp_scene {
     double shin;
 };
 
-/* |v| rounded up, and down, to long double */
+/* bounds on |v| from its exponent alone (2^(E-1) <= |v| < 2^E): within a
+ * factor 2, which costs the bounds one bit of the 128 and more; far cheaper
+ * than converting v */
 static inline long double mp_up(const mpfr_t v)
 {
-    return fabsl(mpfr_get_ld(v, MPFR_RNDA));
+    return mpfr_zero_p(v) ? 0 : ldexpl(1, (int)mpfr_get_exp(v));
 }
 static inline long double mp_dn(const mpfr_t v)
 {
-    return fabsl(mpfr_get_ld(v, MPFR_RNDZ));
+    return mpfr_zero_p(v) ? 0 : ldexpl(1, (int)mpfr_get_exp(v) - 1);
 }
 /* the rounding of a result whose ternary value is t */
 static inline long double mp_r(const struct mp_ctx *C, const mpfr_t v, int t)
@@ -435,6 +837,7 @@ static void mp_cosdeg(struct mp_ctx *C, mpn *o, double deg)
 #define G(name) mp_##name
 #define INIT(C, x) (mpfr_init2((x).v, (C)->p), (x).e = 0)
 #define CLEAR(x) mpfr_clear((x).v)
+#define OWN_VEC 0
 #include "core/phong_exact_eval.inc"
 #undef NUM
 #undef CTX
@@ -443,30 +846,14 @@ static void mp_cosdeg(struct mp_ctx *C, mpn *o, double deg)
 #undef G
 #undef INIT
 #undef CLEAR
+#undef OWN_VEC
 
 /* ---- rounding and the Ziv loop ---- */
 
-/* a double beyond the range is written as DBL_MAX (JSON has no infinity) */
-static inline double finite_or_max(double d)
-{
-    return d > DBL_MAX ? DBL_MAX : d;
-}
 
-/* 1 and *d when a's interval rounds to one double (clamped to [0, 1] if
- * clamp; every exact value here is >= 0) */
 static int ld_round(const ldn *a, int clamp, double *d)
 {
-    if (!(a->e < INFINITY) || !isfinite(a->v)) return 0;
-    long double e = (a->e + fabsl(a->v) * 0x1p-62L + ETA) * INFL;
-    long double lo = fmaxl(a->v - e, 0), hi = fmaxl(a->v + e, 0);
-    if (clamp) {
-        lo = fminl(lo, 1);
-        hi = fminl(hi, 1);
-    }
-    double dl = finite_or_max((double)lo), dh = finite_or_max((double)hi);
-    if (dl != dh) return 0;
-    *d = dl;
-    return 1;
+    return round_pair(a->v, 0, a->e, clamp, d);
 }
 
 /* the same for MPFR; center: round v alone (the last precision) */
@@ -505,6 +892,10 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     x->nl = s->nlights < PHONG__MAXL ? s->nlights : PHONG__MAXL;
     for (size_t i = 0; i < x->nl; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT) ld_light_prep(&C, s, &s->lights[i], &x->lt[i]);
+    struct xx_ctx D = {0, 0};
+    xx_scene_prep(&D, s, &x->xs);
+    for (size_t i = 0; i < x->nl; i++)
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT) xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
 }
 
 /* value k of 15: rgb channel k (k < 3), else term (k - 3) / 3, channel (k - 3) % 3 */
@@ -530,6 +921,18 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
                 }
     }
     if (!left) return 0;
+    {
+        struct xx_ctx C = {0, 0};
+        xxn out[5][3];
+        xx_point(&C, s, &x->xs, x->xlt, x->nl, p, out);
+        if (!C.undec)
+            for (int k = 0; k < nv; k++)
+                if (!done[k] && xx_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
+                    done[k] = true;
+                    left--;
+                }
+    }
+    if (!left) return 1;
     mpfr_prec_t prec;
     for (prec = 128;; prec *= 2) {
         struct mp_ctx C = {0, prec >= PHONG__EXACT_PREC_MAX, prec, ldexpl(1, -(int)prec)};

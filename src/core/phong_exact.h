@@ -18,8 +18,9 @@
  * How (Ziv's strategy): one evaluation in long double that carries, beside
  * every value, a proven bound on its distance to the exact value (a running
  * error analysis, phong_exact.c); a value whose whole interval rounds to one
- * double is done. The point's other values are evaluated again with MPFR at
- * 128, 256, ... bits, with the same analysis, until each rounds to one double.
+ * double is done. The point's other values are evaluated again in pairs of
+ * long doubles (about 128 bits), then with MPFR at 128, 256, ... bits, with
+ * the same analysis, until each rounds to one double.
  * An exact value (emission, a product of doubles, a sum of such) comes out
  * of MPFR with a bound of 0, so exact midpoints end with ties to even. */
 #ifndef PHONGD_PHONG_EXACT_H
@@ -42,8 +43,27 @@ struct phong__xlight {
     bool spec, has_a, has_d, active;
 };
 
+/* the same in long double pairs (h + l, the second try) */
+struct phong__xxn {
+    long double h, l, e;
+};
+struct phong__xxlight {
+    const struct phong_light *src;
+    struct phong__xxn L[3], pos[3], S[3], cosc, kc, kl, kq;
+    struct phong__xxn kla[3], kld[3], kls[3];
+    bool spec, has_a, has_d, active;
+};
+struct phong__xxscene {
+    struct phong__xxn r, Ep[3], w[3], Vinf[3], ambsum[3];
+    int eye_inside;
+    bool persp, localv, blinn;
+    double shin;
+};
+
 struct phong__exact {
     const struct phong_scene *s;
+    struct phong__xxscene xs;
+    struct phong__xxlight xlt[PHONG__MAXL];
     struct phong__xn r, Ep[3], w[3], Vinf[3], ambsum[3];
     int eye_inside; /* +1 inside, -1 outside, 0 undecided (perspective only) */
     bool persp, localv, blinn;
@@ -58,7 +78,8 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s);
 /* The point p's rgb and, if t is not NULL, its terms t[0..3][c] (emission,
  * ambient, diffuse, specular). Returns the highest MPFR precision used, 0
  * when the long double evaluation decided every value. Thread-safe (MPFR's
- * caches are per thread). */
+ * caches are per thread). The return value says which try decided the last
+ * value: 0 the long double one, 1 the pairs, else the MPFR bits. */
 unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
                             double t[4][3]);
 

@@ -8,7 +8,8 @@
  *   INIT(C, x), CLEAR(x)       a NUM's life (no-ops for long double)
  *   and the operations G(set_d), G(set), G(add), G(sub), G(mul), G(div),
  *   G(sqrt), G(neg), G(half), G(max0), G(min1), G(sign), G(zero), G(pow1m),
- *   G(cosdeg) (phong_exact.c says what each guarantees).
+ *   G(cosdeg) (phong_exact.c says what each guarantees); OWN_VEC 1 if it
+ *   defines G(dot) and G(norm) itself.
  *
  * Every value v computed here is a NUM, the exact value lies within its
  * bound. The stable forms of phong_points.c are kept (1 - s from |R - V|^2
@@ -27,6 +28,7 @@ static int G(decide)(CTX *C, int s, int t)
     return t;
 }
 
+#if !OWN_VEC /* else the includer has its own G(dot) and G(norm) */
 static void G(dot)(CTX *C, NUM *o, const NUM a[3], const NUM b[3])
 {
     NUM t;
@@ -52,6 +54,7 @@ static int G(norm)(CTX *C, NUM out[3], NUM *len, const NUM x[3])
     for (int c = 0; c < 3; c++) G(div)(C, &out[c], &x[c], len);
     return G(sign)(len) > 0 ? 1 : -1;
 }
+#endif
 
 /* a light's per-scene constants */
 static void G(light_init)(CTX *C, LIGHT *o)
