@@ -583,8 +583,9 @@ static int round_pair(long double h, long double l, long double e, int clamp, do
 {
     if (!(e < INFINITY) || !isfinite(h) || !isfinite(l)) return 0;
     e = e * (1 + 0x1p-48L) + ETA;
+    /* the quick test: both ends of a wider interval round alike (the
+     * interval widened by the roundings of h + l -/+ e) */
     long double m = e + (fabsl(h) + fabsl(l)) * 0x1p-62L;
-    /* the quick test: both ends of a wider interval round alike */
     {
         long double lo = h - m, hi = h + m;
         lo = lo > 0 ? lo : 0;
@@ -608,22 +609,32 @@ static int round_pair(long double h, long double l, long double e, int clamp, do
         *out = 0;
         return 1;
     }
-    double d = (double)h;
-    if (clamp && d > 1) d = 1;
-    if (d < 0) d = 0;
-    d = finite_or_max(d);
-    if (d != 0) {
-        long double mlo = ((long double)d + next_down(d)) / 2;
-        long double below = (h - mlo) + l;
-        if (!(below > m + fabsl(below) * 0x1p-62L)) return 0;
+    double d0 = (double)h;
+    if (clamp && d0 > 1) d0 = 1;
+    if (d0 < 0) d0 = 0;
+    d0 = finite_or_max(d0);
+    /* h + l rounds to d0 or (h a midpoint, l tipping it) to a neighbour */
+    double cand[3] = {d0, d0 > 0 ? next_down(d0) : d0, d0 < DBL_MAX ? next_up(d0) : d0};
+    /* from here on, h - mlo and mhi - h are exact: only e and the rounding
+     * of the sums with l count */
+    m = e;
+    for (int i = 0; i < 3; i++) {
+        double d = cand[i];
+        if (clamp && d > 1) continue;
+        if (d != 0) {
+            long double mlo = ((long double)d + next_down(d)) / 2;
+            long double below = (h - mlo) + l;
+            if (!(below > m + fabsl(below) * 0x1p-62L)) continue;
+        }
+        if (!(clamp && d == 1) && d != DBL_MAX) {
+            long double mhi = ((long double)d + next_up(d)) / 2;
+            long double above = (mhi - h) - l;
+            if (!(above > m + fabsl(above) * 0x1p-62L)) continue;
+        }
+        *out = d;
+        return 1;
     }
-    if (!(clamp && d == 1) && d != DBL_MAX) {
-        long double mhi = ((long double)d + next_up(d)) / 2;
-        long double above = (mhi - h) - l;
-        if (!(above > m + fabsl(above) * 0x1p-62L)) return 0;
-    }
-    *out = d;
-    return 1;
+    return 0;
 }
 
 static int xx_round(const xxn *a, int clamp, double *d)
