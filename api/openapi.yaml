@@ -2,7 +2,7 @@ openapi: 3.1.0
 jsonSchemaDialect: https://spec.openapis.org/oas/3.1/dialect/base
 info:
   title: phongd
-  version: 1.1.0
+  version: 1.2.0
   summary: Phong lighting of one sphere, as a network service.
   description: |
     phongd shades one sphere with OpenGL's fixed-function Phong (or

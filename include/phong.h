@@ -150,6 +150,11 @@ struct phong_terms {
 void phong_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                         double (*rgb)[3], const struct phong_terms *terms);
 
+/* The revision of phong_shade_points' numbers, for caches and ETags: "2"
+ * since every number is the exact value rounded once (1.2.0); "1" was the
+ * long double path within the contract's bound. */
+#define PHONG_POINTS_REVISION "2"
+
 /* CANCELLATION. The _cancellable variants take a flag the caller owns and
  * may set from any thread (a deadline, a client gone): the core only reads
  * it, between points, rows and chunks of a row small enough that a set flag

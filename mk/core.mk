@@ -1,5 +1,7 @@
 # mk/core.mk -- src/core/: the pure shading core behind include/phong.h, and
-# its tests. libm and pthread only: no I/O, no allocation, no other layer.
+# its tests. libm, pthread and MPFR (the correctly rounded points' last
+# resort, phong_exact.c; it allocates its numbers, nothing else in the core
+# does): no I/O, no other layer.
 
 CORE_OBJS := $(patsubst %.c,$(B)/%.o,$(wildcard src/core/*.c))
 CORE_LIBS := -lmpfr -lgmp -lm -lpthread
@@ -14,7 +16,7 @@ CORE_LIBS := -lmpfr -lgmp -lm -lpthread
 CORE_KERNEL_CFLAGS := -O3 -fno-math-errno -fno-trapping-math
 $(B)/src/core/phong_float.o $(B)/src/core/phong_dbatch.o: CFLAGS += $(CORE_KERNEL_CFLAGS)
 $(B)/tests/unit/core_hooks.o: CFLAGS += $(CORE_KERNEL_CFLAGS)
-# The points path (x87 long double), the scalar DOUBLE arithmetic and its
+# The points path (x87 long double and its pairs), the scalar DOUBLE arithmetic and its
 # loop, the output transfer and the dispatcher gain from -O3's inlining;
 # -O3 alone changes no result (no reassociation, no contraction under
 # -std=c11). The figures are bench/RESULTS.md's.

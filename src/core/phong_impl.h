@@ -20,8 +20,9 @@
  * phong__trace_double's ray that keeps I unclamped; it calls phong_shade.c
  * only.
  *
- * phong_points.c (phong_shade_points, in long double) stands apart and uses
- * none of this. Test-only entry points are in phong_test.h. */
+ * phong_points.c (phong_shade_points: its threads) and phong_exact.c (one
+ * point's correctly rounded numbers, phong_exact.h) stand apart and use none
+ * of this. Test-only entry points are in phong_test.h. */
 #ifndef PHONGD_PHONG_IMPL_H
 #define PHONGD_PHONG_IMPL_H
 

@@ -348,9 +348,11 @@ static int scene_prologue(const struct handler_env *env, const struct handler_re
         return set_problem(rs, &pb);
     }
     *t1 = now();
-    /* the encoder's revision too: the same scene and version from a build
-     * whose PNG bytes differ must not share an ETag */
-    bool keyed = etag_scene(sc, sep, PHONGD_VERSION "+png" PNGOUT_REVISION, rs->etag,
+    /* the encoder's and the points arithmetic's revisions too: the same
+     * scene and version from a build whose bytes differ must not share an
+     * ETag */
+    bool keyed = etag_scene(sc, sep, PHONGD_VERSION "+png" PNGOUT_REVISION "+points" PHONG_POINTS_REVISION,
+                            rs->etag,
                             env->cache ? key : NULL);
     if (get) rs->cache_control = HANDLER_CACHE_CONTROL_GET;
     if (etag_none_match(rq->if_none_match, rs->etag)) {

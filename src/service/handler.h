@@ -49,7 +49,7 @@ struct cache;
 
 /* The version /metrics, --version and the ready line report. */
 #ifndef PHONGD_VERSION
-#define PHONGD_VERSION "1.1.0"
+#define PHONGD_VERSION "1.2.0"
 #endif
 
 /* api/openapi.yaml, embedded at build time (mk/service.mk generates it). */

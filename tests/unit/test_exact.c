@@ -17,6 +17,7 @@
  *
  * PHONG_EXACT_POINTS=n changes the random set's size (points; 15 values
  * each). The slow-path fractions are printed (figures, not checks). */
+#include <cjson/cJSON.h>
 #include <dirent.h>
 #include <float.h>
 #include <math.h>
@@ -66,7 +67,7 @@ static void pack(const double rgb[3], double t[4][3], double v[REF_CR_VALUES])
     }
 }
 
-static unsigned long n_values, n_points, n_undecided, n_sides;
+static unsigned long n_values, n_points, n_undecided, n_sides, n_amb;
 
 /* 1 if got equals the reference's values for some allowed side */
 static int matches(const struct phong_scene *s, const double p[3], const double got[REF_CR_VALUES], int count)
@@ -74,6 +75,7 @@ static int matches(const struct phong_scene *s, const double p[3], const double 
     double want[REF_CR_VALUES];
     int m = ref_cr_point(s, p, 0, want);
     if (count && m < 0) n_undecided++;
+    if (count && m > 0) n_amb++;
     int eq = 1;
     for (int k = 0; k < REF_CR_VALUES; k++) eq &= same(got[k], want[k]);
     if (eq || m <= 0) return eq;
@@ -248,14 +250,38 @@ static void hard_scene(struct rscene *r, int kind, double (*p)[3], size_t n)
         double N[3];
         rdir(N);
         for (int c = 0; c < 3; c++) p[k][c] = s->center[c] + s->radius * N[c] * range(0.5, 2);
-        if (kind == 0 && k == 0) {
-            /* a grazing directional light: direction perpendicular to N */
+        if (kind == 0) {
+            /* a grazing directional light: every point's normal
+             * perpendicular to its direction (ndl within about 1e-16 of 0),
+             * with a specular term, where the light switches on */
             L->type = PHONG_LIGHT_DIRECTIONAL;
-            double a[3];
+            if (k == 0) rdir(L->direction);
+            double a[3], *D = L->direction;
             rdir(a);
-            L->direction[0] = N[1] * a[2] - N[2] * a[1];
-            L->direction[1] = N[2] * a[0] - N[0] * a[2];
-            L->direction[2] = N[0] * a[1] - N[1] * a[0];
+            N[0] = D[1] * a[2] - D[2] * a[1];
+            N[1] = D[2] * a[0] - D[0] * a[2];
+            N[2] = D[0] * a[1] - D[1] * a[0];
+            double l = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]);
+            for (int c = 0; c < 3; c++) {
+                p[k][c] = s->center[c] + s->radius * N[c] / l * range(0.5, 2);
+                s->material.specular[c] = L->specular[c] = range(0.1, 1);
+            }
+            s->material.shininess = shins[pick(12)];
+        }
+        if (kind == 3 && k == 0) {
+            /* Blinn-Phong with L + V = 0 at the point: the light shines
+             * from the eye's side straight through it */
+            s->specular_model = PHONG_MODEL_BLINN_PHONG;
+            s->camera.projection = PHONG_PERSPECTIVE;
+            s->local_viewer = true;
+            L->type = PHONG_LIGHT_DIRECTIONAL;
+            double P[3];
+            for (int c = 0; c < 3; c++) {
+                P[c] = s->center[c] + s->radius * N[c];
+                p[k][c] = P[c];
+                L->direction[c] = s->camera.eye[c] - P[c];
+                s->material.specular[c] = L->specular[c] = range(0.1, 1);
+            }
         }
         if (kind == 1) {
             /* eye, light and normal aligned: R.V = 1, the highlight's peak */
@@ -418,6 +444,17 @@ static int tree_scenes(const char *dir, unsigned *nfiles, unsigned *nint)
         size_t len;
         char *body = slurp(path, &len);
         if (!body) continue;
+        /* an API case ({"endpoint", "status", "body"}): the body of a 200 */
+        cJSON *j = cJSON_Parse(body);
+        cJSON *jb = j ? cJSON_GetObjectItemCaseSensitive(j, "body") : NULL;
+        cJSON *js = j ? cJSON_GetObjectItemCaseSensitive(j, "status") : NULL;
+        if (jb && cJSON_IsObject(jb) && cJSON_IsNumber(js) && js->valuedouble == 200) {
+            char *inner = cJSON_PrintUnformatted(jb);
+            free(body);
+            body = inner;
+            len = strlen(inner);
+        }
+        cJSON_Delete(j);
         struct limits lim = limits_default();
         struct scene sc;
         struct problem pb = {0};
@@ -496,15 +533,15 @@ int main(void)
            (unsigned long)target, bad);
     checkf(vr >= 1000000 || e, "the random set has at least 10^6 values (%lu)", vr);
     bad = 0;
-    for (int i = 0; i < 3000; i++) {
+    for (int i = 0; i < 4000; i++) {
         struct rscene r;
         double p[4][3];
-        int kind = i % 3;
+        int kind = i % 4;
         size_t n = kind == 1 ? 1 : 4;
         hard_scene(&r, kind, p, n);
         bad += check_scene(&r.s, (const double(*)[3])p, n, "hard", &shard);
     }
-    checkf(bad == 0, "hard scenes (grazing, aligned, cone edges): all correctly rounded (%d points not)", bad);
+    checkf(bad == 0, "hard scenes (grazing, aligned, cone edges, L + V = 0): all correctly rounded (%d points not)", bad);
     bad = constructed();
     checkf(bad == 0, "constructed midpoints and near-midpoints, subnormal to 1: all correctly rounded (%d not)", bad);
     unsigned nf = 0, ni = 0;
@@ -514,9 +551,9 @@ int main(void)
            bad);
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
-    printf("# slow path (MPFR): random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f %%); "
-           "%lu points took a side of a discontinuity\n",
+    printf("# past the long double try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f %%); "
+           "%lu points within 1e-14 of a discontinuity, %lu of them on the side the reference does not take first\n",
            srand.slow, srand.points, 100.0 * (double)srand.slow / (double)srand.points, shard.slow, shard.points,
-           100.0 * (double)shard.slow / (double)shard.points, n_sides);
+           100.0 * (double)shard.slow / (double)shard.points, n_amb, n_sides);
     return test_report("test_exact");
 }
