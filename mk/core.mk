@@ -30,8 +30,8 @@ $(B)/src/core/phong.o $(B)/src/core/phong_shade.o $(B)/src/core/phong_colour.o \
 # scene layer's objects).
 CORE_KERNEL_OBJS := $(B)/src/core/phong_float.o $(B)/src/core/phong_dbatch.o
 $(B)/tests/unit/test_phong: $(filter-out $(CORE_KERNEL_OBJS),$(CORE_OBJS)) $(B)/tests/unit/core_hooks.o \
-    $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
-$(B)/tests/unit/test_phong: TEST_LIBS = -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
+    $(B)/tests/ref/ref_mpfr.o $(B)/tests/ref/ref_cr.o $(UTIL_OBJS)
+$(B)/tests/unit/test_phong: TEST_LIBS = -lmpfi -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
 # test_phong counts the rows the batched kernel renders (its own wrapper of
 # phong__render_row_dbatch, which phong.c calls), to show the batch really ran.
 $(B)/tests/unit/test_phong: LDFLAGS += -Wl,--wrap=phong__render_row_dbatch

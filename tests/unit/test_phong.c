@@ -18,6 +18,7 @@
 #include "phong.h"
 #include "../testhelp.h"
 #include "../ref/ref_mpfr.h"
+#include "../ref/ref_cr.h"
 #include "core/phong_test.h" /* the core's private pieces and test entry points, tested directly */
 #include "scene.h"            /* scene_term_material: how a render gets image.term */
 
@@ -95,7 +96,7 @@ static double largest_exponent(const struct phong_scene *s)
 }
 
 static double pt_max_scaled, pt_max_abs;
-static unsigned long pt_count, pt_exempt, pt_exempt_over;
+static unsigned long pt_count, pt_exempt, pt_exempt_over, pt_cr_count, pt_cr_bad;
 
 /* Checks n points against the reference; returns the number of failures. */
 static int check_points(const struct phong_scene *s, const double (*p)[3], size_t n, const char *what)
@@ -147,6 +148,30 @@ static int check_points(const struct phong_scene *s, const double (*p)[3], size_
                                what, k, p[k][0], p[k][1], p[k][2], c, t, got[t], want[t], err, bound);
                 }
             }
+        }
+        /* 1.2: every value the exact one rounded once (ref_cr.h), on some
+         * side of a discontinuity within 1e-14; a point that rounded onto
+         * the centre (radius 1e-100 at 1e100) is no valid request (422) */
+        if (p[k][0] == s->center[0] && p[k][1] == s->center[1] && p[k][2] == s->center[2]) continue;
+        double gv[REF_CR_VALUES], wv[REF_CR_VALUES];
+        for (int c = 0; c < 3; c++) {
+            gv[c] = rgb[k][c];
+            gv[3 + c] = te[k][c];
+            gv[6 + c] = ta[k][c];
+            gv[9 + c] = td[k][c];
+            gv[12 + c] = ts[k][c];
+        }
+        int m = ref_cr_point(s, p[k], 0, wv), eq = memcmp(gv, wv, sizeof gv) == 0;
+        for (unsigned sides = 1; !eq && m > 0 && sides < 1u << (m < 10 ? m : 10); sides++) {
+            ref_cr_point(s, p[k], sides, wv);
+            eq = memcmp(gv, wv, sizeof gv) == 0;
+        }
+        pt_cr_count++;
+        if (!eq && pt_cr_bad++ < 5) {
+            ref_cr_point(s, p[k], 0, wv);
+            for (int i = 0; i < REF_CR_VALUES; i++)
+                if (memcmp(&gv[i], &wv[i], sizeof gv[i]))
+                    printf("# %s: point %zu value %d: %.17g, correctly rounded %.17g\n", what, k, i, gv[i], wv[i]);
         }
     }
     mem_free(rgb);
@@ -1827,7 +1852,10 @@ int main(void)
     test_terms(seed);
     test_cancel_same(seed);
     test_cancel_latency();
-    printf("# points (long double path): max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
+    checkf(pt_cr_count > 0 && pt_cr_bad == 0,
+           "every value of the %lu points the checks above shade is correctly rounded (%lu points not)", pt_cr_count,
+           pt_cr_bad);
+    printf("# points: max error %.3g of the contract's bound (max relative error %.3g) over %lu points (%lu exempt, of which %lu values beyond the bound)\n",
            pt_max_scaled, pt_max_abs, pt_count, pt_exempt, pt_exempt_over);
     printf("# image double: max %u LSB, %.4f %% exact over %lu channel values (%lu pixels excepted)\n", st_double.maxlsb,
            st_double.values ? 100.0 * st_double.exact / st_double.values : 100.0, st_double.values, st_double.excepted);
