@@ -50,6 +50,7 @@
 #define ETA (4 * LDBL_TRUE_MIN)
 #define LD_U (LDBL_EPSILON / 2)
 #define LD_LIBM 0x1p-61L
+#define LD_INF ((long double)INFINITY)
 
 /* a double beyond the range is written as DBL_MAX (JSON has no infinity) */
 static inline double finite_or_max(double d)
@@ -72,7 +73,7 @@ static inline long double ld_r(long double v)
 static inline void ld_set_d(struct ld_ctx *C, ldn *o, double d)
 {
     (void)C;
-    o->v = d;
+    o->v = (long double)d;
     o->e = 0;
 }
 static inline void ld_set(struct ld_ctx *C, ldn *o, const ldn *a)
@@ -108,7 +109,7 @@ static inline void ld_div(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
     long double bv = fabsl(b->v);
     if (!(bv > 2 * b->e)) {
         o->v = 0;
-        o->e = INFINITY;
+        o->e = LD_INF;
         return;
     }
     long double q = a->v / b->v;
@@ -208,7 +209,7 @@ static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
     if (omx->v + omx->e >= 1) {
         /* s in [0, s_hi], s_hi = 1 - (omx - e) <= 2 e: the power in [0, s_hi^n] */
         long double sh = (1 - omx->v + omx->e) * INFL;
-        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
         o->v = b * 0.5L;
         o->e = b * 0.5L * INFL;
         return;
@@ -226,7 +227,7 @@ static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
     long double dy = ((long double)n * dt * INFL + ld_r(y)) * INFL;
     if (!(dy <= 0.5L)) {
         o->v = 0;
-        o->e = INFINITY;
+        o->e = LD_INF;
         return;
     }
     long double f = expl(y);
@@ -323,7 +324,7 @@ static inline long double xx_r(long double h)
 static inline void xx_set_d(struct xx_ctx *C, xxn *o, double d)
 {
     (void)C;
-    o->h = d;
+    o->h = (long double)d;
     o->l = 0;
     o->e = 0;
 }
@@ -379,7 +380,7 @@ static inline void xx_div(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
     long double bv = xx_abs(b);
     if (!(bv > 2 * b->e) || b->h == 0) {
         o->h = o->l = 0;
-        o->e = INFINITY;
+        o->e = LD_INF;
         return;
     }
     long double ea = a->e, eb = b->e;
@@ -480,7 +481,7 @@ static void xx_pow1m(struct xx_ctx *C, xxn *o, const xxn *omx, double n)
     if (s == 0) {
         /* s in [0, s_hi]: the power in [0, s_hi^n] */
         long double sh = (x.h + 2 * fabsl(x.l) + x.e) * INFL;
-        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
         o->h = b * 0.5L;
         o->l = 0;
         o->e = b * 0.5L * INFL;
@@ -488,7 +489,7 @@ static void xx_pow1m(struct xx_ctx *C, xxn *o, const xxn *omx, double n)
     }
     if (!(n == floor(n) && n <= 4294967295.0)) { /* no pair log and exp: MPFR's */
         o->h = o->l = 0;
-        o->e = INFINITY;
+        o->e = LD_INF;
         return;
     }
     /* binary powering, each product by the rules; below 2^-16000 the power
@@ -581,7 +582,7 @@ static inline double next_down(double d)
 
 static int round_pair(long double h, long double l, long double e, int clamp, double *out)
 {
-    if (!(e < INFINITY) || !isfinite(h) || !isfinite(l)) return 0;
+    if (!(e < LD_INF) || !isfinite(h) || !isfinite(l)) return 0;
     e = e * (1 + 0x1p-48L) + ETA;
     /* the quick test: both ends of a wider interval round alike (the
      * interval widened by the roundings of h + l -/+ e) */
@@ -622,12 +623,12 @@ static int round_pair(long double h, long double l, long double e, int clamp, do
         double d = cand[i];
         if (clamp && d > 1) continue;
         if (d != 0) {
-            long double mlo = ((long double)d + next_down(d)) / 2;
+            long double mlo = ((long double)d + (long double)next_down(d)) / 2;
             long double below = (h - mlo) + l;
             if (!(below > m + fabsl(below) * 0x1p-62L)) continue;
         }
         if (!(clamp && d == 1) && d != DBL_MAX) {
-            long double mhi = ((long double)d + next_up(d)) / 2;
+            long double mhi = ((long double)d + (long double)next_up(d)) / 2;
             long double above = (mhi - h) - l;
             if (!(above > m + fabsl(above) * 0x1p-62L)) continue;
         }
@@ -718,7 +719,7 @@ static void mp_div(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
     long double bd = mp_dn(b->v), ea = a->e, eb = b->e;
     if (!(bd > eb)) {
         mpfr_set_zero(o->v, 1);
-        o->e = INFINITY;
+        o->e = LD_INF;
         return;
     }
     int t = mpfr_div(o->v, a->v, b->v, MPFR_RNDN);
@@ -800,14 +801,14 @@ static void mp_pow1m(struct mp_ctx *C, mpn *o, const mpn *omx, double n)
     } else if (!(s > 0 && xd > x.e)) {
         /* s in [0, s_hi]: the power in [0, s_hi^n] */
         long double sh = ((s > 0 ? mp_up(x.v) : 0) + x.e) * INFL;
-        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
         mpfr_set_ld(o->v, b * 0.5L, MPFR_RNDN);
         o->e = b * 0.5L * INFL;
     } else {
         long double D = (long double)n * x.e / (xd - x.e) * INFL * INFL;
         if (!(D <= 0.5L)) {
             mpfr_set_zero(o->v, 1);
-            o->e = INFINITY;
+            o->e = LD_INF;
         } else {
             int t;
             if (n == floor(n) && n <= 4294967295.0) {
@@ -870,10 +871,10 @@ static int ld_round(const ldn *a, int clamp, double *d)
 /* the same for MPFR; center: round v alone (the last precision) */
 static int mp_round(const struct mp_ctx *C, const mpn *a, int clamp, int center, double *d)
 {
-    if (!(a->e < INFINITY) && !center) return 0;
+    if (!(a->e < LD_INF) && !center) return 0;
     mpfr_t lo, hi;
     mpfr_inits2(C->p + 64, lo, hi, (mpfr_ptr)0);
-    if (center || !(a->e < INFINITY)) {
+    if (center || !(a->e < LD_INF)) {
         mpfr_set(lo, a->v, MPFR_RNDN);
         mpfr_set(hi, a->v, MPFR_RNDN);
     } else {

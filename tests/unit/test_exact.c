@@ -498,7 +498,7 @@ static void break_on_purpose(void)
             for (int i = 0; i < REF_CR_VALUES; i++) {
                 double keep = got[i];
                 for (int dir = 0; dir < 2; dir++) {
-                    got[i] = nextafter(keep, dir ? INFINITY : -INFINITY);
+                    got[i] = nextafter(keep, dir ? HUGE_VAL : -HUGE_VAL);
                     if (i < 3 && (got[i] > 1 || got[i] < 0)) continue; /* not a clamped value */
                     if (got[i] < 0) continue;
                     tried++;
