@@ -45,6 +45,17 @@ $(B)/bench/bench_exact: $(B)/bench/bench_exact.o $(B)/bench/base_points.o $(CORE
     $(UTIL_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SCENE_LIBS) $(CORE_LIBS)
 
+# The same kernel under its own names, in a daemon of its own: the end-to-end
+# baseline of bench/exact_e2e.py (POST /v1/intensities on both daemons).
+BENCH_TOOLS += $(B)/bench/phongd-base
+$(B)/bench/base_points_plain.o: bench/baseline/phong_points_b017fca.c | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) -O3 -c -o $@ $<
+$(B)/bench/phongd-base: $(B)/src/service/main.o $(B)/src/service/http.o \
+    $(filter-out $(B)/src/core/phong_points.o $(B)/src/core/phong_exact.o,$(HANDLER_OBJS)) \
+    $(B)/bench/base_points_plain.o
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
+
 # The intensities printer against snprintf + strtod (the ratio test_intensities
 # no longer asserts: a timing is a figure for the report, not a test).
 $(B)/bench/bench_print: $(B)/bench/bench_print.o $(B)/src/output/intensities.o $(UTIL_OBJS)
