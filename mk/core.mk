@@ -20,7 +20,9 @@ $(B)/tests/unit/core_hooks.o: CFLAGS += $(CORE_KERNEL_CFLAGS)
 # loop, the output transfer and the dispatcher gain from -O3's inlining;
 # -O3 alone changes no result (no reassociation, no contraction under
 # -std=c11). The figures are bench/RESULTS.md's.
-$(B)/src/core/phong_points.o $(B)/src/core/phong_exact.o: CFLAGS += -O3
+$(B)/src/core/phong_points.o: CFLAGS += -O3
+# phong_exact.c: sqrtl inline (no errno to set); neither flag changes a result
+$(B)/src/core/phong_exact.o: CFLAGS += -O3 -fno-math-errno -fno-trapping-math
 $(B)/src/core/phong.o $(B)/src/core/phong_shade.o $(B)/src/core/phong_colour.o \
     $(B)/src/core/phong_scalar.o: CFLAGS += -O3
 

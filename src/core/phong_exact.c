@@ -1,42 +1,55 @@
 /* phong_exact.c -- see phong_exact.h: the correctly rounded intensities of
  * one point, by Ziv's strategy over a running error analysis.
  *
- * THE ANALYSIS. Every quantity is a pair (v, e): a computed value v and a
- * bound e with |exact - v| <= e, where exact is the value of the same formula
- * on exact reals. Each operation propagates the operands' bounds by the
- * first-order-exact rules below and adds its own rounding:
+ * THE ANALYSIS. Every quantity is a value v and a bound e with
+ * |exact - v| <= e, where exact is the value of the same formula on exact
+ * reals (the formulas are phong_exact_eval.inc's, written once for the three
+ * arithmetics below). Each operation propagates its operands' bounds by
+ * rules that are exact, not first-order, and adds its own rounding:
  *
  *   a + b   e = ea + eb + rnd
  *   a * b   e = |a| eb + |b| ea + ea eb + rnd
- *   a / b   e = (ea + |a / b| eb) / (|b| - eb) + rnd    (needs |b| > eb)
- *   sqrt a  e = ea / sqrt(a) + rnd                      (a > ea; else
+ *   a / b   e = (ea + |a / b| eb) / (|b| - eb) + rnd    (needs |b| > 2 eb)
+ *   sqrt a  e = ea / sqrt(a) + rnd                      (a > 2 ea; else
  *                                                        sqrt(max(a, 0) + ea))
+ *   a . b   e = sum(|a_i| eb_i + |b_i| ea_i + ea_i eb_i) + 3 u sum |a_i b_i|
  *   x ^ n   e = x^n (D + D^2) + rnd, D = n ex / (x - ex) (|log x| moves by
  *           at most ex / (x - ex), and e^D - 1 <= D + D^2 for D <= 1)
  *   cos a   e = ea + rnd                                (cos is 1-Lipschitz)
  *
  * where rnd is the operation's own rounding: u |v| for a result rounded to
- * nearest with unit roundoff u (2^-64 in x87's long double, 2^-p in MPFR at
- * p bits), 0 when MPFR reports the result exact. The bounds are themselves
- * computed in long double, rounded to nearest: each is multiplied by INFL =
- * 1 + 2^-56 after every step, which covers the few roundings (2^-64 each) of
- * its own formula, and gets ETA (a few of long double's smallest subnormals)
- * for underflow. Negation, halving and copying are exact; max(0, x) and
- * min(1, x) keep the bound (both are 1-Lipschitz, and the exact N.L is at
- * most 1).
+ * nearest with unit roundoff u (2^-64 in x87's long double; 64 u^2 = 2^-122
+ * for the pairs, whose algorithms' proven bounds are at most 15 u^2; 2^-p in
+ * MPFR at p bits, and 0 when MPFR reports the result exact). Negation,
+ * halving and copying are exact; max(0, x) and min(1, x) keep the bound
+ * (both are 1-Lipschitz, and the exact N.L is at most 1).
+ *
+ * The bounds are themselves computed in long double, rounded to nearest, so
+ * each may come out low by 2^-64 a step. In the long double and pair
+ * arithmetics every bound is a sum of products of non-negative terms (the
+ * denominators |b| - eb and sqrt(a) are kept at least half their first
+ * term), so after k steps it is low by at most a factor (1 - 2^-64)^k: the
+ * rounding test multiplies it by 1 + 2^-48, which covers k up to 2^15,
+ * beyond what a point with the most lights takes. No product or quotient of
+ * the scene's doubles leaves long double's normal range (the smallest is
+ * above 1e-2600, the range ends at 1e-4931), so underflow adds nothing there
+ * but in the powers, which carry LDBL_MIN for it. The MPFR path multiplies
+ * each bound by INFL = 1 + 2^-56 after every step instead, and adds ETA, as
+ * its values can be far smaller than a double.
  *
  * The long double powers x^n for n other than 1 use glibc's log1pl and expl;
  * their bound trusts each to 2^-61 relative (LD_LIBM: 8 units of the last
  * place; glibc's own tables of measured errors, libm-test-ulps, give at
- * most 2 or 3 for x86-64's long double exp and log1p). Every other step,
- * including the cosine of a cutoff (computed once per scene by MPFR), is
- * bounded by the rules above alone. MPFR's functions are correctly rounded
- * (its documented guarantee), so its bounds use the rules alone.
+ * most 2 or 3 for x86-64's long double exp and log1p). This is the one
+ * assumption outside the rules above. The pairs compute integral powers by
+ * binary powering and leave other powers to MPFR, whose functions are
+ * correctly rounded (its documented guarantee). The cosine of a cutoff is
+ * MPFR's, once per scene.
  *
- * ROUNDING. A value is done when v - e and v + e (widened by 2^-62 |v| for
- * the rounding of the subtraction itself, clamped to [0, 1] for rgb and at 0
- * below for every term, as the exact values are never negative) round to the
- * same double: rounding is monotone, so the exact value rounds to it too.
+ * ROUNDING. A value is done when every real within its bound rounds to the
+ * same double (round_pair): rounding is monotone, so the exact value rounds
+ * to it too. The exact values are never negative, and rgb is clamped to
+ * [0, 1] first (the clamp is monotone as well).
  */
 #include "core/phong_exact.h"
 
