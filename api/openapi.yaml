@@ -289,6 +289,18 @@ paths:
         order; with `"terms": true` also the unclamped sums of the four
         terms. Every number is printed so that it reads back as the same
         double.
+
+        Since 1.2.0 every number is correctly rounded: the exact real value
+        of the contract's formulas on the request's doubles (the projection
+        of the point included), rounded once to the nearest double, ties to
+        even, with no absolute tolerance near 0 (a term beyond the double
+        range is the largest double). A point within 1e-14 of a
+        discontinuity (a grazing light, a cone's edge, `L + V = 0`, the
+        inside test) gets the correctly rounded values of the side its
+        exact value lies on, or of the threshold's side where no 8192-bit
+        evaluation can tell. The same request gives the same bits on every
+        machine. The cost is a few times the 1.1 arithmetic per point
+        (`bench/EXACT.md`); the rendered images are unchanged.
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
       requestBody:

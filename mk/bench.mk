@@ -6,6 +6,8 @@
 #                      and OSMesa peers; writes bench/RESULTS.md,
 #                      bench/speed-vs-error.png and bench/PERFORMANCE.md, and
 #                      puts the latter into README.md (bench/readme_perf.py)
+#   make bench-exact   the correctly rounded intensities against the 1.1
+#                      kernel, side by side: bench/EXACT.md (also in make bench)
 #   make bench-quick   a subset (< 1 min) into $(B)/bench/quick/ (the committed
 #                      report is only ever written by the full run)
 #
@@ -75,6 +77,13 @@ bench-tools: $(PROGRAMS) $(BENCH_TOOLS)
 bench: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode full --build $(B) --report bench
 	$(BENCH_PY) bench/readme_perf.py bench/PERFORMANCE.md README.md
+	$(BENCH_PY) bench/exact_report.py $(B) bench/EXACT.md
+
+# The correctly rounded intensities against the 1.1 kernel alone (issue 24):
+# bench/EXACT.md, a few minutes
+.PHONY: bench-exact
+bench-exact: $(B)/bench/bench_exact $(B)/bench/phongd-base $(B)/phongd
+	$(BENCH_PY) bench/exact_report.py $(B) bench/EXACT.md
 
 bench-quick: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode quick --build $(B) \
