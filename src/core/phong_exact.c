@@ -921,6 +921,7 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     xx_scene_prep(&D, s, &x->xs);
     for (size_t i = 0; i < x->nl; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT) xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
+    mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
 }
 
 /* value k of 15: rgb channel k (k < 3), else term (k - 3) / 3, channel (k - 3) % 3 */
@@ -991,5 +992,8 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
         }
         if (!left || C.cap) break;
     }
+    /* MPFR keeps pi and the like per thread; a thread of the caller's that
+     * ends would lose them: give them back now (this try is rare) */
+    mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE);
     return (unsigned)prec;
 }

@@ -26,6 +26,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include <mpfr.h>
+
 #include "phong.h"
 #include "scene.h"
 #include "core/phong_exact.h"
@@ -514,6 +516,8 @@ static void break_on_purpose(void)
 
 int main(void)
 {
+    /* the points' threads call MPFR at once: its caches must be per thread */
+    check(mpfr_buildopt_tls_p(), "MPFR is built thread-safe (thread-local caches)");
     const char *e = getenv("PHONG_EXACT_POINTS");
     size_t target = e ? (size_t)strtoul(e, NULL, 10) : 68000;
     struct slow srand = {0, 0}, shard = {0, 0};
