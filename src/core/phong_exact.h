@@ -8,12 +8,13 @@
  * Every number written is the exact value of the contract's formulas (on the
  * scene's and the point's doubles) rounded once to the nearest double, ties
  * to even: rgb clamped to [0, 1], the terms unclamped, a term beyond
- * DBL_MAX written as DBL_MAX. Where a decision of the formulas (ndl > 0 for a
- * light with specular, the spot cone, Blinn-Phong's L + V = 0, the inside
- * test, E = P, d = 0) cannot be told from the threshold at the largest
- * precision (PHONG__EXACT_PREC_MAX bits), the point is taken as lying on the
- * threshold: the contract lets such a point take either side, and the values
- * are the correctly rounded ones of that side.
+ * DBL_MAX written as DBL_MAX. The decisions the contract lets take either
+ * side within 1e-14 (ndl > 0 for a light with specular, the spot cone,
+ * Blinn-Phong's L + V = 0, the inside test) are taken with thresholds moved
+ * by 1e-14 towards the side taken on them (phong_exact_eval.inc); where a
+ * decision (E = P, d = 0 too) cannot be told from its threshold at the
+ * largest precision (PHONG__EXACT_PREC_MAX bits), the point is taken as
+ * lying on it. The values are the correctly rounded ones of the side taken.
  *
  * How (Ziv's strategy): one evaluation in long double that carries, beside
  * every value, a proven bound on its distance to the exact value (a running

@@ -17,8 +17,17 @@
  * for unit vectors, and keep the bounds small where the plain forms cancel.
  * A decision (a branch of the formulas) is taken only where the bound shows
  * its side; otherwise C->undec is set and the threshold's side is taken, so
- * that at the last precision the point is evaluated as lying on it.
+ * that at the last precision the point is evaluated as lying on it. The
+ * contract lets a point within 1e-14 of a discontinuity take either side
+ * (ndl, c - cos(cutoff), |L + V|, |O - C| - r relative to r): those
+ * thresholds are moved by BAND = 1e-14 towards the side taken on them, so
+ * that a point exactly on the contract's threshold (ndl = 0 from irrational
+ * steps, which no precision can prove 0) is decided at once, never at the
+ * last precision.
  */
+#ifndef PHONG__EXACT_BAND
+#define PHONG__EXACT_BAND 1e-14
+#endif
 
 /* the side of a decision: s (+1, -1) when known, else the threshold's side t */
 static int G(decide)(CTX *C, int s, int t)
@@ -161,10 +170,14 @@ static void G(scene_prep)(CTX *C, const struct phong_scene *s, SCENE *X)
     X->persp = cam->projection == PHONG_PERSPECTIVE;
     X->localv = X->persp && s->local_viewer;
     X->blinn = s->specular_model == PHONG_MODEL_BLINN_PHONG;
-    /* inside: |Ep|^2 - r^2 < 0 (0 when it cannot be told: decided per point) */
+    /* inside: |Ep|^2 - r^2 + BAND r^2 < 0 (0 when it cannot be told:
+     * decided per point) */
     G(dot)(C, &a, X->Ep, X->Ep);
     G(mul)(C, &b, &X->r, &X->r);
     G(sub)(C, &a, &a, &b);
+    G(set_d)(C, &g[0], PHONG__EXACT_BAND);
+    G(mul)(C, &b, &b, &g[0]);
+    G(add)(C, &a, &a, &b);
     X->eye_inside = !X->persp ? -1 : G(sign)(&a) < 0 ? 1 : G(sign)(&a) > 0 || G(zero)(&a) ? -1 : 0;
     X->shin = s->material.shininess;
     for (int c = 0; c < 3; c++) {
@@ -226,6 +239,8 @@ static void G(light_at)(CTX *C, const SCENE *X, const LIGHT *ll, const NUM P[3],
                 G(dot)(C, &t, L, ll->S);
                 G(neg)(&t, &t);
                 G(sub)(C, &t, &t, &ll->cosc);
+                G(set_d)(C, &f, PHONG__EXACT_BAND); /* in the cone from c >= cos(cutoff) - BAND */
+                G(add)(C, &t, &t, &f);
                 if (G(decide)(C, G(sign)(&t) < 0 ? -1 : G(sign)(&t) > 0 || G(zero)(&t) ? 1 : 0, 1) < 0)
                     goto done;
             }
@@ -247,9 +262,11 @@ static void G(light_at)(CTX *C, const SCENE *X, const LIGHT *ll, const NUM P[3],
     G(min1)(C, &ndl, &ndl); /* the exact N.L is at most 1 */
     bool spec = ll->spec && V;
     if (spec) {
-        /* the specular term switches on at ndl > 0: a decision; ndl = 0 is
-         * the unlit side */
-        if (G(decide)(C, G(sign)(&ndl) > 0 ? 1 : G(sign)(&ndl) < 0 || G(zero)(&ndl) ? -1 : 0, -1) < 0)
+        /* the specular term switches on at ndl > 0: a decision, taken at
+         * ndl > BAND; ndl = BAND is the unlit side */
+        G(set_d)(C, &f, PHONG__EXACT_BAND);
+        G(sub)(C, &t, &ndl, &f);
+        if (G(decide)(C, G(sign)(&t) > 0 ? 1 : G(sign)(&t) < 0 || G(zero)(&t) ? -1 : 0, -1) < 0)
             goto done;
     } else {
         /* max(0, ndl) is continuous: no decision */
@@ -280,8 +297,11 @@ static void G(light_at)(CTX *C, const SCENE *X, const LIGHT *ll, const NUM P[3],
             G(add)(C, &t3[c], &L[c], &V[c]);
         }
         int nz = G(norm)(C, H, &d, t3);
-        /* s = 0 where L + V = 0 (the threshold's side) */
-        if (nz == 0 || G(decide)(C, nz > 0 ? 1 : 0, -1) < 0) {
+        /* s = 0 where |L + V| <= BAND (the threshold's side) */
+        G(set_d)(C, &f, PHONG__EXACT_BAND);
+        G(sub)(C, &t, &d, &f);
+        int far = G(sign)(&t) > 0 ? 1 : G(sign)(&t) < 0 || G(zero)(&t) ? -1 : 0;
+        if (nz == 0 || G(decide)(C, far, -1) < 0) {
             G(set_d)(C, &omx, 1);
         } else {
             for (int c = 0; c < 3; c++) G(sub)(C, &t3[c], &N[c], &H[c]);
@@ -354,6 +374,10 @@ static void G(point)(CTX *C, const struct phong_scene *s, const SCENE *X, const 
         G(dot)(C, &a, V, V);
         G(mul)(C, &b, &X->r, &X->r);
         G(sub)(C, &a, &a, &b);
+        /* inside from |O - C|^2 < r^2 (1 - BAND): |O - C| - r within BAND r */
+        G(set_d)(C, &len, PHONG__EXACT_BAND);
+        G(mul)(C, &b, &b, &len);
+        G(add)(C, &a, &a, &b);
         inside = G(decide)(C, G(sign)(&a) < 0 ? 1 : G(sign)(&a) > 0 || G(zero)(&a) ? -1 : 0, -1);
     }
     for (int c = 0; c < 3; c++) {

@@ -480,6 +480,59 @@ static int tree_scenes(const char *dir, unsigned *nfiles, unsigned *nint)
     return bad;
 }
 
+/* ---- decisions on the contract's thresholds, and many lights ---- */
+
+static void special_cases(void)
+{
+    /* ndl = 0 exactly, through irrational steps (N = (1, 1, 0) / sqrt 2, L
+     * = (1, -1, 0) / sqrt 2): no precision proves it 0, so the 1e-14 band
+     * must decide it in long double, not MPFR at its largest precision */
+    struct phong_light l[70];
+    memset(l, 0, sizeof l);
+    struct phong_scene s;
+    memset(&s, 0, sizeof s);
+    s.radius = 1;
+    s.camera.projection = PHONG_PERSPECTIVE;
+    s.camera.eye[2] = 4;
+    s.camera.up[1] = 1;
+    s.camera.fov = 45;
+    s.camera.view_height = 2.5;
+    s.local_viewer = true;
+    for (int c = 0; c < 3; c++) s.material.specular[c] = s.material.diffuse[c] = s.material.ambient[c] = 0.5;
+    s.material.shininess = 7;
+    s.lights = l;
+    s.nlights = 1;
+    l[0].type = PHONG_LIGHT_DIRECTIONAL;
+    l[0].direction[0] = -1;
+    l[0].direction[1] = 1;
+    for (int c = 0; c < 3; c++) l[0].diffuse[c] = l[0].specular[c] = l[0].ambient[c] = 1;
+    static struct phong__exact ex;
+    phong__exact_init(&ex, &s);
+    double p[1][3] = {{1, 1, 0}}, rgb[3], t[4][3];
+    checkf(phong__exact_point(&ex, p[0], rgb, t) == 0, "a light grazing a point exactly (ndl = 0 by irrational steps) is decided in long double");
+    int bad = check_scene(&s, (const double(*)[3])p, 1, "exact graze", NULL);
+    checkf(bad == 0, "and correctly rounded");
+    /* more lights than the prepared table (PHONG__MAXL): the rest prepared
+     * per point, in every arithmetic */
+    for (int i = 0; i < 70; i++) {
+        l[i].type = (enum phong_light_type)(1 + i % 3);
+        rdir(l[i].direction);
+        rdir(l[i].position);
+        for (int c = 0; c < 3; c++) {
+            l[i].position[c] *= 3;
+            l[i].diffuse[c] = l[i].specular[c] = l[i].ambient[c] = range(0, 0.1);
+        }
+        l[i].attenuation[0] = 1;
+        l[i].cutoff = i % 2 ? 45 : 180;
+        l[i].exponent = i % 4;
+    }
+    s.nlights = 70;
+    double q[24][3];
+    random_points(&s, q, 24);
+    bad = check_scene(&s, (const double(*)[3])q, 24, "70 lights", NULL);
+    checkf(bad == 0, "70 lights (beyond the prepared 64): all correctly rounded (%d points not)", bad);
+}
+
 /* ---- the comparison catches a one-ulp error ---- */
 
 static void break_on_purpose(void)
@@ -553,6 +606,7 @@ int main(void)
     checkf(bad == 0 && ni >= 3 && nf >= 10,
            "every intensities request (%u) and render scene (%u) of the tree: all correctly rounded (%d not)", ni, nf,
            bad);
+    special_cases();
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
     printf("# past the long double try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f %%); "
