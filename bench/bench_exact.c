@@ -82,6 +82,10 @@ int main(int argc, char **argv)
     double gd[3] = {0, 0, 0};
     for (size_t l = 0; l < s->nlights; l++)
         if (s->lights[l].type == PHONG_LIGHT_DIRECTIONAL) memcpy(gd, s->lights[l].direction, sizeof gd);
+    if (hard && gd[0] == 0 && gd[1] == 0 && gd[2] == 0) {
+        fprintf(stderr, "bench_exact: --hard needs a directional light in %s\n", argv[1]);
+        return 2;
+    }
     for (size_t i = 0; i < n; i++) {
         double z = 2 * urand() - 1, phi = 2 * M_PI * urand(), q = sqrt(1 - z * z);
         double d[3] = {q * cos(phi), q * sin(phi), z};

@@ -50,7 +50,7 @@ def main():
     for sc in SCENES:
         for terms in ("0", "1"):
             rows.append(row([tool, "bench/scenes/%s.json" % sc, "--n", N, "--runs", RUNS, "--terms", terms]))
-    hard = row([tool, "bench/scenes/1-default-point.json", "--n", str(min(int(N), 200000)), "--runs", RUNS,
+    hard = row([tool, "bench/scenes/2-eight-lights.json", "--n", str(min(int(N), 200000)), "--runs", RUNS,
                 "--terms", "1", "--hard", "1"])
     e2e = row([sys.executable, "bench/exact_e2e.py", B])
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -66,7 +66,7 @@ def main():
          "| scene | values | points | 1.1 ms | 1.2 ms | ratio | past long double | MPFR |",
          "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows + [hard]:
-        name = os.path.basename(r["scene"]).replace(".json", "") + (" (grazing light)" if r["hard"] else "")
+        name = os.path.basename(r["scene"]).replace(".json", "") + (" (every point grazed by a directional light)" if r["hard"] else "")
         L.append("| %s | %s | %s | %.1f | %.1f | %.2f | %.3f %% | %.4f %% |" % (
             name, "rgb and terms" if r["terms"] else "rgb", format(r["n"], ","), r["base_ms"], r["exact_ms"],
             r["ratio"], 100 * r["slow_fraction"], 100 * r["mpfr_fraction"]))
