@@ -914,7 +914,7 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     memset(x, 0, sizeof *x);
     x->s = s;
     ld_scene_prep(&C, s, x);
-    x->nl = s->nlights < PHONG__MAXL ? s->nlights : PHONG__MAXL;
+    x->nl = s->nlights < PHONG__EXACT_MAXL ? s->nlights : PHONG__EXACT_MAXL;
     for (size_t i = 0; i < x->nl; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT) ld_light_prep(&C, s, &s->lights[i], &x->lt[i]);
     struct xx_ctx D = {0, 0};

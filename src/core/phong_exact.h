@@ -28,7 +28,10 @@
 #define PHONGD_PHONG_EXACT_H
 
 #include "phong.h"
-#include "core/phong_impl.h"
+
+/* lights prepared per scene (the contract's default light limit); more are
+ * prepared per point */
+#define PHONG__EXACT_MAXL 64
 
 /* The Ziv loop's precisions: 128 bits, doubled up to this. */
 #define PHONG__EXACT_PREC_MAX 8192
@@ -64,13 +67,13 @@ struct phong__xxscene {
 struct phong__exact {
     const struct phong_scene *s;
     struct phong__xxscene xs;
-    struct phong__xxlight xlt[PHONG__MAXL];
+    struct phong__xxlight xlt[PHONG__EXACT_MAXL];
     struct phong__xn r, Ep[3], w[3], Vinf[3], ambsum[3];
     int eye_inside; /* +1 inside, -1 outside, 0 undecided (perspective only) */
     bool persp, localv, blinn;
     double shin;
-    size_t nl; /* lights prepared in lt (the first PHONG__MAXL) */
-    struct phong__xlight lt[PHONG__MAXL];
+    size_t nl; /* lights prepared in lt (the first PHONG__EXACT_MAXL) */
+    struct phong__xlight lt[PHONG__EXACT_MAXL];
 };
 
 /* Prepares x for the points of s (s must outlive x). */
