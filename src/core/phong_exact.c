@@ -908,11 +908,21 @@ static int mp_round(const struct mp_ctx *C, const mpn *a, int clamp, int center,
     return 1;
 }
 
+/* 1 if long double arithmetic rounds to LDBL_MANT_DIG bits as its type says
+ * (volatile: the probe must run on the machine, not in the compiler) */
+static bool ld_precise(void)
+{
+    volatile long double one = 1, tiny = LDBL_EPSILON, half = LDBL_EPSILON / 2;
+    volatile long double a = one + tiny, b = one + half, c = a - one;
+    return LDBL_MANT_DIG >= 64 && c == tiny && b == one;
+}
+
 void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
 {
     struct ld_ctx C = {0, 0};
     memset(x, 0, sizeof *x);
     x->s = s;
+    x->ld_ok = ld_precise();
     ld_scene_prep(&C, s, x);
     x->nl = s->nlights < PHONG__EXACT_MAXL ? s->nlights : PHONG__EXACT_MAXL;
     for (size_t i = 0; i < x->nl; i++)
@@ -935,7 +945,7 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
     const int nv = t ? 15 : 3;
     bool done[15] = {false};
     int left = nv;
-    {
+    if (x->ld_ok) {
         struct ld_ctx C = {0, 0};
         ldn out[5][3];
         ld_point(&C, s, x, x->lt, x->nl, p, out);
@@ -947,7 +957,7 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
                 }
     }
     if (!left) return 0;
-    {
+    if (x->ld_ok) {
         struct xx_ctx C = {0, 0};
         xxn out[5][3];
         xx_point(&C, s, &x->xs, x->xlt, x->nl, p, out);

@@ -72,6 +72,10 @@ struct phong__exact {
     int eye_inside; /* +1 inside, -1 outside, 0 undecided (perspective only) */
     bool persp, localv, blinn;
     double shin;
+    /* long double really rounds to 64 bits (x87 does; an emulator such as
+     * valgrind's rounds to 53): else the two long double tries are skipped,
+     * as their bounds and splits assume 64 */
+    bool ld_ok;
     size_t nl; /* lights prepared in lt (the first PHONG__EXACT_MAXL) */
     struct phong__xlight lt[PHONG__EXACT_MAXL];
 };

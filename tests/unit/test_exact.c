@@ -509,7 +509,10 @@ static void special_cases(void)
     static struct phong__exact ex;
     phong__exact_init(&ex, &s);
     double p[1][3] = {{1, 1, 0}}, rgb[3], t[4][3];
-    checkf(phong__exact_point(&ex, p[0], rgb, t) == 0, "a light grazing a point exactly (ndl = 0 by irrational steps) is decided in long double");
+    unsigned w = phong__exact_point(&ex, p[0], rgb, t);
+    checkf(w < PHONG__EXACT_PREC_MAX && (w == 0 || !ex.ld_ok),
+           "a light grazing a point exactly (ndl = 0 by irrational steps) is decided at once (in long double; "
+           "under an emulator without it, by MPFR's first precision): got %u", w);
     int bad = check_scene(&s, (const double(*)[3])p, 1, "exact graze", NULL);
     checkf(bad == 0, "and correctly rounded");
     /* more lights than the prepared table (PHONG__MAXL): the rest prepared
