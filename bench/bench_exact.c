@@ -17,12 +17,12 @@
 #include <string.h>
 #include <time.h>
 
+#include "core/phong_exact.h"
 #include "phong.h"
 #include "scene.h"
-#include "core/phong_exact.h"
 
-void base_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n, double (*rgb)[3],
-                       const struct phong_terms *terms);
+void base_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
+                       double (*rgb)[3], const struct phong_terms *terms);
 
 static double now(void)
 {
@@ -53,7 +53,8 @@ static const char *opt(int argc, char **argv, const char *name, const char *def)
 int main(int argc, char **argv)
 {
     if (argc < 2) {
-        fprintf(stderr, "usage: bench_exact SCENE.json [--n N] [--runs R] [--terms 0|1] [--hard 0|1]\n");
+        fprintf(stderr,
+                "usage: bench_exact SCENE.json [--n N] [--runs R] [--terms 0|1] [--hard 0|1]\n");
         return 2;
     }
     FILE *f = fopen(argv[1], "rb");
@@ -81,7 +82,8 @@ int main(int argc, char **argv)
      * perpendicular to the point's normal */
     double gd[3] = {0, 0, 0};
     for (size_t l = 0; l < s->nlights; l++)
-        if (s->lights[l].type == PHONG_LIGHT_DIRECTIONAL) memcpy(gd, s->lights[l].direction, sizeof gd);
+        if (s->lights[l].type == PHONG_LIGHT_DIRECTIONAL)
+            memcpy(gd, s->lights[l].direction, sizeof gd);
     if (hard && gd[0] == 0 && gd[1] == 0 && gd[2] == 0) {
         fprintf(stderr, "bench_exact: --hard needs a directional light in %s\n", argv[1]);
         return 2;
@@ -91,11 +93,14 @@ int main(int argc, char **argv)
         double d[3] = {q * cos(phi), q * sin(phi), z};
         if (hard) {
             /* d minus its component along gd: N perpendicular to the light */
-            double g2 = gd[0] * gd[0] + gd[1] * gd[1] + gd[2] * gd[2], dg = d[0] * gd[0] + d[1] * gd[1] + d[2] * gd[2];
-            for (int c = 0; c < 3; c++) d[c] -= dg / g2 * gd[c];
+            double g2 = gd[0] * gd[0] + gd[1] * gd[1] + gd[2] * gd[2],
+                   dg = d[0] * gd[0] + d[1] * gd[1] + d[2] * gd[2];
+            for (int c = 0; c < 3; c++)
+                d[c] -= dg / g2 * gd[c];
         }
         double rr = s->radius * (0.5 + 1.5 * urand());
-        for (int c = 0; c < 3; c++) p[i][c] = s->center[c] + rr * d[c];
+        for (int c = 0; c < 3; c++)
+            p[i][c] = s->center[c] + rr * d[c];
     }
     const struct phong_terms *tp = withterms ? &terms : NULL;
     double *tb = malloc(sizeof(double) * (size_t)runs), *tn = malloc(sizeof(double) * (size_t)runs);
@@ -121,12 +126,14 @@ int main(int argc, char **argv)
         slow += w > 0;
         mp += w > 1;
     }
-    printf("{\"kind\": \"exact_points\", \"scene\": \"%s\", \"n\": %zu, \"terms\": %d, \"hard\": %d, "
-           "\"runs\": %d, \"base_ms\": %.3f, \"exact_ms\": %.3f, \"ratio\": %.3f, "
-           "\"slow_points\": %zu, \"of\": %zu, \"slow_fraction\": %.6f, \"mpfr_points\": %zu, "
-           "\"mpfr_fraction\": %.6f}\n",
-           argv[1], n, withterms, hard, runs, tb[runs / 2] * 1e3, tn[runs / 2] * 1e3, tn[runs / 2] / tb[runs / 2],
-           slow, ns, (double)slow / (double)ns, mp, (double)mp / (double)ns);
+    printf(
+        "{\"kind\": \"exact_points\", \"scene\": \"%s\", \"n\": %zu, \"terms\": %d, \"hard\": %d, "
+        "\"runs\": %d, \"base_ms\": %.3f, \"exact_ms\": %.3f, \"ratio\": %.3f, "
+        "\"slow_points\": %zu, \"of\": %zu, \"slow_fraction\": %.6f, \"mpfr_points\": %zu, "
+        "\"mpfr_fraction\": %.6f}\n",
+        argv[1], n, withterms, hard, runs, tb[runs / 2] * 1e3, tn[runs / 2] * 1e3,
+        tn[runs / 2] / tb[runs / 2], slow, ns, (double)slow / (double)ns, mp,
+        (double)mp / (double)ns);
     scene_free(&sc);
     return 0;
 }

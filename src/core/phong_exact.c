@@ -66,10 +66,7 @@
 #define LD_INF ((long double)INFINITY)
 
 /* a double beyond the range is written as DBL_MAX (JSON has no infinity) */
-static inline double finite_or_max(double d)
-{
-    return d > DBL_MAX ? DBL_MAX : d;
-}
+static inline double finite_or_max(double d) { return d > DBL_MAX ? DBL_MAX : d; }
 
 /* ---- the long double arithmetic ---- */
 
@@ -78,10 +75,7 @@ struct ld_ctx {
     int undec, cap;
 };
 
-static inline long double ld_r(long double v)
-{
-    return fabsl(v) * LD_U;
-}
+static inline long double ld_r(long double v) { return fabsl(v) * LD_U; }
 
 static inline void ld_set_d(struct ld_ctx *C, ldn *o, double d)
 {
@@ -173,14 +167,8 @@ static inline void ld_min1(struct ld_ctx *C, ldn *o, const ldn *a)
     o->e = a->e;
     o->v = a->v > 1 ? 1 : a->v;
 }
-static inline int ld_sign(const ldn *a)
-{
-    return a->v > a->e ? 1 : -a->v > a->e ? -1 : 0;
-}
-static inline int ld_zero(const ldn *a)
-{
-    return a->v == 0 && a->e == 0;
-}
+static inline int ld_sign(const ldn *a) { return a->v > a->e ? 1 : -a->v > a->e ? -1 : 0; }
+static inline int ld_zero(const ldn *a) { return a->v == 0 && a->e == 0; }
 /* a . b: |fl(dot) - dot| <= 3 u sum |a_i b_i| (gamma_3) for the rounding */
 static inline void ld_dot(struct ld_ctx *C, ldn *o, const ldn a[3], const ldn b[3])
 {
@@ -199,12 +187,14 @@ static inline int ld_norm(struct ld_ctx *C, ldn out[3], ldn *len, const ldn x[3]
     ld_dot(C, len, x, x);
     ld_sqrt(C, len, len);
     if (ld_zero(len)) {
-        for (int c = 0; c < 3; c++) out[c].v = out[c].e = 0;
+        for (int c = 0; c < 3; c++)
+            out[c].v = out[c].e = 0;
         return 0;
     }
     ldn one = {1, 0}, il;
     ld_div(C, &il, &one, len);
-    for (int c = 0; c < 3; c++) ld_mul(C, &out[c], &x[c], &il);
+    for (int c = 0; c < 3; c++)
+        ld_mul(C, &out[c], &x[c], &il);
     return ld_sign(len) > 0 ? 1 : -1;
 }
 
@@ -222,7 +212,9 @@ static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
     if (omx->v + omx->e >= 1) {
         /* s in [0, s_hi], s_hi = 1 - (omx - e) <= 2 e: the power in [0, s_hi^n] */
         long double sh = (1 - omx->v + omx->e) * INFL;
-        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        long double b = sh >= 1  ? 1
+                        : n >= 1 ? sh
+                                 : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
         o->v = b * 0.5L;
         o->e = b * 0.5L * INFL;
         return;
@@ -325,14 +317,8 @@ static inline void two_prod(long double a, long double b, long double *p, long d
     *p = x;
 }
 /* |x| of a pair, for the bounds (the final inflation covers l) */
-static inline long double xx_abs(const xxn *a)
-{
-    return fabsl(a->h);
-}
-static inline long double xx_r(long double h)
-{
-    return fabsl(h) * XX_U;
-}
+static inline long double xx_abs(const xxn *a) { return fabsl(a->h); }
+static inline long double xx_r(long double h) { return fabsl(h) * XX_U; }
 
 static inline void xx_set_d(struct xx_ctx *C, xxn *o, double d)
 {
@@ -346,8 +332,8 @@ static inline void xx_set(struct xx_ctx *C, xxn *o, const xxn *a)
     (void)C;
     *o = *a;
 }
-static inline void xx_addv(long double xh, long double xl, long double yh, long double yl, long double *zh,
-                           long double *zl)
+static inline void xx_addv(long double xh, long double xl, long double yh, long double yl,
+                           long double *zh, long double *zl)
 {
     long double sh, sl, th, tl;
     two_sum(xh, yh, &sh, &sl);
@@ -371,8 +357,8 @@ static inline void xx_sub(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
     xx_addv(a->h, a->l, -b->h, -b->l, &o->h, &o->l);
     o->e = e + xx_r(o->h);
 }
-static inline void xx_mulv(long double xh, long double xl, long double yh, long double yl, long double *zh,
-                           long double *zl)
+static inline void xx_mulv(long double xh, long double xl, long double yh, long double yl,
+                           long double *zh, long double *zl)
 {
     long double ch, cl1;
     two_prod(xh, yh, &ch, &cl1);
@@ -449,10 +435,7 @@ static inline int xx_sign(const xxn *a)
     long double m = a->e + 2 * fabsl(a->l);
     return a->h > m ? 1 : -a->h > m ? -1 : 0;
 }
-static inline int xx_zero(const xxn *a)
-{
-    return a->h == 0 && a->l == 0 && a->e == 0;
-}
+static inline int xx_zero(const xxn *a) { return a->h == 0 && a->l == 0 && a->e == 0; }
 static inline void xx_max0(struct xx_ctx *C, xxn *o, const xxn *a)
 {
     (void)C;
@@ -494,7 +477,9 @@ static void xx_pow1m(struct xx_ctx *C, xxn *o, const xxn *omx, double n)
     if (s == 0) {
         /* s in [0, s_hi]: the power in [0, s_hi^n] */
         long double sh = (x.h + 2 * fabsl(x.l) + x.e) * INFL;
-        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        long double b = sh >= 1  ? 1
+                        : n >= 1 ? sh
+                                 : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
         o->h = b * 0.5L;
         o->l = 0;
         o->e = b * 0.5L * INFL;
@@ -510,7 +495,8 @@ static void xx_pow1m(struct xx_ctx *C, xxn *o, const xxn *omx, double n)
      * factors are at most 1 + e: the bound is doubled for them) */
     uint32_t k = (uint32_t)n;
     int top = 31;
-    while (!(k >> top & 1u)) top--;
+    while (!(k >> top & 1u))
+        top--;
     xxn a = x;
     for (int bit = top - 1; bit >= 0; bit--) {
         xx_mul(C, &a, &a, &a);
@@ -746,8 +732,10 @@ static void mp_sqrt(struct mp_ctx *C, mpn *o, const mpn *a)
         o->e = (ea / mp_dn(o->v) * INFL + mp_r(C, o->v, t)) * INFL;
     } else {
         long double m = mpfr_sgn(a->v) > 0 ? mp_up(a->v) : 0;
-        if (mpfr_sgn(a->v) < 0) mpfr_set_zero(o->v, 1);
-        else mpfr_sqrt(o->v, a->v, MPFR_RNDN);
+        if (mpfr_sgn(a->v) < 0)
+            mpfr_set_zero(o->v, 1);
+        else
+            mpfr_sqrt(o->v, a->v, MPFR_RNDN);
         o->e = ea == 0 && m == 0 ? 0 : sqrtl(m + ea) * INFL + ETA;
     }
 }
@@ -768,10 +756,7 @@ static int mp_sign(const mpn *a)
     if (s == 0 || !(mp_dn(a->v) > a->e)) return 0;
     return s;
 }
-static int mp_zero(const mpn *a)
-{
-    return mpfr_zero_p(a->v) && a->e == 0;
-}
+static int mp_zero(const mpn *a) { return mpfr_zero_p(a->v) && a->e == 0; }
 static void mp_max0(struct mp_ctx *C, mpn *o, const mpn *a)
 {
     (void)C;
@@ -814,7 +799,9 @@ static void mp_pow1m(struct mp_ctx *C, mpn *o, const mpn *omx, double n)
     } else if (!(s > 0 && xd > x.e)) {
         /* s in [0, s_hi]: the power in [0, s_hi^n] */
         long double sh = ((s > 0 ? mp_up(x.v) : 0) + x.e) * INFL;
-        long double b = sh >= 1 ? 1 : n >= 1 ? sh : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        long double b = sh >= 1  ? 1
+                        : n >= 1 ? sh
+                                 : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
         mpfr_set_ld(o->v, b * 0.5L, MPFR_RNDN);
         o->e = b * 0.5L * INFL;
     } else {
@@ -875,7 +862,6 @@ static void mp_cosdeg(struct mp_ctx *C, mpn *o, double deg)
 
 /* ---- rounding and the Ziv loop ---- */
 
-
 static int ld_round(const ldn *a, int clamp, double *d)
 {
     return round_pair(a->v, 0, a->e, clamp, d);
@@ -901,7 +887,8 @@ static int mp_round(const struct mp_ctx *C, const mpn *a, int clamp, int center,
         if (mpfr_cmp_ui(lo, 1) > 0) mpfr_set_ui(lo, 1, MPFR_RNDN);
         if (mpfr_cmp_ui(hi, 1) > 0) mpfr_set_ui(hi, 1, MPFR_RNDN);
     }
-    double dl = finite_or_max(mpfr_get_d(lo, MPFR_RNDN)), dh = finite_or_max(mpfr_get_d(hi, MPFR_RNDN));
+    double dl = finite_or_max(mpfr_get_d(lo, MPFR_RNDN)),
+           dh = finite_or_max(mpfr_get_d(hi, MPFR_RNDN));
     mpfr_clears(lo, hi, (mpfr_ptr)0);
     if (dl != dh) return 0;
     *d = dl + 0.0;
@@ -926,11 +913,13 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     ld_scene_prep(&C, s, x);
     x->nl = s->nlights < PHONG__EXACT_MAXL ? s->nlights : PHONG__EXACT_MAXL;
     for (size_t i = 0; i < x->nl; i++)
-        if (s->lights[i].type != PHONG_LIGHT_AMBIENT) ld_light_prep(&C, s, &s->lights[i], &x->lt[i]);
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT)
+            ld_light_prep(&C, s, &s->lights[i], &x->lt[i]);
     struct xx_ctx D = {0, 0};
     xx_scene_prep(&D, s, &x->xs);
     for (size_t i = 0; i < x->nl; i++)
-        if (s->lights[i].type != PHONG_LIGHT_AMBIENT) xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT)
+            xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
 }
 
@@ -982,7 +971,8 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
         }
         mpn out[5][3];
         for (int k = 0; k < 5; k++)
-            for (int c = 0; c < 3; c++) mpfr_init2(out[k][c].v, prec);
+            for (int c = 0; c < 3; c++)
+                mpfr_init2(out[k][c].v, prec);
         mp_scene_prep(&C, s, &X);
         mp_point(&C, s, &X, NULL, 0, p, out);
         if (!C.undec)
@@ -992,7 +982,8 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
                     left--;
                 }
         for (int k = 0; k < 5; k++)
-            for (int c = 0; c < 3; c++) mpfr_clear(out[k][c].v);
+            for (int c = 0; c < 3; c++)
+                mpfr_clear(out[k][c].v);
         mpfr_clear(X.r.v);
         for (int c = 0; c < 3; c++) {
             mpfr_clear(X.Ep[c].v);

@@ -19,15 +19,18 @@ typedef struct {
 
 static void iv_init(ivec *a)
 {
-    for (int i = 0; i < 3; i++) mpfi_init2(a->c[i], prec);
+    for (int i = 0; i < 3; i++)
+        mpfi_init2(a->c[i], prec);
 }
 static void iv_clear(ivec *a)
 {
-    for (int i = 0; i < 3; i++) mpfi_clear(a->c[i]);
+    for (int i = 0; i < 3; i++)
+        mpfi_clear(a->c[i]);
 }
 static void iv_setd(ivec *a, const double d[3])
 {
-    for (int i = 0; i < 3; i++) mpfi_set_d(a->c[i], d[i]);
+    for (int i = 0; i < 3; i++)
+        mpfi_set_d(a->c[i], d[i]);
 }
 static void iv_dot(mpfi_t o, const ivec *a, const ivec *b)
 {
@@ -44,7 +47,8 @@ static void iv_norm(ivec *o, mpfi_t len, const ivec *a)
 {
     iv_dot(len, a, a);
     mpfi_sqrt(len, len);
-    for (int i = 0; i < 3; i++) mpfi_div(o->c[i], a->c[i], len);
+    for (int i = 0; i < 3; i++)
+        mpfi_div(o->c[i], a->c[i], len);
 }
 
 /* lower bound of |x| <= tol: the decision at x is ambiguous */
@@ -148,7 +152,8 @@ static void shade(const struct phong_scene *s, const ivec *P, const ivec *N, con
     TMP(cc);
     for (int c = 0; c < 3; c++) {
         mpfi_set_d(T[0][c], m->emission[c]);
-        for (int t = 1; t < 4; t++) mpfi_set_ui(T[t][c], 0);
+        for (int t = 1; t < 4; t++)
+            mpfi_set_ui(T[t][c], 0);
     }
     for (size_t l = 0; l < s->nlights; l++) {
         const struct phong_light *Lt = &s->lights[l];
@@ -161,22 +166,26 @@ static void shade(const struct phong_scene *s, const ivec *P, const ivec *N, con
             continue;
         }
         int has_spec = 0;
-        for (int c = 0; c < 3; c++) has_spec |= m->specular[c] != 0 && Lt->specular[c] != 0;
+        for (int c = 0; c < 3; c++)
+            has_spec |= m->specular[c] != 0 && Lt->specular[c] != 0;
         mpfi_set_ui(g, 1); /* att * spot */
         if (Lt->type == PHONG_LIGHT_DIRECTIONAL) {
-            for (int i = 0; i < 3; i++) mpfi_set_d(L.c[i], -Lt->direction[i]);
+            for (int i = 0; i < 3; i++)
+                mpfi_set_d(L.c[i], -Lt->direction[i]);
             iv_norm(&L, d, &L);
         } else {
             ivec pos;
             iv_init(&pos);
             iv_setd(&pos, Lt->position);
-            for (int i = 0; i < 3; i++) mpfi_sub(L.c[i], pos.c[i], P->c[i]);
+            for (int i = 0; i < 3; i++)
+                mpfi_sub(L.c[i], pos.c[i], P->c[i]);
             iv_clear(&pos);
             iv_dot(d, &L, &L);
             mpfi_sqrt(d, d);
             /* a light at d = 0 contributes nothing */
             if (mpfi_has_zero(d) > 0 && (!side() || !ispos(d))) continue;
-            for (int i = 0; i < 3; i++) mpfi_div(L.c[i], L.c[i], d);
+            for (int i = 0; i < 3; i++)
+                mpfi_div(L.c[i], L.c[i], d);
             /* att = 1 / (kc + kl d + kq d^2) */
             mpfi_mul_d(f, d, Lt->attenuation[2]);
             mpfi_add_d(f, f, Lt->attenuation[1]);
@@ -184,7 +193,8 @@ static void shade(const struct phong_scene *s, const ivec *P, const ivec *N, con
             mpfi_add_d(f, f, Lt->attenuation[0]);
             mpfi_ui_div(g, 1, f);
             if (Lt->type == PHONG_LIGHT_SPOT && Lt->cutoff != 180) {
-                for (int i = 0; i < 3; i++) mpfi_set_d(S.c[i], Lt->direction[i]);
+                for (int i = 0; i < 3; i++)
+                    mpfi_set_d(S.c[i], Lt->direction[i]);
                 iv_norm(&S, f, &S);
                 iv_dot(cc, &L, &S);
                 mpfi_neg(cc, cc); /* c = -L.S */
@@ -211,8 +221,10 @@ static void shade(const struct phong_scene *s, const ivec *P, const ivec *N, con
         }
         iv_dot(ndl, N, &L);
         int lit;
-        if (has_spec && V) lit = near(ndl, 1e-14) ? side() : ispos(ndl);
-        else lit = 1; /* max(0, ndl) below is the whole story */
+        if (has_spec && V)
+            lit = near(ndl, 1e-14) ? side() : ispos(ndl);
+        else
+            lit = 1;        /* max(0, ndl) below is the whole story */
         if (!lit) continue; /* nothing but the light's ambient term */
         max0(ndl, ndl);
         mpfi_set_ui(sv, 0);
@@ -228,12 +240,14 @@ static void shade(const struct phong_scene *s, const ivec *P, const ivec *N, con
                 powe(sv, f, m->shininess);
             } else {
                 /* H = norm(L + V), s = max(0, N.H); s = 0 where L + V = 0 */
-                for (int i = 0; i < 3; i++) mpfi_add(R.c[i], L.c[i], V->c[i]);
+                for (int i = 0; i < 3; i++)
+                    mpfi_add(R.c[i], L.c[i], V->c[i]);
                 iv_dot(f, &R, &R);
                 mpfi_sqrt(f, f);
                 int nz = near(f, 1e-14) ? side() : 1;
                 if (nz) {
-                    for (int i = 0; i < 3; i++) mpfi_div(R.c[i], R.c[i], f);
+                    for (int i = 0; i < 3; i++)
+                        mpfi_div(R.c[i], R.c[i], f);
                     iv_dot(f, N, &R);
                 } else {
                     mpfi_set_ui(f, 0);
@@ -302,20 +316,24 @@ static int eval(const struct phong_scene *s, const double p[3], double v[REF_CR_
     const struct phong_camera *cam = &s->camera;
     ivec C, E, w, N, P, O, V;
     ivec *all[] = {&C, &E, &w, &N, &P, &O, &V};
-    for (int i = 0; i < 7; i++) iv_init(all[i]);
+    for (int i = 0; i < 7; i++)
+        iv_init(all[i]);
     TMP(r);
     TMP(q);
     iv_setd(&C, s->center);
     iv_setd(&E, cam->eye);
     mpfi_set_d(r, s->radius);
     double la[3];
-    for (int i = 0; i < 3; i++) la[i] = cam->look_at[i];
+    for (int i = 0; i < 3; i++)
+        la[i] = cam->look_at[i];
     iv_setd(&w, la);
-    for (int i = 0; i < 3; i++) mpfi_sub(w.c[i], w.c[i], E.c[i]);
+    for (int i = 0; i < 3; i++)
+        mpfi_sub(w.c[i], w.c[i], E.c[i]);
     iv_norm(&w, q, &w);
     /* P = C + r norm(p - C) */
     iv_setd(&P, p);
-    for (int i = 0; i < 3; i++) mpfi_sub(P.c[i], P.c[i], C.c[i]);
+    for (int i = 0; i < 3; i++)
+        mpfi_sub(P.c[i], P.c[i], C.c[i]);
     iv_norm(&N, q, &P);
     for (int i = 0; i < 3; i++) {
         mpfi_mul(P.c[i], N.c[i], r);
@@ -323,38 +341,47 @@ static int eval(const struct phong_scene *s, const double p[3], double v[REF_CR_
     }
     int persp = cam->projection == PHONG_PERSPECTIVE;
     if (persp) {
-        for (int i = 0; i < 3; i++) mpfi_set(O.c[i], E.c[i]);
+        for (int i = 0; i < 3; i++)
+            mpfi_set(O.c[i], E.c[i]);
     } else {
         /* O = P - ((P - E).w) w */
-        for (int i = 0; i < 3; i++) mpfi_sub(O.c[i], P.c[i], E.c[i]);
+        for (int i = 0; i < 3; i++)
+            mpfi_sub(O.c[i], P.c[i], E.c[i]);
         iv_dot(q, &O, &w);
         for (int i = 0; i < 3; i++) {
             mpfi_mul(O.c[i], q, w.c[i]);
             mpfi_sub(O.c[i], P.c[i], O.c[i]);
         }
     }
-    for (int i = 0; i < 3; i++) mpfi_sub(O.c[i], O.c[i], C.c[i]);
+    for (int i = 0; i < 3; i++)
+        mpfi_sub(O.c[i], O.c[i], C.c[i]);
     iv_dot(q, &O, &O);
     mpfi_sqrt(q, q);
     mpfi_sub(q, q, r);
     mpfi_div(q, q, r); /* (|O - C| - r) / r */
     int inside = near(q, 1e-14) ? side() : !ispos(q) && mpfi_has_zero(q) <= 0;
     if (inside)
-        for (int i = 0; i < 3; i++) mpfi_neg(N.c[i], N.c[i]);
+        for (int i = 0; i < 3; i++)
+            mpfi_neg(N.c[i], N.c[i]);
     int viewer = 1;
     if (persp && s->local_viewer) {
-        for (int i = 0; i < 3; i++) mpfi_sub(V.c[i], E.c[i], P.c[i]);
+        for (int i = 0; i < 3; i++)
+            mpfi_sub(V.c[i], E.c[i], P.c[i]);
         iv_dot(q, &V, &V);
         mpfi_sqrt(q, q);
-        if (mpfi_has_zero(q) > 0 && (!side() || !ispos(q))) viewer = 0; /* E = P */
+        if (mpfi_has_zero(q) > 0 && (!side() || !ispos(q)))
+            viewer = 0; /* E = P */
         else
-            for (int i = 0; i < 3; i++) mpfi_div(V.c[i], V.c[i], q);
+            for (int i = 0; i < 3; i++)
+                mpfi_div(V.c[i], V.c[i], q);
     } else {
-        for (int i = 0; i < 3; i++) mpfi_neg(V.c[i], w.c[i]);
+        for (int i = 0; i < 3; i++)
+            mpfi_neg(V.c[i], w.c[i]);
     }
     mpfi_t T[4][3];
     for (int t = 0; t < 4; t++)
-        for (int c = 0; c < 3; c++) mpfi_init2(T[t][c], prec);
+        for (int c = 0; c < 3; c++)
+            mpfi_init2(T[t][c], prec);
     shade(s, &P, &N, viewer ? &V : NULL, T);
     int ok = 1;
     for (int c = 0; c < 3; c++) {
@@ -362,17 +389,21 @@ static int eval(const struct phong_scene *s, const double p[3], double v[REF_CR_
         mpfi_add(q, q, T[2][c]);
         mpfi_add(q, q, T[3][c]);
         ok &= round_iv(q, 1, &v[c]);
-        for (int t = 0; t < 4; t++) ok &= round_iv(T[t][c], 0, &v[3 + 3 * t + c]);
+        for (int t = 0; t < 4; t++)
+            ok &= round_iv(T[t][c], 0, &v[3 + 3 * t + c]);
     }
     for (int t = 0; t < 4; t++)
-        for (int c = 0; c < 3; c++) mpfi_clear(T[t][c]);
-    for (int i = 0; i < 7; i++) iv_clear(all[i]);
+        for (int c = 0; c < 3; c++)
+            mpfi_clear(T[t][c]);
+    for (int i = 0; i < 7; i++)
+        iv_clear(all[i]);
     mpfi_clear(r);
     mpfi_clear(q);
     return ok;
 }
 
-int ref_cr_point(const struct phong_scene *s, const double p[3], unsigned sides, double v[REF_CR_VALUES])
+int ref_cr_point(const struct phong_scene *s, const double p[3], unsigned sides,
+                 double v[REF_CR_VALUES])
 {
     want = sides;
     for (prec = 256;; prec *= 2) {
@@ -384,7 +415,4 @@ int ref_cr_point(const struct phong_scene *s, const double p[3], unsigned sides,
     }
 }
 
-long ref_cr_last_prec(void)
-{
-    return last_prec;
-}
+long ref_cr_last_prec(void) { return last_prec; }

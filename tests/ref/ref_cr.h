@@ -35,7 +35,8 @@
  * decisions met (at most 16 are told apart; more share bit 15), or -1 if
  * some value was still undecided at 16384 bits (v then holds the rounded
  * midpoints of the intervals). */
-int ref_cr_point(const struct phong_scene *s, const double p[3], unsigned sides, double v[REF_CR_VALUES]);
+int ref_cr_point(const struct phong_scene *s, const double p[3], unsigned sides,
+                 double v[REF_CR_VALUES]);
 
 /* The bits of the last ref_cr_point's largest precision. */
 long ref_cr_last_prec(void);

@@ -28,12 +28,12 @@
 
 #include <mpfr.h>
 
-#include "phong.h"
-#include "scene.h"
-#include "core/phong_exact.h"
-#include "util/alloc.h"
 #include "../ref/ref_cr.h"
 #include "../testhelp.h"
+#include "core/phong_exact.h"
+#include "phong.h"
+#include "scene.h"
+#include "util/alloc.h"
 
 static uint64_t rng = 0x2545f4914f6cdd1dull;
 static uint64_t next(void)
@@ -52,10 +52,12 @@ static void rdir(double d[3])
 {
     double l;
     do {
-        for (int c = 0; c < 3; c++) d[c] = range(-1, 1);
+        for (int c = 0; c < 3; c++)
+            d[c] = range(-1, 1);
         l = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     } while (l < 0.1 || l > 1);
-    for (int c = 0; c < 3; c++) d[c] /= l;
+    for (int c = 0; c < 3; c++)
+        d[c] /= l;
 }
 
 static int same(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
@@ -65,28 +67,32 @@ static void pack(const double rgb[3], double t[4][3], double v[REF_CR_VALUES])
 {
     for (int c = 0; c < 3; c++) {
         v[c] = rgb[c];
-        for (int k = 0; k < 4; k++) v[3 + 3 * k + c] = t[k][c];
+        for (int k = 0; k < 4; k++)
+            v[3 + 3 * k + c] = t[k][c];
     }
 }
 
 static unsigned long n_values, n_points, n_undecided, n_sides, n_amb;
 
 /* 1 if got equals the reference's values for some allowed side */
-static int matches(const struct phong_scene *s, const double p[3], const double got[REF_CR_VALUES], int count)
+static int matches(const struct phong_scene *s, const double p[3], const double got[REF_CR_VALUES],
+                   int count)
 {
     double want[REF_CR_VALUES];
     int m = ref_cr_point(s, p, 0, want);
     if (count && m < 0) n_undecided++;
     if (count && m > 0) n_amb++;
     int eq = 1;
-    for (int k = 0; k < REF_CR_VALUES; k++) eq &= same(got[k], want[k]);
+    for (int k = 0; k < REF_CR_VALUES; k++)
+        eq &= same(got[k], want[k]);
     if (eq || m <= 0) return eq;
     if (count) n_sides++;
     unsigned lim = 1u << (m < 10 ? m : 10);
     for (unsigned sides = 1; sides < lim; sides++) {
         ref_cr_point(s, p, sides, want);
         eq = 1;
-        for (int k = 0; k < REF_CR_VALUES; k++) eq &= same(got[k], want[k]);
+        for (int k = 0; k < REF_CR_VALUES; k++)
+            eq &= same(got[k], want[k]);
         if (eq) return 1;
     }
     return 0;
@@ -101,8 +107,8 @@ static unsigned long n_bad_printed;
 
 /* Shades n points of s with phong_shade_points (terms on) and checks each
  * against the reference; returns the failures. */
-static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t n, const char *what,
-                       struct slow *sl)
+static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t n,
+                       const char *what, struct slow *sl)
 {
     double(*rgb)[3] = mem_alloc(sizeof(double[3]) * n);
     double(*te)[3] = mem_alloc(sizeof(double[3]) * n), (*ta)[3] = mem_alloc(sizeof(double[3]) * n);
@@ -135,8 +141,9 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
                 ref_cr_point(s, p[k], 0, want);
                 for (int i = 0; i < REF_CR_VALUES; i++)
                     if (!same(got[i], want[i]))
-                        printf("# %s: point %zu (%.17g %.17g %.17g) value %d: got %.17g want %.17g\n", what, k,
-                               p[k][0], p[k][1], p[k][2], i, got[i], want[i]);
+                        printf(
+                            "# %s: point %zu (%.17g %.17g %.17g) value %d: got %.17g want %.17g\n",
+                            what, k, p[k][0], p[k][1], p[k][2], i, got[i], want[i]);
             }
         }
     }
@@ -158,11 +165,21 @@ static void rcolour(double c[3], int kind)
 {
     for (int i = 0; i < 3; i++) {
         switch (kind) {
-        case 0: c[i] = range(0, 1.5); break;
-        case 1: c[i] = pick(3) ? range(0, 1) : 0; break;
-        case 2: c[i] = logu(1e-170, 1e-150); break; /* products underflow to subnormals */
-        case 3: c[i] = logu(1e100, 1e150); break;   /* far above 1 */
-        default: c[i] = logu(1e-6, 1e3); break;
+        case 0:
+            c[i] = range(0, 1.5);
+            break;
+        case 1:
+            c[i] = pick(3) ? range(0, 1) : 0;
+            break;
+        case 2:
+            c[i] = logu(1e-170, 1e-150);
+            break; /* products underflow to subnormals */
+        case 3:
+            c[i] = logu(1e100, 1e150);
+            break; /* far above 1 */
+        default:
+            c[i] = logu(1e-6, 1e3);
+            break;
         }
     }
 }
@@ -177,7 +194,8 @@ static void random_scene(struct rscene *r)
     memset(r, 0, sizeof *r);
     struct phong_scene *s = &r->s;
     double R = pick(3) ? 1 : logu(1e-30, 1e30);
-    for (int c = 0; c < 3; c++) s->center[c] = pick(2) ? 0 : range(-3, 3) * R;
+    for (int c = 0; c < 3; c++)
+        s->center[c] = pick(2) ? 0 : range(-3, 3) * R;
     s->radius = R * (pick(4) ? 1 : range(0.5, 2));
     int ck = pick(8);
     int ckind = ck < 4 ? 0 : ck < 6 ? 1 : ck == 6 ? 4 : 2 + pick(2);
@@ -198,12 +216,15 @@ static void random_scene(struct rscene *r)
         double d[3];
         rdir(d);
         double dist = R * logu(0.3, 20);
-        for (int c = 0; c < 3; c++) L->position[c] = s->center[c] + dist * d[c];
+        for (int c = 0; c < 3; c++)
+            L->position[c] = s->center[c] + dist * d[c];
         if (L->type == PHONG_LIGHT_SPOT && pick(2))
-            for (int c = 0; c < 3; c++) L->direction[c] = s->center[c] - L->position[c] + range(-0.3, 0.3) * R;
+            for (int c = 0; c < 3; c++)
+                L->direction[c] = s->center[c] - L->position[c] + range(-0.3, 0.3) * R;
         L->attenuation[0] = pick(4) ? 1 : 0;
         L->attenuation[1] = pick(2) ? range(0, 1) / R : 0;
-        L->attenuation[2] = pick(2) || L->attenuation[0] + L->attenuation[1] == 0 ? range(0.01, 1) / (R * R) : 0;
+        L->attenuation[2] =
+            pick(2) || L->attenuation[0] + L->attenuation[1] == 0 ? range(0.01, 1) / (R * R) : 0;
         L->cutoff = cuts[pick(sizeof cuts / sizeof cuts[0])];
         L->exponent = expos[pick(sizeof expos / sizeof expos[0])];
     }
@@ -236,7 +257,8 @@ static void random_points(const struct phong_scene *s, double (*p)[3], size_t n)
         double d[3];
         rdir(d);
         double f = s->radius * range(0.5, 2);
-        for (int c = 0; c < 3; c++) p[k][c] = s->center[c] + f * d[c];
+        for (int c = 0; c < 3; c++)
+            p[k][c] = s->center[c] + f * d[c];
     }
 }
 
@@ -251,7 +273,8 @@ static void hard_scene(struct rscene *r, int kind, double (*p)[3], size_t n)
     for (size_t k = 0; k < n; k++) {
         double N[3];
         rdir(N);
-        for (int c = 0; c < 3; c++) p[k][c] = s->center[c] + s->radius * N[c] * range(0.5, 2);
+        for (int c = 0; c < 3; c++)
+            p[k][c] = s->center[c] + s->radius * N[c] * range(0.5, 2);
         if (kind == 0) {
             /* a grazing directional light: every point's normal
              * perpendicular to its direction (ndl within about 1e-16 of 0),
@@ -295,7 +318,8 @@ static void hard_scene(struct rscene *r, int kind, double (*p)[3], size_t n)
             }
             s->camera.projection = PHONG_PERSPECTIVE;
             s->material.shininess = shins[6 + pick(6)];
-            for (int c = 0; c < 3; c++) p[k][c] = s->center[c] + s->radius * N[c];
+            for (int c = 0; c < 3; c++)
+                p[k][c] = s->center[c] + s->radius * N[c];
             /* one point per scene here */
         }
         if (kind == 2) {
@@ -303,7 +327,8 @@ static void hard_scene(struct rscene *r, int kind, double (*p)[3], size_t n)
             L->type = PHONG_LIGHT_SPOT;
             L->cutoff = pick(2) ? 90 : 89.9999;
             L->exponent = expos[pick(8)];
-            for (int c = 0; c < 3; c++) L->position[c] = s->center[c] + 3 * s->radius * N[c];
+            for (int c = 0; c < 3; c++)
+                L->position[c] = s->center[c] + 3 * s->radius * N[c];
             double a[3];
             rdir(a);
             L->direction[0] = N[1] * a[2] - N[2] * a[1];
@@ -364,7 +389,8 @@ static int constructed(void)
                     /* the midpoint plus (or, through the attenuation, minus)
                      * about 2^-70 of itself */
                     s.nlights = 2;
-                    for (int c = 0; c < 3; c++) l[1].color[c] = ldexp(b, -70);
+                    for (int c = 0; c < 3; c++)
+                        l[1].color[c] = ldexp(b, -70);
                 }
                 if (variant == 2) {
                     /* a point light at d = 1 with kc = 1, kq = 2^-70: att =
@@ -402,7 +428,8 @@ static int constructed(void)
                 }
                 if (variant == 5) {
                     /* emission plus the midpoint: rgb and ambient at once */
-                    for (int c = 0; c < 3; c++) s.material.emission[c] = ldexp(1, scale - 3);
+                    for (int c = 0; c < 3; c++)
+                        s.material.emission[c] = ldexp(1, scale - 3);
                 }
                 bad += check_scene(&s, (const double(*)[3])p, 1, "constructed", NULL);
             }
@@ -464,7 +491,8 @@ static int tree_scenes(const char *dir, unsigned *nfiles, unsigned *nint)
             (*nint)++;
             bad += check_scene(&sc.core, (const double(*)[3])sc.points, sc.npoints, path, NULL);
             scene_free(&sc);
-        } else if (memset(&pb, 0, sizeof pb), scene_parse(body, len, SCENE_FOR_RENDER, &lim, &sc, &pb) == 0) {
+        } else if (memset(&pb, 0, sizeof pb),
+                   scene_parse(body, len, SCENE_FOR_RENDER, &lim, &sc, &pb) == 0) {
             /* a render scene: its sphere at 64 random points */
             (*nfiles)++;
             double(*p)[3] = mem_alloc(sizeof(double[3]) * 64);
@@ -498,21 +526,25 @@ static void special_cases(void)
     s.camera.fov = 45;
     s.camera.view_height = 2.5;
     s.local_viewer = true;
-    for (int c = 0; c < 3; c++) s.material.specular[c] = s.material.diffuse[c] = s.material.ambient[c] = 0.5;
+    for (int c = 0; c < 3; c++)
+        s.material.specular[c] = s.material.diffuse[c] = s.material.ambient[c] = 0.5;
     s.material.shininess = 7;
     s.lights = l;
     s.nlights = 1;
     l[0].type = PHONG_LIGHT_DIRECTIONAL;
     l[0].direction[0] = -1;
     l[0].direction[1] = 1;
-    for (int c = 0; c < 3; c++) l[0].diffuse[c] = l[0].specular[c] = l[0].ambient[c] = 1;
+    for (int c = 0; c < 3; c++)
+        l[0].diffuse[c] = l[0].specular[c] = l[0].ambient[c] = 1;
     static struct phong__exact ex;
     phong__exact_init(&ex, &s);
     double p[1][3] = {{1, 1, 0}}, rgb[3], t[4][3];
     unsigned w = phong__exact_point(&ex, p[0], rgb, t);
     checkf(w < PHONG__EXACT_PREC_MAX && (w == 0 || !ex.ld_ok),
-           "a light grazing a point exactly (ndl = 0 by irrational steps) is decided at once (in long double; "
-           "under an emulator without it, by MPFR's first precision): got %u", w);
+           "a light grazing a point exactly (ndl = 0 by irrational steps) is decided at once (in "
+           "long double; "
+           "under an emulator without it, by MPFR's first precision): got %u",
+           w);
     int bad = check_scene(&s, (const double(*)[3])p, 1, "exact graze", NULL);
     checkf(bad == 0, "and correctly rounded");
     /* more lights than the prepared table (PHONG__MAXL): the rest prepared
@@ -533,7 +565,8 @@ static void special_cases(void)
     double q[24][3];
     random_points(&s, q, 24);
     bad = check_scene(&s, (const double(*)[3])q, 24, "70 lights", NULL);
-    checkf(bad == 0, "70 lights (beyond the prepared 64): all correctly rounded (%d points not)", bad);
+    checkf(bad == 0, "70 lights (beyond the prepared 64): all correctly rounded (%d points not)",
+           bad);
 }
 
 /* ---- the comparison catches a one-ulp error ---- */
@@ -549,7 +582,7 @@ static void break_on_purpose(void)
         for (int k = 0; k < 4; k++) {
             double rgb[3], t[4][3], got[REF_CR_VALUES];
             struct phong_terms terms = {&t[0], &t[1], &t[2], &t[3]};
-            phong_shade_points(&r.s, (const double(*)[3])&p[k], 1, (double(*)[3])rgb, &terms);
+            phong_shade_points(&r.s, (const double(*)[3]) & p[k], 1, (double(*)[3])rgb, &terms);
             pack(rgb, t, got);
             double want[REF_CR_VALUES];
             if (ref_cr_point(&r.s, p[k], 0, want) != 0) continue; /* no side choices here */
@@ -567,7 +600,8 @@ static void break_on_purpose(void)
         }
     }
     checkf(tried > 2000 && caught == tried,
-           "a value one ulp off in any of the fifteen places is caught (%lu of %lu)", caught, tried);
+           "a value one ulp off in any of the fifteen places is caught (%lu of %lu)", caught,
+           tried);
 }
 
 int main(void)
@@ -589,7 +623,8 @@ int main(void)
         done += n;
     }
     unsigned long vr = n_values - v0;
-    checkf(bad == 0, "random scenes: %lu values (%lu points), all correctly rounded (%d points not)", vr,
+    checkf(bad == 0,
+           "random scenes: %lu values (%lu points), all correctly rounded (%d points not)", vr,
            (unsigned long)target, bad);
     checkf(vr >= 1000000 || e, "the random set has at least 10^6 values (%lu)", vr);
     bad = 0;
@@ -601,20 +636,30 @@ int main(void)
         hard_scene(&r, kind, p, n);
         bad += check_scene(&r.s, (const double(*)[3])p, n, "hard", &shard);
     }
-    checkf(bad == 0, "hard scenes (grazing, aligned, cone edges, L + V = 0): all correctly rounded (%d points not)", bad);
-    bad = constructed();
-    checkf(bad == 0, "constructed midpoints and near-midpoints, subnormal to 1: all correctly rounded (%d not)", bad);
-    unsigned nf = 0, ni = 0;
-    bad = tree_scenes("examples", &nf, &ni) + tree_scenes("bench/scenes", &nf, &ni) + tree_scenes("tests", &nf, &ni);
-    checkf(bad == 0 && ni >= 3 && nf >= 10,
-           "every intensities request (%u) and render scene (%u) of the tree: all correctly rounded (%d not)", ni, nf,
+    checkf(bad == 0,
+           "hard scenes (grazing, aligned, cone edges, L + V = 0): all correctly rounded (%d "
+           "points not)",
            bad);
+    bad = constructed();
+    checkf(
+        bad == 0,
+        "constructed midpoints and near-midpoints, subnormal to 1: all correctly rounded (%d not)",
+        bad);
+    unsigned nf = 0, ni = 0;
+    bad = tree_scenes("examples", &nf, &ni) + tree_scenes("bench/scenes", &nf, &ni) +
+          tree_scenes("tests", &nf, &ni);
+    checkf(bad == 0 && ni >= 3 && nf >= 10,
+           "every intensities request (%u) and render scene (%u) of the tree: all correctly "
+           "rounded (%d not)",
+           ni, nf, bad);
     special_cases();
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
-    printf("# past the long double try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f %%); "
-           "%lu points within 1e-14 of a discontinuity, %lu of them on the side the reference does not take first\n",
-           srand.slow, srand.points, 100.0 * (double)srand.slow / (double)srand.points, shard.slow, shard.points,
-           100.0 * (double)shard.slow / (double)shard.points, n_amb, n_sides);
+    printf("# past the long double try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f "
+           "%%); "
+           "%lu points within 1e-14 of a discontinuity, %lu of them on the side the reference does "
+           "not take first\n",
+           srand.slow, srand.points, 100.0 * (double)srand.slow / (double)srand.points, shard.slow,
+           shard.points, 100.0 * (double)shard.slow / (double)shard.points, n_amb, n_sides);
     return test_report("test_exact");
 }
