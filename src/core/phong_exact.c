@@ -205,7 +205,9 @@ static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
         ld_set_d(C, o, 1);
         return;
     }
-    if (omx->v - omx->e >= 1) { /* certainly s = 0 (the subtraction rounds down at most to 1) */
+    /* certainly omx >= 1, so s = max(0, 1 - omx) = 0: v - 1 is exact near 1
+     * and within 2^-64 of itself beyond, hence the margin */
+    if (omx->v - 1 >= omx->e * INFL + fabsl(omx->v) * 0x1p-63L) {
         o->v = o->e = 0;
         return;
     }
@@ -226,6 +228,11 @@ static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
     }
     /* exp(n log1p(-omx)): log1p(-x) moves by at most e / (1 - (omx + e)) */
     long double hi = (omx->v + omx->e) * INFL;
+    if (!(1 - hi > 0)) { /* omx not certainly below 1 after all */
+        o->v = 0;
+        o->e = LD_INF;
+        return;
+    }
     long double t = log1pl(-omx->v);
     long double dt = (omx->e / (1 - hi) * INFL + LD_LIBM * fabsl(t)) * INFL;
     long double y = (long double)n * t;
