@@ -145,7 +145,9 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 
 *POST /v1/intensities*, *GET /v1/intensities?scene=*_BASE64URL_
 	The intensities at the scene's *points*, as JSON: one clamped RGB
-	triple a point, and the four terms.
+	triple a point, and the four terms. Every number is the exact value
+	of the contract's formulas rounded once to the nearest double, the
+	same on every machine.
 
 *GET /healthz*
 	200 "ok" while the process runs.
