@@ -23,6 +23,8 @@ OUT = sys.argv[2] if len(sys.argv) > 2 else "bench/EXACT.md"
 N = os.environ.get("N", "1000000")
 RUNS = os.environ.get("RUNS", "3")
 SCENES = ["1-default-point", "2-eight-lights", "3-shininess-1e4", "4-far-tiny"]
+# bench/exact/64-lights.json: 63 lights of every kind and an ambient one, the
+# default light limit
 
 
 def row(args):
@@ -50,6 +52,10 @@ def main():
     for sc in SCENES:
         for terms in ("0", "1"):
             rows.append(row([tool, "bench/scenes/%s.json" % sc, "--n", N, "--runs", RUNS, "--terms", terms]))
+    # the most lights the default limits allow (64), on a tenth of the points
+    for terms in ("0", "1"):
+        rows.append(row([tool, "bench/exact/64-lights.json", "--n", str(max(1, int(N) // 10)), "--runs", RUNS,
+                         "--terms", terms]))
     hard = row([tool, "bench/scenes/2-eight-lights.json", "--n", str(min(int(N), 200000)), "--runs", RUNS,
                 "--terms", "1", "--hard", "1"])
     e2e = row([sys.executable, "bench/exact_e2e.py", B])
