@@ -53,8 +53,10 @@ BENCH_TOOLS += $(B)/bench/phongd-base
 $(B)/bench/base_points_plain.o: bench/baseline/phong_points_b017fca.c | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FINAL_CFLAGS) -O3 -c -o $@ $<
-$(B)/bench/phongd-base: $(B)/src/service/main.o $(B)/src/service/http.o \
-    $(filter-out $(B)/src/core/phong_points.o $(B)/src/core/phong_exact.o,$(HANDLER_OBJS)) \
+# (every service object but phong's main: whatever phongd links)
+$(B)/bench/phongd-base: $(filter-out $(B)/src/service/phong_main.o,$(SERVICE_OBJS)) \
+    $(B)/gen/openapi.o $(B)/gen/ui.o $(OUTPUT_OBJS) $(SCENE_OBJS) \
+    $(filter-out $(B)/src/core/phong_points.o $(B)/src/core/phong_exact.o,$(CORE_OBJS)) $(UTIL_OBJS) \
     $(B)/bench/base_points_plain.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
 
