@@ -36,6 +36,8 @@
 #include <unistd.h>
 
 #include "util/alloc.h"
+#include "util/pool.h"
+#include "output/pipeline.h"
 #include "service/config.h"
 #include "phong.h"
 #include "problem.h"
@@ -391,16 +393,25 @@ static int cmd_render(int argc, char **argv)
         double *t = malloc(sizeof(double) * (size_t)(runs + 1));
         struct phong_render_info info = {0};
         int n = 0;
+        /* the product's split: the pipeline's row stage over a pool made
+         * beforehand, as the daemon's is */
+        struct pool *pool = !tb && threads > 1 ? pool_create(threads - 1) : NULL;
+        struct pipeline_job job = pipeline_job_default();
+        job.scene = &b.s;
+        job.path = p;
+        job.threads = threads;
+        job.pool = pool;
         for (int r = -1; r < runs; r++) { /* r = -1: the warm-up run */
             double a = now();
             if (tb) textbook_render(&b.s, px);
-            else phong_render(&b.s, p, threads, px, &info);
+            else pipeline_render_rows(&job, 0, b.s.image.region[3], px, 0, &info);
             double d = now() - a;
             /* a run of more than 0.3 s is warm after its first milliseconds:
              * it counts, and the slow configurations cost one run less */
             if (r >= 0 || d > 0.3) t[n++] = d;
             if (r == -1 && d > 0.3) r++;
         }
+        pool_destroy(pool);
         qsort(t, (size_t)n, sizeof(double), cmpd);
         struct buf_ctx bc = {px, b.rowbytes};
         struct err e;
@@ -511,7 +522,7 @@ static int cmd_points(int argc, char **argv)
     int k = 0;
     for (int r = -1; r < runs; r++) {
         double a = now();
-        phong_shade_points(&b.s, (const double(*)[3])p, ntime, rgb, NULL);
+        phong_shade_points(&b.s, (const double(*)[3])p, ntime, rgb, NULL, NULL);
         if (r >= 0) t[k++] = now() - a;
     }
     qsort(t, (size_t)k, sizeof(double), cmpd);
@@ -519,7 +530,7 @@ static int cmd_points(int argc, char **argv)
     for (size_t l = 0; l < b.s.nlights; l++)
         if (b.s.lights[l].type == PHONG_LIGHT_SPOT && b.s.lights[l].exponent > nexp) nexp = b.s.lights[l].exponent;
     double scale_n = nexp > 1e6 ? sqrt(nexp / 1e6) : 1.0;
-    phong_shade_points(&b.s, (const double(*)[3])p, nerr, rgb, NULL);
+    phong_shade_points(&b.s, (const double(*)[3])p, nerr, rgb, NULL, NULL);
     double worst = 0;
     for (size_t i = 0; i < nerr; i++) {
         double ref[3];
@@ -559,12 +570,75 @@ static int cmd_refppm(int argc, char **argv)
     return fclose(f) == 0 ? 0 : 1;
 }
 
+/* bench_core answer SCENE --formats png16,exr16,exr32 --threads T --runs R:
+ * the whole answer in process (pipeline_run: render and encode, on T
+ * threads of a pool made beforehand, as the daemon's), per format, for the
+ * EXR-against-16-bit-PNG row: one JSON line per format, median of R runs
+ * after a warm-up, the shade and encode split from the pipeline's stats. */
+static int cmd_answer(int argc, char **argv)
+{
+    struct bench b;
+    if (argc < 3 || bench_load(&b, argv[2]) != 0) return 2;
+    int runs = atoi(opt(argc, argv, "--runs", "5"));
+    unsigned threads = (unsigned)atoi(opt(argc, argv, "--threads", "2"));
+    char list[256];
+    snprintf(list, sizeof list, "%s", opt(argc, argv, "--formats", "png16,exr16,exr32"));
+    struct pool *pool = threads > 1 ? pool_create(threads - 1) : NULL;
+    if (runs < 1) runs = 1;
+    for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
+        bool exr = !strncmp(tok, "exr", 3);
+        unsigned bits = (unsigned)atoi(tok + 3);
+        if ((exr && bits != 16 && bits != 32) || (!exr && (strncmp(tok, "png", 3) || (bits != 8 && bits != 16))))
+            continue;
+        struct phong_scene s = b.s;
+        s.image.bit_depth = bits;
+        struct pipeline_job job = pipeline_job_default();
+        job.format = exr ? PIPELINE_EXR : PIPELINE_PNG;
+        job.scene = &s;
+        job.threads = threads;
+        job.pool = pool;
+        double *t = malloc(sizeof(double) * (size_t)runs), *sh = malloc(sizeof(double) * (size_t)runs);
+        size_t bytes = 0;
+        int n = 0;
+        for (int r = -1; r < runs; r++) {
+            char *body = NULL;
+            size_t len = 0;
+            struct pipeline_stats st;
+            double a = now();
+            enum pipeline_result pr = pipeline_run(&job, &body, &len, &st);
+            double d = now() - a;
+            free(body);
+            if (pr != PIPELINE_DONE) {
+                fprintf(stderr, "bench_core answer %s %s: %s\n", b.name, tok, pipeline_result_detail(pr));
+                return 1;
+            }
+            bytes = len;
+            if (r >= 0) {
+                sh[n] = st.shade_seconds;
+                t[n++] = d;
+            }
+        }
+        qsort(t, (size_t)n, sizeof(double), cmpd);
+        qsort(sh, (size_t)n, sizeof(double), cmpd);
+        printf("{\"kind\": \"answer\", \"scene\": \"%s\", \"size\": %u, \"format\": \"%s\", "
+               "\"threads\": %u, \"runs\": %d, \"median_ms\": %.4f, \"min_ms\": %.4f, "
+               "\"shade_median_ms\": %.4f, \"bytes\": %zu}\n",
+               b.name, b.W, tok, threads, n, t[n / 2] * 1e3, t[0] * 1e3, sh[n / 2] * 1e3, bytes);
+        fflush(stdout);
+        free(t);
+        free(sh);
+    }
+    pool_destroy(pool);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     if (argc >= 4 && !strcmp(argv[1], "refppm")) return cmd_refppm(argc, argv);
     if (argc >= 3 && !strcmp(argv[1], "render")) return cmd_render(argc, argv);
     if (argc >= 4 && !strcmp(argv[1], "compare")) return cmd_compare(argc, argv);
     if (argc >= 3 && !strcmp(argv[1], "points")) return cmd_points(argc, argv);
-    fprintf(stderr, "usage: bench_core render|compare|points SCENE.json [IMAGE.png] [options]\n");
+    if (argc >= 3 && !strcmp(argv[1], "answer")) return cmd_answer(argc, argv);
+    fprintf(stderr, "usage: bench_core render|compare|points|answer SCENE.json [IMAGE.png] [options]\n");
     return 2;
 }

@@ -3,8 +3,10 @@
  *
  *   bench_exact SCENE.json [--n N] [--runs R] [--terms 0|1] [--hard 0|1]
  *
- * The baseline is bench/baseline/phong_points_b017fca.c, the long double
- * path of b017fca, compiled with its entry points renamed (mk/bench.mk). The
+ * The baseline is bench/baseline/phong_points_1.1.c, the long double path
+ * of 1.1, compiled with its entry point renamed (mk/bench.mk). Both run on
+ * the calling thread (the daemon's pipeline splits large sets over its
+ * pool, for both alike). The
  * two run alternately on the same N points (the scene's sphere, uniform
  * directions at 0.5 r to 2 r, as bench_core points; with --hard 1, points
  * whose directional lights graze them), R runs each, and the medians are
@@ -21,8 +23,8 @@
 #include "phong.h"
 #include "scene.h"
 
-void base_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
-                       double (*rgb)[3], const struct phong_terms *terms);
+enum phong_result base_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
+                                    double (*rgb)[3], const struct phong_terms *terms, const atomic_int *cancel);
 
 static double now(void)
 {
@@ -106,9 +108,9 @@ int main(int argc, char **argv)
     double *tb = malloc(sizeof(double) * (size_t)runs), *tn = malloc(sizeof(double) * (size_t)runs);
     for (int r = -1; r < runs; r++) {
         double a = now();
-        base_shade_points(s, (const double(*)[3])p, n, rgb, tp);
+        base_shade_points(s, (const double(*)[3])p, n, rgb, tp, NULL);
         double b = now();
-        phong_shade_points(s, (const double(*)[3])p, n, rgb, tp);
+        phong_shade_points(s, (const double(*)[3])p, n, rgb, tp, NULL);
         double c = now();
         if (r >= 0) {
             tb[r] = b - a;

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """exact_e2e.py -- POST /v1/intensities end to end: the correctly rounded
-daemon against the same daemon built with b017fca's points kernel
+daemon against the same daemon built with 1.1's points kernel
 ($B/bench/phongd-base, mk/bench.mk), side by side in one run.
 
     bench/exact_e2e.py [BUILD]      N=1000000 RUNS=5 SCENE=bench/scenes/1-default-point.json

@@ -5,7 +5,7 @@ into bench/EXACT.md: make bench-exact (and make bench) run it.
     bench/exact_report.py [BUILD] [OUT.md]      N=1000000 RUNS=3
 
 Rows: build/bench/bench_exact on the bench scenes, rgb alone and with terms,
-in-process against b017fca's kernel side by side (their ratio, and which try
+in-process against 1.1's kernel side by side (their ratio, and which try
 decided the points), one grazing-light set, and bench/exact_e2e.py for POST
 /v1/intensities end to end. Every figure is from this run; a ratio is of
 medians measured alternately in the same process (or against the baseline
@@ -63,7 +63,7 @@ def main():
     L = ["# Correctly rounded intensities: the cost",
          "",
          "Written by `bench/exact_report.py` (`make bench-exact`) on %s, %d online CPUs, %s. "
-         "The 1.1 kernel (b017fca, `bench/baseline/`) and the correctly rounded one run alternately in one "
+         "The 1.1 kernel (`bench/baseline/phong_points_1.1.c`) and the correctly rounded one run alternately in one "
          "process on the same points (the scene's sphere, uniform directions, 0.5 r to 2 r), %s runs each, "
          "medians. \"past long double\": points some of whose values the long double try could not round; "
          "\"MPFR\": points that needed MPFR after the pairs (of the first 200 000 points)." % (

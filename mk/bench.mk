@@ -30,19 +30,20 @@ $(B)/bench/bench_core.o: CFLAGS += -Itests
 $(B)/bench/bench_core.o $(B)/bench/textbook.o: | $(BENCH_DEPS_STAMP)
 
 # Only the objects it needs: the core, the scene parser and what they call.
-BENCH_CORE_OBJS := $(CORE_OBJS) $(SCENE_OBJS) $(UTIL_OBJS)
+BENCH_CORE_OBJS := $(CORE_OBJS) $(SCENE_OBJS) $(OUTPUT_OBJS) $(UTIL_OBJS)
 $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_CORE_OBJS) \
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
 
 # The correctly rounded points path against the one it replaced (issue 24):
-# b017fca's long double kernel, kept in bench/baseline/ and built here with
-# its entry points renamed, so that both run side by side in one process.
+# 1.1's long double kernel (src/core/phong_points.c as it was before the
+# merge, after issue 23 moved its threads out), kept in bench/baseline/ and
+# built here with its entry point renamed, so that both run side by side in
+# one process.
 BENCH_TOOLS += $(B)/bench/bench_exact
-$(B)/bench/base_points.o: bench/baseline/phong_points_b017fca.c | $(DEPS_STAMP)
+$(B)/bench/base_points.o: bench/baseline/phong_points_1.1.c | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(FINAL_CFLAGS) -O3 -Dphong_shade_points=base_shade_points \
-	    -Dphong_shade_points_cancellable=base_shade_points_cancellable -c -o $@ $<
+	$(CC) $(FINAL_CFLAGS) -O3 -Dphong_shade_points=base_shade_points -c -o $@ $<
 $(B)/bench/bench_exact: $(B)/bench/bench_exact.o $(B)/bench/base_points.o $(CORE_OBJS) $(SCENE_OBJS) \
     $(UTIL_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SCENE_LIBS) $(CORE_LIBS)
@@ -50,7 +51,7 @@ $(B)/bench/bench_exact: $(B)/bench/bench_exact.o $(B)/bench/base_points.o $(CORE
 # The same kernel under its own names, in a daemon of its own: the end-to-end
 # baseline of bench/exact_e2e.py (POST /v1/intensities on both daemons).
 BENCH_TOOLS += $(B)/bench/phongd-base
-$(B)/bench/base_points_plain.o: bench/baseline/phong_points_b017fca.c | $(DEPS_STAMP)
+$(B)/bench/base_points_plain.o: bench/baseline/phong_points_1.1.c | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FINAL_CFLAGS) -O3 -c -o $@ $<
 # (every service object but phong's main: whatever phongd links)

@@ -21,6 +21,7 @@ static atomic_uint_fast64_t hist[NEP][NBUCKET + 1]; /* + the +Inf bucket */
 static atomic_uint_fast64_t hist_sum_us[NEP];       /* microseconds */
 static atomic_uint_fast64_t pixels;
 static atomic_uint_fast64_t deadline_exceeded, client_gone;
+static atomic_uint_fast64_t slow_upload, slow_download, header_timeouts, auth_throttled;
 static atomic_int_fast64_t inflight;
 static atomic_uint_fast64_t cache_hits, cache_misses, cache_bytes;
 
@@ -47,6 +48,18 @@ void metrics_deadline_exceeded(void)
 }
 
 void metrics_client_gone(void) { atomic_fetch_add_explicit(&client_gone, 1, memory_order_relaxed); }
+void metrics_slow_client(int upload)
+{
+    atomic_fetch_add_explicit(upload ? &slow_upload : &slow_download, 1, memory_order_relaxed);
+}
+void metrics_header_timeout(void)
+{
+    atomic_fetch_add_explicit(&header_timeouts, 1, memory_order_relaxed);
+}
+void metrics_auth_throttled(void)
+{
+    atomic_fetch_add_explicit(&auth_throttled, 1, memory_order_relaxed);
+}
 
 void metrics_pixels(uint64_t n) { atomic_fetch_add_explicit(&pixels, n, memory_order_relaxed); }
 
@@ -75,6 +88,10 @@ void metrics_reset(void)
     atomic_store(&pixels, 0);
     atomic_store(&deadline_exceeded, 0);
     atomic_store(&client_gone, 0);
+    atomic_store(&slow_upload, 0);
+    atomic_store(&slow_download, 0);
+    atomic_store(&header_timeouts, 0);
+    atomic_store(&auth_throttled, 0);
     atomic_store(&inflight, 0);
     atomic_store(&cache_hits, 0);
     atomic_store(&cache_misses, 0);
@@ -93,13 +110,11 @@ static int put(struct body *b, const char *fmt, ...)
     return body_append(b, line, (size_t)n) == BODY_OK ? 0 : -1;
 }
 
-char *metrics_render(const char *version, const char *const *ep_names, int nep, size_t *len)
+/* phongd_requests_total: the answers by endpoint and status code. */
+static int put_requests(struct body *b, const char *const *ep_names, int nep)
 {
-    if (nep > NEP) nep = NEP;
-    struct body b;
-    body_init(&b, (size_t)1 << 20);
     int r = 0;
-    r |= put(&b, "# HELP phongd_requests_total Requests answered, by endpoint and status code.\n"
+    r |= put(b, "# HELP phongd_requests_total Requests answered, by endpoint and status code.\n"
                  "# TYPE phongd_requests_total counter\n");
     for (int e = 0; e < nep; e++) {
         for (size_t c = 0; c < NCODE; c++) {
@@ -107,16 +122,23 @@ char *metrics_render(const char *version, const char *const *ep_names, int nep, 
             if (c < NCODE - 1) {
                 /* always show the common successes so the series exist from the start */
                 if (v == 0 && codes[c] != 200) continue;
-                r |= put(&b, "phongd_requests_total{endpoint=\"%s\",code=\"%d\"} %llu\n",
+                r |= put(b, "phongd_requests_total{endpoint=\"%s\",code=\"%d\"} %llu\n",
                          ep_names[e], codes[c], (unsigned long long)v);
             } else if (v) {
-                r |= put(&b, "phongd_requests_total{endpoint=\"%s\",code=\"%llu\"} %llu\n",
+                r |= put(b, "phongd_requests_total{endpoint=\"%s\",code=\"%llu\"} %llu\n",
                          ep_names[e], (unsigned long long)atomic_load(&other_code_seen[e]),
                          (unsigned long long)v);
             }
         }
     }
-    r |= put(&b, "# HELP phongd_request_duration_seconds Time from the request's headers to "
+    return r;
+}
+
+/* phongd_request_duration_seconds: the histogram by endpoint. */
+static int put_durations(struct body *b, const char *const *ep_names, int nep)
+{
+    int r = 0;
+    r |= put(b, "# HELP phongd_request_duration_seconds Time from the request's headers to "
                  "its response, by endpoint.\n"
                  "# TYPE phongd_request_duration_seconds histogram\n");
     for (int e = 0; e < nep; e++) {
@@ -124,20 +146,30 @@ char *metrics_render(const char *version, const char *const *ep_names, int nep, 
         for (size_t k = 0; k <= NBUCKET; k++) {
             cum += atomic_load(&hist[e][k]);
             if (k < NBUCKET)
-                r |= put(&b,
+                r |= put(b,
                          "phongd_request_duration_seconds_bucket{endpoint=\"%s\",le=\"%g\"} %llu\n",
                          ep_names[e], buckets[k], (unsigned long long)cum);
             else
-                r |= put(&b,
+                r |= put(b,
                          "phongd_request_duration_seconds_bucket{endpoint=\"%s\",le=\"+Inf\"} "
                          "%llu\n",
                          ep_names[e], (unsigned long long)cum);
         }
-        r |= put(&b, "phongd_request_duration_seconds_sum{endpoint=\"%s\"} %.6f\n", ep_names[e],
+        r |= put(b, "phongd_request_duration_seconds_sum{endpoint=\"%s\"} %.6f\n", ep_names[e],
                  (double)atomic_load(&hist_sum_us[e]) / 1e6);
-        r |= put(&b, "phongd_request_duration_seconds_count{endpoint=\"%s\"} %llu\n",
+        r |= put(b, "phongd_request_duration_seconds_count{endpoint=\"%s\"} %llu\n",
                  ep_names[e], (unsigned long long)cum);
     }
+    return r;
+}
+
+char *metrics_render(const char *version, const char *const *ep_names, int nep, size_t *len)
+{
+    if (nep > NEP) nep = NEP;
+    struct body b;
+    body_init(&b, (size_t)1 << 20);
+    int r = put_requests(&b, ep_names, nep);
+    r |= put_durations(&b, ep_names, nep);
     r |= put(&b, "# HELP phongd_pixels_shaded_total Pixels whose rays were traced.\n"
                  "# TYPE phongd_pixels_shaded_total counter\n"
                  "phongd_pixels_shaded_total %llu\n",
@@ -151,6 +183,23 @@ char *metrics_render(const char *version, const char *const *ep_names, int nep, 
                  "# TYPE phongd_client_gone_total counter\n"
                  "phongd_client_gone_total %llu\n",
              (unsigned long long)atomic_load(&client_gone));
+    r |= put(&b, "# HELP phongd_slow_clients_total Connections closed for moving fewer than "
+                 "--min-rate bytes a second.\n"
+                 "# TYPE phongd_slow_clients_total counter\n"
+                 "phongd_slow_clients_total{direction=\"upload\"} %llu\n"
+                 "phongd_slow_clients_total{direction=\"download\"} %llu\n",
+             (unsigned long long)atomic_load(&slow_upload),
+             (unsigned long long)atomic_load(&slow_download));
+    r |= put(&b, "# HELP phongd_header_timeouts_total Connections answered 408 and closed: "
+                 "headers past --header-timeout, or evicted over --max-connections.\n"
+                 "# TYPE phongd_header_timeouts_total counter\n"
+                 "phongd_header_timeouts_total %llu\n",
+             (unsigned long long)atomic_load(&header_timeouts));
+    r |= put(&b, "# HELP phongd_auth_throttled_total Requests refused (429) after too many "
+                 "401s from their address.\n"
+                 "# TYPE phongd_auth_throttled_total counter\n"
+                 "phongd_auth_throttled_total %llu\n",
+             (unsigned long long)atomic_load(&auth_throttled));
     r |= put(&b, "# HELP phongd_inflight_requests Requests being handled now.\n"
                  "# TYPE phongd_inflight_requests gauge\n"
                  "phongd_inflight_requests %lld\n",

@@ -114,7 +114,7 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
     double(*te)[3] = mem_alloc(sizeof(double[3]) * n), (*ta)[3] = mem_alloc(sizeof(double[3]) * n);
     double(*td)[3] = mem_alloc(sizeof(double[3]) * n), (*ts)[3] = mem_alloc(sizeof(double[3]) * n);
     struct phong_terms terms = {te, ta, td, ts};
-    phong_shade_points(s, p, n, rgb, &terms);
+    phong_shade_points(s, p, n, rgb, &terms, NULL);
     static struct phong__exact ex;
     phong__exact_init(&ex, s);
     int bad = 0;
@@ -582,7 +582,7 @@ static void break_on_purpose(void)
         for (int k = 0; k < 4; k++) {
             double rgb[3], t[4][3], got[REF_CR_VALUES];
             struct phong_terms terms = {&t[0], &t[1], &t[2], &t[3]};
-            phong_shade_points(&r.s, (const double(*)[3]) & p[k], 1, (double(*)[3])rgb, &terms);
+            phong_shade_points(&r.s, (const double(*)[3]) & p[k], 1, (double(*)[3])rgb, &terms, NULL);
             pack(rgb, t, got);
             double want[REF_CR_VALUES];
             if (ref_cr_point(&r.s, p[k], 0, want) != 0) continue; /* no side choices here */
