@@ -17,8 +17,11 @@ struct pjob {
     const atomic_int *cancel; /* NULL, or checked every PHONG__POINTS_CHECK points */
 };
 
-/* points between two looks at the cancellation flag */
-#define PHONG__POINTS_CHECK 256
+/* points between two looks at the cancellation flag: a point with 64
+ * lights that needs the pairs' try costs tens of microseconds, so a few
+ * points keep a set flag seen within a millisecond (the look is one
+ * relaxed load) */
+#define PHONG__POINTS_CHECK 8
 
 /* points [k0, k1): each point depends on nothing but the scene, so any split
  * over threads gives the same bits */
