@@ -15,6 +15,7 @@
 #include "service/etag.h"
 #include "service/metrics.h"
 #include "service/query.h"
+#include "output/exr.h"    /* EXROUT_REVISION, for the ETag */
 #include "output/pngout.h" /* PNGOUT_REVISION, for the ETag */
 #include "problem.h"
 #include "scene.h"
@@ -353,12 +354,17 @@ static int scene_prologue(const struct handler_env *env, const struct handler_re
         return set_problem(rs, &pb);
     }
     *t1 = now();
-    /* the encoder's and the points arithmetic's revisions too: the same
-     * scene and version from a build whose bytes differ must not share an
-     * ETag */
-    bool keyed = etag_scene(sc, sep, PHONGD_VERSION "+png" PNGOUT_REVISION "+points" PHONG_POINTS_REVISION,
-                            rs->etag,
-                            env->cache ? key : NULL);
+    /* the encoders' and the points arithmetic's revisions too: the same
+     * scene and version from a build whose PNG, EXR or intensities bytes
+     * differ must not share an ETag (an EXR's revision only in an EXR's
+     * tag, the points' only in an intensities tag, so that a PNG's stays
+     * what it was) */
+    const char *rev = sep == SCENE_FOR_INTENSITIES
+                          ? PHONGD_VERSION "+png" PNGOUT_REVISION "+points" PHONG_POINTS_REVISION
+                      : sc->format == SCENE_FORMAT_EXR
+                          ? PHONGD_VERSION "+png" PNGOUT_REVISION "+exr" EXROUT_REVISION
+                          : PHONGD_VERSION "+png" PNGOUT_REVISION;
+    bool keyed = etag_scene(sc, sep, rev, rs->etag, env->cache ? key : NULL);
     if (get) rs->cache_control = HANDLER_CACHE_CONTROL_GET;
     if (etag_none_match(rq->if_none_match, rs->etag)) {
         scene_free(sc);
