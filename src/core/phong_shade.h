@@ -17,8 +17,9 @@
  *
  * phong_kernels.h and phong_float.h include this header and phong_colour.h;
  * no kernel sees another kernel's context or the dispatcher's test switches
- * (phong_dispatch.h). phong_points.c (phong_shade_points, in long double)
- * stands apart and uses only PHONG__MAXL from here. */
+ * (phong_dispatch.h). phong_points.c (phong_shade_points) and phong_exact.c
+ * (one point's correctly rounded numbers, phong_exact.h) stand apart and use
+ * nothing from here. */
 #ifndef PHONGD_PHONG_SHADE_H
 #define PHONGD_PHONG_SHADE_H
 

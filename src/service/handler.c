@@ -354,10 +354,14 @@ static int scene_prologue(const struct handler_env *env, const struct handler_re
         return set_problem(rs, &pb);
     }
     *t1 = now();
-    /* the encoder's revision too: the same scene and version from a build
-     * whose PNG or EXR bytes differ must not share an ETag (an EXR's own
-     * revision only in an EXR's tag, so that a PNG's stays what it was) */
-    const char *rev = sep == SCENE_FOR_RENDER && sc->format == SCENE_FORMAT_EXR
+    /* the encoders' and the points arithmetic's revisions too: the same
+     * scene and version from a build whose PNG, EXR or intensities bytes
+     * differ must not share an ETag (an EXR's revision only in an EXR's
+     * tag, the points' only in an intensities tag, so that a PNG's stays
+     * what it was) */
+    const char *rev = sep == SCENE_FOR_INTENSITIES
+                          ? PHONGD_VERSION "+png" PNGOUT_REVISION "+points" PHONG_POINTS_REVISION
+                      : sc->format == SCENE_FORMAT_EXR
                           ? PHONGD_VERSION "+png" PNGOUT_REVISION "+exr" EXROUT_REVISION
                           : PHONGD_VERSION "+png" PNGOUT_REVISION;
     bool keyed = etag_scene(sc, sep, rev, rs->etag, env->cache ? key : NULL);

@@ -1,0 +1,1007 @@
+/* phong_exact.c -- see phong_exact.h: the correctly rounded intensities of
+ * one point, by Ziv's strategy over a running error analysis.
+ *
+ * THE ANALYSIS. Every quantity is a value v and a bound e with
+ * |exact - v| <= e, where exact is the value of the same formula on exact
+ * reals (the formulas are phong_exact_eval.inc's, written once for the three
+ * arithmetics below). Each operation propagates its operands' bounds by
+ * rules that are exact, not first-order, and adds its own rounding:
+ *
+ *   a + b   e = ea + eb + rnd
+ *   a * b   e = |a| eb + |b| ea + ea eb + rnd
+ *   a / b   e = (ea + |a / b| eb) / (|b| - eb) + rnd    (needs |b| > 2 eb)
+ *   sqrt a  e = ea / sqrt(a) + rnd                      (a > 2 ea; else
+ *                                                        sqrt(max(a, 0) + ea))
+ *   a . b   e = sum(|a_i| eb_i + |b_i| ea_i + ea_i eb_i) + 3 u sum |a_i b_i|
+ *   x ^ n   e = x^n (D + D^2) + rnd, D = n ex / (x - ex) (|log x| moves by
+ *           at most ex / (x - ex), and e^D - 1 <= D + D^2 for D <= 1)
+ *   cos a   e = ea + rnd                                (cos is 1-Lipschitz)
+ *
+ * where rnd is the operation's own rounding: u |v| for a result rounded to
+ * nearest with unit roundoff u (2^-64 in x87's long double; 64 u^2 = 2^-122
+ * for the pairs, whose algorithms' proven bounds are at most 15 u^2; 2^-p in
+ * MPFR at p bits, and 0 when MPFR reports the result exact). Negation,
+ * halving and copying are exact; max(0, x) and min(1, x) keep the bound
+ * (both are 1-Lipschitz, and the exact N.L is at most 1).
+ *
+ * The bounds are themselves computed in long double, rounded to nearest, so
+ * each may come out low by 2^-64 a step. In the long double and pair
+ * arithmetics every bound is a sum of products of non-negative terms (the
+ * denominators |b| - eb and sqrt(a) are kept at least half their first
+ * term), so after k steps it is low by at most a factor (1 - 2^-64)^k: the
+ * rounding test multiplies it by 1 + 2^-48, which covers k up to 2^15,
+ * beyond what a point with the most lights takes. No product or quotient of
+ * the scene's doubles leaves long double's normal range (the smallest is
+ * above 1e-2600, the range ends at 1e-4931), so underflow adds nothing there
+ * but in the powers, which carry LDBL_MIN for it. The MPFR path multiplies
+ * each bound by INFL = 1 + 2^-56 after every step instead, and adds ETA, as
+ * its values can be far smaller than a double.
+ *
+ * The long double powers x^n for n other than 1 use glibc's log1pl and expl;
+ * their bound trusts each to 2^-61 relative (LD_LIBM: 8 units of the last
+ * place; glibc's own tables of measured errors, libm-test-ulps, give at
+ * most 2 or 3 for x86-64's long double exp and log1p). This is the one
+ * assumption outside the rules above. The pairs compute integral powers by
+ * binary powering and leave other powers to MPFR, whose functions are
+ * correctly rounded (its documented guarantee). The cosine of a cutoff is
+ * MPFR's, once per scene.
+ *
+ * ROUNDING. A value is done when every real within its bound rounds to the
+ * same double (round_pair): rounding is monotone, so the exact value rounds
+ * to it too. The exact values are never negative, and rgb is clamped to
+ * [0, 1] first (the clamp is monotone as well).
+ */
+#include "core/phong_exact.h"
+
+#include <float.h>
+#include <math.h>
+#include <mpfr.h>
+#include <stdint.h>
+#include <string.h>
+
+#define INFL (1 + 0x1p-56L)
+#define ETA (4 * LDBL_TRUE_MIN)
+#define LD_U (LDBL_EPSILON / 2)
+#define LD_LIBM 0x1p-61L
+#define LD_INF ((long double)INFINITY)
+
+/* a double beyond the range is written as DBL_MAX (JSON has no infinity) */
+static inline double finite_or_max(double d) { return d > DBL_MAX ? DBL_MAX : d; }
+
+/* ---- the long double arithmetic ---- */
+
+typedef struct phong__xn ldn;
+struct ld_ctx {
+    int undec, cap;
+};
+
+static inline long double ld_r(long double v) { return fabsl(v) * LD_U; }
+
+static inline void ld_set_d(struct ld_ctx *C, ldn *o, double d)
+{
+    (void)C;
+    o->v = (long double)d;
+    o->e = 0;
+}
+static inline void ld_set(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    *o = *a;
+}
+static inline void ld_add(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double v = a->v + b->v;
+    o->e = a->e + b->e + ld_r(v);
+    o->v = v;
+}
+static inline void ld_sub(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double v = a->v - b->v;
+    o->e = a->e + b->e + ld_r(v);
+    o->v = v;
+}
+static inline void ld_mul(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double v = a->v * b->v;
+    o->e = fabsl(a->v) * b->e + fabsl(b->v) * a->e + a->e * b->e + ld_r(v);
+    o->v = v;
+}
+/* needs |b| > 2 eb, so that the bound's own roundings stay relative */
+static inline void ld_div(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double bv = fabsl(b->v);
+    if (!(bv > 2 * b->e)) {
+        o->v = 0;
+        o->e = LD_INF;
+        return;
+    }
+    long double q = a->v / b->v;
+    o->e = (a->e + fabsl(q) * b->e) / (bv - b->e) + ld_r(q);
+    o->v = q;
+}
+static inline void ld_sqrt(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    if (a->v > 2 * a->e) {
+        long double s = sqrtl(a->v);
+        o->e = a->e / s + ld_r(s);
+        o->v = s;
+    } else {
+        long double m = a->v > 0 ? a->v : 0;
+        long double e = a->e == 0 ? 0 : sqrtl(m + a->e);
+        o->v = sqrtl(m);
+        o->e = e;
+    }
+}
+static inline void ld_neg(ldn *o, const ldn *a)
+{
+    o->v = -a->v;
+    o->e = a->e;
+}
+static inline void ld_half(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    o->v = a->v * 0.5L;
+    o->e = a->e * 0.5L;
+}
+static inline void ld_max0(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    if (a->v >= a->e) {
+        *o = *a;
+    } else if (-a->v >= a->e) {
+        o->v = o->e = 0;
+    } else {
+        long double hi = a->v + a->e;
+        o->v = hi * 0.5L;
+        o->e = hi * 0.5L;
+    }
+}
+static inline void ld_min1(struct ld_ctx *C, ldn *o, const ldn *a)
+{
+    (void)C;
+    o->e = a->e;
+    o->v = a->v > 1 ? 1 : a->v;
+}
+static inline int ld_sign(const ldn *a) { return a->v > a->e ? 1 : -a->v > a->e ? -1 : 0; }
+static inline int ld_zero(const ldn *a) { return a->v == 0 && a->e == 0; }
+/* a . b: |fl(dot) - dot| <= 3 u sum |a_i b_i| (gamma_3) for the rounding */
+static inline void ld_dot(struct ld_ctx *C, ldn *o, const ldn a[3], const ldn b[3])
+{
+    (void)C;
+    long double p0 = a[0].v * b[0].v, p1 = a[1].v * b[1].v, p2 = a[2].v * b[2].v;
+    long double e = fabsl(a[0].v) * b[0].e + fabsl(b[0].v) * a[0].e + a[0].e * b[0].e +
+                    fabsl(a[1].v) * b[1].e + fabsl(b[1].v) * a[1].e + a[1].e * b[1].e +
+                    fabsl(a[2].v) * b[2].e + fabsl(b[2].v) * a[2].e + a[2].e * b[2].e +
+                    3 * LD_U * (fabsl(p0) + fabsl(p1) + fabsl(p2));
+    o->v = p0 + p1 + p2;
+    o->e = e;
+}
+/* out = x / |x| as x * (1 / |x|), len = |x|; the same contract as G(norm) */
+static inline int ld_norm(struct ld_ctx *C, ldn out[3], ldn *len, const ldn x[3])
+{
+    ld_dot(C, len, x, x);
+    ld_sqrt(C, len, len);
+    if (ld_zero(len)) {
+        for (int c = 0; c < 3; c++)
+            out[c].v = out[c].e = 0;
+        return 0;
+    }
+    ldn one = {1, 0}, il;
+    ld_div(C, &il, &one, len);
+    for (int c = 0; c < 3; c++)
+        ld_mul(C, &out[c], &x[c], &il);
+    return ld_sign(len) > 0 ? 1 : -1;
+}
+
+/* (1 - omx)^n for omx >= 0 (exactly), with x^0 = 1 and max(0, 1 - omx) */
+static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
+{
+    if (n == 0) {
+        ld_set_d(C, o, 1);
+        return;
+    }
+    /* certainly omx >= 1, so s = max(0, 1 - omx) = 0: v - 1 is exact near 1
+     * and within 2^-64 of itself beyond, hence the margin */
+    if (omx->v - 1 >= omx->e * INFL + fabsl(omx->v) * 0x1p-63L) {
+        o->v = o->e = 0;
+        return;
+    }
+    if (omx->v + omx->e >= 1) {
+        /* s in [0, s_hi], s_hi = 1 - (omx - e) <= 2 e: the power in [0, s_hi^n] */
+        long double sh = (1 - omx->v + omx->e) * INFL;
+        long double b = sh >= 1  ? 1
+                        : n >= 1 ? sh
+                                 : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        o->v = b * 0.5L;
+        o->e = b * 0.5L * INFL;
+        return;
+    }
+    if (n == 1) {
+        ldn one = {1, 0};
+        ld_sub(C, o, &one, omx);
+        return;
+    }
+    /* exp(n log1p(-omx)): log1p(-x) moves by at most e / (1 - (omx + e)) */
+    long double hi = (omx->v + omx->e) * INFL;
+    if (!(1 - hi > 0)) { /* omx not certainly below 1 after all */
+        o->v = 0;
+        o->e = LD_INF;
+        return;
+    }
+    long double t = log1pl(-omx->v);
+    long double dt = (omx->e / (1 - hi) * INFL + LD_LIBM * fabsl(t)) * INFL;
+    long double y = (long double)n * t;
+    long double dy = ((long double)n * dt * INFL + ld_r(y)) * INFL;
+    if (!(dy <= 0.5L)) {
+        o->v = 0;
+        o->e = LD_INF;
+        return;
+    }
+    long double f = expl(y);
+    o->v = f;
+    o->e = (f * (dy + dy * dy + LD_LIBM) / (1 - LD_LIBM) * INFL + LDBL_MIN) * INFL;
+}
+
+/* cos(deg degrees), by MPFR at 128 bits: the argument deg pi / 180 (at most
+ * pi) is off by at most 3 2^-128 of itself, the cosine adds 2^-128; then the
+ * rounding to long double */
+static void ld_cosdeg(struct ld_ctx *C, ldn *o, double deg)
+{
+    (void)C;
+    mpfr_t a, pi;
+    mpfr_inits2(128, a, pi, (mpfr_ptr)0);
+    mpfr_const_pi(pi, MPFR_RNDN);
+    mpfr_mul_d(a, pi, deg, MPFR_RNDN);
+    mpfr_div_ui(a, a, 180, MPFR_RNDN);
+    mpfr_cos(a, a, MPFR_RNDN);
+    o->v = mpfr_get_ld(a, MPFR_RNDN);
+    o->e = (ld_r(o->v) + 0x1p-120L) * INFL;
+    mpfr_clears(a, pi, (mpfr_ptr)0);
+}
+
+#define NUM ldn
+#define CTX struct ld_ctx
+#define LIGHT struct phong__xlight
+#define SCENE struct phong__exact
+#define G(name) ld_##name
+#define INIT(C, x) ((void)0)
+#define CLEAR(x) ((void)0)
+#define OWN_VEC 1
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+#undef OWN_VEC
+
+/* ---- the long double pairs: h + l, about 128 bits, the same analysis ----
+ *
+ * The second try, before MPFR: a value is an unevaluated sum h + l of two
+ * long doubles (|l| <= half an ulp of h), built from the error-free
+ * transformations TwoSum, Fast2Sum and Dekker's TwoProduct (split by
+ * 2^32 + 1 for 64-bit significands), which hold for any binary format
+ * rounding to nearest without overflow or underflow (long double's range
+ * has room for every value here). The algorithms are those of Joldes,
+ * Muller and Popescu, "Tight and rigorous error bounds for basic building
+ * blocks of double-word arithmetic" (ACM TOMS 2017): AccurateDWPlusDW
+ * (3u^2 + 13u^3), DWTimesDW1 (7u^2), DWDivDW2 (15u^2 + 56u^3), and the
+ * square root SQRTDWtoDW (25/8 u^2), u = 2^-64; each is charged XX_U =
+ * 64 u^2 of its result. */
+
+typedef struct phong__xxn xxn;
+struct xx_ctx {
+    int undec, cap;
+};
+#define XX_U 0x1p-122L
+#define XX_SPLIT 4294967297.0L
+
+static inline void two_sum(long double a, long double b, long double *s, long double *t)
+{
+    long double x = a + b, bb = x - a;
+    *t = (a - (x - bb)) + (b - bb);
+    *s = x;
+}
+static inline void fast_two_sum(long double a, long double b, long double *s, long double *t)
+{
+    long double x = a + b;
+    *t = b - (x - a);
+    *s = x;
+}
+static inline void two_prod(long double a, long double b, long double *p, long double *t)
+{
+    long double x = a * b;
+    long double ca = XX_SPLIT * a, ah = ca - (ca - a), al = a - ah;
+    long double cb = XX_SPLIT * b, bh = cb - (cb - b), bl = b - bh;
+    *t = ((ah * bh - x) + ah * bl + al * bh) + al * bl;
+    *p = x;
+}
+/* |x| of a pair, for the bounds (the final inflation covers l) */
+static inline long double xx_abs(const xxn *a) { return fabsl(a->h); }
+static inline long double xx_r(long double h) { return fabsl(h) * XX_U; }
+
+static inline void xx_set_d(struct xx_ctx *C, xxn *o, double d)
+{
+    (void)C;
+    o->h = (long double)d;
+    o->l = 0;
+    o->e = 0;
+}
+static inline void xx_set(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    *o = *a;
+}
+static inline void xx_addv(long double xh, long double xl, long double yh, long double yl,
+                           long double *zh, long double *zl)
+{
+    long double sh, sl, th, tl;
+    two_sum(xh, yh, &sh, &sl);
+    two_sum(xl, yl, &th, &tl);
+    sl += th;
+    fast_two_sum(sh, sl, &sh, &sl);
+    sl += tl;
+    fast_two_sum(sh, sl, zh, zl);
+}
+static inline void xx_add(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double e = a->e + b->e;
+    xx_addv(a->h, a->l, b->h, b->l, &o->h, &o->l);
+    o->e = e + xx_r(o->h);
+}
+static inline void xx_sub(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double e = a->e + b->e;
+    xx_addv(a->h, a->l, -b->h, -b->l, &o->h, &o->l);
+    o->e = e + xx_r(o->h);
+}
+static inline void xx_mulv(long double xh, long double xl, long double yh, long double yl,
+                           long double *zh, long double *zl)
+{
+    long double ch, cl1;
+    two_prod(xh, yh, &ch, &cl1);
+    long double tl = xh * yl + xl * yh;
+    long double cl = cl1 + tl;
+    fast_two_sum(ch, cl, zh, zl);
+}
+static inline void xx_mul(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double e = xx_abs(a) * b->e + xx_abs(b) * a->e + a->e * b->e;
+    xx_mulv(a->h, a->l, b->h, b->l, &o->h, &o->l);
+    o->e = e + xx_r(o->h);
+}
+static inline void xx_div(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    (void)C;
+    long double bv = xx_abs(b);
+    if (!(bv > 2 * b->e) || b->h == 0) {
+        o->h = o->l = 0;
+        o->e = LD_INF;
+        return;
+    }
+    long double ea = a->e, eb = b->e;
+    /* DWDivDW2 */
+    long double th = a->h / b->h;
+    long double ch, cl1, cl2, cl3, cl4, rh, rl;
+    two_prod(b->h, th, &ch, &cl1);
+    cl2 = b->l * th;
+    fast_two_sum(ch, cl2, &ch, &cl3);
+    cl4 = cl1 + cl3;
+    fast_two_sum(ch, cl4, &rh, &rl);
+    long double ph, pl;
+    two_sum(a->h, -rh, &ph, &pl);
+    long double dh = pl - rl, dl = dh + a->l, d = ph + dl;
+    long double tl = d / b->h;
+    fast_two_sum(th, tl, &o->h, &o->l);
+    o->e = (ea + xx_abs(o) * eb) / (bv - eb) + xx_r(o->h);
+}
+static inline void xx_sqrt(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    long double ea = a->e;
+    if (a->h > 2 * ea && a->h > 0) {
+        long double s = sqrtl(a->h), p, pe;
+        two_prod(s, s, &p, &pe);
+        long double r = ((a->h - p) - pe + a->l) / (2 * s);
+        fast_two_sum(s, r, &o->h, &o->l);
+        o->e = ea / fabsl(o->h) + xx_r(o->h);
+    } else {
+        long double m = a->h > 0 ? a->h + fabsl(a->l) : 0;
+        o->h = sqrtl(m);
+        o->l = 0;
+        /* both the exact root and o->h lie in [0, sqrt(m + ea)] */
+        o->e = ea == 0 && a->l == 0 ? 0 : sqrtl(m + ea) * INFL;
+    }
+}
+static inline void xx_neg(xxn *o, const xxn *a)
+{
+    o->h = -a->h;
+    o->l = -a->l;
+    o->e = a->e;
+}
+static inline void xx_half(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    o->h = a->h * 0.5L;
+    o->l = a->l * 0.5L;
+    o->e = a->e * 0.5L;
+}
+/* +1 / -1 when the exact value's sign is certain (|l| is below 2^-63 |h|) */
+static inline int xx_sign(const xxn *a)
+{
+    long double m = a->e + 2 * fabsl(a->l);
+    return a->h > m ? 1 : -a->h > m ? -1 : 0;
+}
+static inline int xx_zero(const xxn *a) { return a->h == 0 && a->l == 0 && a->e == 0; }
+static inline void xx_max0(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    int s = xx_sign(a);
+    if (s > 0 || xx_zero(a)) {
+        *o = *a;
+    } else if (s < 0) {
+        o->h = o->l = o->e = 0;
+    } else {
+        long double hi = (a->h + fabsl(a->l) * 2 + a->e) * INFL;
+        hi = hi > 0 ? hi : 0;
+        o->h = hi * 0.5L;
+        o->l = 0;
+        o->e = hi * 0.5L * INFL;
+    }
+}
+static inline void xx_min1(struct xx_ctx *C, xxn *o, const xxn *a)
+{
+    (void)C;
+    *o = *a;
+    if (a->h > 1 || (a->h == 1 && a->l > 0)) {
+        o->h = 1;
+        o->l = 0;
+    }
+}
+static void xx_pow1m(struct xx_ctx *C, xxn *o, const xxn *omx, double n)
+{
+    if (n == 0) {
+        xx_set_d(C, o, 1);
+        return;
+    }
+    xxn one = {1, 0, 0}, x;
+    xx_sub(C, &x, &one, omx);
+    int s = xx_sign(&x);
+    if (s < 0 || xx_zero(&x)) { /* certainly max(0, 1 - omx) = 0 */
+        o->h = o->l = o->e = 0;
+        return;
+    }
+    if (s == 0) {
+        /* s in [0, s_hi]: the power in [0, s_hi^n] */
+        long double sh = (x.h + 2 * fabsl(x.l) + x.e) * INFL;
+        long double b = sh >= 1  ? 1
+                        : n >= 1 ? sh
+                                 : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        o->h = b * 0.5L;
+        o->l = 0;
+        o->e = b * 0.5L * INFL;
+        return;
+    }
+    if (!(n == floor(n) && n <= 4294967295.0)) { /* no pair log and exp: MPFR's */
+        o->h = o->l = 0;
+        o->e = LD_INF;
+        return;
+    }
+    /* binary powering, each product by the rules; below 2^-16000 the power
+     * is flushed to 0 with its value added to the bound (the remaining
+     * factors are at most 1 + e: the bound is doubled for them) */
+    uint32_t k = (uint32_t)n;
+    int top = 31;
+    while (!(k >> top & 1u))
+        top--;
+    xxn a = x;
+    for (int bit = top - 1; bit >= 0; bit--) {
+        xx_mul(C, &a, &a, &a);
+        if (k >> bit & 1u) xx_mul(C, &a, &a, &x);
+        if (a.h < 0x1p-16000L) {
+            o->h = o->l = 0;
+            o->e = 2 * (fabsl(a.h) + fabsl(a.l) + a.e) * INFL;
+            return;
+        }
+    }
+    *o = a;
+}
+/* cos(deg degrees) by MPFR at 192 bits (off by far less than 2^-180), as a
+ * pair */
+static void xx_cosdeg(struct xx_ctx *C, xxn *o, double deg)
+{
+    (void)C;
+    mpfr_t a, pi;
+    mpfr_inits2(192, a, pi, (mpfr_ptr)0);
+    mpfr_const_pi(pi, MPFR_RNDN);
+    mpfr_mul_d(a, pi, deg, MPFR_RNDN);
+    mpfr_div_ui(a, a, 180, MPFR_RNDN);
+    mpfr_cos(a, a, MPFR_RNDN);
+    o->h = mpfr_get_ld(a, MPFR_RNDN);
+    mpfr_sub_d(a, a, 0, MPFR_RNDN);
+    {
+        mpfr_t h;
+        mpfr_init2(h, 192);
+        mpfr_set_ld(h, o->h, MPFR_RNDN);
+        mpfr_sub(a, a, h, MPFR_RNDN);
+        mpfr_clear(h);
+    }
+    o->l = mpfr_get_ld(a, MPFR_RNDN);
+    o->e = fabsl(o->l) * 0x1p-60L + 0x1p-180L;
+    mpfr_clears(a, pi, (mpfr_ptr)0);
+}
+
+#define NUM xxn
+#define CTX struct xx_ctx
+#define LIGHT struct phong__xxlight
+#define SCENE struct phong__xxscene
+#define G(name) xx_##name
+#define INIT(C, x) ((void)0)
+#define CLEAR(x) ((void)0)
+#define OWN_VEC 0
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+#undef OWN_VEC
+
+/* 1 and *d when every real within e of h + l (clamped to [0, 1] if clamp;
+ * the exact values here are never negative) rounds to the double d: d is
+ * h rounded, and the exact value must lie strictly between the midpoints
+ * of d and its neighbours (each exact in long double: two neighbouring
+ * doubles have 54 significant bits together). h - m and m - h are exact
+ * (Sterbenz: m is within a factor 2 of h); the sums with l and the
+ * comparisons get 2^-62 of their size as margin, and e is inflated by
+ * 2^-48 for its own roundings (2^-64 a step, a few thousand steps at
+ * most). */
+/* the neighbours of a finite double d >= 0 (the one below 0 is not asked for) */
+static inline double next_up(double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    b++;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+static inline double next_down(double d)
+{
+    uint64_t b;
+    memcpy(&b, &d, sizeof b);
+    b--;
+    memcpy(&d, &b, sizeof d);
+    return d;
+}
+
+static int round_pair(long double h, long double l, long double e, int clamp, double *out)
+{
+    if (!(e < LD_INF) || !isfinite(h) || !isfinite(l)) return 0;
+    e = e * (1 + 0x1p-48L) + ETA;
+    /* the quick test: both ends of a wider interval round alike (the
+     * interval widened by the roundings of h + l -/+ e) */
+    long double m = e + (fabsl(h) + fabsl(l)) * 0x1p-62L;
+    {
+        long double lo = h - m, hi = h + m;
+        lo = lo > 0 ? lo : 0;
+        hi = hi > 0 ? hi : 0;
+        if (clamp) {
+            lo = lo < 1 ? lo : 1;
+            hi = hi < 1 ? hi : 1;
+        }
+        double dl = finite_or_max((double)lo), dh = finite_or_max((double)hi);
+        if (dl == dh) {
+            *out = dl;
+            return 1;
+        }
+    }
+    if (clamp && h - 1 + l > m) { /* certainly above 1 */
+        *out = 1;
+        return 1;
+    }
+    if (h + l < -m) { /* certainly below 0 (a clamped value: 0) */
+        if (!clamp) return 0;
+        *out = 0;
+        return 1;
+    }
+    double d0 = (double)h;
+    if (clamp && d0 > 1) d0 = 1;
+    if (d0 < 0) d0 = 0;
+    d0 = finite_or_max(d0);
+    /* h + l rounds to d0 or (h a midpoint, l tipping it) to a neighbour */
+    double cand[3] = {d0, d0 > 0 ? next_down(d0) : d0, d0 < DBL_MAX ? next_up(d0) : d0};
+    /* from here on, h - mlo and mhi - h are exact: only e and the rounding
+     * of the sums with l count */
+    m = e;
+    for (int i = 0; i < 3; i++) {
+        double d = cand[i];
+        if (clamp && d > 1) continue;
+        if (d != 0) {
+            long double mlo = ((long double)d + (long double)next_down(d)) / 2;
+            long double below = (h - mlo) + l;
+            if (!(below > m + fabsl(below) * 0x1p-62L)) continue;
+        }
+        if (!(clamp && d == 1) && d != DBL_MAX) {
+            long double mhi = ((long double)d + (long double)next_up(d)) / 2;
+            long double above = (mhi - h) - l;
+            if (!(above > m + fabsl(above) * 0x1p-62L)) continue;
+        }
+        *out = d;
+        return 1;
+    }
+    return 0;
+}
+
+static int xx_round(const xxn *a, int clamp, double *d)
+{
+    return round_pair(a->h, a->l, a->e, clamp, d);
+}
+
+/* ---- the MPFR arithmetic: the same analysis at p bits ---- */
+
+typedef struct {
+    mpfr_t v;
+    long double e;
+} mpn;
+struct mp_ctx {
+    int undec, cap;
+    mpfr_prec_t p;
+    long double u; /* 2^-p */
+};
+struct mp_light {
+    const struct phong_light *src;
+    mpn L[3], pos[3], S[3], cosc, kc, kl, kq;
+    mpn kla[3], kld[3], kls[3];
+    bool spec, has_a, has_d, active;
+};
+struct mp_scene {
+    mpn r, Ep[3], w[3], Vinf[3], ambsum[3];
+    int eye_inside;
+    bool persp, localv, blinn;
+    double shin;
+};
+
+/* bounds on |v| from its exponent alone (2^(E-1) <= |v| < 2^E): within a
+ * factor 2, which costs the bounds one bit of the 128 and more; far cheaper
+ * than converting v */
+static inline long double mp_up(const mpfr_t v)
+{
+    return mpfr_zero_p(v) ? 0 : ldexpl(1, (int)mpfr_get_exp(v));
+}
+static inline long double mp_dn(const mpfr_t v)
+{
+    return mpfr_zero_p(v) ? 0 : ldexpl(1, (int)mpfr_get_exp(v) - 1);
+}
+/* the rounding of a result whose ternary value is t */
+static inline long double mp_r(const struct mp_ctx *C, const mpfr_t v, int t)
+{
+    return t ? mp_up(v) * C->u + ETA : 0;
+}
+
+static void mp_set_d(struct mp_ctx *C, mpn *o, double d)
+{
+    (void)C;
+    mpfr_set_d(o->v, d, MPFR_RNDN); /* exact: p >= 53 */
+    o->e = 0;
+}
+static void mp_set(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    (void)C;
+    mpfr_set(o->v, a->v, MPFR_RNDN); /* same precision: exact */
+    o->e = a->e;
+}
+static void mp_add(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double e = a->e + b->e;
+    int t = mpfr_add(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = (e + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_sub(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double e = a->e + b->e;
+    int t = mpfr_sub(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = (e + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_mul(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double e = mp_up(a->v) * b->e + mp_up(b->v) * a->e + a->e * b->e;
+    int t = mpfr_mul(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = (e + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_div(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
+{
+    long double bd = mp_dn(b->v), ea = a->e, eb = b->e;
+    if (!(bd > eb)) {
+        mpfr_set_zero(o->v, 1);
+        o->e = LD_INF;
+        return;
+    }
+    int t = mpfr_div(o->v, a->v, b->v, MPFR_RNDN);
+    o->e = ((ea + mp_up(o->v) * eb) / (bd - eb) * INFL + mp_r(C, o->v, t)) * INFL;
+}
+static void mp_sqrt(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    long double ea = a->e;
+    if (mpfr_sgn(a->v) > 0 && mp_dn(a->v) > ea) {
+        int t = mpfr_sqrt(o->v, a->v, MPFR_RNDN);
+        o->e = (ea / mp_dn(o->v) * INFL + mp_r(C, o->v, t)) * INFL;
+    } else {
+        long double m = mpfr_sgn(a->v) > 0 ? mp_up(a->v) : 0;
+        if (mpfr_sgn(a->v) < 0)
+            mpfr_set_zero(o->v, 1);
+        else
+            mpfr_sqrt(o->v, a->v, MPFR_RNDN);
+        o->e = ea == 0 && m == 0 ? 0 : sqrtl(m + ea) * INFL + ETA;
+    }
+}
+static void mp_neg(mpn *o, const mpn *a)
+{
+    mpfr_neg(o->v, a->v, MPFR_RNDN);
+    o->e = a->e;
+}
+static void mp_half(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    (void)C;
+    mpfr_div_2ui(o->v, a->v, 1, MPFR_RNDN);
+    o->e = a->e * 0.5L;
+}
+static int mp_sign(const mpn *a)
+{
+    int s = mpfr_sgn(a->v);
+    if (s == 0 || !(mp_dn(a->v) > a->e)) return 0;
+    return s;
+}
+static int mp_zero(const mpn *a) { return mpfr_zero_p(a->v) && a->e == 0; }
+static void mp_max0(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    (void)C;
+    int s = mpfr_sgn(a->v);
+    long double d = mp_dn(a->v);
+    if (s > 0 && d >= a->e) { /* certainly >= 0 */
+        mp_set(C, o, a);
+    } else if (s <= 0 && d >= a->e) { /* certainly <= 0 (or exactly 0) */
+        mpfr_set_zero(o->v, 1);
+        o->e = 0;
+    } else {
+        long double hi = ((s > 0 ? mp_up(a->v) : 0) + a->e) * INFL;
+        mpfr_set_ld(o->v, hi * 0.5L, MPFR_RNDN);
+        o->e = hi * 0.5L * INFL;
+    }
+}
+static void mp_min1(struct mp_ctx *C, mpn *o, const mpn *a)
+{
+    mp_set(C, o, a);
+    if (mpfr_cmp_ui(o->v, 1) > 0) mpfr_set_ui(o->v, 1, MPFR_RNDN);
+}
+static void mp_pow1m(struct mp_ctx *C, mpn *o, const mpn *omx, double n)
+{
+    if (n == 0) {
+        mp_set_d(C, o, 1);
+        return;
+    }
+    mpn x;
+    mpfr_init2(x.v, C->p);
+    x.e = 0;
+    {
+        int t = mpfr_ui_sub(x.v, 1, omx->v, MPFR_RNDN); /* x = 1 - omx */
+        x.e = (omx->e + mp_r(C, x.v, t)) * INFL;
+    }
+    int s = mpfr_sgn(x.v);
+    long double xd = mp_dn(x.v);
+    if (s <= 0 && xd >= x.e) { /* certainly s <= 0: max(0, s)^n = 0 */
+        mpfr_set_zero(o->v, 1);
+        o->e = 0;
+    } else if (!(s > 0 && xd > x.e)) {
+        /* s in [0, s_hi]: the power in [0, s_hi^n] */
+        long double sh = ((s > 0 ? mp_up(x.v) : 0) + x.e) * INFL;
+        long double b = sh >= 1  ? 1
+                        : n >= 1 ? sh
+                                 : powl(sh, (long double)n) * (1 + LD_LIBM) * INFL + LDBL_MIN;
+        mpfr_set_ld(o->v, b * 0.5L, MPFR_RNDN);
+        o->e = b * 0.5L * INFL;
+    } else {
+        long double D = (long double)n * x.e / (xd - x.e) * INFL * INFL;
+        if (!(D <= 0.5L)) {
+            mpfr_set_zero(o->v, 1);
+            o->e = LD_INF;
+        } else {
+            int t;
+            if (n == floor(n) && n <= 4294967295.0) {
+                t = mpfr_pow_ui(o->v, x.v, (unsigned long)n, MPFR_RNDN);
+            } else {
+                mpfr_t nn;
+                mpfr_init2(nn, 64);
+                mpfr_set_d(nn, n, MPFR_RNDN);
+                t = mpfr_pow(o->v, x.v, nn, MPFR_RNDN);
+                mpfr_clear(nn);
+            }
+            o->e = (mp_up(o->v) * (1 + 2 * C->u) * (D + D * D) * INFL + mp_r(C, o->v, t)) * INFL;
+        }
+    }
+    mpfr_clear(x.v);
+}
+static void mp_cosdeg(struct mp_ctx *C, mpn *o, double deg)
+{
+    mpn a, b;
+    mpfr_init2(a.v, C->p);
+    mpfr_init2(b.v, C->p);
+    int t = mpfr_const_pi(a.v, MPFR_RNDN);
+    a.e = mp_r(C, a.v, t);
+    mp_set_d(C, &b, deg);
+    mp_mul(C, &a, &a, &b);
+    mp_set_d(C, &b, 180);
+    mp_div(C, &a, &a, &b);
+    t = mpfr_cos(o->v, a.v, MPFR_RNDN);
+    o->e = (a.e + mp_r(C, o->v, t)) * INFL;
+    mpfr_clear(a.v);
+    mpfr_clear(b.v);
+}
+
+#define NUM mpn
+#define CTX struct mp_ctx
+#define LIGHT struct mp_light
+#define SCENE struct mp_scene
+#define G(name) mp_##name
+#define INIT(C, x) (mpfr_init2((x).v, (C)->p), (x).e = 0)
+#define CLEAR(x) mpfr_clear((x).v)
+#define OWN_VEC 0
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+#undef OWN_VEC
+
+/* ---- rounding and the Ziv loop ---- */
+
+static int ld_round(const ldn *a, int clamp, double *d)
+{
+    return round_pair(a->v, 0, a->e, clamp, d);
+}
+
+/* the same for MPFR; center: round v alone (the last precision) */
+static int mp_round(const struct mp_ctx *C, const mpn *a, int clamp, int center, double *d)
+{
+    if (!(a->e < LD_INF) && !center) return 0;
+    mpfr_t lo, hi;
+    mpfr_inits2(C->p + 64, lo, hi, (mpfr_ptr)0);
+    if (center || !(a->e < LD_INF)) {
+        mpfr_set(lo, a->v, MPFR_RNDN);
+        mpfr_set(hi, a->v, MPFR_RNDN);
+    } else {
+        mpfr_set_ld(hi, a->e, MPFR_RNDU);
+        mpfr_sub(lo, a->v, hi, MPFR_RNDD);
+        mpfr_add(hi, a->v, hi, MPFR_RNDU);
+    }
+    if (mpfr_sgn(lo) < 0) mpfr_set_zero(lo, 1);
+    if (mpfr_sgn(hi) < 0) mpfr_set_zero(hi, 1);
+    if (clamp) {
+        if (mpfr_cmp_ui(lo, 1) > 0) mpfr_set_ui(lo, 1, MPFR_RNDN);
+        if (mpfr_cmp_ui(hi, 1) > 0) mpfr_set_ui(hi, 1, MPFR_RNDN);
+    }
+    double dl = finite_or_max(mpfr_get_d(lo, MPFR_RNDN)),
+           dh = finite_or_max(mpfr_get_d(hi, MPFR_RNDN));
+    mpfr_clears(lo, hi, (mpfr_ptr)0);
+    if (dl != dh) return 0;
+    *d = dl + 0.0;
+    return 1;
+}
+
+/* 1 if long double arithmetic rounds to LDBL_MANT_DIG bits as its type says
+ * (volatile: the probe must run on the machine, not in the compiler) */
+static bool ld_precise(void)
+{
+    volatile long double one = 1, tiny = LDBL_EPSILON, half = LDBL_EPSILON / 2;
+    volatile long double a = one + tiny, b = one + half, c = a - one;
+    return LDBL_MANT_DIG >= 64 && c == tiny && b == one;
+}
+
+void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
+{
+    struct ld_ctx C = {0, 0};
+    memset(x, 0, sizeof *x);
+    x->s = s;
+    x->ld_ok = ld_precise();
+    ld_scene_prep(&C, s, x);
+    x->nl = s->nlights < PHONG__EXACT_MAXL ? s->nlights : PHONG__EXACT_MAXL;
+    for (size_t i = 0; i < x->nl; i++)
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT)
+            ld_light_prep(&C, s, &s->lights[i], &x->lt[i]);
+    struct xx_ctx D = {0, 0};
+    xx_scene_prep(&D, s, &x->xs);
+    for (size_t i = 0; i < x->nl; i++)
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT)
+            xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
+    mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
+}
+
+/* value k of 15: rgb channel k (k < 3), else term (k - 3) / 3, channel (k - 3) % 3 */
+#define VAL(out, k) ((k) < 3 ? &(out)[4][k] : &(out)[((k)-3) / 3][((k)-3) % 3])
+#define DST(rgb, t, k) ((k) < 3 ? &(rgb)[k] : &(t)[((k)-3) / 3][((k)-3) % 3])
+
+unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
+                            double t[4][3])
+{
+    const struct phong_scene *s = x->s;
+    const int nv = t ? 15 : 3;
+    bool done[15] = {false};
+    int left = nv;
+    if (x->ld_ok) {
+        struct ld_ctx C = {0, 0};
+        ldn out[5][3];
+        ld_point(&C, s, x, x->lt, x->nl, p, out);
+        if (!C.undec)
+            for (int k = 0; k < nv; k++)
+                if (ld_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
+                    done[k] = true;
+                    left--;
+                }
+    }
+    if (!left) return 0;
+    if (x->ld_ok) {
+        struct xx_ctx C = {0, 0};
+        xxn out[5][3];
+        xx_point(&C, s, &x->xs, x->xlt, x->nl, p, out);
+        if (!C.undec)
+            for (int k = 0; k < nv; k++)
+                if (!done[k] && xx_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
+                    done[k] = true;
+                    left--;
+                }
+    }
+    if (!left) return 1;
+    mpfr_prec_t prec;
+    for (prec = 128;; prec *= 2) {
+        struct mp_ctx C = {0, prec >= PHONG__EXACT_PREC_MAX, prec, ldexpl(1, -(int)prec)};
+        struct mp_scene X;
+        mpfr_init2(X.r.v, prec);
+        for (int c = 0; c < 3; c++) {
+            mpfr_init2(X.Ep[c].v, prec);
+            mpfr_init2(X.w[c].v, prec);
+            mpfr_init2(X.Vinf[c].v, prec);
+            mpfr_init2(X.ambsum[c].v, prec);
+        }
+        mpn out[5][3];
+        for (int k = 0; k < 5; k++)
+            for (int c = 0; c < 3; c++)
+                mpfr_init2(out[k][c].v, prec);
+        mp_scene_prep(&C, s, &X);
+        mp_point(&C, s, &X, NULL, 0, p, out);
+        if (!C.undec)
+            for (int k = 0; k < nv; k++)
+                if (!done[k] && mp_round(&C, VAL(out, k), k < 3, C.cap, DST(rgb, t, k))) {
+                    done[k] = true;
+                    left--;
+                }
+        for (int k = 0; k < 5; k++)
+            for (int c = 0; c < 3; c++)
+                mpfr_clear(out[k][c].v);
+        mpfr_clear(X.r.v);
+        for (int c = 0; c < 3; c++) {
+            mpfr_clear(X.Ep[c].v);
+            mpfr_clear(X.w[c].v);
+            mpfr_clear(X.Vinf[c].v);
+            mpfr_clear(X.ambsum[c].v);
+        }
+        if (!left || C.cap) break;
+    }
+    /* MPFR keeps pi and the like per thread; a thread of the caller's that
+     * ends would lose them: give them back now (this try is rare) */
+    mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE);
+    return (unsigned)prec;
+}
