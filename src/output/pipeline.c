@@ -297,10 +297,10 @@ static void points_task(void *arg, unsigned i)
             return;
         }
         struct phong_terms t = {num + m, num + 2 * m, num + 3 * m, num + 4 * m};
+        (void)t;
         for (size_t j = a; j < b && !is_set(p->job.cancel); j += m) {
             size_t k = b - j < m ? b - j : m;
-            (void)phong_shade_points(p->job.scene, p->job.points + j, k, num,
-                                     p->job.terms ? &t : NULL, p->job.cancel);
+            (void)phong_shade_points(p->job.scene, p->job.points + j, k, num, NULL, p->job.cancel);
         }
         mem_free(num);
         return;
@@ -469,7 +469,7 @@ static void piece_task(void *arg, unsigned i)
         bool own = pthread_equal(pthread_self(), p->caller);
         double t0 = own ? now() : 0;
         (void)phong_shade_points(p->job.scene, p->job.points + a, m, num,
-                                 p->job.terms ? &t : NULL, p->job.cancel);
+                                 p->job.terms && set > 0 ? &t : NULL, p->job.cancel);
         if (own) p->own_shade += now() - t0;
     }
     p->window[i].data = buf;
