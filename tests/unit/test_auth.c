@@ -63,7 +63,8 @@ int main(void)
           "a bad file on reload: -1, the line named (not its content), the old tokens kept");
     /* issue 22: a NUL, a short token, a long line refuse the file; the old tokens stay */
     FILE *f = fopen(path, "wb");
-    fwrite("abc\0defghij0123456789abcdef0123456789\n", 1, 40, f);
+    static const char nul_line[] = "abc\0defghij0123456789abcdef0123456789\n";
+    fwrite(nul_line, 1, sizeof nul_line - 1, f);
     fclose(f);
     check(auth_reload(a, err, sizeof err) == -1 && strstr(err, "NUL") && auth_check(a, "Bearer " D) &&
               !auth_check(a, "Bearer abc"),
