@@ -515,6 +515,20 @@ static enum pipeline_result next_block(struct pipeline *p, struct pipeline_block
 {
     switch (p->stage) {
     case STAGE_START: {
+        size_t sets = p->job.terms ? 5 : 1;
+        if (p->job.format == PIPELINE_INTENSITIES && p->job.npoints &&
+            p->job.npoints <= p->job.keep_bytes / (sets * sizeof *p->buf)) {
+            /* Streamed, the numbers within keep_bytes: shaded once (under
+             * the flag, as below) and printed from the array */
+            enum pipeline_result r = shade_points(p);
+            if (r != PIPELINE_DONE) return fail(p, r);
+            size_t per = p->job.block_bytes / 60;
+            intensities_doc_init(&p->doc, (const double(*)[3])p->buf, p->job.npoints,
+                                 p->job.terms ? &p->terms : NULL, per ? per : 1);
+            p->npieces = intensities_doc_pieces(&p->doc);
+            p->stage = STAGE_PIECES;
+            return next_piece(p, b);
+        }
         if (p->job.format == PIPELINE_INTENSITIES) {
             /* Streamed: no array of the numbers is made; every point is
              * shaded once first (the work, under the flag: a deadline

@@ -142,6 +142,11 @@ struct pipeline_job {
     struct pool *pool;               /* whose threads (NULL: the calling thread alone) */
     const atomic_int *cancel;        /* NULL, or a flag any thread may set */
     size_t block_bytes;              /* the blocks' size hint (0: PIPELINE_BLOCK_BYTES) */
+    size_t keep_bytes;               /* PIPELINE_INTENSITIES, pulled with pipeline_next:
+                                        the numbers (24 bytes a point a set) are shaded
+                                        once and kept while they take at most this many
+                                        bytes; past it none is kept, and each block shades
+                                        its points again as it is printed (0: never kept) */
 };
 
 #define PIPELINE_BLOCK_BYTES ((size_t)64 * 1024)

@@ -446,6 +446,7 @@ static struct pipeline_job scene_job(const struct handler_env *env, const struct
     job.threads = env->threads ? env->threads : 1;
     job.pool = env->pool;
     job.cancel = env->cancel;
+    job.keep_bytes = env->stream_keep;
     return job;
 }
 

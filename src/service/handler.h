@@ -101,6 +101,10 @@ struct handler_env {
     bool stream;             /* a render or intensities 200 that is not a cache hit may be
                                 left to the caller to produce block by block: resp->stream
                                 (see STREAMING below) instead of resp->body */
+    size_t stream_keep;      /* a streamed intensities answer keeps its numbers (shading
+                                each point once) while they take at most this many bytes;
+                                past it each block shades its points again (pipeline.h's
+                                keep_bytes) */
 };
 
 /* One request. Nothing is owned; the strings are NUL-terminated, body need

@@ -936,6 +936,10 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         version && !strcmp(version, MHD_HTTP_VERSION_1_1)) {
         r->st = stream_new(s, c, r);
         env.stream = r->st != NULL;
+        /* a stream may keep its numbers within a quarter of the answers'
+         * memory (printed once, not shaded again per block); they count
+         * in --max-answer-memory with the rest of what it holds */
+        env.stream_keep = s->cfg.max_answer_memory ? s->cfg.max_answer_memory / 4 : SIZE_MAX;
     }
     /* another render or intensities request is in flight: the cores are
      * already shared, and a second thread per request would only add its

@@ -220,18 +220,23 @@ static void test_blocks(struct pool *pool)
                 job.npoints = np;
                 job.terms = terms;
                 job.block_bytes = blocks[bi];
-                char *whole, *streamed;
-                size_t l1, l2;
-                int lok;
-                enum pipeline_result r1 = pipeline_run(&job, &whole, &l1, NULL);
-                enum pipeline_result r2 = stream(&job, &streamed, &l2, &lok);
-                int ok = want && r1 == PIPELINE_DONE && r2 == PIPELINE_DONE && l1 == wlen && l2 == wlen &&
-                         !memcmp(whole, want, wlen) && !memcmp(streamed, want, wlen);
-                bad += !ok;
-                lens &= lok;
-                n++;
-                mem_free(whole);
-                free(streamed);
+                /* each block shaded again (no numbers kept), and the
+                 * numbers kept (within keep_bytes): the same text */
+                for (int keep = 0; keep < 2; keep++) {
+                    job.keep_bytes = keep ? SIZE_MAX : 0;
+                    char *whole, *streamed;
+                    size_t l1, l2;
+                    int lok;
+                    enum pipeline_result r1 = pipeline_run(&job, &whole, &l1, NULL);
+                    enum pipeline_result r2 = stream(&job, &streamed, &l2, &lok);
+                    int ok = want && r1 == PIPELINE_DONE && r2 == PIPELINE_DONE && l1 == wlen &&
+                             l2 == wlen && !memcmp(whole, want, wlen) && !memcmp(streamed, want, wlen);
+                    bad += !ok;
+                    lens &= lok;
+                    n++;
+                    mem_free(whole);
+                    free(streamed);
+                }
             }
         mem_free(want);
         mem_free(rgb);
@@ -251,6 +256,7 @@ static void test_blocks(struct pool *pool)
     job.points = (const double(*)[3])pts;
     job.npoints = np;
     job.terms = true;
+    job.keep_bytes = np * 5 * 3 * sizeof(double) - 1; /* one byte short of the numbers */
     struct pipeline *p = NULL;
     size_t most = 0, total = 0;
     enum pipeline_result r = pipeline_open(&job, &p);
