@@ -911,6 +911,26 @@ static bool ld_precise(void)
     return LDBL_MANT_DIG >= 64 && c == tiny && b == one;
 }
 
+/* A per-scene constant of the long double try taken from the pairs' one
+ * when that bound is tighter: |exact - h| <= |exact - (h + l)| + |l|, so h
+ * with the bound |l| + e is as valid as the long double chain's own value
+ * and bound, and near half an ulp instead of the few ulps a chain of
+ * roundings charges (the directions w and L, the cutoffs' cosines); the
+ * points' bounds start from these */
+static void ld_from_pair(ldn *o, const xxn *a)
+{
+    long double e = fabsl(a->l) + a->e;
+    if (e < o->e) {
+        o->v = a->h;
+        o->e = e;
+    }
+}
+static void ld_from_pairs(ldn *o, const xxn *a, int n)
+{
+    for (int i = 0; i < n; i++)
+        ld_from_pair(&o[i], &a[i]);
+}
+
 void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
 {
     struct ld_ctx C = {0, 0};
@@ -927,6 +947,26 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     for (size_t i = 0; i < x->nl; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT)
             xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
+    ld_from_pair(&x->r, &x->xs.r);
+    ld_from_pairs(x->Ep, x->xs.Ep, 3);
+    ld_from_pairs(x->w, x->xs.w, 3);
+    ld_from_pairs(x->Vinf, x->xs.Vinf, 3);
+    ld_from_pairs(x->ambsum, x->xs.ambsum, 3);
+    for (size_t i = 0; i < x->nl; i++) {
+        if (s->lights[i].type == PHONG_LIGHT_AMBIENT) continue;
+        struct phong__xlight *o = &x->lt[i];
+        const struct phong__xxlight *a = &x->xlt[i];
+        ld_from_pairs(o->L, a->L, 3);
+        ld_from_pairs(o->pos, a->pos, 3);
+        ld_from_pairs(o->S, a->S, 3);
+        ld_from_pairs(o->kla, a->kla, 3);
+        ld_from_pairs(o->kld, a->kld, 3);
+        ld_from_pairs(o->kls, a->kls, 3);
+        ld_from_pair(&o->cosc, &a->cosc);
+        ld_from_pair(&o->kc, &a->kc);
+        ld_from_pair(&o->kl, &a->kl);
+        ld_from_pair(&o->kq, &a->kq);
+    }
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
 }
 
