@@ -11,7 +11,8 @@
  *   a * b   e = |a| eb + |b| ea + ea eb + rnd
  *   a / b   e = (ea + |a / b| eb) / (|b| - eb) + rnd    (needs |b| > 2 eb)
  *   sqrt a  e = ea / sqrt(a) + rnd                      (a > 2 ea; else
- *                                                        sqrt(max(a, 0) + ea))
+ *                                                        sqrt(max(a, 0) + ea));
+ *           the long double try takes 0.5859 ea / sqrt(a) (ld_sqrt says why)
  *   a . b   e = sum(|a_i| eb_i + |b_i| ea_i + ea_i eb_i) + 3 u sum |a_i b_i|
  *   x ^ n   e = x^n (D + D^2) + rnd, D = n ex / (x - ex) (|log x| moves by
  *           at most ex / (x - ex), and e^D - 1 <= D + D^2 for D <= 1)
@@ -127,8 +128,11 @@ static inline void ld_sqrt(struct ld_ctx *C, ldn *o, const ldn *a)
 {
     (void)C;
     if (a->v > 2 * a->e) {
+        /* |sqrt(A) - sqrt(a)| = |A - a| / (sqrt(A) + sqrt(a)), and A > a / 2:
+         * at most ea / ((1 + sqrt(1/2)) sqrt(a)) = 0.585786... ea / sqrt(a),
+         * and sqrt(a) >= s / (1 + u): 0.5859 covers both */
         long double s = sqrtl(a->v);
-        o->e = a->e / s + ld_r(s);
+        o->e = a->e * 0.5859L / s + ld_r(s);
         o->v = s;
     } else {
         long double m = a->v > 0 ? a->v : 0;
