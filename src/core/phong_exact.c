@@ -89,18 +89,27 @@ static inline void ld_set(struct ld_ctx *C, ldn *o, const ldn *a)
     (void)C;
     *o = *a;
 }
+/* the rounding of v = fl(x + y): 0 where TwoSum's error term says the sum
+ * was exact (x + y = v + t exactly, rounding to nearest without overflow),
+ * asked only where both operands are exact (a point's p - C, the doubles'
+ * differences), as the test costs a few operations */
+static inline long double ld_r_sum(long double x, long double y, long double v)
+{
+    long double yy = v - x, t = (x - (v - yy)) + (y - yy);
+    return t == 0 ? 0 : ld_r(v);
+}
 static inline void ld_add(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v + b->v;
-    o->e = a->e + b->e + ld_r(v);
+    o->e = a->e == 0 && b->e == 0 ? ld_r_sum(a->v, b->v, v) : a->e + b->e + ld_r(v);
     o->v = v;
 }
 static inline void ld_sub(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v - b->v;
-    o->e = a->e + b->e + ld_r(v);
+    o->e = a->e == 0 && b->e == 0 ? ld_r_sum(a->v, -b->v, v) : a->e + b->e + ld_r(v);
     o->v = v;
 }
 static inline void ld_mul(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
