@@ -14,6 +14,8 @@
  *                                                        sqrt(max(a, 0) + ea));
  *           the long double try takes 0.5859 ea / sqrt(a) (ld_sqrt says why)
  *   a . b   e = sum(|a_i| eb_i + |b_i| ea_i + ea_i eb_i) + 3 u sum |a_i b_i|
+ *           (the long double try: u (sum |p_i| + |p_0 + p_1| + |v|), its
+ *           steps' roundings one by one)
  *   x ^ n   e = x^n (D + D^2) + rnd, D = n ex / (x - ex) (|log x| moves by
  *           at most ex / (x - ex), and e^D - 1 <= D + D^2 for D <= 1)
  *   cos a   e = ea + rnd                                (cos is 1-Lipschitz)
@@ -182,16 +184,19 @@ static inline void ld_min1(struct ld_ctx *C, ldn *o, const ldn *a)
 }
 static inline int ld_sign(const ldn *a) { return a->v > a->e ? 1 : -a->v > a->e ? -1 : 0; }
 static inline int ld_zero(const ldn *a) { return a->v == 0 && a->e == 0; }
-/* a . b: |fl(dot) - dot| <= 3 u sum |a_i b_i| (gamma_3) for the rounding */
+/* a . b as (p0 + p1) + p2: the rounding is that of each step, u |p_i| for
+ * the products, u |s1| and u |v| for the two sums (at most 3 u sum |p_i|,
+ * gamma_3, and less where the terms cancel) */
 static inline void ld_dot(struct ld_ctx *C, ldn *o, const ldn a[3], const ldn b[3])
 {
     (void)C;
     long double p0 = a[0].v * b[0].v, p1 = a[1].v * b[1].v, p2 = a[2].v * b[2].v;
+    long double s1 = p0 + p1, v = s1 + p2;
     long double e = fabsl(a[0].v) * b[0].e + fabsl(b[0].v) * a[0].e + a[0].e * b[0].e +
                     fabsl(a[1].v) * b[1].e + fabsl(b[1].v) * a[1].e + a[1].e * b[1].e +
                     fabsl(a[2].v) * b[2].e + fabsl(b[2].v) * a[2].e + a[2].e * b[2].e +
-                    3 * LD_U * (fabsl(p0) + fabsl(p1) + fabsl(p2));
-    o->v = p0 + p1 + p2;
+                    LD_U * (fabsl(p0) + fabsl(p1) + fabsl(p2) + fabsl(s1) + fabsl(v));
+    o->v = v;
     o->e = e;
 }
 /* out = x / |x| as x * (1 / |x|), len = |x|; the same contract as G(norm) */
