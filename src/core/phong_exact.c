@@ -91,27 +91,31 @@ static inline void ld_set(struct ld_ctx *C, ldn *o, const ldn *a)
     (void)C;
     *o = *a;
 }
-/* the rounding of v = fl(x + y): 0 where TwoSum's error term says the sum
- * was exact (x + y = v + t exactly, rounding to nearest without overflow),
- * asked only where both operands are exact (a point's p - C, the doubles'
- * differences), as the test costs a few operations */
-static inline long double ld_r_sum(long double x, long double y, long double v)
-{
-    long double yy = v - x, t = (x - (v - yy)) + (y - yy);
-    return t == 0 ? 0 : ld_r(v);
-}
 static inline void ld_add(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v + b->v;
-    o->e = a->e == 0 && b->e == 0 ? ld_r_sum(a->v, b->v, v) : a->e + b->e + ld_r(v);
+    o->e = a->e + b->e + ld_r(v);
     o->v = v;
 }
 static inline void ld_sub(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
     long double v = a->v - b->v;
-    o->e = a->e == 0 && b->e == 0 ? ld_r_sum(a->v, -b->v, v) : a->e + b->e + ld_r(v);
+    o->e = a->e + b->e + ld_r(v);
+    o->v = v;
+}
+/* x - y as ld_sub for two doubles x, y (a point's p - C), but no rounding charged where
+ * TwoSum's error term says the difference was exact (x - y = v + t
+ * exactly, rounding to nearest without overflow), as two doubles'
+ * difference in 64 bits usually is; asked only there, as the test costs a
+ * few operations */
+static inline void ld_sub_dd(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double x = a->v, y = -b->v, v = x + y;
+    long double yy = v - x, t = (x - (v - yy)) + (y - yy);
+    o->e = a->e + b->e + (t == 0 ? 0 : ld_r(v));
     o->v = v;
 }
 static inline void ld_mul(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
@@ -390,6 +394,10 @@ static inline void xx_mulv(long double xh, long double xl, long double yh, long 
     long double tl = xh * yl + xl * yh;
     long double cl = cl1 + tl;
     fast_two_sum(ch, cl, zh, zl);
+}
+static inline void xx_sub_dd(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    xx_sub(C, o, a, b);
 }
 static inline void xx_mul(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
 {
@@ -732,6 +740,7 @@ static void mp_sub(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
     int t = mpfr_sub(o->v, a->v, b->v, MPFR_RNDN);
     o->e = (e + mp_r(C, o->v, t)) * INFL;
 }
+static void mp_sub_dd(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b) { mp_sub(C, o, a, b); }
 static void mp_mul(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
 {
     long double e = mp_up(a->v) * b->e + mp_up(b->v) * a->e + a->e * b->e;

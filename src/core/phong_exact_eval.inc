@@ -355,7 +355,7 @@ static void G(point)(CTX *C, const struct phong_scene *s, const SCENE *X, const 
     for (int c = 0; c < 3; c++) {
         G(set_d)(C, &a, p[c]);
         G(set_d)(C, &b, s->center[c]);
-        G(sub)(C, &dv[c], &a, &b);
+        G(sub_dd)(C, &dv[c], &a, &b); /* two doubles */
     }
     (void)G(norm)(C, N0, &len, dv); /* p != C (the scene checks it) */
     for (int c = 0; c < 3; c++) G(mul)(C, &P[c], &X->r, &N0[c]); /* P - C = r norm(p - C) */
