@@ -10,7 +10,7 @@
  * two run alternately on the same N points (the scene's sphere, uniform
  * directions at 0.5 r to 2 r, as bench_core points; with --hard 1, points
  * whose directional lights graze them), R runs each, and the medians are
- * compared. Then the fraction of points whose values needed the MPFR path.
+ * compared (each run's CPU time on this thread). Then the fraction of points whose values needed the MPFR path.
  * Prints one JSON object. Not part of the product.
  */
 #include <math.h>
@@ -26,10 +26,12 @@
 enum phong_result base_shade_points(const struct phong_scene *s, const double (*points)[3], size_t n,
                                     double (*rgb)[3], const struct phong_terms *terms, const atomic_int *cancel);
 
+/* the calling thread's CPU time: both kernels run on it, and on a shared
+ * machine the time waiting for a core would otherwise count */
 static double now(void)
 {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
     return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
 }
 static int cmpd(const void *a, const void *b)

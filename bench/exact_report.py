@@ -65,7 +65,7 @@ def main():
          "Written by `bench/exact_report.py` (`make bench-exact`) on %s, %d online CPUs, %s. "
          "The 1.1 kernel (`bench/baseline/phong_points_1.1.c`) and the correctly rounded one run alternately in one "
          "process on the same points (the scene's sphere, uniform directions, 0.5 r to 2 r), %s runs each, "
-         "medians. \"past long double\": points some of whose values the long double try could not round; "
+         "medians of the thread's CPU time (steadier than wall time on a shared machine). \"past long double\": points some of whose values the long double try could not round; "
          "\"MPFR\": points that needed MPFR after the pairs (of the first 200 000 points)." % (
              cpu(), os.cpu_count() or 0, now, RUNS),
          "",
