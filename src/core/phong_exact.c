@@ -11,8 +11,11 @@
  *   a * b   e = |a| eb + |b| ea + ea eb + rnd
  *   a / b   e = (ea + |a / b| eb) / (|b| - eb) + rnd    (needs |b| > 2 eb)
  *   sqrt a  e = ea / sqrt(a) + rnd                      (a > 2 ea; else
- *                                                        sqrt(max(a, 0) + ea))
+ *                                                        sqrt(max(a, 0) + ea));
+ *           the long double try takes 0.5859 ea / sqrt(a) (ld_sqrt says why)
  *   a . b   e = sum(|a_i| eb_i + |b_i| ea_i + ea_i eb_i) + 3 u sum |a_i b_i|
+ *           (the long double try: u (sum |p_i| + |p_0 + p_1| + |v|), its
+ *           steps' roundings one by one)
  *   x ^ n   e = x^n (D + D^2) + rnd, D = n ex / (x - ex) (|log x| moves by
  *           at most ex / (x - ex), and e^D - 1 <= D + D^2 for D <= 1)
  *   cos a   e = ea + rnd                                (cos is 1-Lipschitz)
@@ -102,6 +105,19 @@ static inline void ld_sub(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
     o->e = a->e + b->e + ld_r(v);
     o->v = v;
 }
+/* x - y as ld_sub for two doubles x, y (a point's p - C), but no rounding charged where
+ * TwoSum's error term says the difference was exact (x - y = v + t
+ * exactly, rounding to nearest without overflow), as two doubles'
+ * difference in 64 bits usually is; asked only there, as the test costs a
+ * few operations */
+static inline void ld_sub_dd(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
+{
+    (void)C;
+    long double x = a->v, y = -b->v, v = x + y;
+    long double yy = v - x, t = (x - (v - yy)) + (y - yy);
+    o->e = a->e + b->e + (t == 0 ? 0 : ld_r(v));
+    o->v = v;
+}
 static inline void ld_mul(struct ld_ctx *C, ldn *o, const ldn *a, const ldn *b)
 {
     (void)C;
@@ -127,8 +143,11 @@ static inline void ld_sqrt(struct ld_ctx *C, ldn *o, const ldn *a)
 {
     (void)C;
     if (a->v > 2 * a->e) {
+        /* |sqrt(A) - sqrt(a)| = |A - a| / (sqrt(A) + sqrt(a)), and A > a / 2:
+         * at most ea / ((1 + sqrt(1/2)) sqrt(a)) = 0.585786... ea / sqrt(a),
+         * and sqrt(a) >= s / (1 + u): 0.5859 covers both */
         long double s = sqrtl(a->v);
-        o->e = a->e / s + ld_r(s);
+        o->e = a->e * 0.5859L / s + ld_r(s);
         o->v = s;
     } else {
         long double m = a->v > 0 ? a->v : 0;
@@ -169,16 +188,19 @@ static inline void ld_min1(struct ld_ctx *C, ldn *o, const ldn *a)
 }
 static inline int ld_sign(const ldn *a) { return a->v > a->e ? 1 : -a->v > a->e ? -1 : 0; }
 static inline int ld_zero(const ldn *a) { return a->v == 0 && a->e == 0; }
-/* a . b: |fl(dot) - dot| <= 3 u sum |a_i b_i| (gamma_3) for the rounding */
+/* a . b as (p0 + p1) + p2: the rounding is that of each step, u |p_i| for
+ * the products, u |s1| and u |v| for the two sums (at most 3 u sum |p_i|,
+ * gamma_3, and less where the terms cancel) */
 static inline void ld_dot(struct ld_ctx *C, ldn *o, const ldn a[3], const ldn b[3])
 {
     (void)C;
     long double p0 = a[0].v * b[0].v, p1 = a[1].v * b[1].v, p2 = a[2].v * b[2].v;
+    long double s1 = p0 + p1, v = s1 + p2;
     long double e = fabsl(a[0].v) * b[0].e + fabsl(b[0].v) * a[0].e + a[0].e * b[0].e +
                     fabsl(a[1].v) * b[1].e + fabsl(b[1].v) * a[1].e + a[1].e * b[1].e +
                     fabsl(a[2].v) * b[2].e + fabsl(b[2].v) * a[2].e + a[2].e * b[2].e +
-                    3 * LD_U * (fabsl(p0) + fabsl(p1) + fabsl(p2));
-    o->v = p0 + p1 + p2;
+                    LD_U * (fabsl(p0) + fabsl(p1) + fabsl(p2) + fabsl(s1) + fabsl(v));
+    o->v = v;
     o->e = e;
 }
 /* out = x / |x| as x * (1 / |x|), len = |x|; the same contract as G(norm) */
@@ -372,6 +394,10 @@ static inline void xx_mulv(long double xh, long double xl, long double yh, long 
     long double tl = xh * yl + xl * yh;
     long double cl = cl1 + tl;
     fast_two_sum(ch, cl, zh, zl);
+}
+static inline void xx_sub_dd(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
+{
+    xx_sub(C, o, a, b);
 }
 static inline void xx_mul(struct xx_ctx *C, xxn *o, const xxn *a, const xxn *b)
 {
@@ -714,6 +740,7 @@ static void mp_sub(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
     int t = mpfr_sub(o->v, a->v, b->v, MPFR_RNDN);
     o->e = (e + mp_r(C, o->v, t)) * INFL;
 }
+static void mp_sub_dd(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b) { mp_sub(C, o, a, b); }
 static void mp_mul(struct mp_ctx *C, mpn *o, const mpn *a, const mpn *b)
 {
     long double e = mp_up(a->v) * b->e + mp_up(b->v) * a->e + a->e * b->e;
@@ -911,6 +938,26 @@ static bool ld_precise(void)
     return LDBL_MANT_DIG >= 64 && c == tiny && b == one;
 }
 
+/* A per-scene constant of the long double try taken from the pairs' one
+ * when that bound is tighter: |exact - h| <= |exact - (h + l)| + |l|, so h
+ * with the bound |l| + e is as valid as the long double chain's own value
+ * and bound, and near half an ulp instead of the few ulps a chain of
+ * roundings charges (the directions w and L, the cutoffs' cosines); the
+ * points' bounds start from these */
+static void ld_from_pair(ldn *o, const xxn *a)
+{
+    long double e = fabsl(a->l) + a->e;
+    if (e < o->e) {
+        o->v = a->h;
+        o->e = e;
+    }
+}
+static void ld_from_pairs(ldn *o, const xxn *a, int n)
+{
+    for (int i = 0; i < n; i++)
+        ld_from_pair(&o[i], &a[i]);
+}
+
 void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
 {
     struct ld_ctx C = {0, 0};
@@ -927,6 +974,26 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     for (size_t i = 0; i < x->nl; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT)
             xx_light_prep(&D, s, &s->lights[i], &x->xlt[i]);
+    ld_from_pair(&x->r, &x->xs.r);
+    ld_from_pairs(x->Ep, x->xs.Ep, 3);
+    ld_from_pairs(x->w, x->xs.w, 3);
+    ld_from_pairs(x->Vinf, x->xs.Vinf, 3);
+    ld_from_pairs(x->ambsum, x->xs.ambsum, 3);
+    for (size_t i = 0; i < x->nl; i++) {
+        if (s->lights[i].type == PHONG_LIGHT_AMBIENT) continue;
+        struct phong__xlight *o = &x->lt[i];
+        const struct phong__xxlight *a = &x->xlt[i];
+        ld_from_pairs(o->L, a->L, 3);
+        ld_from_pairs(o->pos, a->pos, 3);
+        ld_from_pairs(o->S, a->S, 3);
+        ld_from_pairs(o->kla, a->kla, 3);
+        ld_from_pairs(o->kld, a->kld, 3);
+        ld_from_pairs(o->kls, a->kls, 3);
+        ld_from_pair(&o->cosc, &a->cosc);
+        ld_from_pair(&o->kc, &a->kc);
+        ld_from_pair(&o->kl, &a->kl);
+        ld_from_pair(&o->kq, &a->kq);
+    }
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
 }
 
