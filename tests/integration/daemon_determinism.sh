@@ -7,6 +7,12 @@
 # at a time; every 200 must be byte-identical to that scene's first answer.
 # Then the same again on a second and a third daemon (new heap addresses),
 # each answer compared with the first daemon's: replicas must agree too.
+# These three run with --cache-bytes 0, so that every repeat is rendered and
+# encoded afresh (with the response cache on, 7 of 8 repeats would be the
+# cache's copy of the first answer, and a render that depends on anything
+# but the scene would pass). A fourth daemon runs with the cache on, and its
+# answers, most of them the cache's, must equal the fresh ones; /metrics
+# shows that the cache did answer and that the fresh daemons' did not.
 # A mismatch keeps both bodies in $B/test-logs/determinism/ and says whether
 # the decoded pixels differ or only the bytes. SEED=n reproduces the scenes
 # and the order; ROUNDS=n repeats each scene n times (default 8). Whether
@@ -136,14 +142,32 @@ print(("PASS" if not bad else "FAIL") +
       " daemon %d: every answer byte-identical to the scene's first one (%d differ)" % (run, len(bad)))
 PY
 
-for run in 1 2 3; do
+metric() { curl -s --max-time 30 "$URL/metrics" | sed -n "s/^$1 //p"; }
+for run in 1 2 3 4; do
     rm -f "$TMP/daemon.out"
-    start_daemon --threads "${DET_THREADS:-4}" --quiet || { fail "daemon $run starts"; continue; }
-    timeout 120 "$PY" "$TMP/det.py" "$PORT" "$SEED" "${ROUNDS:-8}" "$KEEP" "$PNGDIFF" "$TMP/first" "$run" \
+    # daemons 1 to 3: no response cache, every repeat is rendered; 4: the default cache
+    [ $run -le 3 ] && cache="--cache-bytes 0" || cache=""
+    start_daemon --threads "${DET_THREADS:-4}" --quiet $cache || { fail "daemon $run starts"; continue; }
+    # a bound against a hang, not a speed: the run renders ~2800 scenes afresh
+    timeout 900 "$PY" "$TMP/det.py" "$PORT" "$SEED" "${ROUNDS:-8}" "$KEEP" "$PNGDIFF" "$TMP/first" "$run" \
         >"$TMP/det$run.out" 2>&1
     rc=$?
     count "$TMP/det$run.out" "the determinism driver"
     [ $rc -eq 0 ] || fail "the determinism driver exited $rc on daemon $run"
+    hits=$(metric phongd_cache_hits_total); px=$(metric phongd_pixels_shaded_total)
+    echo "# daemon $run ($([ -n "$cache" ] && echo 'no cache' || echo 'cache on')): $hits cache hits, $px pixels shaded"
+    if [ -n "$cache" ]; then
+        # every repeat rendered: no hit, and the same pixels shaded on each fresh daemon
+        [ "$hits" = 0 ] && [ -n "$px" ] && [ "$px" = "${px1:=$px}" ] \
+            && ok "daemon $run: no answer came from a cache, every repeat rendered ($px pixels)" \
+            || fail "daemon $run: $hits cache hits, $px pixels shaded (daemon 1: $px1)"
+    else
+        # most answers the cache's: the fresh daemons shaded ROUNDS times the pixels,
+        # this one about once each (twice when two workers missed the same scene)
+        [ -n "$hits" ] && [ "$hits" -gt 0 ] && [ -n "$px" ] && [ $((px * ${ROUNDS:-8} / 2)) -le "${px1:-0}" ] \
+            && ok "daemon $run: $hits answers came from the cache, each equal to the fresh render" \
+            || fail "daemon $run: cache hits '$hits', $px pixels shaded (fresh: ${px1:-?}): the cached answers were not tested"
+    fi
     stop_daemon && ok "daemon $run exits 0 after the run" || fail "daemon $run exit status"
 done
 finish

@@ -5,7 +5,11 @@
 # the daemon stops accepting, exits 0, in bounded time.
 . tests/lib.sh
 J='Content-Type: application/json'
-printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 8}}' >"$TMP/slow.json"
+# Sized so that, on the fastest machine, the seven renders after the first
+# take many times the period of the loop below that waits for the first one
+# (work 1024^2 x 16^2 x 5, 20 times the 8^2-sample, one-light scene this used
+# to be, which a fast core renders within that period)
+printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 16}, "lights": [{"type": "point", "position": [2, 2, 5]}, {"type": "point", "position": [-2, 2, 5]}, {"type": "point", "position": [2, -2, 5]}, {"type": "directional", "direction": [0, 0, -1]}]}' >"$TMP/slow.json"
 "$PHONGD" render "$TMP/slow.json" -o "$TMP/ref.png" || fail "one-shot render"
 
 for sig in TERM INT; do
@@ -25,10 +29,20 @@ while not os.path.exists(sys.argv[2]):
 c.request("GET", "/readyz"); r = c.getresponse(); r.read()
 print("during", r.status, (r.getheader("Connection") or "").lower(), flush=True)
 PY
-    python3 "$TMP/ready.py" "$PORT" "$TMP/go" >"$TMP/ready.out" 2>&1 &
+    # Empty ready.out here, before the child starts: its redirection truncates
+    # the file only once it runs, and until then the loop below would read the
+    # last round's "before 200" and go on at once; the signal could then come
+    # before this round's first /readyz, answered 503 by the draining daemon
+    # (the flake of issue 21: "the first /readyz of a fresh daemon answered
+    # 503, the next request was refused").
+    : >"$TMP/ready.out"
+    "$PY" "$TMP/ready.py" "$PORT" "$TMP/go" >"$TMP/ready.out" 2>&1 &
     rpid=$!
+    # until it has asked, however long that takes on a busy machine (60 s
+    # against a hang): the signal must come after it
     i=0
-    while [ $i -lt 250 ] && ! grep -q '^before' "$TMP/ready.out" 2>/dev/null; do sleep 0.02; i=$((i + 1)); done
+    while [ $i -lt 3000 ] && ! grep -q '^before' "$TMP/ready.out" 2>/dev/null; do sleep 0.02; i=$((i + 1)); done
+    grep -q '^before' "$TMP/ready.out" || fail "SIG$sig: the /readyz client had not asked after 60 s: $(cat "$TMP/ready.out")"
     pids=""
     k=0
     while [ $k -lt 8 ]; do
