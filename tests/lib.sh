@@ -22,10 +22,12 @@ ok()   { PASSED=$((PASSED + 1)); [ -n "${TEST_VERBOSE:-}" ] && echo "ok - $*"; r
 fail() { FAILED=$((FAILED + 1)); echo "FAIL - $*"; return 0; }
 
 # wait_ready FILE PID: prints the port of the ready line phongd PID writes to
-# FILE, waiting up to 5 s; prints nothing if it does not come or PID exits.
+# FILE, waiting up to 60 s (a bound against a hang: a start-up under valgrind
+# or on a busy machine takes seconds; the loop ends as soon as the line is
+# there); prints nothing if it does not come or PID exits.
 wait_ready() {
     i=0
-    while [ $i -lt 100 ]; do
+    while [ $i -lt 1200 ]; do
         p=$(sed -n 's/.*listening on https\{0,1\}:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$1" | head -n1)
         [ -n "$p" ] && { echo "$p"; return 0; }
         kill -0 "$2" 2>/dev/null || return 1
@@ -51,11 +53,13 @@ start_daemon() {
     URL="http://127.0.0.1:$PORT"
 }
 
+# stop_daemon: SIGTERM, then up to 60 s for the drain (a bound against a hang,
+# not a speed: the drain lets requests in flight finish), then SIGKILL and 1.
 stop_daemon() {
     [ -n "${PID:-}" ] || return 0
     kill -TERM "$PID" 2>/dev/null || { PID=""; return 0; }
     i=0
-    while kill -0 "$PID" 2>/dev/null && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+    while kill -0 "$PID" 2>/dev/null && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
     if kill -0 "$PID" 2>/dev/null; then kill -KILL "$PID"; wait "$PID" 2>/dev/null; PID=""; return 1; fi
     wait "$PID"; rc=$?
     PID=""

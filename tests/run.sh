@@ -26,8 +26,8 @@ for suite in $B/tests/unit/test_* tests/*/*.sh; do
         *) "$suite" >"$log/$name.log" 2>&1 ;;
     esac
     rc=$?
-    grep -v '^RESULT ' "$log/$name.log" | grep -E '^(FAIL|#|[A-Za-z_.-]+: [0-9]+ passed)' | head -n 200
-    res=$(grep '^RESULT ' "$log/$name.log" | tail -n 1)
+    grep -av '^RESULT ' "$log/$name.log" | grep -aE '^(FAIL|#|[A-Za-z_.-]+: [0-9]+ passed)' | head -n 200
+    res=$(grep -a '^RESULT ' "$log/$name.log" | tail -n 1)
     p=$(echo "$res" | awk '{print $2+0}'); f=$(echo "$res" | awk '{print $3+0}')
     if [ -z "$res" ] || { [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; }; then
         echo "FAIL - $name exited $rc without a complete report; last lines:"; tail -n 20 "$log/$name.log"

@@ -1,25 +1,58 @@
 #!/bin/sh
 # daemon_deadline.sh -- a request still being worked on at --deadline is
 # abandoned: 503 problem+json of type urn:phongd:problem:deadline with
-# Retry-After, counted in phongd_deadline_exceeded_total, soon after the
-# deadline (renders and intensities). A render whose client leaves (curl
-# --max-time) stops: the daemon's CPU time (/proc/PID/stat) stops growing,
-# phongd_client_gone_total counts it, the access log says 499.
+# Retry-After, counted in phongd_deadline_exceeded_total (renders and
+# intensities), and the work stops. A request whose client leaves (curl
+# --max-time) stops too: phongd_client_gone_total counts it, the access log
+# says 499. The one-shot commands' --deadline likewise.
+#
+# No check here assumes a speed:
+# - the work meant to outlast the deadline is the most expensive request the
+#   limits accept (the daemon's --max-work and --max-lights are raised for it):
+#   a 4096^2 render with 16^2 samples and the default 64 lights, and the
+#   default 1e6 points under 1e4 lights. Either needs minutes of a core on the fastest
+#   machine, and more than 20 times the deadline on two threads of one;
+# - whether the work stopped is judged by the daemon's CPU time
+#   (/proc/PID/stat): what the request used while it was answered, at most
+#   CPU_MAX s, when the whole work is many times that; and nothing once it is
+#   answered. A busy machine gives the daemon less CPU, never more;
+# - wall time is bounded from below only (not answered before the deadline);
+#   the upper bounds (curl --max-time, timeout) are against a hang, far above
+#   any honest answer.
 . tests/lib.sh
 J='Content-Type: application/json'
-# about a minute of one core: 4096^2 pixels, 4^2 samples, 8 lights (work 2.4e9)
-L=$("$PY" -c 'print(",".join(["{\"type\": \"point\", \"position\": [%d, 2, 5]}" % i for i in range(8)]))')
-HEAVY="{\"sphere\": {}, \"camera\": {\"eye\": [0, 0, 1.5]}, \"image\": {\"width\": 4096, \"height\": 4096, \"samples\": 4}, \"lights\": [$L]}"
-echo "$HEAVY" >"$TMP/heavy.json"
-# 1e6 points, 64 lights: several seconds of intensities
-"$PY" - "$TMP/points.json" <<'PY'
+B=${B:-build}
+# Under valgrind everything is ~50 times the CPU, the parse and the last
+# chunk of work each thread finishes after the flag too.
+case "$PHONGD" in *valgrind*) SLOW=50 ;; *) SLOW=1 ;; esac
+# What a request abandoned at a 1 s deadline may use: each thread's second
+# (two render threads; intensities take up to 8 of the cores), the parse of
+# its body, the row or 256-point chunk each thread finishes after the flag is
+# set: 5 s a thread. The whole work is 20 to 100 times this bound.
+T=$(getconf _NPROCESSORS_ONLN 2>/dev/null || echo 2)
+[ "$T" -gt 8 ] && T=8
+[ "$T" -lt 2 ] && T=2
+CPU_MAX=$((5 * T * SLOW))
+LIMITS="--max-work 1000G --max-lights 65536 --max-body 64M"
+
+"$PY" - "$TMP" <<'PY'
 import json, sys
+d = sys.argv[1]
+# the render: 4096^2 x 16^2 x (1 + 64) = 2.8e11 of work
+lights = [{"type": "point", "position": [i % 8 - 4, i // 8 - 4, 5]} for i in range(64)]
+json.dump({"sphere": {}, "camera": {"eye": [0, 0, 1.5]},
+           "image": {"width": 4096, "height": 4096, "samples": 16}, "lights": lights},
+          open(d + "/heavy.json", "w"))
+# intensities: 1e6 points x (1 + 1e4) lights = 1e10 of work, in long double,
+# 256 points (2.6e6 of work) between two looks at the cancellation flag
 pts = [[1 + i * 1e-6, 0.5, 0.25] for i in range(1000000)]
-lights = [{"type": "point", "position": [3 + i, 2, 5]} for i in range(64)]
-json.dump({"sphere": {}, "lights": lights, "points": pts}, open(sys.argv[1], "w"))
+lights = [{"type": "point", "position": [3 + i * 1e-3, 2, 5]} for i in range(10000)]
+json.dump({"sphere": {}, "lights": lights, "points": pts}, open(d + "/points.json", "w"))
 PY
 
-metric() { curl -s --max-time 5 "$URL/metrics" | sed -n "s/^$1 //p"; }
+metric() { curl -s --max-time 30 "$URL/metrics" | sed -n "s/^$1 //p"; }
+cpu() { awk '{print $14 + $15}' "/proc/$PID/stat"; }  # utime + stime, clock ticks
+hz=$(getconf CLK_TCK)
 # is_deadline FILE: a 503 deadline problem
 is_deadline() {
     "$PY" - "$1" <<'PY'
@@ -29,76 +62,101 @@ assert p["status"] == 503 and p["type"] == "urn:phongd:problem:deadline", p
 assert "deadline of 1 s" in p["detail"], p["detail"]
 PY
 }
+# shown: the first bytes of a body, printable only (a PNG in a FAIL line
+# would make the log binary, and grep stop reading it)
+shown() { head -c 300 "$1" | tr -c '[:print:]' '.'; }
 ms() { "$PY" -c 'import time; print(int(time.monotonic() * 1000))'; }
+# still CPU-s over 1 s: the daemon's CPU growth in ticks, printed
+still() { c1=$(cpu); sleep 1; c2=$(cpu); echo $((c2 - c1)); }
+# log_line EP CODE: the access log's milliseconds for that request, or nothing;
+# waits (up to 30 s, against a hang) for it: the line is written once the
+# response is, and a request abandoned on its client's leaving has no reader
+log_line() {
+    i=0
+    while [ $i -lt 600 ]; do
+        v=$(sed -n "s/^phongd: POST \/v1\/$1 $2 [0-9]* \([0-9.]*\)ms$/\1/p" "$LOG" | head -n1)
+        [ -n "$v" ] && { echo "$v"; return 0; }
+        sleep 0.05; i=$((i + 1))
+    done
+    return 1
+}
 
-start_daemon --threads 2 --deadline 1 --max-work 100G --max-body 64M || { fail "daemon starts"; finish; exit 1; }
+start_daemon --threads 2 --deadline 1 $LIMITS || { fail "daemon starts"; finish; exit 1; }
 for ep in render intensities; do
     [ $ep = render ] && f=$TMP/heavy.json || f=$TMP/points.json
-    t0=$(ms)
-    res=$(curl -s --max-time 30 -D "$TMP/d.hdr" -o "$TMP/d.body" -w '%{http_code} %{content_type}' -H "$J" --data-binary @"$f" "$URL/v1/$ep")
-    t1=$(ms)
-    dt=$((t1 - t0))
-    echo "# $ep past a 1 s deadline answered after $dt ms"
-    eval "client_ms_$ep=$dt"
+    c0=$(cpu); t0=$(ms)
+    res=$(curl -s --max-time 600 -D "$TMP/d.hdr" -o "$TMP/d.body" -w '%{http_code} %{content_type}' -H "$J" --data-binary @"$f" "$URL/v1/$ep")
+    t1=$(ms); c1=$(cpu)
+    dt=$((t1 - t0)); used=$((c1 - c0))
+    echo "# $ep past a 1 s deadline answered after $dt ms, the daemon used $used CPU ticks (of $hz a second)"
+    eval "client_ms_$ep=$dt; cpu_ticks_$ep=$used"
     if [ "$res" = "503 application/problem+json" ] && is_deadline "$TMP/d.body" && grep -qi '^Retry-After: [1-9]' "$TMP/d.hdr"; then
         ok "$ep past the deadline: 503 deadline problem with Retry-After"
-    else fail "$ep past the deadline: got '$res' $(head -c 300 "$TMP/d.body")"; fi
-    # the deadline counts from the headers; the upload of 30 MB is part of it
-    [ $dt -ge 1000 ] && [ $dt -lt 2500 ] && ok "$ep abandoned soon after its deadline ($dt ms)" || fail "$ep answered after $dt ms, deadline 1 s"
-done
-# the daemon's own measure, headers to response queued (the access log)
-for ep in render intensities; do
-    v=$(sed -n "s/^phongd: POST \/v1\/$ep 503 [0-9]* \([0-9.]*\)ms$/\1/p" "$LOG" | head -n1)
-    echo "# $ep, 1 s deadline: the access log says ${v}ms"
-    eval "log_ms_$ep=$v"
+    else fail "$ep past the deadline: got '$res' $(shown "$TMP/d.body")"; fi
+    # the deadline counts from the headers, the upload is part of it: never sooner
+    [ $dt -ge 1000 ] && ok "$ep not answered before its deadline ($dt ms)" || fail "$ep answered after $dt ms, before its 1 s deadline"
+    [ $used -le $((CPU_MAX * hz)) ] && ok "$ep stopped at the deadline: $used CPU ticks used, at most $((CPU_MAX * hz))" \
+        || fail "$ep went on past its deadline: $used CPU ticks used, more than $((CPU_MAX * hz)) (the whole work is many times that)"
+    g=$(still)
+    [ "$g" -le $((hz / 20)) ] && ok "$ep: nothing more is worked on once answered (CPU +$g ticks in 1 s)" \
+        || fail "$ep: the daemon kept working after the 503: +$g ticks in 1 s"
+    v=$(log_line $ep 503)
+    [ -n "$v" ] && ok "$ep: the access log has its 503 (${v}ms)" || fail "$ep: no 503 line in the access log: $(tail -n 3 "$LOG")"
+    # the daemon's own measure, headers to response queued
+    eval "log_ms_$ep=\$v"
 done
 [ "$(metric phongd_deadline_exceeded_total)" = 2 ] && ok "phongd_deadline_exceeded_total counts both" \
     || fail "phongd_deadline_exceeded_total is '$(metric phongd_deadline_exceeded_total)', want 2"
 # a small request is not affected
-res=$(curl -s --max-time 10 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
+res=$(curl -s --max-time 60 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$res" = 200 ] && ok "a small render under the deadline: 200" || fail "small render: $res"
 stop_daemon
 
-# The client leaves: the render stops.
-start_daemon --threads 1 --deadline 600 --max-work 100G || { fail "daemon starts"; finish; exit 1; }
-cpu() { awk '{print $14 + $15}' "/proc/$PID/stat"; }  # utime + stime, clock ticks
-hz=$(getconf CLK_TCK)
-curl -s --max-time 1 -o /dev/null -H "$J" --data-binary @"$TMP/heavy.json" "$URL/v1/render"
-sleep 0.3
-c1=$(cpu); sleep 1; c2=$(cpu)
-grow=$((c2 - c1))
-echo "# CPU after the client left: $grow ticks in 1 s (of $hz)"
-[ $grow -le $((hz / 20)) ] && ok "the render stopped when its client left (CPU +$grow ticks in 1 s)" \
-    || fail "the daemon kept working after the client left: +$grow ticks in 1 s"
-[ "$(metric phongd_client_gone_total)" = 1 ] && ok "phongd_client_gone_total counts it" \
-    || fail "phongd_client_gone_total is '$(metric phongd_client_gone_total)', want 1"
-gone_ms=$(sed -n 's/^phongd: POST \/v1\/render 499 [0-9]* \([0-9.]*\)ms$/\1/p' "$LOG" | head -n1)
-echo "# render whose client left after 1 s (curl --max-time 1): the access log says ${gone_ms}ms"
-gone_ticks=$grow
-grep -q 'POST /v1/render 499 ' "$LOG" && ok "the access log records it as 499" || fail "no 499 in the log: $(tail -n 3 "$LOG")"
-# intensities too
-curl -s --max-time 1 -o /dev/null -H "$J" --data-binary @"$TMP/points.json" "$URL/v1/intensities" 2>/dev/null
-stop_daemon
-start_daemon --threads 1 --deadline 600 --max-body 64M || { fail "daemon starts"; finish; exit 1; }
-curl -s --max-time 1.5 -o /dev/null -H "$J" --data-binary @"$TMP/points.json" "$URL/v1/intensities"
-sleep 0.3
-c1=$(cpu); sleep 1; c2=$(cpu)
-grow=$((c2 - c1))
-[ $grow -le $((hz / 20)) ] && [ "$(metric phongd_client_gone_total)" = 1 ] && ok "intensities stop when the client leaves (CPU +$grow ticks)" \
-    || fail "intensities after the client left: +$grow ticks, client_gone $(metric phongd_client_gone_total)"
+# The client leaves: the work stops. The client's 1 s (curl --max-time) is a
+# wall time, but the check is not: once the access log has the 499 (the
+# request's work has returned), the daemon's CPU must not grow.
+start_daemon --threads 1 --deadline 600 $LIMITS || { fail "daemon starts"; finish; exit 1; }
+n=0
+for ep in render intensities; do
+    [ $ep = render ] && f=$TMP/heavy.json || f=$TMP/points.json
+    n=$((n + 1))
+    # long enough to upload the body even on a busy machine (then the client leaves)
+    [ $ep = render ] && mt=1 || mt=4
+    c0=$(cpu)
+    curl -s --max-time $mt -o /dev/null -H "$J" --data-binary @"$f" "$URL/v1/$ep"
+    v=$(log_line $ep 499)
+    c1=$(cpu)
+    [ -n "$v" ] && ok "$ep: the access log records the client's leaving as 499 (${v}ms)" \
+        || fail "$ep: no 499 in the log after 30 s: $(tail -n 3 "$LOG")"
+    g=$(still)
+    echo "# $ep whose client left after $mt s: $((c1 - c0)) CPU ticks until its 499, then $g ticks in 1 s (of $hz)"
+    eval "gone_ms_$ep=\$v; gone_ticks_$ep=\$g"
+    [ "$g" -le $((hz / 20)) ] && [ $((c1 - c0)) -le $(((CPU_MAX + mt) * hz)) ] \
+        && ok "$ep stopped when its client left (CPU +$((c1 - c0)) ticks to the 499, +$g in the next second)" \
+        || fail "$ep: the daemon kept working after the client left: +$((c1 - c0)) ticks to the 499, +$g in the next second"
+    [ "$(metric phongd_client_gone_total)" = $n ] && ok "phongd_client_gone_total counts it ($n)" \
+        || fail "phongd_client_gone_total is '$(metric phongd_client_gone_total)', want $n"
+done
 # the daemon still answers
-res=$(curl -s --max-time 10 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
+res=$(curl -s --max-time 60 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$res" = 200 ] && ok "the daemon serves on after a cancelled request" || fail "after the cancellation: $res"
 stop_daemon || fail "the daemon stops cleanly"
-# One-shot renders: no deadline unless asked for
-PHONG=${PHONG:-${B:-build}/phong}  # beside the daemon: not beside a wrapper such as phongd-valgrind
+
+# One-shot renders: no deadline unless asked for. Two threads, whatever the
+# machine has: the work is sized for two. The child's CPU time is the measure.
+PHONG=${PHONG:-$B/phong}  # beside the daemon: not beside a wrapper such as phongd-valgrind
+cat >"$TMP/cputime.py" <<'PY'
+import resource, subprocess, sys
+rc = subprocess.call(sys.argv[1:])
+r = resource.getrusage(resource.RUSAGE_CHILDREN)
+print(rc, int(r.ru_utime + r.ru_stime))
+PY
 for prog in "$PHONG render" "$PHONGD render"; do
-    t0=$(date +%s)
-    PHONGD_MAX_WORK=100G timeout 60 $prog "$TMP/heavy.json" --deadline 1 -o "$TMP/o.png" 2>"$TMP/o.err"; rc=$?
-    t1=$(date +%s)
-    if [ $rc = 1 ] && [ ! -s "$TMP/o.png" ] && grep -q 'urn:phongd:problem:deadline' "$TMP/o.err" && [ $((t1 - t0)) -le 4 ]; then
-        ok "$(basename "${prog% *}") render --deadline 1: exit 1 with the deadline problem after $((t1 - t0)) s, no image"
-    else fail "$prog --deadline 1: exit $rc after $((t1 - t0)) s: $(head -c 200 "$TMP/o.err")"; fi
+    out=$(PHONGD_MAX_WORK=1000G PHONGD_THREADS=2 "$PY" "$TMP/cputime.py" timeout 600 $prog "$TMP/heavy.json" --deadline 1 -o "$TMP/o.png" 2>"$TMP/o.err")
+    rc=${out% *}; used=${out#* }
+    if [ "$rc" = 1 ] && [ ! -s "$TMP/o.png" ] && grep -q 'urn:phongd:problem:deadline' "$TMP/o.err" && [ "$used" -le $CPU_MAX ]; then
+        ok "$(basename "${prog% *}") render --deadline 1: exit 1 with the deadline problem after $used CPU-s, no image"
+    else fail "$prog --deadline 1: exit $rc after $used CPU-s (at most $CPU_MAX): $(shown "$TMP/o.err")"; fi
 done
 # without --deadline the one-shot render has none, even with PHONGD_DEADLINE unset and the default 30
 printf '{"sphere": {}, "image": {"width": 64, "height": 64}}' >"$TMP/small.json"
@@ -108,14 +166,16 @@ printf '{"sphere": {}, "image": {"width": 64, "height": 64}}' >"$TMP/small.json"
     && ok "a one-shot render well within its --deadline: the same bytes" || fail "one-shot with a deadline it meets"
 
 # the figures, for tests/RELIABILITY.md
-mkdir -p "${B:-build}/reliability"
+mkdir -p "$B/reliability"
 {
     echo "suite daemon_deadline.sh"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
-    echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?})"
-    echo "intensities_deadline_1s_answered_ms ${log_ms_intensities:-?} (curl saw ${client_ms_intensities:-?}; 1e6 points, 30 MB body)"
-    echo "render_client_gone_after_1s_closed_ms ${gone_ms:-?} (curl --max-time 1; access log)"
-    echo "cpu_ticks_in_1s_after_client_left ${gone_ticks:-?} of $hz"
+    echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?}; 4096^2 x 16^2 x 65)"
+    echo "render_deadline_1s_cpu_ticks ${cpu_ticks_render:-?} of $hz a second (2 threads)"
+    echo "intensities_deadline_1s_answered_ms ${log_ms_intensities:-?} (curl saw ${client_ms_intensities:-?}; 1e6 points, 1e4 lights)"
+    echo "intensities_deadline_1s_cpu_ticks ${cpu_ticks_intensities:-?} of $hz a second (2 threads)"
+    echo "render_client_gone_after_1s_closed_ms ${gone_ms_render:-?} (curl --max-time 1; access log)"
+    echo "cpu_ticks_in_1s_after_client_left ${gone_ticks_render:-?} (render), ${gone_ticks_intensities:-?} (intensities) of $hz"
     echo "result $PASSED passed, $FAILED failed"
-} >"${B:-build}/reliability/deadline.txt"
+} >"$B/reliability/deadline.txt"
 finish

@@ -1,7 +1,10 @@
 /* test_etag.c -- src/scene/canonical.c and src/service/etag.c: the normalized
  * scene and its tag. {"sphere": {}} and the same scene spelled out in full
  * share a tag; numbers count by value; every member of the contract, changed
- * alone, changes it; the version changes it; If-None-Match per RFC 9110. */
+ * alone, changes it; the version changes it; pairs that differ only in one
+ * member of the output (format, bit_depth, term, encoding, alpha, region,
+ * samples) have different tags and different cache keys; If-None-Match per
+ * RFC 9110. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -170,6 +173,62 @@ int main(void)
         free(s);
     }
     checkf(distinct, "the %zu changed scenes have %zu different tags", NCHANGES, NCHANGES);
+
+    /* Pairs that differ in one member of the image only, each valid on its
+     * own: a cache that ignored that member would serve one for the other
+     * (an EXR's bytes for a PNG), so both the tag and the key must differ. */
+    static const struct {
+        const char *a, *b;
+    } pairs[] = {
+        {"'format':'png','bit_depth':16", "'format':'exr','bit_depth':16"},
+        {"'format':'png'", "'format':'exr'"}, /* each at its own default depth */
+        {"'bit_depth':8", "'bit_depth':16"},
+        {"'format':'exr','bit_depth':16", "'format':'exr','bit_depth':32"},
+        {"'term':'all'", "'term':'emission'"},
+        {"'term':'all'", "'term':'ambient'"},
+        {"'term':'all'", "'term':'diffuse'"},
+        {"'term':'all'", "'term':'specular'"},
+        {"'term':'diffuse'", "'term':'specular'"},
+        /* with the default material both terms' coefficients are 0: only the
+         * term itself tells them apart */
+        {"'term':'emission'", "'term':'specular'"},
+        {"'format':'exr','term':'ambient'", "'format':'exr','term':'diffuse'"},
+        {"'encoding':'linear'", "'encoding':'srgb'"},
+        {"'alpha':false", "'alpha':true"},
+        {"'format':'exr','alpha':false", "'format':'exr','alpha':true"},
+        {"'region':[0,0,8,8]", "'region':[0,0,8,7]"},
+        {"'region':[0,0,4,4]", "'region':[4,4,4,4]"},
+        {"'samples':1", "'samples':3"},
+        {"'samples':2", "'samples':3"},
+    };
+    for (size_t i = 0; i < sizeof pairs / sizeof pairs[0]; i++) {
+        char sa[256], sb[256], ta[ETAG_SIZE], tb[ETAG_SIZE];
+        snprintf(sa, sizeof sa, "{'sphere':{},'image':{'width':8,'height':8,%s}}", pairs[i].a);
+        snprintf(sb, sizeof sb, "{'sphere':{},'image':{'width':8,'height':8,%s}}", pairs[i].b);
+        struct body ka, kb;
+        body_init(&ka, 1 << 20);
+        body_init(&kb, 1 << 20);
+        int ok = tag_of(sa, SCENE_FOR_RENDER, "1.1.0", ta, &ka) == 0 &&
+                 tag_of(sb, SCENE_FOR_RENDER, "1.1.0", tb, &kb) == 0;
+        checkf(ok && strcmp(ta, tb) != 0, "{%s} and {%s}: different tags", pairs[i].a, pairs[i].b);
+        checkf(ok && (ka.len != kb.len || memcmp(ka.data, kb.data, ka.len) != 0),
+               "{%s} and {%s}: different cache keys", pairs[i].a, pairs[i].b);
+        body_free(&ka);
+        body_free(&kb);
+    }
+    /* the defaults written out are the defaults: no pair where there is none */
+    {
+        char ta[ETAG_SIZE], tb[ETAG_SIZE];
+        check(tag_of("{'sphere':{},'image':{'width':8,'height':8}}", SCENE_FOR_RENDER, "1.1.0", ta,
+                     NULL) == 0 &&
+                  tag_of("{'sphere':{},'image':{'width':8,'height':8,'format':'png','bit_depth':8,"
+                         "'term':'all','encoding':'linear','alpha':false,'region':[0,0,8,8],"
+                         "'samples':1}}",
+                         SCENE_FOR_RENDER, "1.1.0", tb, NULL) == 0 &&
+                  !strcmp(ta, tb),
+              "format, bit_depth, term, encoding, alpha, region, samples at their defaults: the "
+              "default's tag");
+    }
 
     /* the version and the endpoint */
     check(tag_of("{'sphere':{}}", SCENE_FOR_RENDER, "1.1.1", t, NULL) == 0 && strcmp(t, t_min),
