@@ -151,6 +151,46 @@ grep -q '^phongd_requests_total{endpoint="other",code="414"} [1-9]\|^phongd_requ
     && ok "/metrics counts the 414s" || fail "no 414 in /metrics"
 stop_daemon || fail "daemon exits cleanly"
 
+# -- pairs that differ in one output member only: different ETags, and the
+# second of each pair is its own answer, not the cache's copy of the first
+# (a cache key without the format served a PNG for an EXR). Each answer is
+# compared with the one-shot render of its scene. The material has every
+# term; the last pair has the default one, where emission and specular are
+# both 0 and only the term tells the two apart.
+start_daemon --threads 2 || { fail "daemon starts"; finish; exit 1; }
+n=0
+while IFS='|' read -r mat a b; do
+    [ -n "$a" ] || continue
+    n=$((n + 1))
+    for side in a b; do
+        [ $side = a ] && m=$a || m=$b
+        printf '{"sphere": {}, %s"image": {"width": 8, "height": 8, %s}}' "$mat" "$m" >"$TMP/p$side.json"
+        curl -s -D "$TMP/p$side.hdr" -o "$TMP/p$side.out" -H "$J" --data-binary @"$TMP/p$side.json" "$URL/v1/render"
+        "$PHONGD" render "$TMP/p$side.json" -o "$TMP/p$side.ref" 2>/dev/null
+    done
+    ta=$(hdr ETag "$TMP/pa.hdr"); tb=$(hdr ETag "$TMP/pb.hdr")
+    [ -n "$ta" ] && [ -n "$tb" ] && [ "$ta" != "$tb" ] && ok "{$a} and {$b}: different ETags" \
+        || fail "{$a} and {$b}: ETags '$ta' and '$tb'"
+    cmp -s "$TMP/pa.out" "$TMP/pa.ref" && cmp -s "$TMP/pb.out" "$TMP/pb.ref" \
+        && ok "{$a} then {$b}: each answer is its own scene's one-shot render" \
+        || fail "{$a} then {$b}: an answer is not its scene's render ($(hdr Content-Type "$TMP/pb.hdr"), $(hdr Server-Timing "$TMP/pb.hdr"))"
+done <<'PAIRS'
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"format": "png", "bit_depth": 16|"format": "exr", "bit_depth": 16
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"bit_depth": 8|"bit_depth": 16
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"format": "exr", "bit_depth": 16|"format": "exr", "bit_depth": 32
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"term": "all"|"term": "specular"
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"term": "diffuse"|"term": "specular"
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"term": "emission"|"term": "ambient"
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"encoding": "linear"|"encoding": "srgb"
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"alpha": false|"alpha": true
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"region": [0, 0, 8, 8]|"region": [0, 0, 8, 7]
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"region": [0, 0, 4, 4]|"region": [4, 4, 4, 4]
+"material": {"specular": [1, 1, 1], "shininess": 8, "emission": [0.1, 0, 0]}, |"samples": 1|"samples": 3
+|"term": "emission"|"term": "specular"
+PAIRS
+[ $n -eq 12 ] && ok "12 pairs tried" || fail "only $n pairs tried"
+stop_daemon || fail "daemon exits cleanly"
+
 # -- --cache-bytes 0 (here from the environment) and --max-url
 PHONGD_CACHE_BYTES=0 start_daemon --threads 2 --max-url 1024 || { fail "daemon starts"; finish; exit 1; }
 curl -s -D "$TMP/n1" -o /dev/null "$URL/v1/render?scene=$Q"
