@@ -45,6 +45,31 @@ grep -q 'phongd_requests_total{endpoint="render",code="401"} 5' "$TMP/a.body" &&
 c=$(code "$URL/v1/openapi.yaml"); [ "$c" = 401 ] && ok "the API document needs a token" || fail "openapi: $c"
 c=$(code "$URL/nope"); [ "$c" = 401 ] && ok "an unknown path without a token: 401, not 404" || fail "/nope no token: $c"
 c=$(code -H "Authorization: Bearer $T1" "$URL/nope"); [ "$c" = 404 ] && ok "an unknown path with a token: 404" || fail "/nope token: $c"
+# HEAD and GET ?scene= without a token: 401 on every protected path, as a POST
+# is (a mutation that skipped the check for HEAD passed every suite before).
+# With the token each is answered (200), so the 401 is the token's doing.
+b64url() { printf '%s' "$1" | base64 -w0 | tr '+/' '-_' | tr -d '='; }
+QR=$(b64url '{"sphere": {}, "image": {"width": 8, "height": 8}}')
+QI=$(b64url '{"sphere": {}, "points": [[0, 0, 1]]}')
+for p in "/v1/render?scene=$QR" "/v1/intensities?scene=$QI" /metrics /v1/openapi.yaml; do
+    name=${p%%\?*}; case "$p" in *scene=*) name="$name?scene=" ;; esac
+    for m in HEAD GET; do
+        [ $m = HEAD ] && how=-I || how=
+        c=$(code $how "$URL$p")
+        [ "$c" = 401 ] && grep -qi '^WWW-Authenticate: Bearer realm="phongd"' "$TMP/a.hdr" \
+            && ok "$m $name without a token: 401 with WWW-Authenticate" || fail "$m $name without a token: $c"
+        c=$(code $how -H "Authorization: Bearer wrong" "$URL$p")
+        [ "$c" = 401 ] && ok "$m $name with a wrong token: 401" || fail "$m $name with a wrong token: $c"
+        c=$(code $how -H "Authorization: Bearer $T2" "$URL$p")
+        [ "$c" = 200 ] && ok "$m $name with a token: 200" || fail "$m $name with a token: $c"
+    done
+done
+for p in /nope /v1/render/x; do
+    c=$(code -I "$URL$p"); [ "$c" = 401 ] && ok "HEAD $p (no such path) without a token: 401" || fail "HEAD $p no token: $c"
+done
+for p in /healthz /readyz /; do
+    c=$(code -I "$URL$p"); [ "$c" = 200 ] && ok "HEAD $p needs no token" || fail "HEAD $p: $c"
+done
 # keep-alive: a 401 without a body leaves the connection usable
 curl -s -v --max-time 10 -o /dev/null "$URL/metrics" -o /dev/null -H "Authorization: Bearer $T1" "$URL/metrics" 2>"$TMP/ka.err"
 grep -q 'Re-using existing connection' "$TMP/ka.err" && ok "a 401 keeps the connection" || fail "401 closed the connection"
@@ -52,13 +77,15 @@ grep -q 'Re-using existing connection' "$TMP/ka.err" && ok "a 401 keeps the conn
 # SIGHUP: a new file
 T3=tok-$$-gamma
 printf '%s\n' "$T3" >"$TMP/tokens"
-kill -HUP "$PID"; sleep 0.3
+# the reread is done when the daemon logs it (up to 30 s, against a hang)
+logged() { i=0; while [ $i -lt 600 ] && [ "$(grep -c "$1" "$LOG")" -lt "$2" ]; do sleep 0.05; i=$((i + 1)); done; }
+kill -HUP "$PID"; logged 'SIGHUP: ' 1
 c=$(code -H "Authorization: Bearer $T1" "$URL/metrics"); [ "$c" = 401 ] && ok "after SIGHUP a removed token is refused" || fail "old token after SIGHUP: $c"
 c=$(code -H "Authorization: Bearer $T3" "$URL/metrics"); [ "$c" = 200 ] && ok "after SIGHUP the new token works" || fail "new token after SIGHUP: $c"
 grep -q 'SIGHUP: 1 token from' "$LOG" && ok "SIGHUP is logged with the count" || fail "no SIGHUP line: $(tail -n 2 "$LOG")"
 # a bad file keeps the old tokens
 printf 'has a space\n' >"$TMP/tokens"
-kill -HUP "$PID"; sleep 0.3
+kill -HUP "$PID"; logged 'SIGHUP: ' 2
 c=$(code -H "Authorization: Bearer $T3" "$URL/metrics"); [ "$c" = 200 ] && ok "a bad file on SIGHUP keeps the old tokens" || fail "bad file SIGHUP: $c"
 grep -q 'the old tokens stay' "$LOG" && ok "... and says so" || fail "no line for the bad file"
 kill -0 "$PID" && ok "the daemon lives through SIGHUP" || fail "SIGHUP killed it"
@@ -71,6 +98,12 @@ printf '%s\n' "$T1" >"$TMP/tokens"
 start_daemon --auth-token-file "$TMP/tokens" --metrics-public || { fail "daemon starts"; finish; exit 1; }
 c=$(code "$URL/metrics"); [ "$c" = 200 ] && ok "--metrics-public: /metrics without a token" || fail "metrics-public: $c"
 c=$(code -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render"); [ "$c" = 401 ] && ok "--metrics-public leaves renders closed" || fail "render with metrics-public: $c"
+c=$(code -I "$URL/metrics"); [ "$c" = 200 ] && ok "--metrics-public: HEAD /metrics without a token" || fail "metrics-public HEAD: $c"
+for m in HEAD GET; do
+    [ $m = HEAD ] && how=-I || how=
+    c=$(code $how "$URL/v1/render?scene=$QR"); [ "$c" = 401 ] && ok "--metrics-public: $m /v1/render?scene= without a token: 401" || fail "metrics-public $m ?scene=: $c"
+    c=$(code $how "$URL/v1/openapi.yaml"); [ "$c" = 401 ] && ok "--metrics-public: $m /v1/openapi.yaml without a token: 401" || fail "metrics-public $m openapi: $c"
+done
 stop_daemon
 
 "$PHONGD" --port 0 --auth-token-file "$TMP/none" >/dev/null 2>"$TMP/e"; rc=$?
