@@ -65,3 +65,9 @@ fuzz:
 #   make B=... $(B)/tests/perf/scene_perf && $(B)/tests/perf/scene_perf BODY.json [runs]
 $(B)/tests/perf/scene_perf: $(B)/tests/perf/scene_perf.o $(SCENE_OBJS) $(UTIL_OBJS)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SCENE_LIBS) $(CORE_LIBS)
+
+# test_points_illcond: ill-conditioned intensities points (R.V near 0, huge
+# and tiny values) against the MPFR reference, the scenes parsed as a
+# request's are
+$(B)/tests/unit/test_points_illcond: $(CORE_OBJS) $(SCENE_OBJS) $(B)/tests/ref/ref_mpfr.o $(UTIL_OBJS)
+$(B)/tests/unit/test_points_illcond: TEST_LIBS = -lmpfr -lgmp $(SCENE_LIBS) $(CORE_LIBS)
