@@ -3,7 +3,7 @@
  * Pure computation: no I/O, no JSON, no HTTP, no allocation in the per-pixel
  * loop. It trusts its input: a scene that scene_parse() accepted (every default
  * filled in, every range checked). The formulas, defaults and accuracy bounds
- * are those of the contract, shared/scene-v1.1.md; api/CHOICES.md lists what the
+ * are those of the contract, api/scene-v1.1.md; api/CHOICES.md lists what the
  * contract leaves open and what this core does there.
  *
  * USAGE

@@ -10,7 +10,7 @@
  *       scene_free(&sc);
  *   }
  *
- * The contract (shared/scene-v1.1.md) is the source: every default filled in
+ * The contract (api/scene-v1.1.md) is the source: every default filled in
  * (eye and look_at from the sphere, the two default lights), every rule
  * checked, unknown keys rejected with the key's own pointer and the closest
  * valid key suggested. The first error in document order wins.

@@ -27,7 +27,7 @@
  *   callgrind_annotate --inclusive=yes ... | grep -m1 pngout_encode   (and phong_render)
  * (instruction counts: independent of the machine's load).
  * Filtering is done here on the host's bytes (the byte swap after it): at
- * -O3 (mk/png.mk) the filter loops vectorise.
+ * -O3 (mk/output.mk) the filter loops vectorise.
  */
 #include "output/pngout.h"
 

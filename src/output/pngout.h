@@ -65,7 +65,7 @@ struct pngout_params {
 struct pngout_params pngout_default_params(unsigned bit_depth);
 
 /* Encodes im; returns 0 with a mem_alloc'd PNG in *png (*len bytes, caller
- * frees with mem_free), or -1 (out of memory, or a libpng error: bad
+ * frees with mem_free), or -1 (out of memory, or a deflate error: bad
  * arguments) with *png = NULL, *len = 0. */
 int pngout_encode(const struct pngout_image *im, const struct pngout_params *params, char **png,
                   size_t *len);

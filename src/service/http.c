@@ -1,5 +1,9 @@
-/* http.c -- libmicrohttpd glue only (see http.h): everything about a request
- * that needs the socket. The decisions are handler.c's. */
+/* http.c -- the libmicrohttpd side of the daemon (see http.h): everything
+ * about a request that needs the socket or the server's state, and so the
+ * refusals decided before a request reaches handler.c: the token (401), the
+ * body and URL limits (413, 414), --max-connections and --max-inflight (503),
+ * the deadline and the client gone (the watchdog). What to answer a request
+ * that gets through is handler.c's. */
 #include "service/http.h"
 
 #include <arpa/inet.h>

@@ -1,8 +1,6 @@
 /* main.c -- phongd's entry point: configuration, the daemon or a one-shot
  * command, signals. */
 #include <errno.h>
-#ifdef __GLIBC__
-#endif
 #include <pthread.h>
 #include <signal.h>
 #include <stdio.h>

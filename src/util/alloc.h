@@ -2,8 +2,8 @@
  *
  * One wrapper so that a test can make the Nth allocation fail and check that
  * each path answers cleanly (500/503) and leaks nothing, as Lua's ltests and
- * curl's torture tests do. cJSON and libpng are routed here too (scene.c and
- * pngout.c install the hooks). Behaves exactly like malloc/calloc/realloc/free
+ * curl's torture tests do. cJSON, zlib, ISA-L's state and OpenEXR are routed
+ * here too (scene.c, pngout.c and exr.c install the hooks or allocate for them). Behaves exactly like malloc/calloc/realloc/free
  * otherwise; mem_free(NULL) is a no-op.
  */
 #ifndef PHONGD_ALLOC_H
