@@ -50,39 +50,54 @@ for k in $(seq 0 31); do c=$(cat "$TMP/code$k"); [ "$c" = 200 ] || echo "# reque
 [ $good -eq 32 ] && ok "32 concurrent requests: all 200 and byte-identical to the one-shot output" || fail "32 concurrent: only $good correct"
 stop_daemon && ok "exit 0 after the concurrent run" || fail "exit status after the concurrent run"
 
-# -- saturation: 4 pool threads, one request in flight at a time
-printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 6}}' >"$TMP/slow.json"
+# -- saturation: 4 pool threads, one request in flight at a time. One render
+# that cannot finish while the test looks (the most expensive the default
+# pixel, sample and light limits accept, minutes of every core on the
+# fastest machine) holds the one slot; seven small renders sent meanwhile
+# must each get a 503, whatever the machine's speed; once its client has
+# left (the access log's 499), a small render gets its 200.
+L=$("$PY" -c 'print(",".join(["{\"type\": \"point\", \"position\": [%d, 2, 5]}" % i for i in range(64)]))')
+printf '{"sphere": {}, "image": {"width": 4096, "height": 4096, "samples": 16}, "lights": [%s]}' "$L" >"$TMP/huge.json"
+printf '{"sphere": {}, "image": {"width": 16, "height": 16}}' >"$TMP/small.json"
 # (lib.sh could read the previous daemon's ready line before the new one truncates it)
 rm -f "$TMP/daemon.out"
 # (no response cache: it would answer a repeat of the one scene without taking a slot)
-start_daemon --threads 4 --max-inflight 1 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
+start_daemon --threads 4 --max-inflight 1 --cache-bytes 0 --max-work 1000G --deadline 0 || { fail "daemon starts"; finish; exit 1; }
+curl -s --max-time 600 -o /dev/null -H "$J" --data-binary @"$TMP/huge.json" "$URL/v1/render" &
+hpid=$!
+# in flight: /metrics counts itself and the render (up to 30 s, against a hang)
+i=0
+while [ $i -lt 600 ] && [ "$(curl -s --max-time 10 "$URL/metrics" | sed -n 's/^phongd_inflight_requests //p')" != 2 ]; do sleep 0.05; i=$((i + 1)); done
 k=0; pids=""
-while [ $k -lt 8 ]; do
-    curl -s -D "$TMP/sat$k.hdr" -o "$TMP/sat$k.out" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/slow.json" "$URL/v1/render" >"$TMP/satcode$k" &
+while [ $k -lt 7 ]; do
+    curl -s --max-time 60 -D "$TMP/sat$k.hdr" -o "$TMP/sat$k.out" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/small.json" "$URL/v1/render" >"$TMP/satcode$k" &
     pids="$pids $!"
     k=$((k + 1))
 done
 wait $pids
-n200=0; n503=0; other=0; ra=0; k=0
-while [ $k -lt 8 ]; do
+kill "$hpid" 2>/dev/null; wait "$hpid" 2>/dev/null
+# the slot is free once the big render has returned: its 499 is logged then
+i=0; while [ $i -lt 600 ] && ! grep -q 'POST /v1/render 499 ' "$LOG"; do sleep 0.05; i=$((i + 1)); done
+after=$(curl -s --max-time 60 -o "$TMP/after.png" -w '%{http_code}' -H "$J" --data-binary @"$TMP/small.json" "$URL/v1/render")
+n503=0; other=0; ra=0; k=0
+while [ $k -lt 7 ]; do
     case "$(cat "$TMP/satcode$k")" in
-        200) n200=$((n200 + 1)) ;;
         503) n503=$((n503 + 1)); grep -qi '^Retry-After: [0-9]' "$TMP/sat$k.hdr" && grep -q '"status":503' "$TMP/sat$k.out" && ra=$((ra + 1)) ;;
-        *) other=$((other + 1)) ;;
+        *) other=$((other + 1)); echo "# saturation request $k: $(cat "$TMP/satcode$k") $(head -c 200 "$TMP/sat$k.out" | tr -c '[:print:]' '.')" ;;
     esac
     k=$((k + 1))
 done
-for k in 0 1 2 3 4 5 6 7; do c=$(cat "$TMP/satcode$k"); case $c in 200|503) ;; *) echo "# saturation request $k: $c $(head -c 200 "$TMP/sat$k.out")"; esac; done
-echo "# --max-inflight 1, 8 concurrent slow renders: $n200 x 200, $n503 x 503"
-[ $n200 -ge 1 ] && [ $n503 -ge 1 ] && [ $other -eq 0 ] && ok "past --max-inflight: 503s, the rest 200, nothing else" || fail "saturation: $n200 x 200, $n503 x 503, $other other"
+echo "# --max-inflight 1, one render holding the slot, 7 small renders: $n503 x 503; after it left: $after"
+[ $n503 -eq 7 ] && ok "past --max-inflight: all 7 requests sent while the slot was taken got 503" || fail "saturation: $n503 x 503, $other other"
 [ $ra -eq $n503 ] && ok "every 503 is a problem with Retry-After" || fail "503 without Retry-After: $ra of $n503"
+[ "$after" = 200 ] && ok "once the slot is free again: 200" || fail "after the slot was freed: $after"
 m=$(curl -s "$URL/metrics")
 echo "$m" | grep -q "^phongd_requests_total{endpoint=\"render\",code=\"503\"} $n503\$" && ok "/metrics counts the 503s" || fail "/metrics 503 count: $(echo "$m" | grep 'code="503"')"
 stop_daemon || fail "exit status after saturation"
 
 # -- --max-connections: a fast 503, not a hang; --timeout closes idle connections
 rm -f "$TMP/daemon.out"
-start_daemon --threads 2 --max-connections 3 --timeout 2 || { fail "daemon starts"; finish; exit 1; }
+start_daemon --threads 2 --max-connections 3 --timeout 4 || { fail "daemon starts"; finish; exit 1; }
 python3 - "$PORT" >"$TMP/conn.out" 2>&1 <<'PY'
 import socket, sys, time
 port = int(sys.argv[1])
@@ -90,7 +105,7 @@ idle = [socket.create_connection(("127.0.0.1", port)) for _ in range(3)]
 time.sleep(0.2)
 t = time.time()
 s = socket.create_connection(("127.0.0.1", port))
-s.settimeout(3)
+s.settimeout(30)
 s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
 data = b""
 try:
@@ -107,10 +122,10 @@ time.sleep(0.3)
 s2 = socket.create_connection(("127.0.0.1", port))
 s2.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
 print("after:", s2.recv(4096).split(b"\r\n")[0].decode())
-# --timeout 2: an idle connection is closed by the server
+# --timeout 4: an idle connection is closed by the server
 t = time.time()
 s3 = socket.create_connection(("127.0.0.1", port))
-s3.settimeout(6)
+s3.settimeout(60)
 try:
     closed = s3.recv(1) == b""
 except (socket.timeout, ConnectionResetError):
@@ -119,10 +134,15 @@ print("idle closed:", closed, "%.1f" % (time.time() - t))
 PY
 cat "$TMP/conn.out" | sed 's/^/# /'
 # a 503 and not a hang: a connection queued instead would get its answer only
-# once the idle ones time out (--timeout 2), and then a 200; before the
-# client's 3 s. How fast is printed, not judged.
+# once the idle ones time out (--timeout 4), and then a 200. How fast is
+# printed, not judged; the client's 30 s is against a hang. (The 4 s leave a
+# busy machine time to open the fourth connection before the idle three are
+# closed.)
 grep -q '^over-limit: HTTP/1.1 503 .* True [0-9.]*$' "$TMP/conn.out" && ok "past --max-connections: 503 with Retry-After, not a queued 200" || fail "max-connections: $(grep over-limit "$TMP/conn.out")"
 grep -q '^after: HTTP/1.1 200' "$TMP/conn.out" && ok "below the limit again: 200" || fail "after closing: $(grep after "$TMP/conn.out")"
-grep -q '^idle closed: True [1-4]\.' "$TMP/conn.out" && ok "an idle connection is closed after --timeout 2" || fail "idle timeout: $(grep idle "$TMP/conn.out")"
+# closed by the server, and not before its 4 s (MHD counts whole seconds):
+# bounded from below; the client's 60 s is against a hang
+t=$(sed -n 's/^idle closed: True \([0-9]*\)\..*/\1/p' "$TMP/conn.out")
+[ -n "$t" ] && [ "$t" -ge 3 ] && ok "an idle connection is closed after --timeout 4 (after $t s)" || fail "idle timeout: $(grep idle "$TMP/conn.out")"
 stop_daemon && ok "exit 0" || fail "exit status"
 finish

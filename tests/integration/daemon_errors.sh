@@ -52,11 +52,13 @@ expect "declared 10 MB body" 413 "" -H "$J" --data-binary @"$TMP/big.json" "$URL
 # 413 undeclared: chunked, the limit passes while it arrives
 expect "chunked 10 MB body" 413 "" -H "$J" -H 'Transfer-Encoding: chunked' --data-binary @"$TMP/big.json" "$URL/v1/render"
 # ... and the server did not read it all: an endless chunked body still gets its 413
-t0=$(date +%s)
+# (judged by how much was sent, not how long it took: read whole, all 4 GB
+# would have gone; refused at the limit, the limit and the socket buffers)
 res=$( { i=0; while [ $i -lt 400 ]; do cat "$TMP/big.json"; i=$((i + 1)); done; } 2>/dev/null |
-    curl -s --max-time 20 -o "$TMP/e.body" -w '%{http_code}' -H "$J" -X POST -T - "$URL/v1/render")
-t1=$(date +%s)
-if [ "$res" = 413 ] && [ $((t1 - t0)) -lt 15 ]; then ok "a 4 GB chunked body gets 413 at once ($((t1 - t0)) s), unread"; else fail "endless chunked body: '$res' after $((t1 - t0)) s"; fi
+    curl -s --max-time 300 -o "$TMP/e.body" -w '%{http_code} %{size_upload}' -H "$J" -X POST -T - "$URL/v1/render")
+sent=${res#* }; sent=${sent%.*}; res=${res%% *}
+if [ "$res" = 413 ] && [ -n "$sent" ] && [ "$sent" -lt 1000000000 ]; then ok "a 4 GB chunked body gets 413 after $sent bytes, the rest unread"
+else fail "endless chunked body: '$res' after $sent bytes sent"; fi
 # exactly the limit is fine
 python3 -c 'import sys; s = b"{\"sphere\": {}, \"image\": {\"width\": 8, \"height\": 8}}"; sys.stdout.buffer.write(s + b" " * (65536 - len(s)))' >"$TMP/exact.json"
 code=$(curl -s -o /dev/null -w '%{http_code}' -H "$J" --data-binary @"$TMP/exact.json" "$URL/v1/render")

@@ -48,7 +48,8 @@ stop_daemon || fail "the TLS daemon stops cleanly"
 bad() { # NAME ARGS...
     name=$1; shift
     "$PHONGD" --port 0 "$@" >"$TMP/o" 2>"$TMP/e" & p=$!
-    i=0; while kill -0 $p 2>/dev/null && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+    # up to 60 s for it to give up (against a hang; a busy machine or valgrind is slow to start)
+    i=0; while kill -0 $p 2>/dev/null && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
     if kill -0 $p 2>/dev/null; then kill $p; wait $p; fail "$name: the daemon started"; return; fi
     wait $p; rc=$?
     n=$(wc -l <"$TMP/e")

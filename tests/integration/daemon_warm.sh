@@ -62,13 +62,26 @@ random.seed(7)
 print(json.dumps({"sphere": {}, "points": [[random.uniform(-1, 1) for _ in range(3)] for _ in range(150000)]}))
 ' >"$TMP/points.json"
 start_daemon --quiet --cache-bytes 0 --max-body 32M --release-idle 2 || { fail "daemon starts with --release-idle 2"; finish; exit 1; }
-for i in 1 2 3 4; do
-    code=$(curl -s --max-time 60 -o /dev/null -w "%{http_code}" -H "Content-Type: application/json" --data-binary @"$TMP/points.json" "$URL/v1/intensities")
-    [ "$code" = 200 ] || fail "intensities of 150 000 points: 200 (got $code)"
+ms() { "$PY" -c 'import time; print(int(time.monotonic() * 1000))'; }
+# The "kept" look must come less than 2 s after the burst's end; on a busy
+# machine it may not, and then the burst is tried again (up to 5 times):
+# whether the look came in time is measured, not assumed.
+try=0
+while [ $try -lt 5 ]; do
+    try=$((try + 1))
+    for i in 1 2 3 4; do
+        code=$(curl -s --max-time 60 -o /dev/null -w "%{http_code}" -H "Content-Type: application/json" --data-binary @"$TMP/points.json" "$URL/v1/intensities")
+        [ "$code" = 200 ] || fail "intensities of 150 000 points: 200 (got $code)"
+    done
+    t0=$(ms)
+    r0=$(rss)
+    sleep 0.5
+    r1=$(rss)
+    t1=$(ms)
+    [ $((t1 - t0)) -lt 1500 ] && break
+    echo "# the look came $((t1 - t0)) ms after the burst, not within 1.5 s: again"
 done
-r0=$(rss)
-sleep 0.5
-r1=$(rss)
+[ $((t1 - t0)) -lt 1500 ] || fail "--release-idle 2: could not look at the RSS within 1.5 s of a burst in 5 tries"
 sleep 3
 r2=$(rss)
 echo "# anonymous RSS after the burst $r0 KiB, 0.5 s later $r1 KiB, 3.5 s later $r2 KiB"

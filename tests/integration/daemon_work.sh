@@ -49,12 +49,12 @@ stop_daemon
 # refused at once (nothing rendered)
 L=$("$PY" -c 'print(",".join(["{\"type\": \"point\"}"] * 32))')
 start_daemon --quiet || { fail "daemon starts"; finish; exit 1; }
-t0=$(date +%s)
 res=$(post /v1/render "{\"sphere\": {}, \"image\": {\"width\": 4096, \"height\": 4096, \"samples\": 2}, \"lights\": [$L]}")
-t1=$(date +%s)
-if [ "$res" = "422 application/problem+json" ] && problem_at /image 2214592512 2147483648 && [ $((t1 - t0)) -le 2 ]; then
-    ok "the default limit 2^31 refuses 4096^2 x 4 x 33 at once"
-else fail "default work limit: got '$res' after $((t1 - t0)) s: $(cat "$TMP/w.body")"; fi
+# nothing rendered: no pixel shaded (a count, not a time)
+px=$(curl -s --max-time 30 "$URL/metrics" | sed -n 's/^phongd_pixels_shaded_total //p')
+if [ "$res" = "422 application/problem+json" ] && problem_at /image 2214592512 2147483648 && [ "$px" = 0 ]; then
+    ok "the default limit 2^31 refuses 4096^2 x 4 x 33 before any pixel is shaded"
+else fail "default work limit: got '$res', $px pixels shaded: $(cat "$TMP/w.body")"; fi
 stop_daemon
 
 "$PHONGD" --help | grep -q -- '--max-work N' && ok "--help documents --max-work" || fail "--help lacks --max-work"
