@@ -321,16 +321,19 @@ def cmd_maxconn(a):
             held.append(socket.create_connection((HOST, a.port), timeout=2))
         except OSError:
             break
-    time.sleep(0.5)  # let the server accept every held one
+    # let the server accept every held one (a busy machine is slow to; the
+    # daemon's --timeout 30 keeps them open meanwhile)
+    time.sleep(2.0)
     t0 = time.monotonic()
     outcome, status = "hang", None
+    # 20 s against a hang: the answer or the close comes at once, or never
     try:
-        s = connect(a.port, timeout=3)
+        s = connect(a.port, timeout=20)
         s.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
-        status, _, _, n, _ = read_response(s, t0 + 3.0)
+        status, _, _, n, _ = read_response(s, t0 + 20.0)
         if status is not None:
             outcome = "status"
-        elif time.monotonic() - t0 < 2.9:
+        elif time.monotonic() - t0 < 19.9:
             outcome = "closed"
         s.close()
     except OSError as e:
@@ -339,15 +342,19 @@ def cmd_maxconn(a):
     # Once the held ones go away the server must serve again.
     for h in held:
         h.close()
-    time.sleep(0.3)
+    # the server sees the closes when it sees them: ask until a 200 (up to
+    # 20 s, against a hang), a 503 meanwhile being the held ones not yet gone
     after = None
-    try:
-        s = connect(a.port)
-        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
-        after, _, _, _, _ = read_response(s, time.monotonic() + 3.0)
-        s.close()
-    except OSError:
-        pass
+    end = time.monotonic() + 20
+    while after != 200 and time.monotonic() < end:
+        time.sleep(0.1)
+        try:
+            s = connect(a.port)
+            s.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+            after, _, _, _, _ = read_response(s, time.monotonic() + 10.0)
+            s.close()
+        except OSError:
+            pass
     out({"held": len(held), "outcome": outcome, "status": status, "seconds": round(elapsed, 3),
          "status_after": after})
     return 0

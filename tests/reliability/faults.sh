@@ -25,15 +25,15 @@ st=$(curl_status "$TMP/ref.png" -H 'Content-Type: application/json' \
 # The access-log line is written when MHD reports the request complete,
 # which can be just after curl has the whole answer: wait for it (bounded).
 i=0
-while [ "$(grep -c '/v1/render 200' "$LOG" || true)" -lt 1 ] && [ $i -lt 40 ]; do sleep 0.05; i=$((i + 1)); done
+while [ "$(grep -c '/v1/render 200' "$LOG" || true)" -lt 1 ] && [ $i -lt 600 ]; do sleep 0.05; i=$((i + 1)); done
 before200=$(grep -c '/v1/render 200' "$LOG" || true)
 $ABUSE sigterm "$PORT" --pid "$PID" --body "$SCENES/render384.json" --ref "$TMP/ref.png" \
-    --workers "$WORKERS" --after 1.5 --grace 10 >"$TMP/term.json" 2>"$TMP/term.err"
+    --workers "$WORKERS" --after 1.5 --grace 35 >"$TMP/term.json" 2>"$TMP/term.err"
 # The daemon is gone (or stuck): collect its exit status ourselves.
 i=0
-while kill -0 "$PID" 2>/dev/null && [ $i -lt 20 ]; do sleep 0.1; i=$((i + 1)); done
+while kill -0 "$PID" 2>/dev/null && [ $i -lt 300 ]; do sleep 0.1; i=$((i + 1)); done
 if kill -0 "$PID" 2>/dev/null; then
-    fail "the daemon is still running 12 s after SIGTERM"; kill -KILL "$PID"; wait "$PID"; rc=137
+    fail "the daemon is still running 40 s after SIGTERM"; kill -KILL "$PID"; wait "$PID"; rc=137
 else
     wait "$PID"; rc=$?
 fi
@@ -61,7 +61,9 @@ if [ -s "$TMP/term.json" ]; then
     else
         fail "no '/v1/render 200' access-log lines to compare with (reference render: $before200, under load: $sent200; $t_ok received whole)"
     fi
-    awk -v s="$t_exit_seconds" 'BEGIN { exit !(s < 10) }' && ok "gone $t_exit_seconds s after SIGTERM" \
+    # a bound against a hang, not a speed: the drain lets the renders in
+    # flight finish, and gives up on them after 30 s (main.c)
+    awk -v s="$t_exit_seconds" 'BEGIN { exit !(s < 35) }' && ok "gone $t_exit_seconds s after SIGTERM" \
         || fail "took $t_exit_seconds s to exit"
 else
     fail "the SIGTERM client reported nothing"; cat "$TMP/term.err"

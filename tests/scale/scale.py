@@ -406,7 +406,7 @@ def cmd_mixed(a):
     # answers may not be counted yet: read until the count settles (bounded).
     counted = sum(1 for _, q in reqs if q["path"] not in ("/healthz", "/readyz", "/metrics"))
     stopped = sum(1 for (k, _), v in zip(reqs, via) if k.startswith("413"))  # nginx answers those itself
-    deadline = time.time() + 3
+    deadline = time.time() + 30  # against a hang: left as soon as the count settles
     while True:
         after = [served(u) for u in a.replica]
         total = sum(sum(x.values()) for x in after) - sum(sum(x.values()) for x in before)

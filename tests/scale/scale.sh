@@ -45,9 +45,13 @@ now() { date +%s.%N; }
 since() { echo "$1" | awk -v t="$(now)" '{printf "%.2f", t - $1}'; }
 
 # start_replica NAME [PORT]: NAME_PID and NAME_PORT (NAME is A or B).
+# --cache-bytes 0: every answer is rendered, so that a replica's answer
+# compared with the other's, or through nginx with a direct one, is two
+# renders and not a render and the response cache's copy of it (nginx's own
+# cache of GET ?scene= is tested in phase 0).
 start_replica() {
     name=$1; port=${2:-0}
-    "$PHONGD" --port "$port" --quiet >"$TMP/$name.out" 2>>"$TMP/$name.err" &
+    "$PHONGD" --port "$port" --quiet --cache-bytes 0 >"$TMP/$name.out" 2>>"$TMP/$name.err" &
     pid=$!
     rport=$(wait_ready "$TMP/$name.out" "$pid")
     eval "${name}_PID=$pid ${name}_PORT=$rport"
@@ -100,7 +104,7 @@ for attempt in 1 2 3; do
     NGINX_PID=$!
     LB=http://127.0.0.1:$LB_PORT
     i=0
-    while [ $i -lt 50 ] && kill -0 $NGINX_PID 2>/dev/null; do
+    while [ $i -lt 600 ] && kill -0 $NGINX_PID 2>/dev/null; do
         curl -fsS -o /dev/null "$LB/healthz" 2>/dev/null && break
         sleep 0.1; i=$((i + 1))
     done
@@ -226,7 +230,7 @@ phase "16-bit RGBA and region tiles"
 FLAKY_PORT_FILE=$TMP/flaky.port
 $PY $HERE/scale.py flaky --upstream "$A_URL" --port-file "$FLAKY_PORT_FILE" --fail-every 3 >"$TMP/flaky.log" 2>&1 &
 FLAKY_PID=$!
-i=0; while [ ! -s "$FLAKY_PORT_FILE" ] && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+i=0; while [ ! -s "$FLAKY_PORT_FILE" ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
 FLAKY=http://127.0.0.1:$(cat "$FLAKY_PORT_FILE" 2>/dev/null)
 $PY $HERE/scale.py scene --width 600 --height 400 >"$TMP/small.json"
 "$PHONGD" render "$TMP/small.json" -o "$TMP/small-full.png"
@@ -243,7 +247,7 @@ kill -TERM $FLAKY_PID 2>/dev/null; wait $FLAKY_PID 2>/dev/null; FLAKY_PID=""
 rm -f "$FLAKY_PORT_FILE"
 $PY $HERE/scale.py flaky --upstream "$A_URL" --port-file "$FLAKY_PORT_FILE" --reject-x 200 >"$TMP/flaky.log" 2>&1 &
 FLAKY_PID=$!
-i=0; while [ ! -s "$FLAKY_PORT_FILE" ] && [ $i -lt 100 ]; do sleep 0.05; i=$((i + 1)); done
+i=0; while [ ! -s "$FLAKY_PORT_FILE" ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
 FLAKY=http://127.0.0.1:$(cat "$FLAKY_PORT_FILE" 2>/dev/null)
 "$PHONGD" tiles "$TMP/small.json" --url "$FLAKY" --tile 100 -o "$TMP/rejected.png" 2>"$TMP/rejected.err"
 rc=$?
@@ -274,7 +278,7 @@ phase "tile client retries and failures"
 # ---- 3. a replica dies mid-run -------------------------------------------
 lines0=$(wc -l <"$NGX/access.log")
 tally $PY $HERE/scale.py killrun --lb "$LB" --direct "$A_URL" --pid "$B_PID" --signal KILL --n 100 --after 35
-wait_exit "$B_PID" 5; st=$WAIT_ST; B_PID=""
+wait_exit "$B_PID" 30; st=$WAIT_ST; B_PID=""
 [ "$st" = 137 ] && ok "replica B was SIGKILLed (status 137)" || fail "replica B after SIGKILL: $st"
 retried=$(tail -n +$((lines0 + 1)) "$NGX/access.log" | grep -c 'upstream="[^"]*, ')
 echo "# nginx sent $retried of the requests to the other replica after a failure;" \
@@ -282,7 +286,8 @@ echo "# nginx sent $retried of the requests to the other replica after a failure
 
 # Back on the same port; nginx takes it back after fail_timeout.
 start_replica B "$B_PORT" || fail "replica B did not restart on port $B_PORT"
-tally $PY $HERE/scale.py served --lb "$LB" --replica "$B_URL" --wait 15
+# (nginx's fail_timeout is 5 s; the 60 s bound only guards against a hang)
+tally $PY $HERE/scale.py served --lb "$LB" --replica "$B_URL" --wait 60
 phase "SIGKILL a replica mid-run, restart it"
 
 # The graceful way: SIGTERM drains (readyz 503, in-flight requests finish).

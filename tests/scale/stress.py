@@ -33,7 +33,8 @@ import scale  # noqa: E402  (rand_scene, post, Client)
 
 
 def start(phongd, port, log):
-    p = subprocess.Popen([phongd, "--port", str(port), "--quiet"], stdout=subprocess.PIPE,
+    # no response cache: every repeat of a scene is rendered (stress-run says why)
+    p = subprocess.Popen([phongd, "--port", str(port), "--quiet", "--cache-bytes", "0"], stdout=subprocess.PIPE,
                          stderr=log, text=True)
     line = p.stdout.readline()
     if "listening on" not in line:
