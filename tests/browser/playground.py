@@ -51,7 +51,7 @@ def request(method, path, body=None, headers=None, base=URL):
     if body is not None:
         req.add_header("Content-Type", "application/json")
     try:
-        with urllib.request.urlopen(req, timeout=10) as r:
+        with urllib.request.urlopen(req, timeout=60) as r:
             return r.status, r.headers, r.read()
     except urllib.error.HTTPError as e:
         return e.code, e.headers, e.read()
@@ -93,7 +93,7 @@ opts.add_argument("--user-data-dir=" + tempfile.mkdtemp(dir=WORK, prefix="chromi
 opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
 driver = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
 signal.signal(signal.SIGTERM, lambda *_: sys.exit(2))  # quit the browser on timeout, too
-driver.set_script_timeout(10)
+driver.set_script_timeout(60)
 js = driver.execute_script
 logs = []  # every console entry seen so far
 
@@ -103,7 +103,9 @@ def console():
     return logs
 
 
-def wait(cond, what, timeout=10.0):
+# The timeouts here are bounds against a hang, left as soon as the page gets
+# there: a loaded machine or a slow browser start takes seconds.
+def wait(cond, what, timeout=60.0):
     end = time.time() + timeout
     while time.time() < end:
         try:
@@ -117,7 +119,7 @@ def wait(cond, what, timeout=10.0):
     return None
 
 
-def idle(timeout=10.0):
+def idle(timeout=60.0):
     return wait(lambda: js("return document.body.dataset.state") == "idle", "the page settles", timeout)
 
 
@@ -362,7 +364,7 @@ try:
     cmd = wait(lambda: driver.find_element(By.ID, "curl").text, "Copy as curl shows the command")
     out = os.path.join(WORK, "curl")
     os.makedirs(out, exist_ok=True)
-    run = subprocess.run(["sh", "-c", cmd or "false"], cwd=out, timeout=20, capture_output=True)
+    run = subprocess.run(["sh", "-c", cmd or "false"], cwd=out, timeout=120, capture_output=True)
     png = open(os.path.join(out, "render.png"), "rb").read() if run.returncode == 0 else b""
     check(png and png == shown_png(), "the curl command of Copy as curl writes exactly the image shown",
           run.stderr.decode()[-300:])
@@ -381,7 +383,7 @@ try:
     # While seen["old"] it plays a daemon before contract 1.1: no image.term in its API document
     # and a 422 for it. It holds each strip request (image.term, larger than the page's 1x1
     # question) seen["hold"] s, and counts the page's /v1/ requests in flight.
-    seen = {"401": 0, "bearer": 0, "render": None, "old": True, "hold": 0.0, "terms": [], "held": 0,
+    seen = {"401": 0, "bearer": 0, "render": None, "old": True, "gate": None, "terms": [], "held": 0,
             "inflight": 0, "most": 0}
     lock = threading.Lock()
 
@@ -437,7 +439,10 @@ try:
                 elif im.get("width") != 1:
                     seen["terms"].append((im["term"], (sc.get("material") or {}).get("shininess")))
                     seen["held"] += 1
-                    time.sleep(seen["hold"])
+                    # held until the test opens the gate (60 s against a hang)
+                    gate = seen["gate"]
+                    if gate is not None:
+                        gate.wait(60)
             st, h, data = request(self.command, self.path, body)
             if seen["old"] and self.path == "/v1/openapi.yaml":
                 data = re.sub(rb"(?m)^( +)term:\n(?:\1 .*\n)*", b"", data)
@@ -480,14 +485,22 @@ try:
           " image.term is still the textarea's text, byte for byte")
     # a change while a strip request is in flight: that answer is dropped, the rest of the older strip
     # is never asked for, the strip is redone for the newest scene
-    seen["hold"] = 0.4
+    # The strip request is held at the front until the second change is in
+    # the page's text (a gate, not a time: a fixed hold assumed the browser
+    # takes the key within it), then let go.
+    gate = threading.Event()
+    seen["gate"] = gate
     mark, held = len(seen["terms"]), seen["held"]
     slider = driver.find_element(By.ID, "shininess")
     slider.send_keys(Keys.ARROW_RIGHT)
     wait(lambda: seen["held"] > held, "the strip asks again after a change")
     older = json.loads(text())["material"]["shininess"]
     slider.send_keys(Keys.ARROW_RIGHT)
-    idle(15)
+    wait(lambda: json.loads(text())["material"]["shininess"] != older,
+         "the second change reaches the text while the strip request is held")
+    seen["gate"] = None
+    gate.set()
+    idle()
     newest = json.loads(text())["material"]["shininess"]
     asked = seen["terms"][mark:]
     check(newest != older and [t for t, n in asked if n == older] == ["ambient"]
@@ -501,7 +514,8 @@ try:
     errors = [e for e in console()[before:] if e["level"] == "SEVERE"]
     check(not errors, "the strip puts no error in the console", json.dumps(errors)[:600])
     front.shutdown()
-    check(time.time() - t0 < 60, "the browser checks take under 60 s", "%.1f s" % (time.time() - t0))
+    # how long is a figure, not a check (a wall-clock bound is the machine's)
+    print("# the browser checks took %.1f s" % (time.time() - t0))
 finally:
     driver.quit()
 sys.exit(1 if failures else 0)

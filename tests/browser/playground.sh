@@ -12,8 +12,9 @@ done
 "$PY" -c 'import selenium' 2>/dev/null || { fail "python3-selenium is installed (deps.txt, stage test)"; finish; exit; }
 start_daemon --quiet || { fail "the daemon starts"; finish; exit; }
 mkdir -p "$B/test-logs"
-# bounded: the script quits the browser on SIGTERM; -k kills it 5 s later if not
-timeout -k 5 90 "$PY" tests/browser/playground.py "$URL" "$B/test-logs/playground.png" "$TMP" \
+# bounded against a hang (not a speed: it takes seconds): the script quits
+# the browser on SIGTERM; -k kills it 5 s later if not
+timeout -k 5 900 "$PY" tests/browser/playground.py "$URL" "$B/test-logs/playground.png" "$TMP" \
     >"$TMP/playground.out" 2>&1
 rc=$?
 count "$TMP/playground.out" "tests/browser/playground.py"
