@@ -8,11 +8,16 @@
 #   make reliability-full    the slow-client suite with 500 connections for 20 s
 #   make memcheck            every tests/integration/*.sh with phongd under
 #                            valgrind memcheck (tests/reliability/phongd-valgrind)
-#   make reliability-report  runs the reliability and load suites and each
-#                            fuzzer for FUZZ_SECONDS, then writes
+#   make reliability-report  runs the reliability and load suites,
+#                            daemon_deadline.sh, test_phong's cancellation and
+#                            each fuzzer for FUZZ_SECONDS, then writes
 #                            tests/RELIABILITY.md from the recorded figures
 #                            (rows of earlier `make loadtest` / `make memcheck`
-#                            runs in the same B are kept)
+#                            runs in the same B are kept if recorded on the
+#                            same code; report.py refuses older ones, marks
+#                            stale kept sections, and fails when it did either)
+#   make reliability-all     loadtest, reliability-full, memcheck, stress,
+#                            worstcase, then reliability-report: the whole file
 
 # --- fuzzers: the request handler and the intensities printer -----------------
 FUZZERS += fuzz_handler fuzz_intensities
@@ -52,11 +57,22 @@ memcheck: $(B)/phongd $(TEST_BINS) $(TEST_EXTRA)
 
 # (every fuzzer in FUZZERS is built in the recipe: fragments read after this
 # one, scene.mk among them, still add to FUZZERS)
-reliability-report: $(B)/phongd $(TEST_EXTRA)
+reliability-report: $(B)/phongd $(TEST_EXTRA) $(B)/tests/unit/test_phong
 	@$(MAKE) --no-print-directory B=$(B) $(addprefix $(B)/fuzz/,$(FUZZERS)) >/dev/null
 	@B=$(B) PHONGD=$(B)/phongd FUZZERS="$(FUZZERS)" FUZZ_SECONDS=$(FUZZ_SECONDS) \
 	    tests/reliability/report-run; st=$$?; \
-	python3 tests/reliability/report.py $(B) tests/RELIABILITY.md; exit $$st
+	python3 tests/reliability/report.py $(B) tests/RELIABILITY.md || st=1; exit $$st
+
+# make reliability-all: every run tests/RELIABILITY.md shows, then the report;
+# the whole file on the tree's code (an hour or more: make stress is 2000
+# rounds, make memcheck every integration suite under valgrind)
+.PHONY: reliability-all
+reliability-all: $(B)/phongd $(TEST_BINS) $(TEST_EXTRA)
+	@st=0; \
+	for t in loadtest reliability-full memcheck stress worstcase; do \
+	    echo "=== make $$t"; $(MAKE) --no-print-directory B=$(B) $$t || st=1; \
+	done; \
+	$(MAKE) --no-print-directory B=$(B) reliability-report || st=1; exit $$st
 
 # make worstcase: the most expensive requests the default limits accept,
 # timed on one core on both paths (tests/reliability/worstcase-run; minutes)

@@ -170,6 +170,7 @@ mkdir -p "$B/reliability"
 {
     echo "suite daemon_deadline.sh"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+    "$PY" tests/reliability/stamp.py
     echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?}; 4096^2 x 16^2 x 65)"
     echo "render_deadline_1s_cpu_ticks ${cpu_ticks_render:-?} of $hz a second (2 threads)"
     echo "intensities_deadline_1s_answered_ms ${log_ms_intensities:-?} (curl saw ${client_ms_intensities:-?}; 1e6 points, 1e4 lights)"

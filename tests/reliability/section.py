@@ -8,9 +8,18 @@ The section is written between "<!-- kept: NAME -->" and "<!-- /kept: NAME -->"
 (replacing a section of that name), and report.py carries every kept section
 over when it regenerates the file: the figures of the long runs (make stress,
 make worstcase) survive a `make reliability-report` that did not rerun them.
+The section says the commit and machine its figures come from, and carries
+the code id (stamp.py: the "commit", "code" and "machine" lines of
+FIGURES.txt, or the tree's own when they are missing) in a
+"<!-- code: ID -->" line, by which report.py marks it stale once the code
+has changed.
 """
+import os
 import re
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import stamp  # noqa: E402
 
 
 def main():
@@ -22,10 +31,14 @@ def main():
             k, _, v = line.partition(" ")
             rows.append((k, v))
     d = dict(rows)
-    body = ["<!-- kept: %s -->" % name, "## %s" % title, "",
-            "Recorded %s by `%s`; kept by report.py." % (d.get("date", "?"), d.get("suite", "?")), "",
+    code = d.get("code") or stamp.code_id()
+    body = ["<!-- kept: %s -->" % name, "<!-- code: %s -->" % code, "## %s" % title, "",
+            "Recorded %s by `%s` at commit `%s` (code `%s`) on %s; kept by report.py." % (
+                d.get("date", "?"), d.get("suite", "?"), d.get("commit") or stamp.commit(), code,
+                d.get("machine") or stamp.machine()), "",
             "| figure | value |", "|---|---|"]
-    body += ["| %s | %s |" % (k, v.replace("|", "/")) for k, v in rows if k not in ("date", "suite")]
+    body += ["| %s | %s |" % (k, v.replace("|", "/")) for k, v in rows
+             if k not in ("date", "suite", "commit", "code", "machine")]
     body += ["<!-- /kept: %s -->" % name]
     block = "\n".join(body)
     try:
