@@ -24,6 +24,10 @@ B=${B:-build}
 PNGDIFF=$B/tools/pngdiff
 KEEP=$B/test-logs/determinism
 SEED=${SEED:-$(od -An -N4 -tu4 /dev/urandom | tr -d ' ')}
+# Under valgrind (make memcheck) every render is ~50 times slower and now
+# every repeat is rendered: fewer scenes and repeats there, where the point
+# is the memory errors, not the statistics.
+case "$PHONGD" in *valgrind*) : "${ROUNDS:=2}" "${DET_SCENES:=40 5 5}"; export DET_SCENES ;; esac
 echo "# SEED=$SEED"
 
 rm -rf "$KEEP"
