@@ -8,10 +8,11 @@
 #
 # No check here assumes a speed:
 # - the work meant to outlast the deadline is the most expensive request the
-#   limits accept (the daemon's --max-work and --max-lights are raised for it):
-#   a 4096^2 render with 16^2 samples and the default 64 lights, and the
-#   default 1e6 points under 1e4 lights. Either needs minutes of a core on the fastest
-#   machine, and more than 20 times the deadline on two threads of one;
+#   limits accept, with --max-work and --max-lights raised for it: a 4096^2
+#   render with 16^2 samples and 256 lights (as a half EXR, with the
+#   default 64 lights), and the default 1e6 points under 1e4 lights. On two threads of the
+#   fastest machine either takes far more than 20 times the deadline, and
+#   far more CPU than CPU_MAX below;
 # - whether the work stopped is judged by the daemon's CPU time
 #   (/proc/PID/stat): what the request used while it was answered, at most
 #   CPU_MAX s, when the whole work is many times that; and nothing once it is
@@ -28,21 +29,28 @@ case "$PHONGD" in *valgrind*) SLOW=50 ;; *) SLOW=1 ;; esac
 # What a request abandoned at a 1 s deadline may use: each thread's second
 # (two render threads; intensities take up to 8 of the cores), the parse of
 # its body, the row or 256-point chunk each thread finishes after the flag is
-# set: 5 s a thread. The whole work is 20 to 100 times this bound.
+# set: 5 s a thread; the whole work is many times this bound.
 T=$(getconf _NPROCESSORS_ONLN 2>/dev/null || echo 2)
 [ "$T" -gt 8 ] && T=8
 [ "$T" -lt 2 ] && T=2
 CPU_MAX=$((5 * T * SLOW))
-LIMITS="--max-work 1000G --max-lights 65536 --max-body 64M"
+LIMITS="--max-work 10000G --max-lights 65536 --max-body 64M"
 
 "$PY" - "$TMP" <<'PY'
 import json, sys
 d = sys.argv[1]
-# the render: 4096^2 x 16^2 x (1 + 64) = 2.8e11 of work
-lights = [{"type": "point", "position": [i % 8 - 4, i // 8 - 4, 5]} for i in range(64)]
+# the render: 4096^2 x 16^2 x (1 + 256) = 1.1e12 of work
+lights = [{"type": "point", "position": [i % 16 - 8, i // 16 - 8, 5]} for i in range(256)]
 json.dump({"sphere": {}, "camera": {"eye": [0, 0, 1.5]},
            "image": {"width": 4096, "height": 4096, "samples": 16}, "lights": lights},
           open(d + "/heavy.json", "w"))
+# the same as a half EXR with 64 lights (2.8e11): its linear rows must stop
+# at the flag as the PNG's do (a daemon whose EXR does not stop would
+# otherwise hold the test for the whole of 1.1e12)
+json.dump({"sphere": {}, "camera": {"eye": [0, 0, 1.5]},
+           "image": {"width": 4096, "height": 4096, "samples": 16, "format": "exr", "bit_depth": 16},
+           "lights": lights[:64]},
+          open(d + "/heavy_exr.json", "w"))
 # intensities: 1e6 points x (1 + 1e4) lights = 1e10 of work, in long double,
 # 256 points (2.6e6 of work) between two looks at the cancellation flag
 pts = [[1 + i * 1e-6, 0.5, 0.25] for i in range(1000000)]
@@ -68,13 +76,14 @@ shown() { head -c 300 "$1" | tr -c '[:print:]' '.'; }
 ms() { "$PY" -c 'import time; print(int(time.monotonic() * 1000))'; }
 # still CPU-s over 1 s: the daemon's CPU growth in ticks, printed
 still() { c1=$(cpu); sleep 1; c2=$(cpu); echo $((c2 - c1)); }
-# log_line EP CODE: the access log's milliseconds for that request, or nothing;
+# log_line EP CODE [N]: the access log's milliseconds for the Nth such request
+# (1 by default), or nothing;
 # waits (up to 30 s, against a hang) for it: the line is written once the
 # response is, and a request abandoned on its client's leaving has no reader
 log_line() {
     i=0
     while [ $i -lt 600 ]; do
-        v=$(sed -n "s/^phongd: POST \/v1\/$1 $2 [0-9]* \([0-9.]*\)ms$/\1/p" "$LOG" | head -n1)
+        v=$(sed -n "s/^phongd: POST \/v1\/$1 $2 [0-9]* \([0-9.]*\)ms$/\1/p" "$LOG" | sed -n "${3:-1}p")
         [ -n "$v" ] && { echo "$v"; return 0; }
         sleep 0.05; i=$((i + 1))
     done
@@ -82,31 +91,37 @@ log_line() {
 }
 
 start_daemon --threads 2 --deadline 1 $LIMITS || { fail "daemon starts"; finish; exit 1; }
-for ep in render intensities; do
-    [ $ep = render ] && f=$TMP/heavy.json || f=$TMP/points.json
+for what in render exr intensities; do
+    case $what in
+    render) ep=render f=$TMP/heavy.json ;;
+    exr) ep=render f=$TMP/heavy_exr.json ;;
+    *) ep=intensities f=$TMP/points.json ;;
+    esac
     c0=$(cpu); t0=$(ms)
     res=$(curl -s --max-time 600 -D "$TMP/d.hdr" -o "$TMP/d.body" -w '%{http_code} %{content_type}' -H "$J" --data-binary @"$f" "$URL/v1/$ep")
     t1=$(ms); c1=$(cpu)
     dt=$((t1 - t0)); used=$((c1 - c0))
-    echo "# $ep past a 1 s deadline answered after $dt ms, the daemon used $used CPU ticks (of $hz a second)"
-    eval "client_ms_$ep=$dt; cpu_ticks_$ep=$used"
+    echo "# $what past a 1 s deadline answered after $dt ms, the daemon used $used CPU ticks (of $hz a second)"
+    eval "client_ms_$what=$dt; cpu_ticks_$what=$used"
     if [ "$res" = "503 application/problem+json" ] && is_deadline "$TMP/d.body" && grep -qi '^Retry-After: [1-9]' "$TMP/d.hdr"; then
-        ok "$ep past the deadline: 503 deadline problem with Retry-After"
-    else fail "$ep past the deadline: got '$res' $(shown "$TMP/d.body")"; fi
+        ok "$what past the deadline: 503 deadline problem with Retry-After"
+    else fail "$what past the deadline: got '$res' $(shown "$TMP/d.body")"; fi
     # the deadline counts from the headers, the upload is part of it: never sooner
-    [ $dt -ge 1000 ] && ok "$ep not answered before its deadline ($dt ms)" || fail "$ep answered after $dt ms, before its 1 s deadline"
-    [ $used -le $((CPU_MAX * hz)) ] && ok "$ep stopped at the deadline: $used CPU ticks used, at most $((CPU_MAX * hz))" \
-        || fail "$ep went on past its deadline: $used CPU ticks used, more than $((CPU_MAX * hz)) (the whole work is many times that)"
+    [ $dt -ge 1000 ] && ok "$what not answered before its deadline ($dt ms)" || fail "$what answered after $dt ms, before its 1 s deadline"
+    [ $used -le $((CPU_MAX * hz)) ] && ok "$what stopped at the deadline: $used CPU ticks used, at most $((CPU_MAX * hz))" \
+        || fail "$what went on past its deadline: $used CPU ticks used, more than $((CPU_MAX * hz)) (the whole work is many times that)"
     g=$(still)
-    [ "$g" -le $((hz / 20)) ] && ok "$ep: nothing more is worked on once answered (CPU +$g ticks in 1 s)" \
-        || fail "$ep: the daemon kept working after the 503: +$g ticks in 1 s"
-    v=$(log_line $ep 503)
-    [ -n "$v" ] && ok "$ep: the access log has its 503 (${v}ms)" || fail "$ep: no 503 line in the access log: $(tail -n 3 "$LOG")"
+    [ "$g" -le $((hz / 20)) ] && ok "$what: nothing more is worked on once answered (CPU +$g ticks in 1 s)" \
+        || fail "$what: the daemon kept working after the 503: +$g ticks in 1 s"
+    # the access log's first 503 of that endpoint not yet read
+    n503=$((${n503:-0} + 1)); [ $what = intensities ] && n503=1
+    v=$(log_line $ep 503 $n503)
+    [ -n "$v" ] && ok "$what: the access log has its 503 (${v}ms)" || fail "$what: no 503 line in the access log: $(tail -n 3 "$LOG")"
     # the daemon's own measure, headers to response queued
-    eval "log_ms_$ep=\$v"
+    eval "log_ms_$what=\$v"
 done
-[ "$(metric phongd_deadline_exceeded_total)" = 2 ] && ok "phongd_deadline_exceeded_total counts both" \
-    || fail "phongd_deadline_exceeded_total is '$(metric phongd_deadline_exceeded_total)', want 2"
+[ "$(metric phongd_deadline_exceeded_total)" = 3 ] && ok "phongd_deadline_exceeded_total counts all three" \
+    || fail "phongd_deadline_exceeded_total is '$(metric phongd_deadline_exceeded_total)', want 3"
 # a small request is not affected
 res=$(curl -s --max-time 60 -o /dev/null -w '%{http_code}' -H "$J" --data-binary '{"sphere": {}}' "$URL/v1/render")
 [ "$res" = 200 ] && ok "a small render under the deadline: 200" || fail "small render: $res"
@@ -152,7 +167,7 @@ r = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(rc, int(r.ru_utime + r.ru_stime))
 PY
 for prog in "$PHONG render" "$PHONGD render"; do
-    out=$(PHONGD_MAX_WORK=1000G PHONGD_THREADS=2 "$PY" "$TMP/cputime.py" timeout 600 $prog "$TMP/heavy.json" --deadline 1 -o "$TMP/o.png" 2>"$TMP/o.err")
+    out=$(PHONGD_MAX_WORK=10000G PHONGD_MAX_LIGHTS=256 PHONGD_THREADS=2 "$PY" "$TMP/cputime.py" timeout 600 $prog "$TMP/heavy.json" --deadline 1 -o "$TMP/o.png" 2>"$TMP/o.err")
     rc=${out% *}; used=${out#* }
     if [ "$rc" = 1 ] && [ ! -s "$TMP/o.png" ] && grep -q 'urn:phongd:problem:deadline' "$TMP/o.err" && [ "$used" -le $CPU_MAX ]; then
         ok "$(basename "${prog% *}") render --deadline 1: exit 1 with the deadline problem after $used CPU-s, no image"
@@ -171,8 +186,10 @@ mkdir -p "$B/reliability"
     echo "suite daemon_deadline.sh"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
     "$PY" tests/reliability/stamp.py
-    echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?}; 4096^2 x 16^2 x 65)"
+    echo "render_deadline_1s_answered_ms ${log_ms_render:-?} (access log: headers to 503 queued; curl saw ${client_ms_render:-?}; 4096^2 x 16^2 x 257)"
     echo "render_deadline_1s_cpu_ticks ${cpu_ticks_render:-?} of $hz a second (2 threads)"
+    echo "exr_deadline_1s_answered_ms ${log_ms_exr:-?} (curl saw ${client_ms_exr:-?}; the render scene as a half EXR)"
+    echo "exr_deadline_1s_cpu_ticks ${cpu_ticks_exr:-?} of $hz a second (2 threads)"
     echo "intensities_deadline_1s_answered_ms ${log_ms_intensities:-?} (curl saw ${client_ms_intensities:-?}; 1e6 points, 1e4 lights)"
     echo "intensities_deadline_1s_cpu_ticks ${cpu_ticks_intensities:-?} of $hz a second (2 threads)"
     echo "render_client_gone_after_1s_closed_ms ${gone_ms_render:-?} (curl --max-time 1; access log)"
