@@ -18,7 +18,6 @@
 #include "util/decimal_tables.h"
 #include "scene/json_check.h"
 
-#include <pthread.h>
 #include <stdarg.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -27,6 +26,7 @@
 #include <string.h>
 
 #include "util/alloc.h"
+#include "util/pool.h"
 
 /* cJSON copies at most this many characters of a number (1.7.x). */
 #define CJSON_NUMBER_MAX 63
@@ -70,6 +70,7 @@ struct jc {
     char *patched;
     int fast;                /* JSON_CHECK_FAST_POINTS asked for */
     unsigned point_threads;  /* JSON_CHECK_POINT_THREADS(n): n */
+    struct pool *pool;       /* their threads */
     int fp_taken;            /* the root's "points" was read by jc_fast_points */
     size_t fp_start, fp_end; /* its bytes: [fp_start, fp_end) */
     size_t fp_ordinal, fp_count;
@@ -623,10 +624,10 @@ static void read_point_run(struct point_run *r)
     }
 }
 
-static void *point_run_thread(void *arg)
+/* A task of the pool: run i. */
+static void point_run_task(void *arg, unsigned i)
 {
-    read_point_run(arg);
-    return NULL;
+    read_point_run((struct point_run *)arg + i);
 }
 
 /* Below this many bytes after the array's '[', one thread reads the points. */
@@ -668,8 +669,6 @@ static int jc_fast_points(struct jc *c)
     const unsigned char *s = c->s;
     size_t n = c->len, first = c->pos + 1;
     struct point_run runs[POINT_RUNS_MAX];
-    pthread_t tid[POINT_RUNS_MAX];
-    bool started[POINT_RUNS_MAX] = {false};
     unsigned nruns = 1;
     runs[0] = (struct point_run){s, n, first, SIZE_MAX, NULL, 0, 0, 0, RUN_FAILED};
     unsigned want = c->point_threads > POINT_RUNS_MAX ? POINT_RUNS_MAX : c->point_threads;
@@ -683,17 +682,15 @@ static int jc_fast_points(struct jc *c)
             runs[nruns] = (struct point_run){s, n, at, SIZE_MAX, NULL, 0, 0, 0, RUN_FAILED};
             nruns++;
         }
-        for (unsigned t = 1; t < nruns; t++)
-            started[t] = pthread_create(&tid[t], NULL, point_run_thread, &runs[t]) == 0;
     }
-    read_point_run(&runs[0]);
-    for (unsigned t = 1; t < nruns; t++)
-        if (started[t]) pthread_join(tid[t], NULL);
+    /* the runs on the pool's workers and this thread at once (without a
+     * pool, all here in turn: the same outcome) */
+    pool_for(c->pool, nruns, nruns, point_run_task, runs);
     struct point_run *r0 = &runs[0];
     unsigned next = 1;
     while (r0->status == RUN_HANDOFF) {
         struct point_run *r = &runs[next];
-        if (started[next] && r->status != RUN_FAILED && join_runs(r0, r)) {
+        if (r->status != RUN_FAILED && join_runs(r0, r)) {
             r0->status = r->status;
             r0->end = r->end;
             next++;
@@ -918,29 +915,18 @@ static void jc_release(struct jc *c)
 
 int json_check(const char *body, size_t len, struct json_check *out, struct problem *err)
 {
-    return json_check_opts(body, len, 0, out, err);
+    return json_check_opts(body, len, 0, NULL, out, err);
 }
 
-int json_check_opts(const char *body, size_t len, unsigned flags, struct json_check *out,
-                    struct problem *err)
+/* The body is UTF-8 without a byte-order mark: 0, or -1 with the 400. */
+static int check_utf8(struct jc *c)
 {
-    memset(out, 0, sizeof *out);
-    struct jc *c = mem_calloc(1, sizeof *c);
-    if (!c) {
-        problem_set(err, 500, "", "out of memory while reading the body");
-        return -1;
-    }
-    c->s = (const unsigned char *)body;
-    c->len = len;
-    c->err = err;
-    c->fast = (flags & JSON_CHECK_FAST_POINTS) != 0;
-    c->point_threads = (flags >> JSON_CHECK_POINT_THREADS_SHIFT) & 0xffu;
-    int rc = -1;
+    size_t len = c->len;
     if (len >= 3 && c->s[0] == 0xEF && c->s[1] == 0xBB && c->s[2] == 0xBF) {
-        problem_set(err, 400, "",
+        problem_set(c->err, 400, "",
                     "the body starts with a byte-order mark (U+FEFF): expected UTF-8 JSON "
                     "without one");
-        goto done;
+        return -1;
     }
     for (size_t i = 0; i < len;) {
         if (c->s[i] < 0x80) { /* ASCII: eight bytes at a time */
@@ -953,14 +939,60 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct json_ch
         }
         size_t n = utf8_len(c->s + i, len - i);
         if (n == 0) {
-            problem_set(err, 400, "",
+            problem_set(c->err, 400, "",
                         "the body is not valid UTF-8: byte 0x%02X at byte %zu does not start a "
                         "valid UTF-8 sequence (overlong, surrogate, truncated or out of range)",
                         c->s[i], i);
-            goto done;
+            return -1;
         }
         i += n;
     }
+    return 0;
+}
+
+/* The fast reader took the points: cJSON gets the text with the points
+ * array replaced by "[]", and out the points. 0, or -1 out of memory (the
+ * 500 set). */
+static int patch_points(struct jc *c, const char *body, struct json_check *out)
+{
+    const char *src = c->patched ? c->patched : body;
+    size_t tail = c->len - c->fp_end, nl = c->fp_start + 2 + tail;
+    char *t = mem_alloc(nl);
+    if (!t) {
+        jc_oom(c);
+        return -1;
+    }
+    memcpy(t, src, c->fp_start);
+    t[c->fp_start] = '[';
+    t[c->fp_start + 1] = ']';
+    memcpy(t + c->fp_start + 2, src + c->fp_end, tail);
+    mem_free(c->patched);
+    c->patched = t;
+    out->patched_len = nl;
+    out->points = c->fp;
+    out->npoints = c->fp_count;
+    out->points_ordinal = c->fp_ordinal;
+    c->fp = NULL;
+    return 0;
+}
+
+int json_check_opts(const char *body, size_t len, unsigned flags, struct pool *pool,
+                    struct json_check *out, struct problem *err)
+{
+    memset(out, 0, sizeof *out);
+    struct jc *c = mem_calloc(1, sizeof *c);
+    if (!c) {
+        problem_set(err, 500, "", "out of memory while reading the body");
+        return -1;
+    }
+    c->s = (const unsigned char *)body;
+    c->len = len;
+    c->err = err;
+    c->fast = (flags & JSON_CHECK_FAST_POINTS) != 0;
+    c->point_threads = (flags >> JSON_CHECK_POINT_THREADS_SHIFT) & 0xffu;
+    c->pool = pool;
+    int rc = -1;
+    if (check_utf8(c)) goto done;
     jc_ws(c);
     if (c->pos >= len) {
         problem_set(err, 400, "", "the body is empty: expected a JSON object (a scene)");
@@ -976,25 +1008,7 @@ int json_check_opts(const char *body, size_t len, unsigned flags, struct json_ch
         goto done;
     }
     if (c->fp_taken) {
-        /* cJSON gets the text with the points array replaced by "[]". */
-        const char *src = c->patched ? c->patched : body;
-        size_t tail = len - c->fp_end, nl = c->fp_start + 2 + tail;
-        char *t = mem_alloc(nl);
-        if (!t) {
-            jc_oom(c);
-            goto done;
-        }
-        memcpy(t, src, c->fp_start);
-        t[c->fp_start] = '[';
-        t[c->fp_start + 1] = ']';
-        memcpy(t + c->fp_start + 2, src + c->fp_end, tail);
-        mem_free(c->patched);
-        c->patched = t;
-        out->patched_len = nl;
-        out->points = c->fp;
-        out->npoints = c->fp_count;
-        out->points_ordinal = c->fp_ordinal;
-        c->fp = NULL;
+        if (patch_points(c, body, out)) goto done;
     } else {
         out->patched_len = len;
     }

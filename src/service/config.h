@@ -22,12 +22,17 @@
 #define PHONGD_DEFAULT_CACHE_BYTES     ((size_t)64 << 20) /* --cache-bytes, 0 = off */
 #define PHONGD_DEFAULT_DEADLINE        30u   /* seconds a render or intensities request may take */
 #define PHONGD_DEFAULT_RELEASE_IDLE    10u   /* idle seconds before kept memory is returned */
+#define PHONGD_DEFAULT_HEADER_TIMEOUT  10u   /* seconds for a request line and headers; more is 408 */
+#define PHONGD_DEFAULT_MIN_RATE        1024u /* bytes a second an upload or a download keeps up */
+#define PHONGD_DEFAULT_MIN_RATE_WINDOW 10u   /* seconds over which --min-rate is measured */
+#define PHONGD_DEFAULT_AUTH_FAIL_LIMIT 10u
+#define PHONGD_DEFAULT_MAX_ANSWER_MEMORY ((size_t)256 << 20) /* answers waiting for their clients */   /* 401s a minute from one address before 429 */
 #define PHONGD_CONFIG_MAX_ARGS 8
 
 struct config {
     char bind[64];            /* --bind: an IPv4 or IPv6 address literal */
     unsigned port;            /* --port: 0 = any free port */
-    unsigned threads;         /* --threads: MHD pool threads and core threads per render */
+    unsigned threads;         /* --threads: compute threads, and core threads per render */
     struct limits limits;     /* --max-body, --max-pixels, --max-points, --max-lights, --max-work */
     unsigned max_inflight;    /* --max-inflight: more requests at once get 503 */
     unsigned timeout;         /* --timeout: idle seconds before a connection is closed */
@@ -45,6 +50,19 @@ struct config {
     const char *auth_token_file; /* --auth-token-file, NULL = no tokens required */
     bool metrics_public;      /* --metrics-public: /metrics without a token */
     const char *tls_cert, *tls_key; /* --tls-cert, --tls-key: PEM files, NULL = plain HTTP */
+    unsigned header_timeout;  /* --header-timeout: seconds for the request line and headers,
+                                 408 after; 0 = none */
+    size_t min_rate;          /* --min-rate: bytes/s an upload or download keeps, 0 = none */
+    unsigned min_rate_window; /* --min-rate-window: the seconds it is measured over */
+    size_t max_body_memory;   /* --max-body-memory: bytes of request bodies held at once
+                                 (arriving, queued, worked on); 0 = max_inflight * max_body */
+    size_t max_answer_memory; /* --max-answer-memory: bytes of answers made and not yet sent;
+                                 past it new work gets 503 */
+    unsigned auth_fail_limit; /* --auth-fail-limit: 401s a minute from one address, then
+                                 429 for the rest of the minute; 0 = no limit */
+    const char *tls_priorities; /* --tls-priorities: a GnuTLS priority string, NULL = the
+                                   Mozilla intermediate profile (http.h) */
+    bool log_json;            /* --log-format json: one JSON object a line */
     bool quiet;               /* --quiet: no access log */
     bool help, version;       /* --help, --version were given */
     const char *output;       /* -o FILE (one-shot render), NULL if absent */

@@ -106,7 +106,7 @@ time.sleep(0.2)
 t = time.time()
 s = socket.create_connection(("127.0.0.1", port))
 s.settimeout(30)
-s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+s.sendall(b"GET /v1/openapi.yaml HTTP/1.1\r\nHost: x\r\n\r\n")
 data = b""
 try:
     while b"\r\n\r\n" not in data:
@@ -117,11 +117,29 @@ except socket.timeout:
     pass
 dt = time.time() - t
 print("over-limit:", data.split(b"\r\n")[0].decode(errors="replace"), "retry-after" in data.decode().lower(), "%.3f" % dt)
+# a probe over the limit still passes: the connections above --max-connections are the probes'
+p = socket.create_connection(("127.0.0.1", port))
+p.settimeout(30)
+p.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+try:
+    print("probe over-limit:", p.recv(4096).split(b"\r\n")[0].decode(errors="replace"))
+except socket.timeout:
+    print("probe over-limit: timeout")
+p.close()
 for c in idle: c.close()
-time.sleep(0.3)
-s2 = socket.create_connection(("127.0.0.1", port))
-s2.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
-print("after:", s2.recv(4096).split(b"\r\n")[0].decode())
+# not a probe (probes pass the limit): asked until the server has seen the
+# idle ones go (up to 30 s, against a hang), a 503 meanwhile
+end = time.time() + 30
+while True:
+    s2 = socket.create_connection(("127.0.0.1", port))
+    s2.settimeout(30)
+    s2.sendall(b"GET /v1/openapi.yaml HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+    first = s2.recv(4096).split(b"\r\n")[0].decode()
+    s2.close()
+    if " 200 " in first or time.time() > end:
+        break
+    time.sleep(0.1)
+print("after:", first)
 # --timeout 4: an idle connection is closed by the server
 t = time.time()
 s3 = socket.create_connection(("127.0.0.1", port))
@@ -139,6 +157,7 @@ cat "$TMP/conn.out" | sed 's/^/# /'
 # busy machine time to open the fourth connection before the idle three are
 # closed.)
 grep -q '^over-limit: HTTP/1.1 503 .* True [0-9.]*$' "$TMP/conn.out" && ok "past --max-connections: 503 with Retry-After, not a queued 200" || fail "max-connections: $(grep over-limit "$TMP/conn.out")"
+grep -q '^probe over-limit: HTTP/1.1 200' "$TMP/conn.out" && ok "past --max-connections, /healthz still 200" || fail "probe past the limit: $(grep 'probe over' "$TMP/conn.out")"
 grep -q '^after: HTTP/1.1 200' "$TMP/conn.out" && ok "below the limit again: 200" || fail "after closing: $(grep after "$TMP/conn.out")"
 # closed by the server, and not before its 4 s (MHD counts whole seconds):
 # bounded from below; the client's 60 s is against a hang

@@ -329,7 +329,8 @@ def cmd_maxconn(a):
     # 20 s against a hang: the answer or the close comes at once, or never
     try:
         s = connect(a.port, timeout=20)
-        s.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+        # not a probe: the probes are let through past --max-connections (issue 22)
+        s.sendall(b"GET /v1/openapi.yaml HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
         status, _, _, n, _ = read_response(s, t0 + 20.0)
         if status is not None:
             outcome = "status"
@@ -342,15 +343,16 @@ def cmd_maxconn(a):
     # Once the held ones go away the server must serve again.
     for h in held:
         h.close()
-    # the server sees the closes when it sees them: ask until a 200 (up to
-    # 20 s, against a hang), a 503 meanwhile being the held ones not yet gone
+    # the server sees the closes when it sees them: ask (not a probe, which
+    # passes the limit) until a 200 (up to 20 s, against a hang), a 503
+    # meanwhile being the held ones not yet gone
     after = None
     end = time.monotonic() + 20
     while after != 200 and time.monotonic() < end:
         time.sleep(0.1)
         try:
             s = connect(a.port)
-            s.sendall(b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+            s.sendall(b"GET /v1/openapi.yaml HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
             after, _, _, _, _ = read_response(s, time.monotonic() + 10.0)
             s.close()
         except OSError:
