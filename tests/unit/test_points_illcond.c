@@ -164,7 +164,7 @@ static int run_scene(const char *what, const struct geom *g, const char *materia
     double(*td)[3] = mem_alloc(sizeof(double[3]) * n);
     double(*ts)[3] = mem_alloc(sizeof(double[3]) * n);
     struct phong_terms terms = {te, ta, td, ts};
-    phong_shade_points(&sc.core, (const double(*)[3])p, n, rgb, &terms);
+    phong_shade_points(&sc.core, (const double(*)[3])p, n, rgb, &terms, NULL);
     double shin = sc.core.material.shininess;
     double sc_n = fmax(1, sqrt(shin / 1e6));
     int over = 0, values = 0, exempt = 0, shown = 0;
