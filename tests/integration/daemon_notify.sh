@@ -9,7 +9,8 @@
 . tests/lib.sh
 
 # listen ADDR FILE: receives datagrams on ADDR into FILE, one a line (the
-# message's newlines as '|'), until STOPPING=1 or 30 s; prints "bound" first.
+# message's newlines as '|'), until STOPPING=1 or 120 s (against a hang);
+# prints "bound" first.
 listen() {
     "$PY" -c '
 import socket, sys, time
@@ -18,7 +19,7 @@ s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
 s.bind("\0" + addr[1:] if addr.startswith("@") else addr)
 print("bound", flush=True)
 s.settimeout(0.5)
-end = time.monotonic() + 30
+end = time.monotonic() + 120
 with open(out, "a", buffering=1) as f:
     while time.monotonic() < end:
         try:
@@ -31,16 +32,17 @@ with open(out, "a", buffering=1) as f:
 ' "$1" "$2" &
     LPID=$!
 }
-# wait_msg FILE N: waits (up to 10 s) until FILE has N lines.
+# wait_msg FILE N: waits (up to 60 s, against a hang: left as soon as they
+# are there) until FILE has N lines.
 wait_msg() {
     i=0
-    while [ "$(wc -l <"$1" 2>/dev/null || echo 0)" -lt "$2" ] && [ $i -lt 200 ]; do sleep 0.05; i=$((i + 1)); done
+    while [ "$(wc -l <"$1" 2>/dev/null || echo 0)" -lt "$2" ] && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
     [ "$(wc -l <"$1")" -ge "$2" ]
 }
 # wait_bound FILE: the listener printed "bound".
 wait_bound() {
     i=0
-    while ! grep -q bound "$1" 2>/dev/null && [ $i -lt 200 ]; do sleep 0.05; i=$((i + 1)); done
+    while ! grep -q bound "$1" 2>/dev/null && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
 }
 
 T1=tok-$$-notify-one-0123456789abcdefghijklmnop

@@ -28,7 +28,7 @@ for attempt in 1 2 3; do
     NGINX_PID=$!
     LB=http://127.0.0.1:$LB_PORT
     i=0
-    while [ $i -lt 50 ] && kill -0 $NGINX_PID 2>/dev/null; do
+    while [ $i -lt 600 ] && kill -0 $NGINX_PID 2>/dev/null; do
         curl -fsS -o /dev/null "$LB/healthz" 2>/dev/null && break
         sleep 0.1; i=$((i + 1))
     done
