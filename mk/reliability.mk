@@ -17,7 +17,8 @@
 #                            same code; report.py refuses older ones, marks
 #                            stale kept sections, and fails when it did either)
 #   make reliability-all     loadtest, reliability-full, memcheck, stress,
-#                            worstcase, then reliability-report: the whole file
+#                            worstcase, cancel-report, then reliability-report:
+#                            the whole file
 
 # --- fuzzers: the request handler and the intensities printer -----------------
 FUZZERS += fuzz_handler fuzz_intensities
@@ -79,7 +80,7 @@ reliability-report: $(B)/phongd $(TEST_EXTRA) $(B)/tests/unit/test_phong
 .PHONY: reliability-all
 reliability-all: $(B)/phongd $(TEST_BINS) $(TEST_EXTRA)
 	@st=0; \
-	for t in loadtest reliability-full memcheck stress worstcase; do \
+	for t in loadtest reliability-full memcheck stress worstcase cancel-report; do \
 	    echo "=== make $$t"; $(MAKE) --no-print-directory B=$(B) $$t || st=1; \
 	done; \
 	$(MAKE) --no-print-directory B=$(B) reliability-report || st=1; exit $$st

@@ -71,6 +71,7 @@ mkdir -p "${B:-build}/reliability"
 {
     echo "suite daemon_tls.sh"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+    "$PY" tests/reliability/stamp.py
     echo "handshakes (openssl s_client against the default priorities):$TLSFIG"
 } >"${B:-build}/reliability/tls.txt"
 

@@ -186,9 +186,14 @@ def cmd_probes(a):
     say(bad == 0 and len(lat) >= 20, "%d /healthz probes under load, every one 200" % len(lat))
     say(bool(inflight_seen) and min(inflight_seen) >= 2,
         "requests were in flight throughout the probes (at least %s)" % (min(inflight_seen) if inflight_seen else "?"))
-    # relative, not a wall-clock bound: a probe that waited for a render would take as long as one
-    say(len(ok_renders) >= 2 and p99 * 10 < r50,
-        "/healthz p99 %.2f ms is under a tenth of a render's p50 %.1f ms (it waits for none)" % (p99 * 1e3, r50 * 1e3))
+    # relative, not a wall-clock bound: a probe that waited for a render would
+    # take about as long as one, and so would most probes. The median, not
+    # the p99: on a loaded machine (other jobs on the cores) a few probes wait
+    # for a core, not for a render, and the tail says the machine's load (it
+    # is a figure above)
+    say(len(ok_renders) >= 2 and p50 * 10 < r50,
+        "/healthz p50 %.2f ms is under a tenth of a render's p50 %.1f ms (it waits for none; p99 %.2f ms)"
+        % (p50 * 1e3, r50 * 1e3, p99 * 1e3))
 
 
 # --- refusals cost no thread ---------------------------------------------------

@@ -14,8 +14,8 @@ make stress and make worstcase) are carried over.
 
 Each figures file and each kept section says the commit, the code and the
 machine it comes from (tests/reliability/stamp.py). A figures file recorded
-on other code than this tree's (src/, include/, mk/, the Makefile at HEAD,
-uncommitted changes included) is refused: left out of the tables, listed
+on other code than this tree's (src/, include/, the Makefile and deps.txt
+at HEAD, uncommitted changes included) is refused: left out of the tables, listed
 under "Not current" with the command that records it again. A kept section
 recorded on other code is kept (the long runs take an hour) but marked
 stale at its top, with the command to rerun. Every refusal and mark is also
@@ -56,16 +56,19 @@ TITLES = {
     "memcheck": "Integration suite under valgrind memcheck (`make memcheck`)",
     "deadline": "Deadline and a client that leaves (tests/integration/daemon_deadline.sh)",
     "cancel": "Cancellation in the core: how soon work stops (tests/unit/test_phong.c)",
+    "tls": "TLS handshakes against the default priorities (tests/integration/daemon_tls.sh)",
+    "auth-cache": "Tokens through nginx's cache (tests/scale/auth-scale.sh)",
 }
 ORDER = ["load", "loadtest", "slowloris", "slowloris-full", "abuse", "faults", "failalloc", "memcheck",
-         "deadline", "cancel"]
+         "deadline", "cancel", "tls", "auth-cache"]
 # the command that records each figures file (or kept section) again
 RERUN = {
     "load": "make reliability-report", "loadtest": "make loadtest", "slowloris": "make reliability-report",
     "slowloris-full": "make reliability-full", "abuse": "make reliability-report",
     "faults": "make reliability-report", "failalloc": "make reliability-report",
     "memcheck": "make memcheck", "deadline": "make reliability-report", "cancel": "make reliability-report",
-    "stress": "make stress", "worstcase": "make worstcase",
+    "tls": "make reliability-report", "auth-cache": "make reliability-report",
+    "stress": "make stress", "worstcase": "make worstcase", "cancel-outputs": "make cancel-report",
 }
 STAMP_KEYS = ("date", "suite", "commit", "code", "machine")
 # kept sections written by hand once, now generated: "cancellation" is the

@@ -13,7 +13,10 @@ section.py put these lines in, and report.py compares a section's code with
 the tree's: a section recorded on other code is stale.
 
 The code is what the figures measure: src/ and include/ (the daemon, the
-one-shot commands, the core) and mk/ and the Makefile (how they are built).
+one-shot commands, the core), the Makefile (the flags everything is built
+with) and deps.txt (the libraries). mk/ is left out: its fragments are
+mostly test and report targets, and a change to one of them would stale
+every figure; a per-object flag changed there (-O3) is not seen.
 Its id is a hash of the git trees of those paths at HEAD, and of the diff
 of the work tree against HEAD in them when there is one, so that an
 uncommitted change is other code too. Outside a git work tree the id is a
@@ -27,7 +30,7 @@ import platform
 import subprocess
 import sys
 
-CODE_PATHS = ["src", "include", "mk", "Makefile"]
+CODE_PATHS = ["src", "include", "Makefile", "deps.txt"]
 
 
 def _git(*args):

@@ -66,6 +66,7 @@ mkdir -p "${B:-build}/reliability"
 {
     echo "suite auth-scale.sh"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+    "$PY" tests/reliability/stamp.py
     echo "tokenless_requests_after_a_token_holder 4 (GET, HEAD, If-None-Match, Origin) through deploy/nginx.conf"
     echo "tokenless_200_from_cache $leaks"
 } >"${B:-build}/reliability/auth-cache.txt"
