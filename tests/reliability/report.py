@@ -58,9 +58,10 @@ TITLES = {
     "cancel": "Cancellation in the core: how soon work stops (tests/unit/test_phong.c)",
     "tls": "TLS handshakes against the default priorities (tests/integration/daemon_tls.sh)",
     "auth-cache": "Tokens through nginx's cache (tests/scale/auth-scale.sh)",
+    "hostile": "Hostile clients: probes under load, refusals, slow uploads and downloads (hostile.sh)",
 }
 ORDER = ["load", "loadtest", "slowloris", "slowloris-full", "abuse", "faults", "failalloc", "memcheck",
-         "deadline", "cancel", "tls", "auth-cache"]
+         "hostile", "deadline", "cancel", "tls", "auth-cache"]
 # the command that records each figures file (or kept section) again
 RERUN = {
     "load": "make reliability-report", "loadtest": "make loadtest", "slowloris": "make reliability-report",
@@ -68,6 +69,7 @@ RERUN = {
     "faults": "make reliability-report", "failalloc": "make reliability-report",
     "memcheck": "make memcheck", "deadline": "make reliability-report", "cancel": "make reliability-report",
     "tls": "make reliability-report", "auth-cache": "make reliability-report",
+    "hostile": "make reliability-report",
     "stress": "make stress", "worstcase": "make worstcase", "cancel-outputs": "make cancel-report",
 }
 STAMP_KEYS = ("date", "suite", "commit", "code", "machine")
@@ -177,7 +179,7 @@ def main():
     rel = os.path.join(bdir, "reliability")
     figs = {os.path.basename(p)[:-4]: load(p) for p in sorted(glob.glob(os.path.join(rel, "*.txt")))}
     # long runs that section.py puts in the file itself
-    for n in ("stress", "worstcase"):
+    for n in ("stress", "worstcase", "cancel-outputs"):
         figs.pop(n, None)
     code = stamp.code_id()
     stale = {n: d for n, d in figs.items() if d.get("code") != code}
