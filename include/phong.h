@@ -149,6 +149,11 @@ enum phong_result {
                             of a row or misaligned for the samples (nothing written) */
 };
 
+/* The revision of phong_shade_points' numbers, for caches and ETags: "2"
+ * since every number is the exact value rounded once (1.2.0); "1" was the
+ * long double path within the contract's bound. */
+#define PHONG_POINTS_REVISION "2"
+
 /* CANCELLATION. Every entry point below takes a flag the caller owns and may
  * set from any thread (a deadline, a client gone), or NULL. The core only
  * reads it: between points, rows and chunks of a row, each chunk small enough
@@ -161,7 +166,8 @@ enum phong_result {
  * how a caller cuts an image into row ranges or a point set into point
  * ranges. Splitting over threads is the caller's (src/output/pipeline.c over
  * util/pool.c), as in pbrt-v4's ParallelFor over kernels that know nothing
- * of threads. No allocation anywhere. */
+ * of threads. No allocation anywhere, but MPFR's numbers in the rare last
+ * try of the correctly rounded points (src/core/phong_exact.c). */
 
 /* Intensities at the n points (a range of the caller's; any cut of a set
  * into ranges gives the same bits): rgb[i] = min(1, max(0, I)) at

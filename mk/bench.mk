@@ -6,6 +6,8 @@
 #                      and OSMesa peers; writes bench/RESULTS.md,
 #                      bench/speed-vs-error.png and bench/PERFORMANCE.md, and
 #                      puts the latter into README.md (bench/readme_perf.py)
+#   make bench-exact   the correctly rounded intensities against the 1.1
+#                      kernel, side by side: bench/EXACT.md (also in make bench)
 #   make bench-quick   a subset (< 1 min) into $(B)/bench/quick/ (the committed
 #                      report is only ever written by the full run)
 #
@@ -33,6 +35,32 @@ $(B)/bench/bench_core: $(B)/bench/bench_core.o $(B)/bench/textbook.o $(BENCH_COR
     $(B)/tests/ref/ref_mpfr.o
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(TEST_LIBS)
 
+# The correctly rounded points path against the one it replaced (issue 24):
+# 1.1's long double kernel (src/core/phong_points.c as it was before the
+# merge, after issue 23 moved its threads out), kept in bench/baseline/ and
+# built here with its entry point renamed, so that both run side by side in
+# one process.
+BENCH_TOOLS += $(B)/bench/bench_exact
+$(B)/bench/base_points.o: bench/baseline/phong_points_1.1.c | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) -O3 -Dphong_shade_points=base_shade_points -c -o $@ $<
+$(B)/bench/bench_exact: $(B)/bench/bench_exact.o $(B)/bench/base_points.o $(CORE_OBJS) $(SCENE_OBJS) \
+    $(UTIL_OBJS)
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SCENE_LIBS) $(CORE_LIBS)
+
+# The same kernel under its own names, in a daemon of its own: the end-to-end
+# baseline of bench/exact_e2e.py (POST /v1/intensities on both daemons).
+BENCH_TOOLS += $(B)/bench/phongd-base
+$(B)/bench/base_points_plain.o: bench/baseline/phong_points_1.1.c | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(FINAL_CFLAGS) -O3 -c -o $@ $<
+# (every service object but phong's main: whatever phongd links)
+$(B)/bench/phongd-base: $(filter-out $(B)/src/service/phong_main.o,$(SERVICE_OBJS)) \
+    $(B)/gen/openapi.o $(B)/gen/ui.o $(OUTPUT_OBJS) $(SCENE_OBJS) \
+    $(filter-out $(B)/src/core/phong_points.o $(B)/src/core/phong_exact.o,$(CORE_OBJS)) $(UTIL_OBJS) \
+    $(B)/bench/base_points_plain.o
+	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
+
 # The intensities printer against snprintf + strtod (the ratio test_intensities
 # no longer asserts: a timing is a figure for the report, not a test).
 $(B)/bench/bench_print: $(B)/bench/bench_print.o $(B)/src/output/intensities.o $(UTIL_OBJS)
@@ -52,6 +80,13 @@ bench-tools: $(PROGRAMS) $(BENCH_TOOLS)
 bench: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode full --build $(B) --report bench
 	$(BENCH_PY) bench/readme_perf.py bench/PERFORMANCE.md README.md
+	$(BENCH_PY) bench/exact_report.py $(B) bench/EXACT.md
+
+# The correctly rounded intensities against the 1.1 kernel alone (issue 24):
+# bench/EXACT.md, a few minutes
+.PHONY: bench-exact
+bench-exact: $(B)/bench/bench_exact $(B)/bench/phongd-base $(B)/phongd
+	$(BENCH_PY) bench/exact_report.py $(B) bench/EXACT.md
 
 bench-quick: bench-tools
 	BENCH_REF_SALT=$(BENCH_SALT) $(BENCH_PY) bench/run.py --mode quick --build $(B) \
