@@ -26,7 +26,16 @@ print("before", r.status, flush=True)
 while not os.path.exists(sys.argv[2]):
     time.sleep(0.005)
 
-c.request("GET", "/readyz"); r = c.getresponse(); r.read()
+# the daemon sets its draining flag just after it logs the signal (the
+# script waits for that line before making "go"), but a loaded machine may
+# preempt it in between: a 200 then is asked again (the drain lasts as long
+# as the renders in flight; 30 s against a hang)
+end = time.monotonic() + 30
+while True:
+    c.request("GET", "/readyz"); r = c.getresponse(); r.read()
+    if r.status != 200 or time.monotonic() > end:
+        break
+    time.sleep(0.01)
 print("during", r.status, (r.getheader("Connection") or "").lower(), flush=True)
 PY
     # Empty ready.out here, before the child starts: its redirection truncates
@@ -64,6 +73,8 @@ PY
     t0=$(date +%s)
     : >"$TMP/signalled"
     kill -$sig "$PID"
+    # the /readyz client asks once the daemon says it is draining (up to 30 s)
+    i=0; while [ $i -lt 600 ] && ! grep -q 'draining' "$LOG"; do sleep 0.05; i=$((i + 1)); done
     touch "$TMP/go"
     wait $pids
     wait "$PID"; rc=$?
