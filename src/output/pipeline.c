@@ -177,6 +177,7 @@ struct pipeline {
     double (*buf)[3];
     struct phong_terms terms;
     struct intensities_doc doc;
+    bool per_piece; /* streamed: each piece's points shaded when it is printed */
     size_t piece, npieces;
     struct pipeline_block window[MAX_WINDOW];
     unsigned wpos, wlen;
@@ -270,7 +271,12 @@ static enum pipeline_result make_exr(struct pipeline *p)
 struct points_call {
     struct pipeline *p;
     size_t per_task;
+    bool check;      /* shade into a scratch and keep nothing (check_points) */
+    atomic_int oom;
 };
+
+/* A check's points at a time: the scratch of one task. */
+#define CHECK_POINTS 2048u
 
 static double (*offset(double (*a)[3], size_t k))[3]
 {
@@ -283,6 +289,22 @@ static void points_task(void *arg, unsigned i)
     struct pipeline *p = pc->p;
     size_t n = p->job.npoints, a = pc->per_task * i, b = a + pc->per_task < n ? a + pc->per_task : n;
     if (a >= b || is_set(p->job.cancel)) return;
+    if (pc->check) {
+        size_t sets = p->job.terms ? 5 : 1, m = CHECK_POINTS;
+        double(*num)[3] = mem_alloc(m * sets * sizeof *num);
+        if (!num) {
+            atomic_store(&pc->oom, 1);
+            return;
+        }
+        struct phong_terms t = {num + m, num + 2 * m, num + 3 * m, num + 4 * m};
+        (void)t;
+        for (size_t j = a; j < b && !is_set(p->job.cancel); j += m) {
+            size_t k = b - j < m ? b - j : m;
+            (void)phong_shade_points(p->job.scene, p->job.points + j, k, num, NULL, p->job.cancel);
+        }
+        mem_free(num);
+        return;
+    }
     struct phong_terms t = {offset(p->terms.emission, a), offset(p->terms.ambient, a),
                             offset(p->terms.diffuse, a), offset(p->terms.specular, a)};
     (void)phong_shade_points(p->job.scene, p->job.points + a, b - a, p->buf + a,
@@ -309,10 +331,34 @@ static enum pipeline_result shade_points(struct pipeline *p)
     size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
     if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
     unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
-    struct points_call pc = {p, per};
+    struct points_call pc = {p, per, false, 0};
+    atomic_init(&pc.oom, 0);
     pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
     p->own_shade += now() - t;
     return is_set(p->job.cancel) ? PIPELINE_CANCELLED : PIPELINE_DONE;
+}
+
+/* Every point shaded once, as shade_points splits them, and nothing kept:
+ * a streamed answer's work done before its first byte, under the job's
+ * flag (its deadline), so that a request too large for it fails while it
+ * can still be answered with a problem. The pieces shade their points
+ * again when they are printed. */
+static enum pipeline_result check_points(struct pipeline *p)
+{
+    size_t n = p->job.npoints;
+    double t = now();
+    unsigned T = p->threads;
+    if (n < 2 * (size_t)POINTS_PER_THREAD) T = 1;
+    else if (T > n / POINTS_PER_THREAD) T = (unsigned)(n / POINTS_PER_THREAD);
+    size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
+    if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
+    unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
+    struct points_call pc = {p, per, true, 0};
+    atomic_init(&pc.oom, 0);
+    pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
+    p->own_shade += now() - t;
+    if (is_set(p->job.cancel)) return PIPELINE_CANCELLED;
+    return atomic_load(&pc.oom) ? PIPELINE_NO_MEMORY : PIPELINE_DONE;
 }
 
 /* ---- open, next, close ---- */
@@ -402,8 +448,33 @@ static void piece_task(void *arg, unsigned i)
         atomic_store(&wc->oom, 1);
         return;
     }
+    if (!p->per_piece) {
+        p->window[i].data = buf;
+        p->window[i].len = intensities_piece(&p->doc, k, buf);
+        return;
+    }
+    /* the piece's points, shaded now (rgb and every term: the same
+     * numbers as one call over all the points), only its set printed */
+    size_t a, b, set = intensities_piece_span(&p->doc, k, &a, &b), m = b - a;
+    double(*num)[3] = NULL;
+    if (m) {
+        size_t sets = p->job.terms ? 5 : 1;
+        num = mem_alloc(m * sets * sizeof *num);
+        if (!num) {
+            mem_free(buf);
+            atomic_store(&wc->oom, 1);
+            return;
+        }
+        struct phong_terms t = {num + m, num + 2 * m, num + 3 * m, num + 4 * m};
+        bool own = pthread_equal(pthread_self(), p->caller);
+        double t0 = own ? now() : 0;
+        (void)phong_shade_points(p->job.scene, p->job.points + a, m, num,
+                                 p->job.terms && set > 0 ? &t : NULL, p->job.cancel);
+        if (own) p->own_shade += now() - t0;
+    }
     p->window[i].data = buf;
-    p->window[i].len = intensities_piece(&p->doc, k, buf);
+    p->window[i].len = intensities_piece_from(&p->doc, k, num ? (const double(*)[3])(num + set * m) : NULL, buf);
+    mem_free(num);
 }
 
 /* The next JSON piece: printed a window at a time, on the pool. */
@@ -444,11 +515,13 @@ static enum pipeline_result next_block(struct pipeline *p, struct pipeline_block
 {
     switch (p->stage) {
     case STAGE_START: {
-        enum pipeline_result r = produce(p);
-        if (r != PIPELINE_DONE) return fail(p, r);
-        if (p->job.format == PIPELINE_INTENSITIES) {
-            /* pieces of about block_bytes: a triple prints to at most
-             * 3 * 25 + 5 bytes, usually some 60 */
+        size_t sets = p->job.terms ? 5 : 1;
+        if (p->job.format == PIPELINE_INTENSITIES && p->job.npoints &&
+            p->job.npoints <= p->job.keep_bytes / (sets * sizeof *p->buf)) {
+            /* Streamed, the numbers within keep_bytes: shaded once (under
+             * the flag, as below) and printed from the array */
+            enum pipeline_result r = shade_points(p);
+            if (r != PIPELINE_DONE) return fail(p, r);
             size_t per = p->job.block_bytes / 60;
             intensities_doc_init(&p->doc, (const double(*)[3])p->buf, p->job.npoints,
                                  p->job.terms ? &p->terms : NULL, per ? per : 1);
@@ -456,6 +529,29 @@ static enum pipeline_result next_block(struct pipeline *p, struct pipeline_block
             p->stage = STAGE_PIECES;
             return next_piece(p, b);
         }
+        if (p->job.format == PIPELINE_INTENSITIES) {
+            /* Streamed: no array of the numbers is made; every point is
+             * shaded once first (the work, under the flag: a deadline
+             * fails here, before any byte), then each piece shades its
+             * own points when it is printed (the text is set by set, so
+             * once per set: the price of holding blocks, not the
+             * answer's numbers).
+             * Pieces of about block_bytes: a triple prints to at most
+             * 3 * 25 + 5 bytes, usually some 60 */
+            enum pipeline_result c = check_points(p);
+            if (c != PIPELINE_DONE) return fail(p, c);
+            static double no_numbers[1][3]; /* marks the sets as not empty */
+            struct phong_terms marks = {no_numbers, no_numbers, no_numbers, no_numbers};
+            size_t per = p->job.block_bytes / 60;
+            p->per_piece = true;
+            intensities_doc_init(&p->doc, (const double(*)[3])no_numbers, p->job.npoints,
+                                 p->job.terms ? &marks : NULL, per ? per : 1);
+            p->npieces = intensities_doc_pieces(&p->doc);
+            p->stage = STAGE_PIECES;
+            return next_piece(p, b);
+        }
+        enum pipeline_result r = produce(p);
+        if (r != PIPELINE_DONE) return fail(p, r);
         p->stage = STAGE_SLICES;
         return next_slice(p, b);
     }
@@ -483,6 +579,18 @@ size_t pipeline_length(const struct pipeline *p)
     if (p->job.format == PIPELINE_INTENSITIES)
         return p->stage == STAGE_DONE ? p->sent : PIPELINE_LENGTH_UNKNOWN;
     return p->stage == STAGE_SLICES || p->stage == STAGE_DONE ? p->len : PIPELINE_LENGTH_UNKNOWN;
+}
+
+size_t pipeline_memory(const struct pipeline *p)
+{
+    size_t n = sizeof *p + p->len;
+    if (p->job.format == PIPELINE_INTENSITIES) {
+        n += p->job.npoints * sizeof *p->job.points;
+        if (p->buf) n += p->job.npoints * (p->job.terms ? 5 : 1) * sizeof *p->buf;
+        for (unsigned i = p->wpos; i < p->wlen; i++)
+            n += p->window[i].data ? intensities_piece_room(&p->doc, p->piece - p->wlen + i) : 0;
+    }
+    return n;
 }
 
 const char *pipeline_content_type(const struct pipeline *p)

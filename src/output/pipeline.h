@@ -57,9 +57,14 @@
  * can only start once every part is compressed: the first pipeline_next()
  * renders and compresses the whole image (holding the compressed bytes, not
  * the pixels), and the blocks after it are cut from that. Intensities stream
- * for real: the points are shaded once (the rgb and terms arrays are the
- * request's size already), and the JSON text is printed a window of blocks
- * at a time, on the pool.
+ * for real, with no array of the numbers: the text is set by set (rgb, then
+ * each term over every point), so each block's points are shaded when it is
+ * printed, a window of blocks at a time on the pool. Before the first
+ * block every point is shaded once with nothing kept (the work under the
+ * job's flag, so that a deadline fails the answer while it can still be a
+ * problem), then once for each set it is printed in: twice without terms,
+ * six times with. The memory is the job's points and the window. pipeline_run shades once and prints the whole (the same
+ * bytes: a point's numbers do not depend on what it is shaded with).
  *
  * LENGTH. pipeline_length() gives the answer's total size once it is known:
  * for PNG and EXR from the first block on (PIPELINE_LENGTH_UNKNOWN before),
@@ -86,9 +91,10 @@
  * Threads are only ever started by util/pool.c.
  *
  * This header is the stable interface for the streaming HTTP layer (issue
- * 22); a change to it is noted here: (none yet). The handler can hand a
- * render's or intensities' pipeline to that layer instead of running it:
- * service/handler.h, handler_env.stream and handler_response.stream.
+ * 22); a change to it is noted here: pipeline_memory() added (the
+ * streaming layer charges a stream's memory to --max-answer-memory). The
+ * handler can hand a render's or intensities' pipeline to that layer
+ * instead of running it: service/handler.h, handler_env.stream and handler_response.stream.
  */
 #ifndef PHONGD_PIPELINE_H
 #define PHONGD_PIPELINE_H
@@ -136,6 +142,11 @@ struct pipeline_job {
     struct pool *pool;               /* whose threads (NULL: the calling thread alone) */
     const atomic_int *cancel;        /* NULL, or a flag any thread may set */
     size_t block_bytes;              /* the blocks' size hint (0: PIPELINE_BLOCK_BYTES) */
+    size_t keep_bytes;               /* PIPELINE_INTENSITIES, pulled with pipeline_next:
+                                        the numbers (24 bytes a point a set) are shaded
+                                        once and kept while they take at most this many
+                                        bytes; past it none is kept, and each block shades
+                                        its points again as it is printed (0: never kept) */
 };
 
 #define PIPELINE_BLOCK_BYTES ((size_t)64 * 1024)
@@ -173,6 +184,13 @@ enum pipeline_result pipeline_next(struct pipeline *p, struct pipeline_block *bl
 
 /* The answer's total bytes, or PIPELINE_LENGTH_UNKNOWN (see LENGTH). */
 size_t pipeline_length(const struct pipeline *p);
+
+/* The bytes the pipeline holds now, with the points it reads (the job's,
+ * which the caller keeps): the file (PNG, EXR), or the numbers and the
+ * window of printed pieces (intensities); not the blocks handed out. For a
+ * streaming caller's memory bound: after the first block it changes only
+ * by the window. */
+size_t pipeline_memory(const struct pipeline *p);
 
 /* The content type of the answer: "image/png", "image/x-exr",
  * "application/json" (static storage). */

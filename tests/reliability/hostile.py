@@ -18,7 +18,9 @@ Every wait is bounded; every thread stops by itself.
 import http.client
 import json
 import multiprocessing
+import os
 import queue
+import signal
 import socket
 import sys
 import threading
@@ -373,7 +375,7 @@ def cmd_slowup(a):
 
 def slow_reader(port, body):
     """A client that sends an intensities request and reads only the head of
-    its answer: (socket, Content-Length, head bytes)."""
+    its answer: (socket, Content-Length or -1 when chunked, head bytes)."""
     s = socket.create_connection(("127.0.0.1", port), timeout=5)
     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
@@ -383,6 +385,8 @@ def slow_reader(port, body):
     for line in head.split(b"\r\n"):
         if line.lower().startswith(b"content-length:"):
             clen = int(line.split(b":")[1])
+        if line.lower().replace(b" ", b"") == b"transfer-encoding:chunked":
+            clen = -1
     return s, clen, head
 
 
@@ -390,8 +394,9 @@ def cmd_slowdown(a):
     port, points = int(a[0]), int(a[1])
     body = json.dumps({"sphere": {}, "points": [[0.0, 0.0, 1.0]] * points, "terms": True}).encode()
     s, clen, head = slow_reader(port, body)
-    say(head.startswith(b"HTTP/1.1 200") and clen > 1 << 20,
-        "an intensities answer of %.1f MB begins, and its client stops reading" % (clen / 1e6))
+    say(head.startswith(b"HTTP/1.1 200") and (clen > 1 << 20 or clen == -1),
+        "an intensities answer (%s) begins, and its client stops reading"
+        % ("streamed, chunked" if clen == -1 else "%.1f MB" % (clen / 1e6)))
     # the slot is free while the answer waits for the client: others render (--max-inflight 1)
     res = [post(port, "/v1/render", SMALL, timeout=60)[0] for _ in range(5)]
     say(res == [200] * 5, "with --max-inflight 1 and that client not reading, 5 renders: %s" % res)
@@ -412,7 +417,7 @@ def cmd_slowdown(a):
         open_ = any(tcp_established(port, p) for p in ports)
     s.close()
     s2.close()
-    fig("slow_download_answer_bytes", clen)
+    fig("slow_download_answer_bytes", clen if clen >= 0 else "streamed")
     fig("slow_download_closed_after_s", "%.1f" % (time.monotonic() - t))
     say(not open_, "the clients that did not read were closed by the daemon (%.1f s after they stopped)"
         % (time.monotonic() - t))
@@ -532,6 +537,127 @@ def cmd_memory(a):
     judge_rss(pid, peak[0] / 1024.0 < limit_mb, "peak RSS %.1f MB under the bound %.0f MB" % (peak[0] / 1024.0, limit_mb))
 
 
+def dechunk(buf):
+    """The body of a chunked transfer, and whether its last (zero) chunk came."""
+    out, i = bytearray(), 0
+    while True:
+        j = buf.find(b"\r\n", i)
+        if j < 0:
+            return bytes(out), False
+        size = int(buf[i:j].split(b";")[0], 16)
+        if size == 0:
+            return bytes(out), True
+        if j + 2 + size > len(buf):
+            return bytes(out), False
+        out += buf[j + 2:j + 2 + size]
+        i = j + 2 + size + 2
+
+
+def cmd_slowbig(a):
+    """Intensities with terms for a large request, read slowly: while the
+    client reads, the daemon holds the request's numbers and a few blocks,
+    never the answer (api/CHOICES.md 52). Then the rest is read at full
+    speed: the answer is whole and ends as JSON does."""
+    port, pid, points = int(a[0]), int(a[1]), int(a[2])
+    base = rss_kb(pid)
+    body = json.dumps({"sphere": {}, "points": [[0.5, 0.5, 1.0]] * points, "terms": True}).encode()
+    s = socket.create_connection(("127.0.0.1", port), timeout=120)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 65536)
+    s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    data = recv_head(s, time.monotonic() + 120)
+    head, _, rest = data.partition(b"\r\n\r\n")
+    chunked = b"transfer-encoding: chunked" in head.lower()
+    say(head.startswith(b"HTTP/1.1 200"), "a %d-point intensities request with terms (%.1f MB): %s"
+        % (points, len(body) / 1e6, head.split(b"\r\n")[0].decode(errors="replace")))
+    # slowly: 64 KiB every 50 ms for 4 s (some 5 MB of the answer), RSS sampled
+    buf = bytearray(rest)
+    slow_peak = rss_kb(pid)
+    t_end = time.monotonic() + 4
+    while time.monotonic() < t_end:
+        try:
+            buf += s.recv(65536)
+        except OSError:
+            break
+        slow_peak = max(slow_peak, rss_kb(pid))
+        time.sleep(0.05)
+    slow_read = len(buf)
+    # then the rest at full speed
+    s.settimeout(120)
+    t_end = time.monotonic() + 120
+    while time.monotonic() < t_end:
+        try:
+            d = s.recv(1 << 20)
+        except OSError:
+            break
+        if not d:
+            break
+        buf += d
+        if chunked and buf.endswith(b"\r\n0\r\n\r\n"):
+            break
+        if not chunked and head and b"content-length: %d" % len(buf) in head.lower():
+            break
+    s.close()
+    if chunked:
+        answer, whole = dechunk(bytes(buf))
+    else:
+        answer, whole = bytes(buf), True
+    whole = whole and answer.startswith(b'{"rgb":[[') and answer.endswith(b"]]}}") \
+        and answer.count(b"[") == 5 * points + 5
+    say(whole, "the answer is whole: %.1f MB of JSON with %d triples in each of its 5 sets"
+        % (len(answer) / 1e6, points))
+    grow = (slow_peak - base) / 1024.0
+    # the request's points (three 8-byte doubles each), its body (freed,
+    # kept for the next request) and a few blocks: not the answer, nor the
+    # five triples a point that it prints (CHOICES 52)
+    numbers_mb = points * 3 * 8 / 1e6
+    bound_mb = numbers_mb + len(body) / 1e6 + 24
+    fig("answer_mb", "%.1f" % (len(answer) / 1e6))
+    fig("rss_growth_while_read_slowly_mb", "%.1f" % grow)
+    fig("bound_mb", "%.1f" % bound_mb)
+    fig("slow_phase_read_mb", "%.1f" % (slow_read / 1e6))
+    judge_rss(pid, grow < bound_mb and grow < len(answer) / 1e6 / 3,
+              "RSS grew by %.1f MB while a %.1f MB answer was read slowly (bound: the request's "
+              "points %.1f MB + its body %.1f MB + 24 MB, under a third of the answer)"
+              % (grow, len(answer) / 1e6, numbers_mb, len(body) / 1e6))
+
+
+def cmd_cut(a):
+    """A stream the server cannot finish: SIGTERM while its client reads
+    slowly; the drain waits for it (30 s), then the daemon stops and the
+    transfer is cut without its final chunk (the client can tell)."""
+    port, pid = int(a[0]), int(a[1])
+    body = json.dumps({"sphere": {}, "points": [[0.5, 0.5, 1.0]] * 300000, "terms": True}).encode()
+    s = socket.create_connection(("127.0.0.1", port), timeout=120)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 65536)
+    s.sendall(b"POST /v1/intensities HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    data = recv_head(s, time.monotonic() + 120)
+    head, _, rest = data.partition(b"\r\n\r\n")
+    say(head.startswith(b"HTTP/1.1 200") and b"transfer-encoding: chunked" in head.lower(),
+        "a streamed intensities answer begins (%s)" % head.split(b"\r\n")[0].decode(errors="replace"))
+    os.kill(pid, signal.SIGTERM)
+    t0 = time.monotonic()
+    tail, n, err = rest[-16:], len(rest), None
+    while time.monotonic() - t0 < 90:
+        try:
+            d = s.recv(16384)
+        except OSError as e:
+            err = e
+            break
+        if not d:
+            break
+        n += len(d)
+        tail = (tail + d)[-16:]
+        time.sleep(0.02)
+    s.close()
+    fig("cut_after_s", "%.1f" % (time.monotonic() - t0))
+    fig("cut_bytes_read", n)
+    say(not tail.endswith(b"\r\n0\r\n\r\n") and time.monotonic() - t0 < 90,
+        "stopped %.1f s after SIGTERM with the answer unfinished: the transfer ends without its "
+        "final chunk (%d bytes read, %s)" % (time.monotonic() - t0, n, err or "closed"))
+
+
 def cmd_k8smem(a):
     """Finding 5's combination with the manifest's flags: big intensities
     answers, 32-bit EXR renders and 422s of 7 MB bodies at once."""
@@ -552,10 +678,14 @@ def cmd_k8smem(a):
     res = []
     lock = threading.Lock()
 
+    whole = []
+
     def one(path, body):
         st, _, data = post(port, path, body, timeout=300)
         with lock:
             res.append((path, st, len(data)))
+            if path == "/v1/intensities" and st == 200:
+                whole.append(data.endswith(b"]]}}") and data.count(b"[") == 5 * 250000 + 5)
 
     jobs = [("/v1/intensities", pts)] * 3 + [("/v1/render", exr)] * 3 + [("/v1/intensities", bad)] * 2
     ts = [threading.Thread(target=one, args=j) for j in jobs]
@@ -569,6 +699,9 @@ def cmd_k8smem(a):
     fig("half_the_manifest_limit_mb", "%.0f" % (limit_mb / 2))
     say(all(st in (200, 422, 503) for _, st, _ in res) and len(res) == len(jobs),
         "8 requests at once with the manifest's flags: %s" % sorted(st for _, st, _ in res))
+    # the intensities answers (bodies over 256 KiB) are streamed: each must arrive whole
+    say(len(whole) >= 1 and all(whole), "%d streamed intensities answers of 250000 points with "
+        "terms, each whole" % len(whole))
     judge_rss(pid, peak[0] / 1024.0 < limit_mb / 2,
               "peak RSS %.0f MB is under half the manifest's memory limit (%.0f MB)" % (peak[0] / 1024.0, limit_mb / 2))
 
