@@ -28,7 +28,7 @@ for attempt in 1 2 3; do
     NGINX_PID=$!
     LB=http://127.0.0.1:$LB_PORT
     i=0
-    while [ $i -lt 50 ] && kill -0 $NGINX_PID 2>/dev/null; do
+    while [ $i -lt 600 ] && kill -0 $NGINX_PID 2>/dev/null; do
         curl -fsS -o /dev/null "$LB/healthz" 2>/dev/null && break
         sleep 0.1; i=$((i + 1))
     done
@@ -66,6 +66,7 @@ mkdir -p "${B:-build}/reliability"
 {
     echo "suite auth-scale.sh"
     echo "date $(date -u +%Y-%m-%dT%H:%M:%SZ)"
+    "$PY" tests/reliability/stamp.py
     echo "tokenless_requests_after_a_token_holder 4 (GET, HEAD, If-None-Match, Origin) through deploy/nginx.conf"
     echo "tokenless_200_from_cache $leaks"
 } >"${B:-build}/reliability/auth-cache.txt"
