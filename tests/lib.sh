@@ -30,7 +30,12 @@ wait_ready() {
     while [ $i -lt 1200 ]; do
         p=$(sed -n 's/.*listening on https\{0,1\}:\/\/[0-9.]*:\([0-9]*\).*/\1/p' "$1" | head -n1)
         [ -n "$p" ] && { echo "$p"; return 0; }
+        # gone, or a zombie: wait_ready runs in a command substitution, a
+        # subshell that cannot reap the daemon, and kill -0 succeeds on a
+        # zombie; without the State check a daemon that failed at start-up
+        # cost the whole bound
         kill -0 "$2" 2>/dev/null || return 1
+        grep -q '^State:[[:space:]]*Z' "/proc/$2/status" 2>/dev/null && return 1
         sleep 0.05; i=$((i + 1))
     done
     return 1
