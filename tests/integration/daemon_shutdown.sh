@@ -5,18 +5,31 @@
 # the daemon stops accepting, exits 0, in bounded time.
 . tests/lib.sh
 J='Content-Type: application/json'
-# Sized so that, on the fastest machine, the seven renders after the first
-# take many times the period of the loop below that waits for the first one
-# (work 1024^2 x 16^2 x 5, 20 times the 8^2-sample, one-light scene this used
-# to be, which a fast core renders within that period)
-printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": 1024, "height": 1024, "samples": 16}, "lights": [{"type": "point", "position": [2, 2, 5]}, {"type": "point", "position": [-2, 2, 5]}, {"type": "point", "position": [2, -2, 5]}, {"type": "directional", "direction": [0, 0, -1]}]}' >"$TMP/slow.json"
-"$PHONGD" render "$TMP/slow.json" -o "$TMP/ref.png" || fail "one-shot render"
+# Sized by measure, not by a guess at the machine's speed: the seven renders
+# after the first must take many times the period of the loop below that
+# waits for the first one (20 ms), and all eight must drain well within the
+# bounds against a hang. The image grows from 256^2 until one render takes
+# at least 0.4 s of one core here (1024^2 on a fast core in a plain build;
+# under ASan, tens of times slower, it stays small).
+scene() { printf '{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 20}, "image": {"width": %d, "height": %d, "samples": 16}, "lights": [{"type": "point", "position": [2, 2, 5]}, {"type": "point", "position": [-2, 2, 5]}, {"type": "point", "position": [2, -2, 5]}, {"type": "directional", "direction": [0, 0, -1]}]}' "$1" "$1"; }
+side=256
+while :; do
+    scene $side >"$TMP/slow.json"
+    t0=$(date +%s%N)
+    "$PHONGD" render "$TMP/slow.json" --threads 1 -o "$TMP/ref.png" || { fail "one-shot render"; break; }
+    ms=$((($(date +%s%N) - t0) / 1000000))
+    [ $ms -ge 400 ] || [ $side -ge 4096 ] && break
+    side=$((side * 2))
+done
+echo "# each render: ${side}^2 x 16^2 samples x 4 lights, ${ms} ms of one core here"
 
 for sig in TERM INT; do
     rm -f "$TMP/daemon.out"
     # --cache-bytes 0: the eight renders are one scene, and the response cache
     # would answer the queued ones at once, leaving nothing in flight to drain
-    start_daemon --threads 2 --cache-bytes 0 || { fail "daemon starts"; finish; exit 1; }
+    # --deadline 0: eight renders queued on a slow machine must not be
+    # abandoned at the default 30 s; the test's own bounds are against a hang
+    start_daemon --threads 2 --cache-bytes 0 --deadline 0 || { fail "daemon starts"; finish; exit 1; }
     # a kept-alive connection that asks /readyz before and after the signal
     cat >"$TMP/ready.py" <<'PY'
 import http.client, os, sys, time
@@ -55,7 +68,7 @@ PY
     pids=""
     k=0
     while [ $k -lt 8 ]; do
-        curl -s --max-time 30 -o "$TMP/out$k.png" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/slow.json" "$URL/v1/render" >"$TMP/code$k" &
+        curl -s --max-time 300 -o "$TMP/out$k.png" -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/slow.json" "$URL/v1/render" >"$TMP/code$k" &
         pids="$pids $!"
         k=$((k + 1))
     done
@@ -95,7 +108,7 @@ PY
     [ $rc -eq 0 ] && ok "SIG$sig: exit 0" || fail "SIG$sig: exit $rc"
     # a bound against a hang, not a speed: 7 renders draining on a busy machine or
     # under ASan take seconds
-    [ $((t1 - t0)) -le 60 ] && ok "SIG$sig: stopped in $((t1 - t0)) s" || fail "SIG$sig: took $((t1 - t0)) s"
+    [ $((t1 - t0)) -le 300 ] && ok "SIG$sig: stopped in $((t1 - t0)) s" || fail "SIG$sig: took $((t1 - t0)) s"
     sed 's/^/# /' "$TMP/ready.out"
     grep -q '^before 200$' "$TMP/ready.out" && ok "/readyz is 200 before the signal" || fail "/readyz before: $(cat "$TMP/ready.out")"
     grep -q '^during 503 close$' "$TMP/ready.out" && ok "/readyz is 503 (Connection: close) while draining" || fail "/readyz while draining: $(cat "$TMP/ready.out")"
