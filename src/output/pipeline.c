@@ -311,6 +311,27 @@ static void points_task(void *arg, unsigned i)
                              p->job.terms ? &t : NULL, p->job.cancel);
 }
 
+/* The points over the pool from 2 x POINTS_PER_THREAD points on, in tasks
+ * of POINTS_TASK (fewer, larger ones past MAX_TASKS * 16): into p->buf, or
+ * (check) into each task's scratch, keeping nothing. */
+static enum pipeline_result fan_points(struct pipeline *p, bool check)
+{
+    size_t n = p->job.npoints;
+    double t = now();
+    unsigned T = p->threads;
+    if (n < 2 * (size_t)POINTS_PER_THREAD) T = 1;
+    else if (T > n / POINTS_PER_THREAD) T = (unsigned)(n / POINTS_PER_THREAD);
+    size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
+    if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
+    unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
+    struct points_call pc = {p, per, check, 0};
+    atomic_init(&pc.oom, 0);
+    pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
+    p->own_shade += now() - t;
+    if (is_set(p->job.cancel)) return PIPELINE_CANCELLED;
+    return atomic_load(&pc.oom) ? PIPELINE_NO_MEMORY : PIPELINE_DONE;
+}
+
 /* rgb (and the terms) of every point, over the pool from 2 x
  * POINTS_PER_THREAD points on. */
 static enum pipeline_result shade_points(struct pipeline *p)
@@ -324,18 +345,7 @@ static enum pipeline_result shade_points(struct pipeline *p)
         p->terms.diffuse = p->buf + 3 * n;
         p->terms.specular = p->buf + 4 * n;
     }
-    double t = now();
-    unsigned T = p->threads;
-    if (n < 2 * (size_t)POINTS_PER_THREAD) T = 1;
-    else if (T > n / POINTS_PER_THREAD) T = (unsigned)(n / POINTS_PER_THREAD);
-    size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
-    if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
-    unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
-    struct points_call pc = {p, per, false, 0};
-    atomic_init(&pc.oom, 0);
-    pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
-    p->own_shade += now() - t;
-    return is_set(p->job.cancel) ? PIPELINE_CANCELLED : PIPELINE_DONE;
+    return fan_points(p, false);
 }
 
 /* Every point shaded once, as shade_points splits them, and nothing kept:
@@ -345,20 +355,7 @@ static enum pipeline_result shade_points(struct pipeline *p)
  * again when they are printed. */
 static enum pipeline_result check_points(struct pipeline *p)
 {
-    size_t n = p->job.npoints;
-    double t = now();
-    unsigned T = p->threads;
-    if (n < 2 * (size_t)POINTS_PER_THREAD) T = 1;
-    else if (T > n / POINTS_PER_THREAD) T = (unsigned)(n / POINTS_PER_THREAD);
-    size_t per = T == 1 ? (n ? n : 1) : POINTS_TASK;
-    if (n / per >= MAX_TASKS * 16) per = n / (MAX_TASKS * 16) + 1;
-    unsigned ntasks = n ? (unsigned)((n + per - 1) / per) : 0;
-    struct points_call pc = {p, per, true, 0};
-    atomic_init(&pc.oom, 0);
-    pool_for(T > 1 ? p->pool : NULL, ntasks, T, points_task, &pc);
-    p->own_shade += now() - t;
-    if (is_set(p->job.cancel)) return PIPELINE_CANCELLED;
-    return atomic_load(&pc.oom) ? PIPELINE_NO_MEMORY : PIPELINE_DONE;
+    return fan_points(p, true);
 }
 
 /* ---- open, next, close ---- */
