@@ -51,6 +51,13 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 	image may use (1 to 1024); one more thread does all the network I/O and
 	answers the probes. Default: the number of cores.
 
+*--compute-nice* _N_, *PHONGD_COMPUTE_NICE*
+	The compute threads raise their nice value by _N_ (0 to 19) over the
+	I/O thread's, so that when every core renders the I/O thread still gets
+	the CPU as soon as a socket is ready and probes are answered at once.
+	Raising a nice value needs no privilege. 0 runs them at the I/O
+	thread's priority. Default: *10*.
+
 *--max-body* _BYTES_, *PHONGD_MAX_BODY*
 	The largest request body; more is 413, refused as soon as it is known.
 	Default: *8M*.

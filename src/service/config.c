@@ -22,6 +22,7 @@ static const struct opt opts[] = {
     {"bind", OPT_STR, OFF(bind), 0, 0},
     {"port", OPT_UINT, OFF(port), 0, 65535},
     {"threads", OPT_UINT, OFF(threads), 1, 1024},
+    {"compute-nice", OPT_UINT, OFF(compute_nice), 0, 19},
     {"max-body", OPT_SIZE, OFF(limits.max_body), 1, (unsigned long long)1 << 40},
     {"max-pixels", OPT_PIXELS, OFF(limits.max_pixels), 1, (unsigned long long)1 << 40},
     {"max-points", OPT_SIZE, OFF(limits.max_points), 1, (unsigned long long)1 << 32},
@@ -63,6 +64,8 @@ const char *config_usage(void)
            "  --port N               TCP port, 0 picks a free one (8080)\n"
            "  --threads N            compute threads, and threads one render may use; one more\n"
            "                         thread does all the I/O (number of cores)\n"
+           "  --compute-nice N       the compute threads run this much nicer (0-19) than\n"
+           "                         the I/O thread, which answers probes first (10)\n"
            "  --max-body BYTES       largest request body, K/M/G suffixes (8M)\n"
            "  --max-pixels N|WxH     largest width*height (4096x4096)\n"
            "  --max-points N         most points per /v1/intensities (1000000)\n"
@@ -115,6 +118,7 @@ static void set_defaults(struct config *c)
     c->port = PHONGD_DEFAULT_PORT;
     long n = sysconf(_SC_NPROCESSORS_ONLN);
     c->threads = n > 0 && n <= 1024 ? (unsigned)n : 1;
+    c->compute_nice = PHONGD_DEFAULT_COMPUTE_NICE;
     c->limits = limits_default();
     c->max_inflight = PHONGD_DEFAULT_MAX_INFLIGHT;
     c->timeout = PHONGD_DEFAULT_TIMEOUT;

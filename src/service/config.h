@@ -15,6 +15,7 @@
 /* The daemon's whole configuration (config.c): defaults, then PHONGD_<NAME>
  * environment variables, then the command line. */
 #define PHONGD_DEFAULT_PORT            8080u
+#define PHONGD_DEFAULT_COMPUTE_NICE    10u   /* compute threads' nice value over the I/O thread's */
 #define PHONGD_DEFAULT_MAX_INFLIGHT    64u   /* requests past their headers at once */
 #define PHONGD_DEFAULT_TIMEOUT         30u   /* idle connection seconds */
 #define PHONGD_DEFAULT_MAX_CONNECTIONS 1000u /* more get a fast 503 */
@@ -33,6 +34,7 @@ struct config {
     char bind[64];            /* --bind: an IPv4 or IPv6 address literal */
     unsigned port;            /* --port: 0 = any free port */
     unsigned threads;         /* --threads: compute threads, and core threads per render */
+    unsigned compute_nice;    /* --compute-nice: added to the compute threads' nice value */
     struct limits limits;     /* --max-body, --max-pixels, --max-points, --max-lights, --max-work */
     unsigned max_inflight;    /* --max-inflight: more requests at once get 503 */
     unsigned timeout;         /* --timeout: idle seconds before a connection is closed */

@@ -1301,7 +1301,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
      * them and the thread that took it; under load each request keeps to
      * its own thread (on_request). A pool that cannot be made leaves the
      * core to start threads of its own. */
-    if (s->env.threads > 1) s->pool = pool_create(s->env.threads - 1);
+    if (s->env.threads > 1) s->pool = pool_create_nice(s->env.threads - 1, (int)cfg->compute_nice);
     s->env.pool = s->pool;
     s->cache = cache_create(cfg->cache_bytes);
     if (cfg->cache_bytes && !s->cache) {
@@ -1371,7 +1371,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
                                  (uint64_t)cfg->min_rate, (double)cfg->min_rate_window, linger,
                                  cfg->max_connections};
     s->guard = netguard_start(&gc, err, errlen);
-    s->jobs = s->guard ? jobs_start(cfg->threads ? cfg->threads : 1, err, errlen) : NULL;
+    s->jobs = s->guard ? jobs_start(cfg->threads ? cfg->threads : 1, (int)cfg->compute_nice, err, errlen) : NULL;
     if (!s->jobs) {
         netguard_stop(s->guard);
         pool_destroy(s->pool);

@@ -17,6 +17,7 @@ struct jobs {
     unsigned waiting;
     bool stopping;
     unsigned n;
+    int nice;
     pthread_t *threads;
 };
 
@@ -24,9 +25,11 @@ static void *worker(void *arg)
 {
     struct jobs *j = arg;
     /* On Linux the nice value is a thread's own: this one only (jobs.h) */
-    errno = 0;
-    int cur = getpriority(PRIO_PROCESS, 0);
-    if (errno == 0) (void)setpriority(PRIO_PROCESS, 0, cur + JOBS_NICE);
+    if (j->nice > 0) {
+        errno = 0;
+        int cur = getpriority(PRIO_PROCESS, 0);
+        if (errno == 0) (void)setpriority(PRIO_PROCESS, 0, cur + j->nice);
+    }
     pthread_mutex_lock(&j->mu);
     for (;;) {
         while (!j->head && !j->stopping) pthread_cond_wait(&j->cv, &j->mu);
@@ -43,7 +46,7 @@ static void *worker(void *arg)
     return NULL;
 }
 
-struct jobs *jobs_start(unsigned nthreads, char *err, size_t errlen)
+struct jobs *jobs_start(unsigned nthreads, int nice, char *err, size_t errlen)
 {
     struct jobs *j = mem_calloc(1, sizeof *j);
     if (nthreads < 1) nthreads = 1;
@@ -53,6 +56,7 @@ struct jobs *jobs_start(unsigned nthreads, char *err, size_t errlen)
         snprintf(err, errlen, "out of memory");
         return NULL;
     }
+    j->nice = nice;
     pthread_mutex_init(&j->mu, NULL);
     pthread_cond_init(&j->cv, NULL);
     for (unsigned i = 0; i < nthreads; i++) {

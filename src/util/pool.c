@@ -16,12 +16,14 @@
 #define _GNU_SOURCE /* pthread_attr_setaffinity_np, sched_getcpu */
 #include "util/pool.h"
 
+#include <errno.h>
 #include <pthread.h>
 #include <sched.h>
 #include <stdatomic.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <sys/resource.h>
 
 #include "util/alloc.h"
 
@@ -42,6 +44,7 @@ struct pool {
     struct pool_call *head, *tail;
     bool stop;
     unsigned nworkers;
+    int nice;                /* added to each worker's nice value (pool_create_nice) */
     pthread_t *threads;
     atomic_ulong worker_tasks; /* tasks run by the workers */
     cpu_set_t allowed;       /* the CPUs the process may run on */
@@ -70,9 +73,19 @@ static struct pool_call *pick(struct pool *p)
     return NULL;
 }
 
+/* Raises the calling thread's nice value by n (Linux: the thread's own). */
+static void lower_priority(int n)
+{
+    if (n <= 0) return;
+    errno = 0;
+    int cur = getpriority(PRIO_PROCESS, 0);
+    if (errno == 0) (void)setpriority(PRIO_PROCESS, 0, cur + n);
+}
+
 static void *worker(void *arg)
 {
     struct pool *p = arg;
+    lower_priority(p->nice);
     /* started away from the creator's CPU (pool_create): from now on anywhere */
     if (p->have_allowed) pthread_setaffinity_np(pthread_self(), sizeof p->allowed, &p->allowed);
     pthread_mutex_lock(&p->mu);
@@ -92,8 +105,14 @@ static void *worker(void *arg)
 
 struct pool *pool_create(unsigned nworkers)
 {
+    return pool_create_nice(nworkers, 0);
+}
+
+struct pool *pool_create_nice(unsigned nworkers, int nice)
+{
     struct pool *p = mem_calloc(1, sizeof *p);
     if (!p) return NULL;
+    p->nice = nice;
     if (nworkers && !(p->threads = mem_calloc(nworkers, sizeof *p->threads))) {
         mem_free(p);
         return NULL;

@@ -31,6 +31,13 @@ struct pool;
  * caller). Returns NULL on failure. */
 struct pool *pool_create(unsigned nworkers);
 
+/* The same, each worker first raising its own nice value by nice (0..19;
+ * Linux keeps one per thread, and raising it needs no privilege), so that
+ * the workers yield the CPU to the process's other threads when both want
+ * it: the daemon's compute threads against its I/O thread. A nice value
+ * that cannot be set leaves the worker at its creator's. */
+struct pool *pool_create_nice(unsigned nworkers, int nice);
+
 /* Waits for the calls in progress to finish, then stops and joins the
  * threads and frees the pool. NULL is a no-op. */
 void pool_destroy(struct pool *p);
