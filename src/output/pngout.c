@@ -33,6 +33,7 @@
 
 #include <isa-l/igzip_lib.h>
 #include <png.h>
+#include <stdatomic.h>
 #include <string.h>
 #include <zlib.h>
 
@@ -53,19 +54,6 @@ static void put32(unsigned char *p, uint32_t v)
     p[1] = (unsigned char)(v >> 16);
     p[2] = (unsigned char)(v >> 8);
     p[3] = (unsigned char)v;
-}
-
-/* One whole chunk (length, type, data, CRC) appended to out. */
-static int put_chunk(struct body *out, const char *type, const unsigned char *data, uint32_t n)
-{
-    unsigned char *p = (unsigned char *)body_reserve(out, (size_t)n + 12, NULL);
-    if (!p) return -1;
-    put32(p, n);
-    memcpy(p + 4, type, 4);
-    if (n) memcpy(p + 8, data, n);
-    put32(p + 8 + n, (uint32_t)crc32(0, p + 4, n + 4));
-    body_commit(out, (size_t)n + 12);
-    return 0;
 }
 
 /* The compressor behind one IDAT: zlib or ISA-L, fed filtered rows in
@@ -269,20 +257,21 @@ static int host_is_little_endian(void)
     return b == 1;
 }
 
-/* One part of the IDAT data: rows y0..y1-1 filtered and deflated into out.
- * ISA-L parts are raw deflate (pngout_encode joins them under one zlib
- * header, adler32 combined); a zlib-engine image is one part, a whole zlib
- * stream. The rows come from src, a block at a time (pngout_encode's source
- * copies them from im->pixels). */
+/* One part of the IDAT data: rows y0..y1-1 filtered and deflated. ISA-L
+ * parts are raw deflate (joined under one zlib header, adler32 combined); a
+ * zlib-engine image is one part, a whole zlib stream. The rows come from
+ * src, a block at a time (pngout_encode's source copies them from
+ * im->pixels). */
 struct part {
     const struct pngout_image *im;
     const struct pngout_rows *src;
     const struct pngout_params *pp;
     uint32_t y0, y1;
     bool last; /* the stream's last part */
-    struct body out;
+    struct body out; /* its bytes, while they are kept (first pass) */
     uint32_t adler; /* ISA-L: of the filtered bytes */
     size_t nraw;    /* filtered bytes */
+    size_t len;     /* its deflate bytes (first pass), kept or not */
     int rc;
 };
 
@@ -321,69 +310,104 @@ static int rows_get(struct rows_in_hand *h, uint32_t y, uint32_t n, const unsign
     return r;
 }
 
-static void deflate_part(struct part *pt)
+/* A part being deflated, a block of rows at a time (part_begin, part_step
+ * until y reaches the part's end or rc is set, part_end): resumable, so that
+ * a streamed PNG makes a part's bytes as they are asked for. */
+struct part_run {
+    const struct part *pt;
+    size_t bpp, stride, rows_per_block;
+    int f;
+    bool swap, direct, raw;
+    struct rows_in_hand h;
+    unsigned char *block;
+    struct squeeze s;
+    uint32_t y;
+    uint32_t adler;
+    size_t nraw;
+    int rc;
+};
+
+static void part_begin(const struct part *pt, struct part_run *pr)
 {
     const struct pngout_image *im = pt->im;
-    size_t bpp = (size_t)(im->alpha ? 4 : 3) * (im->bit_depth / 8);
-    size_t stride = (size_t)im->width * bpp;
-    int f = pick_filter(pt->pp->filters);
-    int swap = im->bit_depth == 16 && host_is_little_endian();
+    memset(pr, 0, sizeof *pr);
+    pr->pt = pt;
+    pr->bpp = (size_t)(im->alpha ? 4 : 3) * (im->bit_depth / 8);
+    pr->stride = (size_t)im->width * pr->bpp;
+    pr->f = pick_filter(pt->pp->filters);
+    pr->swap = im->bit_depth == 16 && host_is_little_endian();
     /* rows are filtered into blocks of about 256 KiB before compression */
-    size_t rows_per_block = (256 * 1024) / (stride + 1);
-    if (rows_per_block < 1) rows_per_block = 1;
+    size_t stride = pr->stride;
+    pr->rows_per_block = (256 * 1024) / (stride + 1);
+    if (pr->rows_per_block < 1) pr->rows_per_block = 1;
     size_t rows = pt->y1 - pt->y0;
-    size_t blocksz = (rows < rows_per_block ? rows : rows_per_block) * (stride + 1);
+    size_t blocksz = (rows < pr->rows_per_block ? rows : pr->rows_per_block) * (stride + 1);
     /* Made 8-bit rows with filter NONE are their own filtered bytes: src
      * writes them straight into the block, one byte apart for each row's
      * filter type, and nothing is copied. (16-bit rows there would be at odd
      * addresses, and are swapped on a little-endian host anyway.) */
-    bool direct = f == 0 && im->bit_depth == 8;
-    struct rows_in_hand h = {pt, stride, f == 2 || f == 4, NULL, 0};
-    unsigned char *block = mem_alloc(blocksz);
-    int rc = block ? 0 : -1;
-    if (!direct && !(h.band = mem_alloc(stride + blocksz / (stride + 1) * stride))) rc = -1;
-    struct squeeze s;
-    bool raw = pt->pp->engine == PNGOUT_ENGINE_ISAL;
-    if (rc == 0) rc = squeeze_init(&s, pt->pp, raw);
-    else memset(&s, 0, sizeof s);
-    uint32_t adler = 1;
-    for (uint32_t y = pt->y0; y < pt->y1 && rc == 0;) {
-        uint32_t n = pt->y1 - y < rows_per_block ? pt->y1 - y : (uint32_t)rows_per_block;
-        size_t fill = n * (stride + 1);
-        if (direct) {
-            rc = pt->src->fill(pt->src->ctx, y, n, block + 1, stride + 1);
-            for (uint32_t k = 0; k < n; k++) block[k * (stride + 1)] = 0;
-        } else {
-            const unsigned char *cur, *above;
-            rc = rows_get(&h, y, n, &cur, &above);
-            for (uint32_t k = 0; k < n && rc == 0; k++, above = cur, cur += stride) {
-                /* Every filter works byte by byte against bytes at the same
-                 * offset mod 2 (bpp is even at 16 bit), so filtering the
-                 * host's bytes and then swapping each pair equals filtering
-                 * the big-endian bytes: no converted copy of the rows is
-                 * needed. */
-                unsigned char *dst = block + k * (stride + 1);
-                filter_row(f, cur, above, stride, bpp, dst);
-                if (swap)
-                    for (size_t i = 1; i < stride; i += 2) {
-                        unsigned char t = dst[i];
-                        dst[i] = dst[i + 1];
-                        dst[i + 1] = t;
-                    }
-            }
+    pr->direct = pr->f == 0 && im->bit_depth == 8;
+    pr->h = (struct rows_in_hand){pt, stride, pr->f == 2 || pr->f == 4, NULL, 0};
+    pr->block = mem_alloc(blocksz);
+    pr->rc = pr->block ? 0 : -1;
+    if (!pr->direct && !(pr->h.band = mem_alloc(stride + blocksz / (stride + 1) * stride))) pr->rc = -1;
+    pr->raw = pt->pp->engine == PNGOUT_ENGINE_ISAL;
+    if (pr->rc == 0) pr->rc = squeeze_init(&pr->s, pt->pp, pr->raw);
+    else memset(&pr->s, 0, sizeof pr->s);
+    pr->y = pt->y0;
+    pr->adler = 1;
+}
+
+/* The part's next block of rows, filtered and deflated onto out. */
+static void part_step(struct part_run *pr, struct body *out)
+{
+    const struct part *pt = pr->pt;
+    size_t stride = pr->stride;
+    uint32_t y = pr->y;
+    uint32_t n = pt->y1 - y < pr->rows_per_block ? pt->y1 - y : (uint32_t)pr->rows_per_block;
+    size_t fill = n * (stride + 1);
+    unsigned char *block = pr->block;
+    int rc;
+    if (pr->direct) {
+        rc = pt->src->fill(pt->src->ctx, y, n, block + 1, stride + 1);
+        for (uint32_t k = 0; k < n; k++) block[k * (stride + 1)] = 0;
+    } else {
+        const unsigned char *cur, *above;
+        rc = rows_get(&pr->h, y, n, &cur, &above);
+        for (uint32_t k = 0; k < n && rc == 0; k++, above = cur, cur += stride) {
+            /* Every filter works byte by byte against bytes at the same
+             * offset mod 2 (bpp is even at 16 bit), so filtering the
+             * host's bytes and then swapping each pair equals filtering
+             * the big-endian bytes: no converted copy of the rows is
+             * needed. */
+            unsigned char *dst = block + k * (stride + 1);
+            filter_row(pr->f, cur, above, stride, pr->bpp, dst);
+            if (pr->swap)
+                for (size_t i = 1; i < stride; i += 2) {
+                    unsigned char t = dst[i];
+                    dst[i] = dst[i + 1];
+                    dst[i + 1] = t;
+                }
         }
-        if (rc) break;
-        y += n;
-        int end = y == pt->y1;
-        if (raw) adler = isal_adler32(adler, block, fill);
-        pt->nraw += fill;
-        rc = squeeze(&s, block, fill, !end ? SQ_MORE : pt->last ? SQ_LAST : SQ_PART, &pt->out);
     }
-    squeeze_end(&s);
-    mem_free(block);
-    mem_free(h.band);
-    pt->adler = adler;
-    pt->rc = rc;
+    if (rc) {
+        pr->rc = rc;
+        return;
+    }
+    pr->y = y + n;
+    int end = pr->y == pt->y1;
+    if (pr->raw) pr->adler = isal_adler32(pr->adler, block, fill);
+    pr->nraw += fill;
+    pr->rc = squeeze(&pr->s, block, fill, !end ? SQ_MORE : pt->last ? SQ_LAST : SQ_PART, out);
+}
+
+static void part_end(struct part_run *pr)
+{
+    squeeze_end(&pr->s);
+    mem_free(pr->block);
+    mem_free(pr->h.band);
+    pr->block = NULL;
+    pr->h.band = NULL;
 }
 
 /* Parts of about 192 KiB of pixels each (at most 16): a 512x512 RGB image is
@@ -414,68 +438,269 @@ unsigned pngout_parts(const struct pngout_image *im, const struct pngout_params 
     return parts_for(im, &pp);
 }
 
-/* A task of the pool: one part. */
-static void part_task(void *arg, unsigned i) { deflate_part((struct part *)arg + i); }
+/* ---- the file, a piece at a time ----
+ *
+ * The first pass (pngout_stream_open) deflates every part, on the pool,
+ * and keeps each part's bytes while all the kept bytes stay within keep;
+ * past it no part keeps any, and only their lengths, adler32s and raw sizes
+ * remain. The file is then written in order: the signature, IHDR, sRGB,
+ * the IDAT's length and type and the zlib header (known from the lengths),
+ * every part (its kept bytes, or deflated again a block of rows at a time:
+ * the same bytes, as a part's deflate depends on its rows alone), the
+ * adler32, the IDAT's CRC (computed over the bytes as they go) and IEND.
+ * A part deflated again to another length (it never is) fails the file. */
+enum { PHASE_HEAD, PHASE_PARTS, PHASE_TAIL, PHASE_DONE };
 
-/* Everything after the signature and IHDR/sRGB: one IDAT, then IEND. */
-static int write_idat(const struct pngout_image *im, const struct pngout_rows *src,
-                      const struct pngout_params *pp, struct body *out)
-{
-    unsigned nparts = parts_for(im, pp);
+struct pngout_stream {
+    struct pngout_image im;
+    struct pngout_rows src;
+    struct pngout_params pp;
+    unsigned nparts;
     struct part parts[MAX_PARTS];
-    for (unsigned i = 0; i < nparts; i++) {
-        parts[i] = (struct part){im, src, pp, (uint32_t)((uint64_t)im->height * i / nparts),
-                                 (uint32_t)((uint64_t)im->height * (i + 1) / nparts),
-                                 i + 1 == nparts, {0}, 1, 0, 0};
-        body_init(&parts[i].out, SIZE_MAX - 1);
+    size_t keep;
+    atomic_size_t kept;
+    atomic_int dropped; /* past keep: no part keeps its bytes */
+    bool joined;        /* ISA-L: raw parts under our own zlib header and adler32 */
+    uint32_t adler;     /* the parts' combined */
+    size_t idat;        /* the IDAT chunk's data length */
+    size_t total;       /* the file's */
+    unsigned char head[8 + 25 + 13 + 8 + 2];
+    size_t head_len;
+    int phase;
+    unsigned cur;       /* the part being written */
+    bool running;       /* run holds the part cur (deflated again) */
+    struct part_run run;
+    size_t cur_len;     /* bytes of part cur written */
+    uint32_t crc;       /* the IDAT's, so far */
+};
+
+/* A task of the pool: part i of the first pass. */
+static void measure_part(void *arg, unsigned i)
+{
+    struct pngout_stream *s = arg;
+    struct part *pt = &s->parts[i];
+    struct part_run pr;
+    part_begin(pt, &pr);
+    while (pr.rc == 0 && pr.y < pt->y1) {
+        size_t before = pt->out.len;
+        part_step(&pr, &pt->out);
+        size_t n = pt->out.len - before;
+        pt->len += n;
+        if (!atomic_load_explicit(&s->dropped, memory_order_relaxed) &&
+            atomic_fetch_add(&s->kept, n) + n > s->keep)
+            atomic_store(&s->dropped, 1);
+        /* dropped: only the length is kept; the buffer is reused */
+        if (atomic_load_explicit(&s->dropped, memory_order_relaxed)) pt->out.len = 0;
     }
-    /* a first guess at each part's size saves most regrowth: a sphere on a
-     * flat background compresses to a few percent of the raw bytes */
-    for (unsigned i = 0; i < nparts; i++)
-        body_reserve(&parts[i].out, raw_bytes(im) / nparts / 8 + 65536, NULL);
+    part_end(&pr);
+    pt->adler = pr.adler;
+    pt->nraw = pr.nraw;
+    pt->rc = pr.rc;
+}
+
+static size_t put_head(struct pngout_stream *s)
+{
+    const struct pngout_image *im = &s->im;
+    unsigned char *p = s->head;
+    static const unsigned char sig[8] = {137, 'P', 'N', 'G', '\r', '\n', 26, '\n'};
+    memcpy(p, sig, 8);
+    p += 8;
+    unsigned char ihdr[13 + 8];
+    put32(ihdr, 13);
+    memcpy(ihdr + 4, "IHDR", 4);
+    put32(ihdr + 8, im->width);
+    put32(ihdr + 12, im->height);
+    ihdr[16] = (unsigned char)im->bit_depth;
+    ihdr[17] = im->alpha ? 6 : 2;            /* colour type RGBA / RGB */
+    ihdr[18] = ihdr[19] = ihdr[20] = 0;      /* deflate, adaptive filtering, no interlace */
+    memcpy(p, ihdr, 21);
+    put32(p + 21, (uint32_t)crc32(0, p + 4, 17));
+    p += 25;
+    if (im->srgb) {
+        put32(p, 1);
+        memcpy(p + 4, "sRGB", 4);
+        p[8] = 0; /* perceptual */
+        put32(p + 9, (uint32_t)crc32(0, p + 4, 5));
+        p += 13;
+    }
+    put32(p, (uint32_t)s->idat);
+    memcpy(p + 4, "IDAT", 4);
+    unsigned char *d = p + 8;
+    if (s->joined) {
+        d[0] = 0x78; /* deflate, 32 KiB window */
+        d[1] = 0x01; /* fastest; (0x78 << 8 | 0x01) % 31 == 0 */
+        d += 2;
+    }
+    s->crc = (uint32_t)crc32(0, p + 4, (uInt)(d - (p + 4)));
+    return (size_t)(d - s->head);
+}
+
+static void stream_free_parts(struct pngout_stream *s)
+{
+    for (unsigned i = 0; i < s->nparts; i++) body_free(&s->parts[i].out);
+}
+
+int pngout_stream_open(const struct pngout_image *im, const struct pngout_rows *src,
+                       const struct pngout_params *params, size_t keep,
+                       struct pngout_stream **out)
+{
+    *out = NULL;
+    if (!im || !src || !src->fill || im->width == 0 || im->height == 0 || im->width > 0x7fffffffu ||
+        im->height > 0x7fffffffu || (im->bit_depth != 8 && im->bit_depth != 16))
+        return -1;
+    struct pngout_stream *s = mem_calloc(1, sizeof *s);
+    if (!s) return -1;
+    s->im = *im;
+    s->src = *src;
+    s->pp = params ? *params : pngout_default_params(im->bit_depth);
+    s->keep = keep;
+    atomic_init(&s->kept, 0);
+    atomic_init(&s->dropped, 0);
+    s->joined = s->pp.engine == PNGOUT_ENGINE_ISAL;
+    unsigned nparts = s->nparts = parts_for(im, &s->pp);
+    for (unsigned i = 0; i < nparts; i++) {
+        s->parts[i] = (struct part){&s->im, &s->src, &s->pp, (uint32_t)((uint64_t)im->height * i / nparts),
+                                    (uint32_t)((uint64_t)im->height * (i + 1) / nparts),
+                                    i + 1 == nparts, {0}, 1, 0, 0, 0};
+        body_init(&s->parts[i].out, SIZE_MAX - 1);
+    }
+    /* a first guess at each part's size saves most regrowth when the whole
+     * file is kept: a sphere on a flat background compresses to a few
+     * percent of the raw bytes */
+    if (keep == SIZE_MAX)
+        for (unsigned i = 0; i < nparts; i++)
+            body_reserve(&s->parts[i].out, raw_bytes(im) / nparts / 8 + 65536, NULL);
     /* The parts go to the pool's workers and this thread, whichever is
      * free (a part's bytes do not depend on which). From two parts on: with
      * the workers already running, handing a part over costs a wake-up, not
      * a thread's start (bench/RESULTS.md has the encode times). */
-    unsigned want = nparts < 2 ? 1 : pp->threads < nparts ? pp->threads : nparts;
-    pool_for(pp->pool, nparts, want, part_task, parts);
-
+    unsigned want = nparts < 2 ? 1 : s->pp.threads < nparts ? s->pp.threads : nparts;
+    pool_for(s->pp.pool, nparts, want, measure_part, s);
     int rc = 0;
     size_t data = 0;
+    uint32_t adler = 1;
     for (unsigned i = 0; i < nparts; i++) {
-        if (!rc) rc = parts[i].rc;
-        data += parts[i].out.len;
+        if (!rc) rc = s->parts[i].rc;
+        data += s->parts[i].len;
+        adler = (uint32_t)adler32_combine(adler, s->parts[i].adler, (z_off_t)s->parts[i].nraw);
     }
-    bool joined = pp->engine == PNGOUT_ENGINE_ISAL;
-    size_t n = data + (joined ? 6 : 0); /* raw parts: a zlib header and the adler32 */
-    unsigned char *p = rc == 0 && n <= 0x7fffffffu
-                           ? (unsigned char *)body_reserve(out, n + 12, NULL)
-                           : NULL;
-    if (p) {
-        put32(p, (uint32_t)n);
-        memcpy(p + 4, "IDAT", 4);
-        unsigned char *q = p + 8;
-        uint32_t adler = 1;
-        if (joined) {
-            *q++ = 0x78; /* deflate, 32 KiB window */
-            *q++ = 0x01; /* fastest; (0x78 << 8 | 0x01) % 31 == 0 */
-        }
-        for (unsigned i = 0; i < nparts; i++) {
-            memcpy(q, parts[i].out.data, parts[i].out.len);
-            q += parts[i].out.len;
-            adler = (uint32_t)adler32_combine(adler, parts[i].adler, (z_off_t)parts[i].nraw);
-        }
-        if (joined) {
-            put32(q, adler);
-            q += 4;
-        }
-        put32(q, (uint32_t)crc32(0, p + 4, (uInt)(n + 4)));
-        body_commit(out, n + 12);
+    if (atomic_load(&s->dropped)) stream_free_parts(s);
+    s->adler = adler;
+    s->idat = data + (s->joined ? 6 : 0); /* raw parts: a zlib header and the adler32 */
+    if (!rc && s->idat > 0x7fffffffu) rc = -1;
+    if (rc) {
+        pngout_stream_close(s);
+        return rc;
     }
-    for (unsigned i = 0; i < nparts; i++) body_free(&parts[i].out);
-    if (rc) return rc;
-    if (!p) return -1;
-    return put_chunk(out, "IEND", NULL, 0);
+    s->head_len = put_head(s);
+    s->total = s->head_len + data + (s->joined ? 4 : 0) + 4 + 12;
+    *out = s;
+    return 0;
+}
+
+size_t pngout_stream_length(const struct pngout_stream *s)
+{
+    return s->total;
+}
+
+bool pngout_stream_kept(const struct pngout_stream *s)
+{
+    return !atomic_load(&s->dropped);
+}
+
+size_t pngout_stream_memory(const struct pngout_stream *s)
+{
+    size_t n = sizeof *s;
+    for (unsigned i = 0; i < s->nparts; i++) n += s->parts[i].out.cap;
+    if (s->running) {
+        /* the block, the band, ISA-L's stream and level buffer */
+        size_t rows = s->run.rows_per_block;
+        n += 2 * rows * (s->run.stride + 1) + s->run.stride + sizeof(struct isal_zstream) +
+             ISAL_DEF_LVL3_DEFAULT;
+    }
+    return n;
+}
+
+/* Appends n bytes of the IDAT's data to out, counted in its CRC. */
+static int put_data(struct pngout_stream *s, const void *p, size_t n, struct body *out)
+{
+    if (n && body_append(out, p, n) != BODY_OK) return -1;
+    s->crc = (uint32_t)crc32(s->crc, p, (uInt)n);
+    return 0;
+}
+
+int pngout_stream_next(struct pngout_stream *s, struct body *out, size_t want)
+{
+    size_t start = out->len;
+    while (s->phase != PHASE_DONE && out->len - start < want) {
+        if (s->phase == PHASE_HEAD) {
+            if (body_append(out, s->head, s->head_len) != BODY_OK) return -1;
+            s->phase = PHASE_PARTS;
+            continue;
+        }
+        if (s->phase == PHASE_TAIL) {
+            unsigned char t[4 + 4 + 12];
+            size_t n = 0;
+            if (s->joined) {
+                put32(t, s->adler);
+                s->crc = (uint32_t)crc32(s->crc, t, 4);
+                n = 4;
+            }
+            put32(t + n, s->crc);
+            n += 4;
+            put32(t + n, 0);
+            memcpy(t + n + 4, "IEND", 4);
+            put32(t + n + 8, (uint32_t)crc32(0, t + n + 4, 4));
+            if (body_append(out, t, n + 12) != BODY_OK) return -1;
+            s->phase = PHASE_DONE;
+            continue;
+        }
+        if (s->cur >= s->nparts) {
+            s->phase = PHASE_TAIL;
+            continue;
+        }
+        struct part *pt = &s->parts[s->cur];
+        if (!atomic_load(&s->dropped)) {
+            if (put_data(s, pt->out.data, pt->out.len, out)) return -1;
+            body_free(&pt->out); /* handed out: the stream holds it no longer */
+            s->cur++;
+            continue;
+        }
+        if (!s->running) {
+            part_begin(pt, &s->run);
+            s->running = true;
+            s->cur_len = 0;
+        }
+        size_t before = out->len;
+        if (s->run.rc == 0 && s->run.y < pt->y1) part_step(&s->run, out);
+        int rc = s->run.rc;
+        size_t n = out->len - before;
+        s->cur_len += n;
+        s->crc = (uint32_t)crc32(s->crc, (const unsigned char *)out->data + before, (uInt)n);
+        bool done = rc == 0 && s->run.y >= pt->y1;
+        /* the same part deflated again is the same bytes: a length or an
+         * adler32 unlike the first pass's is a bug, never sent as a PNG */
+        if (rc == 0 && (s->cur_len > pt->len || (done && (s->cur_len != pt->len || s->run.adler != pt->adler))))
+            rc = -1;
+        if (rc || done) {
+            part_end(&s->run);
+            s->running = false;
+            s->cur++;
+        }
+        if (rc) {
+            s->phase = PHASE_DONE;
+            return rc;
+        }
+    }
+    return 0;
+}
+
+void pngout_stream_close(struct pngout_stream *s)
+{
+    if (!s) return;
+    if (s->running) part_end(&s->run);
+    stream_free_parts(s);
+    mem_free(s);
 }
 
 static int encode(const struct pngout_image *im, const struct pngout_rows *src,
@@ -483,30 +708,17 @@ static int encode(const struct pngout_image *im, const struct pngout_rows *src,
 {
     *png = NULL;
     *len = 0;
-    if (!im || !src || !src->fill || im->width == 0 ||
-        im->height == 0 || im->width > 0x7fffffffu || im->height > 0x7fffffffu ||
-        (im->bit_depth != 8 && im->bit_depth != 16))
-        return -1;
-    struct pngout_params pp = params ? *params : pngout_default_params(im->bit_depth);
+    struct pngout_stream *s;
+    int rc = pngout_stream_open(im, src, params, SIZE_MAX, &s);
+    if (rc) return rc;
     struct body out;
     body_init(&out, SIZE_MAX - 1);
-    /* the container around the parts' data; write_idat reserves the rest */
-    if (!body_reserve(&out, 4096, NULL)) return -1;
-    static const unsigned char sig[8] = {137, 'P', 'N', 'G', '\r', '\n', 26, '\n'};
-    unsigned char ihdr[13];
-    put32(ihdr, im->width);
-    put32(ihdr + 4, im->height);
-    ihdr[8] = (unsigned char)im->bit_depth;
-    ihdr[9] = im->alpha ? 6 : 2; /* colour type RGBA / RGB */
-    ihdr[10] = ihdr[11] = ihdr[12] = 0; /* deflate, adaptive filtering, no interlace */
-    unsigned char intent = 0; /* perceptual */
-    int rc = 0;
-    if (body_append(&out, sig, sizeof sig) != BODY_OK || put_chunk(&out, "IHDR", ihdr, 13) ||
-        (im->srgb && put_chunk(&out, "sRGB", &intent, 1)) ||
-        (rc = write_idat(im, src, &pp, &out)) != 0) {
+    if (!body_reserve(&out, s->total, NULL) || (rc = pngout_stream_next(s, &out, SIZE_MAX)) != 0) {
         body_free(&out);
+        pngout_stream_close(s);
         return rc ? rc : -1;
     }
+    pngout_stream_close(s);
     *png = body_take(&out, len);
     return 0;
 }

@@ -13,8 +13,10 @@
  * deflated by ISA-L's igzip or zlib, both allocating through alloc.h. With
  * ISA-L the rows are cut into parts by the image's size alone, each deflated
  * on its own (raw deflate, byte-aligned, joined under one zlib header and
- * adler32), so that threads can share the work and the bytes stay the same. A PNG is returned whole or not at all. (Not "png.h": that would
- * shadow libpng's own header.)
+ * adler32), so that threads can share the work and the bytes stay the same.
+ * pngout_encode returns a PNG whole or not at all; pngout_stream hands the
+ * same bytes out a piece at a time, holding a part's rows and not the file.
+ * (Not "png.h": that would shadow libpng's own header.)
  */
 #ifndef PHONGD_PNGOUT_H
 #define PHONGD_PNGOUT_H
@@ -92,5 +94,49 @@ struct pngout_rows {
  * non-zero value fill returned. */
 int pngout_encode_rows(const struct pngout_image *im, const struct pngout_rows *src,
                        const struct pngout_params *params, char **png, size_t *len);
+
+/* STREAMED: pngout_encode_rows' bytes a piece at a time, for an answer sent
+ * while it is made. The PNG's one IDAT chunk gives its length before its
+ * data, so the file cannot start before every part is deflated:
+ *
+ *   struct pngout_stream *s;
+ *   if (pngout_stream_open(&im, &src, &params, keep, &s)) ...  // first pass
+ *   size_t total = pngout_stream_length(s);                   // known now
+ *   struct body b; body_init(&b, SIZE_MAX - 1);
+ *   do { b.len = 0; rc = pngout_stream_next(s, &b, 65536); send(b.data, b.len); }
+ *   while (rc == 0 && b.len);
+ *   body_free(&b); pngout_stream_close(s);
+ *
+ * pngout_stream_open deflates every part (on params' pool and threads, as
+ * pngout_encode_rows does) and keeps their bytes while they take at most
+ * keep bytes in all (SIZE_MAX: always, which is what pngout_encode does);
+ * past it none is kept, only each part's length and checksum, and each part
+ * is deflated again from src, a block of rows at a time, as
+ * pngout_stream_next reaches it: src is read twice, and must give the same
+ * rows both times. Returns 0 with *s set, else -1 or fill's value with *s
+ * NULL. The stream holds a copy of im, src and params (what they point to
+ * must outlive it). */
+struct pngout_stream;
+struct body; /* util/body.h */
+int pngout_stream_open(const struct pngout_image *im, const struct pngout_rows *src,
+                       const struct pngout_params *params, size_t keep,
+                       struct pngout_stream **s);
+/* The file's total bytes. */
+size_t pngout_stream_length(const struct pngout_stream *s);
+/* Whether the first pass kept every part (nothing is deflated twice). */
+bool pngout_stream_kept(const struct pngout_stream *s);
+/* The bytes the stream holds now (kept parts, a part's rows and deflate
+ * state), for a caller's memory bound. */
+size_t pngout_stream_memory(const struct pngout_stream *s);
+/* Appends the file's next bytes to out: at least want of them (a kept
+ * part's whole bytes, or a block of a part's rows deflated: a few hundred
+ * KiB at most past want), or all that is left. 0 with nothing appended:
+ * the file is complete. Else -1 (out of memory, a part deflated again to
+ * other bytes) or fill's value, and the file cannot be finished. Not on
+ * the pool: a part's rows are asked of src on this thread (src may split
+ * them over a pool of its own). */
+int pngout_stream_next(struct pngout_stream *s, struct body *out, size_t want);
+/* Frees the stream, at any point. NULL is a no-op. */
+void pngout_stream_close(struct pngout_stream *s);
 
 #endif
