@@ -26,6 +26,7 @@
 #include <string.h>
 
 #include "util/alloc.h"
+#include "util/body.h"
 #include "util/pool.h"
 
 /* ---- half from double ---- */
@@ -192,6 +193,8 @@ struct sink {
     char *data;
     size_t len, cap;
     int oom;
+    size_t limit; /* bytes at and past this are counted, not kept (a stream's prefix) */
+    size_t total; /* where the file ends */
 };
 
 /* pwrite into the buffer: the pieces may come out of order (the offset
@@ -205,7 +208,15 @@ static int64_t sink_write(exr_const_context_t ctxt, void *userdata, const void *
         if (error_cb) error_cb(ctxt, EXR_ERR_WRITE_IO, "write beyond the address space");
         return -1;
     }
+    uint64_t asked = sz;
     size_t end = (size_t)offset + (size_t)sz;
+    if (end > s->total) s->total = end;
+    if (end > s->limit) {
+        /* a stream's chunks: only where the file ends matters */
+        if ((size_t)offset >= s->limit) return (int64_t)asked;
+        sz = s->limit - (size_t)offset;
+        end = s->limit;
+    }
     if (end > s->cap) {
         size_t cap = s->cap ? s->cap : 65536;
         while (cap < end) cap *= 2;
@@ -221,7 +232,7 @@ static int64_t sink_write(exr_const_context_t ctxt, void *userdata, const void *
     if (offset > s->len) memset(s->data + s->len, 0, (size_t)offset - s->len);
     memcpy(s->data + offset, buffer, (size_t)sz);
     if (end > s->len) s->len = end;
-    return (int64_t)sz;
+    return (int64_t)asked;
 }
 
 /* OpenEXRCore reports every failure through the return codes too */
@@ -447,6 +458,9 @@ struct compress {
     atomic_uint next;  /* the next chunk to take */
     atomic_int failed; /* a lane failed: the others stop */
     int rc;            /* the first failure: a fill's value, or EXROUT_NO_MEMORY (under failed) */
+    size_t keep;       /* the chunks' bytes kept while they take at most this (SIZE_MAX: all) */
+    atomic_size_t kept;
+    atomic_int dropped; /* past keep: no chunk keeps its bytes, only its length */
 };
 
 static void compress_fail(struct compress *cp, int rc)
@@ -492,6 +506,31 @@ static int compress_one(struct compress *cp, uint32_t c, struct lane_bufs *lb)
     return 0;
 }
 
+static void lane_free(struct lane_bufs *lb)
+{
+    mem_free(lb->px);
+    mem_free(lb->split);
+    mem_free(lb->pred);
+    mem_free(lb->zl.level_buf);
+    mem_free(lb->scratch);
+    memset(lb, 0, sizeof *lb);
+}
+
+/* Chunk c's bytes kept, or (past cp->keep) only its length: a stream's
+ * first pass (exrout_stream_open). */
+static void chunk_kept(struct compress *cp, uint32_t c)
+{
+    if (cp->keep == SIZE_MAX) return;
+    size_t n = (size_t)cp->chunks[c].len;
+    if (!atomic_load_explicit(&cp->dropped, memory_order_relaxed) &&
+        atomic_fetch_add(&cp->kept, n) + n > cp->keep)
+        atomic_store(&cp->dropped, 1);
+    if (atomic_load_explicit(&cp->dropped, memory_order_relaxed)) {
+        mem_free(cp->chunks[c].data);
+        cp->chunks[c].data = NULL;
+    }
+}
+
 /* A task of the pool: one lane, with its own ISA-L stream and a chunk's
  * buffers. */
 static void compress_lane(void *arg, unsigned lane)
@@ -519,25 +558,28 @@ static void compress_lane(void *arg, unsigned lane)
             compress_fail(cp, rc);
             break;
         }
+        chunk_kept(cp, c);
     }
-    mem_free(lb.px);
-    mem_free(lb.split);
-    mem_free(lb.pred);
-    mem_free(lb.zl.level_buf);
-    mem_free(lb.scratch);
+    lane_free(&lb);
 }
 
 /* Every chunk compressed, by up to im->threads lanes of im->pool (the
- * calling thread's included). Returns 0 or the first failure. */
+ * calling thread's included), their bytes kept while they take at most
+ * keep (SIZE_MAX: all; *dropped, if not NULL, says whether some were not).
+ * Returns 0 or the first failure. */
 static int compress_chunks(const struct exrout_image *im, const struct exrout_rows *src,
-                           uint32_t lines, struct chunk *chunks, uint32_t nchunks)
+                           uint32_t lines, struct chunk *chunks, uint32_t nchunks, size_t keep,
+                           bool *dropped)
 {
-    struct compress cp = {im, src, lines, nchunks, chunks, 0, 0, 0};
+    struct compress cp = {im, src, lines, nchunks, chunks, 0, 0, 0, keep, 0, 0};
     atomic_init(&cp.next, 0);
     atomic_init(&cp.failed, 0);
+    atomic_init(&cp.kept, 0);
+    atomic_init(&cp.dropped, 0);
     unsigned lanes = im->threads < 1 ? 1 : im->threads;
     if (lanes > nchunks) lanes = nchunks;
     pool_for(im->pool, lanes, lanes, compress_lane, &cp);
+    if (dropped) *dropped = atomic_load(&cp.dropped);
     return atomic_load(&cp.failed) ? cp.rc : 0;
 }
 
@@ -605,7 +647,7 @@ int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *
         im->y0 > INT32_MAX - im->height)
         return EXROUT_NO_MEMORY;
     if (!exrout_available()) return EXROUT_NO_LIBRARY;
-    struct sink sk = {NULL, 0, 0, 0};
+    struct sink sk = {NULL, 0, 0, 0, SIZE_MAX, 0};
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = quiet;
     init.alloc_fn = mem_alloc;
@@ -627,7 +669,7 @@ int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *
     }
     int fill_rc = 0;
     if (r == EXR_ERR_SUCCESS && nchunks) {
-        fill_rc = compress_chunks(im, src, (uint32_t)lines, chunks, nchunks);
+        fill_rc = compress_chunks(im, src, (uint32_t)lines, chunks, nchunks, SIZE_MAX, NULL);
         if (fill_rc) r = EXR_ERR_UNKNOWN;
     }
     /* and written in order: the same bytes whichever thread compressed what */
@@ -647,5 +689,193 @@ int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *
     }
     *exr = sk.data;
     *len = sk.len;
+    return 0;
+}
+
+/* ---- the file, a piece at a time (exr.h, STREAMED) ----
+ *
+ * The library writes the header, each chunk, and at exr_finish the offset
+ * table after the header. A first pass compresses every chunk on the lanes
+ * (the chunks' bytes kept within keep, else only their lengths); the
+ * library is then given each chunk in order, with a stand-in of the same
+ * length where the bytes were not kept, into a sink that keeps the bytes
+ * before the first chunk (the header and the table) and counts the rest.
+ * The chunks follow as OpenEXR lays out a single-part scanline file: each
+ * its first line (int32), its size (int32), its bytes, compressed again
+ * one at a time on the calling thread. */
+struct exrout_stream {
+    struct exrout_image im;
+    struct exrout_rows src;
+    uint32_t lines, nchunks;
+    struct chunk *chunks; /* kept bytes (or NULL) and every chunk's length */
+    bool dropped;         /* the chunks' bytes were not kept */
+    char *prefix;         /* the file (kept), or its header and offset table */
+    size_t prefix_len, total;
+    bool prefix_out;
+    uint32_t cur;         /* the next chunk to write (dropped) */
+    struct compress again; /* compress_one's context for the second pass */
+    struct lane_bufs lb;
+};
+
+void exrout_stream_close(struct exrout_stream *s)
+{
+    if (!s) return;
+    for (uint32_t c = 0; s->chunks && c < s->nchunks; c++) mem_free(s->chunks[c].data);
+    mem_free(s->chunks);
+    mem_free(s->prefix);
+    lane_free(&s->lb);
+    mem_free(s);
+}
+
+int exrout_stream_open(const struct exrout_image *im, const struct exrout_rows *src, size_t keep,
+                       struct exrout_stream **out)
+{
+    *out = NULL;
+    if (!im || !src || !src->fill || im->width < 1 || im->height < 1 ||
+        (im->bits != 16 && im->bits != 32) || im->x0 > INT32_MAX - im->width ||
+        im->y0 > INT32_MAX - im->height)
+        return EXROUT_NO_MEMORY;
+    if (!exrout_available()) return EXROUT_NO_LIBRARY;
+    struct exrout_stream *s = mem_calloc(1, sizeof *s);
+    if (!s) return EXROUT_NO_MEMORY;
+    s->im = *im;
+    s->src = *src;
+    struct sink sk = {NULL, 0, 0, 0, SIZE_MAX, 0};
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.error_handler_fn = quiet;
+    init.alloc_fn = mem_alloc;
+    init.free_fn = mem_free;
+    init.user_data = &sk;
+    init.write_fn = sink_write;
+    exr_context_t ctxt = NULL;
+    int part = 0;
+    exr_result_t r = lib.exr_start_write(&ctxt, "phongd.exr", EXR_WRITE_FILE_DIRECTLY, &init);
+    if (r == EXR_ERR_SUCCESS) r = write_header(ctxt, &s->im, &part);
+    int32_t lines = 16;
+    if (r == EXR_ERR_SUCCESS) r = lib.exr_get_scanlines_per_chunk(ctxt, part, &lines);
+    if (r == EXR_ERR_SUCCESS && lines < 1) r = EXR_ERR_INVALID_ARGUMENT;
+    size_t header = sk.len;
+    s->lines = (uint32_t)lines;
+    s->nchunks = r == EXR_ERR_SUCCESS ? (im->height + s->lines - 1) / s->lines : 0;
+    s->chunks = s->nchunks ? mem_calloc(s->nchunks, sizeof *s->chunks) : NULL;
+    if (s->nchunks && !s->chunks) {
+        r = EXR_ERR_OUT_OF_MEMORY;
+        s->nchunks = 0;
+    }
+    int fill_rc = 0;
+    if (r == EXR_ERR_SUCCESS) {
+        fill_rc = compress_chunks(&s->im, &s->src, s->lines, s->chunks, s->nchunks, keep, &s->dropped);
+        if (fill_rc) r = EXR_ERR_UNKNOWN;
+    }
+    /* the chunks not kept: a stand-in of the longest one's size, never
+     * read (the sink keeps nothing past the offset table) */
+    void *stand_in = NULL;
+    if (r == EXR_ERR_SUCCESS && s->dropped) {
+        uint64_t longest = 1;
+        for (uint32_t c = 0; c < s->nchunks; c++)
+            if (s->chunks[c].len > longest) longest = s->chunks[c].len;
+        for (uint32_t c = 0; c < s->nchunks; c++) {
+            mem_free(s->chunks[c].data);
+            s->chunks[c].data = NULL;
+        }
+        sk.limit = header + (size_t)8 * s->nchunks;
+        if (!(stand_in = mem_calloc(1, (size_t)longest))) r = EXR_ERR_OUT_OF_MEMORY;
+    }
+    for (uint32_t c = 0; c < s->nchunks && r == EXR_ERR_SUCCESS; c++)
+        r = lib.exr_write_scanline_chunk(ctxt, part, (int)(im->y0 + c * s->lines),
+                                         s->chunks[c].data ? s->chunks[c].data : stand_in,
+                                         s->chunks[c].len);
+    mem_free(stand_in);
+    if (ctxt) {
+        exr_result_t f = lib.exr_finish(&ctxt);
+        if (r == EXR_ERR_SUCCESS) r = f;
+    }
+    if (!s->dropped)
+        for (uint32_t c = 0; c < s->nchunks; c++) {
+            mem_free(s->chunks[c].data); /* in the file now */
+            s->chunks[c].data = NULL;
+        }
+    s->prefix = sk.data;
+    s->prefix_len = sk.len;
+    s->total = sk.total;
+    /* the table right after the header, every byte before the first chunk
+     * written: what the chunks written after it assume */
+    if (r == EXR_ERR_SUCCESS && !sk.oom && s->dropped && sk.len != sk.limit) r = EXR_ERR_UNKNOWN;
+    if (r != EXR_ERR_SUCCESS || sk.oom) {
+        exrout_stream_close(s);
+        return fill_rc ? fill_rc : EXROUT_NO_MEMORY;
+    }
+    s->again = (struct compress){&s->im, &s->src, s->lines, s->nchunks, s->chunks, 0, 0, 0, SIZE_MAX, 0, 0};
+    *out = s;
+    return EXROUT_OK;
+}
+
+size_t exrout_stream_length(const struct exrout_stream *s)
+{
+    return s->total;
+}
+
+bool exrout_stream_kept(const struct exrout_stream *s)
+{
+    return !s->dropped;
+}
+
+size_t exrout_stream_memory(const struct exrout_stream *s)
+{
+    size_t n = sizeof *s + s->nchunks * sizeof *s->chunks + (s->prefix_out ? 0 : s->prefix_len);
+    if (s->dropped && s->cur < s->nchunks) {
+        /* a chunk's buffers, whether or not one is under way */
+        const struct exrout_image *im = &s->im;
+        size_t band = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8) * s->lines;
+        n += 4 * band + ISAL_DEF_LVL1_DEFAULT + s->src.scratch_bytes * s->lines;
+    }
+    return n;
+}
+
+static void put_le32(unsigned char *p, uint32_t v)
+{
+    for (int i = 0; i < 4; i++) p[i] = (unsigned char)(v >> 8 * i);
+}
+
+int exrout_stream_next(struct exrout_stream *s, struct body *out, size_t want)
+{
+    size_t start = out->len;
+    if (!s->prefix_out) {
+        if (body_append(out, s->prefix, s->prefix_len) != BODY_OK) return EXROUT_NO_MEMORY;
+        s->prefix_out = true;
+        mem_free(s->prefix);
+        s->prefix = NULL;
+    }
+    while (s->dropped && s->cur < s->nchunks && out->len - start < want) {
+        const struct exrout_image *im = &s->im;
+        uint32_t c = s->cur;
+        if (!s->lb.px) {
+            size_t band = (size_t)im->width * (im->alpha ? 4 : 3) * (im->bits / 8) * s->lines;
+            size_t sb = s->src.scratch_bytes;
+            if (!(s->lb.px = mem_alloc(band)) || !(s->lb.split = mem_alloc(band)) ||
+                !(s->lb.pred = mem_alloc(band)) || !(s->lb.zl.level_buf = mem_alloc(ISAL_DEF_LVL1_DEFAULT)) ||
+                (sb && !(s->lb.scratch = mem_alloc(sb * s->lines))))
+                return EXROUT_NO_MEMORY;
+        }
+        uint64_t len = s->chunks[c].len;
+        int rc = compress_one(&s->again, c, &s->lb);
+        if (rc) return rc;
+        struct chunk *ck = &s->chunks[c];
+        /* the same rows compress to the same bytes: another length is a
+         * bug, never sent as this file */
+        unsigned char rec[8];
+        put_le32(rec, (uint32_t)(int32_t)(im->y0 + c * s->lines));
+        put_le32(rec + 4, (uint32_t)ck->len);
+        rc = ck->len != len ? EXROUT_NO_MEMORY
+             : body_append(out, rec, 8) != BODY_OK || body_append(out, ck->data, (size_t)ck->len) != BODY_OK
+                 ? EXROUT_NO_MEMORY
+                 : 0;
+        mem_free(ck->data);
+        ck->data = NULL;
+        ck->len = len;
+        if (rc) return rc;
+        s->cur++;
+    }
+    if (s->dropped && s->cur >= s->nchunks && s->lb.px) lane_free(&s->lb);
     return 0;
 }

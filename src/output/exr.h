@@ -94,6 +94,48 @@ int exrout_encode(const struct exrout_image *im, const void *pixels, char **exr,
 int exrout_encode_rows(const struct exrout_image *im, const struct exrout_rows *src, char **exr,
                        size_t *len);
 
+/* STREAMED: exrout_encode_rows' bytes a piece at a time, for an answer
+ * sent while it is made. The offset table (every chunk's offset, so every
+ * compressed chunk's size) comes before the chunks, so the file cannot
+ * start before every chunk is compressed:
+ *
+ *   struct exrout_stream *s;
+ *   if (exrout_stream_open(&im, &src, keep, &s) != EXROUT_OK) ...  // first pass
+ *   size_t total = exrout_stream_length(s);                       // known now
+ *   struct body b; body_init(&b, SIZE_MAX - 1);
+ *   do { b.len = 0; rc = exrout_stream_next(s, &b, 65536); send(b.data, b.len); }
+ *   while (rc == 0 && b.len);
+ *   body_free(&b); exrout_stream_close(s);
+ *
+ * exrout_stream_open compresses every chunk (on im's pool and threads, as
+ * exrout_encode_rows does) and keeps their bytes while they take at most
+ * keep in all (SIZE_MAX: always; then the stream holds the whole file);
+ * past it none is kept, only each chunk's length, and each chunk is made
+ * and compressed again from src when exrout_stream_next reaches it, on the
+ * calling thread: src is read twice and must give the same rows both
+ * times. Returns EXROUT_OK with *s set, else as exrout_encode_rows with *s
+ * NULL. The stream holds copies of im and src (what they point to must
+ * outlive it). */
+struct exrout_stream;
+struct body; /* util/body.h */
+int exrout_stream_open(const struct exrout_image *im, const struct exrout_rows *src, size_t keep,
+                       struct exrout_stream **s);
+/* The file's total bytes. */
+size_t exrout_stream_length(const struct exrout_stream *s);
+/* Whether the first pass kept every chunk (nothing is compressed twice). */
+bool exrout_stream_kept(const struct exrout_stream *s);
+/* The bytes the stream holds now (the header and offset table until they
+ * are out, a chunk's buffers), for a caller's memory bound. */
+size_t exrout_stream_memory(const struct exrout_stream *s);
+/* Appends the file's next bytes to out: at least want of them (the header
+ * and table, or whole chunks: one chunk at most past want), or all that is
+ * left. EXROUT_OK with nothing appended: the file is complete. Else a
+ * fill's value or EXROUT_NO_MEMORY (out of memory, or a chunk compressed
+ * again to another size), and the file cannot be finished. */
+int exrout_stream_next(struct exrout_stream *s, struct body *out, size_t want);
+/* Frees the stream, at any point. NULL is a no-op. */
+void exrout_stream_close(struct exrout_stream *s);
+
 /* The IEEE 754 binary16 bit pattern nearest v (round to nearest, ties to
  * even), from the double directly (no detour through float, which could
  * round twice): 65520 and above is +inf, below 2^-14 subnormal. For v >= 0

@@ -26,6 +26,7 @@
 #include "output/intensities.h"
 #include "output/pngout.h"
 #include "util/alloc.h"
+#include "util/body.h"
 #include "util/pool.h"
 
 /* Samples x lights below which a band of rows stays on one thread of a
@@ -154,7 +155,14 @@ enum pipeline_result pipeline_render_rows(const struct pipeline_job *job, uint32
 
 /* ---- the pipeline ---- */
 
-enum stage { STAGE_START, STAGE_SLICES, STAGE_PIECES, STAGE_DONE, STAGE_FAILED };
+enum stage { STAGE_START, STAGE_SLICES, STAGE_STREAM, STAGE_PIECES, STAGE_DONE, STAGE_FAILED };
+
+/* A row source's rows (PNG codes, or EXR's linear doubles packed to half or
+ * float), on whichever thread of the encoder asks. */
+struct source {
+    struct pipeline *p;
+    bool split; /* fewer parts than threads: each band's rows over the pool too */
+};
 
 struct pipeline {
     struct pipeline_job job;
@@ -170,9 +178,12 @@ struct pipeline {
     double busy;          /* seconds spent in pipeline_next */
     _Atomic uint64_t shaded;
     _Atomic int used;     /* the path the core reports */
-    /* PNG, EXR: the file, handed out in slices */
+    /* PNG, EXR: the file, handed out in slices, or its encoder's stream */
     char *file;
     size_t len, pos;
+    struct source src;           /* the streams' rows */
+    struct pngout_stream *png;   /* STAGE_STREAM: the file a part at a time */
+    struct exrout_stream *exr;   /* or a chunk at a time */
     /* intensities: the numbers, then the text's pieces */
     double (*buf)[3];
     struct phong_terms terms;
@@ -182,13 +193,6 @@ struct pipeline {
     struct pipeline_block window[MAX_WINDOW];
     unsigned wpos, wlen;
     size_t sent; /* bytes handed out so far */
-};
-
-/* A row source's rows (PNG codes, or EXR's linear doubles packed to half or
- * float), on whichever thread of the encoder asks. */
-struct source {
-    struct pipeline *p;
-    bool split; /* fewer parts than threads: each band's rows over the pool too */
 };
 
 static int fill_band(struct source *src, enum phong_output output, uint32_t y, uint32_t n, void *dst,
@@ -224,6 +228,13 @@ static int exr_fill(void *ctx, uint32_t y, uint32_t n, void *dst, size_t stride,
     if (r == FILL_GO)
         for (uint32_t k = 0; k < n; k++)
             exrout_pack(lin + vals * k, vals, im->bit_depth, (char *)dst + stride * k);
+    return r;
+}
+
+static enum pipeline_result fail(struct pipeline *p, enum pipeline_result r)
+{
+    p->stage = STAGE_FAILED;
+    p->failure = r;
     return r;
 }
 
@@ -264,6 +275,115 @@ static enum pipeline_result make_exr(struct pipeline *p)
     if (r == EXROUT_OK) return PIPELINE_DONE;
     if (r == EXROUT_NO_LIBRARY) return PIPELINE_NO_EXR_LIBRARY;
     return r > 0 ? fill_result(r) : PIPELINE_NO_MEMORY;
+}
+
+/* The first pass of a pulled PNG or EXR (pipeline.h, pipeline_prepare):
+ * every part or chunk encoded, their bytes kept within job.keep_bytes. Kept:
+ * the file whole, sliced as pipeline_run's; else the encoder's stream,
+ * which encodes each part or chunk again when its blocks are asked for,
+ * its rows split over the pool (one part or chunk at a time). */
+static enum pipeline_result open_stream(struct pipeline *p)
+{
+    const struct phong_image *im = &p->job.scene->image;
+    size_t keep = p->job.keep_bytes;
+    int r;
+    p->src.p = p;
+    if (p->job.format == PIPELINE_PNG) {
+        struct pngout_image pim = {NULL, im->region[2], im->region[3], im->bit_depth, im->alpha,
+                                   im->encoding == PHONG_ENCODING_SRGB};
+        struct pngout_params pp = pngout_default_params(im->bit_depth);
+        pp.threads = p->threads;
+        pp.pool = p->pool;
+        p->src.split = p->threads > 1 && pngout_parts(&pim, &pp) < p->threads;
+        struct pngout_rows rows = {png_fill, &p->src};
+        r = pngout_stream_open(&pim, &rows, &pp, keep, &p->png);
+        if (r == 0 && is_set(p->job.cancel)) r = FILL_CANCELLED;
+        if (r) return fill_result(r);
+        p->len = pngout_stream_length(p->png);
+    } else {
+        struct exrout_image ei = {im->region[2], im->region[3], im->region[0], im->region[1], im->width,
+                                  im->height, im->bit_depth, im->alpha, p->threads, p->pool};
+        uint32_t chunks = (im->region[3] + EXR_CHUNK_ROWS - 1) / EXR_CHUNK_ROWS;
+        p->src.split = p->threads > 1 && chunks < p->threads;
+        struct exrout_rows rows = {exr_fill, &p->src, phong_row_bytes(p->job.scene, PHONG_OUTPUT_LINEAR)};
+        r = exrout_stream_open(&ei, &rows, keep, &p->exr);
+        if (r == EXROUT_OK && is_set(p->job.cancel)) r = FILL_CANCELLED;
+        if (r == EXROUT_NO_LIBRARY) return PIPELINE_NO_EXR_LIBRARY;
+        if (r) return r > 0 ? fill_result(r) : PIPELINE_NO_MEMORY;
+        p->len = exrout_stream_length(p->exr);
+    }
+    bool kept = p->png ? pngout_stream_kept(p->png) : exrout_stream_kept(p->exr);
+    if (kept) {
+        struct body b;
+        body_init(&b, SIZE_MAX - 1);
+        r = body_reserve(&b, p->len, NULL) ? 0 : -1;
+        if (!r) r = p->png ? pngout_stream_next(p->png, &b, SIZE_MAX) : exrout_stream_next(p->exr, &b, SIZE_MAX);
+        pngout_stream_close(p->png);
+        exrout_stream_close(p->exr);
+        p->png = NULL;
+        p->exr = NULL;
+        if (r || b.len != p->len) {
+            body_free(&b);
+            return PIPELINE_NO_MEMORY;
+        }
+        p->file = body_take(&b, &p->len);
+        p->stage = STAGE_SLICES;
+        return PIPELINE_DONE;
+    }
+    /* one part or chunk at a time from here on: its rows over the pool */
+    p->src.split = p->threads > 1;
+    p->stage = STAGE_STREAM;
+    return PIPELINE_DONE;
+}
+
+/* The next block of the encoder's stream: about block_bytes (a part's or a
+ * chunk's encoding may take it past). */
+static enum pipeline_result next_streamed(struct pipeline *p, struct pipeline_block *b)
+{
+    if (is_set(p->job.cancel)) return fail(p, PIPELINE_CANCELLED);
+    struct body out;
+    body_init(&out, SIZE_MAX - 1);
+    int r = p->png ? pngout_stream_next(p->png, &out, p->job.block_bytes)
+                   : exrout_stream_next(p->exr, &out, p->job.block_bytes);
+    if (r == 0 && is_set(p->job.cancel)) r = FILL_CANCELLED;
+    if (r) {
+        body_free(&out);
+        return fail(p, r > 0 ? fill_result(r) : PIPELINE_NO_MEMORY);
+    }
+    if (out.len == 0) {
+        body_free(&out);
+        if (p->sent != p->len) return fail(p, PIPELINE_NO_MEMORY); /* never: the length said */
+        p->stage = STAGE_DONE;
+        return PIPELINE_DONE;
+    }
+    b->data = body_take(&out, &b->len);
+    return PIPELINE_BLOCK;
+}
+
+enum pipeline_result pipeline_prepare(struct pipeline *p)
+{
+    if (p->stage == STAGE_FAILED) return p->failure;
+    if (p->stage != STAGE_START) return PIPELINE_DONE;
+    double t = now();
+    p->caller = pthread_self();
+    enum pipeline_result r = PIPELINE_DONE;
+    if (p->job.format != PIPELINE_INTENSITIES) {
+        r = is_set(p->job.cancel) ? PIPELINE_CANCELLED : open_stream(p);
+        if (r != PIPELINE_DONE) fail(p, r);
+    }
+    p->busy += now() - t;
+    return r;
+}
+
+bool pipeline_take(struct pipeline *p, char **body, size_t *len)
+{
+    if (p->stage != STAGE_SLICES || p->pos != 0) return false;
+    *body = p->file;
+    *len = p->len;
+    p->file = NULL;
+    p->sent = p->pos = p->len;
+    p->stage = STAGE_DONE;
+    return true;
 }
 
 /* ---- the points ---- */
@@ -391,13 +511,6 @@ enum pipeline_result pipeline_open(const struct pipeline_job *job, struct pipeli
     p->stage = STAGE_START;
     *out = p;
     return PIPELINE_DONE;
-}
-
-static enum pipeline_result fail(struct pipeline *p, enum pipeline_result r)
-{
-    p->stage = STAGE_FAILED;
-    p->failure = r;
-    return r;
 }
 
 /* The work before the first byte: the whole file (PNG, EXR), or the
@@ -547,12 +660,13 @@ static enum pipeline_result next_block(struct pipeline *p, struct pipeline_block
             p->stage = STAGE_PIECES;
             return next_piece(p, b);
         }
-        enum pipeline_result r = produce(p);
+        /* PNG, EXR: the first pass, then the kept file or the stream */
+        enum pipeline_result r = is_set(p->job.cancel) ? PIPELINE_CANCELLED : open_stream(p);
         if (r != PIPELINE_DONE) return fail(p, r);
-        p->stage = STAGE_SLICES;
-        return next_slice(p, b);
+        return p->stage == STAGE_SLICES ? next_slice(p, b) : next_streamed(p, b);
     }
     case STAGE_SLICES: return next_slice(p, b);
+    case STAGE_STREAM: return next_streamed(p, b);
     case STAGE_PIECES: return next_piece(p, b);
     case STAGE_DONE: return PIPELINE_DONE;
     case STAGE_FAILED: break;
@@ -575,12 +689,16 @@ size_t pipeline_length(const struct pipeline *p)
 {
     if (p->job.format == PIPELINE_INTENSITIES)
         return p->stage == STAGE_DONE ? p->sent : PIPELINE_LENGTH_UNKNOWN;
-    return p->stage == STAGE_SLICES || p->stage == STAGE_DONE ? p->len : PIPELINE_LENGTH_UNKNOWN;
+    return p->stage == STAGE_SLICES || p->stage == STAGE_STREAM || p->stage == STAGE_DONE
+               ? p->len
+               : PIPELINE_LENGTH_UNKNOWN;
 }
 
 size_t pipeline_memory(const struct pipeline *p)
 {
-    size_t n = sizeof *p + p->len;
+    size_t n = sizeof *p + (p->file ? p->len : 0);
+    if (p->png) n += pngout_stream_memory(p->png);
+    if (p->exr) n += exrout_stream_memory(p->exr);
     if (p->job.format == PIPELINE_INTENSITIES) {
         n += p->job.npoints * sizeof *p->job.points;
         if (p->buf) n += p->job.npoints * (p->job.terms ? 5 : 1) * sizeof *p->buf;
@@ -614,6 +732,8 @@ void pipeline_close(struct pipeline *p)
     if (!p) return;
     for (unsigned i = p->wpos; i < p->wlen; i++) mem_free(p->window[i].data);
     mem_free(p->file);
+    pngout_stream_close(p->png);
+    exrout_stream_close(p->exr);
     mem_free(p->buf);
     pool_destroy(p->own);
     mem_free(p);

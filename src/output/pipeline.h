@@ -55,8 +55,14 @@
  * offset table both record lengths before the data they describe, so the
  * bytes of those two formats (which must stay today's: ETags, golden files)
  * can only start once every part is compressed: the first pipeline_next()
- * renders and compresses the whole image (holding the compressed bytes, not
- * the pixels), and the blocks after it are cut from that. Intensities stream
+ * (or pipeline_prepare()) renders and compresses the whole image, keeping
+ * the compressed parts (PNG) or chunks (EXR) while they take at most
+ * job.keep_bytes. Kept, the blocks are cut from the file. Past it nothing
+ * is kept but each part's or chunk's length, and each block renders and
+ * compresses its part's rows or its chunks again when it is asked for (the
+ * same bytes: the encoders' parts and chunks are fixed by the image, not by
+ * the threads): twice the work, for a bound of a part's rows or a chunk,
+ * not the file. pipeline_run makes the file once. Intensities stream
  * for real, with no array of the numbers: the text is set by set (rgb, then
  * each term over every point), so each block's points are shaded when it is
  * printed, a window of blocks at a time on the pool. Before the first
@@ -67,7 +73,8 @@
  * bytes: a point's numbers do not depend on what it is shaded with).
  *
  * LENGTH. pipeline_length() gives the answer's total size once it is known:
- * for PNG and EXR from the first block on (PIPELINE_LENGTH_UNKNOWN before),
+ * for PNG and EXR from the first block (or pipeline_prepare) on
+ * (PIPELINE_LENGTH_UNKNOWN before),
  * for intensities only after PIPELINE_DONE. A streaming HTTP layer sends
  * Content-Length when it is known by the time the headers go, else chunked.
  *
@@ -92,7 +99,10 @@
  *
  * This header is the stable interface for the streaming HTTP layer (issue
  * 22); a change to it is noted here: pipeline_memory() added (the
- * streaming layer charges a stream's memory to --max-answer-memory). The
+ * streaming layer charges a stream's memory to --max-answer-memory);
+ * keep_bytes extended to PNG and EXR, pipeline_prepare() and
+ * pipeline_take() added (the handler makes an image whole when it fits and
+ * streams it otherwise). The
  * handler can hand a render's or intensities' pipeline to that layer
  * instead of running it: service/handler.h, handler_env.stream and handler_response.stream.
  */
@@ -142,11 +152,15 @@ struct pipeline_job {
     struct pool *pool;               /* whose threads (NULL: the calling thread alone) */
     const atomic_int *cancel;        /* NULL, or a flag any thread may set */
     size_t block_bytes;              /* the blocks' size hint (0: PIPELINE_BLOCK_BYTES) */
-    size_t keep_bytes;               /* PIPELINE_INTENSITIES, pulled with pipeline_next:
+    size_t keep_bytes;               /* pulled with pipeline_next: PIPELINE_INTENSITIES,
                                         the numbers (24 bytes a point a set) are shaded
                                         once and kept while they take at most this many
                                         bytes; past it none is kept, and each block shades
-                                        its points again as it is printed (0: never kept) */
+                                        its points again as it is printed. PNG, EXR: the
+                                        compressed file is kept while it takes at most
+                                        this; past it each block is rendered and
+                                        compressed again (WHAT EACH FORMAT HOLDS). 0:
+                                        never kept */
 };
 
 #define PIPELINE_BLOCK_BYTES ((size_t)64 * 1024)
@@ -181,6 +195,19 @@ enum pipeline_result pipeline_open(const struct pipeline_job *job, struct pipeli
 /* The next block (see the top): PIPELINE_BLOCK with *block filled, else
  * PIPELINE_DONE or a failure, with *block = {NULL, 0}. */
 enum pipeline_result pipeline_next(struct pipeline *p, struct pipeline_block *block);
+
+/* PNG and EXR: the work before the first byte (the first pass above),
+ * done now, under the job's flag, on the calling thread and the job's pool;
+ * the first pipeline_next() does it when this was not called. PIPELINE_DONE,
+ * or the failure pipeline_next() would give (and gives from then on). A
+ * no-op for intensities and after the first call. */
+enum pipeline_result pipeline_prepare(struct pipeline *p);
+
+/* After pipeline_prepare, when the file was kept whole (it fit
+ * job.keep_bytes): moves it to the caller (mem_alloc'd, *len bytes; the
+ * bytes pipeline_run gives) and returns true; the pipeline is then done.
+ * false otherwise (the file is to be pulled block by block). */
+bool pipeline_take(struct pipeline *p, char **body, size_t *len);
 
 /* The answer's total bytes, or PIPELINE_LENGTH_UNKNOWN (see LENGTH). */
 size_t pipeline_length(const struct pipeline *p);

@@ -612,11 +612,18 @@ size_t pngout_stream_memory(const struct pngout_stream *s)
 {
     size_t n = sizeof *s;
     for (unsigned i = 0; i < s->nparts; i++) n += s->parts[i].out.cap;
-    if (s->running) {
-        /* the block, the band, ISA-L's stream and level buffer */
-        size_t rows = s->run.rows_per_block;
-        n += 2 * rows * (s->run.stride + 1) + s->run.stride + sizeof(struct isal_zstream) +
-             ISAL_DEF_LVL3_DEFAULT;
+    if (atomic_load(&s->dropped) && s->phase != PHASE_DONE) {
+        /* what a part deflated again holds, whether or not one is under
+         * way: the block, the band, and ISA-L's stream and level buffer
+         * (or zlib's state, some 256 KiB at level 9) */
+        size_t stride = (size_t)s->im.width * (s->im.alpha ? 4 : 3) * (s->im.bit_depth / 8);
+        size_t rows = (256 * 1024) / (stride + 1);
+        if (rows < 1) rows = 1;
+        bool isal = s->pp.engine == PNGOUT_ENGINE_ISAL && s->pp.level >= 0 && s->pp.level <= 3;
+        static const uint32_t lbs[] = {ISAL_DEF_LVL0_DEFAULT, ISAL_DEF_LVL1_DEFAULT,
+                                       ISAL_DEF_LVL2_DEFAULT, ISAL_DEF_LVL3_DEFAULT};
+        n += 2 * rows * (stride + 1) + stride +
+             (isal ? sizeof(struct isal_zstream) + lbs[s->pp.level] : (size_t)320 * 1024);
     }
     return n;
 }

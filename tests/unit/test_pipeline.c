@@ -276,6 +276,105 @@ static void test_blocks(struct pool *pool)
     mem_free(pts);
 }
 
+/* A large PNG or EXR pulled block by block: kept whole (keep_bytes over the
+ * file), not kept (0), or kept until the budget runs out halfway: the same
+ * bytes as pipeline_run's, with 1 and 3 threads; not kept, the pipeline
+ * holds far less than the file while it streams (a part's rows or a
+ * chunk's, not the file), and pipeline_take gives the file only when it was
+ * kept. */
+static void test_streamed_images(struct pool *pool)
+{
+    int n = 0, bad = 0, small = 1, take = 1;
+    for (int v = 0; v < 4; v++) {
+        struct tscene t;
+        /* PNG 8 and 16 bit (16 parts each), EXR half and float (64 chunks) */
+        scene(&t, 1024, 1024, 1, 1);
+        struct phong_image *im = &t.s.image;
+        enum pipeline_format f = v < 2 ? PIPELINE_PNG : PIPELINE_EXR;
+        im->bit_depth = v == 0 ? 8 : v == 3 ? 32 : 16;
+        im->alpha = v % 2 == 1;
+        struct pipeline_job job = job_of(&t.s, f, 1, NULL);
+        char *whole;
+        size_t wlen;
+        if (pipeline_run(&job, &whole, &wlen, NULL) != PIPELINE_DONE) {
+            bad++;
+            continue;
+        }
+        const size_t keeps[] = {SIZE_MAX, 0, wlen / 2};
+        for (unsigned th = 1; th <= 3; th += 2)
+            for (unsigned ki = 0; ki < 3; ki++) {
+                job = job_of(&t.s, f, th, th > 1 ? pool : NULL);
+                job.keep_bytes = keeps[ki];
+                struct pipeline *p;
+                char *got = NULL;
+                size_t len = 0, cap = 0, most = 0;
+                int ok = pipeline_open(&job, &p) == PIPELINE_DONE && pipeline_prepare(p) == PIPELINE_DONE &&
+                         pipeline_length(p) == wlen;
+                if (ok && ki == 0) {
+                    char *b;
+                    size_t bl;
+                    take &= pipeline_take(p, &b, &bl) && bl == wlen && !memcmp(b, whole, wlen);
+                    mem_free(b);
+                } else if (ok) {
+                    char *b;
+                    size_t bl;
+                    take &= !pipeline_take(p, &b, &bl);
+                    struct pipeline_block blk;
+                    enum pipeline_result r;
+                    while ((r = pipeline_next(p, &blk)) == PIPELINE_BLOCK) {
+                        size_t m = pipeline_memory(p);
+                        if (m > most) most = m;
+                        if (len + blk.len > cap) {
+                            cap = (len + blk.len) * 2;
+                            char *np = realloc(got, cap);
+                            if (!np) abort();
+                            got = np;
+                        }
+                        memcpy(got + len, blk.data, blk.len);
+                        len += blk.len;
+                        mem_free(blk.data);
+                    }
+                    ok = r == PIPELINE_DONE && len == wlen && !memcmp(got, whole, wlen);
+                }
+                if (!ok) printf("# variant %d, %u threads, keep %zu: the streamed bytes differ\n", v, th, keeps[ki]);
+                bad += !ok;
+                n++;
+                free(got);
+                pipeline_close(p);
+            }
+        mem_free(whole);
+        /* not kept, what the pipeline holds does not grow with the image:
+         * the same width 4 times as tall holds as much (the EXR's offset
+         * table, 8 bytes a chunk, aside) while its file is far larger */
+        size_t most[2] = {0, 0}, flen[2] = {0, 0};
+        for (int k = 0; k < 2; k++) {
+            scene(&t, 1024, k ? 4096 : 1024, 1, 1);
+            im->bit_depth = v == 0 ? 8 : v == 3 ? 32 : 16;
+            im->alpha = v % 2 == 1;
+            job = job_of(&t.s, f, 1, NULL);
+            struct pipeline *p;
+            struct pipeline_block blk;
+            if (pipeline_open(&job, &p) != PIPELINE_DONE) continue;
+            while (pipeline_next(p, &blk) == PIPELINE_BLOCK) {
+                size_t m = pipeline_memory(p);
+                if (m > most[k]) most[k] = m;
+                flen[k] += blk.len;
+                mem_free(blk.data);
+            }
+            pipeline_close(p);
+        }
+        if (!(most[1] <= most[0] + 64 * 1024 && flen[1] > 2 * flen[0] && most[0] > 0)) {
+            printf("# variant %d: held %zu for a %zu-byte file, %zu for a %zu-byte one\n", v, most[0], flen[0],
+                   most[1], flen[1]);
+            small = 0;
+        }
+    }
+    checkf(bad == 0, "large PNG 8/16 bit and EXR half/float, kept, not kept and half kept: the blocks are "
+                     "pipeline_run's bytes (%d of %d differ)", bad, n);
+    check(take, "pipeline_take gives the file exactly when it was kept");
+    check(small, "not kept, what a streamed image holds does not grow with its height, its file does");
+}
+
 static void test_bad_jobs(void)
 {
     struct tscene t;
@@ -497,6 +596,7 @@ int main(void)
     }
     struct pool *pool = pool_create(2);
     check(pool != NULL, "a pool of two workers");
+    test_streamed_images(pool);
     test_bad_jobs();
     test_blocks(pool);
     test_no_memory(pool);
