@@ -496,13 +496,17 @@ int handler_stream_failed(const struct handler_env *env, struct handler_response
 }
 
 /* env->stream: the 200 with its pipeline opened on the scene (moved into
- * the response), the body left to the caller (handler.h, STREAMING). */
+ * the response), the body left to the caller (handler.h, STREAMING). A PNG
+ * or EXR is compressed first (pipeline_prepare, under the flag): one that
+ * fits env->stream_keep is answered whole, as without env->stream (cached,
+ * its length known); a larger one is streamed, each block made again. */
 static int open_stream(const struct handler_env *env, struct handler_response *rs, struct scene *sc,
-                       struct body *key, enum pipeline_format f, const double t01[2])
+                       struct body *key, enum pipeline_format f, const double t01[2],
+                       const char *type, const char *what)
 {
-    body_free(key); /* a streamed answer is not cached */
     struct scene *kept = mem_alloc(sizeof *kept);
     if (!kept) {
+        body_free(key);
         scene_free(sc);
         return oom(rs, "keeping the scene for its stream");
     }
@@ -510,10 +514,25 @@ static int open_stream(const struct handler_env *env, struct handler_response *r
     struct pipeline_job job = scene_job(env, kept, f);
     struct pipeline *p = NULL;
     if (pipeline_open(&job, &p) != PIPELINE_DONE) {
+        body_free(key);
         scene_free(kept);
         mem_free(kept);
         return oom(rs, "opening the answer's pipeline");
     }
+    if (f != PIPELINE_INTENSITIES) {
+        enum pipeline_result r = pipeline_prepare(p);
+        char *body = NULL;
+        size_t len = 0;
+        if (r != PIPELINE_DONE || pipeline_take(p, &body, &len)) {
+            struct pipeline_stats ps;
+            pipeline_stats(p, &ps);
+            pipeline_close(p);
+            scene_free(kept);
+            mem_free(kept);
+            return answer(env, rs, key, type, r, body, len, &ps, t01, what);
+        }
+    }
+    body_free(key); /* a streamed answer is not cached */
     rs->status = 200;
     rs->content_type = pipeline_content_type(p);
     rs->stream = p;
@@ -538,7 +557,7 @@ static int do_scene(const struct handler_env *env, const struct handler_request 
     static const char *const what[] = {"encoding the PNG", "rendering or encoding the EXR",
                                        "writing the intensities"};
     static const char *const type[] = {"image/png", "image/x-exr", "application/json"};
-    if (env->stream) return open_stream(env, rs, &sc, &key, f, t01);
+    if (env->stream) return open_stream(env, rs, &sc, &key, f, t01, type[f], what[f]);
     struct pipeline_job job = scene_job(env, &sc, f);
     char *body = NULL;
     size_t len = 0;

@@ -104,7 +104,9 @@ struct handler_env {
     size_t stream_keep;      /* a streamed intensities answer keeps its numbers (shading
                                 each point once) while they take at most this many bytes;
                                 past it each block shades its points again (pipeline.h's
-                                keep_bytes) */
+                                keep_bytes). A PNG or EXR whose compressed file fits it is
+                                answered whole (resp->body, cached); a larger one is
+                                streamed, each block rendered and compressed again */
 };
 
 /* One request. Nothing is owned; the strings are NUL-terminated, body need
@@ -152,7 +154,9 @@ struct handler_response {
      * and the other stages are pipeline_stats' once the body is done. A
      * failure of pipeline_next (the flag set, no memory) after blocks were
      * sent means the response is truncated and must be aborted. Such an
-     * answer is not put into the cache. NULL for every other response. */
+     * answer is not put into the cache. A PNG's or EXR's stream has been
+     * compressed once already: its length is known (pipeline_length), for
+     * a Content-Length. NULL for every other response. */
     struct pipeline *stream;
     struct scene *stream_scene; /* what stream reads; freed with the response */
 };

@@ -197,6 +197,21 @@ static void send_free(void *cls)
 #define HTTP_STREAM_QUEUE 4u
 #define HTTP_STREAM_MIN_BODY ((size_t)256 * 1024)
 
+/* Whether the answer to this request may be streamed: a large intensities
+ * POST over HTTP/1.1 (chunked: HTTP/1.0 has no chunks to tell a cut answer
+ * by), or a render's GET or POST, whose PNG or EXR is streamed only when its
+ * compressed file is over its share of --max-answer-memory (handler.h,
+ * stream_keep), with its length known, so over HTTP/1.0 too. Not a HEAD:
+ * it needs no body, and is made whole as before. */
+static bool http_streamable(enum handler_endpoint ep, const char *method, const char *version,
+                            size_t body_len)
+{
+    bool v11 = version && !strcmp(version, MHD_HTTP_VERSION_1_1);
+    if (ep == HANDLER_EP_INTENSITIES)
+        return !strcmp(method, "POST") && body_len >= HTTP_STREAM_MIN_BODY && v11;
+    return ep == HANDLER_EP_RENDER && (!strcmp(method, "GET") || !strcmp(method, "POST")) && version;
+}
+
 struct stream {
     pthread_mutex_t mu;
     struct http_server *s;
@@ -396,9 +411,11 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
          * Transfer-Encoding: chunked, which RFC 9112 §6.1 allows on a 304) */
         resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 64, &no_content, NULL, NULL);
     } else if (rs->stream && r->st && &r->st->rs == rs) {
-        /* chunked: the length is known only at the end */
-        resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, HTTP_SEND_BLOCK, &stream_read,
-                                                 r->st, &stream_gone);
+        /* chunked when the length is known only at the end (intensities);
+         * a PNG's or EXR's is known once it is compressed */
+        size_t total = pipeline_length(rs->stream);
+        resp = MHD_create_response_from_callback(total == PIPELINE_LENGTH_UNKNOWN ? MHD_SIZE_UNKNOWN : total,
+                                                 HTTP_SEND_BLOCK, &stream_read, r->st, &stream_gone);
         if (!resp) return MHD_NO; /* on_completed frees r->st */
         r->st = NULL;             /* the response's now */
         blocks = true;
@@ -936,8 +953,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     r->heavy = true;
     /* A large intensities answer is streamed as it is printed (see "streamed
      * answers" above); HTTP/1.0 has no chunks to tell a cut answer by */
-    if (r->ep == HANDLER_EP_INTENSITIES && !strcmp(method, "POST") && r->body.len >= HTTP_STREAM_MIN_BODY &&
-        version && !strcmp(version, MHD_HTTP_VERSION_1_1)) {
+    if (http_streamable(r->ep, method, version, r->body.len)) {
         r->st = stream_new(s, c, r);
         env.stream = r->st != NULL;
         /* a stream may keep its numbers within a quarter of the answers'
