@@ -493,6 +493,8 @@ static void measure_part(void *arg, unsigned i)
         if (atomic_load_explicit(&s->dropped, memory_order_relaxed)) pt->out.len = 0;
     }
     part_end(&pr);
+    /* not kept: the buffer goes now, not with the other parts' */
+    if (atomic_load(&s->dropped)) body_free(&pt->out);
     pt->adler = pr.adler;
     pt->nraw = pr.nraw;
     pt->rc = pr.rc;

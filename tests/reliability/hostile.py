@@ -14,6 +14,9 @@ Every wait is bounded; every thread stops by itself.
   slowloris PORT      headers trickled over many connections: 408, probes still pass
   deadline PORT       a request queued behind another: its deadline counts from its arrival
   memory PORT PID     a big answer and a refused big body: RSS stays within the bound
+  slowimg PORT PID W H BITS FORMAT THREADS MAX_ANSWER_MEMORY [REFERENCE]
+                      a large PNG or EXR read slowly: RSS grows by far less than
+                      the answer; the bytes are REFERENCE's (the file made whole)
 """
 import http.client
 import json
@@ -620,6 +623,101 @@ def cmd_slowbig(a):
               "RSS grew by %.1f MB while a %.1f MB answer was read slowly (bound: the request's "
               "points %.1f MB + its body %.1f MB + 24 MB, under a third of the answer)"
               % (grow, len(answer) / 1e6, numbers_mb, len(body) / 1e6))
+
+
+def image_scene(w, h, bits, fmt):
+    """A render whose compressed file is large: a lit sphere filling most
+    of the frame (a narrow field of view), RGBA, one sample a pixel."""
+    return {"sphere": {"radius": 1}, "camera": {"fov": 20},
+            "material": {"diffuse": [0.8, 0.2, 0.2], "specular": [0.4, 0.4, 0.4], "shininess": 60},
+            "lights": [{"type": "ambient", "color": [0.15, 0.15, 0.15]},
+                       {"type": "point", "position": [2, 3, 4]}],
+            "image": {"width": w, "height": h, "samples": 1, "bit_depth": bits, "alpha": True,
+                      "format": fmt, "encoding": "linear" if fmt == "exr" else "srgb"}}
+
+
+def cmd_slowimg(a):
+    """A large PNG or EXR read slowly: its compressed file is over the
+    stream's share of --max-answer-memory, so it is compressed once (the
+    lengths the header needs) and each block is made again as the client
+    reads it (api/CHOICES.md 53a): RSS grows by far less than the answer,
+    which is whole, and the bytes of the file made whole (REFERENCE, from
+    `phong render`)."""
+    port, pid, w, h, bits, fmt = int(a[0]), int(a[1]), int(a[2]), int(a[3]), int(a[4]), a[5]
+    threads, max_answer = int(a[6]), int(a[7])
+    ref = open(a[8], "rb").read() if len(a) > 8 and os.path.exists(a[8]) else None
+    name = "%s %d-bit %dx%d" % (fmt.upper(), bits, w, h)
+    base = rss_kb(pid)
+    body = json.dumps(image_scene(w, h, bits, fmt)).encode()
+    s = socket.create_connection(("127.0.0.1", port), timeout=120)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 65536)
+    s.sendall(b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+              b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    data = recv_head(s, time.monotonic() + 120)
+    head, _, rest = data.partition(b"\r\n\r\n")
+    say(head.startswith(b"HTTP/1.1 200"), "a %s render: %s" % (name, head.split(b"\r\n")[0].decode(errors="replace")))
+    length = None
+    for line in head.split(b"\r\n"):
+        if line.lower().startswith(b"content-length:"):
+            length = int(line.split(b":")[1])
+    say(length is not None, "%s: the streamed answer has a Content-Length (%s)" % (name, length))
+    # slowly: 64 KiB every 50 ms for 4 s, RSS sampled
+    buf = bytearray(rest)
+    slow_peak = rss_kb(pid)
+    t_end = time.monotonic() + 4
+    while time.monotonic() < t_end:
+        try:
+            buf += s.recv(65536)
+        except OSError:
+            break
+        slow_peak = max(slow_peak, rss_kb(pid))
+        time.sleep(0.05)
+    slow_read = len(buf)
+    s.settimeout(120)
+    t_end = time.monotonic() + 120
+    while length is not None and len(buf) < length and time.monotonic() < t_end:
+        try:
+            d = s.recv(1 << 20)
+        except OSError:
+            break
+        if not d:
+            break
+        buf += d
+    s.close()
+    answer = bytes(buf)
+    magic = b"\x89PNG\r\n\x1a\n" if fmt == "png" else b"\x76\x2f\x31\x01"
+    whole = length is not None and len(answer) == length and answer.startswith(magic)
+    if fmt == "png":
+        whole = whole and answer.endswith(b"IEND\xaeB`\x82")
+    say(whole, "%s: the answer is whole (%.1f MB, %s)" % (name, len(answer) / 1e6, fmt))
+    if ref is not None:
+        say(answer == ref, "%s: streamed, the bytes of the file made whole (%d bytes, `phong render`)"
+            % (name, len(ref)))
+    grow = (slow_peak - base) / 1024.0
+    # What the bound allows (api/CHOICES.md 52, a streamed image's A and
+    # the threads' W): a quarter of --max-answer-memory kept during the
+    # first pass, each compressing thread's buffers (a PNG part's block of
+    # rows, band, ISA-L stream and level buffer and deflate output; an EXR
+    # chunk's rows three times, its doubles and ISA-L's), the queue's
+    # blocks, and 8 MB for the allocator's arenas. Not the answer: the file
+    # made whole holds it (and more), and is over this bound.
+    ch = 4
+    isal = 82384 + 282624
+    if fmt == "exr":
+        lane = 3 * w * ch * bits // 8 * 16 + 16 * w * ch * 8 + isal
+    else:
+        stride = w * ch * bits // 8
+        lane = 2 * 256 * 1024 + stride + isal + 320 * 1024
+    bound_mb = (max_answer / 4 + threads * lane + 4 * 320 * 1024) / 1e6 + 8
+    key = "%s%d" % (fmt, bits)
+    fig(key + "_answer_mb", "%.1f" % (len(answer) / 1e6))
+    fig(key + "_rss_growth_while_read_slowly_mb", "%.1f" % grow)
+    fig(key + "_bound_mb", "%.1f" % bound_mb)
+    fig(key + "_slow_phase_read_mb", "%.1f" % (slow_read / 1e6))
+    judge_rss(pid, grow < bound_mb and grow < len(answer) / 1e6,
+              "%s: RSS grew by %.1f MB while a %.1f MB answer was read slowly (bound: a quarter of "
+              "--max-answer-memory, %d threads' compression buffers, the queue and 8 MB: %.1f MB; "
+              "under the answer)" % (name, grow, len(answer) / 1e6, threads, bound_mb))
 
 
 def cmd_cut(a):

@@ -15,6 +15,10 @@
 #   slowbig    intensities with terms for 10^6 points, read slowly: RSS grows by
 #              the request's numbers and a few blocks, not by the answer
 #              (finding 5: the answer is streamed as it is printed)
+#   slowimg    a 4096^2 EXR float and a 4096^2 16-bit PNG read slowly: RSS grows
+#              by far less than the answer, whose bytes are `phong render`'s
+#              (finding 5: compressed once for the lengths, then made again
+#              block by block as the client reads)
 #   cut        a stream the server cannot finish (SIGTERM, a slow reader) ends
 #              without its final chunk: never a short answer passed as whole
 #   memory     a refused 8 MB body gives its memory back (finding 5)
@@ -69,6 +73,18 @@ part refusals --threads 1 --auth-token-file "$TMP/tokens" --auth-fail-limit 0 --
 part slowup --threads 2 --max-inflight 2 --min-rate 100 --min-rate-window 2 --cache-bytes 0 -- @PORT 3
 part slowdown --threads 2 --max-inflight 1 --min-rate 100000 --min-rate-window 2 --max-answer-memory 4M --cache-bytes 0 -- @PORT 100000
 part slowbig --threads 2 --max-body 32M --max-body-memory 64M --max-points 1000000 --max-work 64G --cache-bytes 0 -- @PORT @PID 1000000
+# the references: the same files made whole by the one-shot
+PHONG=${PHONG:-${B:-build}/phong}
+for img in "4096 2048 32 exr 8388608" "4096 4096 16 png 4194304"; do
+    # shellcheck disable=SC2086
+    set -- $img
+    "$PY" -c 'import json, sys; sys.path.insert(0, sys.argv[1]); import hostile
+json.dump(hostile.image_scene(*map(int, sys.argv[2:5]), sys.argv[5]), sys.stdout)' "$HERE_REL" "$1" "$2" "$3" "$4" >"$TMP/img.json"
+    "$PHONG" render "$TMP/img.json" -o "$TMP/ref_$4$3" --max-pixels 4096x4096 2>/dev/null ||
+        echo "# slowimg: no reference from $PHONG"
+    part slowimg --threads 2 --max-pixels 4096x4096 --max-answer-memory "$5" --cache-bytes 0 -- \
+        @PORT @PID "$1" "$2" "$3" "$4" 2 "$5" "$TMP/ref_$4$3"
+done
 part memory --threads 2 --release-idle 1 --cache-bytes 0 -- @PORT @PID 400
 part openbody --threads 2 -- @PORT @PID
 part slowloris --threads 2 --header-timeout 2 --max-connections 40 -- @PORT 80 4
