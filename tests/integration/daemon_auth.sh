@@ -153,7 +153,12 @@ stop_daemon
 
 # token files refused at start-up (one line, exit 2) and on SIGHUP (the old tokens stay)
 refused() { # NAME: the daemon refuses $TMP/badtok
-    "$PHONGD" --port 0 --auth-token-file "$TMP/badtok" >/dev/null 2>"$TMP/e"; rc=$?
+    "$PHONGD" --port 0 --auth-token-file "$TMP/badtok" >/dev/null 2>"$TMP/e" & p=$!
+    # up to 60 s for it to give up: a daemon that takes the file runs on,
+    # and is a failure, not a hang of this suite (as it was against b017fca)
+    i=0; while kill -0 $p 2>/dev/null && [ $i -lt 1200 ]; do sleep 0.05; i=$((i + 1)); done
+    if kill -0 $p 2>/dev/null; then kill $p; wait $p; fail "$1: the daemon started with it"; return; fi
+    wait $p; rc=$?
     [ $rc = 2 ] && [ "$(wc -l <"$TMP/e")" = 1 ] && ok "$1: one line, exit 2 ($(cat "$TMP/e"))" || fail "$1: exit $rc: $(cat "$TMP/e")"
 }
 printf 'abc\000defghij0123456789abcdef0123456789\n' >"$TMP/badtok"; refused "a NUL byte in a token"
@@ -162,16 +167,23 @@ grep -q 'NUL' "$TMP/e" && ok "... the line names the NUL" || fail "NUL line: $(c
 printf 'short-token-of-31-chars-0123456\n' >"$TMP/badtok"; refused "a token of 31 characters"
 printf '%s\n' "$T1" >"$TMP/tokens"
 start_daemon --auth-token-file "$TMP/tokens" || { fail "daemon starts"; finish; exit 1; }
-for bad in nul short; do
-    if [ $bad = nul ]; then printf 'abc\000defghij0123456789abcdef0123456789\n' >"$TMP/tokens"
-    else printf 'short\n' >"$TMP/tokens"; fi
+for bad in nul long short; do
+    case $bad in
+        nul) printf 'abc\000defghij0123456789abcdef0123456789\n' >"$TMP/tokens" ;;
+        long) "$PY" -c 'print("x" * 300)' >"$TMP/tokens" ;;
+        *) printf 'short\n' >"$TMP/tokens" ;;
+    esac
     : >"$LOG.mark"; n0=$(wc -l <"$LOG")
     kill -HUP "$PID"; sleep 0.3
     c=$(code -H "Authorization: Bearer $T1" "$URL/metrics")
     [ "$c" = 200 ] && tail -n +$((n0 + 1)) "$LOG" | grep -q 'SIGHUP:.*the old tokens stay' \
         && ok "SIGHUP with a $bad token: refused, logged, the old token still works" || fail "SIGHUP $bad: $c $(tail -n 2 "$LOG")"
+    # asked while the NUL file is the one read last (after the next SIGHUP
+    # it would pass whatever the NUL did: it passed so against b017fca)
+    if [ $bad = nul ]; then
+        c=$(code -H "Authorization: Bearer abc" "$URL/metrics"); [ "$c" = 401 ] && ok "the prefix before the NUL is no token" || fail "abc accepted: $c"
+    fi
 done
-c=$(code -H "Authorization: Bearer abc" "$URL/metrics"); [ "$c" = 401 ] && ok "the prefix before the NUL is no token" || fail "abc accepted: $c"
 stop_daemon
 
 "$PHONGD" --port 0 --auth-token-file "$TMP/none" >/dev/null 2>"$TMP/e"; rc=$?

@@ -56,10 +56,6 @@ for v in tls1 tls1_1; do
     TLSFIG="$TLSFIG $v=$r"
     [ "$r" = refused ] && ok "openssl s_client -$v: refused" || fail "-$v handshake completed: $(grep -i 'protocol\|cipher' "$TMP/s.out" | head -n 3)"
 done
-r=$(hs -tls1_2 -cipher AES128-SHA); TLSFIG="$TLSFIG tls1_2/AES128-SHA=$r"
-[ "$r" = refused ] && ok "TLS 1.2 with AES128-SHA (RSA key exchange, no AEAD): refused" || fail "AES128-SHA accepted"
-r=$(hs -tls1_2 -cipher AES256-GCM-SHA384); TLSFIG="$TLSFIG tls1_2/AES256-GCM-SHA384=$r"
-[ "$r" = refused ] && ok "TLS 1.2 with AES256-GCM-SHA384 (RSA key exchange): refused" || fail "RSA key exchange accepted"
 r=$(hs -tls1_2 -cipher ECDHE-ECDSA-AES128-GCM-SHA256); TLSFIG="$TLSFIG tls1_2/ECDHE-ECDSA-AES128-GCM-SHA256=$r"
 [ "$r" = ok ] && ok "TLS 1.2 with ECDHE-ECDSA-AES128-GCM-SHA256: accepted" || fail "ECDHE-ECDSA AES-GCM refused: $(tail -n 5 "$TMP/s.out")"
 r=$(hs -tls1_2 -cipher ECDHE-ECDSA-CHACHA20-POLY1305); TLSFIG="$TLSFIG tls1_2/ECDHE-ECDSA-CHACHA20-POLY1305=$r"
@@ -67,6 +63,25 @@ r=$(hs -tls1_2 -cipher ECDHE-ECDSA-CHACHA20-POLY1305); TLSFIG="$TLSFIG tls1_2/EC
 r=$(hs -tls1_3); TLSFIG="$TLSFIG tls1_3=$r"
 [ "$r" = ok ] && ok "TLS 1.3: accepted" || fail "TLS 1.3 refused: $(tail -n 5 "$TMP/s.out")"
 stop_daemon || fail "the TLS daemon stops cleanly"
+# RSA key exchange needs an RSA key: with the ECDSA certificate above no
+# RSA suite can be negotiated whatever the priorities, so these checks
+# passed against b017fca (GnuTLS NORMAL), which took AES128-SHA; with an
+# RSA certificate they show what the priorities refuse, beside a
+# forward-secret RSA suite that is accepted (the certificate works)
+mkdir -p "$TMP/r"
+openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=localhost \
+    -addext 'subjectAltName=DNS:localhost,IP:127.0.0.1' -keyout "$TMP/r/key.pem" -out "$TMP/r/cert.pem" >/dev/null 2>&1 &&
+    chmod 600 "$TMP/r/key.pem" || fail "openssl makes an RSA certificate"
+start_daemon --quiet --tls-cert "$TMP/r/cert.pem" --tls-key "$TMP/r/key.pem" || fail "the RSA TLS daemon starts"
+r=$(hs -tls1_2 -cipher ECDHE-RSA-AES128-GCM-SHA256); TLSFIG="$TLSFIG rsa/tls1_2/ECDHE-RSA-AES128-GCM-SHA256=$r"
+[ "$r" = ok ] && ok "RSA certificate, TLS 1.2 with ECDHE-RSA-AES128-GCM-SHA256: accepted" || fail "ECDHE-RSA refused: $(tail -n 5 "$TMP/s.out")"
+r=$(hs -tls1_2 -cipher AES128-SHA); TLSFIG="$TLSFIG rsa/tls1_2/AES128-SHA=$r"
+[ "$r" = refused ] && ok "RSA certificate, TLS 1.2 with AES128-SHA (RSA key exchange, no AEAD): refused" || fail "AES128-SHA accepted: $(grep -i 'protocol\|cipher' "$TMP/s.out" | head -n 3)"
+r=$(hs -tls1_2 -cipher AES256-GCM-SHA384); TLSFIG="$TLSFIG rsa/tls1_2/AES256-GCM-SHA384=$r"
+[ "$r" = refused ] && ok "RSA certificate, TLS 1.2 with AES256-GCM-SHA384 (RSA key exchange): refused" || fail "RSA key exchange accepted: $(grep -i 'protocol\|cipher' "$TMP/s.out" | head -n 3)"
+r=$(hs -tls1_2 -cipher ECDHE-RSA-AES128-SHA); TLSFIG="$TLSFIG rsa/tls1_2/ECDHE-RSA-AES128-SHA=$r"
+[ "$r" = refused ] && ok "RSA certificate, TLS 1.2 with ECDHE-RSA-AES128-SHA (CBC, no AEAD): refused" || fail "a CBC suite accepted"
+stop_daemon || fail "the RSA TLS daemon stops cleanly"
 mkdir -p "${B:-build}/reliability"
 {
     echo "suite daemon_tls.sh"
@@ -111,5 +126,7 @@ bad "a key file its group can read (0640)" --tls-cert "$TMP/a/cert.pem" --tls-ke
 chmod 666 "$TMP/open.pem"
 bad "a world-writable key file" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/open.pem"
 bad "a --tls-priorities GnuTLS does not know" --tls-cert "$TMP/a/cert.pem" --tls-key "$TMP/a/key.pem" --tls-priorities 'NORMAL:+NO-SUCH-THING'
+# (exit 2 and one line is also what an unknown option gives: the line must be about the string)
+grep -q 'priority string' "$TMP/e" && ok "... the line names the priority string" || fail "priorities line: $(cat "$TMP/e")"
 
 finish
