@@ -126,7 +126,15 @@ info:
     rest is made). Should the server fail after the first byte (it is
     stopping, or out of memory), the connection is closed without the
     final chunk: the client sees an incomplete transfer, never a short
-    answer passed off as whole.
+    answer passed off as whole. A `/v1/render` PNG or EXR (GET or POST)
+    whose compressed file is over a quarter of `--max-answer-memory` is
+    streamed too, made again block by block as it is sent: it keeps its
+    `Content-Length` (the file is compressed once before the headers, for
+    the lengths its format puts first) and its bytes and `ETag`, is not
+    kept in the response cache, and has the same `Server-Timing` as a
+    streamed intensities answer; a failure after the first byte closes the
+    connection before `Content-Length` bytes. A smaller image, and every
+    HEAD, is answered whole as before.
 
     **Numbers.** Every number must be finite (`1e999` parses to infinity
     and is rejected); a number is an integer when its value is integral
@@ -777,9 +785,9 @@ components:
         intensities); with the response cache on (`--cache-bytes`),
         `cache;desc="miss"` after a computation, or only `parse;dur=…` and
         `cache;desc="hit"` for an answer from the cache (nothing shaded).
-        A streamed intensities answer (see the description's "Streamed
-        answers") has `parse;dur=…`, `first;dur=…` (until its first blocks
-        were ready) and `path;desc=…` only.
+        A streamed intensities answer or image (see the description's
+        "Streamed answers") has `parse;dur=…`, `first;dur=…` (until its
+        first blocks were ready) and `path;desc=…` only.
       schema:
         type: string
       example: parse;dur=0.041, shade;dur=0.512, encode;dur=0.388, path;desc=float

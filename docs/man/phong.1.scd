@@ -72,6 +72,9 @@ both, and have no effect on one request; their defaults are *phongd*'s:
 *--port* _N_, *PHONGD_PORT*
 	The daemon's port (8080).
 
+*--compute-nice* _N_, *PHONGD_COMPUTE_NICE*
+	How much nicer the daemon's compute threads run than its I/O thread (10).
+
 *--release-idle* _SECONDS_, *PHONGD_RELEASE_IDLE*
 	When the daemon returns kept memory (10).
 

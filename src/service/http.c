@@ -174,7 +174,9 @@ static void send_free(void *cls)
 /* ---- streamed answers ------------------------------------------------------
  *
  * A large intensities answer (a POST body of HTTP_STREAM_MIN_BODY and more,
- * HTTP/1.1) is not made whole: the compute thread that shades it pulls its
+ * HTTP/1.1), or a PNG or EXR whose compressed file is over its share of
+ * --max-answer-memory (http_streamable; its first pass is the handler's,
+ * handler.h stream_keep, and its length is known), is not made whole: the compute thread that shades it pulls its
  * first HTTP_STREAM_QUEUE blocks from the pipeline (output/pipeline.h) into
  * the stream's queue, gives its compute slot back and resumes the
  * connection; the I/O thread sends the headers (chunked) and then the
