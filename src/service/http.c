@@ -728,176 +728,245 @@ static enum MHD_Result finish(struct http_server *s, struct MHD_Connection *c, s
     return respond(s, c, r, rs, false);
 }
 
-static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
-                                  const char *method, const char *version,
-                                  const char *upload_data, size_t *upload_data_size,
-                                  void **con_cls)
+/* The first request on a connection takes it out of the "fresh" count.
+ * False when the guard answered 408 an instant ago: the request is not ours. */
+static bool connection_ours(struct http_server *s, struct MHD_Connection *c)
 {
-    struct http_server *s = cls;
-    struct req *r = *con_cls;
-    if (!r || !r->started) {
-        /* phase 1: the headers are in (on_uri made r, or ran out of memory) */
-        const union MHD_ConnectionInfo *ci =
-            MHD_get_connection_info(c, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
-        struct conn *cs = ci ? ci->socket_context : NULL;
-        if (cs && !cs->used) {
-            cs->used = true;
-            atomic_fetch_sub(&s->fresh, 1);
-        }
-        /* the guard answered 408 an instant ago: this request is not ours */
-        if (cs && !netguard_phase(s->guard, &cs->g, NETGUARD_BODY)) return MHD_NO;
-        if (!r) {
-            /* out of memory: a static 500 (MHD allocates the response itself) */
-            *con_cls = &oom_req;
-            struct MHD_Response *resp = MHD_create_response_from_buffer(
-                sizeof OOM_PROBLEM - 1, (void *)(uintptr_t)OOM_PROBLEM, MHD_RESPMEM_PERSISTENT);
-            if (!resp) return MHD_NO;
-            MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, "application/problem+json");
-            MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
-            enum MHD_Result ret = MHD_queue_response(c, 500, resp);
-            MHD_destroy_response(resp);
-            return ret;
-        }
-        r->started = true;
-        r->srv = s;
-        r->ep = handler_route(url);
-        snprintf(r->method, sizeof r->method, "%s", method);
-        snprintf(r->path, sizeof r->path, "%s", url);
-        const struct sockaddr *peer = client_addr(c);
-        addr_text(peer, r->client, sizeof r->client);
-        body_init(&r->body, s->cfg.limits.max_body);
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(c, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
+    struct conn *cs = ci ? ci->socket_context : NULL;
+    if (cs && !cs->used) {
+        cs->used = true;
+        atomic_fetch_sub(&s->fresh, 1);
+    }
+    return !cs || netguard_phase(s->guard, &cs->g, NETGUARD_BODY);
+}
 
-        /* the URL's length is known before anything else (and the
-         * connection's memory limit lets a URL of max_url reach here) */
-        if (r->url_len > s->cfg.max_url) {
-            char detail[160];
-            snprintf(detail, sizeof detail,
-                     "the URL is %zu bytes, longer than this server's limit of %zu: send the "
-                     "scene in a POST body",
-                     r->url_len, s->cfg.max_url);
-            return refuse(s, c, r, 414, detail, true);
-        }
+/* on_uri ran out of memory: a static 500 (MHD allocates the response itself) */
+static enum MHD_Result answer_oom(struct MHD_Connection *c, void **con_cls)
+{
+    *con_cls = &oom_req;
+    struct MHD_Response *resp = MHD_create_response_from_buffer(
+        sizeof OOM_PROBLEM - 1, (void *)(uintptr_t)OOM_PROBLEM, MHD_RESPMEM_PERSISTENT);
+    if (!resp) return MHD_NO;
+    MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, "application/problem+json");
+    MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
+    enum MHD_Result ret = MHD_queue_response(c, 500, resp);
+    MHD_destroy_response(resp);
+    return ret;
+}
 
-        bool probe = r->ep == HANDLER_EP_HEALTHZ || r->ep == HANDLER_EP_READYZ;
-        /* the probes pass: the connections between --max-connections and
-         * MHD's own limit are theirs (and the guard evicts slow headers) */
-        if (!probe && atomic_load(&s->connections) > (int)s->cfg.max_connections)
-            return refuse(s, c, r, 503, "too many connections; retry later", true);
+/* True when the request may go on past the token check. Otherwise *out is
+ * the answer: 429 while its address is throttled, 401 for a missing or
+ * wrong token (which counts against the address). */
+static bool token_passes(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                         const struct sockaddr *peer, struct handler_response *out)
+{
+    double t = now();
+    memset(out, 0, sizeof *out);
+    if (auth_limited(s->limiter, peer, t)) {
+        metrics_auth_throttled();
+        handler_error(out, 429,
+                      "too many requests without a valid token from this address; retry later");
+        out->endpoint = r->ep;
+        double left = auth_retry_after(s->limiter, peer, t);
+        out->retry_after = left > 1 ? (unsigned)(left + 0.999) : 1;
+        return false;
+    }
+    const char *ah =
+        MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_AUTHORIZATION);
+    if (auth_check(s->auth, ah)) return true;
+    auth_failed(s->limiter, peer, t);
+    handler_unauthorized(out, ah != NULL);
+    out->endpoint = r->ep;
+    return false;
+}
 
-        /* Tokens first, before anything about the path is told: only the
-         * probes, the playground page (a browser cannot send a token with a
-         * page load), CORS preflights (a browser never sends one with a
-         * token) and /metrics with --metrics-public are open. */
-        bool open_ep = probe || r->ep == HANDLER_EP_UI || !strcmp(method, "OPTIONS") ||
-                       (r->ep == HANDLER_EP_METRICS && s->cfg.metrics_public);
-        if (s->auth && !open_ep) {
-            double t = now();
-            if (auth_limited(s->limiter, peer, t)) {
-                metrics_auth_throttled();
-                struct handler_response tr;
-                memset(&tr, 0, sizeof tr);
-                handler_error(&tr, 429,
-                              "too many requests without a valid token from this address; "
-                              "retry later");
-                tr.endpoint = r->ep;
-                double left = auth_retry_after(s->limiter, peer, t);
-                tr.retry_after = left > 1 ? (unsigned)(left + 0.999) : 1;
-                return refuse_rs(s, c, r, &tr, false);
-            }
-            const char *ah = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
-                                                         MHD_HTTP_HEADER_AUTHORIZATION);
-            if (!auth_check(s->auth, ah)) {
-                auth_failed(s->limiter, peer, t);
-                struct handler_response ur;
-                memset(&ur, 0, sizeof ur);
-                handler_unauthorized(&ur, ah != NULL);
-                ur.endpoint = r->ep;
-                return refuse_rs(s, c, r, &ur, false);
-            }
+/* Decides from the headers whether the body may be read: only a POST has
+ * one, and a declared length must be within --max-body and fit in
+ * --max-body-memory. True when it may; otherwise *ret is the answer. */
+static bool body_admitted(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                          const char *method, enum MHD_Result *ret)
+{
+    /* every request but a POST that announces a body is refused before a
+     * byte of it is read, so a body sent to an open endpoint costs no memory */
+    bool post = !strcmp(method, "POST");
+    if (!post && has_body(c)) {
+        struct handler_response nb;
+        memset(&nb, 0, sizeof nb);
+        handler_error(&nb, 413, "this request takes no body");
+        nb.endpoint = r->ep;
+        *ret = refuse_rs(s, c, r, &nb, true);
+        return false;
+    }
+    const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
+                                                 MHD_HTTP_HEADER_CONTENT_LENGTH);
+    unsigned long long declared = 0;
+    if (cl) {
+        errno = 0;
+        char *end;
+        declared = strtoull(cl, &end, 10);
+        if (errno || end == cl || declared > s->cfg.limits.max_body) {
+            *ret = too_large(s, c, r, false);
+            return false;
         }
+    }
+    if (post && declared > 0) {
+        /* the declared body is charged to --max-body-memory at once and
+         * reserved in one block: growing a large upload by doubling
+         * copies it about twice over and faults in every copy */
+        if (!charge(s, r, (size_t)declared)) {
+            *ret = refuse(s, c, r, 503, "too many request bodies in memory; retry later", true);
+            return false;
+        }
+        (void)body_reserve(&r->body, (size_t)declared, NULL);
+    }
+    return true;
+}
 
-        struct handler_request hrq = {
-            method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
-            NULL, 0, r->query, NULL};
-        struct handler_response rs;
-        if (handler_precheck(&hrq, &rs)) return refuse_rs(s, c, r, &rs, false);
+/* Phase 1: the headers are in (on_uri made r, or ran out of memory). Every
+ * answer that the headers alone decide is given here. */
+static enum MHD_Result on_headers(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                                  void **con_cls, const char *url, const char *method)
+{
+    if (!connection_ours(s, c)) return MHD_NO;
+    if (!r) return answer_oom(c, con_cls);
+    r->started = true;
+    r->srv = s;
+    r->ep = handler_route(url);
+    snprintf(r->method, sizeof r->method, "%s", method);
+    snprintf(r->path, sizeof r->path, "%s", url);
+    const struct sockaddr *peer = client_addr(c);
+    addr_text(peer, r->client, sizeof r->client);
+    body_init(&r->body, s->cfg.limits.max_body);
 
-        /* Only a POST to the API has a body to read: every other request
-         * that announces one is refused before a byte of it is read, so a
-         * body sent to an open endpoint costs no memory */
-        bool post = !strcmp(method, "POST");
-        if (!post && has_body(c)) {
-            struct handler_response nb;
-            memset(&nb, 0, sizeof nb);
-            handler_error(&nb, 413, "this request takes no body");
-            nb.endpoint = r->ep;
-            return refuse_rs(s, c, r, &nb, true);
-        }
-        const char *cl = MHD_lookup_connection_value(c, MHD_HEADER_KIND,
-                                                     MHD_HTTP_HEADER_CONTENT_LENGTH);
-        unsigned long long declared = 0;
-        if (cl) {
-            errno = 0;
-            char *end;
-            declared = strtoull(cl, &end, 10);
-            if (errno || end == cl || declared > s->cfg.limits.max_body)
-                return too_large(s, c, r, false);
-        }
-        if (post && declared > 0) {
-            /* the declared body is charged to --max-body-memory at once and
-             * reserved in one block: growing a large upload by doubling
-             * copies it about twice over and faults in every copy */
-            if (!charge(s, r, (size_t)declared))
-                return refuse(s, c, r, 503, "too many request bodies in memory; retry later",
-                              true);
-            (void)body_reserve(&r->body, (size_t)declared, NULL);
-        }
-        atomic_fetch_add(&s->inflight, 1);
-        r->inflight = true;
-        metrics_inflight_add(1);
+    /* the URL's length is known before anything else (and the
+     * connection's memory limit lets a URL of max_url reach here) */
+    if (r->url_len > s->cfg.max_url) {
+        char detail[160];
+        snprintf(detail, sizeof detail,
+                 "the URL is %zu bytes, longer than this server's limit of %zu: send the "
+                 "scene in a POST body",
+                 r->url_len, s->cfg.max_url);
+        return refuse(s, c, r, 414, detail, true);
+    }
+
+    bool probe = r->ep == HANDLER_EP_HEALTHZ || r->ep == HANDLER_EP_READYZ;
+    /* the probes pass: the connections between --max-connections and
+     * MHD's own limit are theirs (and the guard evicts slow headers) */
+    if (!probe && atomic_load(&s->connections) > (int)s->cfg.max_connections)
+        return refuse(s, c, r, 503, "too many connections; retry later", true);
+
+    /* Tokens first, before anything about the path is told: only the
+     * probes, the playground page (a browser cannot send a token with a
+     * page load), CORS preflights (a browser never sends one with a
+     * token) and /metrics with --metrics-public are open. */
+    bool open_ep = probe || r->ep == HANDLER_EP_UI || !strcmp(method, "OPTIONS") ||
+                   (r->ep == HANDLER_EP_METRICS && s->cfg.metrics_public);
+    struct handler_response rs;
+    if (s->auth && !open_ep && !token_passes(s, c, r, peer, &rs))
+        return refuse_rs(s, c, r, &rs, false);
+
+    struct handler_request hrq = {
+        method, url, MHD_lookup_connection_value(c, MHD_HEADER_KIND, MHD_HTTP_HEADER_CONTENT_TYPE),
+        NULL, 0, r->query, NULL};
+    if (handler_precheck(&hrq, &rs)) return refuse_rs(s, c, r, &rs, false);
+
+    enum MHD_Result ret;
+    if (!body_admitted(s, c, r, method, &ret)) return ret;
+    atomic_fetch_add(&s->inflight, 1);
+    r->inflight = true;
+    metrics_inflight_add(1);
+    return MHD_YES;
+}
+
+/* The body could not be kept: it is dropped and the request answered
+ * status (503 or 500) and closed. */
+static enum MHD_Result body_failed(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                                   int status, const char *detail)
+{
+    body_free(&r->body);
+    uncharge(s, r);
+    struct handler_response rs;
+    memset(&rs, 0, sizeof rs);
+    handler_error(&rs, status, detail);
+    rs.endpoint = r->ep;
+    return answer_and_close(s, c, r, &rs);
+}
+
+/* Phase 2: a piece of the body, bounded by --max-body and --max-body-memory. */
+static enum MHD_Result on_body_piece(struct http_server *s, struct MHD_Connection *c,
+                                     struct req *r, const char *data, size_t n)
+{
+    if (r->answered) return MHD_YES;
+    if (r->cs) netguard_bytes(&r->cs->g, n);
+    /* a body of unknown length is charged as it grows */
+    if (r->body.len + n > r->charged && r->body.len + n <= r->body.limit &&
+        !charge(s, r, r->body.len + n - r->charged))
+        return body_failed(s, c, r, 503, "too many request bodies in memory; retry later");
+    switch (body_append(&r->body, data, n)) {
+    case BODY_OK:
         return MHD_YES;
+    case BODY_TOO_LARGE:
+        body_free(&r->body);
+        uncharge(s, r);
+        return too_large(s, c, r, true);
+    case BODY_NOMEM:
+    default:
+        return body_failed(s, c, r, 500, "out of memory while reading the body");
     }
-    if (r == &oom_req) {
-        *upload_data_size = 0;
-        return MHD_YES;
+}
+
+/* Takes a compute slot for a render or intensities request whose body is
+ * all here (a slow upload holds a socket and its bytes, never a slot).
+ * True when it has one; otherwise *ret is the 503. */
+static bool slot_taken(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                       enum MHD_Result *ret)
+{
+    const char *why = NULL;
+    /* Answers wait in memory for clients that read them slowly (at
+     * --min-rate at least): past --max-answer-memory no new one is made */
+    if (s->cfg.max_answer_memory && atomic_load(&s->answer_bytes) > s->cfg.max_answer_memory)
+        why = "too many answers waiting for their clients; retry later";
+    else if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
+        atomic_fetch_sub(&s->heavy, 1);
+        why = "the server is busy; retry later";
     }
-    if (*upload_data_size) {
-        /* phase 2: a piece of the body */
-        size_t n = *upload_data_size;
-        *upload_data_size = 0;
-        if (r->answered) return MHD_YES;
-        if (r->cs) netguard_bytes(&r->cs->g, n);
-        /* a body of unknown length is charged as it grows */
-        if (r->body.len + n > r->charged && r->body.len + n <= r->body.limit &&
-            !charge(s, r, r->body.len + n - r->charged)) {
-            body_free(&r->body);
-            uncharge(s, r);
-            struct handler_response rs;
-            memset(&rs, 0, sizeof rs);
-            handler_error(&rs, 503, "too many request bodies in memory; retry later");
-            rs.endpoint = r->ep;
-            return answer_and_close(s, c, r, &rs);
-        }
-        switch (body_append(&r->body, upload_data, n)) {
-        case BODY_OK:
-            return MHD_YES;
-        case BODY_TOO_LARGE:
-            body_free(&r->body);
-            uncharge(s, r);
-            return too_large(s, c, r, true);
-        case BODY_NOMEM:
-        default: {
-            body_free(&r->body);
-            uncharge(s, r);
-            struct handler_response rs;
-            memset(&rs, 0, sizeof rs);
-            handler_error(&rs, 500, "out of memory while reading the body");
-            rs.endpoint = r->ep;
-            return answer_and_close(s, c, r, &rs);
-        }
-        }
+    if (!why) {
+        r->heavy = true;
+        return true;
     }
-    /* phase 3: the whole body is in */
+    body_free(&r->body);
+    uncharge(s, r);
+    *ret = refuse(s, c, r, 503, why, false);
+    return false;
+}
+
+/* Gives the request its cancellation flag: the watchdog sets it at the
+ * deadline (counted from the request's arrival, so time in the queue
+ * counts) or when the client closes. */
+static void watch(struct http_server *s, struct MHD_Connection *c, struct req *r,
+                  struct handler_env *env)
+{
+    double deadline = s->cfg.deadline ? r->t0 + s->cfg.deadline : 0;
+    if (deadline > 0 && now() >= deadline) {
+        env->cancel = &expired;
+        return;
+    }
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
+    struct watchdog_entry *we = r->st ? &r->st->wde : &r->wde;
+    watchdog_add(s->wd, we, ci ? ci->connect_fd : -1, deadline);
+    env->cancel = &we->flag;
+    r->watched = true;
+}
+
+/* Phase 3: the whole body is in. Light endpoints are answered here; work
+ * goes to a compute thread, and the connection waits suspended for it. */
+static enum MHD_Result on_body_done(struct http_server *s, struct MHD_Connection *c,
+                                    struct req *r, const char *url, const char *method,
+                                    const char *version)
+{
     if (r->answered) return MHD_YES;
     if (atomic_load(&r->done)) return finish(s, c, r);
     struct handler_env env = s->env;
@@ -917,23 +986,8 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
         uncharge(s, r);
         return respond(s, c, r, &rs, false);
     }
-    /* Answers wait in memory for clients that read them slowly (at
-     * --min-rate at least): past --max-answer-memory no new one is made */
-    if (s->cfg.max_answer_memory && atomic_load(&s->answer_bytes) > s->cfg.max_answer_memory) {
-        body_free(&r->body);
-        uncharge(s, r);
-        return refuse(s, c, r, 503, "too many answers waiting for their clients; retry later",
-                      false);
-    }
-    /* The compute slot is taken now that the whole body is here: a slow
-     * upload holds a socket and its bytes, never a slot */
-    if (atomic_fetch_add(&s->heavy, 1) >= (int)s->cfg.max_inflight) {
-        atomic_fetch_sub(&s->heavy, 1);
-        body_free(&r->body);
-        uncharge(s, r);
-        return refuse(s, c, r, 503, "the server is busy; retry later", false);
-    }
-    r->heavy = true;
+    enum MHD_Result ret;
+    if (!slot_taken(s, c, r, &ret)) return ret;
     /* A large intensities answer is streamed as it is printed (see "streamed
      * answers" above); HTTP/1.0 has no chunks to tell a cut answer by */
     if (r->ep == HANDLER_EP_INTENSITIES && !strcmp(method, "POST") && r->body.len >= HTTP_STREAM_MIN_BODY &&
@@ -950,19 +1004,7 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
      * start-up and the contention (the throughput with 4 connections is in
      * bench/RESULTS.md, `make bench`) */
     if (atomic_load(&s->heavy) > 1) env.threads = 1;
-    /* The watchdog sets the flag at the deadline (counted from the request's
-     * arrival, so time in the queue counts) or when the client closes */
-    double deadline = s->cfg.deadline ? r->t0 + s->cfg.deadline : 0;
-    if (deadline > 0 && now() >= deadline) {
-        env.cancel = &expired;
-    } else {
-        const union MHD_ConnectionInfo *ci =
-            MHD_get_connection_info(c, MHD_CONNECTION_INFO_CONNECTION_FD);
-        struct watchdog_entry *we = r->st ? &r->st->wde : &r->wde;
-        watchdog_add(s->wd, we, ci ? ci->connect_fd : -1, deadline);
-        env.cancel = &we->flag;
-        r->watched = true;
-    }
+    watch(s, c, r, &env);
     if (r->cs) netguard_phase(s->guard, &r->cs->g, NETGUARD_WORK);
     r->jenv = env;
     r->jrq = hrq;
@@ -972,6 +1014,27 @@ static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const cha
     MHD_suspend_connection(c);
     jobs_submit(s->jobs, &r->job);
     return MHD_YES;
+}
+
+/* MHD's access handler, in its three phases (headers, body pieces, end). */
+static enum MHD_Result on_request(void *cls, struct MHD_Connection *c, const char *url,
+                                  const char *method, const char *version,
+                                  const char *upload_data, size_t *upload_data_size,
+                                  void **con_cls)
+{
+    struct http_server *s = cls;
+    struct req *r = *con_cls;
+    if (!r || !r->started) return on_headers(s, c, r, con_cls, url, method);
+    if (r == &oom_req) {
+        *upload_data_size = 0;
+        return MHD_YES;
+    }
+    if (*upload_data_size) {
+        size_t n = *upload_data_size;
+        *upload_data_size = 0;
+        return on_body_piece(s, c, r, upload_data, n);
+    }
+    return on_body_done(s, c, r, url, method, version);
 }
 
 /* Appends src[0..n) to out as text no reader can take for more than it is:
@@ -1260,36 +1323,39 @@ static size_t conn_memory(size_t max_url)
     return max_url + mhd_default;
 }
 
-struct http_server *http_start(const struct config *cfg, char *err, size_t errlen)
+/* Frees what http_start made before it failed (each part may be NULL). */
+static void discard(struct http_server *s)
 {
-    struct http_server *s = mem_calloc(1, sizeof *s);
-    if (!s) {
-        snprintf(err, errlen, "out of memory");
-        return NULL;
-    }
-    s->cfg = *cfg;
+    jobs_stop(s->jobs);
+    netguard_stop(s->guard);
+    auth_limiter_free(s->limiter);
+    pool_destroy(s->pool);
+    cache_destroy(s->cache);
+    watchdog_stop(s->wd);
+    pthread_mutex_destroy(&s->stop_mu);
+    tls_free(s);
+    auth_free(s->auth);
+    mem_free(s);
+}
+
+/* The server's own parts, before any socket: tokens, TLS keys, the
+ * watchdog, the render pool, the cache and the counters. 0, or -1 with err
+ * set (what was made stays in s for discard). */
+static int make_parts(struct http_server *s, const struct config *cfg, char *err, size_t errlen)
+{
     if (cfg->auth_token_file) {
         s->auth = auth_load(cfg->auth_token_file, err, errlen);
         if (!s->auth) {
-            mem_free(s);
             errno = EINVAL;
-            return NULL;
+            return -1;
         }
     }
     if ((cfg->tls_cert || cfg->tls_key) && tls_load(s, cfg, err, errlen) != 0) {
-        tls_free(s);
-        auth_free(s->auth);
-        mem_free(s);
         errno = EINVAL;
-        return NULL;
+        return -1;
     }
     s->wd = watchdog_start(err, errlen);
-    if (!s->wd) {
-        tls_free(s);
-        auth_free(s->auth);
-        mem_free(s);
-        return NULL;
-    }
+    if (!s->wd) return -1;
     /* Freed request buffers stay in the heap for the next request
      * (mem_keep_freed); after --release-idle seconds with none in hand they
      * go back to the kernel, as a malloc with a decay time would do. */
@@ -1306,9 +1372,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     s->cache = cache_create(cfg->cache_bytes);
     if (cfg->cache_bytes && !s->cache) {
         snprintf(err, errlen, "out of memory");
-        pool_destroy(s->pool);
-        mem_free(s);
-        return NULL;
+        return -1;
     }
     s->env.cache = s->cache;
     s->env.cors_origins = s->cfg.cors_origins;
@@ -1319,69 +1383,41 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
     atomic_init(&s->fresh, 0);
     atomic_init(&s->body_bytes, 0);
     atomic_init(&s->answer_bytes, 0);
-    if (pthread_mutex_init(&s->stop_mu, NULL) != 0) {
-        snprintf(err, errlen, "cannot make a mutex");
-        pool_destroy(s->pool);
-        cache_destroy(s->cache);
-        watchdog_stop(s->wd);
-        tls_free(s);
-        auth_free(s->auth);
-        mem_free(s);
-        return NULL;
-    }
     s->body_limit = cfg->max_body_memory ? cfg->max_body_memory
                                          : (size_t)cfg->max_inflight * cfg->limits.max_body;
     s->limiter = s->auth ? auth_limiter_create(cfg->auth_fail_limit) : NULL;
+    return 0;
+}
 
-    struct sockaddr_in sin;
-    struct sockaddr_in6 sin6;
-    struct sockaddr *sa;
-    /* one I/O thread (epoll) for every socket; the work goes to s->jobs */
-    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_ALLOW_SUSPEND_RESUME;
-    if (!cfg->quiet) flags |= MHD_USE_ERROR_LOG;
-    memset(&sin, 0, sizeof sin);
-    memset(&sin6, 0, sizeof sin6);
-    if (inet_pton(AF_INET, cfg->bind, &sin.sin_addr) == 1) {
-        sin.sin_family = AF_INET;
-        sin.sin_port = htons((uint16_t)cfg->port);
-        sa = (struct sockaddr *)&sin;
-    } else if (inet_pton(AF_INET6, cfg->bind, &sin6.sin6_addr) == 1) {
-        sin6.sin6_family = AF_INET6;
-        sin6.sin6_port = htons((uint16_t)cfg->port);
-        sa = (struct sockaddr *)&sin6;
-        flags |= MHD_USE_IPv6;
-    } else {
-        snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
-        pool_destroy(s->pool);
-        cache_destroy(s->cache);
-        watchdog_stop(s->wd);
-        tls_free(s);
-        auth_free(s->auth);
-        mem_free(s);
-        errno = EINVAL;
-        return NULL;
+/* The address to listen on, from --bind and --port, into *ss; ORs
+ * MHD_USE_IPv6 into *flags for an IPv6 one. NULL (err set, errno EINVAL)
+ * when --bind is not an address. */
+static struct sockaddr *listen_addr(const struct config *cfg, struct sockaddr_storage *ss,
+                                    unsigned *flags, char *err, size_t errlen)
+{
+    memset(ss, 0, sizeof *ss);
+    struct sockaddr_in *sin = (struct sockaddr_in *)ss;
+    struct sockaddr_in6 *sin6 = (struct sockaddr_in6 *)ss;
+    if (inet_pton(AF_INET, cfg->bind, &sin->sin_addr) == 1) {
+        sin->sin_family = AF_INET;
+        sin->sin_port = htons((uint16_t)cfg->port);
+        return (struct sockaddr *)ss;
     }
-    /* MHD's own hard limit sits above ours, so that the connections between
-     * the two get a fast 503 from on_request() instead of a reset or a hang */
-    unsigned slack = cfg->max_connections / 4 > 16 ? cfg->max_connections / 4 : 16;
-    unsigned linger = slack;
-    unsigned hard = fit_fd_limit(cfg->max_connections + slack + linger);
-    if (hard > cfg->max_connections + slack) hard = cfg->max_connections + slack;
-    struct netguard_config gc = {(double)cfg->header_timeout, (double)cfg->timeout,
-                                 (uint64_t)cfg->min_rate, (double)cfg->min_rate_window, linger,
-                                 cfg->max_connections};
-    s->guard = netguard_start(&gc, err, errlen);
-    s->jobs = s->guard ? jobs_start(cfg->threads ? cfg->threads : 1, err, errlen) : NULL;
-    if (!s->jobs) {
-        netguard_stop(s->guard);
-        pool_destroy(s->pool);
-        cache_destroy(s->cache);
-        watchdog_stop(s->wd);
-        tls_free(s);
-        auth_free(s->auth);
-        mem_free(s);
-        return NULL;
+    if (inet_pton(AF_INET6, cfg->bind, &sin6->sin6_addr) == 1) {
+        sin6->sin6_family = AF_INET6;
+        sin6->sin6_port = htons((uint16_t)cfg->port);
+        *flags |= MHD_USE_IPv6;
+        return (struct sockaddr *)ss;
     }
+    snprintf(err, errlen, "--bind %s is not an IPv4 or IPv6 address", cfg->bind);
+    errno = EINVAL;
+    return NULL;
+}
+
+/* MHD_start_daemon with every option this server sets; NULL on failure. */
+static struct MHD_Daemon *start_mhd(struct http_server *s, const struct config *cfg,
+                                    unsigned flags, const struct sockaddr *sa, unsigned hard)
+{
     /* HTTPS through MHD's own GnuTLS: the options only when asked for */
     struct MHD_OptionItem tls_opts[4] = {{MHD_OPTION_END, 0, NULL}};
     if (s->tls_cert) {
@@ -1393,7 +1429,7 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
             (void *)(uintptr_t)(cfg->tls_priorities ? cfg->tls_priorities : HTTP_TLS_PRIORITIES)};
         tls_opts[3] = (struct MHD_OptionItem){MHD_OPTION_END, 0, NULL};
     }
-    s->d = MHD_start_daemon(
+    return MHD_start_daemon(
         flags, (uint16_t)cfg->port, NULL, NULL, &on_request, s, MHD_OPTION_EXTERNAL_LOGGER,
         &mhd_log, s, MHD_OPTION_SOCK_ADDR, sa,
         MHD_OPTION_CONNECTION_LIMIT, (unsigned int)hard, MHD_OPTION_CONNECTION_TIMEOUT,
@@ -1402,23 +1438,55 @@ struct http_server *http_start(const struct config *cfg, char *err, size_t errle
         MHD_OPTION_URI_LOG_CALLBACK, &on_uri, s,
         MHD_OPTION_CONNECTION_MEMORY_LIMIT, conn_memory(cfg->max_url), MHD_OPTION_ARRAY, tls_opts,
         MHD_OPTION_END);
+}
+
+struct http_server *http_start(const struct config *cfg, char *err, size_t errlen)
+{
+    struct http_server *s = mem_calloc(1, sizeof *s);
+    if (!s) {
+        snprintf(err, errlen, "out of memory");
+        return NULL;
+    }
+    s->cfg = *cfg;
+    if (pthread_mutex_init(&s->stop_mu, NULL) != 0) {
+        snprintf(err, errlen, "cannot make a mutex");
+        mem_free(s);
+        return NULL;
+    }
+    if (make_parts(s, cfg, err, errlen) != 0) goto fail;
+
+    /* one I/O thread (epoll) for every socket; the work goes to s->jobs */
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_ALLOW_SUSPEND_RESUME;
+    if (!cfg->quiet) flags |= MHD_USE_ERROR_LOG;
+    struct sockaddr_storage ss;
+    const struct sockaddr *sa = listen_addr(cfg, &ss, &flags, err, errlen);
+    if (!sa) goto fail;
+    /* MHD's own hard limit sits above ours, so that the connections between
+     * the two get a fast 503 from on_request() instead of a reset or a hang */
+    unsigned slack = cfg->max_connections / 4 > 16 ? cfg->max_connections / 4 : 16;
+    unsigned linger = slack;
+    unsigned hard = fit_fd_limit(cfg->max_connections + slack + linger);
+    if (hard > cfg->max_connections + slack) hard = cfg->max_connections + slack;
+    struct netguard_config gc = {(double)cfg->header_timeout, (double)cfg->timeout,
+                                 (uint64_t)cfg->min_rate, (double)cfg->min_rate_window, linger,
+                                 cfg->max_connections};
+    s->guard = netguard_start(&gc, err, errlen);
+    s->jobs = s->guard ? jobs_start(cfg->threads ? cfg->threads : 1, err, errlen) : NULL;
+    if (!s->jobs) goto fail;
+    s->d = start_mhd(s, cfg, flags, sa, hard);
     if (!s->d) {
         snprintf(err, errlen, "cannot listen on %s port %u: %s", cfg->bind, cfg->port,
                  strerror(errno));
-        jobs_stop(s->jobs);
-        netguard_stop(s->guard);
-        auth_limiter_free(s->limiter);
-        pool_destroy(s->pool);
-        cache_destroy(s->cache);
-        watchdog_stop(s->wd);
-        tls_free(s);
-        auth_free(s->auth);
-        mem_free(s);
-        return NULL;
+        goto fail;
     }
     const union MHD_DaemonInfo *di = MHD_get_daemon_info(s->d, MHD_DAEMON_INFO_BIND_PORT);
     s->port = di ? di->port : cfg->port;
     return s;
+fail:;
+    int e = errno;
+    discard(s);
+    errno = e;
+    return NULL;
 }
 
 unsigned http_port(const struct http_server *s) { return s->port; }
