@@ -200,11 +200,12 @@ static int parse_num(const char *s, bool sized, unsigned long long *out)
     return 0;
 }
 
-static int set_opt(struct config *c, const struct opt *o, const char *val, const char *from,
-                   char *err, size_t errlen)
+/* Sets an option that takes a word, not a number (a flag, a file, a text,
+ * an address, an origin list, a log format). 0, or -1 with err set. */
+static int set_word(struct config *c, const struct opt *o, const char *val, const char *from,
+                    char *err, size_t errlen)
 {
     char *base = (char *)c;
-    unsigned long long v = 0;
     switch (o->kind) {
     case OPT_FLAG:
         if (val && strcmp(val, "1") && strcmp(val, "true") && strcmp(val, "yes") &&
@@ -241,36 +242,53 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
         }
         return 0;
     case OPT_STR:
+    default:
         if (!val || !*val || strlen(val) >= sizeof c->bind) {
             snprintf(err, errlen, "%s: --%s needs an address", from, o->name);
             return -1;
         }
         snprintf(c->bind, sizeof c->bind, "%s", val);
         return 0;
-    case OPT_PIXELS: {
-        const char *x = val ? strpbrk(val, "xX") : NULL;
-        if (x) {
-            char w[32];
-            unsigned long long a, b;
-            size_t n = (size_t)(x - val);
-            if (n == 0 || n >= sizeof w) goto bad;
-            memcpy(w, val, n);
-            w[n] = '\0';
-            if (parse_num(w, false, &a) || parse_num(x + 1, false, &b)) goto bad;
-            if (a && b > ~0ull / a) goto bad;
-            v = a * b;
-        } else if (parse_num(val, false, &v)) {
-            goto bad;
-        }
-        break;
     }
+}
+
+/* The number an option of a numeric kind was given: a count, a size with
+ * an optional suffix, or pixels as N or WxH. 0, or -1 when val is not one. */
+static int opt_number(enum opt_kind kind, const char *val, unsigned long long *v)
+{
+    if (kind == OPT_UINT) return parse_num(val, false, v);
+    if (kind != OPT_PIXELS) return parse_num(val, true, v);
+    const char *x = val ? strpbrk(val, "xX") : NULL;
+    if (!x) return parse_num(val, false, v);
+    char w[32];
+    unsigned long long a, b;
+    size_t n = (size_t)(x - val);
+    if (n == 0 || n >= sizeof w) return -1;
+    memcpy(w, val, n);
+    w[n] = '\0';
+    if (parse_num(w, false, &a) || parse_num(x + 1, false, &b)) return -1;
+    if (a && b > ~0ull / a) return -1;
+    *v = a * b;
+    return 0;
+}
+
+static int set_opt(struct config *c, const struct opt *o, const char *val, const char *from,
+                   char *err, size_t errlen)
+{
+    char *base = (char *)c;
+    unsigned long long v = 0;
+    switch (o->kind) {
     case OPT_UINT:
-        if (parse_num(val, false, &v)) goto bad;
-        break;
     case OPT_SIZE:
     case OPT_U64:
-        if (parse_num(val, true, &v)) goto bad;
+    case OPT_PIXELS:
         break;
+    default:
+        return set_word(c, o, val, from, err, errlen);
+    }
+    if (opt_number(o->kind, val, &v) != 0) {
+        snprintf(err, errlen, "%s: --%s needs a number, got '%s'", from, o->name, val ? val : "");
+        return -1;
     }
     if (v < o->min || v > o->max) {
         snprintf(err, errlen, "%s: --%s must be in [%llu, %llu], got %s", from, o->name, o->min,
@@ -286,9 +304,6 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
     default: break;
     }
     return 0;
-bad:
-    snprintf(err, errlen, "%s: --%s needs a number, got '%s'", from, o->name, val ? val : "");
-    return -1;
 }
 
 static const struct opt *find_opt(const char *name, size_t n)

@@ -381,6 +381,52 @@ static void stream_gone(void *cls)
  * 5.2.2.7); the holder's own browser may (api/CHOICES.md). */
 #define HTTP_CACHE_CONTROL_PRIVATE "private, max-age=86400"
 
+/* The headers of rs (and the CORS and cache ones this server adds) on
+ * resp. close: add Connection: close (as does draining). */
+static void add_headers(struct http_server *s, struct MHD_Connection *c,
+                        struct MHD_Response *resp, struct handler_response *rs, bool close)
+{
+    /* 204 and 304 have no content to type */
+    if (rs->status != 204 && rs->status != 304)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, rs->content_type);
+    if (rs->allow[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, rs->allow);
+    if (rs->etag[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ETAG, rs->etag);
+    if (rs->cache_control)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CACHE_CONTROL,
+                                s->auth ? HTTP_CACHE_CONTROL_PRIVATE : rs->cache_control);
+    handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
+    if (rs->cors_origin[0]) {
+        MHD_add_response_header(resp, "Access-Control-Allow-Origin", rs->cors_origin);
+        if (rs->preflight) {
+            MHD_add_response_header(resp, "Access-Control-Allow-Methods", rs->allow);
+            MHD_add_response_header(resp, "Access-Control-Allow-Headers",
+                                    HANDLER_CORS_ALLOW_HEADERS);
+            MHD_add_response_header(resp, "Access-Control-Max-Age", HANDLER_CORS_MAX_AGE);
+        } else {
+            MHD_add_response_header(resp, "Access-Control-Expose-Headers",
+                                    HANDLER_CORS_EXPOSE_HEADERS);
+        }
+    }
+    /* with tokens on, what a client gets depends on its Authorization (a
+     * 401 or the answer): a cache must tell the two apart */
+    if (rs->cors_vary || s->auth)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_VARY,
+                                rs->cors_vary && s->auth ? "Origin, Authorization"
+                                : s->auth                ? "Authorization"
+                                                         : "Origin");
+    if (rs->retry_after) {
+        char ra[16];
+        snprintf(ra, sizeof ra, "%u", rs->retry_after);
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_RETRY_AFTER, ra);
+    }
+    if (rs->server_timing[0]) MHD_add_response_header(resp, "Server-Timing", rs->server_timing);
+    if (rs->csp) MHD_add_response_header(resp, "Content-Security-Policy", rs->csp);
+    if (rs->www_authenticate[0])
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_WWW_AUTHENTICATE, rs->www_authenticate);
+    if (close || atomic_load(&s->draining))
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
+}
+
 /* Queues rs as the response (taking its body) and records what the access
  * log and the metrics need. close: add Connection: close. */
 static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, struct req *r,
@@ -434,45 +480,7 @@ static enum MHD_Result respond(struct http_server *s, struct MHD_Connection *c, 
     /* the response owns the body now (freed by MHD through mem_free) */
     rs->body = NULL;
     rs->body_static = false;
-    /* 204 and 304 have no content to type */
-    if (rs->status != 204 && rs->status != 304)
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, rs->content_type);
-    if (rs->allow[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, rs->allow);
-    if (rs->etag[0]) MHD_add_response_header(resp, MHD_HTTP_HEADER_ETAG, rs->etag);
-    if (rs->cache_control)
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_CACHE_CONTROL,
-                                s->auth ? HTTP_CACHE_CONTROL_PRIVATE : rs->cache_control);
-    handler_cors(&s->env, MHD_lookup_connection_value(c, MHD_HEADER_KIND, "Origin"), rs);
-    if (rs->cors_origin[0]) {
-        MHD_add_response_header(resp, "Access-Control-Allow-Origin", rs->cors_origin);
-        if (rs->preflight) {
-            MHD_add_response_header(resp, "Access-Control-Allow-Methods", rs->allow);
-            MHD_add_response_header(resp, "Access-Control-Allow-Headers",
-                                    HANDLER_CORS_ALLOW_HEADERS);
-            MHD_add_response_header(resp, "Access-Control-Max-Age", HANDLER_CORS_MAX_AGE);
-        } else {
-            MHD_add_response_header(resp, "Access-Control-Expose-Headers",
-                                    HANDLER_CORS_EXPOSE_HEADERS);
-        }
-    }
-    /* with tokens on, what a client gets depends on its Authorization (a
-     * 401 or the answer): a cache must tell the two apart */
-    if (rs->cors_vary || s->auth)
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_VARY,
-                                rs->cors_vary && s->auth ? "Origin, Authorization"
-                                : s->auth                ? "Authorization"
-                                                         : "Origin");
-    if (rs->retry_after) {
-        char ra[16];
-        snprintf(ra, sizeof ra, "%u", rs->retry_after);
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_RETRY_AFTER, ra);
-    }
-    if (rs->server_timing[0]) MHD_add_response_header(resp, "Server-Timing", rs->server_timing);
-    if (rs->csp) MHD_add_response_header(resp, "Content-Security-Policy", rs->csp);
-    if (rs->www_authenticate[0])
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_WWW_AUTHENTICATE, rs->www_authenticate);
-    if (close || atomic_load(&s->draining))
-        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
+    add_headers(s, c, resp, rs, close);
     r->answered = true;
     r->status = rs->status;
     r->bytes = rs->body_len;

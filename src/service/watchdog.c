@@ -34,6 +34,87 @@ double watchdog_now(void)
     return (double)t.tv_sec + (double)t.tv_nsec * 1e-9;
 }
 
+/* One turn of the idle list (called with the lock held, returns with it
+ * held). Nothing to watch: keep looking every period for a while before
+ * sleeping until an add signals. Under steady traffic the list empties
+ * between requests, and waking this thread for each one would cost every
+ * request a futex wake and another core's wake-up; in the linger an add is
+ * only a list insert. *idle_since: when the list became empty; *idle_done:
+ * on_idle has run in this idle spell. */
+static void idle_turn(struct watchdog *w, double *idle_since, bool *idle_done)
+{
+    double now = watchdog_now();
+    if (*idle_since == 0) *idle_since = now;
+    if (now - *idle_since < WATCHDOG_LINGER_S) {
+        pthread_mutex_unlock(&w->lock);
+        struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
+        nanosleep(&t, NULL);
+        pthread_mutex_lock(&w->lock);
+        return;
+    }
+    w->sleeping = true;
+    if (w->on_idle && w->idle_after > 0 && !*idle_done) {
+        /* the rest of the idle spell (wake is on CLOCK_MONOTONIC,
+         * watchdog_now's clock), then on_idle once */
+        double at = *idle_since + w->idle_after;
+        struct timespec ts = {(time_t)at, (long)((at - (double)(time_t)at) * 1e9)};
+        int r = 0;
+        while (!w->stop && !w->head && r != ETIMEDOUT)
+            r = pthread_cond_timedwait(&w->wake, &w->lock, &ts);
+        if (!w->stop && !w->head) {
+            pthread_mutex_unlock(&w->lock);
+            w->on_idle(w->idle_arg);
+            pthread_mutex_lock(&w->lock);
+        }
+        *idle_done = true;
+    } else {
+        pthread_cond_wait(&w->wake, &w->lock);
+    }
+    w->sleeping = false;
+}
+
+/* This round's sockets into w->pfd: the entries not yet flagged (lock
+ * held). Returns how many. */
+static size_t gather(struct watchdog *w)
+{
+    size_t n = 0;
+    for (struct watchdog_entry *e = w->head; e; e = e->next) n++;
+    if (n > w->cap) {
+        struct pollfd *p = mem_realloc(w->pfd, n * sizeof *p);
+        if (p) {
+            w->pfd = p;
+            w->cap = n;
+        }
+    }
+    w->snap++;
+    size_t m = 0;
+    for (struct watchdog_entry *e = w->head; e && m < w->cap; e = e->next) {
+        if (e->fd < 0 || atomic_load(&e->flag)) continue;
+        e->snap = w->snap;
+        e->slot = (unsigned)m;
+        w->pfd[m].fd = e->fd;
+        w->pfd[m].events = POLLRDHUP; /* POLLHUP and POLLERR come anyway */
+        w->pfd[m].revents = 0;
+        m++;
+    }
+    return m;
+}
+
+/* Flags the entries whose socket hung up in this round's m polled ones, or
+ * whose deadline has passed (lock held). */
+static void flag_due(struct watchdog *w, size_t m)
+{
+    double now = watchdog_now();
+    for (struct watchdog_entry *e = w->head; e; e = e->next) {
+        if (atomic_load(&e->flag)) continue;
+        if (m && e->snap == w->snap && e->slot < m &&
+            (w->pfd[e->slot].revents & (POLLRDHUP | POLLHUP | POLLERR)))
+            atomic_store(&e->flag, WATCHDOG_GONE);
+        else if (e->deadline > 0 && now >= e->deadline)
+            atomic_store(&e->flag, WATCHDOG_DEADLINE);
+    }
+}
+
 static void *run(void *arg)
 {
     struct watchdog *w = arg;
@@ -42,68 +123,16 @@ static void *run(void *arg)
     bool idle_done = false; /* on_idle has run in this idle spell */
     while (!w->stop) {
         if (!w->head) {
-            /* Nothing to watch: keep looking every period for a while
-             * before sleeping until an add signals. Under steady traffic
-             * the list empties between requests, and waking this thread for
-             * each one would cost every request a futex wake and another
-             * core's wake-up; in the linger an add is only a list insert. */
-            double now = watchdog_now();
-            if (idle_since == 0) idle_since = now;
-            if (now - idle_since < WATCHDOG_LINGER_S) {
-                pthread_mutex_unlock(&w->lock);
-                struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
-                nanosleep(&t, NULL);
-                pthread_mutex_lock(&w->lock);
-                continue;
-            }
-            w->sleeping = true;
-            if (w->on_idle && w->idle_after > 0 && !idle_done) {
-                /* the rest of the idle spell (wake is on CLOCK_MONOTONIC,
-                 * watchdog_now's clock), then on_idle once */
-                double at = idle_since + w->idle_after;
-                struct timespec ts = {(time_t)at, (long)((at - (double)(time_t)at) * 1e9)};
-                int r = 0;
-                while (!w->stop && !w->head && r != ETIMEDOUT)
-                    r = pthread_cond_timedwait(&w->wake, &w->lock, &ts);
-                if (!w->stop && !w->head) {
-                    pthread_mutex_unlock(&w->lock);
-                    w->on_idle(w->idle_arg);
-                    pthread_mutex_lock(&w->lock);
-                }
-                idle_done = true;
-            } else {
-                pthread_cond_wait(&w->wake, &w->lock);
-            }
-            w->sleeping = false;
+            idle_turn(w, &idle_since, &idle_done);
             continue;
         }
         idle_since = 0;
         idle_done = false;
-        /* this round's sockets: the entries not yet flagged */
-        size_t n = 0;
-        for (struct watchdog_entry *e = w->head; e; e = e->next) n++;
-        if (n > w->cap) {
-            struct pollfd *p = mem_realloc(w->pfd, n * sizeof *p);
-            if (p) {
-                w->pfd = p;
-                w->cap = n;
-            }
-        }
-        w->snap++;
-        size_t m = 0;
-        for (struct watchdog_entry *e = w->head; e && m < w->cap; e = e->next) {
-            if (e->fd < 0 || atomic_load(&e->flag)) continue;
-            e->snap = w->snap;
-            e->slot = (unsigned)m;
-            w->pfd[m].fd = e->fd;
-            w->pfd[m].events = POLLRDHUP; /* POLLHUP and POLLERR come anyway */
-            w->pfd[m].revents = 0;
-            m++;
-        }
+        size_t m = gather(w);
         pthread_mutex_unlock(&w->lock);
         /* An fd whose entry is removed meanwhile may be closed (POLLNVAL)
-         * or even reused: its result is ignored below, since the entry is
-         * no longer in the list. */
+         * or even reused: its result is ignored in flag_due, since the
+         * entry is no longer in the list. */
         if (m) {
             /* a hang-up ends the wait at once; its entry is flagged below
              * and left out of the next round, so nothing spins */
@@ -113,15 +142,7 @@ static void *run(void *arg)
         struct timespec t = {0, WATCHDOG_PERIOD_MS * 1000000L};
         if (!m) nanosleep(&t, NULL);
         pthread_mutex_lock(&w->lock);
-        double now = watchdog_now();
-        for (struct watchdog_entry *e = w->head; e; e = e->next) {
-            if (atomic_load(&e->flag)) continue;
-            if (m && e->snap == w->snap && e->slot < m &&
-                (w->pfd[e->slot].revents & (POLLRDHUP | POLLHUP | POLLERR)))
-                atomic_store(&e->flag, WATCHDOG_GONE);
-            else if (e->deadline > 0 && now >= e->deadline)
-                atomic_store(&e->flag, WATCHDOG_DEADLINE);
-        }
+        flag_due(w, m);
     }
     pthread_mutex_unlock(&w->lock);
     return NULL;
