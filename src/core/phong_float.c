@@ -325,6 +325,93 @@ static void f_geometry(const struct phong__fctx *F, struct fbatch *b, int M, flo
     else f_geometry_body(F, b, M, dY, fY, 0, 0);
 }
 
+/* The spot's (1 - omc)^expo, and in *psi the relative error scale of that
+ * power (f_light_err). sexp 2: an integer exponent n <= F_SPOT_IPOW (iexp),
+ * by binary powering of s = 1 - omc in double (as f_ipow: s exact, the
+ * powers' rounding ~(n - 1) 2^-53, far below the polynomial's FB_POLY u), a
+ * fixed six bits so the loop vectorises; s is 0 or >= 2^-24, so no partial
+ * power (at most s^32, then s^40) is subnormal, and a result under 1e-40 is
+ * flushed to float 0 as f_ipow does. */
+static inline __attribute__((always_inline)) float
+f_spot_power(float omc, float expo, uint32_t iexp, const int sexp, float *psi)
+{
+    float spot;
+    if (sexp == 2) {
+        double sd = 1.0 - (double)(omc > 1.0f ? 1.0f : omc), pa = 1.0, pp = sd;
+        for (int bit = 0; bit < 6; bit++) {
+            pa = (iexp >> bit & 1u) ? pa * pp : pa;
+            if (bit < 5) pp = pp * pp;
+        }
+        spot = pa >= 1e-40 ? (float)pa : 0.0f;
+    } else {
+        spot = f_pow1m(omc, expo);
+    }
+    float c1 = 1.0f - omc;
+    *psi = FB_DIFF * expo * (sqrtf(2.0f * omc) + omc) / (c1 > 0x1p-24f ? c1 : 0x1p-24f);
+    return spot;
+}
+
+/* The light as seen from sample m: its direction into L, and the factor
+ * g = ok * att * spot it returns (clamped to 1e30). *jump: the sample is
+ * near the cone's edge; *psi: the spot power's error scale. sqa = |N.D|. */
+static inline __attribute__((always_inline)) float
+f_light_reach(const struct phong__flight *l, const struct fbatch *b, int m, float sqa,
+              uint32_t iexp, const enum phong_light_type type, const int cone, const int sexp,
+              float L[3], int *jump, float *psi)
+{
+    float inv = 1.0f, spot = 1.0f;
+    int ok = 1;
+    L[0] = l->L[0];
+    L[1] = l->L[1];
+    L[2] = l->L[2];
+    if (type != PHONG_LIGHT_DIRECTIONAL) {
+        float lx = l->pos[0] - b->Px[m], ly = l->pos[1] - b->Py[m], lz = l->pos[2] - b->Pz[m];
+        float d2 = lx * lx + ly * ly + lz * lz;
+        float d = sqrtf(d2);
+        ok = d2 > 0.0f;
+        float dd = ok ? d : 1.0f;
+        L[0] = lx / dd;
+        L[1] = ly / dd;
+        L[2] = lz / dd;
+        float den = l->kc + l->kl * d + l->kq * d2;
+        inv = den > 1e-30f ? 1.0f / den : 1e30f;
+        if (type == PHONG_LIGHT_SPOT && cone) {
+            float sx = L[0] + l->S[0], sy = L[1] + l->S[1], sz = L[2] + l->S[2];
+            float omc = 0.5f * (sx * sx + sy * sy + sz * sz); /* 1 - c */
+            ok = ok & (omc <= l->cosc);
+            float dc = omc - l->cosc;
+            dc = dc >= 0.0f ? dc : -dc;
+            *jump = dc * sqa < FB_JUMP * (sqa + 1.0f);
+            if (sexp) spot = f_spot_power(omc, l->expo, iexp, sexp, psi);
+        }
+    }
+    float g = spot * inv;
+    g = g < 1e30f ? g : 1e30f;
+    return ok ? g : 0.0f;
+}
+
+/* 1 - s for the specular term of sample m (spec 2: Phong's R.V, 3:
+ * Blinn-Phong's N.H), and in *da the growth of L's and V's errors. */
+static inline __attribute__((always_inline)) float
+f_spec_om(const struct fbatch *b, int m, float ndl, const float L[3], const int spec, float *da)
+{
+    *da = 1.0f;
+    if (spec == 2) {
+        float rx = 2.0f * ndl * b->Nx[m] - L[0] - b->Vx[m];
+        float ry = 2.0f * ndl * b->Ny[m] - L[1] - b->Vy[m];
+        float rz = 2.0f * ndl * b->Nz[m] - L[2] - b->Vz[m];
+        return 0.5f * (rx * rx + ry * ry + rz * rz);
+    }
+    float hx = L[0] + b->Vx[m], hy = L[1] + b->Vy[m], hz = L[2] + b->Vz[m];
+    float hl2 = hx * hx + hy * hy + hz * hz;
+    float hl = sqrtf(hl2);
+    float hd = hl2 > 0.0f ? hl : 1.0f;
+    float ex = b->Nx[m] - hx / hd, ey = b->Ny[m] - hy / hd, ez = b->Nz[m] - hz / hd;
+    /* H = (L + V) / |L + V|: L's and V's errors grow by 1 / |L + V| */
+    *da = (hd + 2.0f) / hd;
+    return hl2 > 0.0f ? 0.5f * (ex * ex + ey * ey + ez * ez) : 1.0f;
+}
+
 /* spec: 0 none, 1 s^0 = 1, 2 Phong, 3 Blinn-Phong. The flags are literal
  * constants at every call (f_light below), so the body has no branch left.
  * Without specular (spec 0, 1) the light is added in this one loop; with it
@@ -336,63 +423,16 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
              float we, const enum phong_light_type type, const int cone, const int sexp,
              const int spec)
 {
-    const float expo = l->expo;
-    const uint32_t iexp = sexp == 2 ? (uint32_t)expo : 0;
+    const uint32_t iexp = sexp == 2 ? (uint32_t)l->expo : 0;
     (void)F;
     for (int m = 0; m < M; m++) {
-        float Lx = l->L[0], Ly = l->L[1], Lz = l->L[2];
-        float inv = 1.0f, spot = 1.0f, psi = 0.0f;
-        int ok = 1, jump = 0;
+        float L[3], psi = 0.0f;
+        int jump = 0;
         /* |N.D|: the decisions' error grows as 1 / |N.D| (f_light_err) */
         float sqa = (spec || cone) ? (b->SQ[m] > 0.0f ? b->SQ[m] : 0.0f) : 0.0f;
-        if (type != PHONG_LIGHT_DIRECTIONAL) {
-            float lx = l->pos[0] - b->Px[m], ly = l->pos[1] - b->Py[m], lz = l->pos[2] - b->Pz[m];
-            float d2 = lx * lx + ly * ly + lz * lz;
-            float d = sqrtf(d2);
-            ok = d2 > 0.0f;
-            float dd = ok ? d : 1.0f;
-            Lx = lx / dd;
-            Ly = ly / dd;
-            Lz = lz / dd;
-            float den = l->kc + l->kl * d + l->kq * d2;
-            inv = den > 1e-30f ? 1.0f / den : 1e30f;
-            if (type == PHONG_LIGHT_SPOT && cone) {
-                float sx = Lx + l->S[0], sy = Ly + l->S[1], sz = Lz + l->S[2];
-                float omc = 0.5f * (sx * sx + sy * sy + sz * sz); /* 1 - c */
-                ok = ok & (omc <= l->cosc);
-                float dc = omc - l->cosc;
-                dc = dc >= 0.0f ? dc : -dc;
-                jump = dc * sqa < FB_JUMP * (sqa + 1.0f);
-                if (sexp) {
-                    if (sexp == 2) {
-                        /* an integer exponent n <= F_SPOT_IPOW: binary powering
-                         * of s = 1 - omc in double (as f_ipow: s exact, the
-                         * powers' rounding ~(n - 1) 2^-53, far below the
-                         * polynomial's FB_POLY u), a fixed six bits so the
-                         * loop vectorises; s is 0 or >= 2^-24, so no partial
-                         * power (at most s^32, then s^40) is subnormal, and a
-                         * result under 1e-40 is flushed to float 0 as
-                         * f_ipow does */
-                        double sd = 1.0 - (double)(omc > 1.0f ? 1.0f : omc), pa = 1.0, pp = sd;
-                        for (int bit = 0; bit < 6; bit++) {
-                            pa = (iexp >> bit & 1u) ? pa * pp : pa;
-                            if (bit < 5) pp = pp * pp;
-                        }
-                        spot = pa >= 1e-40 ? (float)pa : 0.0f;
-                    } else {
-                        spot = f_pow1m(omc, expo);
-                    }
-                    /* the relative error scale of (1 - omc)^expo (f_light_err) */
-                    float c1 = 1.0f - omc;
-                    psi = FB_DIFF * expo * (sqrtf(2.0f * omc) + omc) / (c1 > 0x1p-24f ? c1 : 0x1p-24f);
-                }
-            }
-        }
-        float g = spot * inv;
-        g = g < 1e30f ? g : 1e30f;
-        g = ok ? g : 0.0f;
+        float g = f_light_reach(l, b, m, sqa, iexp, type, cone, sexp, L, &jump, &psi);
         if (sexp) b->E[m] += we * g * (1.0f + psi);
-        float ndl = b->Nx[m] * Lx + b->Ny[m] * Ly + b->Nz[m] * Lz;
+        float ndl = b->Nx[m] * L[0] + b->Ny[m] * L[1] + b->Nz[m] * L[2];
         int pos = ndl > 0.0f;
         if (spec) {
             /* the specular term is cut off at ndl = 0 (a jump) */
@@ -409,22 +449,8 @@ f_light_body(const struct phong__fctx *F, const struct phong__flight *l, struct 
             b->I1[m] += l->wa[1] * g + l->wd[1] * fd + l->ws[1] * fs;
             b->I2[m] += l->wa[2] * g + l->wd[2] * fd + l->ws[2] * fs;
         } else {
-            float omx, da = 1.0f;
-            if (spec == 2) {
-                float rx = 2.0f * ndl * b->Nx[m] - Lx - b->Vx[m];
-                float ry = 2.0f * ndl * b->Ny[m] - Ly - b->Vy[m];
-                float rz = 2.0f * ndl * b->Nz[m] - Lz - b->Vz[m];
-                omx = 0.5f * (rx * rx + ry * ry + rz * rz);
-            } else {
-                float hx = Lx + b->Vx[m], hy = Ly + b->Vy[m], hz = Lz + b->Vz[m];
-                float hl2 = hx * hx + hy * hy + hz * hz;
-                float hl = sqrtf(hl2);
-                float hd = hl2 > 0.0f ? hl : 1.0f;
-                float ex = b->Nx[m] - hx / hd, ey = b->Ny[m] - hy / hd, ez = b->Nz[m] - hz / hd;
-                omx = hl2 > 0.0f ? 0.5f * (ex * ex + ey * ey + ez * ez) : 1.0f;
-                /* H = (L + V) / |L + V|: L's and V's errors grow by 1 / |L + V| */
-                da = (hd + 2.0f) / hd;
-            }
+            float da;
+            float omx = f_spec_om(b, m, ndl, L, spec, &da);
             b->DA[m] = da;
             b->G[m] = g;
             b->FD[m] = fd;
