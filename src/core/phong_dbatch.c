@@ -540,6 +540,34 @@ static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const
 #undef D_STORE
 }
 
+/* phong__finish_pixel for linear output (finish_linear, and
+ * phong__put_background for a pixel no sample hit), np pixels at a time,
+ * written from column col0 (or at cols[p]): the same expressions, so the
+ * same doubles, without a call per pixel. */
+PHONG__DCLONES
+static void d_finish_linear(const struct phong__out *o, void *row, uint32_t col0, const uint32_t *cols,
+                            const double (*S)[DBATCH], const double *NH, uint32_t np)
+{
+    const double kk = (double)o->kk;
+    const unsigned ch = o->ch;
+    const int alpha = o->alpha;
+    double bg[3], mb[3];
+    for (int c = 0; c < 3; c++) {
+        bg[c] = alpha ? 0 : o->bgl[c]; /* a miss: the background as given; alpha: nothing */
+        mb[c] = alpha ? 0 : o->bgl[c]; /* what a missing sample adds (times kk - nhit) */
+    }
+    for (uint32_t p = 0; p < np; p++) {
+        double *out = (double *)row + (size_t)(cols ? cols[p] : col0 + p) * ch;
+        const double nh = NH[p];
+        const int hit = nh != 0;
+        for (int c = 0; c < 3; c++) {
+            double miss = alpha ? 0 : (kk - nh) * mb[c];
+            out[c] = hit ? (S[c][p] + miss) / kk : bg[c];
+        }
+        if (ch == 4) out[3] = hit ? nh / kk : 0;
+    }
+}
+
 /* The screen offsets of the batch: phong__X's operations (2 (i + sx) / W -
  * 1, times sx) with sx = (p + 0.5) / k hoisted; i + sx is formed from the
  * exact double of the column, as phong__X's conversion gives it. */
@@ -601,7 +629,7 @@ static void render_batches(const struct phong__ctx *x, const struct phong__out *
     uint32_t rc[DBATCH]; /* the row-relative columns of a gathered batch */
     double sxp[16], W = (double)im->width, sxs = x->sx;
     for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k; /* phong__X's sx */
-    /* 16-bit sRGB (a pow per channel) and linear doubles: phong__finish_pixel */
+    /* 16-bit sRGB (a pow per channel): phong__finish_pixel; linear doubles: d_finish_linear */
     const bool batch_out = !o->linear && (o->bits == 8 || !o->srgb);
     const enum phong__clamp clamp = o->linear ? PHONG__UNCLAMPED : PHONG__CLAMPED;
     for (uint32_t ia = 0; ia < n; ia += chp) {
@@ -635,6 +663,8 @@ static void render_batches(const struct phong__ctx *x, const struct phong__out *
         }
         if (batch_out) {
             d_finish(o, row, cols ? 0 : c0 + ia - rx, cols ? rc : NULL, sums, nhit, np);
+        } else if (o->linear) {
+            d_finish_linear(o, row, cols ? 0 : c0 + ia - rx, cols ? rc : NULL, sums, nhit, np);
         } else {
             for (uint32_t pp = 0; pp < np; pp++) {
                 double sum[3] = {sums[0][pp], sums[1][pp], sums[2][pp]};

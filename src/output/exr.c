@@ -124,6 +124,21 @@ __attribute__((target("avx2,f16c"))) static void pack_half_f16c(const double *v,
     }
     for (; i < n; i++) h[i] = half_of(v[i]);
 }
+
+/* The floats nearest v, eight at a time: VCVTPD2PS rounds as the scalar
+ * conversion does (the MXCSR's mode, nearest even), a NaN stays a quiet
+ * NaN, so the bits are the loop's below. */
+__attribute__((target("avx"))) static void pack_float_avx(const double *v, size_t n, float *f)
+{
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        __m128 a = _mm256_cvtpd_ps(_mm256_loadu_pd(v + i));
+        __m128 b = _mm256_cvtpd_ps(_mm256_loadu_pd(v + i + 4));
+        _mm_storeu_ps(f + i, a);
+        _mm_storeu_ps(f + i + 4, b);
+    }
+    for (; i < n; i++) f[i] = (float)v[i];
+}
 #endif
 
 void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
@@ -138,6 +153,12 @@ void exrout_pack(const double *v, size_t n, unsigned bits, void *dst)
         pack_half(v, n, dst);
     } else {
         float *f = dst;
+#ifdef HAVE_X86_PATHS
+        if (__builtin_cpu_supports("avx")) {
+            pack_float_avx(v, n, f);
+            return;
+        }
+#endif
         for (size_t i = 0; i < n; i++) f[i] = (float)v[i];
     }
 }
@@ -350,6 +371,68 @@ split_float_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, u
     }
 }
 
+/* split_float_ch eight pixels at a time with AVX2: pixels x..x+3 in the low
+ * lane of each vector and x+4..x+7 in the high one, the same shuffle in
+ * both lanes (VPSHUFB keeps to its lane), then the lanes' halves put side
+ * by side (the even-offset bytes of the eight pixels, then the odd). The
+ * last w % 8 pixels go through pack_channel. */
+__attribute__((target("avx2"), always_inline)) static inline void
+split_float8_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, unsigned ch, unsigned char *out,
+                size_t half)
+{
+    __m256i m[4][4];
+    for (unsigned c = 0; c < ch; c++)
+        for (unsigned v = 0; v < ch; v++) {
+            unsigned char mb[16];
+            memset(mb, 0x80, sizeof mb); /* 0x80: a zero byte */
+            for (unsigned k = 0; k < 4; k++) {
+                unsigned i = k * ch + c; /* pixel k's channel c among the 4 ch values */
+                if (i / 4 != v) continue;
+                unsigned char b = (unsigned char)(i % 4 * 4);
+                mb[2 * k] = b, mb[2 * k + 1] = (unsigned char)(b + 2);
+                mb[8 + 2 * k] = (unsigned char)(b + 1), mb[8 + 2 * k + 1] = (unsigned char)(b + 3);
+            }
+            __m128i m128;
+            memcpy(&m128, mb, sizeof mb);
+            m[c][v] = _mm256_broadcastsi128_si256(m128);
+        }
+    size_t plane = (size_t)w * 2; /* a channel's bytes in each half, per row */
+    uint32_t w8 = w & ~UINT32_C(7);
+    for (uint32_t k = 0; k < n; k++) {
+        const unsigned char *row = px + stride * k;
+        unsigned char *lo = out + plane * ch * k, *hi = out + half + plane * ch * k;
+        for (uint32_t x = 0; x < w8; x += 8) {
+            const unsigned char *a = row + (size_t)x * ch * 4, *b = a + (size_t)ch * 16;
+            __m256i src[4];
+            for (unsigned v = 0; v < ch; v++)
+                src[v] = _mm256_inserti128_si256(
+                    _mm256_castsi128_si256(_mm_loadu_si128((const __m128i *)(const void *)(a + 16 * v))),
+                    _mm_loadu_si128((const __m128i *)(const void *)(b + 16 * v)), 1);
+            for (unsigned c = 0; c < ch; c++) {
+                __m256i r = _mm256_shuffle_epi8(src[0], m[c][0]);
+                for (unsigned v = 1; v < ch; v++) r = _mm256_or_si256(r, _mm256_shuffle_epi8(src[v], m[c][v]));
+                r = _mm256_permute4x64_epi64(r, 0xd8); /* qwords 0, 2, 1, 3 */
+                size_t at = plane * (ch - 1 - c) + 2 * (size_t)x;
+                _mm_storeu_si128((__m128i *)(void *)(lo + at), _mm256_castsi256_si128(r));
+                _mm_storeu_si128((__m128i *)(void *)(hi + at), _mm256_extracti128_si256(r, 1));
+            }
+        }
+        if (w8 < w)
+            for (unsigned c = 0; c < ch; c++) {
+                size_t at = plane * (ch - 1 - c) + 2 * (size_t)w8;
+                pack_channel(row + (size_t)w8 * ch * 4, w - w8, ch, c, 32, true, lo + at, hi + at);
+            }
+    }
+}
+
+__attribute__((target("avx2"))) static void split_float_avx2(const unsigned char *px, size_t stride, uint32_t w,
+                                                             uint32_t n, unsigned ch, unsigned char *out,
+                                                             size_t half)
+{
+    if (ch == 3) split_float8_ch(px, stride, w, n, 3, out, half);
+    else split_float8_ch(px, stride, w, n, 4, out, half);
+}
+
 /* split_float_ch with ch a constant, so that its loops over the vectors
  * and channels unroll */
 __attribute__((target("ssse3"))) static void split_float_ssse3(const unsigned char *px, size_t stride, uint32_t w,
@@ -365,6 +448,10 @@ static void pack_rows(const unsigned char *px, size_t stride, uint32_t w, uint32
                       unsigned bits, bool split, unsigned char *out, size_t half)
 {
 #ifdef HAVE_X86_PATHS
+    if (bits == 32 && split && __builtin_cpu_supports("avx2")) {
+        split_float_avx2(px, stride, w, n, ch, out, half);
+        return;
+    }
     if (bits == 32 && split && __builtin_cpu_supports("ssse3")) {
         split_float_ssse3(px, stride, w, n, ch, out, half);
         return;
@@ -377,10 +464,30 @@ static void pack_rows(const unsigned char *px, size_t stride, uint32_t w, uint32
 /* ZIP's predictor, from in to out (n >= 1): out[0] = in[0], then each byte's
  * difference to the one before it, plus 128 (unsigned char arithmetic is
  * mod 256). */
-static void predict(const unsigned char *in, size_t n, unsigned char *out)
+static inline __attribute__((always_inline)) void predict_body(const unsigned char *in, size_t n,
+                                                               unsigned char *out)
 {
     out[0] = in[0];
     for (size_t i = 1; i < n; i++) out[i] = (unsigned char)(in[i] - in[i - 1] + 128);
+}
+
+#ifdef HAVE_X86_PATHS
+/* the same loop 32 bytes at a time */
+__attribute__((target("avx2"))) static void predict_avx2(const unsigned char *in, size_t n, unsigned char *out)
+{
+    predict_body(in, n, out);
+}
+#endif
+
+static void predict(const unsigned char *in, size_t n, unsigned char *out)
+{
+#ifdef HAVE_X86_PATHS
+    if (__builtin_cpu_supports("avx2")) {
+        predict_avx2(in, n, out);
+        return;
+    }
+#endif
+    predict_body(in, n, out);
 }
 
 /* The same stream start as the PNG's: ISA-L's level 1 body, entered without
