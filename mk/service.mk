@@ -25,13 +25,15 @@ $(B)/phongd: $(B)/src/service/main.o $(B)/src/service/http.o $(B)/src/service/no
              $(HANDLER_OBJS) | $(DEPS_STAMP)
 	$(CC) $(FINAL_LDFLAGS) -o $@ $^ $(SERVICE_LIBS) $(HANDLER_LIBS)
 # phong starts once per image, so what the dynamic loader does counts: the
-# small libraries that have a static archive in Debian (libxxhash-dev,
-# nettle-dev, zlib1g-dev) are linked into it, fewer objects to map and
-# relocate (OpenEXRCore, which needs the shared zlib, is loaded only for an
-# EXR: src/output/exr.c). The Debian package sets PHONG_STATIC= (debian/rules):
+# libraries that have a static archive in Debian (libxxhash-dev, nettle-dev,
+# zlib1g-dev, libmpfr-dev and libgmp-dev: MPFR is only for the exact
+# intensities, and a render never calls it) are linked into it, fewer
+# objects to map and relocate and fewer pages to fault in (OpenEXRCore,
+# which needs the shared zlib, is loaded only for an EXR: src/output/exr.c;
+# ISA-L and cJSON have no archive in Debian). The Debian package sets PHONG_STATIC= (debian/rules):
 # Debian wants no embedded copy of a library (Policy 4.13), so that a
 # security update of zlib reaches phong too.
-PHONG_STATIC ?= -lxxhash -lnettle -lz
+PHONG_STATIC ?= -lxxhash -lnettle -lz -lmpfr -lgmp
 comma := ,
 PHONG_LIBS = $(if $(strip $(PHONG_STATIC)),-Wl$(comma)-Bstatic $(PHONG_STATIC) -Wl$(comma)-Bdynamic) \
              $(filter-out $(PHONG_STATIC),$(HANDLER_LIBS))

@@ -17,8 +17,11 @@ for lib in libmicrohttpd libgnutls libcurl; do
 done
 echo "$l" | grep -q '^libisal' && ok "phong loads ISA-L (the check above sees its libraries)" \
     || fail "phong loads ISA-L (the check above sees its libraries): $l"
-echo "$l" | grep -q '^libmpfr' && ok "phong loads MPFR (the correctly rounded intensities' last resort)" \
-    || fail "phong loads MPFR (the correctly rounded intensities' last resort): $l"
+# MPFR is linked in (PHONG_STATIC, mk/service.mk) or, in the Debian package,
+# loaded: either way phong has it
+{ echo "$l" | grep -q '^libmpfr' || nm "$PHONG" 2>/dev/null | grep -q ' T mpfr_init2$'; } &&
+    ok "phong has MPFR, loaded or linked in (the correctly rounded intensities' last resort)" \
+    || fail "phong has MPFR, loaded or linked in (the correctly rounded intensities' last resort): $l"
 # OpenEXRCore (and the shared zlib) are loaded only for an EXR
 for lib in libOpenEXRCore libz; do
     if echo "$l" | grep -q "^$lib"; then fail "phong does not load $lib at start-up"
