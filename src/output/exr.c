@@ -324,6 +324,23 @@ static inline void pack_rows_ch(const unsigned char *px, size_t stride, uint32_t
  * so a half value's low byte, a float's bytes 0 and 2, go first); else the
  * packed bytes themselves. */
 #ifdef HAVE_X86_PATHS
+/* The byte shuffle (PSHUFB's control) that takes channel c of four pixels
+ * out of the v-th of their ch 16-byte vectors: its even-offset bytes (a
+ * float's bytes 0 and 2) to bytes 2k, 2k + 1 and its odd-offset ones to 8 +
+ * 2k, 8 + 2k + 1 for pixel k, where that value lies in vector v; 0x80 (a
+ * zero byte) elsewhere, so that the ch shuffles of a channel OR together. */
+static inline void split_mask(unsigned ch, unsigned c, unsigned v, unsigned char mb[16])
+{
+    memset(mb, 0x80, 16);
+    for (unsigned k = 0; k < 4; k++) {
+        unsigned i = k * ch + c; /* pixel k's channel c among the 4 ch values */
+        if (i / 4 != v) continue;
+        unsigned char b = (unsigned char)(i % 4 * 4);
+        mb[2 * k] = b, mb[2 * k + 1] = (unsigned char)(b + 2);
+        mb[8 + 2 * k] = (unsigned char)(b + 1), mb[8 + 2 * k + 1] = (unsigned char)(b + 3);
+    }
+}
+
 /* The float split four pixels at a time with SSSE3's byte shuffle: the ch
  * vectors of four pixels' values, each shuffled into every channel's eight
  * even-offset and eight odd-offset bytes (the same bytes as pack_channel's,
@@ -336,14 +353,7 @@ split_float_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, u
     for (unsigned c = 0; c < ch; c++)
         for (unsigned v = 0; v < ch; v++) {
             unsigned char mb[16];
-            memset(mb, 0x80, sizeof mb); /* 0x80: a zero byte */
-            for (unsigned k = 0; k < 4; k++) {
-                unsigned i = k * ch + c; /* pixel k's channel c among the 4 ch values */
-                if (i / 4 != v) continue;
-                unsigned char b = (unsigned char)(i % 4 * 4);
-                mb[2 * k] = b, mb[2 * k + 1] = (unsigned char)(b + 2);
-                mb[8 + 2 * k] = (unsigned char)(b + 1), mb[8 + 2 * k + 1] = (unsigned char)(b + 3);
-            }
+            split_mask(ch, c, v, mb);
             memcpy(&m[c][v], mb, sizeof mb);
         }
     size_t plane = (size_t)w * 2; /* a channel's bytes in each half, per row */
@@ -384,14 +394,7 @@ split_float8_ch(const unsigned char *px, size_t stride, uint32_t w, uint32_t n, 
     for (unsigned c = 0; c < ch; c++)
         for (unsigned v = 0; v < ch; v++) {
             unsigned char mb[16];
-            memset(mb, 0x80, sizeof mb); /* 0x80: a zero byte */
-            for (unsigned k = 0; k < 4; k++) {
-                unsigned i = k * ch + c; /* pixel k's channel c among the 4 ch values */
-                if (i / 4 != v) continue;
-                unsigned char b = (unsigned char)(i % 4 * 4);
-                mb[2 * k] = b, mb[2 * k + 1] = (unsigned char)(b + 2);
-                mb[8 + 2 * k] = (unsigned char)(b + 1), mb[8 + 2 * k + 1] = (unsigned char)(b + 3);
-            }
+            split_mask(ch, c, v, mb);
             __m128i m128;
             memcpy(&m128, mb, sizeof mb);
             m[c][v] = _mm256_broadcastsi128_si256(m128);
