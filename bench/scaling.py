@@ -454,13 +454,18 @@ def formats_tables(res):
               "| warm daemon, Server-Timing parse + shade + encode | %.2f ms |" % s["warm_server_ms"]]
         if s.get("warm_curl_ms"):
             L.append("| warm daemon, curl's whole request over loopback | %.2f ms |" % s["warm_curl_ms"])
+        if s["floor_ms"] > 0 and s["warm_server_ms"] > 0:
+            L.append("| one-shot / floor, one-shot / warm request (server) | %.2f× / %.2f× |" % (
+                s["oneshot_ms"] / s["floor_ms"], s["oneshot_ms"] / s["warm_server_ms"]))
         L += ["", "Where the one-shot's time above the floor goes (`perf stat -e task-clock,page-faults`, "
               "`perf record` over a loop of runs, `LD_DEBUG=statistics`, `strace -r`): the render and the "
               "PNG, the same work as the warm request's shade and encode; the kernel's mapping of the "
-              "binary and its libraries (ISA-L, cJSON, libm) and their first-touch page faults; the "
+              "binary and its libraries (ISA-L, cJSON, libm; xxHash, Nettle, zlib, MPFR and GMP are linked "
+              "into `phong`) and their first-touch page faults; the "
               "dynamic loader's relocations; libgcc's CPU-model probe behind the kernels' target clones "
               "(`cpuid`, which a hypervisor traps); and the 8-bit code table, built on the first 8-bit "
-              "image from the process's own `pow` so that its codes are the direct function's. "
+              "image from the direct function (the process's own `pow` for sRGB) so that its codes are that "
+              "function's. "
               "Nothing else runs: no pool is started for a render too small to pay for its threads, "
               "no watchdog without `--deadline`, and the scene is parsed once.", ""]
     return L
