@@ -9,33 +9,16 @@
 # Part of `make test-scale` (its name ends in scale.sh).
 . tests/lib.sh
 HERE=tests/scale
-NGINX_PID=""
+. tests/scale/nginxlib
 for tool in nginx curl; do
     command -v $tool >/dev/null 2>&1 || { fail "$tool is not installed (deps.txt: make deps)"; finish; exit; }
 done
 TOK=tok-scale-$$-0123456789abcdef0123456789
 printf '%s\n' "$TOK" >"$TMP/tokens"
 start_daemon --quiet --auth-token-file "$TMP/tokens" --cors-origin https://app.example || { fail "replica starts"; finish; exit; }
-cleanup_ngx() { [ -n "$NGINX_PID" ] && kill -QUIT "$NGINX_PID" 2>/dev/null; wait "$NGINX_PID" 2>/dev/null; NGINX_PID=""; }
-trap 'cleanup_ngx; stop_daemon >/dev/null 2>&1; rm -rf "$TMP"' EXIT
-NGX=$TMP/nginx; mkdir -p "$NGX"
-free_port() { $PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
-for attempt in 1 2 3; do
-    LB_PORT=$(free_port)
-    $PY $HERE/nginxconf.py deploy/nginx.conf "$NGX/nginx.conf" --prefix "$NGX" --listen "$LB_PORT" \
-        --replica "127.0.0.1:$PORT" || break
-    nginx -e "$NGX/error.log" -p "$NGX" -c "$NGX/nginx.conf" -g 'daemon off;' >"$NGX/stdout" 2>&1 &
-    NGINX_PID=$!
-    LB=http://127.0.0.1:$LB_PORT
-    i=0
-    while [ $i -lt 600 ] && kill -0 $NGINX_PID 2>/dev/null; do
-        curl -fsS -o /dev/null "$LB/healthz" 2>/dev/null && break
-        sleep 0.1; i=$((i + 1))
-    done
-    kill -0 $NGINX_PID 2>/dev/null && break
-    NGINX_PID=""
-done
-[ -n "$NGINX_PID" ] || { fail "nginx did not start: $(cat "$NGX/error.log" "$NGX/stdout" 2>/dev/null)"; finish; exit; }
+trap 'stop_nginx; stop_daemon >/dev/null 2>&1; rm -rf "$TMP"' EXIT
+start_nginx deploy/nginx.conf "127.0.0.1:$PORT" ||
+    { fail "nginx did not start: $(cat "$NGX/error.log" "$NGX/stdout" 2>/dev/null)"; finish; exit; }
 
 b64url() { printf '%s' "$1" | base64 -w0 | tr '+/' '-_' | tr -d '='; }
 hdr() { tr -d '\r' <"$1" | sed -n "s/^$2: *//Ip" | head -n 1; }
@@ -70,6 +53,6 @@ mkdir -p "${B:-build}/reliability"
     echo "tokenless_requests_after_a_token_holder 4 (GET, HEAD, If-None-Match, Origin) through deploy/nginx.conf"
     echo "tokenless_200_from_cache $leaks"
 } >"${B:-build}/reliability/auth-cache.txt"
-cleanup_ngx
+stop_nginx
 stop_daemon || fail "the replica exits 0"
 finish

@@ -516,13 +516,18 @@ def cmd_served(a):
             return 0
         if sum(served(a.replica).values()) > start:
             took = a.wait - (deadline - time.time())
-            # ... and for every nginx worker: its share of the next 20 is ~half.
+            # ... and it keeps its share: POSTs are hashed by $request_id on
+            # a ketama ring of two, so each of the next 60 lands on it with a
+            # probability near one half (the ring's split is not exactly
+            # even). At least 10 of 60 is more than 3.5 standard deviations
+            # below even a 40 % share, where "at least 5 of 20" failed once in
+            # a few dozen runs by chance alone.
             mid = sum(served(a.replica).values())
-            for _ in range(20):
+            for _ in range(60):
                 client.request(a.lb, body)
             share = sum(served(a.replica).values()) - mid
-            say(share >= 5, "nginx routes to the restarted replica again (after %d requests, %.1f s; "
-                "then %d of 20)" % (n, took, share))
+            say(share >= 10, "nginx routes to the restarted replica again (after %d requests, %.1f s; "
+                "then %d of 60)" % (n, took, share))
             return 0
         time.sleep(0.1)
     say(False, "served: nginx did not route to the restarted replica within %d s" % a.wait)

@@ -73,7 +73,7 @@ wait_exit() {
 PHASE_T=$(now)
 phase() { echo "# phase '$1' took $(since "$PHASE_T") s"; PHASE_T=$(now); }
 
-free_port() { $PY -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
+. tests/scale/nginxlib
 
 for tool in nginx $PY curl; do
     command -v $tool >/dev/null 2>&1 || { fail "$tool is not installed (deps.txt: make deps)"; finish; exit; }
@@ -85,33 +85,10 @@ start_replica B || { fail "replica B did not start"; finish; exit; }
 A_URL=http://127.0.0.1:$A_PORT
 B_URL=http://127.0.0.1:$B_PORT
 
-# nginx: deploy/nginx.conf with the ports and paths of this run. A port picked
-# by the kernel may be taken again before nginx binds it: try three.
-NGX=$TMP/nginx
-mkdir -p "$NGX"
-for attempt in 1 2 3; do
-    LB_PORT=$(free_port)
-    $PY $HERE/nginxconf.py "$NGINX_CONF" "$NGX/nginx.conf" --prefix "$NGX" --listen "$LB_PORT" \
-        --replica "127.0.0.1:$A_PORT" --replica "127.0.0.1:$B_PORT" || break
-    if [ $attempt = 1 ]; then
-        if nginx -t -q -e "$NGX/error.log" -p "$NGX" -c "$NGX/nginx.conf" >"$TMP/nginx-t.out" 2>&1; then
-            ok "deploy/nginx.conf passes nginx -t"
-        else
-            fail "deploy/nginx.conf fails nginx -t"; cat "$TMP/nginx-t.out"
-        fi
-    fi
-    nginx -e "$NGX/error.log" -p "$NGX" -c "$NGX/nginx.conf" -g 'daemon off;' >"$NGX/stdout" 2>&1 &
-    NGINX_PID=$!
-    LB=http://127.0.0.1:$LB_PORT
-    i=0
-    while [ $i -lt 600 ] && kill -0 $NGINX_PID 2>/dev/null; do
-        curl -fsS -o /dev/null "$LB/healthz" 2>/dev/null && break
-        sleep 0.1; i=$((i + 1))
-    done
-    kill -0 $NGINX_PID 2>/dev/null && break
-    NGINX_PID=""
-done
-if [ -z "$NGINX_PID" ] || ! curl -fsS -o /dev/null "$LB/healthz"; then
+# nginx: deploy/nginx.conf with the ports and paths of this run
+if start_nginx "$NGINX_CONF" "127.0.0.1:$A_PORT" "127.0.0.1:$B_PORT" && curl -fsS -o /dev/null "$LB/healthz"; then
+    [ "$NGINX_T" = 0 ] && ok "$NGINX_CONF passes nginx -t" || { fail "$NGINX_CONF fails nginx -t"; cat "$NGX/nginx-t.out"; }
+else
     fail "nginx did not start in front of the replicas"; cat "$NGX/error.log" "$NGX/stdout" 2>/dev/null
     finish; exit
 fi
