@@ -27,26 +27,72 @@ struct auth {
 /* The largest token file read: a few thousand tokens. */
 #define AUTH_FILE_MAX ((size_t)1 << 20)
 
-/* The tokens of path into *out (mem_alloc'd) and *n, or -1 with err. The
- * file is read whole, so that a NUL byte is seen as a byte (fgets would end
- * the line there and load what came before it as a token). */
-static int read_tokens(const char *path, struct token **out, size_t *n, char *err, size_t errlen)
+/* The whole of path, at most AUTH_FILE_MAX bytes, mem_alloc'd, its size in
+ * *got; NULL with err. */
+static char *read_whole(const char *path, size_t *got, char *err, size_t errlen)
 {
     FILE *f = fopen(path, "rb");
     if (!f) {
         snprintf(err, errlen, "--auth-token-file %s: %s", path, strerror(errno));
-        return -1;
+        return NULL;
     }
     char *buf = mem_alloc(AUTH_FILE_MAX + 1);
-    size_t got = buf ? fread(buf, 1, AUTH_FILE_MAX + 1, f) : 0;
-    int bad = !buf ? 1 : ferror(f) ? 2 : got > AUTH_FILE_MAX ? 3 : 0;
+    *got = buf ? fread(buf, 1, AUTH_FILE_MAX + 1, f) : 0;
+    int bad = !buf ? 1 : ferror(f) ? 2 : *got > AUTH_FILE_MAX ? 3 : 0;
     fclose(f);
     if (bad) {
         snprintf(err, errlen, "--auth-token-file %s: %s", path,
                  bad == 1 ? "out of memory" : bad == 2 ? "read error" : "larger than 1 MiB");
         mem_free(buf);
+        return NULL;
+    }
+    return buf;
+}
+
+/* Line lineno of the file, s[0..len) without its '\n': 1 with the token
+ * (trimmed of spaces, tabs and a '\r') at *tok, *tl bytes; 0 for a blank
+ * line or a comment; -1 with err for a line that is not a token. */
+static int line_token(const char *path, unsigned lineno, char *s, size_t len, char **tok, size_t *tl,
+                      char *err, size_t errlen)
+{
+    if (memchr(s, '\0', len)) {
+        snprintf(err, errlen, "--auth-token-file %s: line %u holds a NUL byte", path, lineno);
         return -1;
     }
+    char *e = s + len;
+    if (e > s && e[-1] == '\r') e--;
+    if ((size_t)(e - s) > AUTH_TOKEN_MAX) {
+        snprintf(err, errlen, "--auth-token-file %s: line %u is longer than %d bytes", path, lineno,
+                 AUTH_TOKEN_MAX);
+        return -1;
+    }
+    while (e > s && (e[-1] == ' ' || e[-1] == '\t')) e--;
+    while (s < e && (*s == ' ' || *s == '\t')) s++;
+    if (s == e || *s == '#') return 0;
+    size_t n = (size_t)(e - s);
+    bool visible = true;
+    for (size_t i = 0; i < n && visible; i++)
+        visible = (unsigned char)s[i] > 0x20 && (unsigned char)s[i] < 0x7f;
+    if (!visible || n < AUTH_TOKEN_MIN) {
+        snprintf(err, errlen,
+                 "--auth-token-file %s: line %u is not a token (%d to %d visible ASCII "
+                 "characters, no spaces)",
+                 path, lineno, AUTH_TOKEN_MIN, AUTH_TOKEN_MAX);
+        return -1;
+    }
+    *tok = s;
+    *tl = n;
+    return 1;
+}
+
+/* The tokens of path into *out (mem_alloc'd) and *n, or -1 with err. The
+ * file is read whole, so that a NUL byte is seen as a byte (fgets would end
+ * the line there and load what came before it as a token). */
+static int read_tokens(const char *path, struct token **out, size_t *n, char *err, size_t errlen)
+{
+    size_t got = 0;
+    char *buf = read_whole(path, &got, err, errlen);
+    if (!buf) return -1;
     struct token *t = NULL;
     size_t cnt = 0, cap = 0;
     unsigned lineno = 0;
@@ -57,34 +103,11 @@ static int read_tokens(const char *path, struct token **out, size_t *n, char *er
         char *nl = memchr(s, '\n', got - pos);
         size_t len = nl ? (size_t)(nl - s) : got - pos;
         pos += len + (nl ? 1 : 0);
-        if (memchr(s, '\0', len)) {
-            snprintf(err, errlen, "--auth-token-file %s: line %u holds a NUL byte", path, lineno);
-            rc = -1;
-            break;
-        }
-        char *e = s + len;
-        if (e > s && e[-1] == '\r') e--;
-        if ((size_t)(e - s) > AUTH_TOKEN_MAX) {
-            snprintf(err, errlen, "--auth-token-file %s: line %u is longer than %d bytes", path,
-                     lineno, AUTH_TOKEN_MAX);
-            rc = -1;
-            break;
-        }
-        while (e > s && (e[-1] == ' ' || e[-1] == '\t')) e--;
-        while (s < e && (*s == ' ' || *s == '\t')) s++;
-        if (s == e || *s == '#') continue;
-        size_t tl = (size_t)(e - s);
-        bool visible = true;
-        for (size_t i = 0; i < tl && visible; i++)
-            visible = (unsigned char)s[i] > 0x20 && (unsigned char)s[i] < 0x7f;
-        if (!visible || tl < AUTH_TOKEN_MIN) {
-            snprintf(err, errlen,
-                     "--auth-token-file %s: line %u is not a token (%d to %d visible ASCII "
-                     "characters, no spaces)",
-                     path, lineno, AUTH_TOKEN_MIN, AUTH_TOKEN_MAX);
-            rc = -1;
-            break;
-        }
+        char *tok;
+        size_t tl;
+        int lt = line_token(path, lineno, s, len, &tok, &tl, err, errlen);
+        if (lt < 0) rc = -1;
+        if (lt <= 0) continue;
         if (cnt == cap) {
             size_t nc = cap ? 2 * cap : 8;
             struct token *g = mem_realloc(t, nc * sizeof *g);
@@ -97,7 +120,7 @@ static int read_tokens(const char *path, struct token **out, size_t *n, char *er
             cap = nc;
         }
         memset(&t[cnt], 0, sizeof t[cnt]);
-        memcpy(t[cnt].b, s, tl);
+        memcpy(t[cnt].b, tok, tl);
         t[cnt].len = tl;
         cnt++;
     }
