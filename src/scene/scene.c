@@ -1457,6 +1457,60 @@ void scene_free(struct scene *sc)
     memset(sc, 0, sizeof *sc);
 }
 
+/* The points json_check read itself (JSON_CHECK_FAST_POINTS): the array,
+ * its length and the ordinal of its first value. */
+struct fast_points {
+    double (*p)[3];
+    size_t n, ord;
+};
+
+/* The body checked (json_check) and parsed into a cJSON tree, its values
+ * numbered in document order; the points json_check read go to *fpts (NULL
+ * if none; the caller frees them). NULL with err on failure (nothing to
+ * free). *fast_used as parse_once's. */
+static cJSON *parse_tree(const char *body, size_t len, unsigned flags, struct pool *pool,
+                         struct fast_points *fpts, struct problem *err, int *fast_used)
+{
+    struct json_check jc;
+    memset(fpts, 0, sizeof *fpts);
+    if (json_check_opts(body, len, flags, pool, &jc, err)) {
+        *fast_used = flags != 0; /* it may have read them before failing */
+        return NULL;
+    }
+    /* The fast points leave jc here, to be freed on every path below. */
+    double(*fp)[3] = jc.points;
+    size_t fp_n = jc.npoints, fp_ord = jc.points_ordinal;
+    *fast_used = fp != NULL;
+    if (jc.nvalues > (size_t)INT32_MAX) {
+        json_check_free(&jc);
+        problem_set(err, 422, "", "expected at most %d JSON values, found %zu", INT32_MAX,
+                    jc.nvalues);
+        return NULL;
+    }
+    cJSON *root =
+        cJSON_ParseWithLength(jc.patched ? jc.patched : body, jc.patched ? jc.patched_len : len);
+    if (!root) {
+        json_check_free(&jc);
+        problem_set(err, 500, "", "out of memory while parsing the body");
+        return NULL;
+    }
+    size_t next = 0, note = 0;
+    number_values(root, &next, &jc, &note);
+    size_t nvalues = jc.nvalues;
+    jc.points = NULL; /* now fp's */
+    json_check_free(&jc);
+    if (next != nvalues) {
+        mem_free(fp);
+        cJSON_Delete(root);
+        problem_set(err, 500, "", "internal error: the JSON reader and cJSON disagree");
+        return NULL;
+    }
+    fpts->p = fp;
+    fpts->n = fp_n;
+    fpts->ord = fp_ord;
+    return root;
+}
+
 /* One parse; with JSON_CHECK_FAST_POINTS, *fast_used says whether json_check
  * read the points (then any failure is to be decided by the general path). */
 static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint,
@@ -1469,44 +1523,13 @@ static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint
     struct limits dl = limits_default();
     if (!limits) limits = &dl;
 
-    struct json_check jc;
-    if (json_check_opts(body, len, flags, pool, &jc, err)) {
-        *fast_used = flags != 0; /* it may have read them before failing */
-        return -1;
-    }
-    /* The fast points leave jc here, to be freed on every path below. */
-    double(*fp)[3] = jc.points;
-    size_t fp_n = jc.npoints, fp_ord = jc.points_ordinal;
-    *fast_used = fp != NULL;
-    if (jc.nvalues > (size_t)INT32_MAX) {
-        json_check_free(&jc);
-        problem_set(err, 422, "", "expected at most %d JSON values, found %zu", INT32_MAX,
-                    jc.nvalues);
-        return -1;
-    }
-    cJSON *root =
-        cJSON_ParseWithLength(jc.patched ? jc.patched : body, jc.patched ? jc.patched_len : len);
-    if (!root) {
-        json_check_free(&jc);
-        problem_set(err, 500, "", "out of memory while parsing the body");
-        return -1;
-    }
-    size_t next = 0, note = 0;
-    number_values(root, &next, &jc, &note);
-    size_t nvalues = jc.nvalues;
-    jc.points = NULL; /* now fp's */
-    json_check_free(&jc);
-    if (next != nvalues) {
-        mem_free(fp);
-        cJSON_Delete(root);
-        problem_set(err, 500, "", "internal error: the JSON reader and cJSON disagree");
-        return -1;
-    }
-
+    struct fast_points fpts;
+    cJSON *root = parse_tree(body, len, flags, pool, &fpts, err, fast_used);
+    if (!root) return -1;
     if (TYPE(root) != cJSON_Object) {
         char f[160];
         found(root, f, sizeof f);
-        mem_free(fp);
+        mem_free(fpts.p);
         cJSON_Delete(root);
         problem_set(err, 422, "", "expected a JSON object (a scene), found %s", f);
         return -1;
@@ -1514,7 +1537,7 @@ static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint
 
     struct vctx *v = mem_calloc(1, sizeof *v);
     if (!v) {
-        mem_free(fp);
+        mem_free(fpts.p);
         cJSON_Delete(root);
         problem_set(err, 500, "", "out of memory while validating the scene");
         return -1;
@@ -1522,10 +1545,10 @@ static int parse_once(const char *body, size_t len, enum scene_endpoint endpoint
     v->ep = endpoint;
     v->lim = limits;
     v->best = NONE;
-    v->fp = fp;
-    v->fp_n = fp_n;
-    v->fp_ord = fp_ord;
-    v->fp_used = fp != NULL;
+    v->fp = fpts.p;
+    v->fp_n = fpts.n;
+    v->fp_ord = fpts.ord;
+    v->fp_used = fpts.p != NULL;
     scene_defaults(out);
     validate(v, root, out);
     cJSON_Delete(root);
