@@ -467,59 +467,74 @@ static int eight_digits(const unsigned char *s, uint32_t *v)
     return 1;
 }
 
+/* The decimal digits from s[*i] on folded into *m (m * 10 + d each, which
+ * wraps past 19 digits), *i moved past them. */
+static inline void fold_digits(const unsigned char *s, size_t n, size_t *i, uint64_t *m)
+{
+    size_t k = *i;
+    uint64_t acc = *m;
+    uint32_t v8;
+    unsigned d;
+    while (k + 8 <= n && eight_digits(s + k, &v8)) {
+        acc = acc * 100000000u + v8; /* the same wrap-around as 8 steps of the loop below */
+        k += 8;
+    }
+    while (k < n && (d = (unsigned)s[k] - '0') <= 9) {
+        acc = acc * 10 + d;
+        k++;
+    }
+    *i = k;
+    *m = acc;
+}
+
+/* The exponent part at s[*i] ("e" or "E", a sign, digits), if any, added
+ * to *e10 (its magnitude capped at 100000), *i moved past it. 0, or -1
+ * for an "e" without a digit. */
+static inline int add_exponent(const unsigned char *s, size_t n, size_t *i, long *e10)
+{
+    size_t k = *i;
+    if (!(k < n && (s[k] == 'e' || s[k] == 'E'))) return 0;
+    k++;
+    int eneg = 0;
+    if (k < n && (s[k] == '+' || s[k] == '-')) eneg = s[k++] == '-';
+    size_t es = k;
+    long ex = 0;
+    unsigned d;
+    while (k < n && (d = (unsigned)s[k] - '0') <= 9) {
+        if (ex < 100000) ex = ex * 10 + (long)d;
+        k++;
+    }
+    if (k == es) return -1;
+    *e10 += eneg ? -ex : ex;
+    *i = k;
+    return 0;
+}
+
 size_t json_number(const char *text, size_t n, double *out)
 {
     const unsigned char *s = (const unsigned char *)text;
     size_t i = 0;
     int neg = 0;
     uint64_t m = 0; /* the digits (wraps when there are more than 19: then unused) */
-    unsigned d;
     long e10 = 0;
     if (i < n && s[i] == '-') {
         neg = 1;
         i++;
     }
     size_t is = i;
-    uint32_t v8;
-    while (i + 8 <= n && eight_digits(s + i, &v8)) {
-        m = m * 100000000u + v8; /* the same wrap-around as 8 steps of the loop below */
-        i += 8;
-    }
-    while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
-        m = m * 10 + d;
-        i++;
-    }
+    fold_digits(s, n, &i, &m);
     size_t intd = i - is;
     if (intd == 0) return 0;
     if (s[is] == '0' && intd > 1) return 0; /* leading zero */
     size_t fs = i, fd = 0;
     if (i < n && s[i] == '.') {
         fs = ++i;
-        while (i + 8 <= n && eight_digits(s + i, &v8)) {
-            m = m * 100000000u + v8;
-            i += 8;
-        }
-        while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
-            m = m * 10 + d;
-            i++;
-        }
+        fold_digits(s, n, &i, &m);
         fd = i - fs;
         if (fd == 0) return 0;
         e10 = -(long)fd;
     }
-    if (i < n && (s[i] == 'e' || s[i] == 'E')) {
-        i++;
-        int eneg = 0;
-        if (i < n && (s[i] == '+' || s[i] == '-')) eneg = s[i++] == '-';
-        size_t es = i;
-        long ex = 0;
-        while (i < n && (d = (unsigned)s[i] - '0') <= 9) {
-            if (ex < 100000) ex = ex * 10 + (long)d;
-            i++;
-        }
-        if (i == es) return 0;
-        e10 += eneg ? -ex : ex;
-    }
+    if (add_exponent(s, n, &i, &e10) != 0) return 0;
     if (i > CJSON_NUMBER_MAX) return 0;
     int exact = 0;
     if (intd + fd <= 19) {
