@@ -572,12 +572,14 @@ static int cmd_refppm(int argc, char **argv)
 
 /* bench_core answer SCENE --formats png16,exr16,exr32 --threads T --runs R:
  * the whole answer in process (pipeline_run: render and encode, on T
- * threads of a pool made beforehand, as the daemon's), per format, for the
+ * threads of a pool made beforehand and with the daemon's allocator setting,
+ * mem_keep_freed), per format, for the
  * EXR-against-16-bit-PNG row: one JSON line per format, median of R runs
  * after a warm-up, the shade and encode split from the pipeline's stats. */
 static int cmd_answer(int argc, char **argv)
 {
     struct bench b;
+    mem_keep_freed(); /* the allocator as phongd's: freed buffers stay for the next answer */
     if (argc < 3 || bench_load(&b, argv[2]) != 0) return 2;
     int runs = atoi(opt(argc, argv, "--runs", "5"));
     unsigned threads = (unsigned)atoi(opt(argc, argv, "--threads", "2"));
