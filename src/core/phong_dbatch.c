@@ -544,28 +544,36 @@ static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const
  * phong__put_background for a pixel no sample hit), np pixels at a time,
  * written from column col0 (or at cols[p]): the same expressions, so the
  * same doubles, without a call per pixel. */
-PHONG__DCLONES
-static void d_finish_linear(const struct phong__out *o, void *row, uint32_t col0, const uint32_t *cols,
-                            const double (*S)[DBATCH], const double *NH, uint32_t np)
+static inline __attribute__((always_inline)) void
+d_finish_linear_body(const struct phong__out *o, double *row, uint32_t col0, const uint32_t *cols,
+                     const double (*S)[DBATCH], const double *NH, uint32_t np, const unsigned ch,
+                     const int alpha)
 {
     const double kk = (double)o->kk;
-    const unsigned ch = o->ch;
-    const int alpha = o->alpha;
-    double bg[3], mb[3];
-    for (int c = 0; c < 3; c++) {
-        bg[c] = alpha ? 0 : o->bgl[c]; /* a miss: the background as given; alpha: nothing */
-        mb[c] = alpha ? 0 : o->bgl[c]; /* what a missing sample adds (times kk - nhit) */
-    }
+    double bg[3];
+    for (int c = 0; c < 3; c++) bg[c] = alpha ? 0 : o->bgl[c]; /* a miss as given; alpha: nothing */
     for (uint32_t p = 0; p < np; p++) {
-        double *out = (double *)row + (size_t)(cols ? cols[p] : col0 + p) * ch;
+        double *out = row + (size_t)(cols ? cols[p] : col0 + p) * ch;
         const double nh = NH[p];
         const int hit = nh != 0;
         for (int c = 0; c < 3; c++) {
-            double miss = alpha ? 0 : (kk - nh) * mb[c];
+            /* what the missing samples add: (kk - nhit) times the background */
+            double miss = alpha ? 0 : (kk - nh) * bg[c];
             out[c] = hit ? (S[c][p] + miss) / kk : bg[c];
         }
         if (ch == 4) out[3] = hit ? nh / kk : 0;
     }
+}
+
+PHONG__DCLONES
+static void d_finish_linear(const struct phong__out *o, void *row, uint32_t col0, const uint32_t *cols,
+                            const double (*S)[DBATCH], const double *NH, uint32_t np)
+{
+    /* the channel count and alpha as constants, so that the stores of the
+     * common case (RGB, consecutive columns) are plain */
+    if (o->ch == 3 && !o->alpha && !cols) d_finish_linear_body(o, row, col0, NULL, S, NH, np, 3, 0);
+    else if (o->ch == 3) d_finish_linear_body(o, row, col0, cols, S, NH, np, 3, o->alpha);
+    else d_finish_linear_body(o, row, col0, cols, S, NH, np, 4, o->alpha);
 }
 
 /* The screen offsets of the batch: phong__X's operations (2 (i + sx) / W -
