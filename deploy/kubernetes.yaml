@@ -17,9 +17,10 @@
 # serves), then sends SIGTERM. phongd then drains: /readyz answers 503, every
 # response says Connection: close, connections already queued are still
 # taken, it stops accepting and waits for the requests in flight -- at most
-# 30 s (main.c: http_drain(s, 30)) -- and exits 0. So
+# --drain-timeout (30 s, the default) -- and exits 0. So
 # terminationGracePeriodSeconds = 5 (preStop) + 30 (drain) + 10 (slack) = 45;
-# a render that needs longer than the drain is cut, and the ingress retries
+# a render that needs longer than the drain is cut (its work stops, its
+# connection closes unanswered), and the ingress retries
 # it on another replica (proxy-next-upstream, as in nginx.conf).
 #
 # Probes: /healthz and /readyz are answered on phongd's I/O thread, never

@@ -72,6 +72,9 @@ both, and have no effect on one request; their defaults are *phongd*'s:
 *--port* _N_, *PHONGD_PORT*
 	The daemon's port (8080).
 
+*--drain-timeout* _SECONDS_, *PHONGD_DRAIN_TIMEOUT*
+	How long the daemon's SIGTERM drain may take (30).
+
 *--release-idle* _SECONDS_, *PHONGD_RELEASE_IDLE*
 	When the daemon returns kept memory (10).
 

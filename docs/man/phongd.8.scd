@@ -77,6 +77,12 @@ reads these assignments from _/etc/phongd/phongd.conf_.
 	abandoned with 503 and *Retry-After*; *0* sets no deadline. Default:
 	*30*.
 
+*--drain-timeout* _SECONDS_, *PHONGD_DRAIN_TIMEOUT*
+	On SIGTERM or SIGINT the requests in flight and queued are finished for
+	at most this long; what is left then is cut: its work stops, its
+	connection closes unanswered and the log says how many. *0* waits as
+	long as they take. Default: *30*.
+
 *--release-idle* _SECONDS_, *PHONGD_RELEASE_IDLE*
 	The memory freed by a request is kept for the next one; after this long
 	with no request being worked on it goes back to the kernel. *0* keeps

@@ -28,6 +28,7 @@ static const struct opt opts[] = {
     {"max-lights", OPT_SIZE, OFF(limits.max_lights), 0, 1u << 20},
     {"max-work", OPT_U64, OFF(limits.max_work), 1, (unsigned long long)1 << 62},
     {"deadline", OPT_UINT, OFF(deadline), 0, 86400},
+    {"drain-timeout", OPT_UINT, OFF(drain_timeout), 0, 86400},
     {"release-idle", OPT_UINT, OFF(release_idle), 0, 86400},
     {"auth-token-file", OPT_FILE, OFF(auth_token_file), 0, 0},
     {"metrics-public", OPT_FLAG, OFF(metrics_public), 0, 0},
@@ -72,6 +73,9 @@ const char *config_usage(void)
            "                         points*(1+lights) of intensities, ambient lights not counted\n"
            "  --deadline SECONDS     a render or intensities request still running after\n"
            "                         this is abandoned with 503, 0 = none (30)\n"
+           "  --drain-timeout SECONDS  on SIGTERM or SIGINT, the requests in flight and\n"
+           "                         queued are finished for at most this long, then cut\n"
+           "                         (their connections close unanswered), 0 = no bound (30)\n"
            "  --release-idle SECONDS after this long with no request being worked on, the\n"
            "                         memory kept for the next request goes back to the\n"
            "                         kernel, 0 = keep it (10)\n"
@@ -122,6 +126,7 @@ static void set_defaults(struct config *c)
     c->cache_bytes = PHONGD_DEFAULT_CACHE_BYTES;
     c->max_url = PHONGD_DEFAULT_MAX_URL;
     c->deadline = PHONGD_DEFAULT_DEADLINE;
+    c->drain_timeout = PHONGD_DEFAULT_DRAIN_TIMEOUT;
     c->release_idle = PHONGD_DEFAULT_RELEASE_IDLE;
     c->header_timeout = PHONGD_DEFAULT_HEADER_TIMEOUT;
     c->min_rate = PHONGD_DEFAULT_MIN_RATE;

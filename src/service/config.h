@@ -21,6 +21,7 @@
 #define PHONGD_DEFAULT_MAX_URL         (16u * 1024u) /* request-target bytes; more is 414 */
 #define PHONGD_DEFAULT_CACHE_BYTES     ((size_t)64 << 20) /* --cache-bytes, 0 = off */
 #define PHONGD_DEFAULT_DEADLINE        30u   /* seconds a render or intensities request may take */
+#define PHONGD_DEFAULT_DRAIN_TIMEOUT   30u   /* seconds SIGTERM waits for the requests in flight */
 #define PHONGD_DEFAULT_RELEASE_IDLE    10u   /* idle seconds before kept memory is returned */
 #define PHONGD_DEFAULT_HEADER_TIMEOUT  10u   /* seconds for a request line and headers; more is 408 */
 #define PHONGD_DEFAULT_MIN_RATE        1024u /* bytes a second an upload or a download keeps up */
@@ -43,6 +44,8 @@ struct config {
                                * ("*" = any); "" = CORS off */
     bool cors_from_cli;       /* (parsing) a --cors-origin was seen: the environment's is replaced */
     unsigned deadline;        /* --deadline: seconds from the headers to the answer, 0 = none */
+    unsigned drain_timeout;   /* --drain-timeout: seconds SIGTERM waits for the requests in
+                                 flight before it cuts them, 0 = as long as they take */
     unsigned release_idle;    /* --release-idle: seconds without a request before the
                                  kept free memory is returned, 0 = never */
     bool deadline_set;        /* --deadline (or PHONGD_DEADLINE) was given: the one-shot

@@ -8,6 +8,7 @@
 
 #include <arpa/inet.h>
 #include <errno.h>
+#include <float.h>
 #include <fcntl.h>
 #include <gnutls/gnutls.h>
 #include <microhttpd.h>
@@ -83,6 +84,7 @@ struct req {
     size_t charged; /* bytes of server->body_bytes this request holds */
     bool answered;  /* a response is queued: ignore further upload data */
     int status;     /* of the queued response, 0 = none */
+    const char *unsent; /* why that response was never sent (the access log), or NULL */
     size_t bytes;   /* its body length */
     uint64_t pixels;
     enum handler_endpoint ep;
@@ -714,6 +716,15 @@ static void compute(void *arg)
 static enum MHD_Result finish(struct http_server *s, struct MHD_Connection *c, struct req *r)
 {
     struct handler_response *rs = &r->jrs;
+    if (rs->cancelled && r->why == WATCHDOG_STOPPING) {
+        /* cut at --drain-timeout: the connection closes unanswered */
+        handler_response_free(rs);
+        r->answered = true;
+        r->status = 503;
+        r->unsent = "the server stopped";
+        r->ep = rs->endpoint;
+        return MHD_NO;
+    }
     if (rs->cancelled && r->why == WATCHDOG_GONE) {
         /* nobody to answer: close, and log it as nginx does (499) */
         metrics_client_gone();
@@ -1021,7 +1032,21 @@ static size_t log_escape(char *out, size_t cap, const char *src, size_t n, bool 
     return o;
 }
 
-static void access_log(const struct http_server *s, const struct req *r, double dt)
+/* An answer that did not leave whole because the server ended it: stopped
+ * before it was sent (--drain-timeout) or the connection timed out. The
+ * access log says so, so that its status is never a claim that the client
+ * got that answer. (A client that left is logged 499 by finish().) */
+static const char *unsent_why(enum MHD_RequestTerminationCode toe)
+{
+    switch (toe) {
+    case MHD_REQUEST_TERMINATED_DAEMON_SHUTDOWN: return "the server stopped";
+    case MHD_REQUEST_TERMINATED_TIMEOUT_REACHED: return "timed out";
+    default: return NULL;
+    }
+}
+
+static void access_log(const struct http_server *s, const struct req *r, double dt,
+                       const char *unsent)
 {
     if (s->cfg.quiet) return;
     char line[1600], m[80], p[1100];
@@ -1038,14 +1063,16 @@ static void access_log(const struct http_server *s, const struct req *r, double 
         strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%S", &tm);
         n = snprintf(line, sizeof line,
                      "{\"time\":\"%s.%03ldZ\",\"client\":\"%s\",\"method\":\"%s\",\"path\":\"%s\","
-                     "\"status\":%d,\"bytes\":%zu,\"ms\":%.3f}\n",
+                     "\"status\":%d,\"bytes\":%zu,\"ms\":%.3f%s%s%s}\n",
                      when, ts.tv_nsec / 1000000L, r->client, m, p, r->status ? r->status : 0,
-                     r->bytes, dt * 1e3);
+                     r->bytes, dt * 1e3, unsent ? ",\"unsent\":\"" : "", unsent ? unsent : "",
+                     unsent ? "\"" : "");
     } else {
         if (r->status) snprintf(st, sizeof st, "%d", r->status);
         else snprintf(st, sizeof st, "-");
-        n = snprintf(line, sizeof line, "phongd: %s %s %s %zu %.3fms\n", m, p, st, r->bytes,
-                     dt * 1e3);
+        n = snprintf(line, sizeof line, "phongd: %s %s %s %zu %.3fms%s%s%s\n", m, p, st,
+                     r->bytes, dt * 1e3, unsent ? " (not sent: " : "", unsent ? unsent : "",
+                     unsent ? ")" : "");
     }
     if (n > 0) {
         if ((size_t)n >= sizeof line) {
@@ -1062,7 +1089,6 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
                          enum MHD_RequestTerminationCode toe)
 {
     (void)c;
-    (void)toe;
     struct http_server *s = cls;
     struct req *r = *con_cls;
     if (!r) return;
@@ -1082,7 +1108,7 @@ static void on_completed(void *cls, struct MHD_Connection *c, void **con_cls,
         metrics_request((int)r->ep, r->status, dt);
         if (r->pixels) metrics_pixels(r->pixels);
     }
-    access_log(s, r, dt);
+    access_log(s, r, dt, r->unsent ? r->unsent : r->status == 499 ? NULL : unsent_why(toe));
     if (r->heavy) atomic_fetch_sub(&s->heavy, 1);
     if (r->inflight) {
         atomic_fetch_sub(&s->inflight, 1);
@@ -1442,11 +1468,11 @@ static bool backlog_pending(struct http_server *s)
  * taken in (they were made before the signal, most likely). */
 #define DRAIN_BACKLOG_SECONDS 1.0
 
-void http_drain(struct http_server *s, unsigned max_seconds)
+int http_drain(struct http_server *s, unsigned max_seconds)
 {
-    if (!s || s->quiesced) return;
+    if (!s || s->quiesced) return 0;
     atomic_store(&s->draining, true);
-    double start = now(), end = start + max_seconds;
+    double start = now(), end = max_seconds ? start + max_seconds : DBL_MAX;
     /* 1. take what already waits in the backlog: those clients connected
      * before the signal. The backlog empties as soon as a pool thread is
      * free to accept. Bounded by DRAIN_BACKLOG_SECONDS, not by the backlog
@@ -1456,8 +1482,8 @@ void http_drain(struct http_server *s, unsigned max_seconds)
      * busy with a request (a long render), the connections that wait were
      * made before the signal and would be reset if the socket closed now;
      * the whole drain stays bounded by max_seconds. */
-    double window = max_seconds / 2.0 < DRAIN_BACKLOG_SECONDS ? max_seconds / 2.0
-                                                               : DRAIN_BACKLOG_SECONDS;
+    double window = max_seconds && max_seconds / 2.0 < DRAIN_BACKLOG_SECONDS ? max_seconds / 2.0
+                                                                             : DRAIN_BACKLOG_SECONDS;
     double backlog_end = start + window;
     int quiet = 0;
     while (quiet < 3 && now() < end - 0.5) {
@@ -1491,8 +1517,14 @@ void http_drain(struct http_server *s, unsigned max_seconds)
         }
         nap(5);
     }
+    /* past the drain's bound: what is still worked on or queued stops at
+     * its next chunk instead of being finished for nobody (http_stop closes
+     * the connections once the compute threads are done) */
+    int left = atomic_load(&s->inflight);
+    if (left > 0) watchdog_cancel_all(s->wd, WATCHDOG_STOPPING);
     /* let the last responses leave the socket buffers */
     nap(20);
+    return left;
 }
 
 void http_stop(struct http_server *s)

@@ -100,8 +100,11 @@ unsigned http_port(const struct http_server *s);
  * carries Connection: close; connections already waiting to be accepted are
  * still taken (for at most 1 s), then the listening socket is closed
  * (later clients are refused) and the call waits until no request is in flight, at most
- * max_seconds in all. */
-void http_drain(struct http_server *s, unsigned max_seconds);
+ * max_seconds in all (--drain-timeout; 0 = as long as they take). Past it,
+ * every request still being worked on or queued is cancelled (nobody will be
+ * sent its answer: http_stop closes the connections) and the number of them
+ * is returned; 0 when everything was answered. */
+int http_drain(struct http_server *s, unsigned max_seconds);
 
 /* SIGHUP: reads --auth-token-file again (the old tokens stay on failure,
  * -1 with err). Returns the number of tokens, 0 without a token file. */

@@ -79,7 +79,10 @@ static int serve(int argc, char **argv)
     }
     notify_send("STOPPING=1");
     if (!cfg.quiet) fprintf(stderr, "phongd: signal %d: draining\n", sig);
-    http_drain(s, 30);
+    int cut = http_drain(s, cfg.drain_timeout);
+    if (cut > 0)
+        fprintf(stderr, "phongd: drain: %d request%s still in flight after %u s (--drain-timeout), "
+                "cut\n", cut, cut == 1 ? "" : "s", cfg.drain_timeout);
     http_stop(s);
     if (!cfg.quiet) fprintf(stderr, "phongd: stopped\n");
     return 0;

@@ -22,6 +22,7 @@ struct watchdog {
     void (*on_idle)(void *);
     void *idle_arg;
     struct watchdog_entry *head;  /* the entries, under lock */
+    int cancel_all;               /* watchdog_cancel_all: the flag of every entry from now */
     uint64_t snap;                /* the current poll round */
     struct pollfd *pfd;           /* that round's sockets, the thread's own */
     size_t cap;
@@ -171,10 +172,19 @@ void watchdog_add(struct watchdog *w, struct watchdog_entry *e, int fd, double d
     e->slot = 0;
     e->prev = NULL;
     pthread_mutex_lock(&w->lock);
+    if (w->cancel_all) atomic_store(&e->flag, w->cancel_all);
     e->next = w->head;
     if (w->head) w->head->prev = e;
     w->head = e;
     if (w->sleeping) pthread_cond_signal(&w->wake);
+    pthread_mutex_unlock(&w->lock);
+}
+
+void watchdog_cancel_all(struct watchdog *w, int why)
+{
+    pthread_mutex_lock(&w->lock);
+    w->cancel_all = why;
+    for (struct watchdog_entry *e = w->head; e; e = e->next) atomic_store(&e->flag, why);
     pthread_mutex_unlock(&w->lock);
 }
 

@@ -36,6 +36,7 @@
 /* Why a flag was set (its value). */
 #define WATCHDOG_DEADLINE 1 /* the deadline passed */
 #define WATCHDOG_GONE     2 /* the client closed the connection */
+#define WATCHDOG_STOPPING 3 /* the server stops: watchdog_cancel_all */
 
 struct watchdog_entry {
     atomic_int flag;  /* 0, or why: read by the core, set by the watchdog */
@@ -63,6 +64,11 @@ void watchdog_add(struct watchdog *w, struct watchdog_entry *e, int fd, double d
 
 /* Stops watching e; returns its flag (0 if it was never set). */
 int watchdog_remove(struct watchdog *w, struct watchdog_entry *e);
+
+/* Sets every entry's flag to why, and the flag of every entry added from
+ * now on: the server stops, and nobody will be sent what is still being
+ * worked on or waits in the queue (http_drain, at --drain-timeout). */
+void watchdog_cancel_all(struct watchdog *w, int why);
 
 /* CLOCK_MONOTONIC in seconds, the clock of the deadlines. */
 double watchdog_now(void);

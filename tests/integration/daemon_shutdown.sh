@@ -2,7 +2,9 @@
 # daemon_shutdown.sh -- SIGTERM (and SIGINT) while renders are in flight and
 # queued: every request sent before the signal completes with a whole,
 # correct PNG; /readyz answers 503 on a kept-alive connection while draining;
-# the daemon stops accepting, exits 0, in bounded time.
+# the daemon stops accepting, exits 0, in bounded time. And past
+# --drain-timeout the drain cuts what is left (it does not finish it for
+# nobody), says so in its log, and exits 0.
 . tests/lib.sh
 J='Content-Type: application/json'
 # Sized by measure, not by a guess at the machine's speed: the seven renders
@@ -29,7 +31,9 @@ for sig in TERM INT; do
     # would answer the queued ones at once, leaving nothing in flight to drain
     # --deadline 0: eight renders queued on a slow machine must not be
     # abandoned at the default 30 s; the test's own bounds are against a hang
-    start_daemon --threads 2 --cache-bytes 0 --deadline 0 || { fail "daemon starts"; finish; exit 1; }
+    # --drain-timeout 0: nor must the drain cut them at its default 30 s (under
+    # valgrind eight such renders take a minute); the cut is tested below
+    start_daemon --threads 2 --cache-bytes 0 --deadline 0 --drain-timeout 0 || { fail "daemon starts"; finish; exit 1; }
     # a kept-alive connection that asks /readyz before and after the signal
     cat >"$TMP/ready.py" <<'PY'
 import http.client, os, sys, time
@@ -116,4 +120,50 @@ PY
     [ "$code" = 000 ] && ok "after exit nothing listens" || fail "after exit: $code"
     rm -f "$TMP/go" "$TMP"/code* "$TMP"/out*.png
 done
+
+# ---- --drain-timeout: what is left after it is cut, not finished -------------
+# A 16-bit render (the double path) of 4096^2 x 16^2 samples x 8 lights is
+# 2^35 units of work: minutes of a core here, and still tens of seconds on a
+# machine twenty times as fast. One runs and one waits in the queue when
+# SIGTERM comes with --drain-timeout 1: both must be cut about a second
+# later, not finished. Judged by the CPU the daemon spends after the signal
+# (from /proc, not the wall clock): a cut drain spends at most its second on
+# each core and a moment to stop; finishing even one render would be far
+# more than the 8 s allowed.
+big='{"sphere": {}, "material": {"specular": [1, 1, 1], "shininess": 50}, "image": {"width": 4096, "height": 4096, "samples": 16, "bit_depth": 16}, "lights": [{"type": "point", "position": [2, 2, 5]}, {"type": "point", "position": [-2, 2, 5]}, {"type": "point", "position": [2, -2, 5]}, {"type": "point", "position": [-2, -2, 5]}, {"type": "point", "position": [0, 3, 4]}, {"type": "point", "position": [3, 0, 4]}, {"type": "point", "position": [0, -3, 4]}, {"type": "directional", "direction": [0, 0, -1]}]}'
+printf '%s' "$big" >"$TMP/big.json"
+cpu() { awk '{print $14 + $15}' "/proc/$1/stat" 2>/dev/null; }
+if start_daemon --threads 1 --cache-bytes 0 --deadline 0 --drain-timeout 1 --max-work 64G; then
+    for k in 0 1; do
+        curl -s --max-time 300 -o /dev/null -w '%{http_code}\n' -H "$J" --data-binary @"$TMP/big.json" "$URL/v1/render" >"$TMP/cut$k" 2>&1 &
+    done
+    # both in flight (one shading, one queued), 60 s against a hang
+    i=0
+    while [ $i -lt 1200 ] && [ "$(curl -s --max-time 10 "$URL/metrics" | sed -n 's/^phongd_inflight_requests //p')" != 3 ]; do sleep 0.05; i=$((i + 1)); done
+    [ $i -lt 1200 ] && ok "--drain-timeout 1: two long renders in flight before the signal" || fail "--drain-timeout: the renders were not in flight"
+    c0=$(cpu "$PID"); hz=$(getconf CLK_TCK)
+    kill -TERM "$PID"
+    # the last reading before it is reaped (a zombie keeps its times); 300 s against a hang
+    i=0; c1=$c0
+    while [ $i -lt 6000 ] && ! grep -q '^State:[[:space:]]*Z' "/proc/$PID/status" 2>/dev/null && kill -0 "$PID" 2>/dev/null; do
+        c=$(cpu "$PID"); [ -n "$c" ] && c1=$c; sleep 0.05; i=$((i + 1))
+    done
+    c=$(cpu "$PID"); [ -n "$c" ] && c1=$c
+    wait "$PID"; rc=$?; PID=""
+    wait
+    spent=$(awk -v a="$c0" -v b="$c1" -v hz="$hz" 'BEGIN {printf "%.2f", (b - a) / hz}')
+    echo "# --drain-timeout 1: $spent s of CPU after the signal; answers $(cat "$TMP"/cut* | tr '\n' ' ')"
+    awk -v s="$spent" 'BEGIN {exit !(s < 8)}' && ok "--drain-timeout 1: the renders were cut ($spent s of CPU after the signal)" \
+        || fail "--drain-timeout 1: $spent s of CPU after the signal: the renders were finished, not cut"
+    [ $rc -eq 0 ] && ok "--drain-timeout: exit 0" || fail "--drain-timeout: exit $rc"
+    grep -q '^phongd: drain: 2 requests still in flight after 1 s (--drain-timeout), cut$' "$LOG" \
+        && ok "--drain-timeout: the log says 2 requests were cut" || fail "--drain-timeout: no cut line: $(grep drain "$LOG")"
+    n=$(grep -c '^phongd: POST /v1/render 503 .*ms (not sent: the server stopped)$' "$LOG")
+    [ "$n" = 2 ] && ok "--drain-timeout: the access log says both answers were not sent" \
+        || fail "--drain-timeout: $n access-log lines say 'not sent': $(grep 'POST' "$LOG")"
+    got=$(cat "$TMP"/cut* | grep -c '^200$')
+    [ "$got" = 0 ] && ok "--drain-timeout: no client got a 200 it was not sent" || fail "--drain-timeout: $got clients got 200"
+else
+    fail "daemon with --drain-timeout 1 starts"
+fi
 finish

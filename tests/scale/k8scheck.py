@@ -278,11 +278,16 @@ def check(kpath, ktext, ntext):
     cmd = pre.get("exec", {}).get("command", [])
     pre_s = int(cmd[1]) if len(cmd) == 2 and cmd[0] == "sleep" else pre.get("sleep", {}).get("seconds")
     grace = ps.get("terminationGracePeriodSeconds", 30)
-    # The daemon's drain bound, from the source that sets it.
-    m = re.search(r"http_drain\(\s*\w+\s*,\s*(\d+)\s*\)", open("src/service/main.c").read())
-    if not say(m is not None, "src/service/main.c bounds the SIGTERM drain (http_drain(s, N))"):
-        return 0
-    drain = int(m.group(1))
+    # The daemon's drain bound: the manifest's --drain-timeout, else the
+    # default from the source that sets it; 0 (no bound) cannot be covered.
+    drain = opt(args, "--drain-timeout")
+    if drain is None:
+        m = re.search(r"#define\s+PHONGD_DEFAULT_DRAIN_TIMEOUT\s+(\d+)u?", open("src/service/config.h").read())
+        if not say(m is not None, "src/service/config.h sets the SIGTERM drain's default bound"):
+            return 0
+        drain = m.group(1)
+    drain = int(drain)
+    say(drain > 0, "the SIGTERM drain is bounded (--drain-timeout %d)" % drain)
     say(pre_s is not None and pre_s > 0, "a preStop pause (%s s) before SIGTERM" % pre_s)
     say(pre_s is not None and grace >= pre_s + drain,
         "terminationGracePeriodSeconds %d covers preStop %s s + the %d s SIGTERM drain" % (grace, pre_s, drain))
