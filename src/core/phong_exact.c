@@ -675,6 +675,372 @@ static int xx_round(const xxn *a, int clamp, double *d)
     return round_pair(a->h, a->l, a->e, clamp, d);
 }
 
+/* ---- double-double with FMA: the first try, where the CPU has FMA ----
+ *
+ * A value is an unevaluated sum h + l of two doubles (|l| <= half an ulp
+ * of h) and a bound e in double. The algorithms are those of the pairs
+ * above with the FMA's exact product error (TwoProdFMA: a b - RN(a b) =
+ * fma(a, b, -RN(a b)) exactly) in place of Dekker's split: Joldes, Muller
+ * and Popescu's AccurateDWPlusDW (3u^2 + 13u^3), DWTimesDW3 and DWDivDW2
+ * (15u^2 + 56u^3), and the square root SQRTDWtoDW of Lefevre, Louvet,
+ * Muller, Picot and Rideau (ACM TOMS 2023; 25/8 u^2), u = 2^-53; each is
+ * charged DD_U = 64 u^2 = 2^-100 of its result, at least four times each
+ * published bound. Sums of two doubles (p - C) are TwoSum's, exact.
+ *
+ * Range. Those bounds and the exactness of TwoSum and TwoProdFMA hold when
+ * nothing overflows and no result is both below the normal range and
+ * inexact; double's range is far narrower than long double's, so instead
+ * of proving where every quantity lies, the try reads the SSE status flags
+ * (dd_try): a point during whose try an overflow or an underflow (x86
+ * raises it exactly for a tiny inexact result, with the exception masked)
+ * was flagged is left to the long double try. The powers are flushed to 0
+ * below 2^-400, their value moved into the bound, before they could
+ * underflow. IEEE defaults are assumed as everywhere here: round to
+ * nearest, no flush-to-zero or denormals-are-zero (never -ffast-math).
+ *
+ * Bounds computed in double come out low by at most 2^-53 a step (and
+ * 2^-53 for each |h| standing for |h + l|); with at most PHONG__EXACT_MAXL
+ * lights a point takes far fewer than 2^15 steps, so the rounding test's
+ * factor 1 + 2^-35 covers them. Powers are integral only (binary powering,
+ * each product by the rules): a scene with another shininess or spot
+ * exponent does not take this try (dd_ok). */
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define PHONG__DD 1
+#include <immintrin.h>
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("fma"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("fma")
+#endif
+
+typedef struct phong__ddn ddn;
+struct dd_ctx {
+    int undec, cap;
+};
+#define DD_U 0x1p-100
+#define DD_INF ((double)INFINITY)
+
+static inline void d_two_sum(double a, double b, double *s, double *t)
+{
+    double x = a + b, bb = x - a;
+    *t = (a - (x - bb)) + (b - bb);
+    *s = x;
+}
+static inline void d_fast_two_sum(double a, double b, double *s, double *t)
+{
+    double x = a + b;
+    *t = b - (x - a);
+    *s = x;
+}
+static inline void d_two_prod(double a, double b, double *p, double *t)
+{
+    double x = a * b;
+    *t = fma(a, b, -x);
+    *p = x;
+}
+static inline double dd_r(double h) { return fabs(h) * DD_U; }
+
+static inline void dd_set_d(struct dd_ctx *C, ddn *o, double d)
+{
+    (void)C;
+    o->h = d;
+    o->l = 0;
+    o->e = 0;
+}
+static inline void dd_set(struct dd_ctx *C, ddn *o, const ddn *a)
+{
+    (void)C;
+    *o = *a;
+}
+/* AccurateDWPlusDW */
+static inline void dd_addv(double xh, double xl, double yh, double yl, double *zh, double *zl)
+{
+    double sh, sl, th, tl;
+    d_two_sum(xh, yh, &sh, &sl);
+    d_two_sum(xl, yl, &th, &tl);
+    sl += th;
+    d_fast_two_sum(sh, sl, &sh, &sl);
+    sl += tl;
+    d_fast_two_sum(sh, sl, zh, zl);
+}
+static inline void dd_add(struct dd_ctx *C, ddn *o, const ddn *a, const ddn *b)
+{
+    (void)C;
+    double e = a->e + b->e;
+    dd_addv(a->h, a->l, b->h, b->l, &o->h, &o->l);
+    o->e = e + dd_r(o->h);
+}
+static inline void dd_sub(struct dd_ctx *C, ddn *o, const ddn *a, const ddn *b)
+{
+    (void)C;
+    double e = a->e + b->e;
+    dd_addv(a->h, a->l, -b->h, -b->l, &o->h, &o->l);
+    o->e = e + dd_r(o->h);
+}
+/* x - y for two doubles (a point's p - C): TwoSum's h + l is exact */
+static inline void dd_sub_dd(struct dd_ctx *C, ddn *o, const ddn *a, const ddn *b)
+{
+    (void)C;
+    double e = a->e + b->e;
+    d_two_sum(a->h, -b->h, &o->h, &o->l);
+    o->e = e;
+}
+/* DWTimesDW3 */
+static inline void dd_mulv(double xh, double xl, double yh, double yl, double *zh, double *zl)
+{
+    double ch, cl1;
+    d_two_prod(xh, yh, &ch, &cl1);
+    double tl0 = xl * yl;
+    double tl1 = fma(xh, yl, tl0);
+    double cl2 = fma(xl, yh, tl1);
+    double cl3 = cl1 + cl2;
+    d_fast_two_sum(ch, cl3, zh, zl);
+}
+static inline void dd_mul(struct dd_ctx *C, ddn *o, const ddn *a, const ddn *b)
+{
+    (void)C;
+    double e = fabs(a->h) * b->e + fabs(b->h) * a->e + a->e * b->e;
+    dd_mulv(a->h, a->l, b->h, b->l, &o->h, &o->l);
+    o->e = e + dd_r(o->h);
+}
+/* DWDivDW2; needs |b| > 2 eb, as the others */
+static inline void dd_div(struct dd_ctx *C, ddn *o, const ddn *a, const ddn *b)
+{
+    (void)C;
+    double bv = fabs(b->h);
+    if (!(bv > 2 * b->e) || b->h == 0) {
+        o->h = o->l = 0;
+        o->e = DD_INF;
+        return;
+    }
+    double ea = a->e, eb = b->e;
+    double th = a->h / b->h;
+    double ch, cl1, cl2, cl3, cl4, rh, rl;
+    d_two_prod(b->h, th, &ch, &cl1);
+    cl2 = b->l * th;
+    d_fast_two_sum(ch, cl2, &ch, &cl3);
+    cl4 = cl1 + cl3;
+    d_fast_two_sum(ch, cl4, &rh, &rl);
+    double ph, pl;
+    d_two_sum(a->h, -rh, &ph, &pl);
+    double dh = pl - rl, dl = dh + a->l, d = ph + dl;
+    double tl = d / b->h;
+    d_fast_two_sum(th, tl, &o->h, &o->l);
+    o->e = (ea + fabs(o->h) * eb) / (bv - eb) + dd_r(o->h);
+}
+/* SQRTDWtoDW; the propagated part as ld_sqrt's (0.5859 ea / sqrt(a)) */
+static inline void dd_sqrt(struct dd_ctx *C, ddn *o, const ddn *a)
+{
+    (void)C;
+    double ea = a->e;
+    if (a->h > 2 * ea && a->h > 0) {
+        double s = sqrt(a->h);
+        double r1 = fma(-s, s, a->h), r2 = a->l + r1;
+        double sl = r2 / (2 * s);
+        d_fast_two_sum(s, sl, &o->h, &o->l);
+        o->e = ea * 0.5859 / s + dd_r(o->h);
+    } else {
+        double m = a->h > 0 ? a->h + fabs(a->l) : 0;
+        o->h = sqrt(m);
+        o->l = 0;
+        /* both the exact root and o->h lie in [0, sqrt(m + ea)] */
+        o->e = ea == 0 && a->l == 0 ? 0 : sqrt(m + ea) * (1 + 0x1p-50);
+    }
+}
+static inline void dd_neg(ddn *o, const ddn *a)
+{
+    o->h = -a->h;
+    o->l = -a->l;
+    o->e = a->e;
+}
+/* exact but below the normal range, where the flags see it */
+static inline void dd_half(struct dd_ctx *C, ddn *o, const ddn *a)
+{
+    (void)C;
+    o->h = a->h * 0.5;
+    o->l = a->l * 0.5;
+    o->e = a->e * 0.5;
+}
+static inline int dd_sign(const ddn *a)
+{
+    double m = a->e + 2 * fabs(a->l);
+    return a->h > m ? 1 : -a->h > m ? -1 : 0;
+}
+static inline int dd_zero(const ddn *a) { return a->h == 0 && a->l == 0 && a->e == 0; }
+static inline void dd_max0(struct dd_ctx *C, ddn *o, const ddn *a)
+{
+    (void)C;
+    int s = dd_sign(a);
+    if (s > 0 || dd_zero(a)) {
+        *o = *a;
+    } else if (s < 0) {
+        o->h = o->l = o->e = 0;
+    } else {
+        double hi = (a->h + fabs(a->l) * 2 + a->e) * (1 + 0x1p-50);
+        hi = hi > 0 ? hi : 0;
+        o->h = hi * 0.5;
+        o->l = 0;
+        o->e = hi * 0.5 * (1 + 0x1p-50);
+    }
+}
+static inline void dd_min1(struct dd_ctx *C, ddn *o, const ddn *a)
+{
+    (void)C;
+    *o = *a;
+    if (a->h > 1 || (a->h == 1 && a->l > 0)) {
+        o->h = 1;
+        o->l = 0;
+    }
+}
+/* the power n of x = 1 - omx (omx >= 0 exactly), n integral (dd_ok) */
+static void dd_pow1m(struct dd_ctx *C, ddn *o, const ddn *omx, double n)
+{
+    if (n == 0) {
+        dd_set_d(C, o, 1);
+        return;
+    }
+    if (!(n == floor(n) && n <= 4294967295.0)) { /* not taken: dd_ok */
+        o->h = o->l = 0;
+        o->e = DD_INF;
+        return;
+    }
+    ddn one = {1, 0, 0}, x;
+    dd_sub(C, &x, &one, omx);
+    int s = dd_sign(&x);
+    if (s < 0 || dd_zero(&x)) { /* certainly max(0, 1 - omx) = 0 */
+        o->h = o->l = o->e = 0;
+        return;
+    }
+    /* s in [0, s_hi] (uncertain sign), or x below 2^-400: the power (n >=
+     * 1, the exact x at most 1) in [0, s_hi] */
+    if (s == 0 || x.h < 0x1p-400) {
+        double sh = (fabs(x.h) + 2 * fabs(x.l) + x.e) * (1 + 0x1p-50);
+        double b = sh >= 1 ? 1 : sh;
+        o->h = b * 0.5;
+        o->l = 0;
+        o->e = b * 0.5 * (1 + 0x1p-50);
+        return;
+    }
+    /* binary powering, each product by the rules; below 2^-400 the power is
+     * flushed to 0 with its value (doubled) as the bound: the remaining
+     * factors' exact values are at most 1 */
+    uint32_t k = (uint32_t)n;
+    int top = 31;
+    while (!(k >> top & 1u))
+        top--;
+    ddn a = x;
+    for (int bit = top - 1; bit >= 0; bit--) {
+        dd_mul(C, &a, &a, &a);
+        if (k >> bit & 1u) dd_mul(C, &a, &a, &x);
+        if (a.h < 0x1p-400) {
+            o->h = o->l = 0;
+            o->e = 2 * (fabs(a.h) + fabs(a.l) + a.e) * (1 + 0x1p-50);
+            return;
+        }
+    }
+    *o = a;
+}
+/* cos(deg degrees) by MPFR at 192 bits (off by far less than 2^-180), as
+ * a pair of doubles: l rounded once (2^-53 of it) */
+static void dd_cosdeg(struct dd_ctx *C, ddn *o, double deg)
+{
+    (void)C;
+    mpfr_t a, pi;
+    mpfr_inits2(192, a, pi, (mpfr_ptr)0);
+    mpfr_const_pi(pi, MPFR_RNDN);
+    mpfr_mul_d(a, pi, deg, MPFR_RNDN);
+    mpfr_div_ui(a, a, 180, MPFR_RNDN);
+    mpfr_cos(a, a, MPFR_RNDN);
+    o->h = mpfr_get_d(a, MPFR_RNDN);
+    mpfr_sub_d(a, a, o->h, MPFR_RNDN); /* exact: a and h agree in their leading bits */
+    o->l = mpfr_get_d(a, MPFR_RNDN);
+    o->e = fabs(o->l) * 0x1p-52 + 0x1p-180;
+    mpfr_clears(a, pi, (mpfr_ptr)0);
+}
+
+#define NUM ddn
+#define CTX struct dd_ctx
+#define LIGHT struct phong__ddlight
+#define SCENE struct phong__ddscene
+#define G(name) dd_##name
+#define INIT(C, x) ((void)0)
+#define CLEAR(x) ((void)0)
+#define OWN_VEC 0
+#include "core/phong_exact_eval.inc"
+#undef NUM
+#undef CTX
+#undef LIGHT
+#undef SCENE
+#undef G
+#undef INIT
+#undef CLEAR
+#undef OWN_VEC
+
+/* the SSE status flags of overflow and underflow (MXCSR's OE and UE) */
+#define DD_FLAGS 0x18u
+#if defined(__clang__)
+#define DD_NOIPA __attribute__((noinline))
+#else
+#define DD_NOIPA __attribute__((noipa))
+#endif
+
+/* the point's values by double-double; a call of its own, so that none of
+ * its operations moves past the reads of the flags around it (dd_try) */
+DD_NOIPA static void dd_eval(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec)
+{
+    struct dd_ctx C = {0, 0};
+    dd_point(&C, x->s, &x->ds, x->dlt, x->nl, p, out);
+    *undec = C.undec;
+}
+
+/* dd_eval's values and 1, or 0 when the flags show an overflow or an
+ * underflow during it (the values are then not to be used) */
+static int dd_try(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec)
+{
+    unsigned csr = _mm_getcsr();
+    _mm_setcsr(csr & ~DD_FLAGS);
+    __asm__ volatile("" ::: "memory");
+    dd_eval(x, p, out, undec);
+    __asm__ volatile("" ::: "memory");
+    return !(_mm_getcsr() & DD_FLAGS);
+}
+
+static void dd_init(struct phong__exact *x, const struct phong_scene *s)
+{
+    struct dd_ctx C = {0, 0};
+    dd_scene_prep(&C, s, &x->ds);
+    for (size_t i = 0; i < x->nl; i++)
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT) dd_light_prep(&C, s, &s->lights[i], &x->dlt[i]);
+}
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+
+/* Every real within e (times 1 + 2^-35, the bound's own roundings) of h + l
+ * rounds to h when |l| + e is below half the smaller gap from h to its
+ * neighbours (h - next_down(h), exact); h in (0, 1) for rgb keeps the clamp
+ * out of it. Else round_pair decides. */
+static int dd_round(const ddn *a, int clamp, double *d)
+{
+    double e = a->e * (1 + 0x1p-35), h = a->h, l = a->l;
+    if (!(e < DD_INF) || !isfinite(h) || !isfinite(l)) return 0;
+    if (h > 0 && h <= DBL_MAX && (!clamp || h < 1)) {
+        double gap = h - next_down(h);
+        if ((fabs(l) + e) * (1 + 0x1p-50) < gap * 0.5) {
+            *d = h;
+            return 1;
+        }
+    }
+    return round_pair(h, l, e, clamp, d);
+}
+#else
+#define PHONG__DD 0
+#endif
+
 /* ---- the MPFR arithmetic: the same analysis at p bits ---- */
 
 typedef struct {
@@ -958,6 +1324,9 @@ static void ld_from_pairs(ldn *o, const xxn *a, int n)
         ld_from_pair(&o[i], &a[i]);
 }
 
+/* an exponent the double-double try's binary powering takes */
+static inline bool dd_integral(double n) { return n >= 0 && n == floor(n) && n <= 4294967295.0; }
+
 void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
 {
     struct ld_ctx C = {0, 0};
@@ -994,7 +1363,34 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
         ld_from_pair(&o->kl, &a->kl);
         ld_from_pair(&o->kq, &a->kq);
     }
+#if PHONG__DD
+    x->dd_ok = __builtin_cpu_supports("fma") && s->nlights <= PHONG__EXACT_MAXL && dd_integral(s->material.shininess);
+    for (size_t i = 0; i < s->nlights; i++)
+        if (s->lights[i].type == PHONG_LIGHT_SPOT && !dd_integral(s->lights[i].exponent)) x->dd_ok = false;
+    if (x->dd_ok) dd_init(x, s);
+#endif
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
+}
+
+int phong__exact_dd(const struct phong__exact *x, const double p[3], int terms)
+{
+#if PHONG__DD
+    if (!x->dd_ok) return -1;
+    ddn out[5][3];
+    int undec;
+    if (!dd_try(x, p, out, &undec)) return -1;
+    if (undec) return 0;
+    for (int k = 0; k < (terms ? 15 : 3); k++) {
+        double d;
+        if (!dd_round(k < 3 ? &out[4][k] : &out[(k - 3) / 3][(k - 3) % 3], k < 3, &d)) return 0;
+    }
+    return 1;
+#else
+    (void)x;
+    (void)p;
+    (void)terms;
+    return -1;
+#endif
 }
 
 /* value k of 15: rgb channel k (k < 3), else term (k - 3) / 3, channel (k - 3) % 3 */
@@ -1008,7 +1404,25 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
     const int nv = t ? 15 : 3;
     bool done[15] = {false};
     int left = nv;
-    if (x->ld_ok) {
+    bool ld_try = x->ld_ok;
+#if PHONG__DD
+    if (x->dd_ok) {
+        ddn out[5][3];
+        int undec;
+        /* the long double try cannot add to a double-double one that ran
+         * (only to one the flags discarded) */
+        if (dd_try(x, p, out, &undec)) {
+            ld_try = false;
+            if (!undec)
+                for (int k = 0; k < nv; k++)
+                    if (dd_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
+                        done[k] = true;
+                        left--;
+                    }
+        }
+    }
+#endif
+    if (ld_try) {
         struct ld_ctx C = {0, 0};
         ldn out[5][3];
         ld_point(&C, s, x, x->lt, x->nl, p, out);

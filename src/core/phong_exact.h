@@ -64,8 +64,30 @@ struct phong__xxscene {
     double shin;
 };
 
+/* the same in pairs of doubles (h + l and a bound, the first try) */
+struct phong__ddn {
+    double h, l, e;
+};
+struct phong__ddlight {
+    const struct phong_light *src;
+    struct phong__ddn L[3], pos[3], S[3], cosc, kc, kl, kq;
+    struct phong__ddn kla[3], kld[3], kls[3];
+    bool spec, has_a, has_d, active;
+};
+struct phong__ddscene {
+    struct phong__ddn r, Ep[3], w[3], Vinf[3], ambsum[3];
+    int eye_inside;
+    bool persp, localv, blinn;
+    double shin;
+};
+
 struct phong__exact {
     const struct phong_scene *s;
+    /* the double-double try runs (x86-64 with FMA, at most
+     * PHONG__EXACT_MAXL lights, integral exponents) */
+    bool dd_ok;
+    struct phong__ddscene ds;
+    struct phong__ddlight dlt[PHONG__EXACT_MAXL];
     struct phong__xxscene xs;
     struct phong__xxlight xlt[PHONG__EXACT_MAXL];
     struct phong__xn r, Ep[3], w[3], Vinf[3], ambsum[3];
@@ -90,5 +112,11 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s);
  * value: 0 the long double one, 1 the pairs, else the MPFR bits. */
 unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
                             double t[4][3]);
+
+/* For tests and benchmarks: whether the first try for p was the
+ * double-double one and decided every value (rgb, and the terms if terms):
+ * 1 it did, 0 it ran and left some, -1 it did not run (not x->dd_ok) or
+ * the flags sent p to the long double try. */
+int phong__exact_dd(const struct phong__exact *x, const double p[3], int terms);
 
 #endif

@@ -101,6 +101,9 @@ static int matches(const struct phong_scene *s, const double p[3], const double 
 /* slow-path counts of phong__exact_point, per set */
 struct slow {
     unsigned long points, slow;
+    /* the double-double try (phong__exact_dd): decided every value, ran
+     * and left some, sent to long double by its flags in a scene it runs */
+    unsigned long dd_all, dd_some, dd_flagged;
 };
 
 static unsigned long n_bad_printed;
@@ -131,6 +134,10 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
             double r2[3], t2[4][3];
             sl->points++;
             if (phong__exact_point(&ex, p[k], r2, t2)) sl->slow++;
+            int dd = phong__exact_dd(&ex, p[k], 1);
+            sl->dd_all += dd == 1;
+            sl->dd_some += dd == 0;
+            sl->dd_flagged += dd < 0 && ex.dd_ok;
         }
         n_points++;
         n_values += REF_CR_VALUES;
@@ -361,7 +368,7 @@ static int constructed(void)
     check(nodd == 16, "sixteen exact midpoint products of doubles found");
     for (int i = 0; i < nodd; i++) {
         for (int scale = -1100; scale <= 0; scale += 275) {
-            for (int variant = 0; variant < 6; variant++) {
+            for (int variant = 0; variant < 8; variant++) {
                 memset(&s, 0, sizeof s);
                 memset(l, 0, sizeof l);
                 s.radius = 1;
@@ -385,12 +392,15 @@ static int constructed(void)
                     l[0].color[c] = b;
                 }
                 s.nlights = 1;
-                if (variant == 1 || variant == 2) {
+                if (variant == 1 || variant == 2 || variant >= 6) {
                     /* the midpoint plus (or, through the attenuation, minus)
-                     * about 2^-70 of itself */
+                     * about 2^-70 of itself; 2^-96 and 2^-104 (variants 6
+                     * and 7) lie just outside and inside the double-double
+                     * try's bound (2^-100 a step) */
                     s.nlights = 2;
+                    int off = variant == 6 ? -96 : variant == 7 ? -104 : -70;
                     for (int c = 0; c < 3; c++)
-                        l[1].color[c] = ldexp(b, -70);
+                        l[1].color[c] = ldexp(b, off);
                 }
                 if (variant == 2) {
                     /* a point light at d = 1 with kc = 1, kq = 2^-70: att =
@@ -610,7 +620,7 @@ int main(void)
     check(mpfr_buildopt_tls_p(), "MPFR is built thread-safe (thread-local caches)");
     const char *e = getenv("PHONG_EXACT_POINTS");
     size_t target = e ? (size_t)strtoul(e, NULL, 10) : 68000;
-    struct slow srand = {0, 0}, shard = {0, 0};
+    struct slow srand = {0}, shard = {0};
     int bad = 0;
     unsigned long v0 = n_values;
     for (size_t done = 0; done < target;) {
@@ -655,7 +665,15 @@ int main(void)
     special_cases();
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
-    printf("# past the long double try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f "
+    /* the double-double try must carry most random points, and its flags
+     * (an underflow or overflow in double) must have sent some scenes'
+     * points to the long double try, so that both first tries are tested */
+    checkf(srand.dd_all > srand.points / 3 && srand.dd_flagged > 0 && shard.dd_all > 0,
+           "the double-double try decided %lu of %lu random points (%lu left some values, %lu "
+           "flagged to long double), %lu of %lu hard ones",
+           srand.dd_all, srand.points, srand.dd_some, srand.dd_flagged, shard.dd_all,
+           shard.points);
+    printf("# past the first try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f "
            "%%); "
            "%lu points within 1e-14 of a discontinuity, %lu of them on the side the reference does "
            "not take first\n",
