@@ -718,6 +718,7 @@ static int xx_round(const xxn *a, int clamp, double *d)
 typedef struct phong__ddn ddn;
 struct dd_ctx {
     int undec, cap;
+    int tiny; /* a power was flushed to 0: the long double try may still round it */
 };
 #define DD_U 0x1p-100
 #define DD_INF ((double)INFINITY)
@@ -916,6 +917,7 @@ static void dd_pow1m(struct dd_ctx *C, ddn *o, const ddn *omx, double n)
     /* s in [0, s_hi] (uncertain sign), or x below 2^-400: the power (n >=
      * 1, the exact x at most 1) in [0, s_hi] */
     if (s == 0 || x.h < 0x1p-400) {
+        C->tiny = x.h != 0;
         double sh = (fabs(x.h) + 2 * fabs(x.l) + x.e) * (1 + 0x1p-50);
         double b = sh >= 1 ? 1 : sh;
         o->h = b * 0.5;
@@ -923,9 +925,11 @@ static void dd_pow1m(struct dd_ctx *C, ddn *o, const ddn *omx, double n)
         o->e = b * 0.5 * (1 + 0x1p-50);
         return;
     }
-    /* binary powering, each product by the rules; below 2^-400 the power is
-     * flushed to 0 with its value (doubled) as the bound: the remaining
-     * factors' exact values are at most 1 */
+    /* binary powering, each product by the rules; below 2^-400 with steps
+     * left the power is flushed to 0 with its value (doubled) as the bound
+     * (the remaining factors' exact values are at most 1), and C->tiny
+     * lets the long double try, whose range goes on, have the values this
+     * try leaves */
     uint32_t k = (uint32_t)n;
     int top = 31;
     while (!(k >> top & 1u))
@@ -934,9 +938,10 @@ static void dd_pow1m(struct dd_ctx *C, ddn *o, const ddn *omx, double n)
     for (int bit = top - 1; bit >= 0; bit--) {
         dd_mul(C, &a, &a, &a);
         if (k >> bit & 1u) dd_mul(C, &a, &a, &x);
-        if (a.h < 0x1p-400) {
+        if (a.h < 0x1p-400 && bit > 0) {
             o->h = o->l = 0;
             o->e = 2 * (fabs(a.h) + fabs(a.l) + a.e) * (1 + 0x1p-50);
+            C->tiny = 1;
             return;
         }
     }
@@ -960,6 +965,34 @@ static void dd_cosdeg(struct dd_ctx *C, ddn *o, double deg)
     mpfr_clears(a, pi, (mpfr_ptr)0);
 }
 
+/* a . b as ((a0 b0 + a1 b1) + a2 b2), each step by the rules */
+static inline void dd_dot(struct dd_ctx *C, ddn *o, const ddn a[3], const ddn b[3])
+{
+    ddn t;
+    dd_mul(C, o, &a[0], &b[0]);
+    dd_mul(C, &t, &a[1], &b[1]);
+    dd_add(C, o, o, &t);
+    dd_mul(C, &t, &a[2], &b[2]);
+    dd_add(C, o, o, &t);
+}
+/* out = x / |x| as x * (1 / |x|), len = |x|: one division, not three; the
+ * same contract as G(norm) */
+static inline int dd_norm(struct dd_ctx *C, ddn out[3], ddn *len, const ddn x[3])
+{
+    dd_dot(C, len, x, x);
+    dd_sqrt(C, len, len);
+    if (dd_zero(len)) {
+        for (int c = 0; c < 3; c++)
+            out[c].h = out[c].l = out[c].e = 0;
+        return 0;
+    }
+    ddn one = {1, 0, 0}, il;
+    dd_div(C, &il, &one, len);
+    for (int c = 0; c < 3; c++)
+        dd_mul(C, &out[c], &x[c], &il);
+    return dd_sign(len) > 0 ? 1 : -1;
+}
+
 #define NUM ddn
 #define CTX struct dd_ctx
 #define LIGHT struct phong__ddlight
@@ -967,7 +1000,7 @@ static void dd_cosdeg(struct dd_ctx *C, ddn *o, double deg)
 #define G(name) dd_##name
 #define INIT(C, x) ((void)0)
 #define CLEAR(x) ((void)0)
-#define OWN_VEC 0
+#define OWN_VEC 1
 #include "core/phong_exact_eval.inc"
 #undef NUM
 #undef CTX
@@ -988,28 +1021,30 @@ static void dd_cosdeg(struct dd_ctx *C, ddn *o, double deg)
 
 /* the point's values by double-double; a call of its own, so that none of
  * its operations moves past the reads of the flags around it (dd_try) */
-DD_NOIPA static void dd_eval(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec)
+DD_NOIPA static void dd_eval(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec,
+                             int *tiny)
 {
-    struct dd_ctx C = {0, 0};
+    struct dd_ctx C = {0, 0, 0};
     dd_point(&C, x->s, &x->ds, x->dlt, x->nl, p, out);
     *undec = C.undec;
+    *tiny = C.tiny;
 }
 
 /* dd_eval's values and 1, or 0 when the flags show an overflow or an
  * underflow during it (the values are then not to be used) */
-static int dd_try(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec)
+static int dd_try(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec, int *tiny)
 {
     unsigned csr = _mm_getcsr();
     _mm_setcsr(csr & ~DD_FLAGS);
     __asm__ volatile("" ::: "memory");
-    dd_eval(x, p, out, undec);
+    dd_eval(x, p, out, undec, tiny);
     __asm__ volatile("" ::: "memory");
     return !(_mm_getcsr() & DD_FLAGS);
 }
 
 static void dd_init(struct phong__exact *x, const struct phong_scene *s)
 {
-    struct dd_ctx C = {0, 0};
+    struct dd_ctx C = {0, 0, 0};
     dd_scene_prep(&C, s, &x->ds);
     for (size_t i = 0; i < x->nl; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT) dd_light_prep(&C, s, &s->lights[i], &x->dlt[i]);
@@ -1028,6 +1063,10 @@ static int dd_round(const ddn *a, int clamp, double *d)
 {
     double e = a->e * (1 + 0x1p-35), h = a->h, l = a->l;
     if (!(e < DD_INF) || !isfinite(h) || !isfinite(l)) return 0;
+    if (h == 0 && l == 0 && e == 0) { /* exactly 0 */
+        *d = 0;
+        return 1;
+    }
     if (h > 0 && h <= DBL_MAX && (!clamp || h < 1)) {
         double gap = h - next_down(h);
         if ((fabs(l) + e) * (1 + 0x1p-50) < gap * 0.5) {
@@ -1377,8 +1416,8 @@ int phong__exact_dd(const struct phong__exact *x, const double p[3], int terms)
 #if PHONG__DD
     if (!x->dd_ok) return -1;
     ddn out[5][3];
-    int undec;
-    if (!dd_try(x, p, out, &undec)) return -1;
+    int undec, tiny;
+    if (!dd_try(x, p, out, &undec, &tiny)) return -1;
     if (undec) return 0;
     for (int k = 0; k < (terms ? 15 : 3); k++) {
         double d;
@@ -1408,11 +1447,11 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
 #if PHONG__DD
     if (x->dd_ok) {
         ddn out[5][3];
-        int undec;
+        int undec, tiny;
         /* the long double try cannot add to a double-double one that ran
-         * (only to one the flags discarded) */
-        if (dd_try(x, p, out, &undec)) {
-            ld_try = false;
+         * (only to one the flags discarded, or one that flushed a power) */
+        if (dd_try(x, p, out, &undec, &tiny)) {
+            ld_try = tiny;
             if (!undec)
                 for (int k = 0; k < nv; k++)
                     if (dd_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
@@ -1420,6 +1459,7 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
                         left--;
                     }
         }
+        if (!left) return 0;
     }
 #endif
     if (ld_try) {
@@ -1428,7 +1468,7 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
         ld_point(&C, s, x, x->lt, x->nl, p, out);
         if (!C.undec)
             for (int k = 0; k < nv; k++)
-                if (ld_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
+                if (!done[k] && ld_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
                     done[k] = true;
                     left--;
                 }
