@@ -65,11 +65,11 @@ def main():
          "Written by `bench/exact_report.py` (`make bench-exact`) on %s, %d online CPUs, %s. "
          "The 1.1 kernel (`bench/baseline/phong_points_1.1.c`) and the correctly rounded one run alternately in one "
          "process on the same points (the scene's sphere, uniform directions, 0.5 r to 2 r), %s runs each, "
-         "medians of the thread's CPU time (steadier than wall time on a shared machine). \"past long double\": points some of whose values the long double try could not round; "
+         "medians of the thread's CPU time (steadier than wall time on a shared machine). \"past first try\": points some of whose values the first try (double-double, or long double where that one does not run) could not round; "
          "\"MPFR\": points that needed MPFR after the pairs (of the first 200 000 points)." % (
              cpu(), os.cpu_count() or 0, now, RUNS),
          "",
-         "| scene | values | points | 1.1 ms | 1.2 ms | ratio | past long double | MPFR |",
+         "| scene | values | points | 1.1 ms | 1.2 ms | ratio | past first try | MPFR |",
          "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in rows + [hard]:
         name = os.path.basename(r["scene"]).replace(".json", "") + (" (every point grazed by a directional light)" if r["hard"] else "")

@@ -104,6 +104,9 @@ struct slow {
     /* the double-double try (phong__exact_dd): decided every value, ran
      * and left some, sent to long double by its flags in a scene it runs */
     unsigned long dd_all, dd_some, dd_flagged;
+    /* points shaded again with the double-double try switched off (the
+     * first try of a CPU without FMA), and those whose bits differ */
+    unsigned long ld_points, ld_differ;
 };
 
 static unsigned long n_bad_printed;
@@ -138,6 +141,18 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
             sl->dd_all += dd == 1;
             sl->dd_some += dd == 0;
             sl->dd_flagged += dd < 0 && ex.dd_ok;
+            if (ex.dd_ok) {
+                /* the same point as a machine without FMA shades it: equal
+                 * to the value the reference has just been asked about */
+                static struct phong__exact nofma;
+                nofma = ex;
+                nofma.dd_ok = false;
+                double r3[3], t3[4][3], g3[REF_CR_VALUES];
+                phong__exact_point(&nofma, p[k], r3, t3);
+                pack(r3, t3, g3);
+                sl->ld_points++;
+                sl->ld_differ += memcmp(g3, got, sizeof g3) != 0;
+            }
         }
         n_points++;
         n_values += REF_CR_VALUES;
@@ -673,6 +688,10 @@ int main(void)
            "flagged to long double), %lu of %lu hard ones",
            srand.dd_all, srand.points, srand.dd_some, srand.dd_flagged, shard.dd_all,
            shard.points);
+    checkf(srand.ld_points > srand.points / 3 && srand.ld_differ == 0 && shard.ld_differ == 0,
+           "with the double-double try off (a CPU without FMA) the long double try gives the same "
+           "bits: %lu of %lu random points, %lu of %lu hard ones differ",
+           srand.ld_differ, srand.ld_points, shard.ld_differ, shard.ld_points);
     printf("# past the first try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f "
            "%%); "
            "%lu points within 1e-14 of a discontinuity, %lu of them on the side the reference does "
