@@ -22,12 +22,15 @@
  *
  * where rnd is the operation's own rounding: u |v| for a result rounded to
  * nearest with unit roundoff u (2^-64 in x87's long double; 64 u^2 = 2^-122
- * for the pairs, whose algorithms' proven bounds are at most 15 u^2; 2^-p in
- * MPFR at p bits, and 0 when MPFR reports the result exact). Negation,
+ * for the pairs of long doubles, whose algorithms' proven bounds are at most
+ * 15 u^2, and 2^-100 for the pairs of doubles, the first try where the CPU
+ * has FMA, its section below; 2^-p in MPFR at p bits, and 0 when MPFR
+ * reports the result exact). Negation,
  * halving and copying are exact; max(0, x) and min(1, x) keep the bound
  * (both are 1-Lipschitz, and the exact N.L is at most 1).
  *
- * The bounds are themselves computed in long double, rounded to nearest, so
+ * The bounds are themselves computed in long double (the double-double
+ * try's in double: its section says how that is covered), rounded to nearest, so
  * each may come out low by 2^-64 a step. In the long double and pair
  * arithmetics every bound is a sum of products of non-negative terms (the
  * denominators |b| - eb and sqrt(a) are kept at least half their first

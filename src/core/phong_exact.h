@@ -16,12 +16,15 @@
  * largest precision (PHONG__EXACT_PREC_MAX bits), the point is taken as
  * lying on it. The values are the correctly rounded ones of the side taken.
  *
- * How (Ziv's strategy): one evaluation in long double that carries, beside
- * every value, a proven bound on its distance to the exact value (a running
- * error analysis, phong_exact.c); a value whose whole interval rounds to one
- * double is done. The point's other values are evaluated again in pairs of
- * long doubles (about 128 bits), then with MPFR at 128, 256, ... bits, with
- * the same analysis, until each rounds to one double.
+ * How (Ziv's strategy): a first evaluation that carries, beside every
+ * value, a proven bound on its distance to the exact value (a running
+ * error analysis, phong_exact.c); a value whose whole interval rounds to
+ * one double is done. The first try is in pairs of doubles with FMA (about
+ * 106 bits) where the CPU has FMA and the scene's exponents are integral,
+ * else (or where its range check, the SSE underflow and overflow flags,
+ * discards it) in x87 long double. The point's other values are evaluated
+ * again in pairs of long doubles (about 128 bits), then with MPFR at 128,
+ * 256, ... bits, with the same analysis, until each rounds to one double.
  * An exact value (emission, a product of doubles, a sum of such) comes out
  * of MPFR with a bound of 0, so exact midpoints end with ties to even. */
 #ifndef PHONGD_PHONG_EXACT_H
@@ -106,10 +109,10 @@ struct phong__exact {
 void phong__exact_init(struct phong__exact *x, const struct phong_scene *s);
 
 /* The point p's rgb and, if t is not NULL, its terms t[0..3][c] (emission,
- * ambient, diffuse, specular). Returns the highest MPFR precision used, 0
- * when the long double evaluation decided every value. Thread-safe (MPFR's
- * caches are per thread). The return value says which try decided the last
- * value: 0 the long double one, 1 the pairs, else the MPFR bits. */
+ * ambient, diffuse, specular). Thread-safe (MPFR's caches are per thread).
+ * The return value says which try decided the last value: 0 the first one
+ * (double-double or long double), 1 the long double pairs, else the
+ * highest MPFR precision used. */
 unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
                             double t[4][3]);
 
