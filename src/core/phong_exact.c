@@ -1079,6 +1079,385 @@ static int dd_round(const ddn *a, int clamp, double *d)
     }
     return round_pair(h, l, e, clamp, d);
 }
+
+/* ---- the double-double try on four points at once (AVX2) ----
+ *
+ * The same arithmetic lane by lane (the operations above, each on four
+ * independent points: the same algorithms, so the same rules and bounds),
+ * which hides the latency of their chains of dependent additions. The
+ * formulas are those of phong_exact_eval.inc with every branch turned into
+ * a choice per lane: both sides are computed where a light may be cut off
+ * for some points (out of the cone, behind the surface), and a lane keeps
+ * an accumulator unchanged where its point takes no contribution, so each
+ * lane's values and bounds come from the same operations as the one-point
+ * try. A lane whose decision the bound cannot tell (the one-point try would
+ * take the threshold's side and mark it undecided), whose power was
+ * flushed, or any of whose values does not round, is shaded again by
+ * phong__exact_point; so is the whole group when the flags show an
+ * underflow or an overflow (the inputs of a lane whose side does not use
+ * them are replaced by 0 first, so that they raise none). */
+
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+#endif
+
+typedef double v4 __attribute__((vector_size(32)));
+typedef long long v4m __attribute__((vector_size(32))); /* a lane mask: all ones or 0 */
+typedef struct {
+    v4 h, l, e;
+} vn;
+
+static inline v4 v4_set(double d) { return (v4){d, d, d, d}; }
+static inline v4 v_fma(v4 a, v4 b, v4 c) { return _mm256_fmadd_pd(a, b, c); }
+static inline v4 v_abs(v4 a) { return (v4)((v4m)a & (v4m){0x7fffffffffffffffll, 0x7fffffffffffffffll, 0x7fffffffffffffffll, 0x7fffffffffffffffll}); }
+static inline v4 v_sel(v4m m, v4 a, v4 b) { return (v4)(((v4m)a & m) | ((v4m)b & ~m)); }
+static inline vn vn_sel(v4m m, vn a, vn b) { return (vn){v_sel(m, a.h, b.h), v_sel(m, a.l, b.l), v_sel(m, a.e, b.e)}; }
+static inline vn vn_d(double d) { return (vn){v4_set(d), v4_set(0), v4_set(0)}; }
+static inline vn vn_b(const ddn *a) { return (vn){v4_set(a->h), v4_set(a->l), v4_set(a->e)}; }
+static inline bool v_any(v4m m) { return !_mm256_testz_si256((__m256i)m, (__m256i)m); }
+
+static inline void v_two_sum(v4 a, v4 b, v4 *s, v4 *t)
+{
+    v4 x = a + b, bb = x - a;
+    *t = (a - (x - bb)) + (b - bb);
+    *s = x;
+}
+static inline void v_fast_two_sum(v4 a, v4 b, v4 *s, v4 *t)
+{
+    v4 x = a + b;
+    *t = b - (x - a);
+    *s = x;
+}
+static inline v4 v_r(v4 h) { return v_abs(h) * DD_U; }
+static inline vn v_add(vn a, vn b)
+{
+    vn o;
+    v4 sh, sl, th, tl;
+    v_two_sum(a.h, b.h, &sh, &sl);
+    v_two_sum(a.l, b.l, &th, &tl);
+    sl += th;
+    v_fast_two_sum(sh, sl, &sh, &sl);
+    sl += tl;
+    v_fast_two_sum(sh, sl, &o.h, &o.l);
+    o.e = (a.e + b.e) + v_r(o.h);
+    return o;
+}
+static inline vn v_neg(vn a) { return (vn){-a.h, -a.l, a.e}; }
+static inline vn v_sub(vn a, vn b) { return v_add(a, v_neg(b)); }
+static inline vn v_mul(vn a, vn b)
+{
+    vn o;
+    v4 e = v_abs(a.h) * b.e + v_abs(b.h) * a.e + a.e * b.e;
+    v4 ch = a.h * b.h, cl1 = v_fma(a.h, b.h, -ch);
+    v4 tl0 = a.l * b.l;
+    v4 tl1 = v_fma(a.h, b.l, tl0);
+    v4 cl2 = v_fma(a.l, b.h, tl1);
+    v4 cl3 = cl1 + cl2;
+    v_fast_two_sum(ch, cl3, &o.h, &o.l);
+    o.e = e + v_r(o.h);
+    return o;
+}
+/* dd_div lane by lane; a lane with |b| <= 2 eb (or b = 0) gets the bound
+ * inf, its divisor replaced by 1 first */
+static inline vn v_div(vn a, vn b)
+{
+    v4 bv = v_abs(b.h);
+    v4m ok = (bv > 2 * b.e) & (b.h != 0);
+    v4 bh = v_sel(ok, b.h, v4_set(1)), bl = v_sel(ok, b.l, v4_set(0));
+    v4 th = a.h / bh;
+    v4 ch = bh * th, cl1 = v_fma(bh, th, -ch), cl2 = bl * th, cl3, cl4, rh, rl;
+    v_fast_two_sum(ch, cl2, &ch, &cl3);
+    cl4 = cl1 + cl3;
+    v_fast_two_sum(ch, cl4, &rh, &rl);
+    v4 ph, pl;
+    v_two_sum(a.h, -rh, &ph, &pl);
+    v4 dh = pl - rl, dl = dh + a.l, d = ph + dl;
+    v4 tl = d / bh;
+    vn o;
+    v_fast_two_sum(th, tl, &o.h, &o.l);
+    v4 den = v_sel(ok, bv - b.e, v4_set(1));
+    o.e = (a.e + v_abs(o.h) * b.e) / den + v_r(o.h);
+    vn bad = {v4_set(0), v4_set(0), v4_set(DD_INF)};
+    return vn_sel(ok, o, bad);
+}
+static inline vn v_sqrt(vn a)
+{
+    v4m big = (a.h > 2 * a.e) & (a.h > 0);
+    /* the first branch on a lane's value where it is taken, else on 1 */
+    v4 h1 = v_sel(big, a.h, v4_set(1)), l1 = v_sel(big, a.l, v4_set(0));
+    v4 s = _mm256_sqrt_pd(h1);
+    v4 r1 = v_fma(-s, s, h1), r2 = l1 + r1;
+    v4 sl = r2 / (2 * s);
+    vn o1;
+    v_fast_two_sum(s, sl, &o1.h, &o1.l);
+    o1.e = a.e * 0.5859 / s + v_r(o1.h);
+    v4 m = v_sel(a.h > 0, a.h + v_abs(a.l), v4_set(0));
+    vn o2;
+    o2.h = _mm256_sqrt_pd(m);
+    o2.l = v4_set(0);
+    o2.e = v_sel((a.e == 0) & (a.l == 0), v4_set(0), _mm256_sqrt_pd(m + a.e) * (1 + 0x1p-50));
+    return vn_sel(big, o1, o2);
+}
+static inline vn v_half(vn a) { return (vn){a.h * 0.5, a.l * 0.5, a.e * 0.5}; }
+/* the sign masks of dd_sign: certainly > 0, certainly < 0 */
+static inline v4m v_pos(vn a) { return a.h > a.e + 2 * v_abs(a.l); }
+static inline v4m v_negm(vn a) { return -a.h > a.e + 2 * v_abs(a.l); }
+static inline v4m v_zero(vn a) { return (a.h == 0) & (a.l == 0) & (a.e == 0); }
+static inline vn v_max0(vn a)
+{
+    v4m p = v_pos(a) | v_zero(a), n = v_negm(a);
+    v4 hi = (a.h + v_abs(a.l) * 2 + a.e) * (1 + 0x1p-50);
+    hi = v_sel(hi > 0, hi, v4_set(0));
+    vn mid = {hi * 0.5, v4_set(0), hi * 0.5 * (1 + 0x1p-50)};
+    vn zero = {v4_set(0), v4_set(0), v4_set(0)};
+    return vn_sel(p, a, vn_sel(n, zero, mid));
+}
+static inline vn v_min1(vn a)
+{
+    v4m m = (a.h > 1) | ((a.h == 1) & (a.l > 0));
+    return (vn){v_sel(m, v4_set(1), a.h), v_sel(m, v4_set(0), a.l), a.e};
+}
+static inline vn v_dot(const vn a[3], const vn b[3])
+{
+    vn o = v_mul(a[0], b[0]);
+    o = v_add(o, v_mul(a[1], b[1]));
+    return v_add(o, v_mul(a[2], b[2]));
+}
+/* dd_norm: *nz the lanes where |x| is exactly 0 (out 0), *cert where
+ * |x| > 0 is certain */
+static inline vn v_norm(vn out[3], const vn x[3], v4m *zero, v4m *cert)
+{
+    vn len = v_sqrt(v_dot(x, x));
+    *zero = v_zero(len);
+    *cert = v_pos(len);
+    vn il = v_div(vn_d(1), len);
+    vn z = {v4_set(0), v4_set(0), v4_set(0)};
+    for (int c = 0; c < 3; c++)
+        out[c] = vn_sel(*zero, z, v_mul(x[c], il));
+    return len;
+}
+/* dd_pow1m lane by lane (n integral, the same for every lane); *tiny: the
+ * lanes whose power dd_pow1m would flush or bound from its sign alone
+ * while x != 0 (they set C->tiny there) */
+static vn v_pow1m(vn omx, double n, v4m *tiny)
+{
+    if (n == 0) return vn_d(1);
+    vn x = v_sub(vn_d(1), omx);
+    v4m pos = v_pos(x), zl = v_zero(x), ng = v_negm(x);
+    v4m unc = ~(pos | ng | zl);
+    v4m small = pos & (x.h < 0x1p-400);
+    v4m bnd = unc | small;
+    v4 sh = (v_abs(x.h) + 2 * v_abs(x.l) + x.e) * (1 + 0x1p-50);
+    v4 b = v_sel(sh >= 1, v4_set(1), sh);
+    vn rb = {b * 0.5, v4_set(0), b * 0.5 * (1 + 0x1p-50)};
+    *tiny |= bnd & (x.h != 0);
+    v4m loop = pos & ~small;
+    vn z = {v4_set(0), v4_set(0), v4_set(0)};
+    vn xx = vn_sel(loop, x, z);
+    uint32_t k = (uint32_t)n;
+    int top = 31;
+    while (!(k >> top & 1u))
+        top--;
+    vn a = xx, fl = z;
+    v4m flushed = (v4m){0, 0, 0, 0};
+    for (int bit = top - 1; bit >= 0; bit--) {
+        a = v_mul(a, a);
+        if (k >> bit & 1u) a = v_mul(a, xx);
+        if (bit > 0) {
+            v4m f = loop & ~flushed & (a.h < 0x1p-400);
+            if (v_any(f)) {
+                vn rf = {v4_set(0), v4_set(0), 2 * (v_abs(a.h) + v_abs(a.l) + a.e) * (1 + 0x1p-50)};
+                fl = vn_sel(f, rf, fl);
+                flushed |= f;
+                a = vn_sel(f, z, a);
+            }
+        }
+    }
+    *tiny |= flushed;
+    vn r = vn_sel(flushed, fl, a);
+    r = vn_sel(bnd, rb, r);
+    return vn_sel(ng | zl, z, r);
+}
+
+/* one light's contribution to the four lanes' accumulators (G(light_at));
+ * live: the lanes it may reach, nospec: lanes without a viewer direction;
+ * *bad: lanes with an undecided decision */
+static void v_light_at(const struct phong__ddscene *X, const struct phong__ddlight *ll, const vn P[3],
+                       const vn N[3], const vn V[3], v4m nospec, vn acc[3][3], v4m *bad, v4m *tiny)
+{
+    const struct phong_light *src = ll->src;
+    v4m live = ~(v4m){0, 0, 0, 0};
+    vn L[3], t3[3], den = vn_d(1), spot = vn_d(1), d;
+    if (src->type == PHONG_LIGHT_DIRECTIONAL) {
+        for (int c = 0; c < 3; c++)
+            L[c] = vn_b(&ll->L[c]);
+    } else {
+        for (int c = 0; c < 3; c++)
+            t3[c] = v_sub(vn_b(&ll->pos[c]), P[c]);
+        v4m zero, cert;
+        d = v_norm(L, t3, &zero, &cert);
+        *bad |= ~zero & ~cert;
+        live &= cert;
+        den = v_mul(vn_b(&ll->kq), d);
+        den = v_add(den, vn_b(&ll->kl));
+        den = v_mul(den, d);
+        den = v_add(den, vn_b(&ll->kc));
+        if (src->type == PHONG_LIGHT_SPOT && src->cutoff != 180) {
+            if (!(src->cutoff == 90 && src->exponent > 0)) {
+                vn S[3];
+                for (int c = 0; c < 3; c++)
+                    S[c] = vn_b(&ll->S[c]);
+                vn t = v_neg(v_dot(L, S));
+                t = v_sub(t, vn_b(&ll->cosc));
+                t = v_add(t, vn_d(PHONG__EXACT_BAND));
+                v4m out = v_negm(t), in = v_pos(t) | v_zero(t);
+                *bad |= live & ~out & ~in;
+                live &= in;
+            }
+            if (src->exponent != 0) {
+                for (int c = 0; c < 3; c++)
+                    t3[c] = v_add(L[c], vn_b(&ll->S[c]));
+                vn omx = v_half(v_dot(t3, t3));
+                v4m ty = (v4m){0, 0, 0, 0};
+                spot = v_pow1m(omx, src->exponent, &ty);
+                *tiny |= live & ty;
+            }
+        }
+    }
+    vn g = v_div(spot, den);
+    if (ll->has_a)
+        for (int c = 0; c < 3; c++)
+            acc[0][c] = vn_sel(live, v_add(acc[0][c], v_mul(vn_b(&ll->kla[c]), g)), acc[0][c]);
+    vn ndl = v_min1(v_dot(N, L));
+    v4m spec = ll->spec ? ~nospec : (v4m){0, 0, 0, 0};
+    {
+        /* spec lanes: on from ndl > BAND; the others: max(0, ndl) */
+        vn t = v_sub(ndl, vn_d(PHONG__EXACT_BAND));
+        v4m on = v_pos(t), off = v_negm(t) | v_zero(t);
+        *bad |= live & spec & ~on & ~off;
+        live &= ~spec | on;
+        ndl = vn_sel(spec, ndl, v_max0(ndl));
+    }
+    if (ll->has_d) {
+        vn f = v_mul(ndl, g);
+        for (int c = 0; c < 3; c++)
+            acc[1][c] = vn_sel(live, v_add(acc[1][c], v_mul(vn_b(&ll->kld[c]), f)), acc[1][c]);
+    }
+    live &= spec;
+    if (!v_any(live)) return;
+    vn omx;
+    if (!X->blinn) {
+        vn t = v_add(ndl, ndl);
+        for (int c = 0; c < 3; c++)
+            t3[c] = v_sub(v_sub(v_mul(t, N[c]), L[c]), V[c]);
+        omx = v_half(v_dot(t3, t3));
+    } else {
+        vn H[3];
+        for (int c = 0; c < 3; c++)
+            t3[c] = v_add(L[c], V[c]);
+        v4m zero, cert;
+        vn dh = v_norm(H, t3, &zero, &cert);
+        vn t = v_sub(dh, vn_d(PHONG__EXACT_BAND));
+        v4m far = v_pos(t), near = v_negm(t) | v_zero(t);
+        /* G(norm)'s -1 (|L + V| not certainly > 0) still asks decide(far) */
+        *bad |= live & ~zero & ~far & ~near;
+        v4m one = zero | near;
+        for (int c = 0; c < 3; c++)
+            t3[c] = v_sub(N[c], H[c]);
+        omx = vn_sel(one, vn_d(1), v_half(v_dot(t3, t3)));
+    }
+    v4m ty = (v4m){0, 0, 0, 0};
+    vn f = v_pow1m(omx, X->shin, &ty);
+    *tiny |= live & ty;
+    f = v_mul(f, g);
+    for (int c = 0; c < 3; c++)
+        acc[2][c] = vn_sel(live, v_add(acc[2][c], v_mul(vn_b(&ll->kls[c]), f)), acc[2][c]);
+}
+
+/* G(point) for four points; *bad: lanes the one-point path must shade */
+DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad)
+{
+    const struct phong_scene *s = x->s;
+    const struct phong__ddscene *X = &x->ds;
+    v4m bd = (v4m){0, 0, 0, 0}, tiny = bd;
+    vn dv[3], N0[3], P[3], N[3], V[3], acc[3][3];
+    for (int c = 0; c < 3; c++) {
+        v4 pc = {p[0][c], p[1][c], p[2][c], p[3][c]};
+        v_two_sum(pc, v4_set(-s->center[c]), &dv[c].h, &dv[c].l);
+        dv[c].e = v4_set(0);
+        for (int k = 0; k < 3; k++)
+            acc[k][c] = vn_d(0);
+    }
+    v4m zero, cert;
+    (void)v_norm(N0, dv, &zero, &cert);
+    for (int c = 0; c < 3; c++)
+        P[c] = v_mul(vn_b(&X->r), N0[c]);
+    v4m inside;
+    if (X->persp) {
+        inside = X->eye_inside > 0 ? ~bd : bd; /* eye_inside 0: not taken (v_ok) */
+    } else {
+        vn w[3];
+        for (int c = 0; c < 3; c++) {
+            w[c] = vn_b(&X->w[c]);
+            V[c] = v_sub(P[c], vn_b(&X->Ep[c]));
+        }
+        vn a = v_dot(V, w);
+        for (int c = 0; c < 3; c++)
+            V[c] = v_sub(P[c], v_mul(a, w[c]));
+        a = v_dot(V, V);
+        vn b = v_mul(vn_b(&X->r), vn_b(&X->r));
+        a = v_sub(a, b);
+        b = v_mul(b, vn_d(PHONG__EXACT_BAND));
+        a = v_add(a, b);
+        inside = v_negm(a);
+        bd |= ~inside & ~(v_pos(a) | v_zero(a));
+    }
+    for (int c = 0; c < 3; c++)
+        N[c] = vn_sel(inside, v_neg(N0[c]), N0[c]);
+    v4m nospec = (v4m){0, 0, 0, 0};
+    if (X->localv) {
+        for (int c = 0; c < 3; c++)
+            dv[c] = v_sub(vn_b(&X->Ep[c]), P[c]);
+        (void)v_norm(V, dv, &zero, &cert);
+        bd |= ~zero & ~cert;
+        nospec = ~cert;
+    } else {
+        for (int c = 0; c < 3; c++)
+            V[c] = vn_b(&X->Vinf[c]);
+    }
+    for (size_t i = 0; i < s->nlights; i++)
+        if (s->lights[i].type != PHONG_LIGHT_AMBIENT && x->dlt[i].active)
+            v_light_at(X, &x->dlt[i], P, N, V, nospec, acc, &bd, &tiny);
+    for (int c = 0; c < 3; c++) {
+        out[0][c] = vn_d(s->material.emission[c]);
+        out[1][c] = v_add(vn_b(&X->ambsum[c]), acc[0][c]);
+        out[2][c] = acc[1][c];
+        out[3][c] = acc[2][c];
+        out[4][c] = v_add(v_add(v_add(out[0][c], out[1][c]), out[2][c]), out[3][c]);
+    }
+    *bad = bd | tiny;
+}
+
+/* v_eval's values and 1, or 0 when the flags show an overflow or an
+ * underflow during it */
+static int v_try(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad)
+{
+    unsigned csr = _mm_getcsr();
+    _mm_setcsr(csr & ~DD_FLAGS);
+    __asm__ volatile("" ::: "memory");
+    v_eval(x, p, out, bad);
+    __asm__ volatile("" ::: "memory");
+    return !(_mm_getcsr() & DD_FLAGS);
+}
+
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
 #else
 #define PHONG__DD 0
 #endif
@@ -1410,6 +1789,7 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     for (size_t i = 0; i < s->nlights; i++)
         if (s->lights[i].type == PHONG_LIGHT_SPOT && !dd_integral(s->lights[i].exponent)) x->dd_ok = false;
     if (x->dd_ok) dd_init(x, s);
+    x->v_ok = x->dd_ok && __builtin_cpu_supports("avx2") && (!x->ds.persp || x->ds.eye_inside != 0);
 #endif
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
 }
@@ -1528,4 +1908,58 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
      * ends would lose them: give them back now (this try is rare) */
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE);
     return (unsigned)prec;
+}
+
+void phong__exact_point4(const struct phong__exact *x, const double (*p)[3], double (*rgb)[3],
+                         double (*t)[4][3])
+{
+#if PHONG__DD
+    if (x->v_ok) {
+        vn out[5][3];
+        v4m bad;
+        const int nv = t ? 15 : 3;
+        int ok = v_try(x, p, out, &bad);
+        for (int i = 0; i < 4; i++) {
+            int k = 0;
+            if (ok && !bad[i])
+                for (; k < nv; k++) {
+                    const vn *a = VAL(out, k);
+                    ddn one = {a->h[i], a->l[i], a->e[i]};
+                    if (!dd_round(&one, k < 3, DST(rgb[i], t ? t[i] : NULL, k))) break;
+                }
+            if (k < nv || !ok || bad[i]) phong__exact_point(x, p[i], rgb[i], t ? t[i] : NULL);
+        }
+        return;
+    }
+#endif
+    for (int i = 0; i < 4; i++)
+        phong__exact_point(x, p[i], rgb[i], t ? t[i] : NULL);
+}
+
+int phong__exact_v(const struct phong__exact *x, const double (*p)[3], int terms)
+{
+#if PHONG__DD
+    if (!x->v_ok) return -1;
+    vn out[5][3];
+    v4m bad;
+    if (!v_try(x, p, out, &bad)) return -1;
+    int done = 0;
+    for (int i = 0; i < 4; i++) {
+        int k = 0;
+        if (!bad[i])
+            for (; k < (terms ? 15 : 3); k++) {
+                const vn *a = VAL(out, k);
+                ddn one = {a->h[i], a->l[i], a->e[i]};
+                double d;
+                if (!dd_round(&one, k < 3, &d)) break;
+            }
+        if (!bad[i] && k == (terms ? 15 : 3)) done |= 1 << i;
+    }
+    return done;
+#else
+    (void)x;
+    (void)p;
+    (void)terms;
+    return -1;
+#endif
 }

@@ -89,6 +89,8 @@ struct phong__exact {
     /* the double-double try runs (x86-64 with FMA, at most
      * PHONG__EXACT_MAXL lights, integral exponents) */
     bool dd_ok;
+    /* ... and four points at once (AVX2, and a decided eye_inside) */
+    bool v_ok;
     struct phong__ddscene ds;
     struct phong__ddlight dlt[PHONG__EXACT_MAXL];
     struct phong__xxscene xs;
@@ -116,10 +118,21 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s);
 unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
                             double t[4][3]);
 
+/* The same for the four points p[0..3] (rgb[0..3], t[0..3] or NULL): on
+ * AVX2 the double-double try runs on the four at once, and a point it
+ * leaves goes through phong__exact_point. The same numbers as four calls
+ * of phong__exact_point (each is the correctly rounded one). */
+void phong__exact_point4(const struct phong__exact *x, const double (*p)[3], double (*rgb)[3],
+                         double (*t)[4][3]);
+
 /* For tests and benchmarks: whether the first try for p was the
  * double-double one and decided every value (rgb, and the terms if terms):
  * 1 it did, 0 it ran and left some, -1 it did not run (not x->dd_ok) or
  * the flags sent p to the long double try. */
 int phong__exact_dd(const struct phong__exact *x, const double p[3], int terms);
+/* The same for the four-point try on p[0..3]: the lanes (bit i for p[i])
+ * whose every value it rounded, or -1 when it does not run (not x->v_ok)
+ * or its flags sent the four to phong__exact_point. */
+int phong__exact_v(const struct phong__exact *x, const double (*p)[3], int terms);
 
 #endif

@@ -23,24 +23,41 @@ struct pjob {
  * relaxed load) */
 #define PHONG__POINTS_CHECK 8
 
-/* points [k0, k1): each point depends on nothing but the scene, so any split
- * over threads gives the same bits */
+/* point k's terms from t into the caller's arrays */
+static void store_terms(const struct pjob *J, size_t k, double t[4][3])
+{
+    for (int c = 0; c < 3; c++) {
+        if (J->terms->emission) J->terms->emission[k][c] = t[0][c];
+        if (J->terms->ambient) J->terms->ambient[k][c] = t[1][c];
+        if (J->terms->diffuse) J->terms->diffuse[k][c] = t[2][c];
+        if (J->terms->specular) J->terms->specular[k][c] = t[3][c];
+    }
+}
+
+/* points [k0, k1), four at a time (phong__exact_point4 runs the first try
+ * on four points at once where it can) and the rest one by one: each
+ * point depends on nothing but the scene, so any split over threads or
+ * groups gives the same bits */
 static void shade_range(const struct pjob *J)
 {
     size_t k0 = J->k0, k1 = J->k1;
-    for (size_t k = k0; k < k1; k++) {
+    for (size_t k = k0; k < k1;) {
         if (J->cancel && (k - k0) % PHONG__POINTS_CHECK == 0 &&
             atomic_load_explicit(J->cancel, memory_order_relaxed))
             return;
-        double t[4][3];
-        phong__exact_point(J->ex, J->points[k], J->rgb[k], J->terms ? t : NULL);
-        if (J->terms)
-            for (int c = 0; c < 3; c++) {
-                if (J->terms->emission) J->terms->emission[k][c] = t[0][c];
-                if (J->terms->ambient) J->terms->ambient[k][c] = t[1][c];
-                if (J->terms->diffuse) J->terms->diffuse[k][c] = t[2][c];
-                if (J->terms->specular) J->terms->specular[k][c] = t[3][c];
-            }
+        if (k1 - k >= 4) {
+            double t[4][4][3];
+            phong__exact_point4(J->ex, &J->points[k], &J->rgb[k], J->terms ? t : NULL);
+            if (J->terms)
+                for (int i = 0; i < 4; i++)
+                    store_terms(J, k + (size_t)i, t[i]);
+            k += 4;
+        } else {
+            double t[4][3];
+            phong__exact_point(J->ex, J->points[k], J->rgb[k], J->terms ? t : NULL);
+            if (J->terms) store_terms(J, k, t);
+            k++;
+        }
     }
 }
 

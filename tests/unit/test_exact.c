@@ -107,6 +107,10 @@ struct slow {
     /* points shaded again with the double-double try switched off (the
      * first try of a CPU without FMA), and those whose bits differ */
     unsigned long ld_points, ld_differ;
+    /* the four-point try (phong__exact_v) on each group of four points:
+     * groups, groups its flags sent back, lanes decided, lanes left */
+    unsigned long v_groups, v_flagged, v_done, v_left;
+    unsigned long one_differ; /* points phong__exact_point shades otherwise */
 };
 
 static unsigned long n_bad_printed;
@@ -124,6 +128,17 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
     static struct phong__exact ex;
     phong__exact_init(&ex, s);
     int bad = 0;
+    if (sl && ex.v_ok)
+        for (size_t k = 0; k + 4 <= n; k += 4) {
+            int v = phong__exact_v(&ex, &p[k], 1);
+            sl->v_groups++;
+            sl->v_flagged += v < 0;
+            if (v >= 0)
+                for (int i = 0; i < 4; i++) {
+                    sl->v_done += (unsigned long)(v >> i & 1);
+                    sl->v_left += (unsigned long)!(v >> i & 1);
+                }
+        }
     for (size_t k = 0; k < n; k++) {
         double t[4][3], got[REF_CR_VALUES];
         for (int c = 0; c < 3; c++) {
@@ -137,6 +152,11 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
             double r2[3], t2[4][3];
             sl->points++;
             if (phong__exact_point(&ex, p[k], r2, t2)) sl->slow++;
+            /* the one-point path (double-double alone) gives the bits the
+             * four-point one gave */
+            double g2[REF_CR_VALUES];
+            pack(r2, t2, g2);
+            sl->one_differ += memcmp(g2, got, sizeof g2) != 0;
             int dd = phong__exact_dd(&ex, p[k], 1);
             sl->dd_all += dd == 1;
             sl->dd_some += dd == 0;
@@ -456,7 +476,13 @@ static int constructed(void)
                     for (int c = 0; c < 3; c++)
                         s.material.emission[c] = ldexp(1, scale - 3);
                 }
-                bad += check_scene(&s, (const double(*)[3])p, 1, "constructed", NULL);
+                /* in lanes 0 and 2 of a group of four (the four-point
+                 * try), beside two other points of the sphere */
+                double p4[4][3];
+                random_points(&s, p4, 4);
+                memcpy(p4[0], p[0], sizeof p4[0]);
+                memcpy(p4[2], p[0], sizeof p4[2]);
+                bad += check_scene(&s, (const double(*)[3])p4, 4, "constructed", NULL);
             }
         }
     }
@@ -688,6 +714,18 @@ int main(void)
            "flagged to long double), %lu of %lu hard ones",
            srand.dd_all, srand.points, srand.dd_some, srand.dd_flagged, shard.dd_all,
            shard.points);
+    /* the four-point try ran on most random points (phong_shade_points
+     * shades them in fours: the bits above are its), left some lanes to the
+     * one-point path and had some groups sent back by its flags */
+    checkf(srand.v_done > srand.points / 3 && srand.v_left > 0 && srand.v_flagged > 0 &&
+               shard.v_done > 0,
+           "the four-point try decided %lu of %lu random points (%lu left to the one-point path, "
+           "%lu of %lu groups flagged), %lu hard ones",
+           srand.v_done, srand.points, srand.v_left, srand.v_flagged, srand.v_groups, shard.v_done);
+    checkf(srand.one_differ == 0 && shard.one_differ == 0,
+           "point by point (phong__exact_point) the same bits as in fours: %lu random, %lu hard "
+           "points differ",
+           srand.one_differ, shard.one_differ);
     checkf(srand.ld_points > srand.points / 3 && srand.ld_differ == 0 && shard.ld_differ == 0,
            "with the double-double try off (a CPU without FMA) the long double try gives the same "
            "bits: %lu of %lu random points, %lu of %lu hard ones differ",
