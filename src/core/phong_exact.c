@@ -1377,8 +1377,11 @@ static void v_light_at(const struct phong__ddscene *X, const struct phong__ddlig
         acc[2][c] = vn_sel(live, v_add(acc[2][c], v_mul(vn_b(&ll->kls[c]), f)), acc[2][c]);
 }
 
-/* G(point) for four points; *bad: lanes the one-point path must shade */
-DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad)
+/* G(point) for four points; *bad: the lanes with a decision the bound
+ * could not tell, *tinyp: those whose power was flushed (C->undec and
+ * C->tiny of the one-point try) */
+DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad,
+                            v4m *tinyp)
 {
     const struct phong_scene *s = x->s;
     const struct phong__ddscene *X = &x->ds;
@@ -1438,17 +1441,18 @@ DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], 
         out[3][c] = acc[2][c];
         out[4][c] = v_add(v_add(v_add(out[0][c], out[1][c]), out[2][c]), out[3][c]);
     }
-    *bad = bd | tiny;
+    *bad = bd;
+    *tinyp = tiny;
 }
 
 /* v_eval's values and 1, or 0 when the flags show an overflow or an
  * underflow during it */
-static int v_try(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad)
+static int v_try(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad, v4m *tiny)
 {
     unsigned csr = _mm_getcsr();
     _mm_setcsr(csr & ~DD_FLAGS);
     __asm__ volatile("" ::: "memory");
-    v_eval(x, p, out, bad);
+    v_eval(x, p, out, bad, tiny);
     __asm__ volatile("" ::: "memory");
     return !(_mm_getcsr() & DD_FLAGS);
 }
@@ -1819,10 +1823,12 @@ int phong__exact_dd(const struct phong__exact *x, const double p[3], int terms)
 #define VAL(out, k) ((k) < 3 ? &(out)[4][k] : &(out)[((k)-3) / 3][((k)-3) % 3])
 #define DST(rgb, t, k) ((k) < 3 ? &(rgb)[k] : &(t)[((k)-3) / 3][((k)-3) % 3])
 
+static unsigned exact_rest(const struct phong__exact *x, const double p[3], double rgb[3], double t[4][3],
+                           bool done[15], int left, bool ld_try);
+
 unsigned phong__exact_point(const struct phong__exact *x, const double p[3], double rgb[3],
                             double t[4][3])
 {
-    const struct phong_scene *s = x->s;
     const int nv = t ? 15 : 3;
     bool done[15] = {false};
     int left = nv;
@@ -1834,7 +1840,7 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
         /* the long double try cannot add to a double-double one that ran
          * (only to one the flags discarded, or one that flushed a power) */
         if (dd_try(x, p, out, &undec, &tiny)) {
-            ld_try = tiny;
+            ld_try = x->ld_ok && tiny;
             if (!undec)
                 for (int k = 0; k < nv; k++)
                     if (dd_round(VAL(out, k), k < 3, DST(rgb, t, k))) {
@@ -1845,6 +1851,16 @@ unsigned phong__exact_point(const struct phong__exact *x, const double p[3], dou
         if (!left) return 0;
     }
 #endif
+    return exact_rest(x, p, rgb, t, done, left, ld_try);
+}
+
+/* The tries after the double-double one for the values not done (left of
+ * them): long double if ld_try, then the pairs and MPFR */
+static unsigned exact_rest(const struct phong__exact *x, const double p[3], double rgb[3], double t[4][3],
+                           bool done[15], int left, bool ld_try)
+{
+    const struct phong_scene *s = x->s;
+    const int nv = t ? 15 : 3;
     if (ld_try) {
         struct ld_ctx C = {0, 0};
         ldn out[5][3];
@@ -1916,18 +1932,27 @@ void phong__exact_point4(const struct phong__exact *x, const double (*p)[3], dou
 #if PHONG__DD
     if (x->v_ok) {
         vn out[5][3];
-        v4m bad;
+        v4m undec, tiny;
         const int nv = t ? 15 : 3;
-        int ok = v_try(x, p, out, &bad);
+        if (!v_try(x, p, out, &undec, &tiny)) { /* the flags: each point by itself */
+            for (int i = 0; i < 4; i++)
+                phong__exact_point(x, p[i], rgb[i], t ? t[i] : NULL);
+            return;
+        }
+        /* as phong__exact_point goes on from its double-double try */
         for (int i = 0; i < 4; i++) {
-            int k = 0;
-            if (ok && !bad[i])
-                for (; k < nv; k++) {
+            bool done[15] = {false};
+            int left = nv;
+            if (!undec[i])
+                for (int k = 0; k < nv; k++) {
                     const vn *a = VAL(out, k);
                     ddn one = {a->h[i], a->l[i], a->e[i]};
-                    if (!dd_round(&one, k < 3, DST(rgb[i], t ? t[i] : NULL, k))) break;
+                    if (dd_round(&one, k < 3, DST(rgb[i], t ? t[i] : NULL, k))) {
+                        done[k] = true;
+                        left--;
+                    }
                 }
-            if (k < nv || !ok || bad[i]) phong__exact_point(x, p[i], rgb[i], t ? t[i] : NULL);
+            if (left) exact_rest(x, p[i], rgb[i], t ? t[i] : NULL, done, left, x->ld_ok && tiny[i]);
         }
         return;
     }
@@ -1941,8 +1966,8 @@ int phong__exact_v(const struct phong__exact *x, const double (*p)[3], int terms
 #if PHONG__DD
     if (!x->v_ok) return -1;
     vn out[5][3];
-    v4m bad;
-    if (!v_try(x, p, out, &bad)) return -1;
+    v4m bad, tiny;
+    if (!v_try(x, p, out, &bad, &tiny)) return -1;
     int done = 0;
     for (int i = 0; i < 4; i++) {
         int k = 0;
