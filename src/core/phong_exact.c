@@ -43,7 +43,8 @@
  * each bound by INFL = 1 + 2^-56 after every step instead, and adds ETA, as
  * its values can be far smaller than a double.
  *
- * The long double powers x^n for n other than 1 use glibc's log1pl and expl;
+ * The long double powers x^n use binary powering for integral n up to
+ * 65536 (each product by the rules) and glibc's log1pl and expl beyond;
  * their bound trusts each to 2^-61 relative (LD_LIBM: 8 units of the last
  * place; glibc's own tables of measured errors, libm-test-ulps, give at
  * most 2 or 3 for x86-64's long double exp and log1p). This is the one
@@ -249,6 +250,30 @@ static void ld_pow1m(struct ld_ctx *C, ldn *o, const ldn *omx, double n)
     if (n == 1) {
         ldn one = {1, 0};
         ld_sub(C, o, &one, omx);
+        return;
+    }
+    if (n == floor(n) && n <= 65536 && omx->v + omx->e < 1) {
+        /* binary powering of x = 1 - omx (certainly > 0 here), each product
+         * by the rules, as the pairs do: no libm. Below 2^-16000 the power
+         * is flushed to 0 with its value (doubled) as the bound (the
+         * remaining factors' exact values are at most 1). */
+        ldn one = {1, 0}, x1, a;
+        ld_sub(C, &x1, &one, omx);
+        uint32_t k = (uint32_t)n;
+        int top = 31;
+        while (!(k >> top & 1u))
+            top--;
+        a = x1;
+        for (int bit = top - 1; bit >= 0; bit--) {
+            ld_mul(C, &a, &a, &a);
+            if (k >> bit & 1u) ld_mul(C, &a, &a, &x1);
+            if (a.v < 0x1p-16000L) {
+                o->v = 0;
+                o->e = 2 * (fabsl(a.v) + a.e) * INFL;
+                return;
+            }
+        }
+        *o = a;
         return;
     }
     /* exp(n log1p(-omx)): log1p(-x) moves by at most e / (1 - (omx + e)) */
