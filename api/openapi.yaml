@@ -338,8 +338,9 @@ paths:
         inside test) gets the correctly rounded values of the side its
         exact value lies on, or of the threshold's side where no 8192-bit
         evaluation can tell. The same request gives the same bits on every
-        machine. The cost is about three times the 1.1 arithmetic per point
-        in process (`bench/EXACT.md`); the rendered images are unchanged.
+        machine. The cost is close to the 1.1 arithmetic per point where
+        the CPU has FMA and AVX2, a few times it elsewhere
+        (`bench/EXACT.md`); the rendered images are unchanged.
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
       requestBody:

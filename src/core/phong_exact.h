@@ -4,6 +4,7 @@
  *   struct phong__exact *x = ...;        // caller's storage (large: lights)
  *   phong__exact_init(x, &scene);        // once per scene
  *   phong__exact_point(x, p, rgb, t);    // any number of points, any thread
+ *   phong__exact_point4(x, p4, rgb4, t4); // or four at a time
  *
  * Every number written is the exact value of the contract's formulas (on the
  * scene's and the point's doubles) rounded once to the nearest double, ties
@@ -22,7 +23,8 @@
  * one double is done. The first try is in pairs of doubles with FMA (about
  * 106 bits) where the CPU has FMA and the scene's exponents are integral,
  * else (or where its range check, the SSE underflow and overflow flags,
- * discards it) in x87 long double. The point's other values are evaluated
+ * discards it) in x87 long double; phong__exact_point4 runs the
+ * double-double try on four points at once (AVX2). The other values are evaluated
  * again in pairs of long doubles (about 128 bits), then with MPFR at 128,
  * 256, ... bits, with the same analysis, until each rounds to one double.
  * An exact value (emission, a product of doubles, a sum of such) comes out
