@@ -1264,11 +1264,17 @@ static inline vn v_norm(vn out[3], const vn x[3], v4m *zero, v4m *cert)
         out[c] = vn_sel(*zero, z, v_mul(x[c], il));
     return len;
 }
-/* dd_pow1m lane by lane (n integral, the same for every lane); *tiny: the
- * lanes whose power dd_pow1m would flush or bound from its sign alone
- * while x != 0 (they set C->tiny there) */
-static vn v_pow1m(vn omx, double n, v4m *tiny)
+/* dd_pow1m lane by lane (n integral, the same for every lane), except
+ * that a power below 2^-400 is not flushed: it is scaled by 2^400 (exact
+ * for h, l and e alike, and the rules are homogeneous, so the scaled bound
+ * is the bound of the scaled value), so that the lane's power is the
+ * result times 2^E (*E, 0 where nothing was scaled). Before each product
+ * the power lies in [2^-400, 4] and x in [2^-400, 1]: no product, error
+ * term or bound leaves the normal range. *tiny: the lanes dd_pow1m would
+ * bound from x's sign alone while x != 0 (C->tiny there). */
+static vn v_pow1m(vn omx, double n, v4m *tiny, v4 *E)
 {
+    *E = v4_set(0);
     if (n == 0) return vn_d(1);
     vn x = v_sub(vn_d(1), omx);
     v4m pos = v_pos(x), zl = v_zero(x), ng = v_negm(x);
@@ -1286,32 +1292,46 @@ static vn v_pow1m(vn omx, double n, v4m *tiny)
     int top = 31;
     while (!(k >> top & 1u))
         top--;
-    vn a = xx, fl = z;
-    v4m flushed = (v4m){0, 0, 0, 0};
+    vn a = xx;
+    v4 e2 = v4_set(0);
     for (int bit = top - 1; bit >= 0; bit--) {
-        a = v_mul(a, a);
-        if (k >> bit & 1u) a = v_mul(a, xx);
-        if (bit > 0) {
-            v4m f = loop & ~flushed & (a.h < 0x1p-400);
+        for (int step = 0; step < 2; step++) {
+            if (step == 0) {
+                a = v_mul(a, a);
+                e2 = e2 * 2;
+            } else if (k >> bit & 1u) {
+                a = v_mul(a, xx);
+            } else {
+                break;
+            }
+            v4m f = loop & (a.h < 0x1p-400);
             if (v_any(f)) {
-                vn rf = {v4_set(0), v4_set(0), 2 * (v_abs(a.h) + v_abs(a.l) + a.e) * (1 + 0x1p-50)};
-                fl = vn_sel(f, rf, fl);
-                flushed |= f;
-                a = vn_sel(f, z, a);
+                v4 sc = v_sel(f, v4_set(0x1p400), v4_set(1));
+                a.h *= sc;
+                a.l *= sc;
+                a.e *= sc;
+                e2 -= v_sel(f, v4_set(400), v4_set(0));
             }
         }
     }
-    *tiny |= flushed;
-    vn r = vn_sel(flushed, fl, a);
-    r = vn_sel(bnd, rb, r);
+    *E = v_sel(loop, e2, v4_set(0));
+    vn r = vn_sel(bnd, rb, a);
     return vn_sel(ng | zl, z, r);
+}
+
+/* 2^k for an integral k in [-1022, 1023] (exact) */
+static inline v4 v_exp2i(v4 k)
+{
+    __m256i ki = _mm256_cvtepi32_epi64(_mm256_cvtpd_epi32(k));
+    return (v4)_mm256_slli_epi64(_mm256_add_epi64(ki, _mm256_set1_epi64x(1023)), 52);
 }
 
 /* one light's contribution to the four lanes' accumulators (G(light_at));
  * live: the lanes it may reach, nospec: lanes without a viewer direction;
  * *bad: lanes with an undecided decision */
 static void v_light_at(const struct phong__ddscene *X, const struct phong__ddlight *ll, const vn P[3],
-                       const vn N[3], const vn V[3], v4m nospec, vn acc[3][3], v4m *bad, v4m *tiny)
+                       const vn N[3], const vn V[3], v4m nospec, vn acc[3][3], v4m *bad, v4m *tiny,
+                       v4m negl[3])
 {
     const struct phong_light *src = ll->src;
     v4m live = ~(v4m){0, 0, 0, 0};
@@ -1347,8 +1367,12 @@ static void v_light_at(const struct phong__ddscene *X, const struct phong__ddlig
                     t3[c] = v_add(L[c], vn_b(&ll->S[c]));
                 vn omx = v_half(v_dot(t3, t3));
                 v4m ty = (v4m){0, 0, 0, 0};
-                spot = v_pow1m(omx, src->exponent, &ty);
-                *tiny |= live & ty;
+                v4 E;
+                spot = v_pow1m(omx, src->exponent, &ty, &E);
+                /* a scaled spot power: the lane goes through the one-point
+                 * path (which flushes it, then long double) */
+                *tiny |= live & (ty | (E < 0));
+                *bad |= live & (E < 0);
             }
         }
     }
@@ -1395,11 +1419,41 @@ static void v_light_at(const struct phong__ddscene *X, const struct phong__ddlig
         omx = vn_sel(one, vn_d(1), v_half(v_dot(t3, t3)));
     }
     v4m ty = (v4m){0, 0, 0, 0};
-    vn f = v_pow1m(omx, X->shin, &ty);
+    v4 E;
+    vn f = v_pow1m(omx, X->shin, &ty, &E);
     *tiny |= live & ty;
     f = v_mul(f, g);
-    for (int c = 0; c < 3; c++)
-        acc[2][c] = vn_sel(live, v_add(acc[2][c], v_mul(vn_b(&ll->kls[c]), f)), acc[2][c]);
+    v4m unscaled = E == 0;
+    if (!v_any(live & ~unscaled)) {
+        for (int c = 0; c < 3; c++)
+            acc[2][c] = vn_sel(live, v_add(acc[2][c], v_mul(vn_b(&ll->kls[c]), f)), acc[2][c]);
+        return;
+    }
+    /* A scaled power: the contribution is q 2^E, q = kls f. Where E >
+     * -1000 and |q.h| 2^E >= 2^-900, q 2^E is formed (exact: every part
+     * stays normal) and added; where E <= -2200, or (1 + 2^-50)(|q.h| +
+     * |q.l| + q.e) 2^E <= 2^-1100 otherwise, it is negligible: *negl
+     * records it, and the caller widens the bounds by it (v_eval). Other
+     * lanes go through the one-point path. */
+    v4 kneg = -1100 - E; /* 2^kneg: the largest negligible |q| (at most 2^1023 taken) */
+    v4 kbig = -900 - E;  /* 2^kbig: the smallest |q.h| formed */
+    v4m can_neg = (E <= -2200) | (kneg >= -1022);
+    v4m can_big = (E > -1000) & (kbig <= 1023);
+    v4 tneg = v_exp2i(v_sel(kneg >= -1022, v_sel(kneg <= 1023, kneg, v4_set(1023)), v4_set(0)));
+    v4 tbig = v_exp2i(v_sel(can_big, kbig, v4_set(0)));
+    v4 sc = v_exp2i(v_sel(can_big, E, v4_set(0)));
+    for (int c = 0; c < 3; c++) {
+        vn q = v_mul(vn_b(&ll->kls[c]), f);
+        v4 qmax = (v_abs(q.h) + v_abs(q.l) + q.e) * (1 + 0x1p-50);
+        v4m neg = ~unscaled & ((E <= -2200) | (can_neg & (qmax <= tneg)));
+        v4m big = ~unscaled & ~neg & can_big & (v_abs(q.h) >= tbig);
+        vn qs = {q.h * v_sel(big, sc, v4_set(1)), q.l * v_sel(big, sc, v4_set(1)),
+                 q.e * v_sel(big, sc, v4_set(1))};
+        acc[2][c] = vn_sel(live & (unscaled | big), v_add(acc[2][c], qs), acc[2][c]);
+        negl[c] |= live & neg;
+        *bad |= live & ~unscaled & ~neg & ~big;
+        *tiny |= live & ~unscaled & ~neg & ~big;
+    }
 }
 
 /* G(point) for four points; *bad: the lanes with a decision the bound
@@ -1410,7 +1464,7 @@ DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], 
 {
     const struct phong_scene *s = x->s;
     const struct phong__ddscene *X = &x->ds;
-    v4m bd = (v4m){0, 0, 0, 0}, tiny = bd;
+    v4m bd = (v4m){0, 0, 0, 0}, tiny = bd, negl[3] = {bd, bd, bd};
     vn dv[3], N0[3], P[3], N[3], V[3], acc[3][3];
     for (int c = 0; c < 3; c++) {
         v4 pc = {p[0][c], p[1][c], p[2][c], p[3][c]};
@@ -1458,13 +1512,25 @@ DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], 
     }
     for (size_t i = 0; i < s->nlights; i++)
         if (s->lights[i].type != PHONG_LIGHT_AMBIENT && x->dlt[i].active)
-            v_light_at(X, &x->dlt[i], P, N, V, nospec, acc, &bd, &tiny);
+            v_light_at(X, &x->dlt[i], P, N, V, nospec, acc, &bd, &tiny, negl);
     for (int c = 0; c < 3; c++) {
         out[0][c] = vn_d(s->material.emission[c]);
         out[1][c] = v_add(vn_b(&X->ambsum[c]), acc[0][c]);
         out[2][c] = acc[1][c];
         out[3][c] = acc[2][c];
         out[4][c] = v_add(v_add(v_add(out[0][c], out[1][c]), out[2][c]), out[3][c]);
+        /* the negligible contributions (each at most 2^-1100, at most
+         * PHONG__EXACT_MAXL of them: below 2^-1094 together) widen the
+         * bounds of specular and rgb: e (1 + 2^-50) where e >= 2^-1000
+         * (the gain, rounded, is above 2^-1053), else e + 2^-1000 (rounded,
+         * above e + 2^-1001). A specular sum that is exactly 0 stays so: the
+         * exact value is below 2^-1094, and rounds to 0. */
+        for (int k = 3; k < 5; k++) {
+            v4m w = negl[c] & (k == 4 ? ~(v4m){0, 0, 0, 0} : ~v_zero(out[k][c]));
+            v4 e = out[k][c].e;
+            v4 wide = v_sel(e >= 0x1p-1000, e * (1 + 0x1p-50), e + 0x1p-1000);
+            out[k][c].e = v_sel(w, wide, e);
+        }
     }
     *bad = bd;
     *tinyp = tiny;
