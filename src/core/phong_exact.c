@@ -1115,12 +1115,15 @@ static int dd_round(const ddn *a, int clamp, double *d)
  * for some points (out of the cone, behind the surface), and a lane keeps
  * an accumulator unchanged where its point takes no contribution, so each
  * lane's values and bounds come from the same operations as the one-point
- * try. A lane whose decision the bound cannot tell (the one-point try would
- * take the threshold's side and mark it undecided), whose power was
- * flushed, or any of whose values does not round, is shaded again by
- * phong__exact_point; so is the whole group when the flags show an
- * underflow or an overflow (the inputs of a lane whose side does not use
- * them are replaced by 0 first, so that they raise none). */
+ * try, but for the powers: one below 2^-400 is scaled instead of flushed
+ * (v_pow1m, v_light_at). A lane whose decision the bound cannot tell (the
+ * one-point try would take the threshold's side and mark it undecided) or
+ * whose scaled power is neither formable nor negligible goes on through
+ * the later tries (exact_rest); one any of whose values does not round
+ * goes on from the values it did round. The whole group is shaded again
+ * point by point when the flags show an underflow or an overflow (the
+ * inputs of a lane whose side does not use them are replaced by 0 or 1
+ * first, so that they raise none). */
 
 #if defined(__clang__)
 #pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
