@@ -1102,7 +1102,7 @@ static int dd_round(const ddn *a, int clamp, double *d)
             return 1;
         }
     }
-    return round_pair(h, l, e, clamp, d);
+    return round_pair((long double)h, (long double)l, (long double)e, clamp, d);
 }
 
 /* ---- the double-double try on four points at once (AVX2) ----
