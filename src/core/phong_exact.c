@@ -645,10 +645,12 @@ static int round_pair(long double h, long double l, long double e, int clamp, do
     if (!(e < LD_INF) || !isfinite(h) || !isfinite(l)) return 0;
     e = e * (1 + 0x1p-48L) + ETA;
     /* the quick test: both ends of a wider interval round alike (the
-     * interval widened by the roundings of h + l -/+ e) */
+     * interval around h + l, widened by the roundings of h + l and of its
+     * sums with -/+ e; l counts: in the double-double try it is up to half
+     * a double's ulp, far beyond the margin) */
     long double m = e + (fabsl(h) + fabsl(l)) * 0x1p-62L;
     {
-        long double lo = h - m, hi = h + m;
+        long double c = h + l, lo = c - m, hi = c + m;
         lo = lo > 0 ? lo : 0;
         hi = hi > 0 ? hi : 0;
         if (clamp) {
@@ -1539,6 +1541,29 @@ DD_NOIPA static void v_eval(const struct phong__exact *x, const double p[4][3], 
     *tinyp = tiny;
 }
 
+/* dd_round's quick cases on the four lanes of each of the first nv values
+ * (VAL's order): d[k] the doubles, the returned bit 4 k + i set where lane
+ * i of value k is done (exactly 0, or the interval within half the
+ * smaller gap from h); the other lanes are for dd_round itself */
+static uint64_t v_round(vn out[5][3], int nv, v4 d[15])
+{
+    uint64_t done = 0;
+    for (int k = 0; k < nv; k++) {
+        const vn *a = k < 3 ? &out[4][k] : &out[(k - 3) / 3][(k - 3) % 3]; /* VAL's order */
+        v4 e = a->e * (1 + 0x1p-35), h = a->h, l = a->l;
+        v4m zero = (h == 0) & (l == 0) & (e == 0);
+        v4 gap = h - (v4)((v4m)h - 1); /* h - next_down(h), for h > 0 */
+        v4m fast = (h > 0) & (h <= DBL_MAX) & (e < DD_INF) & (v_abs(l) < DD_INF) &
+                   ((v_abs(l) + e) * (1 + 0x1p-50) < gap * 0.5);
+        if (k < 3) fast &= h < 1;
+        v4m ok = zero | fast;
+        d[k] = v_sel(fast, h, v4_set(0));
+        for (int i = 0; i < 4; i++)
+            if (ok[i]) done |= 1ull << (4 * k + i);
+    }
+    return done;
+}
+
 /* v_eval's values and 1, or 0 when the flags show an overflow or an
  * underflow during it */
 static int v_try(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad, v4m *tiny)
@@ -1843,6 +1868,10 @@ static void ld_from_pairs(ldn *o, const xxn *a, int n)
         ld_from_pair(&o[i], &a[i]);
 }
 
+#if PHONG__DD
+static bool x86_avx2(void) { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
+#endif
+
 /* an exponent the double-double try's binary powering takes */
 static inline bool dd_integral(double n) { return n >= 0 && n == floor(n) && n <= 4294967295.0; }
 
@@ -1887,7 +1916,7 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
     for (size_t i = 0; i < s->nlights; i++)
         if (s->lights[i].type == PHONG_LIGHT_SPOT && !dd_integral(s->lights[i].exponent)) x->dd_ok = false;
     if (x->dd_ok) dd_init(x, s);
-    x->v_ok = x->dd_ok && __builtin_cpu_supports("avx2") && (!x->ds.persp || x->ds.eye_inside != 0);
+    x->v_ok = x->dd_ok && x86_avx2() && (!x->ds.persp || x->ds.eye_inside != 0);
 #endif
     mpfr_free_cache2(MPFR_FREE_LOCAL_CACHE); /* the cutoffs' pi (see phong__exact_point) */
 }
@@ -2034,17 +2063,23 @@ void phong__exact_point4(const struct phong__exact *x, const double (*p)[3], dou
             return;
         }
         /* as phong__exact_point goes on from its double-double try */
+        v4 d[15];
+        uint64_t quick = v_round(out, nv, d);
         for (int i = 0; i < 4; i++) {
             bool done[15] = {false};
             int left = nv;
             if (!undec[i])
                 for (int k = 0; k < nv; k++) {
-                    const vn *a = VAL(out, k);
-                    ddn one = {a->h[i], a->l[i], a->e[i]};
-                    if (dd_round(&one, k < 3, DST(rgb[i], t ? t[i] : NULL, k))) {
-                        done[k] = true;
-                        left--;
+                    double *dst = DST(rgb[i], t ? t[i] : NULL, k);
+                    if (quick >> (4 * k + i) & 1) {
+                        *dst = d[k][i];
+                    } else {
+                        const vn *a = VAL(out, k);
+                        ddn one = {a->h[i], a->l[i], a->e[i]};
+                        if (!dd_round(&one, k < 3, dst)) continue;
                     }
+                    done[k] = true;
+                    left--;
                 }
             if (left) exact_rest(x, p[i], rgb[i], t ? t[i] : NULL, done, left, x->ld_ok && tiny[i]);
         }
@@ -2079,6 +2114,51 @@ int phong__exact_v(const struct phong__exact *x, const double (*p)[3], int terms
     (void)x;
     (void)p;
     (void)terms;
+    return -1;
+#endif
+}
+
+int phong__exact_round_dd(double h, double l, double e, int clamp, double *d)
+{
+#if PHONG__DD
+    ddn a = {h, l, e};
+    return dd_round(&a, clamp, d);
+#else
+    (void)h;
+    (void)l;
+    (void)e;
+    (void)clamp;
+    (void)d;
+    return -1;
+#endif
+}
+
+int phong__exact_round_v(const double h[4], const double l[4], const double e[4], int clamp, double d[4])
+{
+#if PHONG__DD
+    if (!x86_avx2()) return -1;
+    vn out[5][3];
+    memset(out, 0, sizeof out);
+    vn *a = clamp ? &out[4][0] : &out[0][0]; /* rgb 0 or emission 0 */
+    for (int i = 0; i < 4; i++) {
+        a->h[i] = h[i];
+        a->l[i] = l[i];
+        a->e[i] = e[i];
+    }
+    v4 dv[15];
+    uint64_t done = v_round(out, 15, dv);
+    int k = clamp ? 0 : 3, m = 0;
+    for (int i = 0; i < 4; i++) {
+        d[i] = dv[k][i];
+        m |= (int)(done >> (4 * k + i) & 1) << i;
+    }
+    return m;
+#else
+    (void)h;
+    (void)l;
+    (void)e;
+    (void)clamp;
+    (void)d;
     return -1;
 #endif
 }

@@ -136,5 +136,12 @@ int phong__exact_dd(const struct phong__exact *x, const double p[3], int terms);
  * whose every value it rounded, or -1 when it does not run (not x->v_ok)
  * or its flags sent the four to phong__exact_point. */
 int phong__exact_v(const struct phong__exact *x, const double (*p)[3], int terms);
+/* For tests: the double-double tries' rounding tests on the interval
+ * h + l +- e (clamp: an rgb value): 1 and *d when the one-point test
+ * (dd_round) decides it, 0 when it does not, -1 without the try; the
+ * four-point quick test on four such intervals: the lanes it decides
+ * (d[i] for them), the others left to dd_round, -1 without AVX2. */
+int phong__exact_round_dd(double h, double l, double e, int clamp, double *d);
+int phong__exact_round_v(const double h[4], const double l[4], const double e[4], int clamp, double d[4]);
 
 #endif

@@ -620,6 +620,41 @@ static void special_cases(void)
            bad);
 }
 
+/* ---- the double-double rounding tests ---- */
+
+/* Intervals h + l +- e whose centre lies just inside a midpoint between h
+ * and a neighbour (by delta, 2^-10 to 2^-45 of the gap): with e = 2 delta
+ * the interval holds reals rounding to h and to the neighbour, and both
+ * tests (one-point and four-point) must leave it; with e = delta / 4 it
+ * rounds to h, and the one-point test must say so. Returns the failures. */
+static int rounding_tests(void)
+{
+    int bad = 0, ran = 0;
+    for (int it = 0; it < 20000; it++) {
+        int clamp = it & 1, up = (it >> 1) & 1;
+        double h = clamp ? range(0x1p-30, 1) : logu(1e-250, 1e300); /* delta stays normal */
+        if (clamp && h >= 1) continue;
+        double nb = up ? nextafter(h, HUGE_VAL) : nextafter(h, 0);
+        double half = fabs(nb - h) / 2, delta = ldexp(half, -10 - pick(36));
+        double l = (up ? 1 : -1) * (half - delta);
+        double hs[4], ls[4], es[4], d4[4], d;
+        for (int i = 0; i < 4; i++) {
+            hs[i] = h;
+            ls[i] = l;
+            es[i] = 2 * delta;
+        }
+        int r = phong__exact_round_dd(h, l, 2 * delta, clamp, &d);
+        if (r < 0) return -1;
+        ran++;
+        bad += r != 0;
+        int m = phong__exact_round_v(hs, ls, es, clamp, d4);
+        bad += m > 0;
+        r = phong__exact_round_dd(h, l, delta / 4, clamp, &d);
+        bad += !(r == 1 && same(d, h));
+    }
+    return ran ? bad : -1;
+}
+
 /* ---- the comparison catches a one-ulp error ---- */
 
 static void break_on_purpose(void)
@@ -704,6 +739,13 @@ int main(void)
            "rounded (%d not)",
            ni, nf, bad);
     special_cases();
+    {
+        int rb = rounding_tests();
+        checkf(rb == 0 || rb < 0,
+               "the double-double rounding tests leave every interval that straddles a midpoint "
+               "and round those just inside (%d wrong%s)",
+               rb, rb < 0 ? "; not run: no FMA" : "");
+    }
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
     /* the double-double try must carry most random points, and its flags
