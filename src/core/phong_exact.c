@@ -1041,8 +1041,11 @@ static inline int dd_norm(struct dd_ctx *C, ddn out[3], ddn *len, const ddn x[3]
 #undef CLEAR
 #undef OWN_VEC
 
-/* the SSE status flags of overflow and underflow (MXCSR's OE and UE) */
+/* the SSE status flags of overflow and underflow (MXCSR's OE and UE), and
+ * the modes flush-to-zero and denormals-are-zero (FZ, DAZ): with either set
+ * (never by phongd; a library could) the tries are not taken */
 #define DD_FLAGS 0x18u
+#define DD_MODES 0x8040u
 #if defined(__clang__)
 #define DD_NOIPA __attribute__((noinline))
 #else
@@ -1065,6 +1068,7 @@ DD_NOIPA static void dd_eval(const struct phong__exact *x, const double p[3], dd
 static int dd_try(const struct phong__exact *x, const double p[3], ddn out[5][3], int *undec, int *tiny)
 {
     unsigned csr = _mm_getcsr();
+    if (csr & DD_MODES) return 0;
     _mm_setcsr(csr & ~DD_FLAGS);
     __asm__ volatile("" ::: "memory");
     dd_eval(x, p, out, undec, tiny);
@@ -1569,6 +1573,7 @@ static uint64_t v_round(vn out[5][3], int nv, v4 d[15])
 static int v_try(const struct phong__exact *x, const double p[4][3], vn out[5][3], v4m *bad, v4m *tiny)
 {
     unsigned csr = _mm_getcsr();
+    if (csr & DD_MODES) return 0;
     _mm_setcsr(csr & ~DD_FLAGS);
     __asm__ volatile("" ::: "memory");
     v_eval(x, p, out, bad, tiny);

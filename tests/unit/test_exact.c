@@ -655,6 +655,42 @@ static int rounding_tests(void)
     return ran ? bad : -1;
 }
 
+/* ---- flush-to-zero and denormals-are-zero ---- */
+
+#if defined(__x86_64__)
+#include <xmmintrin.h>
+/* With MXCSR's FZ and DAZ set (as a library built with -ffast-math may
+ * leave them) the double-double tries must step aside: random scenes
+ * shaded so, then compared with the reference under IEEE defaults.
+ * Returns the failures, or -1 when no scene took the four-point try. */
+static int daz_scenes(void)
+{
+    int bad = 0, took = 0;
+    for (int sc = 0; sc < 200; sc++) {
+        struct rscene r;
+        random_scene(&r);
+        double p[8][3], rgb[8][3], t[4][8][3];
+        random_points(&r.s, p, 8);
+        struct phong_terms terms = {t[0], t[1], t[2], t[3]};
+        static struct phong__exact ex;
+        phong__exact_init(&ex, &r.s);
+        took += ex.v_ok;
+        unsigned csr = _mm_getcsr();
+        _mm_setcsr(csr | 0x8040u);
+        phong_shade_points(&r.s, (const double(*)[3])p, 8, rgb, &terms, NULL);
+        _mm_setcsr(csr);
+        for (int k = 0; k < 8; k++) {
+            double tk[4][3], got[REF_CR_VALUES];
+            for (int q = 0; q < 4; q++)
+                memcpy(tk[q], t[q][k], sizeof tk[q]);
+            pack(rgb[k], tk, got);
+            bad += !matches(&r.s, p[k], got, 0);
+        }
+    }
+    return took ? bad : -1;
+}
+#endif
+
 /* ---- the comparison catches a one-ulp error ---- */
 
 static void break_on_purpose(void)
@@ -746,6 +782,13 @@ int main(void)
                "and round those just inside (%d wrong%s)",
                rb, rb < 0 ? "; not run: no FMA" : "");
     }
+#if defined(__x86_64__)
+    {
+        int db = daz_scenes();
+        checkf(db == 0, "with flush-to-zero and denormals-are-zero set, all correctly rounded (%d "
+                        "points not)", db);
+    }
+#endif
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
     /* the double-double try must carry most random points, and its flags
