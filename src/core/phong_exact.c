@@ -1076,6 +1076,25 @@ static int dd_try(const struct phong__exact *x, const double p[3], ddn out[5][3]
     return !(_mm_getcsr() & DD_FLAGS);
 }
 
+/* 1 if the SSE flags see an underflow and an overflow as the tries need
+ * (an emulator such as valgrind may not keep them: the tries are then not
+ * taken). volatile: the probe must run on the machine. */
+static bool dd_flags_work(void)
+{
+    unsigned csr = _mm_getcsr();
+    if (csr & DD_MODES) return true; /* the tries step aside per point anyway */
+    volatile double a = 0x1.0000000000001p-1000, b = 0x1p-60, big = 0x1p1000, r;
+    _mm_setcsr(csr & ~DD_FLAGS);
+    r = a * b; /* below the normal range and inexact */
+    bool uf = (_mm_getcsr() & 0x10u) != 0;
+    _mm_setcsr(csr & ~DD_FLAGS);
+    r = big * big;
+    bool of = (_mm_getcsr() & 0x08u) != 0;
+    (void)r;
+    _mm_setcsr(csr);
+    return uf && of;
+}
+
 static void dd_init(struct phong__exact *x, const struct phong_scene *s)
 {
     struct dd_ctx C = {0, 0, 0};
@@ -1917,7 +1936,8 @@ void phong__exact_init(struct phong__exact *x, const struct phong_scene *s)
         ld_from_pair(&o->kq, &a->kq);
     }
 #if PHONG__DD
-    x->dd_ok = __builtin_cpu_supports("fma") && s->nlights <= PHONG__EXACT_MAXL && dd_integral(s->material.shininess);
+    x->dd_ok = __builtin_cpu_supports("fma") && s->nlights <= PHONG__EXACT_MAXL &&
+               dd_integral(s->material.shininess) && dd_flags_work();
     for (size_t i = 0; i < s->nlights; i++)
         if (s->lights[i].type == PHONG_LIGHT_SPOT && !dd_integral(s->lights[i].exponent)) x->dd_ok = false;
     if (x->dd_ok) dd_init(x, s);
