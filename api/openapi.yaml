@@ -338,7 +338,8 @@ paths:
         inside test) gets the correctly rounded values of the side its
         exact value lies on, or of the threshold's side where no 8192-bit
         evaluation can tell. The same request gives the same bits on every
-        machine. The cost is a few times the 1.1 arithmetic per point
+        machine. The cost is close to the 1.1 arithmetic per point where
+        the CPU has FMA and AVX2, a few times it elsewhere
         (`bench/EXACT.md`); the rendered images are unchanged.
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
