@@ -75,6 +75,9 @@ both, and have no effect on one request; their defaults are *phongd*'s:
 *--compute-nice* _N_, *PHONGD_COMPUTE_NICE*
 	How much nicer the daemon's compute threads run than its I/O thread (10).
 
+*--drain-timeout* _SECONDS_, *PHONGD_DRAIN_TIMEOUT*
+	How long the daemon's SIGTERM drain may take (30).
+
 *--release-idle* _SECONDS_, *PHONGD_RELEASE_IDLE*
 	When the daemon returns kept memory (10).
 

@@ -540,6 +540,42 @@ static void d_finish(const struct phong__out *o, void *row, uint32_t col0, const
 #undef D_STORE
 }
 
+/* phong__finish_pixel for linear output (finish_linear, and
+ * phong__put_background for a pixel no sample hit), np pixels at a time,
+ * written from column col0 (or at cols[p]): the same expressions, so the
+ * same doubles, without a call per pixel. */
+static inline __attribute__((always_inline)) void
+d_finish_linear_body(const struct phong__out *o, double *row, uint32_t col0, const uint32_t *cols,
+                     const double (*S)[DBATCH], const double *NH, uint32_t np, const unsigned ch,
+                     const int alpha)
+{
+    const double kk = (double)o->kk;
+    double bg[3];
+    for (int c = 0; c < 3; c++) bg[c] = alpha ? 0 : o->bgl[c]; /* a miss as given; alpha: nothing */
+    for (uint32_t p = 0; p < np; p++) {
+        double *out = row + (size_t)(cols ? cols[p] : col0 + p) * ch;
+        const double nh = NH[p];
+        const int hit = nh != 0;
+        for (int c = 0; c < 3; c++) {
+            /* what the missing samples add: (kk - nhit) times the background */
+            double miss = alpha ? 0 : (kk - nh) * bg[c];
+            out[c] = hit ? (S[c][p] + miss) / kk : bg[c];
+        }
+        if (ch == 4) out[3] = hit ? nh / kk : 0;
+    }
+}
+
+PHONG__DCLONES
+static void d_finish_linear(const struct phong__out *o, void *row, uint32_t col0, const uint32_t *cols,
+                            const double (*S)[DBATCH], const double *NH, uint32_t np)
+{
+    /* the channel count and alpha as constants, so that the stores of the
+     * common case (RGB, consecutive columns) are plain */
+    if (o->ch == 3 && !o->alpha && !cols) d_finish_linear_body(o, row, col0, NULL, S, NH, np, 3, 0);
+    else if (o->ch == 3) d_finish_linear_body(o, row, col0, cols, S, NH, np, 3, o->alpha);
+    else d_finish_linear_body(o, row, col0, cols, S, NH, np, 4, o->alpha);
+}
+
 /* The screen offsets of the batch: phong__X's operations (2 (i + sx) / W -
  * 1, times sx) with sx = (p + 0.5) / k hoisted; i + sx is formed from the
  * exact double of the column, as phong__X's conversion gives it. */
@@ -601,7 +637,7 @@ static void render_batches(const struct phong__ctx *x, const struct phong__out *
     uint32_t rc[DBATCH]; /* the row-relative columns of a gathered batch */
     double sxp[16], W = (double)im->width, sxs = x->sx;
     for (uint32_t p = 0; p < k; p++) sxp[p] = (p + 0.5) / k; /* phong__X's sx */
-    /* 16-bit sRGB (a pow per channel) and linear doubles: phong__finish_pixel */
+    /* 16-bit sRGB (a pow per channel): phong__finish_pixel; linear doubles: d_finish_linear */
     const bool batch_out = !o->linear && (o->bits == 8 || !o->srgb);
     const enum phong__clamp clamp = o->linear ? PHONG__UNCLAMPED : PHONG__CLAMPED;
     for (uint32_t ia = 0; ia < n; ia += chp) {
@@ -635,6 +671,8 @@ static void render_batches(const struct phong__ctx *x, const struct phong__out *
         }
         if (batch_out) {
             d_finish(o, row, cols ? 0 : c0 + ia - rx, cols ? rc : NULL, sums, nhit, np);
+        } else if (o->linear) {
+            d_finish_linear(o, row, cols ? 0 : c0 + ia - rx, cols ? rc : NULL, sums, nhit, np);
         } else {
             for (uint32_t pp = 0; pp < np; pp++) {
                 double sum[3] = {sums[0][pp], sums[1][pp], sums[2][pp]};

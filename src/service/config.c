@@ -29,6 +29,7 @@ static const struct opt opts[] = {
     {"max-lights", OPT_SIZE, OFF(limits.max_lights), 0, 1u << 20},
     {"max-work", OPT_U64, OFF(limits.max_work), 1, (unsigned long long)1 << 62},
     {"deadline", OPT_UINT, OFF(deadline), 0, 86400},
+    {"drain-timeout", OPT_UINT, OFF(drain_timeout), 0, 86400},
     {"release-idle", OPT_UINT, OFF(release_idle), 0, 86400},
     {"auth-token-file", OPT_FILE, OFF(auth_token_file), 0, 0},
     {"metrics-public", OPT_FLAG, OFF(metrics_public), 0, 0},
@@ -75,6 +76,9 @@ const char *config_usage(void)
            "                         points*(1+lights) of intensities, ambient lights not counted\n"
            "  --deadline SECONDS     a render or intensities request still running after\n"
            "                         this is abandoned with 503, 0 = none (30)\n"
+           "  --drain-timeout SECONDS  on SIGTERM or SIGINT, the requests in flight and\n"
+           "                         queued are finished for at most this long, then cut\n"
+           "                         (their connections close unanswered), 0 = no bound (30)\n"
            "  --release-idle SECONDS after this long with no request being worked on, the\n"
            "                         memory kept for the next request goes back to the\n"
            "                         kernel, 0 = keep it (10)\n"
@@ -126,6 +130,7 @@ static void set_defaults(struct config *c)
     c->cache_bytes = PHONGD_DEFAULT_CACHE_BYTES;
     c->max_url = PHONGD_DEFAULT_MAX_URL;
     c->deadline = PHONGD_DEFAULT_DEADLINE;
+    c->drain_timeout = PHONGD_DEFAULT_DRAIN_TIMEOUT;
     c->release_idle = PHONGD_DEFAULT_RELEASE_IDLE;
     c->header_timeout = PHONGD_DEFAULT_HEADER_TIMEOUT;
     c->min_rate = PHONGD_DEFAULT_MIN_RATE;
@@ -204,11 +209,12 @@ static int parse_num(const char *s, bool sized, unsigned long long *out)
     return 0;
 }
 
-static int set_opt(struct config *c, const struct opt *o, const char *val, const char *from,
-                   char *err, size_t errlen)
+/* Sets an option that takes a word, not a number (a flag, a file, a text,
+ * an address, an origin list, a log format). 0, or -1 with err set. */
+static int set_word(struct config *c, const struct opt *o, const char *val, const char *from,
+                    char *err, size_t errlen)
 {
     char *base = (char *)c;
-    unsigned long long v = 0;
     switch (o->kind) {
     case OPT_FLAG:
         if (val && strcmp(val, "1") && strcmp(val, "true") && strcmp(val, "yes") &&
@@ -245,36 +251,53 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
         }
         return 0;
     case OPT_STR:
+    default:
         if (!val || !*val || strlen(val) >= sizeof c->bind) {
             snprintf(err, errlen, "%s: --%s needs an address", from, o->name);
             return -1;
         }
         snprintf(c->bind, sizeof c->bind, "%s", val);
         return 0;
-    case OPT_PIXELS: {
-        const char *x = val ? strpbrk(val, "xX") : NULL;
-        if (x) {
-            char w[32];
-            unsigned long long a, b;
-            size_t n = (size_t)(x - val);
-            if (n == 0 || n >= sizeof w) goto bad;
-            memcpy(w, val, n);
-            w[n] = '\0';
-            if (parse_num(w, false, &a) || parse_num(x + 1, false, &b)) goto bad;
-            if (a && b > ~0ull / a) goto bad;
-            v = a * b;
-        } else if (parse_num(val, false, &v)) {
-            goto bad;
-        }
-        break;
     }
+}
+
+/* The number an option of a numeric kind was given: a count, a size with
+ * an optional suffix, or pixels as N or WxH. 0, or -1 when val is not one. */
+static int opt_number(enum opt_kind kind, const char *val, unsigned long long *v)
+{
+    if (kind == OPT_UINT) return parse_num(val, false, v);
+    if (kind != OPT_PIXELS) return parse_num(val, true, v);
+    const char *x = val ? strpbrk(val, "xX") : NULL;
+    if (!x) return parse_num(val, false, v);
+    char w[32];
+    unsigned long long a, b;
+    size_t n = (size_t)(x - val);
+    if (n == 0 || n >= sizeof w) return -1;
+    memcpy(w, val, n);
+    w[n] = '\0';
+    if (parse_num(w, false, &a) || parse_num(x + 1, false, &b)) return -1;
+    if (a && b > ~0ull / a) return -1;
+    *v = a * b;
+    return 0;
+}
+
+static int set_opt(struct config *c, const struct opt *o, const char *val, const char *from,
+                   char *err, size_t errlen)
+{
+    char *base = (char *)c;
+    unsigned long long v = 0;
+    switch (o->kind) {
     case OPT_UINT:
-        if (parse_num(val, false, &v)) goto bad;
-        break;
     case OPT_SIZE:
     case OPT_U64:
-        if (parse_num(val, true, &v)) goto bad;
+    case OPT_PIXELS:
         break;
+    default:
+        return set_word(c, o, val, from, err, errlen);
+    }
+    if (opt_number(o->kind, val, &v) != 0) {
+        snprintf(err, errlen, "%s: --%s needs a number, got '%s'", from, o->name, val ? val : "");
+        return -1;
     }
     if (v < o->min || v > o->max) {
         snprintf(err, errlen, "%s: --%s must be in [%llu, %llu], got %s", from, o->name, o->min,
@@ -290,9 +313,6 @@ static int set_opt(struct config *c, const struct opt *o, const char *val, const
     default: break;
     }
     return 0;
-bad:
-    snprintf(err, errlen, "%s: --%s needs a number, got '%s'", from, o->name, val ? val : "");
-    return -1;
 }
 
 static const struct opt *find_opt(const char *name, size_t n)

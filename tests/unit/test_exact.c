@@ -101,6 +101,16 @@ static int matches(const struct phong_scene *s, const double p[3], const double 
 /* slow-path counts of phong__exact_point, per set */
 struct slow {
     unsigned long points, slow;
+    /* the double-double try (phong__exact_dd): decided every value, ran
+     * and left some, sent to long double by its flags in a scene it runs */
+    unsigned long dd_all, dd_some, dd_flagged;
+    /* points shaded again with the double-double try switched off (the
+     * first try of a CPU without FMA), and those whose bits differ */
+    unsigned long ld_points, ld_differ;
+    /* the four-point try (phong__exact_v) on each group of four points:
+     * groups, groups its flags sent back, lanes decided, lanes left */
+    unsigned long v_groups, v_flagged, v_done, v_left;
+    unsigned long one_differ; /* points phong__exact_point shades otherwise */
 };
 
 static unsigned long n_bad_printed;
@@ -118,6 +128,17 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
     static struct phong__exact ex;
     phong__exact_init(&ex, s);
     int bad = 0;
+    if (sl && ex.v_ok)
+        for (size_t k = 0; k + 4 <= n; k += 4) {
+            int v = phong__exact_v(&ex, &p[k], 1);
+            sl->v_groups++;
+            sl->v_flagged += v < 0;
+            if (v >= 0)
+                for (int i = 0; i < 4; i++) {
+                    sl->v_done += (unsigned long)(v >> i & 1);
+                    sl->v_left += (unsigned long)!(v >> i & 1);
+                }
+        }
     for (size_t k = 0; k < n; k++) {
         double t[4][3], got[REF_CR_VALUES];
         for (int c = 0; c < 3; c++) {
@@ -131,6 +152,27 @@ static int check_scene(const struct phong_scene *s, const double (*p)[3], size_t
             double r2[3], t2[4][3];
             sl->points++;
             if (phong__exact_point(&ex, p[k], r2, t2)) sl->slow++;
+            /* the one-point path (double-double alone) gives the bits the
+             * four-point one gave */
+            double g2[REF_CR_VALUES];
+            pack(r2, t2, g2);
+            sl->one_differ += memcmp(g2, got, sizeof g2) != 0;
+            int dd = phong__exact_dd(&ex, p[k], 1);
+            sl->dd_all += dd == 1;
+            sl->dd_some += dd == 0;
+            sl->dd_flagged += dd < 0 && ex.dd_ok;
+            if (ex.dd_ok) {
+                /* the same point as a machine without FMA shades it: equal
+                 * to the value the reference has just been asked about */
+                static struct phong__exact nofma;
+                nofma = ex;
+                nofma.dd_ok = false;
+                double r3[3], t3[4][3], g3[REF_CR_VALUES];
+                phong__exact_point(&nofma, p[k], r3, t3);
+                pack(r3, t3, g3);
+                sl->ld_points++;
+                sl->ld_differ += memcmp(g3, got, sizeof g3) != 0;
+            }
         }
         n_points++;
         n_values += REF_CR_VALUES;
@@ -361,7 +403,7 @@ static int constructed(void)
     check(nodd == 16, "sixteen exact midpoint products of doubles found");
     for (int i = 0; i < nodd; i++) {
         for (int scale = -1100; scale <= 0; scale += 275) {
-            for (int variant = 0; variant < 6; variant++) {
+            for (int variant = 0; variant < 8; variant++) {
                 memset(&s, 0, sizeof s);
                 memset(l, 0, sizeof l);
                 s.radius = 1;
@@ -385,12 +427,15 @@ static int constructed(void)
                     l[0].color[c] = b;
                 }
                 s.nlights = 1;
-                if (variant == 1 || variant == 2) {
+                if (variant == 1 || variant == 2 || variant >= 6) {
                     /* the midpoint plus (or, through the attenuation, minus)
-                     * about 2^-70 of itself */
+                     * about 2^-70 of itself; 2^-96 and 2^-104 (variants 6
+                     * and 7) lie just outside and inside the double-double
+                     * try's bound (2^-100 a step) */
                     s.nlights = 2;
+                    int off = variant == 6 ? -96 : variant == 7 ? -104 : -70;
                     for (int c = 0; c < 3; c++)
-                        l[1].color[c] = ldexp(b, -70);
+                        l[1].color[c] = ldexp(b, off);
                 }
                 if (variant == 2) {
                     /* a point light at d = 1 with kc = 1, kq = 2^-70: att =
@@ -431,7 +476,13 @@ static int constructed(void)
                     for (int c = 0; c < 3; c++)
                         s.material.emission[c] = ldexp(1, scale - 3);
                 }
-                bad += check_scene(&s, (const double(*)[3])p, 1, "constructed", NULL);
+                /* in lanes 0 and 2 of a group of four (the four-point
+                 * try), beside two other points of the sphere */
+                double p4[4][3];
+                random_points(&s, p4, 4);
+                memcpy(p4[0], p[0], sizeof p4[0]);
+                memcpy(p4[2], p[0], sizeof p4[2]);
+                bad += check_scene(&s, (const double(*)[3])p4, 4, "constructed", NULL);
             }
         }
     }
@@ -569,6 +620,77 @@ static void special_cases(void)
            bad);
 }
 
+/* ---- the double-double rounding tests ---- */
+
+/* Intervals h + l +- e whose centre lies just inside a midpoint between h
+ * and a neighbour (by delta, 2^-10 to 2^-45 of the gap): with e = 2 delta
+ * the interval holds reals rounding to h and to the neighbour, and both
+ * tests (one-point and four-point) must leave it; with e = delta / 4 it
+ * rounds to h, and the one-point test must say so. Returns the failures. */
+static int rounding_tests(void)
+{
+    int bad = 0, ran = 0;
+    for (int it = 0; it < 20000; it++) {
+        int clamp = it & 1, up = (it >> 1) & 1;
+        double h = clamp ? range(0x1p-30, 1) : logu(1e-250, 1e300); /* delta stays normal */
+        if (clamp && h >= 1) continue;
+        double nb = up ? nextafter(h, HUGE_VAL) : nextafter(h, 0);
+        double half = fabs(nb - h) / 2, delta = ldexp(half, -10 - pick(36));
+        double l = (up ? 1 : -1) * (half - delta);
+        double hs[4], ls[4], es[4], d4[4], d;
+        for (int i = 0; i < 4; i++) {
+            hs[i] = h;
+            ls[i] = l;
+            es[i] = 2 * delta;
+        }
+        int r = phong__exact_round_dd(h, l, 2 * delta, clamp, &d);
+        if (r < 0) return -1;
+        ran++;
+        bad += r != 0;
+        int m = phong__exact_round_v(hs, ls, es, clamp, d4);
+        bad += m > 0;
+        r = phong__exact_round_dd(h, l, delta / 4, clamp, &d);
+        bad += !(r == 1 && same(d, h));
+    }
+    return ran ? bad : -1;
+}
+
+/* ---- flush-to-zero and denormals-are-zero ---- */
+
+#if defined(__x86_64__)
+#include <xmmintrin.h>
+/* With MXCSR's FZ and DAZ set (as a library built with -ffast-math may
+ * leave them) the double-double tries must step aside: random scenes
+ * shaded so, then compared with the reference under IEEE defaults.
+ * Returns the failures, or -1 when no scene took the four-point try. */
+static int daz_scenes(void)
+{
+    int bad = 0, took = 0;
+    for (int sc = 0; sc < 200; sc++) {
+        struct rscene r;
+        random_scene(&r);
+        double p[8][3], rgb[8][3], t[4][8][3];
+        random_points(&r.s, p, 8);
+        struct phong_terms terms = {t[0], t[1], t[2], t[3]};
+        static struct phong__exact ex;
+        phong__exact_init(&ex, &r.s);
+        took += ex.v_ok;
+        unsigned csr = _mm_getcsr();
+        _mm_setcsr(csr | 0x8040u);
+        phong_shade_points(&r.s, (const double(*)[3])p, 8, rgb, &terms, NULL);
+        _mm_setcsr(csr);
+        for (int k = 0; k < 8; k++) {
+            double tk[4][3], got[REF_CR_VALUES];
+            for (int q = 0; q < 4; q++)
+                memcpy(tk[q], t[q][k], sizeof tk[q]);
+            pack(rgb[k], tk, got);
+            bad += !matches(&r.s, p[k], got, 0);
+        }
+    }
+    return took ? bad : -1;
+}
+#endif
+
 /* ---- the comparison catches a one-ulp error ---- */
 
 static void break_on_purpose(void)
@@ -610,7 +732,7 @@ int main(void)
     check(mpfr_buildopt_tls_p(), "MPFR is built thread-safe (thread-local caches)");
     const char *e = getenv("PHONG_EXACT_POINTS");
     size_t target = e ? (size_t)strtoul(e, NULL, 10) : 68000;
-    struct slow srand = {0, 0}, shard = {0, 0};
+    struct slow srand = {0}, shard = {0};
     int bad = 0;
     unsigned long v0 = n_values;
     for (size_t done = 0; done < target;) {
@@ -653,9 +775,47 @@ int main(void)
            "rounded (%d not)",
            ni, nf, bad);
     special_cases();
+    {
+        int rb = rounding_tests();
+        checkf(rb == 0 || rb < 0,
+               "the double-double rounding tests leave every interval that straddles a midpoint "
+               "and round those just inside (%d wrong%s)",
+               rb, rb < 0 ? "; not run: no FMA" : "");
+    }
+#if defined(__x86_64__)
+    {
+        int db = daz_scenes();
+        checkf(db == 0, "with flush-to-zero and denormals-are-zero set, all correctly rounded (%d "
+                        "points not)", db);
+    }
+#endif
     check(n_undecided == 0, "the reference decided every value by 16384 bits");
     break_on_purpose();
-    printf("# past the long double try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f "
+    /* the double-double try must carry most random points, and its flags
+     * (an underflow or overflow in double) must have sent some scenes'
+     * points to the long double try, so that both first tries are tested */
+    checkf(srand.dd_all > srand.points / 3 && srand.dd_flagged > 0 && shard.dd_all > 0,
+           "the double-double try decided %lu of %lu random points (%lu left some values, %lu "
+           "flagged to long double), %lu of %lu hard ones",
+           srand.dd_all, srand.points, srand.dd_some, srand.dd_flagged, shard.dd_all,
+           shard.points);
+    /* the four-point try ran on most random points (phong_shade_points
+     * shades them in fours: the bits above are its), left some lanes to the
+     * one-point path and had some groups sent back by its flags */
+    checkf(srand.v_done > srand.points / 3 && srand.v_left > 0 && srand.v_flagged > 0 &&
+               shard.v_done > 0,
+           "the four-point try decided %lu of %lu random points (%lu left to the one-point path, "
+           "%lu of %lu groups flagged), %lu hard ones",
+           srand.v_done, srand.points, srand.v_left, srand.v_flagged, srand.v_groups, shard.v_done);
+    checkf(srand.one_differ == 0 && shard.one_differ == 0,
+           "point by point (phong__exact_point) the same bits as in fours: %lu random, %lu hard "
+           "points differ",
+           srand.one_differ, shard.one_differ);
+    checkf(srand.ld_points > srand.points / 3 && srand.ld_differ == 0 && shard.ld_differ == 0,
+           "with the double-double try off (a CPU without FMA) the long double try gives the same "
+           "bits: %lu of %lu random points, %lu of %lu hard ones differ",
+           srand.ld_differ, srand.ld_points, shard.ld_differ, shard.ld_points);
+    printf("# past the first try: random %lu of %lu points (%.4f %%), hard %lu of %lu (%.4f "
            "%%); "
            "%lu points within 1e-14 of a discontinuity, %lu of them on the side the reference does "
            "not take first\n",
