@@ -7,6 +7,12 @@ $B/reliability/<name>.txt of "key value..." lines. This turns them into one
 table per test plus a summary table. Usage:
 
     python3 tests/reliability/report.py BUILD_DIR OUT.md
+    python3 tests/reliability/report.py BUILD_DIR OUT.md --only NAME...
+
+--only rewrites the named suites' sections and summary rows in OUT.md from
+their figures and leaves the rest of the file as it is (one suite rerun on a
+branch; the whole file is `make reliability-report`'s, on the merged tree).
+A named suite whose figures are not this tree's code is refused (exit 1).
 
 Sections between "<!-- kept: NAME -->" and "<!-- /kept: NAME -->" in the
 existing OUT.md (written by tests/reliability/section.py for the long runs,
@@ -174,8 +180,37 @@ DETERMINISM = [
 ]
 
 
+def only(bdir, outp, names):
+    text = open(outp).read()
+    code = stamp.code_id()
+    st = 0
+    for name in names:
+        d = load(os.path.join(bdir, "reliability", name + ".txt"))
+        if d.get("code") != code:
+            print("report.py: refused %s (code %s, not %s): rerun %s" % (
+                name, d.get("code", "none"), code, RERUN.get(name, "its suite")))
+            st = 1
+            continue
+        title = TITLES.get(name, name)
+        sec = "\n".join(["## " + title, "", recorded(d), "",
+                         table([[k, v] for k, v in d.items() if k not in STAMP_KEYS], ["figure", "value"]), ""])
+        a = text.find("## " + title + "\n")
+        if a < 0:
+            print("report.py: no section %s in %s" % (title, outp))
+            st = 1
+            continue
+        b = text.find("\n## ", a + 1)
+        text = text[:a] + sec + "\n" + (text[b + 1:] if b >= 0 else "")
+        row = table([summary_row(name, d)], [""] * 7).split("\n")[2]
+        text = re.sub(r"^\| " + re.escape(title) + r" \|.*$", lambda m: row, text, count=1, flags=re.M)
+    open(outp, "w").write(text)
+    return st
+
+
 def main():
     bdir, outp = sys.argv[1], sys.argv[2]
+    if len(sys.argv) > 3 and sys.argv[3] == "--only":
+        return only(bdir, outp, sys.argv[4:])
     rel = os.path.join(bdir, "reliability")
     figs = {os.path.basename(p)[:-4]: load(p) for p in sorted(glob.glob(os.path.join(rel, "*.txt")))}
     # long runs that section.py puts in the file itself
