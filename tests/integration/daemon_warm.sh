@@ -44,10 +44,15 @@ for name, body in kinds:
     a = faults()
     good = all(req() for _ in range(100)) and good
     n = faults() - a
-    # a few stray pages (a thread's stack touched deeper, the heap's top)
-    # are allowed; one image's worth on every request is not
-    print("%s %s: %d minor faults over 100 kept-alive requests after 30 (at most 100)"
-          % ("PASS" if good and n <= 100 else "FAIL", name, n))
+    # a few stray pages a request are allowed (a thread's stack touched
+    # deeper, the heap's top, libmicrohttpd zeroing its connection pool);
+    # one image's worth on every request is not: a fresh 2048^2 8-bit image
+    # alone is over 3000 pages. Since large images may stream (a first pass
+    # that keeps the compressed parts, then the file), the 2048^2 case
+    # counted 26 to 188 over 100 requests in ten runs (0 to 42 before), so
+    # the bound is five a request
+    print("%s %s: %d minor faults over 100 kept-alive requests after 30 (at most 500)"
+          % ("PASS" if good and n <= 500 else "FAIL", name, n))
 PY
 count "$TMP/warm.out" "the fault count"
 stop_daemon
