@@ -253,6 +253,22 @@ def rss_kb(pid):
     return -1
 
 
+def read_slowly(s, pid, rest):
+    """A slow reader: 64 KiB every 50 ms for 4 s after the bytes already
+    read (rest), the daemon's RSS sampled after each; (the bytes, peak RSS)."""
+    buf = bytearray(rest)
+    slow_peak = rss_kb(pid)
+    t_end = time.monotonic() + 4
+    while time.monotonic() < t_end:
+        try:
+            buf += s.recv(65536)
+        except OSError:
+            break
+        slow_peak = max(slow_peak, rss_kb(pid))
+        time.sleep(0.05)
+    return buf, slow_peak
+
+
 def instrumented(pid):
     """Is the daemon under ASan or valgrind (whose heaps never shrink and hold
     shadow memory): RSS figures are then recorded, not judged."""
@@ -574,16 +590,7 @@ def cmd_slowbig(a):
     say(head.startswith(b"HTTP/1.1 200"), "a %d-point intensities request with terms (%.1f MB): %s"
         % (points, len(body) / 1e6, head.split(b"\r\n")[0].decode(errors="replace")))
     # slowly: 64 KiB every 50 ms for 4 s (some 5 MB of the answer), RSS sampled
-    buf = bytearray(rest)
-    slow_peak = rss_kb(pid)
-    t_end = time.monotonic() + 4
-    while time.monotonic() < t_end:
-        try:
-            buf += s.recv(65536)
-        except OSError:
-            break
-        slow_peak = max(slow_peak, rss_kb(pid))
-        time.sleep(0.05)
+    buf, slow_peak = read_slowly(s, pid, rest)
     slow_read = len(buf)
     # then the rest at full speed
     s.settimeout(120)
@@ -662,16 +669,7 @@ def cmd_slowimg(a):
             length = int(line.split(b":")[1])
     say(length is not None, "%s: the streamed answer has a Content-Length (%s)" % (name, length))
     # slowly: 64 KiB every 50 ms for 4 s, RSS sampled
-    buf = bytearray(rest)
-    slow_peak = rss_kb(pid)
-    t_end = time.monotonic() + 4
-    while time.monotonic() < t_end:
-        try:
-            buf += s.recv(65536)
-        except OSError:
-            break
-        slow_peak = max(slow_peak, rss_kb(pid))
-        time.sleep(0.05)
+    buf, slow_peak = read_slowly(s, pid, rest)
     slow_read = len(buf)
     s.settimeout(120)
     t_end = time.monotonic() + 120
